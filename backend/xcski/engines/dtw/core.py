@@ -1,0 +1,303 @@
+"""Dynamic time warping (thesis §4.1): distance, warping path, Sakoe–Chiba band, open begin/end, batches.
+
+Conventions follow Giorgino's ``dtw`` package (R / dtw-python) so results can be checked against it:
+
+* ``x`` is the query (rows, index ``i``), ``y`` the reference (columns, index ``j``).
+* Step patterns ``symmetric1`` and ``symmetric2`` (diagonal weight 2), ``g(0, 0) = d(0, 0)``.
+* ``window=w`` is dtw-python's ``sakoechiba`` ``window_size``: cells with ``|i - j| <= w``.
+* Ties: diagonal, then the step that advances ``y`` (from ``(i, j-1)``), then the one that advances
+  ``x`` (from ``(i-1, j)``) — dtw-python's first-minimum rule, so paths match it as well.
+* open_end: the path may end at any ``(N-1, j)``; open_begin: it may start at any ``(0, j)``.  Together
+  they find the best match of the whole of ``x`` inside ``y`` (a cycle inside a longer recording).
+  For symmetric2 the open end is chosen, as in dtw-python, by the normalised distance ``g/(N + j + 1)``;
+  for symmetric1 by the raw accumulated cost.
+
+Local costs (thesis §4.4: Manhattan "worked in 100 % of the cases"): ``manhattan`` Σₖ|xₖ − yₖ| (default),
+``euclidean`` √Σₖ(xₖ − yₖ)², ``sqeuclidean`` Σₖ(xₖ − yₖ)².
+
+Memory.  Nothing of size N×M is allocated unless ``return_cost_matrix=True``.  The distance needs two
+row buffers.  The path uses checkpointed rows: a forward sweep saves the accumulated-cost band of every
+``B``-th row (``B ≈ √(8N)``); then, block by block from the end, the ``B`` rows after a checkpoint are
+recomputed with one byte of step code per cell and the path is back-tracked through them.  This is exact
+(the recomputation repeats the same floating-point operations) and costs about two distance sweeps; memory
+is ``(N/B)·W·8 + B·W`` bytes for band width ``W`` — about 180 MB for two 100 000-sample series, 6 MB
+at 10 000, and proportional to the band with a window.  Small problems (≤ 4 M cells) use one block.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from concurrent.futures import Executor, ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import _kernels as kern
+
+__all__ = ["DTWResult", "dtw", "dtw_many", "as_series", "METRICS", "STEP_PATTERNS"]
+
+Metric = Literal["manhattan", "euclidean", "sqeuclidean"]
+StepPattern = Literal["symmetric1", "symmetric2"]
+Progress = Callable[[float, str], None]
+
+METRICS: dict[str, int] = {
+    "manhattan": kern.METRIC_MANHATTAN,
+    "cityblock": kern.METRIC_MANHATTAN,
+    "l1": kern.METRIC_MANHATTAN,
+    "euclidean": kern.METRIC_EUCLIDEAN,
+    "sqeuclidean": kern.METRIC_SQEUCLIDEAN,
+    "squared_euclidean": kern.METRIC_SQEUCLIDEAN,
+}
+STEP_PATTERNS: dict[str, float] = {"symmetric1": 1.0, "symmetric2": 2.0}  # diagonal weight
+
+# One block (no checkpoints) below this many band cells: one byte each.
+_DIRECT_CELLS = 4_000_000
+
+
+@dataclass(frozen=True)
+class DTWResult:
+    """Result of one alignment.
+
+    ``distance`` is the accumulated cost at the path end.  ``normalized_distance`` is
+    ``distance / (N + span)`` for symmetric2 (``span`` = number of ``y`` samples covered; ``N + M`` for a
+    closed alignment, as dtw-python's ``normalizedDistance``) and ``distance / len(path)`` for symmetric1
+    (dtw-python gives NaN there); it is NaN when it would need a path that was not computed
+    (symmetric1, or symmetric2 with open_begin, with ``return_path=False``).
+    ``path`` is a k×2 int64 array of ``(i, j)`` pairs from start to end (``None`` if not requested).
+    ``cost_matrix`` is the N×M accumulated cost (+inf outside the window) only on request.
+    """
+
+    distance: float
+    normalized_distance: float
+    path: NDArray[np.int64] | None
+    n: int
+    m: int
+    metric: str
+    step_pattern: str
+    window: int | None
+    open_begin: bool
+    open_end: bool
+    end_index: int
+    cost_matrix: NDArray[np.float64] | None = None
+
+    @property
+    def index1(self) -> NDArray[np.int64]:
+        """Query indices of the path (dtw-python's ``index1``)."""
+        if self.path is None:
+            raise ValueError("the path was not computed (return_path=False)")
+        return self.path[:, 0]
+
+    @property
+    def index2(self) -> NDArray[np.int64]:
+        """Reference indices of the path (dtw-python's ``index2``)."""
+        if self.path is None:
+            raise ValueError("the path was not computed (return_path=False)")
+        return self.path[:, 1]
+
+
+def as_series(name: str, a: ArrayLike) -> NDArray[np.float64]:
+    """Validate a series and return it as a C-contiguous (samples × channels) float64 array."""
+    arr = np.asarray(a, dtype=np.float64)
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    elif arr.ndim != 2:
+        raise ValueError(f"{name}: expected a 1-D series or a 2-D (samples × channels) array, "
+                         f"got shape {arr.shape}")
+    if arr.shape[0] < 1:
+        raise ValueError(f"{name}: the series is empty")
+    if arr.shape[1] < 1:
+        raise ValueError(f"{name}: the series has no channels")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        i, k = np.argwhere(bad)[0]
+        what = "NaN" if np.isnan(arr[i, k]) else "an infinite value"
+        raise ValueError(f"{name}: {what} at sample {i}, channel {k} (DTW needs finite values; "
+                         "interpolate or trim gaps first)")
+    return np.ascontiguousarray(arr)
+
+
+def _band(n: int, m: int, window: int | None) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    i = np.arange(n, dtype=np.int64)
+    if window is None:
+        return np.zeros(n, dtype=np.int64), np.full(n, m - 1, dtype=np.int64)
+    lo = np.maximum(0, i - window)
+    hi = np.minimum(m - 1, i + window)
+    return lo, hi
+
+
+def _check_options(
+    metric: str, step_pattern: str, window: int | None
+) -> tuple[int, float, int | None]:
+    if metric not in METRICS:
+        raise ValueError(f"metric must be one of {sorted(set(METRICS))}, got {metric!r}")
+    if step_pattern not in STEP_PATTERNS:
+        raise ValueError(f"step_pattern must be 'symmetric1' or 'symmetric2', got {step_pattern!r}")
+    if window is not None:
+        if isinstance(window, bool) or not isinstance(window, int | np.integer):
+            raise ValueError(f"window must be a non-negative integer (samples) or None, got {window!r}")
+        window = int(window)
+        if window < 0:
+            raise ValueError(f"window must be >= 0 samples, got {window}")
+    return METRICS[metric], STEP_PATTERNS[step_pattern], window
+
+
+def dtw(
+    x: ArrayLike,
+    y: ArrayLike,
+    metric: Metric | str = "manhattan",
+    step_pattern: StepPattern | str = "symmetric1",
+    window: int | None = None,
+    open_begin: bool = False,
+    open_end: bool = False,
+    return_path: bool = True,
+    return_cost_matrix: bool = False,
+) -> DTWResult:
+    """Align ``x`` (query, N samples) to ``y`` (reference, M samples); see the module docstring.
+
+    ``x`` and ``y`` are 1-D or (samples × channels) with the same channel count.  Raises ``ValueError``
+    for NaN/inf, mismatched channels, unknown options, or a window too narrow for any path
+    (a closed alignment needs ``window >= |N - M|``).
+    """
+    code, wdiag, window = _check_options(str(metric), str(step_pattern), window)
+    xs = as_series("x", x)
+    ys = as_series("y", y)
+    if xs.shape[1] != ys.shape[1]:
+        raise ValueError(f"x has {xs.shape[1]} channels but y has {ys.shape[1]}")
+    n, m = xs.shape[0], ys.shape[0]
+    lo, hi = _band(n, m, window)
+    if window is not None:
+        if n - 1 - window > m - 1:
+            raise ValueError(f"window={window} leaves rows without any cell: N={n}, M={m} "
+                             f"need window >= {n - m}")
+        if not open_end and abs(n - m) > window:
+            raise ValueError(f"window={window} excludes the end cell (N-1, M-1): N={n}, M={m} need "
+                             f"window >= |N - M| = {abs(n - m)} (or open_end=True)")
+    name = "manhattan" if code == kern.METRIC_MANHATTAN else ("euclidean" if code == kern.METRIC_EUCLIDEAN
+                                                            else "sqeuclidean")
+    common = dict(n=n, m=m, metric=name, step_pattern=str(step_pattern), window=window,
+                  open_begin=bool(open_begin), open_end=bool(open_end))
+
+    fast = window is None and not open_begin and not open_end and not return_path and not return_cost_matrix
+    if fast:
+        d = float(kern.distance_antidiagonal(xs, ys, code, wdiag))
+        norm = d / (n + m) if wdiag == 2.0 else math.nan
+        return DTWResult(distance=d, normalized_distance=norm, path=None, end_index=m - 1, **common)
+
+    widths = hi - lo + 1
+    total = int(widths.sum())
+    block = n if total <= _DIRECT_CELLS or not return_path else max(1, int(math.ceil(math.sqrt(8.0 * n))))
+    nblocks = -(-n // block)
+    ck_rows = np.arange(1, nblocks, dtype=np.int64) * block - 1
+    ck_w = widths[ck_rows]
+    ckpt_off = np.zeros(max(len(ck_rows), 1), dtype=np.int64)
+    if len(ck_rows) > 1:
+        ckpt_off[1:] = np.cumsum(ck_w)[:-1]
+    ckpt = np.empty(int(ck_w.sum()), dtype=np.float64)
+    last_row = np.empty(int(widths[-1]), dtype=np.float64)
+    cm = np.full((n, m), np.inf) if return_cost_matrix else np.empty((0, 0))
+    single = return_path and nblocks == 1
+    if return_cost_matrix or not single:
+        kern.forward(xs, ys, lo, hi, code, wdiag, bool(open_begin), block, ckpt, ckpt_off, last_row,
+                  cm, bool(return_cost_matrix))
+    dirs = np.empty(0, dtype=np.uint8)
+    doff = np.empty(0, dtype=np.int64)
+    if single:
+        # One block: a single sweep stores every step code and yields the last row.
+        dirs = np.empty(total, dtype=np.uint8)
+        doff = np.zeros(n, dtype=np.int64)
+        doff[1:] = np.cumsum(widths)[:-1]
+        kern.block_directions(xs, ys, lo, hi, 0, n, np.empty(0), code, wdiag, bool(open_begin), dirs, doff,
+                           last_row)
+
+    cols = np.arange(lo[-1], hi[-1] + 1)
+    if open_end:
+        score = last_row / (n + cols + 1.0) if wdiag == 2.0 else last_row
+        jend = int(cols[int(np.argmin(score))])
+    else:
+        jend = m - 1
+    distance = float(last_row[jend - lo[-1]])
+
+    path: NDArray[np.int64] | None = None
+    if return_path:
+        out_i = np.empty(n + m - 1, dtype=np.int64)
+        out_j = np.empty(n + m - 1, dtype=np.int64)
+        i, j, k = n - 1, jend, n + m - 2
+        if nblocks == 1:
+            i, j, k, _ = kern.backtrack_block(lo, 0, dirs, doff, i, j, out_i, out_j, k)
+        else:
+            bw = np.array([int(widths[b * block:(b + 1) * block].sum()) for b in range(nblocks)])
+            dirs = np.empty(int(bw.max()), dtype=np.uint8)
+            scratch = np.empty(int(widths.max()), dtype=np.float64)
+            for b in range(nblocks - 1, -1, -1):
+                r0, r1 = b * block, min(n, (b + 1) * block)
+                if i < r0:
+                    continue
+                if b > 0:
+                    o = int(ckpt_off[b - 1])
+                    start = ckpt[o:o + int(ck_w[b - 1])]
+                else:
+                    start = np.empty(0)
+                doff = np.zeros(r1 - r0, dtype=np.int64)
+                doff[1:] = np.cumsum(widths[r0:r1])[:-1]
+                kern.block_directions(xs, ys, lo, hi, r0, r1, start, code, wdiag, bool(open_begin),
+                                      dirs, doff, scratch)
+                i, j, k, done = kern.backtrack_block(lo, r0, dirs, doff, i, j, out_i, out_j, k)
+                if done:
+                    break
+        path = np.column_stack((out_i[k + 1:], out_j[k + 1:]))
+
+    if wdiag == 2.0:
+        if open_begin:
+            norm = distance / (n + jend - int(path[0, 1]) + 1) if path is not None else math.nan
+        else:
+            norm = distance / (n + jend + 1)
+    else:
+        norm = distance / len(path) if path is not None else math.nan
+    return DTWResult(distance=distance, normalized_distance=norm, path=path, end_index=jend,
+                     cost_matrix=cm if return_cost_matrix else None, **common)
+
+
+def dtw_many(
+    query: ArrayLike,
+    references: Sequence[ArrayLike],
+    *,
+    metric: Metric | str = "manhattan",
+    step_pattern: StepPattern | str = "symmetric1",
+    window: int | None = None,
+    open_begin: bool = False,
+    open_end: bool = False,
+    return_path: bool = True,
+    executor: Executor | None = None,
+    max_workers: int | None = None,
+    progress: Progress | None = None,
+) -> list[DTWResult]:
+    """Align one ``query`` against many ``references`` (e.g. a session's cycles against a template).
+
+    Runs on all cores: the compiled kernels release the GIL, so by default a thread pool of
+    ``os.cpu_count()`` workers is used; any ``concurrent.futures.Executor`` may be passed instead
+    (a process pool, a Dask client's executor).  Results come back in input order.
+    """
+    q = as_series("query", query)
+    refs = [as_series(f"references[{k}]", r) for k, r in enumerate(references)]
+    if not refs:
+        return []
+    kw = dict(metric=metric, step_pattern=step_pattern, window=window, open_begin=open_begin,
+              open_end=open_end, return_path=return_path)
+    # Fail early (and in the caller's thread) on bad options.
+    _check_options(str(metric), str(step_pattern), window)
+    own = executor is None
+    ex = executor if executor is not None else ThreadPoolExecutor(max_workers=max_workers)
+    try:
+        futures = [ex.submit(dtw, q, r, **kw) for r in refs]
+        results: list[DTWResult] = []
+        for k, f in enumerate(futures):
+            results.append(f.result())
+            if progress is not None:
+                progress((k + 1) / len(futures), "dtw")
+        return results
+    finally:
+        if own:
+            ex.shutdown(wait=True)
