@@ -1,0 +1,218 @@
+"""Athletes and their training sessions."""
+
+from __future__ import annotations
+
+import datetime as dt
+
+from fastapi import APIRouter, Depends, Query, Request, Response
+from sqlalchemy import func, or_, select
+from sqlalchemy.orm import Session
+
+from xcski.api.deps import Principal, current_principal, get_db, writer
+from xcski.api.errors import ApiError
+from xcski.api.schemas import (
+    AthleteIn,
+    AthleteOut,
+    AthletePatch,
+    Page,
+    SessionIn,
+    SessionOut,
+    SessionPatch,
+)
+from xcski.api.scoping import athlete_of, session_of
+from xcski.store.files import remove_upload
+from xcski.store.models import Athlete, Job, TrainingSession, Trial
+
+router = APIRouter(prefix="/api/v1", tags=["athletes"])
+
+
+def _athlete_out(db: Session, athlete: Athlete) -> AthleteOut:
+    last, count = db.execute(
+        select(func.max(TrainingSession.date), func.count(TrainingSession.id)).where(
+            TrainingSession.athlete_id == athlete.id
+        )
+    ).one()
+    return AthleteOut.model_validate(athlete).model_copy(
+        update={"last_session_date": last, "session_count": count}
+    )
+
+
+@router.get("/athletes", response_model=Page[AthleteOut], summary="List athletes (search by name)")
+def list_athletes(
+    q: str | None = Query(None, max_length=200, description="name contains"),
+    limit: int = Query(50, ge=1, le=500),
+    offset: int = Query(0, ge=0),
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db),
+) -> Page[AthleteOut]:
+    where = [Athlete.team_id == principal.team_id]
+    if q:
+        where.append(Athlete.name.ilike(f"%{q}%"))
+    total = db.scalar(select(func.count()).select_from(Athlete).where(*where)) or 0
+    rows = db.scalars(
+        select(Athlete).where(*where).order_by(Athlete.name, Athlete.id).limit(limit).offset(offset)
+    )
+    return Page(items=[_athlete_out(db, a) for a in rows], total=total, limit=limit, offset=offset)
+
+
+@router.post("/athletes", response_model=AthleteOut, status_code=201, summary="Add an athlete")
+def create_athlete(
+    body: AthleteIn, principal: Principal = Depends(writer), db: Session = Depends(get_db)
+) -> AthleteOut:
+    athlete = Athlete(team_id=principal.team_id, **body.model_dump())
+    db.add(athlete)
+    db.flush()
+    return _athlete_out(db, athlete)
+
+
+@router.get("/athletes/{athlete_id}", response_model=AthleteOut, summary="One athlete")
+def get_athlete(
+    athlete_id: int, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+) -> AthleteOut:
+    return _athlete_out(db, athlete_of(db, principal, athlete_id))
+
+
+@router.patch("/athletes/{athlete_id}", response_model=AthleteOut, summary="Edit an athlete")
+def update_athlete(
+    athlete_id: int, body: AthletePatch, principal: Principal = Depends(writer), db: Session = Depends(get_db)
+) -> AthleteOut:
+    athlete = athlete_of(db, principal, athlete_id)
+    for key, value in body.model_dump(exclude_unset=True).items():
+        setattr(athlete, key, value)
+    return _athlete_out(db, athlete)
+
+
+@router.delete(
+    "/athletes/{athlete_id}",
+    status_code=204,
+    summary="Delete an athlete with all sessions, recordings and results (needs ?confirm=true)",
+)
+def delete_athlete(
+    athlete_id: int,
+    request: Request,
+    confirm: bool = Query(False),
+    principal: Principal = Depends(writer),
+    db: Session = Depends(get_db),
+) -> Response:
+    athlete = athlete_of(db, principal, athlete_id)
+    if not confirm:
+        raise ApiError(
+            409,
+            f"deleting {athlete.name} removes every session, recording and result; repeat with ?confirm=true",
+            code="confirmation_required",
+        )
+    keys = list(
+        db.scalars(
+            select(Trial.storage_key).join(TrainingSession).where(TrainingSession.athlete_id == athlete.id)
+        )
+    )
+    trial_ids = set(
+        db.scalars(select(Trial.id).join(TrainingSession).where(TrainingSession.athlete_id == athlete.id))
+    )
+    db.delete(athlete)
+    db.flush()
+    # Result artifacts of jobs that read this athlete's recordings go too.
+    settings = request.app.state.settings
+    for job in db.scalars(select(Job).where(Job.team_id == principal.team_id)):
+        if trial_ids.intersection(int(t) for t in job.trial_ids or []):
+            if job.result_artifact:
+                (settings.results_dir / job.result_artifact).unlink(missing_ok=True)
+            db.delete(job)
+    db.commit()
+    for key in set(keys):
+        if db.scalar(select(func.count()).select_from(Trial).where(Trial.storage_key == key)) == 0:
+            remove_upload(settings.uploads_dir, key)
+    return Response(status_code=204)
+
+
+def _session_out(db: Session, s: TrainingSession) -> SessionOut:
+    count = db.scalar(select(func.count()).select_from(Trial).where(Trial.session_id == s.id)) or 0
+    return SessionOut.model_validate(s).model_copy(update={"trial_count": count})
+
+
+@router.get(
+    "/sessions",
+    response_model=Page[SessionOut],
+    tags=["sessions"],
+    summary="List training sessions, filtered by athlete and date range",
+)
+def list_sessions(
+    athlete_id: int | None = None,
+    date_from: dt.date | None = None,
+    date_to: dt.date | None = None,
+    q: str | None = Query(None, max_length=200),
+    limit: int = Query(50, ge=1, le=500),
+    offset: int = Query(0, ge=0),
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db),
+) -> Page[SessionOut]:
+    where = [Athlete.team_id == principal.team_id]
+    if athlete_id is not None:
+        where.append(TrainingSession.athlete_id == athlete_id)
+    if date_from is not None:
+        where.append(TrainingSession.date >= date_from)
+    if date_to is not None:
+        where.append(TrainingSession.date <= date_to)
+    if q:
+        where.append(or_(TrainingSession.place.ilike(f"%{q}%"), TrainingSession.notes.ilike(f"%{q}%")))
+    base = select(TrainingSession).join(Athlete, Athlete.id == TrainingSession.athlete_id).where(*where)
+    total = db.scalar(select(func.count()).select_from(base.subquery())) or 0
+    rows = db.scalars(
+        base.order_by(TrainingSession.date.desc(), TrainingSession.id.desc()).limit(limit).offset(offset)
+    )
+    return Page(items=[_session_out(db, s) for s in rows], total=total, limit=limit, offset=offset)
+
+
+@router.post(
+    "/sessions",
+    response_model=SessionOut,
+    status_code=201,
+    tags=["sessions"],
+    summary="Create a training session for an athlete",
+)
+def create_session(
+    body: SessionIn, principal: Principal = Depends(writer), db: Session = Depends(get_db)
+) -> SessionOut:
+    athlete_of(db, principal, body.athlete_id)
+    session = TrainingSession(**body.model_dump())
+    db.add(session)
+    db.flush()
+    return _session_out(db, session)
+
+
+@router.get("/sessions/{session_id}", response_model=SessionOut, tags=["sessions"], summary="One session")
+def get_session(
+    session_id: int, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+) -> SessionOut:
+    return _session_out(db, session_of(db, principal, session_id))
+
+
+@router.patch(
+    "/sessions/{session_id}", response_model=SessionOut, tags=["sessions"], summary="Edit a session"
+)
+def update_session(
+    session_id: int, body: SessionPatch, principal: Principal = Depends(writer), db: Session = Depends(get_db)
+) -> SessionOut:
+    session = session_of(db, principal, session_id)
+    for key, value in body.model_dump(exclude_unset=True).items():
+        setattr(session, key, value)
+    return _session_out(db, session)
+
+
+@router.delete(
+    "/sessions/{session_id}",
+    status_code=204,
+    tags=["sessions"],
+    summary="Delete a session and its recordings",
+)
+def delete_session(
+    session_id: int, request: Request, principal: Principal = Depends(writer), db: Session = Depends(get_db)
+) -> Response:
+    session = session_of(db, principal, session_id)
+    keys = list(db.scalars(select(Trial.storage_key).where(Trial.session_id == session.id)))
+    db.delete(session)
+    db.commit()
+    for key in set(keys):
+        if db.scalar(select(func.count()).select_from(Trial).where(Trial.storage_key == key)) == 0:
+            remove_upload(request.app.state.settings.uploads_dir, key)
+    return Response(status_code=204)

@@ -1,0 +1,167 @@
+"""Sign in / out, the current coach, personal API tokens, and the team's coaches (admin)."""
+
+from __future__ import annotations
+
+import datetime as dt
+
+from fastapi import APIRouter, Depends, Request, Response
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from xcski.api.deps import Principal, admin, current_principal, get_db, get_settings
+from xcski.api.errors import ApiError, not_found
+from xcski.api.schemas import (
+    CoachIn,
+    CoachOut,
+    CoachPatch,
+    LoginIn,
+    LoginOut,
+    MeOut,
+    TeamOut,
+    TokenCreated,
+    TokenIn,
+    TokenOut,
+)
+from xcski.settings import Settings
+from xcski.store import accounts
+from xcski.store.models import ApiToken, Coach, Team
+
+router = APIRouter(prefix="/api/v1", tags=["auth"])
+
+
+def _client_address(request: Request) -> str:
+    return request.client.host if request.client else "unknown"
+
+
+@router.post("/auth/login", response_model=LoginOut, summary="Sign in with email and password")
+def login(
+    body: LoginIn, request: Request, db: Session = Depends(get_db), settings: Settings = Depends(get_settings)
+) -> LoginOut:
+    address = _client_address(request)
+    by_email, by_address = accounts.recent_failures(db, body.email, address, settings.login_window_s)
+    if by_email >= settings.login_max_failures or by_address >= 4 * settings.login_max_failures:
+        raise ApiError(
+            429,
+            "too many failed sign-ins; wait a few minutes and try again",
+            headers={"Retry-After": str(int(settings.login_window_s))},
+        )
+    coach = accounts.authenticate(db, body.email, body.password)
+    if coach is None:
+        accounts.record_failure(db, body.email, address)
+        db.commit()
+        raise ApiError(401, "wrong email or password")
+    accounts.clear_failures(db, body.email)
+    token, secret = accounts.issue_token(
+        db, coach, "session", "browser sign-in", lifetime=dt.timedelta(hours=settings.session_hours)
+    )
+    team = db.get(Team, coach.team_id)
+    return LoginOut(
+        token=secret,
+        expires_at=token.expires_at,
+        coach=CoachOut.model_validate(coach),
+        team=TeamOut.model_validate(team),
+    )
+
+
+@router.post("/auth/logout", status_code=204, summary="Revoke the token used for this request")
+def logout(principal: Principal = Depends(current_principal), db: Session = Depends(get_db)) -> Response:
+    token = db.get(ApiToken, principal.token.id)
+    if token is not None:
+        db.delete(token)
+    return Response(status_code=204)
+
+
+@router.get("/auth/me", response_model=MeOut, summary="Who am I (coach and team)")
+def me(principal: Principal = Depends(current_principal), db: Session = Depends(get_db)) -> MeOut:
+    return MeOut(
+        coach=CoachOut.model_validate(principal.coach),
+        team=TeamOut.model_validate(db.get(Team, principal.team_id)),
+    )
+
+
+@router.get("/tokens", response_model=list[TokenOut], tags=["tokens"], summary="My personal API tokens")
+def list_tokens(
+    principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+) -> list[ApiToken]:
+    return list(
+        db.scalars(
+            select(ApiToken)
+            .where(ApiToken.coach_id == principal.coach.id, ApiToken.kind == "personal")
+            .order_by(ApiToken.id)
+        )
+    )
+
+
+@router.post(
+    "/tokens",
+    response_model=TokenCreated,
+    status_code=201,
+    tags=["tokens"],
+    summary="Create a personal API token for a team tool (the secret is shown once)",
+)
+def create_token(
+    body: TokenIn, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+) -> TokenCreated:
+    lifetime = dt.timedelta(days=body.expires_days) if body.expires_days else None
+    token, secret = accounts.issue_token(db, principal.coach, "personal", body.name, lifetime)
+    return TokenCreated(**TokenOut.model_validate(token).model_dump(), token=secret)
+
+
+@router.delete("/tokens/{token_id}", status_code=204, tags=["tokens"], summary="Revoke a personal token")
+def delete_token(
+    token_id: int, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+) -> Response:
+    token = db.get(ApiToken, token_id)
+    if token is None or token.coach_id != principal.coach.id or token.kind != "personal":
+        raise not_found("token")
+    db.delete(token)
+    return Response(status_code=204)
+
+
+@router.get("/coaches", response_model=list[CoachOut], tags=["coaches"], summary="Coaches of my team")
+def list_coaches(
+    principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+) -> list[Coach]:
+    return list(db.scalars(select(Coach).where(Coach.team_id == principal.team_id).order_by(Coach.id)))
+
+
+@router.post(
+    "/coaches",
+    response_model=CoachOut,
+    status_code=201,
+    tags=["coaches"],
+    summary="Add a coach or viewer to my team (admin)",
+)
+def create_coach(
+    body: CoachIn, principal: Principal = Depends(admin), db: Session = Depends(get_db)
+) -> Coach:
+    if db.scalar(select(Coach).where(Coach.email == body.email.lower())) is not None:
+        raise ApiError(409, "an account with this email already exists")
+    team = db.get(Team, principal.team_id)
+    assert team is not None
+    return accounts.create_coach(db, team, body.email, body.name, body.password, body.role)
+
+
+@router.patch(
+    "/coaches/{coach_id}",
+    response_model=CoachOut,
+    tags=["coaches"],
+    summary="Change a coach's name, role, password or active flag (admin)",
+)
+def update_coach(
+    coach_id: int, body: CoachPatch, principal: Principal = Depends(admin), db: Session = Depends(get_db)
+) -> Coach:
+    coach = db.get(Coach, coach_id)
+    if coach is None or coach.team_id != principal.team_id:
+        raise not_found("coach")
+    if coach.id == principal.coach.id and (body.role not in (None, "admin") or body.active is False):
+        raise ApiError(409, "you cannot demote or deactivate yourself; ask another admin")
+    if body.name is not None:
+        coach.name = body.name
+    if body.role is not None:
+        coach.role = body.role
+    if body.active is not None:
+        coach.active = body.active
+    if body.password is not None:
+        coach.password_hash = accounts.hash_password(body.password)
+    return coach

@@ -1,0 +1,253 @@
+"""Jobs: create (validated per kind, 202), follow (JSON or server-sent events), cancel, retry."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from typing import Any
+
+from fastapi import APIRouter, Depends, Query, Request
+from fastapi.responses import FileResponse, JSONResponse, PlainTextResponse, StreamingResponse
+from pydantic import ValidationError
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from xcski.api.deps import Principal, current_principal, get_db, writer
+from xcski.api.errors import ApiError
+from xcski.api.schemas import JobIn, JobOut, Page, RetryIn
+from xcski.api.scoping import job_of, trial_of
+from xcski.jobs.queue import TERMINAL, request_cancel
+from xcski.jobs.registry import available_kinds, get_kind
+from xcski.store.db import get_sessionmaker
+from xcski.store.models import Job
+
+router = APIRouter(prefix="/api/v1", tags=["jobs"])
+
+
+def job_out(job: Job) -> JobOut:
+    return JobOut.model_validate(job).model_copy(update={"has_artifact": bool(job.result_artifact)})
+
+
+def _validation_message(exc: ValidationError) -> str:
+    parts = []
+    for err in exc.errors()[:5]:
+        loc = ".".join(str(p) for p in err.get("loc", ()))
+        parts.append(f"{loc}: {err.get('msg')}" if loc else str(err.get("msg")))
+    return "; ".join(parts)
+
+
+def _make_job(
+    db: Session,
+    principal: Principal,
+    kind_name: str,
+    params: dict[str, Any],
+    trial_ids: list[int],
+    retry_of: int | None = None,
+) -> Job:
+    kind = get_kind(kind_name)
+    if kind is None:
+        raise ApiError(422, f"unknown job kind '{kind_name}'; one of: {', '.join(available_kinds())}")
+    try:
+        clean = kind.validate_params(params)
+    except ValidationError as exc:
+        raise ApiError(422, f"invalid parameters for {kind_name}: {_validation_message(exc)}") from exc
+    trials = [trial_of(db, principal, int(t)) for t in trial_ids]
+    try:
+        kind.check_inputs([t.kind for t in trials])
+    except ValueError as exc:
+        raise ApiError(422, str(exc)) from exc
+    job = Job(
+        team_id=principal.team_id,
+        created_by=principal.coach.id,
+        kind=kind_name,
+        params=clean,
+        trial_ids=[t.id for t in trials],
+        status="queued",
+        stage="queued",
+        retry_of=retry_of,
+    )
+    db.add(job)
+    db.commit()  # the row exists before any work starts
+    return job
+
+
+def _wake(request: Request) -> None:
+    dispatcher = getattr(request.app.state, "dispatcher", None)
+    if dispatcher is not None:
+        dispatcher.wake()
+
+
+@router.get("/job-kinds", summary="Job kinds this server runs, with their parameter schemas and defaults")
+def job_kinds(principal: Principal = Depends(current_principal)) -> list[dict[str, Any]]:
+    return [
+        {
+            "kind": k.name,
+            "title": k.title,
+            "params_schema": k.params_schema(),
+            "defaults": k.validate_params({}),
+        }
+        for k in available_kinds().values()
+    ]
+
+
+@router.post("/jobs", status_code=202, response_model=JobOut, summary="Start an analysis job")
+def create_job(
+    body: JobIn, request: Request, principal: Principal = Depends(writer), db: Session = Depends(get_db)
+) -> JobOut:
+    job = _make_job(db, principal, body.kind, body.params, body.trial_ids)
+    _wake(request)
+    return job_out(job)
+
+
+@router.get("/jobs", response_model=Page[JobOut], summary="List jobs (filter by status, kind, recording)")
+def list_jobs(
+    status: str | None = None,
+    kind: str | None = None,
+    trial_id: int | None = None,
+    limit: int = Query(50, ge=1, le=500),
+    offset: int = Query(0, ge=0),
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db),
+) -> Page[JobOut]:
+    where = [Job.team_id == principal.team_id]
+    if status:
+        where.append(Job.status == status)
+    if kind:
+        where.append(Job.kind == kind)
+    rows = list(db.scalars(select(Job).where(*where).order_by(Job.id.desc())))
+    if trial_id is not None:
+        rows = [j for j in rows if trial_id in [int(t) for t in j.trial_ids or []]]
+    total = (
+        len(rows)
+        if trial_id is not None
+        else (db.scalar(select(func.count()).select_from(Job).where(*where)) or 0)
+    )
+    return Page(
+        items=[job_out(j) for j in rows[offset : offset + limit]], total=total, limit=limit, offset=offset
+    )
+
+
+@router.get("/jobs/{job_id}", response_model=JobOut, summary="Status, progress and result summary of a job")
+def get_job(
+    job_id: int, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+) -> JobOut:
+    return job_out(job_of(db, principal, job_id))
+
+
+@router.get(
+    "/jobs/{job_id}/log",
+    response_class=PlainTextResponse,
+    summary="The technical log of a job (for the scientist)",
+)
+def job_log(
+    job_id: int, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+) -> str:
+    return job_of(db, principal, job_id).log or ""
+
+
+@router.get(
+    "/jobs/{job_id}/events",
+    summary="Server-sent events: progress until the job ends",
+    response_class=StreamingResponse,
+)
+async def job_events(
+    job_id: int,
+    request: Request,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db),
+) -> StreamingResponse:
+    job_of(db, principal, job_id)
+    db.close()
+    url = request.app.state.settings.database_url
+
+    def snapshot() -> dict[str, Any] | None:
+        with get_sessionmaker(url)() as s:
+            job = s.get(Job, job_id)
+            return None if job is None else job_out(job).model_dump(mode="json")
+
+    async def stream():  # type: ignore[no-untyped-def]
+        last = None
+        idle = 0
+        while True:
+            if await request.is_disconnected():
+                return
+            state = await asyncio.to_thread(snapshot)
+            if state is None:
+                yield "event: gone\ndata: {}\n\n"
+                return
+            key = (state["status"], state["progress"], state["stage"])
+            if key != last:
+                last, idle = key, 0
+                yield f"event: progress\ndata: {json.dumps(state)}\n\n"
+            else:
+                idle += 1
+                if idle % 40 == 0:
+                    yield ": keep-alive\n\n"
+            if state["status"] in TERMINAL:
+                yield f"event: end\ndata: {json.dumps(state)}\n\n"
+                return
+            await asyncio.sleep(0.25)
+
+    return StreamingResponse(
+        stream(),
+        media_type="text/event-stream",
+        headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"},
+    )
+
+
+@router.post("/jobs/{job_id}/cancel", response_model=JobOut, summary="Cancel a queued or running job")
+def cancel_job(job_id: int, principal: Principal = Depends(writer), db: Session = Depends(get_db)) -> JobOut:
+    job = job_of(db, principal, job_id)
+    if job.status in TERMINAL:
+        raise ApiError(409, f"the job has already {job.status}")
+    request_cancel(db, job)
+    db.commit()
+    return job_out(job)
+
+
+@router.post(
+    "/jobs/{job_id}/retry",
+    status_code=202,
+    response_model=JobOut,
+    summary="Run a job again (same or edited parameters) as a new job linked to the old one",
+)
+def retry_job(
+    job_id: int,
+    request: Request,
+    body: RetryIn | None = None,
+    principal: Principal = Depends(writer),
+    db: Session = Depends(get_db),
+) -> JobOut:
+    old = job_of(db, principal, job_id)
+    if old.status not in TERMINAL:
+        raise ApiError(409, "the job is still running; cancel it first")
+    params = dict(old.params or {})
+    if body is not None and body.params:
+        params.update(body.params)
+    job = _make_job(db, principal, old.kind, params, [int(t) for t in old.trial_ids], retry_of=old.id)
+    _wake(request)
+    return job_out(job)
+
+
+@router.get("/jobs/{job_id}/artifact", summary="The job's result arrays as a NumPy .npz file")
+def job_artifact(
+    job_id: int,
+    request: Request,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db),
+) -> FileResponse:
+    job = job_of(db, principal, job_id)
+    if job.status != "succeeded" or not job.result_artifact:
+        raise ApiError(404, "this job has no result file (yet)")
+    path = request.app.state.settings.results_dir / job.result_artifact
+    return FileResponse(path, filename=f"job-{job.id}-{job.kind}.npz", media_type="application/octet-stream")
+
+
+@router.get("/jobs/{job_id}/result", summary="The job's result summary (JSON)")
+def job_result(
+    job_id: int, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+) -> JSONResponse:
+    job = job_of(db, principal, job_id)
+    if job.status != "succeeded":
+        raise ApiError(404, f"the job has no result: it is {job.status}")
+    return JSONResponse(job.result_summary or {})

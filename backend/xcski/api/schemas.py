@@ -1,0 +1,202 @@
+"""Request and response models of the REST API (stable JSON for team tools)."""
+
+from __future__ import annotations
+
+import datetime as dt
+from typing import Any, Generic, Literal, TypeVar
+
+from pydantic import BaseModel, ConfigDict, Field
+
+T = TypeVar("T")
+
+
+class Page(BaseModel, Generic[T]):
+    items: list[T]
+    total: int
+    limit: int
+    offset: int
+
+
+class Health(BaseModel):
+    status: Literal["ok"]
+    version: str
+    database: str
+    executor: str
+
+
+class LoginIn(BaseModel):
+    email: str = Field(..., max_length=320)
+    password: str = Field(..., max_length=1000)
+
+
+class CoachOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+    id: int
+    email: str
+    name: str
+    role: str
+    active: bool
+
+
+class TeamOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+    id: int
+    name: str
+
+
+class LoginOut(BaseModel):
+    token: str
+    token_type: Literal["bearer"] = "bearer"
+    expires_at: dt.datetime | None
+    coach: CoachOut
+    team: TeamOut
+
+
+class MeOut(BaseModel):
+    coach: CoachOut
+    team: TeamOut
+
+
+class CoachIn(BaseModel):
+    email: str = Field(..., pattern=r"^[^@\s]+@[^@\s]+\.[^@\s]+$", max_length=320)
+    name: str = Field(..., min_length=1, max_length=200)
+    password: str = Field(..., min_length=8, max_length=1000)
+    role: Literal["admin", "coach", "viewer"] = "coach"
+
+
+class CoachPatch(BaseModel):
+    name: str | None = Field(None, min_length=1, max_length=200)
+    role: Literal["admin", "coach", "viewer"] | None = None
+    active: bool | None = None
+    password: str | None = Field(None, min_length=8, max_length=1000)
+
+
+class TokenIn(BaseModel):
+    name: str = Field(..., min_length=1, max_length=200)
+    expires_days: int | None = Field(None, ge=1, le=3650)
+
+
+class TokenOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+    id: int
+    name: str
+    kind: str
+    prefix: str
+    created_at: dt.datetime
+    expires_at: dt.datetime | None
+    last_used_at: dt.datetime | None
+
+
+class TokenCreated(TokenOut):
+    token: str = Field(..., description="the secret; shown only once")
+
+
+class AthleteIn(BaseModel):
+    name: str = Field(..., min_length=1, max_length=200)
+    sex: Literal["female", "male", "other"] | None = None
+    birth_year: int | None = Field(None, ge=1900, le=2100)
+    height_m: float | None = Field(None, gt=0.5, lt=2.6, description="height in metres")
+    mass_kg: float | None = Field(None, gt=15, lt=250, description="body mass in kg")
+    notes: str = Field("", max_length=10_000)
+
+
+class AthletePatch(BaseModel):
+    name: str | None = Field(None, min_length=1, max_length=200)
+    sex: Literal["female", "male", "other"] | None = None
+    birth_year: int | None = Field(None, ge=1900, le=2100)
+    height_m: float | None = Field(None, gt=0.5, lt=2.6)
+    mass_kg: float | None = Field(None, gt=15, lt=250)
+    notes: str | None = Field(None, max_length=10_000)
+
+
+class AthleteOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+    id: int
+    name: str
+    sex: str | None
+    birth_year: int | None
+    height_m: float | None
+    mass_kg: float | None
+    notes: str
+    created_at: dt.datetime
+    last_session_date: dt.date | None = None
+    session_count: int = 0
+
+
+class SessionIn(BaseModel):
+    athlete_id: int
+    date: dt.date
+    place: str = Field("", max_length=200)
+    technique: str = Field("skating", max_length=50)
+    snow_temperature_c: float | None = Field(None, ge=-60, le=20)
+    air_temperature_c: float | None = Field(None, ge=-60, le=50)
+    notes: str = Field("", max_length=10_000)
+
+
+class SessionPatch(BaseModel):
+    date: dt.date | None = None
+    place: str | None = Field(None, max_length=200)
+    technique: str | None = Field(None, max_length=50)
+    snow_temperature_c: float | None = Field(None, ge=-60, le=20)
+    air_temperature_c: float | None = Field(None, ge=-60, le=50)
+    notes: str | None = Field(None, max_length=10_000)
+
+
+class SessionOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+    id: int
+    athlete_id: int
+    date: dt.date
+    place: str
+    technique: str
+    snow_temperature_c: float | None
+    air_temperature_c: float | None
+    notes: str
+    created_at: dt.datetime
+    trial_count: int = 0
+
+
+class TrialOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+    id: int
+    session_id: int
+    kind: str
+    original_name: str
+    sha256: str
+    size_bytes: int
+    meta: dict[str, Any]
+    label: str
+    created_at: dt.datetime
+
+
+class TrialPatch(BaseModel):
+    label: str = Field(..., max_length=200)
+
+
+class JobIn(BaseModel):
+    kind: str = Field(..., max_length=30)
+    params: dict[str, Any] = Field(default_factory=dict)
+    trial_ids: list[int] = Field(default_factory=list, max_length=500)
+
+
+class RetryIn(BaseModel):
+    params: dict[str, Any] | None = None
+
+
+class JobOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+    id: int
+    kind: str
+    params: dict[str, Any]
+    trial_ids: list[int]
+    status: str
+    progress: float
+    stage: str
+    error: str | None
+    attempts: int
+    retry_of: int | None
+    created_at: dt.datetime
+    started_at: dt.datetime | None
+    finished_at: dt.datetime | None
+    result_summary: dict[str, Any] | None
+    has_artifact: bool = False

@@ -1,0 +1,58 @@
+"""Team-scoped look-ups: another team's object is indistinguishable from a missing one (404)."""
+
+from __future__ import annotations
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from xcski.api.deps import Principal
+from xcski.api.errors import not_found
+from xcski.store.models import Athlete, Baseline, Job, TrainingSession, Trial
+
+
+def athlete_of(db: Session, principal: Principal, athlete_id: int) -> Athlete:
+    athlete = db.get(Athlete, athlete_id)
+    if athlete is None or athlete.team_id != principal.team_id:
+        raise not_found("athlete")
+    return athlete
+
+
+def session_of(db: Session, principal: Principal, session_id: int) -> TrainingSession:
+    row = db.execute(
+        select(TrainingSession)
+        .join(Athlete, Athlete.id == TrainingSession.athlete_id)
+        .where(TrainingSession.id == session_id, Athlete.team_id == principal.team_id)
+    ).scalar_one_or_none()
+    if row is None:
+        raise not_found("session")
+    return row
+
+
+def trial_of(db: Session, principal: Principal, trial_id: int) -> Trial:
+    row = db.execute(
+        select(Trial)
+        .join(TrainingSession, TrainingSession.id == Trial.session_id)
+        .join(Athlete, Athlete.id == TrainingSession.athlete_id)
+        .where(Trial.id == trial_id, Athlete.team_id == principal.team_id)
+    ).scalar_one_or_none()
+    if row is None:
+        raise not_found("recording")
+    return row
+
+
+def job_of(db: Session, principal: Principal, job_id: int) -> Job:
+    job = db.get(Job, job_id)
+    if job is None or job.team_id != principal.team_id:
+        raise not_found("job")
+    return job
+
+
+def baseline_of(db: Session, principal: Principal, baseline_id: int) -> Baseline:
+    row = db.execute(
+        select(Baseline)
+        .join(Athlete, Athlete.id == Baseline.athlete_id)
+        .where(Baseline.id == baseline_id, Athlete.team_id == principal.team_id)
+    ).scalar_one_or_none()
+    if row is None:
+        raise not_found("baseline")
+    return row

@@ -1,0 +1,162 @@
+"""`xcski serve | migrate | create-coach | selftest`."""
+
+from __future__ import annotations
+
+import argparse
+import getpass
+import json
+import logging
+import os
+import sys
+import time
+
+from xcski.settings import load_settings
+
+
+def _setup_logging() -> None:
+    logging.basicConfig(
+        level=os.environ.get("XCSKI_LOG_LEVEL", "INFO"),
+        format="%(asctime)s %(levelname)s %(name)s %(message)s",
+        stream=sys.stderr,
+    )
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from xcski.api.app import create_app
+    from xcski.store.bootstrap import ensure_database, ensure_first_admin
+
+    _setup_logging()
+    settings = load_settings()
+    ensure_database(settings)
+    admin = ensure_first_admin(settings)
+    if admin is not None:
+        if admin.password:
+            print(
+                f"first admin: {admin.email} / {admin.password}  (shown once; change it in the app)",
+                flush=True,
+            )
+        else:
+            print(f"first admin: {admin.email} (password from XCSKI_ADMIN_PASSWORD)", flush=True)
+    if args.demo_if_empty:
+        from xcski.commands.demo import load_demo_if_empty
+
+        load_demo_if_empty(settings)
+    host = args.host or settings.host
+    port = args.port or settings.port
+    print(f"XC Ski Lab on http://{host}:{port}  (API docs: http://{host}:{port}/docs)", flush=True)
+    uvicorn.run(create_app(settings), host=host, port=port, log_level="warning", access_log=False)
+    return 0
+
+
+def cmd_migrate(args: argparse.Namespace) -> int:
+    from xcski.store import migrate
+
+    settings = load_settings()
+    settings.ensure_dirs()
+    if args.downgrade:
+        migrate.downgrade(settings.database_url, args.downgrade)
+    else:
+        migrate.upgrade(settings.database_url, args.revision)
+    print(f"database at revision {migrate.current_revision(settings.database_url)}")
+    return 0
+
+
+def cmd_create_coach(args: argparse.Namespace) -> int:
+    from sqlalchemy import select
+
+    from xcski.store import accounts
+    from xcski.store.bootstrap import ensure_database
+    from xcski.store.db import session_scope
+    from xcski.store.models import Team
+
+    settings = load_settings()
+    ensure_database(settings)
+    password = args.password or os.environ.get("XCSKI_NEW_PASSWORD") or getpass.getpass("password: ")
+    with session_scope(settings.database_url) as db:
+        team = db.scalar(select(Team).where(Team.name == args.team))
+        if team is None:
+            team = accounts.create_team(db, args.team)
+        try:
+            coach = accounts.create_coach(db, team, args.email, args.name or args.email, password, args.role)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        print(f"created {coach.role} {coach.email} in team {team.name!r}")
+    return 0
+
+
+def cmd_selftest(args: argparse.Namespace) -> int:
+    """Run a `selftest` job through the real queue and executor, without the web server."""
+    from sqlalchemy import select
+
+    from xcski.jobs.dispatcher import Dispatcher
+    from xcski.jobs.executors import make_executor
+    from xcski.store.bootstrap import ensure_database, ensure_first_admin
+    from xcski.store.db import session_scope
+    from xcski.store.models import Job, Team
+
+    settings = load_settings()
+    ensure_database(settings)
+    ensure_first_admin(settings)
+    with session_scope(settings.database_url) as db:
+        team = db.scalar(select(Team).order_by(Team.id))
+        assert team is not None
+        job = Job(
+            team_id=team.id,
+            kind="selftest",
+            params={"steps": args.steps, "seconds": args.seconds},
+            trial_ids=[],
+        )
+        db.add(job)
+        db.flush()
+        job_id = job.id
+    dispatcher = Dispatcher(settings, lambda: make_executor(settings))
+    dispatcher.start()
+    try:
+        deadline = time.monotonic() + 120 + args.seconds
+        while time.monotonic() < deadline:
+            with session_scope(settings.database_url) as db:
+                job = db.get(Job, job_id)
+                assert job is not None
+                print(f"\r{job.status:10s} {job.progress * 100:5.1f}%  {job.stage:40s}", end="", flush=True)
+                if job.status in ("succeeded", "failed", "cancelled"):
+                    print()
+                    print(
+                        json.dumps(
+                            {"status": job.status, "error": job.error, "result": job.result_summary}, indent=2
+                        )
+                    )
+                    return 0 if job.status == "succeeded" else 1
+            time.sleep(0.2)
+        print("\nselftest timed out", file=sys.stderr)
+        return 1
+    finally:
+        dispatcher.stop()
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = subparsers.add_parser("serve", help="serve the API and dashboard (migrates first)")
+    p.add_argument("--host", default=None, help="address (default XCSKI_HOST or 127.0.0.1)")
+    p.add_argument("--port", type=int, default=None, help="port (default XCSKI_PORT or 8000)")
+    p.add_argument("--demo-if-empty", action="store_true", help="load the demo data into an empty database")
+    p.set_defaults(func=cmd_serve)
+
+    p = subparsers.add_parser("migrate", help="apply database migrations (Alembic)")
+    p.add_argument("--revision", default="head")
+    p.add_argument("--downgrade", default=None, metavar="REV", help="downgrade to REV (e.g. -1)")
+    p.set_defaults(func=cmd_migrate)
+
+    p = subparsers.add_parser("create-coach", help="create a coach account")
+    p.add_argument("email")
+    p.add_argument("--name", default=None)
+    p.add_argument("--team", default="My team")
+    p.add_argument("--role", default="coach", choices=["admin", "coach", "viewer"])
+    p.add_argument("--password", default=None, help="else XCSKI_NEW_PASSWORD or a prompt")
+    p.set_defaults(func=cmd_create_coach)
+
+    p = subparsers.add_parser("selftest", help="run a self-test job through the queue")
+    p.add_argument("--steps", type=int, default=10)
+    p.add_argument("--seconds", type=float, default=1.0)
+    p.set_defaults(func=cmd_selftest)

@@ -1,0 +1,98 @@
+"""The job table is the queue: claim, re-queue and finish jobs with conditional updates.
+
+Claiming selects the oldest queued job ``FOR UPDATE SKIP LOCKED`` (PostgreSQL: two dispatchers never
+wait for or take the same row) and flips its status with ``UPDATE ... WHERE status='queued'`` — on
+SQLite that update is one write transaction, so a second dispatcher sees rowcount 0 and moves on.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import socket
+
+from sqlalchemy import select, update
+from sqlalchemy.orm import Session
+
+from xcski.store.models import Job, utcnow
+
+MAX_ATTEMPTS = 3
+TERMINAL = ("succeeded", "failed", "cancelled")
+STALE_HEARTBEAT_S = 90.0
+
+
+def worker_name() -> str:
+    import os
+
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def claim_next(db: Session, worker: str) -> int | None:
+    for _ in range(5):
+        job_id = db.scalar(
+            select(Job.id)
+            .where(Job.status == "queued")
+            .order_by(Job.id)
+            .limit(1)
+            .with_for_update(skip_locked=True)
+        )
+        if job_id is None:
+            db.commit()
+            return None
+        now = utcnow()
+        result = db.execute(
+            update(Job)
+            .where(Job.id == job_id, Job.status == "queued")
+            .values(
+                status="running",
+                attempts=Job.attempts + 1,
+                worker=worker,
+                started_at=now,
+                heartbeat_at=now,
+                stage="waiting for a worker",
+                progress=0.0,
+            )
+        )
+        db.commit()
+        if result.rowcount == 1:  # type: ignore[attr-defined]
+            return job_id
+    return None
+
+
+def requeue_or_fail(db: Session, job_id: int, reason: str) -> str:
+    """A job whose worker died: back to the queue, or failed after MAX_ATTEMPTS."""
+    job = db.get(Job, job_id)
+    if job is None or job.status != "running":
+        return job.status if job else "missing"
+    if job.cancel_requested:
+        job.status, job.stage, job.finished_at = "cancelled", "cancelled", utcnow()
+    elif job.attempts >= MAX_ATTEMPTS:
+        job.status, job.finished_at = "failed", utcnow()
+        job.error = (
+            f"The analysis stopped {job.attempts} times without finishing ({reason}). "
+            "Try again later or with a shorter recording."
+        )
+        job.log = (job.log or "") + f"\ngave up after {job.attempts} attempts: {reason}"
+    else:
+        job.status, job.stage, job.worker = "queued", f"re-queued ({reason})", None
+        job.log = (job.log or "") + f"\nre-queued after attempt {job.attempts}: {reason}"
+    db.commit()
+    return job.status
+
+
+def requeue_stale(db: Session, older_than_s: float | None = None) -> list[int]:
+    """Jobs left `running` by a dead process (all of them at start-up, or silent heartbeats)."""
+    q = select(Job.id).where(Job.status == "running")
+    if older_than_s is not None:
+        q = q.where(Job.heartbeat_at < utcnow() - dt.timedelta(seconds=older_than_s))
+    ids = list(db.scalars(q))
+    for job_id in ids:
+        requeue_or_fail(db, job_id, "the worker process stopped")
+    return ids
+
+
+def request_cancel(db: Session, job: Job) -> None:
+    if job.status == "queued":
+        job.status, job.stage, job.finished_at = "cancelled", "cancelled before it started", utcnow()
+    elif job.status == "running":
+        job.cancel_requested = True
+        job.stage = "cancelling"

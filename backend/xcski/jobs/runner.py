@@ -1,0 +1,172 @@
+"""`run_job(job_id, ...)`: the plain function every executor (process pool, Dask worker) runs.
+
+It reads its inputs from the database, reports progress to it, and writes the result atomically: the
+artifact file first (temp + rename), then one transaction that stores the summary, any result rows and
+the `succeeded` status. A process that dies half-way leaves the row `running`, which the dispatcher
+re-queues.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import traceback
+from pathlib import Path
+
+from sqlalchemy import select
+
+from xcski.jobs.context import JobCancelled, JobContext, JobError, TrialInput
+from xcski.jobs.registry import get_kind
+from xcski.store.db import get_sessionmaker, session_scope
+from xcski.store.files import write_npz_atomic
+from xcski.store.models import Athlete, Job, TrainingSession, Trial, utcnow
+
+PROGRESS_MIN_INTERVAL_S = 0.2
+HEARTBEAT_S = 5.0
+
+
+def _load_context(database_url: str, data_dir: Path, job_id: int, reporter) -> JobContext:  # type: ignore[no-untyped-def]
+    with session_scope(database_url) as db:
+        job = db.get(Job, job_id)
+        if job is None:
+            raise LookupError(f"job {job_id} does not exist")
+        trials: list[TrialInput] = []
+        for trial_id in job.trial_ids:
+            row = db.execute(
+                select(Trial, TrainingSession, Athlete)
+                .join(TrainingSession, TrainingSession.id == Trial.session_id)
+                .join(Athlete, Athlete.id == TrainingSession.athlete_id)
+                .where(Trial.id == int(trial_id), Athlete.team_id == job.team_id)
+            ).first()
+            if row is None:
+                raise JobError(f"recording {trial_id} was deleted before the analysis started")
+            trial, session, athlete = row
+            trials.append(
+                TrialInput(
+                    id=trial.id,
+                    kind=trial.kind,
+                    original_name=trial.original_name,
+                    path=data_dir / "uploads" / trial.storage_key,
+                    meta=dict(trial.meta or {}),
+                    session_id=session.id,
+                    session_date=session.date.isoformat(),
+                    athlete_id=athlete.id,
+                )
+            )
+        return JobContext(
+            job_id=job.id,
+            team_id=job.team_id,
+            params=dict(job.params or {}),
+            trials=trials,
+            report=reporter,
+            data_dir=data_dir,
+        )
+
+
+class _Reporter:
+    """Writes progress to the job row (throttled) and turns a cancel request into JobCancelled."""
+
+    def __init__(self, database_url: str, job_id: int) -> None:
+        self.database_url, self.job_id = database_url, job_id
+        self._last = 0.0
+        self._last_stage = ""
+
+    def __call__(self, fraction: float, stage: str) -> None:
+        now = time.monotonic()
+        if stage == self._last_stage and now - self._last < PROGRESS_MIN_INTERVAL_S and fraction < 1.0:
+            return
+        self._last, self._last_stage = now, stage
+        with session_scope(self.database_url) as db:
+            job = db.get(Job, self.job_id)
+            if job is None:
+                raise JobCancelled()
+            if job.cancel_requested:
+                raise JobCancelled()
+            job.progress, job.stage, job.heartbeat_at = fraction, stage[:200], utcnow()
+
+
+def _heartbeat(database_url: str, job_id: int, stop: threading.Event) -> None:
+    while not stop.wait(HEARTBEAT_S):
+        try:
+            with session_scope(database_url) as db:
+                job = db.get(Job, job_id)
+                if job is None or job.status != "running":
+                    return
+                job.heartbeat_at = utcnow()
+        except Exception:  # noqa: BLE001 - a missed heartbeat is retried at the next tick
+            continue
+
+
+def run_job(job_id: int, database_url: str, data_dir: str) -> str:
+    """Run one claimed job to its end; returns the final status."""
+    data_path = Path(data_dir)
+    with session_scope(database_url) as db:
+        job = db.get(Job, job_id)
+        if job is None or job.status != "running":
+            return job.status if job else "missing"
+        if job.cancel_requested:
+            job.status, job.stage, job.finished_at = "cancelled", "cancelled", utcnow()
+            return "cancelled"
+        job.stage = "starting"
+        kind_name = job.kind
+    stop = threading.Event()
+    beat = threading.Thread(target=_heartbeat, args=(database_url, job_id, stop), daemon=True)
+    beat.start()
+    reporter = _Reporter(database_url, job_id)
+    ctx: JobContext | None = None
+    try:
+        kind = get_kind(kind_name)
+        if kind is None:
+            raise JobError(f"this server cannot run '{kind_name}' analyses")
+        ctx = _load_context(database_url, data_path, job_id, reporter)
+        output = kind.module().run(ctx)
+        artifact = None
+        if output.arrays:
+            artifact = f"{job_id}.npz"
+            write_npz_atomic(data_path / "results" / artifact, output.arrays)
+        session = get_sessionmaker(database_url)()
+        try:
+            job = session.get(Job, job_id)
+            assert job is not None
+            if job.cancel_requested:
+                raise JobCancelled()
+            if output.store is not None:
+                output.store(session, job_id)
+            job.status, job.progress, job.stage = "succeeded", 1.0, "done"
+            job.result_summary, job.result_artifact = output.summary, artifact
+            job.finished_at = utcnow()
+            job.log = (job.log or "") + "".join(f"\n{line}" for line in ctx.log_lines)
+            session.commit()
+        except BaseException:
+            session.rollback()
+            raise
+        finally:
+            session.close()
+        return "succeeded"
+    except JobCancelled:
+        _finish(database_url, job_id, "cancelled", None, "", ctx)
+        return "cancelled"
+    except JobError as exc:
+        _finish(database_url, job_id, "failed", exc.message, exc.detail, ctx)
+        return "failed"
+    except Exception as exc:  # noqa: BLE001 - any engine error becomes a failed job, never a dead worker
+        stage = reporter._last_stage or "start-up"
+        message = f"The analysis failed while '{stage}': {exc}"
+        _finish(database_url, job_id, "failed", message, traceback.format_exc(), ctx)
+        return "failed"
+    finally:
+        stop.set()
+
+
+def _finish(
+    database_url: str, job_id: int, status: str, error: str | None, detail: str, ctx: JobContext | None
+) -> None:
+    with session_scope(database_url) as db:
+        job = db.get(Job, job_id)
+        if job is None:
+            return
+        job.status, job.finished_at = status, utcnow()
+        job.stage = "cancelled" if status == "cancelled" else job.stage
+        job.error = error
+        lines = (ctx.log_lines if ctx else []) + ([detail] if detail else [])
+        job.log = (job.log or "") + "".join(f"\n{line}" for line in lines)

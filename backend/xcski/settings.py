@@ -1,0 +1,70 @@
+"""Configuration from environment variables (documented in README.md, "Configuration")."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class Settings:
+    data_dir: Path
+    database_url: str
+    host: str
+    port: int
+    max_upload_mb: int
+    workers: int
+    dask_scheduler: str | None
+    session_hours: float
+    login_max_failures: int
+    login_window_s: float
+
+    @property
+    def uploads_dir(self) -> Path:
+        return self.data_dir / "uploads"
+
+    @property
+    def results_dir(self) -> Path:
+        return self.data_dir / "results"
+
+    @property
+    def tmp_dir(self) -> Path:
+        return self.data_dir / "tmp"
+
+    @property
+    def max_upload_bytes(self) -> int:
+        return self.max_upload_mb * 1024 * 1024
+
+    def ensure_dirs(self) -> None:
+        for d in (self.data_dir, self.uploads_dir, self.results_dir, self.tmp_dir):
+            d.mkdir(parents=True, exist_ok=True)
+
+
+def _int(name: str, default: int) -> int:
+    raw = os.environ.get(name)
+    if raw is None or raw == "":
+        return default
+    try:
+        return int(raw)
+    except ValueError as exc:
+        raise SystemExit(f"{name}={raw!r} is not an integer") from exc
+
+
+def load_settings() -> Settings:
+    data_dir = Path(os.environ.get("XCSKI_DATA_DIR") or "./data").resolve()
+    url = os.environ.get("XCSKI_DATABASE_URL") or f"sqlite:///{data_dir / 'xcski.db'}"
+    # One core stays free for the web server itself (issue 2: workers = cores − 1, at least 1).
+    default_workers = max(1, (os.cpu_count() or 2) - 1)
+    return Settings(
+        data_dir=data_dir,
+        database_url=url,
+        host=os.environ.get("XCSKI_HOST") or "127.0.0.1",
+        port=_int("XCSKI_PORT", 8000),
+        max_upload_mb=_int("XCSKI_MAX_UPLOAD_MB", 512),
+        workers=_int("XCSKI_WORKERS", default_workers),
+        dask_scheduler=os.environ.get("XCSKI_DASK_SCHEDULER") or None,
+        session_hours=float(os.environ.get("XCSKI_SESSION_HOURS") or 12),
+        login_max_failures=_int("XCSKI_LOGIN_MAX_FAILURES", 5),
+        login_window_s=float(os.environ.get("XCSKI_LOGIN_WINDOW_S") or 300),
+    )
