@@ -1,0 +1,65 @@
+# XC Ski Lab — the two set-up commands are `make run` and `make test` (see README.md).
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+PIP := $(VENV)/bin/pip
+EXTRAS_RUN := scale
+EXTRAS_TEST := test,scale
+
+.PHONY: run test lint bench bench-full fuzz install install-test clean-data help
+
+help:
+	@echo "make run        install into .venv, migrate, load the demo, serve http://127.0.0.1:8000"
+	@echo "make test       install test dependencies (Chromium, PostgreSQL via apt when missing), run all tests"
+	@echo "make lint       ruff"
+	@echo "make bench      benchmarks against peer libraries (--quick); make bench-full for full sizes"
+	@echo "make fuzz       long fuzzing of the importers"
+
+$(VENV)/bin/python:
+	$(PYTHON) -m venv $(VENV)
+	$(PIP) install --quiet --upgrade pip
+
+# Re-install whenever the pinned dependencies change.
+$(VENV)/.run-installed: backend/pyproject.toml | $(VENV)/bin/python
+	$(PIP) install --quiet -e "backend[$(EXTRAS_RUN)]" --config-settings editable_mode=compat
+	touch $@
+
+$(VENV)/.test-installed: backend/pyproject.toml | $(VENV)/bin/python
+	$(PIP) install --quiet -e "backend[$(EXTRAS_TEST)]" --config-settings editable_mode=compat
+	touch $@
+
+$(VENV)/.bench-installed: backend/pyproject.toml | $(VENV)/bin/python
+	$(PIP) install --quiet -e "backend[$(EXTRAS_TEST),bench]" --config-settings editable_mode=compat
+	touch $@
+
+install: $(VENV)/.run-installed
+install-test: $(VENV)/.test-installed
+
+run: $(VENV)/.run-installed
+	$(VENV)/bin/xcski serve --demo-if-empty
+
+test: $(VENV)/.test-installed
+	bash scripts/test-system-deps.sh
+	$(VENV)/bin/pytest
+
+lint: $(VENV)/.test-installed
+	$(VENV)/bin/ruff check --config backend/pyproject.toml backend tests benchmarks
+
+bench: $(VENV)/.bench-installed
+	@mkdir -p benchmarks/results
+	@set -e; for b in benchmarks/*_bench.py benchmarks/api_load.py; do \
+	  [ -f "$$b" ] || continue; echo "== $$b"; \
+	  $(PY) "$$b" --quick --json "benchmarks/results/$$(basename $$b .py).json"; done
+
+bench-full: $(VENV)/.bench-installed
+	@mkdir -p benchmarks/results
+	@set -e; for b in benchmarks/*_bench.py benchmarks/api_load.py; do \
+	  [ -f "$$b" ] || continue; echo "== $$b"; \
+	  $(PY) "$$b" --json "benchmarks/results/$$(basename $$b .py).json"; done
+
+fuzz: $(VENV)/.test-installed
+	XCSKI_FUZZ_SECONDS=$${XCSKI_FUZZ_SECONDS:-600} $(VENV)/bin/pytest -m fuzz tests/io -q
+
+clean-data:
+	rm -rf data
