@@ -1,5 +1,51 @@
-"""Dynamic time warping, pre-processing, technique baselines and statistics (thesis ch. 4)."""
+"""Dynamic time warping, pre-processing, technique baselines and statistics (thesis ch. 4).
 
+Pure numerics (numpy/scipy/numba): arrays in, frozen dataclasses of arrays out.
+"""
+
+from .baseline import (
+    FEATURES,
+    Baseline,
+    Comparison,
+    Evolution,
+    build_baseline,
+    compare_to_baseline,
+    cycle_features,
+    dba,
+    evolution,
+)
 from .core import METRICS, STEP_PATTERNS, DTWResult, as_series, dtw, dtw_many
+from .preprocess import (
+    OffsetCorrection,
+    events_from_times,
+    find_cycle_events,
+    lowpass,
+    map_axes,
+    offset_correction,
+    resample,
+    split_cycles,
+    standing_value,
+    trim_standstill,
+)
+from .stats import (
+    Anova,
+    BlandAltman,
+    MeanSD,
+    SystemComparison,
+    anova_table,
+    bland_altman,
+    compare_systems,
+    group_mean_sd,
+    mean_sd,
+    one_way_anova,
+)
 
-__all__ = ["METRICS", "STEP_PATTERNS", "DTWResult", "as_series", "dtw", "dtw_many"]
+__all__ = [
+    "FEATURES", "METRICS", "STEP_PATTERNS",
+    "Anova", "Baseline", "BlandAltman", "Comparison", "DTWResult", "Evolution", "MeanSD", "OffsetCorrection",
+    "SystemComparison",
+    "anova_table", "as_series", "bland_altman", "build_baseline", "compare_systems", "compare_to_baseline",
+    "cycle_features", "dba", "dtw", "dtw_many", "events_from_times", "evolution", "find_cycle_events",
+    "group_mean_sd", "lowpass", "map_axes", "mean_sd", "offset_correction", "one_way_anova", "resample",
+    "split_cycles", "standing_value", "trim_standstill",
+]

@@ -1,0 +1,500 @@
+"""Technique baselines and their evolution (thesis ch. 4: "DTW ... proposed to create baselines to evaluate
+the evolution of the athlete's technique").
+
+Template choice — DTW barycenter averaging (DBA; Petitjean, Ketterlin & Gançarski 2011, *Pattern
+Recognition* 44:678).  A plain sample-wise mean of cycles with different timing smears the peaks (the
+knee's swing peak moves by several % of the cycle between strides) and shrinks the range of motion; DBA
+aligns every member to the current template with the *same* DTW that will later compare trials, replaces
+each template sample by the barycentre of the member samples aligned to it, and repeats.  The barycentre
+is the one that minimises the local cost used by the alignment, so the total DTW cost of the members can
+only decrease from iteration to iteration (fixed paths: the update minimises it; then re-aligning can only
+lower it further):
+
+* ``sqeuclidean``: weighted mean (Petitjean's original update);
+* ``manhattan`` (default, thesis §4.6) and ``euclidean`` (the same cost in 1-D): weighted median (the
+  L1 minimiser; the lower weighted median is taken when two values tie).
+
+For symmetric2 a cell reached by a diagonal step counts twice (its weight in the recurrence).  The start
+template is the medoid (member with the smallest summed DTW distance to the others), so the template has
+a real cycle's length and shape; iterations stop when the cost no longer decreases by more than ``tol``.
+
+Envelope — every member is aligned to the final template and, per template sample, the member samples
+mapped to it are averaged (a warped member on the template's time axis); mean ± SD (ddof = 1) across
+members is the baseline's spread.  Features per cycle: peak value (maximum or minimum, see ``peak``) and
+its relative timing (fraction of the cycle), range of motion, cycle time.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .core import DTWResult, dtw, dtw_many
+
+__all__ = [
+    "FEATURES",
+    "Baseline",
+    "Comparison",
+    "Evolution",
+    "build_baseline",
+    "compare_to_baseline",
+    "cycle_features",
+    "dba",
+    "evolution",
+]
+
+FloatArray = NDArray[np.float64]
+Progress = Callable[[float, str], None]
+FEATURES: tuple[str, ...] = ("peak", "peak_timing", "range_of_motion", "cycle_time")
+
+
+def _cycle(name: str, c: ArrayLike) -> FloatArray:
+    a = np.asarray(c, dtype=np.float64)
+    if a.ndim == 2 and a.shape[1] == 1:
+        a = a[:, 0]
+    if a.ndim != 1:
+        raise ValueError(f"{name}: a baseline is built from one signal; expected a 1-D cycle, "
+                         f"got shape {a.shape}")
+    if a.size < 2:
+        raise ValueError(f"{name}: a cycle needs at least 2 samples, got {a.size}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name}: non-finite value at sample {int(np.argmax(~np.isfinite(a)))}")
+    return a
+
+
+def _window(n: int, m: int, fraction: float | None) -> int | None:
+    # A band relative to the longer cycle, widened to |N - M| so that a closed alignment exists.
+    if fraction is None:
+        return None
+    return max(abs(n - m), int(math.ceil(fraction * max(n, m))))
+
+
+def cycle_features(cycles: Sequence[ArrayLike], fs: float, peak: Literal["max", "min"] = "max"
+                   ) -> dict[str, FloatArray]:
+    """Key features per cycle.
+
+    ``peak`` — maximum (``"max"``, e.g. Plug-in Gait knee flexion, positive in flexion) or minimum
+    (``"min"``, e.g. the included knee angle of §4.3, 180° when extended) value; ``peak_timing`` — its
+    position as a fraction of the cycle (sample index / length, cycles being half-open ``[start, next)``);
+    ``range_of_motion`` — max − min; ``cycle_time`` — length / fs (s).
+    """
+    if peak not in ("max", "min"):
+        raise ValueError(f"peak must be 'max' or 'min', got {peak!r}")
+    if not (np.isfinite(fs) and fs > 0):
+        raise ValueError(f"fs must be a positive finite number, got {fs!r}")
+    cs = [_cycle(f"cycles[{k}]", c) for k, c in enumerate(cycles)]
+    idx = np.array([int(np.argmax(c) if peak == "max" else np.argmin(c)) for c in cs], dtype=np.int64)
+    return {
+        "peak": np.array([c[i] for c, i in zip(cs, idx, strict=True)], dtype=np.float64),
+        "peak_timing": np.array([i / c.size for c, i in zip(cs, idx, strict=True)], dtype=np.float64),
+        "range_of_motion": np.array([np.ptp(c) for c in cs], dtype=np.float64),
+        "cycle_time": np.array([c.size / fs for c in cs], dtype=np.float64),
+    }
+
+
+def _step_weights(path: NDArray[np.int64], step_pattern: str) -> FloatArray:
+    w = np.ones(len(path))
+    if step_pattern == "symmetric2" and len(path) > 1:
+        d = np.diff(path, axis=0)
+        w[1:][(d[:, 0] == 1) & (d[:, 1] == 1)] = 2.0
+    return w
+
+
+def _aligned_on_template(path: NDArray[np.int64], values: FloatArray, length: int) -> FloatArray:
+    """Member on the template's axis: mean of the member samples aligned to each template sample."""
+    s = np.bincount(path[:, 0], weights=values[path[:, 1]], minlength=length)
+    c = np.bincount(path[:, 0], minlength=length)
+    return s / c
+
+
+def _weighted_median_by_group(groups: NDArray[np.int64], values: FloatArray, weights: FloatArray,
+                              n_groups: int) -> FloatArray:
+    order = np.lexsort((values, groups))
+    g, v, w = groups[order], values[order], weights[order]
+    cw = np.cumsum(w)
+    totals = np.bincount(g, weights=w, minlength=n_groups)
+    before = np.concatenate(([0.0], np.cumsum(totals)[:-1]))
+    # First element of each group whose cumulative weight reaches half of the group's weight.
+    target = before + 0.5 * totals
+    pos = np.searchsorted(cw, target - 1e-12 * np.maximum(1.0, np.abs(target)), side="left")
+    return v[np.minimum(pos, len(v) - 1)]
+
+
+def _dba_update(template_len: int, results: Sequence[DTWResult], members: Sequence[FloatArray],
+                metric: str, step_pattern: str) -> FloatArray:
+    gi = np.concatenate([r.index1 for r in results])
+    vals = np.concatenate([m[r.index2] for r, m in zip(results, members, strict=True)])
+    wts = np.concatenate([_step_weights(r.path, step_pattern) for r in results])  # type: ignore[arg-type]
+    if metric == "sqeuclidean":
+        return np.bincount(gi, weights=wts * vals, minlength=template_len) / np.bincount(
+            gi, weights=wts, minlength=template_len)
+    return _weighted_median_by_group(gi, vals, wts, template_len)
+
+
+def _align_all(template: FloatArray, members: Sequence[FloatArray], metric: str, step_pattern: str,
+               window_fraction: float | None) -> list[DTWResult]:
+    if window_fraction is None:
+        return dtw_many(template, members, metric=metric, step_pattern=step_pattern)
+    # Windows differ per member length, so submit individually (still one thread per core via dtw_many
+    # when there is no window).
+    return [dtw(template, m, metric=metric, step_pattern=step_pattern,
+                window=_window(template.size, m.size, window_fraction)) for m in members]
+
+
+def dba(
+    cycles: Sequence[ArrayLike],
+    *,
+    metric: str = "manhattan",
+    step_pattern: str = "symmetric1",
+    window_fraction: float | None = None,
+    max_iter: int = 20,
+    tol: float = 1e-9,
+    init: ArrayLike | None = None,
+    progress: Progress | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """DTW barycenter averaging (see the module docstring).  Returns ``(template, cost_history)`` where
+    ``cost_history[k]`` is the summed DTW distance of the members to the template after ``k`` updates
+    (non-increasing)."""
+    members = [_cycle(f"cycles[{k}]", c) for k, c in enumerate(cycles)]
+    if not members:
+        raise ValueError("dba: no cycles given")
+    if init is None:
+        k = len(members)
+        dmat = np.zeros((k, k))
+        for a in range(k):
+            for b in range(a + 1, k):
+                w = _window(members[a].size, members[b].size, window_fraction)
+                dmat[a, b] = dmat[b, a] = dtw(members[a], members[b], metric=metric,
+                                              step_pattern=step_pattern, window=w, return_path=False).distance
+        template = members[int(np.argmin(dmat.sum(axis=1)))].copy()
+    else:
+        template = _cycle("init", init).copy()
+    results = _align_all(template, members, metric, step_pattern, window_fraction)
+    history = [float(sum(r.distance for r in results))]
+    for it in range(max_iter):
+        candidate = _dba_update(template.size, results, members, metric, step_pattern)
+        cand_results = _align_all(candidate, members, metric, step_pattern, window_fraction)
+        cost = float(sum(r.distance for r in cand_results))
+        if progress is not None:
+            progress((it + 1) / max_iter, "dba")
+        if cost > history[-1] - tol * max(1.0, abs(history[-1])):
+            if cost <= history[-1]:
+                template, results = candidate, cand_results
+                history.append(cost)
+            break
+        template, results = candidate, cand_results
+        history.append(cost)
+    return template, np.asarray(history)
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return [_jsonable(x) for x in v.tolist()] if v.dtype.kind == "f" else v.tolist()
+    if isinstance(v, float | np.floating):
+        f = float(v)
+        return f if math.isfinite(f) else None
+    if isinstance(v, list):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _jsonable(x) for k, x in v.items()}
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
+
+
+def _floats(v: Any) -> FloatArray:
+    return np.array([np.nan if x is None else x for x in v] if np.ndim(v) == 1 else
+                    [[np.nan if y is None else y for y in row] for row in v], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class Baseline:
+    """An athlete's reference for one signal: DBA template, envelope and member features."""
+
+    template: FloatArray
+    envelope_mean: FloatArray
+    envelope_sd: FloatArray
+    members_aligned: FloatArray  # members × template length
+    member_distances: FloatArray
+    member_features: dict[str, FloatArray]
+    fs: float
+    metric: str
+    step_pattern: str
+    window_fraction: float | None
+    peak: str
+    dba_cost: FloatArray
+    member_ids: list[str] = field(default_factory=list)
+    signal: str = ""
+    unit: str = ""
+
+    @property
+    def n_members(self) -> int:
+        return int(self.members_aligned.shape[0])
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable (NaN → null); inverse of :meth:`from_dict`."""
+        return _jsonable({
+            "kind": "xcski.dtw.Baseline", "version": 1,
+            "template": self.template, "envelope_mean": self.envelope_mean, "envelope_sd": self.envelope_sd,
+            "members_aligned": self.members_aligned, "member_distances": self.member_distances,
+            "member_features": {k: v for k, v in self.member_features.items()},
+            "fs": self.fs, "metric": self.metric, "step_pattern": self.step_pattern,
+            "window_fraction": self.window_fraction, "peak": self.peak, "dba_cost": self.dba_cost,
+            "member_ids": list(self.member_ids), "signal": self.signal, "unit": self.unit,
+        })
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Baseline:
+        if d.get("kind") != "xcski.dtw.Baseline":
+            raise ValueError(f"not a serialised Baseline (kind={d.get('kind')!r})")
+        try:
+            return cls(
+                template=_floats(d["template"]), envelope_mean=_floats(d["envelope_mean"]),
+                envelope_sd=_floats(d["envelope_sd"]), members_aligned=_floats(d["members_aligned"]),
+                member_distances=_floats(d["member_distances"]),
+                member_features={k: _floats(v) for k, v in d["member_features"].items()},
+                fs=float(d["fs"]), metric=str(d["metric"]), step_pattern=str(d["step_pattern"]),
+                window_fraction=None if d["window_fraction"] is None else float(d["window_fraction"]),
+                peak=str(d["peak"]), dba_cost=_floats(d["dba_cost"]),
+                member_ids=[str(x) for x in d.get("member_ids", [])], signal=str(d.get("signal", "")),
+                unit=str(d.get("unit", "")),
+            )
+        except KeyError as exc:
+            raise ValueError(f"serialised Baseline lacks the field {exc.args[0]!r}") from None
+
+
+def build_baseline(
+    cycles: Sequence[ArrayLike],
+    fs: float,
+    *,
+    metric: str = "manhattan",
+    step_pattern: str = "symmetric1",
+    window_fraction: float | None = None,
+    peak: Literal["max", "min"] = "max",
+    max_iter: int = 20,
+    member_ids: Sequence[str] | None = None,
+    signal: str = "",
+    unit: str = "",
+    progress: Progress | None = None,
+) -> Baseline:
+    """Baseline from reference cycles (e.g. right-knee flexion of chosen trials, one array per cycle at
+    sampling rate ``fs``); see the module docstring for the template and the envelope."""
+    members = [_cycle(f"cycles[{k}]", c) for k, c in enumerate(cycles)]
+    if len(members) < 2:
+        raise ValueError(f"build_baseline: need at least 2 reference cycles, got {len(members)}")
+    if member_ids is not None and len(member_ids) != len(members):
+        raise ValueError(f"build_baseline: {len(member_ids)} member ids for {len(members)} cycles")
+    if window_fraction is not None and not (0 <= window_fraction <= 1):
+        raise ValueError(f"window_fraction must be in [0, 1] or None, got {window_fraction}")
+    feats = cycle_features(members, fs, peak)
+
+    def dba_progress(f: float, stage: str) -> None:
+        if progress is not None:
+            progress(0.9 * f, stage)
+
+    template, history = dba(members, metric=metric, step_pattern=step_pattern,
+                            window_fraction=window_fraction, max_iter=max_iter, progress=dba_progress)
+    results = _align_all(template, members, metric, step_pattern, window_fraction)
+    aligned = np.vstack([_aligned_on_template(r.path, m, template.size)  # type: ignore[arg-type]
+                         for r, m in zip(results, members, strict=True)])
+    if progress is not None:
+        progress(1.0, "envelope")
+    return Baseline(
+        template=template, envelope_mean=aligned.mean(axis=0), envelope_sd=aligned.std(axis=0, ddof=1),
+        members_aligned=aligned, member_distances=np.array([r.distance for r in results]),
+        member_features=feats, fs=float(fs), metric=metric, step_pattern=step_pattern,
+        window_fraction=window_fraction, peak=peak, dba_cost=history,
+        member_ids=[str(m) for m in member_ids] if member_ids is not None else [],
+        signal=signal, unit=unit,
+    )
+
+
+def _z(delta: FloatArray | float, sd: FloatArray | float) -> FloatArray:
+    d = np.asarray(delta, dtype=np.float64)
+    s = np.broadcast_to(np.asarray(sd, dtype=np.float64), d.shape)
+    out = np.full(d.shape, np.nan)
+    np.divide(d, s, out=out, where=s > 0)
+    return out
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Trial cycle(s) against a baseline; arrays have one row per compared cycle.
+
+    ``aligned`` — each cycle on the template's axis; ``local_deviation`` — aligned − template (where in
+    the cycle the trial differs, signal units); ``local_z`` — (aligned − envelope mean) / envelope SD.
+    ``feature_delta[f]`` = mean over the trial's cycles − mean over the members; ``feature_z[f]`` = that
+    delta / the members' SD; ``distance_z`` compares the mean distance with the members' own distances.
+    """
+
+    distances: FloatArray
+    normalized_distances: FloatArray
+    aligned: FloatArray
+    local_deviation: FloatArray
+    local_z: FloatArray
+    features: dict[str, FloatArray]
+    feature_mean: dict[str, float]
+    feature_delta: dict[str, float]
+    feature_z: dict[str, float]
+    distance_mean: float
+    distance_z: float
+    paths: list[NDArray[np.int64]]
+
+    @property
+    def n_cycles(self) -> int:
+        return int(self.distances.size)
+
+    def to_dict(self, include_paths: bool = False) -> dict[str, Any]:
+        """JSON-serialisable (NaN → null).  Paths are long (k×2 per cycle) and optional."""
+        d: dict[str, Any] = {
+            "kind": "xcski.dtw.Comparison", "version": 1,
+            "distances": self.distances, "normalized_distances": self.normalized_distances,
+            "aligned": self.aligned, "local_deviation": self.local_deviation, "local_z": self.local_z,
+            "features": dict(self.features), "feature_mean": dict(self.feature_mean),
+            "feature_delta": dict(self.feature_delta), "feature_z": dict(self.feature_z),
+            "distance_mean": self.distance_mean, "distance_z": self.distance_z,
+        }
+        if include_paths:
+            d["paths"] = [p.tolist() for p in self.paths]
+        return _jsonable(d)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Comparison:
+        if d.get("kind") != "xcski.dtw.Comparison":
+            raise ValueError(f"not a serialised Comparison (kind={d.get('kind')!r})")
+
+        def f(v: Any) -> float:
+            return math.nan if v is None else float(v)
+
+        try:
+            return cls(
+                distances=_floats(d["distances"]), normalized_distances=_floats(d["normalized_distances"]),
+                aligned=_floats(d["aligned"]), local_deviation=_floats(d["local_deviation"]),
+                local_z=_floats(d["local_z"]), features={k: _floats(v) for k, v in d["features"].items()},
+                feature_mean={k: f(v) for k, v in d["feature_mean"].items()},
+                feature_delta={k: f(v) for k, v in d["feature_delta"].items()},
+                feature_z={k: f(v) for k, v in d["feature_z"].items()},
+                distance_mean=f(d["distance_mean"]), distance_z=f(d["distance_z"]),
+                paths=[np.asarray(p, dtype=np.int64).reshape(-1, 2) for p in d.get("paths", [])],
+            )
+        except KeyError as exc:
+            raise ValueError(f"serialised Comparison lacks the field {exc.args[0]!r}") from None
+
+
+def compare_to_baseline(
+    cycles: ArrayLike | Sequence[ArrayLike],
+    baseline: Baseline,
+    *,
+    progress: Progress | None = None,
+) -> Comparison:
+    """Compare one cycle (1-D array) or several (a sequence of 1-D arrays) with ``baseline``, using the
+    baseline's own metric, step pattern and window so distances are comparable with its members'."""
+    single = (isinstance(cycles, np.ndarray) and cycles.ndim == 1) or (
+        isinstance(cycles, Sequence) and len(cycles) > 0 and np.ndim(cycles[0]) == 0)
+    cs = ([_cycle("cycle", cycles)] if single
+          else [_cycle(f"cycles[{k}]", c) for k, c in enumerate(cycles)])  # type: ignore[arg-type]
+    if not cs:
+        raise ValueError("compare_to_baseline: no cycles given")
+    tpl = baseline.template
+    if baseline.window_fraction is None:
+        res = dtw_many(tpl, cs, metric=baseline.metric, step_pattern=baseline.step_pattern, progress=progress)
+    else:
+        res = [dtw(tpl, c, metric=baseline.metric, step_pattern=baseline.step_pattern,
+                   window=_window(tpl.size, c.size, baseline.window_fraction)) for c in cs]
+    aligned = np.vstack([_aligned_on_template(r.path, c, tpl.size)  # type: ignore[arg-type]
+                         for r, c in zip(res, cs, strict=True)])
+    feats = cycle_features(cs, baseline.fs, baseline.peak)  # type: ignore[arg-type]
+    fmean = {k: float(v.mean()) for k, v in feats.items()}
+    mf = baseline.member_features
+    delta = {k: fmean[k] - float(mf[k].mean()) for k in feats}
+    zs = {k: float(_z(delta[k], float(mf[k].std(ddof=1)))) for k in feats}
+    dist = np.array([r.distance for r in res])
+    dmean = float(dist.mean())
+    md = baseline.member_distances
+    dz = float(_z(dmean - float(md.mean()), float(md.std(ddof=1))))
+    return Comparison(
+        distances=dist, normalized_distances=np.array([r.normalized_distance for r in res]),
+        aligned=aligned, local_deviation=aligned - tpl,
+        local_z=_z(aligned - baseline.envelope_mean, baseline.envelope_sd),
+        features=feats, feature_mean=fmean, feature_delta=delta, feature_z=zs,
+        distance_mean=dmean, distance_z=dz, paths=[r.path for r in res],  # type: ignore[misc]
+    )
+
+
+@dataclass(frozen=True)
+class Evolution:
+    """Per-session series for one athlete and signal, sorted by date."""
+
+    dates: list[str]
+    n_cycles: NDArray[np.int64]
+    distance_mean: FloatArray
+    distance_sd: FloatArray
+    distance_z: FloatArray
+    feature_mean: dict[str, FloatArray]
+    feature_sd: dict[str, FloatArray]
+    feature_delta: dict[str, FloatArray]
+    feature_z: dict[str, FloatArray]
+
+    def to_dict(self) -> dict[str, Any]:
+        return _jsonable({
+            "kind": "xcski.dtw.Evolution", "dates": list(self.dates), "n_cycles": self.n_cycles,
+            "distance_mean": self.distance_mean, "distance_sd": self.distance_sd,
+            "distance_z": self.distance_z, "feature_mean": dict(self.feature_mean),
+            "feature_sd": dict(self.feature_sd),
+            "feature_delta": dict(self.feature_delta), "feature_z": dict(self.feature_z),
+        })
+
+    def to_rows(self) -> list[dict[str, Any]]:
+        """One flat row per session (for CSV export)."""
+        rows = []
+        for s, date in enumerate(self.dates):
+            row: dict[str, Any] = {"date": date, "n_cycles": int(self.n_cycles[s]),
+                                   "distance_mean": self.distance_mean[s], "distance_sd": self.distance_sd[s],
+                                   "distance_z": self.distance_z[s]}
+            for k in self.feature_mean:
+                row[f"{k}_mean"] = self.feature_mean[k][s]
+                row[f"{k}_sd"] = self.feature_sd[k][s]
+                row[f"{k}_delta"] = self.feature_delta[k][s]
+                row[f"{k}_z"] = self.feature_z[k][s]
+            rows.append(_jsonable(row))
+        return rows
+
+
+def evolution(sessions: Sequence[tuple[_dt.date | str, Comparison]]) -> Evolution:
+    """Turn ``[(session date, comparison against the same baseline), ...]`` into per-session series."""
+    if not sessions:
+        raise ValueError("evolution: no sessions given")
+    items = []
+    for k, (date, comp) in enumerate(sessions):
+        if isinstance(date, _dt.date):
+            key = date.isoformat()
+        else:
+            try:
+                key = _dt.date.fromisoformat(str(date)[:10]).isoformat() + str(date)[10:]
+            except ValueError:
+                raise ValueError(f"evolution: sessions[{k}] date {date!r} is not an ISO date") from None
+        items.append((key, comp))
+    items.sort(key=lambda t: t[0])
+    comps = [c for _, c in items]
+    names = list(comps[0].features)
+
+    def sd(v: FloatArray) -> float:
+        return float(v.std(ddof=1)) if v.size > 1 else math.nan
+
+    return Evolution(
+        dates=[d for d, _ in items],
+        n_cycles=np.array([c.n_cycles for c in comps], dtype=np.int64),
+        distance_mean=np.array([c.distance_mean for c in comps]),
+        distance_sd=np.array([sd(c.distances) for c in comps]),
+        distance_z=np.array([c.distance_z for c in comps]),
+        feature_mean={k: np.array([c.feature_mean[k] for c in comps]) for k in names},
+        feature_sd={k: np.array([sd(c.features[k]) for c in comps]) for k in names},
+        feature_delta={k: np.array([c.feature_delta[k] for c in comps]) for k in names},
+        feature_z={k: np.array([c.feature_z[k] for c in comps]) for k in names},
+    )
