@@ -1,0 +1,67 @@
+"""Importers for real recordings: c3d, binding-force text, MVNX, IMU CSV, contact-button logs.
+
+``load(path)`` detects the kind from content and returns a :class:`Recording` (SI units, time in s);
+every failure is a :class:`ReadError` naming the file and where it broke. Writers for our own text
+formats (and MVNX) make realistic test and demo files. Formats: ``docs/formats.md``.
+"""
+
+from xcski.io.binding import read_binding_force, write_binding_force
+from xcski.io.button import debounce, read_button_log, write_button_log
+from xcski.io.c3d import read_c3d
+from xcski.io.detect import ACCEPTED, detect_kind, load
+from xcski.io.errors import (
+    CorruptFileError,
+    DataError,
+    LimitExceededError,
+    ReadError,
+    TimestampError,
+    UnitError,
+    UnknownFormatError,
+)
+from xcski.io.export import export_csv
+from xcski.io.imu import read_imu_csv, write_imu_csv
+from xcski.io.mvnx import read_mvnx, write_mvnx
+from xcski.io.recording import (
+    KINDS,
+    BindingForceRecording,
+    ButtonLogRecording,
+    C3DRecording,
+    Event,
+    ForcePlate,
+    IMURecording,
+    MVNXRecording,
+    Recording,
+)
+
+__all__ = [
+    "ACCEPTED",
+    "KINDS",
+    "BindingForceRecording",
+    "ButtonLogRecording",
+    "C3DRecording",
+    "CorruptFileError",
+    "DataError",
+    "Event",
+    "ForcePlate",
+    "IMURecording",
+    "LimitExceededError",
+    "MVNXRecording",
+    "ReadError",
+    "Recording",
+    "TimestampError",
+    "UnitError",
+    "UnknownFormatError",
+    "debounce",
+    "detect_kind",
+    "export_csv",
+    "load",
+    "read_binding_force",
+    "read_button_log",
+    "read_c3d",
+    "read_imu_csv",
+    "read_mvnx",
+    "write_binding_force",
+    "write_button_log",
+    "write_imu_csv",
+    "write_mvnx",
+]

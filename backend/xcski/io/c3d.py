@@ -1,0 +1,492 @@
+"""c3d reader (motion capture: Vicon Nexus, Qualisys…) on top of ``ezc3d``.
+
+ezc3d is a C++ parser that trusts the header and parameter section; a file whose parameter section
+lies (more points or frames than the bytes present, a parameter block count past the end) could make it
+allocate or read far more than the file holds. So before ezc3d sees a file, :func:`validate_c3d` walks
+the 512-byte header and the parameter section itself (C3D.org *The C3D File Format User Guide*, ch. 2-3:
+header words, group/parameter records with signed name length, signed id, int16 offset to the next
+record, type, dimensions) and checks that the data section the file declares fits in the file.
+Only then is ezc3d asked to parse it.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from xcski.io._text import check_rate, check_size
+from xcski.io.errors import CorruptFileError, LimitExceededError, ReadError, UnitError
+from xcski.io.recording import C3DRecording, Event, ForcePlate
+
+C3D_MAGIC = 0x50  # byte 2 of every c3d header
+_PROCESSORS = {84: "intel", 85: "dec", 86: "mips"}
+DEFAULT_MAX_BYTES = 1 << 30
+
+_LENGTH = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "dm": 0.1}
+_ANGLE = {"deg": math.pi / 180.0, "degree": math.pi / 180.0, "degrees": math.pi / 180.0, "rad": 1.0}
+_FORCE = {"n": 1.0, "n/kg": 1.0, "kn": 1e3}
+_MOMENT = {"nmm": 1e-3, "n.mm": 1e-3, "nm": 1.0, "n.m": 1.0, "nmm/kg": 1e-3, "nm/kg": 1.0, "n.mm/kg": 1e-3}
+_POWER = {"w": 1.0, "w/kg": 1.0, "mw": 1e-3}
+# analog channel units → (factor, SI unit)
+_ANALOG_SI: dict[str, tuple[float, str]] = {
+    "v": (1.0, "V"),
+    "mv": (1e-3, "V"),
+    "uv": (1e-6, "V"),
+    "µv": (1e-6, "V"),
+    "n": (1.0, "N"),
+    "nmm": (1e-3, "N·m"),
+    "n.mm": (1e-3, "N·m"),
+    "nm": (1.0, "N·m"),
+    "n.m": (1.0, "N·m"),
+    "mm": (1e-3, "m"),
+    "m": (1.0, "m"),
+    "mm/s²": (1e-3, "m/s^2"),
+    "mm/s^2": (1e-3, "m/s^2"),
+    "m/s²": (1.0, "m/s^2"),
+    "m/s^2": (1.0, "m/s^2"),
+    "g": (9.80665, "m/s^2"),
+    "deg/s": (math.pi / 180.0, "rad/s"),
+    "rad/s": (1.0, "rad/s"),
+    "deg": (math.pi / 180.0, "rad"),
+}
+
+
+def _fix_text(s: str) -> str:
+    """ezc3d hands undecodable bytes through as surrogates; c3d text is usually Latin-1 in that case."""
+    try:
+        return s.encode("utf-8", "surrogateescape").decode("utf-8").strip()
+    except UnicodeDecodeError:
+        return s.encode("utf-8", "surrogateescape").decode("latin-1").strip()
+
+
+def _dec_float(b: bytes) -> float:
+    # DEC (VAX F-floating): 16-bit words in the other order and an exponent bias of 128 with a 0.1f
+    # mantissa, i.e. IEEE little-endian of the word-swapped bytes divided by 4.
+    return struct.unpack("<f", b[2:4] + b[0:2])[0] / 4.0
+
+
+class _Decoder:
+    def __init__(self, processor: str) -> None:
+        self.processor = processor
+        self.endian = ">" if processor == "mips" else "<"
+
+    def i16(self, b: bytes) -> int:
+        return struct.unpack(self.endian + "h", b)[0]
+
+    def u16(self, b: bytes) -> int:
+        return struct.unpack(self.endian + "H", b)[0]
+
+    def f32(self, b: bytes) -> float:
+        if self.processor == "dec":
+            return _dec_float(b)
+        return struct.unpack(self.endian + "f", b)[0]
+
+
+def validate_c3d(path: Path, max_bytes: int | None = None) -> dict[str, Any]:
+    """Check header + parameter section against the file size; return the decoded essentials.
+
+    Bounded: at most one pass over the parameter section (each record moves forward by ≥ 1 byte).
+    """
+    size = check_size(path, DEFAULT_MAX_BYTES if max_bytes is None else max_bytes)
+    if size < 512:
+        raise CorruptFileError(path, f"truncated c3d: {size} bytes, the header alone is 512", f"byte {size}")
+    with open(path, "rb") as fh:
+        header = fh.read(512)
+        if header[1] != C3D_MAGIC:
+            raise CorruptFileError(
+                path, f"wrong magic number 0x{header[1]:02x} (a c3d file has 0x50)", "byte 1"
+            )
+        param_block = header[0]
+        if param_block < 2:
+            raise CorruptFileError(path, f"parameter section pointer {param_block} (must be ≥ 2)", "byte 0")
+        p_off = (param_block - 1) * 512
+        if p_off + 4 > size:
+            raise CorruptFileError(path, f"parameter section at byte {p_off} is past the end", "byte 0")
+        fh.seek(p_off)
+        p_head = fh.read(4)
+        n_blocks, proc_code = p_head[2], p_head[3]
+        if proc_code not in _PROCESSORS:
+            raise CorruptFileError(
+                path, f"unknown processor type {proc_code} (84, 85 or 86)", f"byte {p_off + 3}"
+            )
+        if n_blocks == 0:
+            raise CorruptFileError(path, "parameter section has 0 blocks", f"byte {p_off + 2}")
+        p_end = p_off + 512 * n_blocks
+        if p_end > size:
+            raise CorruptFileError(
+                path,
+                f"parameter section claims {n_blocks} blocks, ending at byte {p_end}, past the end of the "
+                f"{size}-byte file",
+                f"byte {p_off + 2}",
+            )
+        fh.seek(p_off)
+        section = fh.read(512 * n_blocks)
+    dec = _Decoder(_PROCESSORS[proc_code])
+    params = _walk_parameters(path, section, p_off, dec)
+
+    def scalar(group: str, name: str) -> float | None:
+        item = params.get((group, name))
+        if item is None:
+            return None
+        ptype, _, data = item
+        if ptype == 2 and len(data) >= 2:
+            return float(dec.u16(data[:2]) if group != "POINT" or name != "SCALE" else dec.i16(data[:2]))
+        if ptype == 4 and len(data) >= 4:
+            return dec.f32(data[:4])
+        if ptype == 1 and data:
+            return float(data[0])
+        return None
+
+    h_points = dec.u16(header[2:4])
+    h_analog_total = dec.u16(header[4:6])
+    first = dec.u16(header[6:8])
+    last = dec.u16(header[8:10])
+    h_scale = dec.f32(header[12:16])
+    h_data_start = dec.u16(header[16:18])
+    h_analog_per_frame = dec.u16(header[18:20])
+    h_rate = dec.f32(header[20:24])
+
+    n_points = int(scalar("POINT", "USED") if scalar("POINT", "USED") is not None else h_points)
+    scale = scalar("POINT", "SCALE")
+    scale = h_scale if scale is None or not math.isfinite(scale) else scale
+    rate = scalar("POINT", "RATE")
+    rate = h_rate if rate is None else rate
+    data_start = scalar("POINT", "DATA_START")
+    data_start = int(data_start) if data_start else h_data_start
+    n_analog = scalar("ANALOG", "USED")
+    n_analog = int(n_analog) if n_analog is not None else (h_analog_total // max(h_analog_per_frame, 1))
+    analog_rate = scalar("ANALOG", "RATE")
+    n_frames = last - first + 1
+    end_field = params.get(("TRIAL", "ACTUAL_END_FIELD"))
+    start_field = params.get(("TRIAL", "ACTUAL_START_FIELD"))
+    if end_field and start_field and len(end_field[2]) >= 4 and len(start_field[2]) >= 4:
+        # frame numbers beyond 65535 are stored as two uint16 words (low, high)
+        def _u32(b: bytes) -> int:
+            return dec.u16(b[0:2]) + 65536 * dec.u16(b[2:4])
+
+        n_frames = max(n_frames, _u32(end_field[2]) - _u32(start_field[2]) + 1)
+    if n_frames <= 0:
+        raise CorruptFileError(path, f"header frame range {first}..{last} is empty", "byte 6")
+    if n_points > 0 or n_analog > 0:
+        check_rate(path, rate, "parameter POINT:RATE", lo=1e-3, hi=1e6)
+    per_frame_analog = h_analog_per_frame
+    if analog_rate and rate and n_analog:
+        check_rate(path, analog_rate, "parameter ANALOG:RATE", lo=1e-3, hi=1e7)
+        per_frame_analog = max(per_frame_analog, round(analog_rate / rate))
+    word = 4 if scale < 0 else 2
+    bytes_per_frame = word * (4 * n_points + n_analog * per_frame_analog)
+    d_off = (data_start - 1) * 512
+    if data_start < 2 or d_off < p_end:
+        raise CorruptFileError(
+            path,
+            f"data section block {data_start} overlaps the header/parameters",
+            "parameter POINT:DATA_START",
+        )
+    need = d_off + n_frames * bytes_per_frame
+    if need > size:
+        raise CorruptFileError(
+            path,
+            f"parameter section says {n_frames} frames × ({n_points} points, {n_analog} analog channels × "
+            f"{per_frame_analog}) = {need} bytes, but the file has only {size}",
+            f"byte {d_off}",
+        )
+    return {
+        "size": size,
+        "processor": dec.processor,
+        "n_points": n_points,
+        "n_analog": n_analog,
+        "n_frames": n_frames,
+        "rate": rate,
+        "storage": "float" if scale < 0 else "int16",
+        "parameter_blocks": n_blocks,
+        "n_plates": int(scalar("FORCE_PLATFORM", "USED") or 0),
+    }
+
+
+def _walk_parameters(
+    path: Path, section: bytes, p_off: int, dec: _Decoder
+) -> dict[tuple[str, str], tuple[int, tuple[int, ...], bytes]]:
+    groups: dict[int, str] = {}
+    pending: list[tuple[int, str, int, tuple[int, ...], bytes]] = []
+    pos = 4
+    end = len(section)
+    while pos + 2 <= end:
+        nchar = struct.unpack("b", section[pos : pos + 1])[0]
+        gid = struct.unpack("b", section[pos + 1 : pos + 2])[0]
+        if nchar == 0 or gid == 0:
+            break
+        n = abs(nchar)
+        q = pos + 2 + n
+        if q + 2 > end:
+            raise CorruptFileError(path, "parameter record runs past the section", f"byte {p_off + pos}")
+        name = section[pos + 2 : q].decode("latin-1").strip().upper()
+        nxt = dec.i16(section[q : q + 2])
+        if gid < 0:
+            groups[-gid] = name
+        else:
+            if q + 4 > end:
+                raise CorruptFileError(path, f"parameter {name} truncated", f"byte {p_off + q}")
+            ptype = struct.unpack("b", section[q + 2 : q + 3])[0]
+            ndim = section[q + 3]
+            if ptype not in (-1, 1, 2, 4):
+                raise CorruptFileError(
+                    path, f"parameter {name} has unknown type {ptype}", f"byte {p_off + q + 2}"
+                )
+            if q + 4 + ndim > end:
+                raise CorruptFileError(
+                    path, f"parameter {name} dimensions truncated", f"byte {p_off + q + 3}"
+                )
+            dims = tuple(section[q + 4 : q + 4 + ndim])
+            count = int(np.prod(dims)) if dims else 1
+            nbytes = abs(ptype) * count
+            d0 = q + 4 + ndim
+            if d0 + nbytes > end:
+                raise CorruptFileError(
+                    path,
+                    f"parameter {name} declares {nbytes} bytes of values, past the end of the "
+                    "parameter section",
+                    f"byte {p_off + q + 3}",
+                )
+            pending.append((gid, name, ptype, dims, section[d0 : d0 + nbytes]))
+        if nxt == 0:
+            break
+        new_pos = q + nxt
+        if new_pos <= pos:
+            raise CorruptFileError(path, "parameter records point backwards (loop)", f"byte {p_off + q}")
+        pos = new_pos
+    out: dict[tuple[str, str], tuple[int, tuple[int, ...], bytes]] = {}
+    for gid, name, ptype, dims, data in pending:
+        out.setdefault((groups.get(gid, f"#{gid}"), name), (ptype, dims, data))
+    return out
+
+
+def _value(params: dict[str, Any], group: str, name: str, default: Any = None) -> Any:
+    try:
+        return params[group][name]["value"]
+    except (KeyError, TypeError):
+        return default
+
+
+def _strings(params: dict[str, Any], group: str, name: str) -> list[str]:
+    value = _value(params, group, name, [])
+    if isinstance(value, str):
+        return [_fix_text(value)]
+    return [_fix_text(str(v)) for v in list(value)]
+
+
+def _unit_factor(path: Path, table: dict[str, float], unit: str, what: str) -> float:
+    key = unit.strip().lower().replace(" ", "").replace("·", ".")
+    if key in table:
+        return table[key]
+    raise UnitError(
+        path, f"unknown {what} unit {unit!r} (known: {', '.join(sorted(table))})", f"parameter {what}"
+    )
+
+
+def read_c3d(
+    path: str | Path,
+    *,
+    force_plates: bool = True,
+    max_bytes: int | None = None,
+    progress: Callable[[float, str], None] | None = None,
+) -> C3DRecording:
+    """Read a c3d trial: markers (m), model outputs (rad, N, N·m, W), analogs, force plates, events."""
+    path = Path(path)
+    info = validate_c3d(path, max_bytes)
+    if progress:
+        progress(0.1, "c3d header checked")
+    plate_error = ""
+    c3d = None
+    if force_plates and info["n_plates"] > 0:
+        try:
+            c3d = _ezc3d(path, extract_forceplat_data=True)
+        except ReadError as exc:
+            plate_error = f"force platforms could not be computed: {exc.reason}"
+    if c3d is None:
+        c3d = _ezc3d(path, extract_forceplat_data=False)
+    if progress:
+        progress(0.6, "c3d parsed")
+    params = c3d["parameters"]
+    header = c3d["header"]
+    rate = float(header["points"]["frame_rate"])
+    pts = np.asarray(c3d["data"]["points"], dtype=np.float64)  # (4, n_points, n_frames)
+    labels = _strings(params, "POINT", "LABELS")
+    n_points = pts.shape[1]
+    n_frames = pts.shape[2]
+    labels2 = _strings(params, "POINT", "LABELS2")
+    labels = (labels + labels2)[:n_points]
+    labels += [f"point{i + 1}" for i in range(len(labels), n_points)]
+    if n_frames == 0 and n_points > 0:
+        raise CorruptFileError(path, "c3d has points but no frames", "frame 0")
+
+    length_unit = (_strings(params, "POINT", "UNITS") or ["mm"])[0] or "mm"
+    length = _unit_factor(path, _LENGTH, length_unit, "POINT:UNITS")
+    kinds: dict[str, tuple[str, float, str]] = {}
+    for group_name, kind, table, default, si in (
+        ("ANGLES", "angle", _ANGLE, "deg", "rad"),
+        ("FORCES", "force", _FORCE, "N", "N"),
+        ("MOMENTS", "moment", _MOMENT, "Nmm", "N·m"),
+        ("POWERS", "power", _POWER, "W", "W"),
+    ):
+        names = _strings(params, "POINT", group_name)
+        if not names:
+            continue
+        unit_name = (_strings(params, "POINT", f"{group_name[:-1]}_UNITS") or [default])[0] or default
+        factor = _unit_factor(path, table, unit_name, f"POINT:{group_name[:-1]}_UNITS")
+        suffix = "/kg" if unit_name.strip().lower().endswith("/kg") else ""
+        for n in names:
+            kinds.setdefault(n, (kind, factor, si + suffix))
+    for n in _strings(params, "POINT", "MODELED_MARKERS"):
+        kinds.setdefault(n, ("modeled_marker", length, "m"))
+
+    factors = np.empty(n_points)
+    point_types: list[str] = []
+    point_units: list[str] = []
+    for i, lab in enumerate(labels):
+        kind, factor, unit = kinds.get(lab, ("marker", length, "m"))
+        factors[i] = factor
+        point_types.append(kind)
+        point_units.append(unit)
+    residual = np.asarray(c3d["data"]["meta_points"]["residuals"], dtype=np.float64)[0].T  # (n_frames, n_pts)
+    xyz = np.transpose(pts[:3], (2, 1, 0)) * factors[None, :, None]  # (n_frames, n_points, 3)
+    occluded = residual < 0  # c3d convention: a negative residual marks an invalid sample
+    xyz[occluded] = np.nan
+    residual = np.where(occluded, np.nan, residual * length)
+    first_frame = int(header["points"]["first_frame"])  # 0-based in ezc3d (c3d frame 1 ↔ t = 0)
+    time = (first_frame + np.arange(n_frames)) / rate if rate > 0 else np.zeros(n_frames)
+
+    analogs = np.asarray(c3d["data"]["analogs"], dtype=np.float64)
+    analog = analogs[0].T if analogs.ndim == 3 and analogs.shape[1] else np.zeros((analogs.shape[-1], 0))
+    analog_rate = float(header["analogs"]["frame_rate"]) if analog.shape[1] else 0.0
+    a_labels = _strings(params, "ANALOG", "LABELS")
+    a_labels = (a_labels + _strings(params, "ANALOG", "LABELS2"))[: analog.shape[1]]
+    a_labels += [f"analog{i + 1}" for i in range(len(a_labels), analog.shape[1])]
+    a_units_raw = _strings(params, "ANALOG", "UNITS")[: analog.shape[1]]
+    a_units_raw += [""] * (analog.shape[1] - len(a_units_raw))
+    a_units: list[str] = []
+    unconverted: dict[str, int] = {}
+    a_factor = np.ones(analog.shape[1])
+    for j, u in enumerate(a_units_raw):
+        key = u.lower().replace(" ", "")
+        if key in _ANALOG_SI:
+            a_factor[j], si = _ANALOG_SI[key]
+            a_units.append(si)
+        else:
+            a_units.append(u)
+            unconverted[u] = unconverted.get(u, 0) + 1
+    analog = analog * a_factor[None, :]
+    a_first = int(header["analogs"]["first_frame"]) if analog.shape[1] else 0
+    analog_time = (a_first + np.arange(analog.shape[0])) / analog_rate if analog_rate > 0 else np.zeros(0)
+
+    events = _events(params)
+    plates: tuple[ForcePlate, ...] = ()
+    meta: dict[str, Any] = {
+        "processor": info["processor"],
+        "storage": info["storage"],
+        "first_frame": first_frame + 1,
+        "point_units_declared": length_unit,
+        "manufacturer": " ".join(
+            _strings(params, "MANUFACTURER", "SOFTWARE") + _strings(params, "MANUFACTURER", "COMPANY")
+        ),
+        "subjects": _strings(params, "SUBJECTS", "NAMES"),
+    }
+    if unconverted:
+        meta["analog_units_not_si"] = unconverted  # declared unit → channel count, kept as declared
+    if "platform" in c3d["data"]:
+        plates = _force_plates(c3d)
+    if plate_error:
+        meta["force_platform_error"] = plate_error
+    if progress:
+        progress(1.0, "c3d converted")
+    return C3DRecording(
+        kind="c3d",
+        rate=rate,
+        time=time,
+        channels=tuple(f"{lab}.{a}" for lab in labels for a in "xyz"),
+        units=tuple(u for u in point_units for _ in range(3)),
+        data=xyz.reshape(n_frames, 3 * n_points),
+        meta=meta,
+        events=events,
+        source=str(path),
+        point_labels=tuple(labels),
+        point_types=tuple(point_types),
+        residuals=residual,
+        analog_rate=analog_rate,
+        analog_time=analog_time,
+        analog_channels=tuple(a_labels),
+        analog_units=tuple(a_units),
+        analog=analog,
+        force_plates=plates,
+    )
+
+
+def _events(params: dict[str, Any]) -> tuple[Event, ...]:
+    times = _value(params, "EVENT", "TIMES")
+    if times is None:
+        return ()
+    arr = np.asarray(times, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[0] != 2:
+        return ()
+    used = np.asarray(_value(params, "EVENT", "USED", [arr.shape[1]])).ravel()
+    n = min(int(used[0]) if used.size else arr.shape[1], arr.shape[1])
+    labels = _strings(params, "EVENT", "LABELS")
+    contexts = _strings(params, "EVENT", "CONTEXTS")
+    out = []
+    for i in range(n):
+        t = 60.0 * arr[0, i] + arr[1, i]  # EVENT:TIMES rows are (minutes, seconds)
+        out.append(
+            Event(
+                time=float(t),
+                label=labels[i] if i < len(labels) else f"event{i + 1}",
+                context=contexts[i] if i < len(contexts) else "",
+            )
+        )
+    return tuple(sorted(out, key=lambda e: e.time))
+
+
+def _ezc3d(path: Path, extract_forceplat_data: bool) -> Any:
+    import ezc3d  # imported here: the text readers must not pay for the C++ extension
+
+    try:
+        return ezc3d.c3d(str(path), extract_forceplat_data=extract_forceplat_data)
+    except MemoryError:
+        raise LimitExceededError(path, "c3d content too large to load") from None
+    except Exception as exc:  # noqa: BLE001 - foreign C++ parser: anything it throws is a bad file
+        raise CorruptFileError(path, f"ezc3d could not parse the file: {exc}", "parameter section") from None
+
+
+def _force_plates(c3d: Any) -> tuple[ForcePlate, ...]:
+    """Forces, moments and COP in the lab frame, as ezc3d computes them from FORCE_PLATFORM."""
+    raw = c3d["data"]["platform"]
+    plates = []
+    types = np.asarray(_value(c3d["parameters"], "FORCE_PLATFORM", "TYPE", [])).ravel()
+    for i, p in enumerate(raw):
+        pos = _LENGTH.get(str(p["unit_position"]).lower(), 1e-3)
+        mom = _MOMENT.get(str(p["unit_moment"]).lower().replace(" ", ""), 1e-3)
+        frc = _FORCE.get(str(p["unit_force"]).lower(), 1.0)
+        plates.append(
+            ForcePlate(
+                index=i,
+                plate_type=int(types[i]) if i < types.size else 0,
+                corners=np.asarray(p["corners"], dtype=np.float64).T * pos,
+                origin=np.asarray(p["origin"], dtype=np.float64).ravel() * pos,
+                force=np.asarray(p["force"], dtype=np.float64).T * frc,
+                moment=np.asarray(p["moment"], dtype=np.float64).T * mom,
+                cop=np.asarray(p["center_of_pressure"], dtype=np.float64).T * pos,
+                free_torque=np.asarray(p["Tz"], dtype=np.float64).T * mom,
+            )
+        )
+    return tuple(plates)
+
+
+def is_c3d(head: bytes) -> bool:
+    """c3d magic: byte 2 is 0x50 and byte 1 points at the parameter block (≥ 2)."""
+    return len(head) >= 2 and head[1] == C3D_MAGIC and head[0] >= 2
+
+
+__all__ = ["ReadError", "read_c3d", "validate_c3d", "is_c3d"]
