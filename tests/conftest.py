@@ -19,3 +19,56 @@ def external_dir() -> Path:
     if not EXTERNAL.is_dir():
         pytest.fail(f"real recordings expected at {EXTERNAL} (../shared beside the checkout)")
     return EXTERNAL
+
+
+@pytest.fixture()
+def settings(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):  # type: ignore[no-untyped-def]
+    """Settings for a fresh data folder with a real SQLite file (or XCSKI_TEST_DATABASE_URL)."""
+    import os
+
+    from xcski.settings import load_settings
+    from xcski.store.bootstrap import ensure_database, ensure_first_admin
+
+    from .support import ADMIN_EMAIL, ADMIN_PASSWORD
+
+    monkeypatch.setenv("XCSKI_DATA_DIR", str(tmp_path / "data"))
+    monkeypatch.setenv("XCSKI_ADMIN_EMAIL", ADMIN_EMAIL)
+    monkeypatch.setenv("XCSKI_ADMIN_PASSWORD", ADMIN_PASSWORD)
+    monkeypatch.setenv("XCSKI_WORKERS", "1")
+    if os.environ.get("XCSKI_TEST_DATABASE_URL"):
+        monkeypatch.setenv("XCSKI_DATABASE_URL", os.environ["XCSKI_TEST_DATABASE_URL"])
+        _reset_database(os.environ["XCSKI_TEST_DATABASE_URL"])
+    else:
+        monkeypatch.delenv("XCSKI_DATABASE_URL", raising=False)
+    s = load_settings()
+    ensure_database(s)
+    ensure_first_admin(s)
+    return s
+
+
+def _reset_database(url: str) -> None:
+    """A clean schema per test on a shared server database (PostgreSQL runs)."""
+    from sqlalchemy import text
+    from xcski.store.db import get_engine
+
+    engine = get_engine(url)
+    with engine.begin() as conn:
+        conn.execute(text("DROP SCHEMA public CASCADE"))
+        conn.execute(text("CREATE SCHEMA public"))
+    engine.dispose()
+
+
+@pytest.fixture()
+def client(settings):  # type: ignore[no-untyped-def]
+    from fastapi.testclient import TestClient
+    from xcski.api.app import create_app
+
+    with TestClient(create_app(settings)) as c:
+        yield c
+
+
+@pytest.fixture()
+def admin_headers(client) -> dict[str, str]:  # type: ignore[no-untyped-def]
+    from .support import login
+
+    return login(client)

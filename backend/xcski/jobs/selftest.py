@@ -45,7 +45,7 @@ def run(ctx: JobContext) -> JobOutput:
         summary={
             "steps": params.steps,
             "max_error": float(np.max(np.abs(xs - exact))),
-            "energy_drift": float(abs(energy - 0.5 * omega**2)),
+            "relative_energy_error": float(abs(energy / (0.5 * omega**2) - 1.0)),
         },
         arrays={"t": t, "x": xs, "x_exact": exact},
     )

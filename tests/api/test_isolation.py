@@ -1,0 +1,87 @@
+"""Team A can neither see nor guess team B's objects: every id-taking route answers 404."""
+
+from __future__ import annotations
+
+import re
+
+from sqlalchemy import select
+from xcski.store import accounts
+from xcski.store.db import session_scope
+from xcski.store.models import Job, Team
+
+from ..support import login
+
+
+def _team_b(client, settings) -> dict[str, str]:
+    with session_scope(settings.database_url) as db:
+        team = accounts.create_team(db, "Team B")
+        accounts.create_coach(db, team, "b@example.org", "Coach B", "password of b", role="admin")
+    return login(client, "b@example.org", "password of b")
+
+
+def test_every_route_hides_other_teams_objects(client, settings, admin_headers, tmp_path) -> None:
+    b = _team_b(client, settings)
+    athlete = client.post("/api/v1/athletes", json={"name": "B athlete"}, headers=b).json()
+    session = client.post(
+        "/api/v1/sessions", json={"athlete_id": athlete["id"], "date": "2026-02-01"}, headers=b
+    ).json()
+    job = client.post("/api/v1/jobs", json={"kind": "selftest", "params": {"steps": 1}}, headers=b).json()
+    token = client.post("/api/v1/tokens", json={"name": "b tool"}, headers=b).json()
+    with session_scope(settings.database_url) as db:
+        b_team = db.scalar(select(Team).where(Team.name == "Team B"))
+        assert db.scalar(select(Job).where(Job.team_id == b_team.id)) is not None
+    ids = {
+        "athlete_id": athlete["id"],
+        "session_id": session["id"],
+        "job_id": job["id"],
+        "token_id": token["id"],
+        "trial_id": 1,
+        "coach_id": 2,
+        "baseline_id": 1,
+    }
+
+    # Team A sees none of it in listings ...
+    assert client.get("/api/v1/athletes", headers=admin_headers).json()["total"] == 0
+    assert client.get("/api/v1/sessions", headers=admin_headers).json()["total"] == 0
+    assert client.get("/api/v1/jobs", headers=admin_headers).json()["total"] == 0
+    assert all(
+        c["email"] != "b@example.org" for c in client.get("/api/v1/coaches", headers=admin_headers).json()
+    )
+    # ... and every route that takes an id answers 404 for B's ids, whatever the method.
+    tried = 0
+    for route in client.app.routes:
+        path = getattr(route, "path", "")
+        names = re.findall(r"\{([^}]+)\}", path)
+        if not path.startswith("/api/v1/") or not names:
+            continue
+        url = path
+        for name in names:
+            url = url.replace("{" + name + "}", str(ids.get(name, 1)))
+        for method in sorted(route.methods - {"HEAD", "OPTIONS"}):
+            body = {} if method in ("POST", "PATCH", "PUT") else None
+            if method == "PATCH" and "trials" in path:
+                body = {"label": "x"}
+            r = client.request(
+                method,
+                url + ("?confirm=true" if method == "DELETE" else ""),
+                json=body,
+                headers=admin_headers,
+            )
+            assert r.status_code == 404, (method, url, r.status_code, r.text)
+            assert r.json()["code"] == "not_found"
+            tried += 1
+    assert tried >= 15
+    # B's objects are untouched.
+    assert client.get(f"/api/v1/athletes/{athlete['id']}", headers=b).status_code == 200
+    assert client.get(f"/api/v1/sessions/{session['id']}", headers=b).status_code == 200
+
+
+def test_ids_that_do_not_exist_look_like_other_teams_ids(client, admin_headers) -> None:
+    for url in (
+        "/api/v1/athletes/987654",
+        "/api/v1/sessions/987654",
+        "/api/v1/jobs/987654",
+        "/api/v1/trials/987654",
+    ):
+        r = client.get(url, headers=admin_headers)
+        assert r.status_code == 404 and set(r.json()) == {"detail", "code"}

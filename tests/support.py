@@ -1,0 +1,124 @@
+"""Test helpers that use the real parts: a real server process on a free port, real HTTP."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+REPO = Path(__file__).resolve().parents[1]
+XCSKI = [sys.executable, "-m", "xcski.cli"]
+ADMIN_EMAIL = "admin@example.org"
+ADMIN_PASSWORD = "correct horse battery"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def server_env(data_dir: Path, **extra: str) -> dict[str, str]:
+    env = dict(os.environ)
+    env.update(
+        {
+            "XCSKI_DATA_DIR": str(data_dir),
+            "XCSKI_ADMIN_EMAIL": ADMIN_EMAIL,
+            "XCSKI_ADMIN_PASSWORD": ADMIN_PASSWORD,
+            "XCSKI_LOG_LEVEL": "WARNING",
+        }
+    )
+    env.pop("XCSKI_DATABASE_URL", None)
+    if os.environ.get("XCSKI_TEST_DATABASE_URL"):
+        env["XCSKI_DATABASE_URL"] = os.environ["XCSKI_TEST_DATABASE_URL"]
+    env.update(extra)
+    return env
+
+
+class LiveServer:
+    """`xcski serve` as a child process (its own process group, so workers die with it)."""
+
+    def __init__(self, data_dir: Path, **env: str) -> None:
+        self.data_dir = data_dir
+        self.port = free_port()
+        self.env = server_env(data_dir, XCSKI_PORT=str(self.port), **env)
+        self.proc: subprocess.Popen[bytes] | None = None
+        self.log_path = data_dir / f"server-{self.port}.log"
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    def start(self, timeout: float = 60.0) -> LiveServer:
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+        log = open(self.log_path, "ab")  # noqa: SIM115 - closed with the process
+        self.proc = subprocess.Popen(
+            [*XCSKI, "serve"], env=self.env, stdout=log, stderr=log, start_new_session=True
+        )
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"server exited: {self.log_path.read_text()[-3000:]}")
+            try:
+                if httpx.get(self.url + "/api/v1/health", timeout=1).status_code == 200:
+                    return self
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.1)
+        raise RuntimeError(f"server did not start: {self.log_path.read_text()[-3000:]}")
+
+    def kill(self) -> None:
+        """Hard kill of the server and its worker processes (as a crash would)."""
+        if self.proc and self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait(10)
+
+    def stop(self) -> None:
+        if self.proc and self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGTERM)
+            try:
+                self.proc.wait(15)
+            except subprocess.TimeoutExpired:
+                self.kill()
+
+
+@contextmanager
+def live_server(data_dir: Path, **env: str) -> Iterator[LiveServer]:
+    server = LiveServer(data_dir, **env).start()
+    try:
+        yield server
+    finally:
+        server.stop()
+
+
+def login(
+    client: httpx.Client | Any, email: str = ADMIN_EMAIL, password: str = ADMIN_PASSWORD
+) -> dict[str, str]:
+    r = client.post("/api/v1/auth/login", json={"email": email, "password": password})
+    assert r.status_code == 200, r.text
+    return {"Authorization": f"Bearer {r.json()['token']}"}
+
+
+def wait_job(
+    client: httpx.Client | Any,
+    headers: dict[str, str],
+    job_id: int,
+    timeout: float = 120.0,
+    until: tuple[str, ...] = ("succeeded", "failed", "cancelled"),
+) -> dict[str, Any]:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        job = client.get(f"/api/v1/jobs/{job_id}", headers=headers).json()
+        if job["status"] in until:
+            return job
+        time.sleep(0.1)
+    raise AssertionError(f"job {job_id} still {job['status']} after {timeout}s: {job}")
