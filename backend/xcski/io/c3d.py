@@ -292,10 +292,15 @@ def read_c3d(
     path: str | Path,
     *,
     force_plates: bool = True,
+    isolate: bool = True,
     max_bytes: int | None = None,
     progress: Callable[[float, str], None] | None = None,
 ) -> C3DRecording:
-    """Read a c3d trial: markers (m), model outputs (rad, N, N·m, W), analogs, force plates, events."""
+    """Read a c3d trial: markers (m), model outputs (rad, N, N·m, W), analogs, force plates, events.
+
+    ``isolate=False`` runs ezc3d in this process (faster by a fork); use it only for files that were
+    already read once with isolation, e.g. a stored upload re-read by an engine job.
+    """
     path = Path(path)
     info = validate_c3d(path, max_bytes)
     if progress:
@@ -304,11 +309,11 @@ def read_c3d(
     c3d = None
     if force_plates and info["n_plates"] > 0:
         try:
-            c3d = _ezc3d(path, extract_forceplat_data=True)
+            c3d = _ezc3d(path, True, isolate)
         except ReadError as exc:
             plate_error = f"force platforms could not be computed: {exc.reason}"
     if c3d is None:
-        c3d = _ezc3d(path, extract_forceplat_data=False)
+        c3d = _ezc3d(path, False, isolate)
     if progress:
         progress(0.6, "c3d parsed")
     params = c3d["parameters"]
@@ -354,7 +359,8 @@ def read_c3d(
         point_units.append(unit)
     residual = np.asarray(c3d["data"]["meta_points"]["residuals"], dtype=np.float64)[0].T  # (n_frames, n_pts)
     xyz = np.transpose(pts[:3], (2, 1, 0)) * factors[None, :, None]  # (n_frames, n_points, 3)
-    occluded = residual < 0  # c3d convention: a negative residual marks an invalid sample
+    # c3d convention: a negative residual marks an invalid sample; ezc3d also hands those out as NaN
+    occluded = (residual < 0) | np.isnan(xyz).any(axis=2)
     xyz[occluded] = np.nan
     residual = np.where(occluded, np.nan, residual * length)
     first_frame = int(header["points"]["first_frame"])  # 0-based in ezc3d (c3d frame 1 ↔ t = 0)
@@ -449,15 +455,93 @@ def _events(params: dict[str, Any]) -> tuple[Event, ...]:
     return tuple(sorted(out, key=lambda e: e.time))
 
 
-def _ezc3d(path: Path, extract_forceplat_data: bool) -> Any:
+def _plain(path: str, extract_forceplat_data: bool) -> dict[str, Any]:
+    """Run ezc3d and copy out what the reader uses as plain (picklable) numpy/list data."""
     import ezc3d  # imported here: the text readers must not pay for the C++ extension
 
+    c3d = ezc3d.c3d(path, extract_forceplat_data=extract_forceplat_data)
+    params = {
+        g: {k: {"value": v["value"]} for k, v in grp.items() if k != "__METADATA__"}
+        for g, grp in c3d["parameters"].items()
+    }
+    data: dict[str, Any] = {
+        "points": np.asarray(c3d["data"]["points"]),
+        "meta_points": {"residuals": np.asarray(c3d["data"]["meta_points"]["residuals"])},
+        "analogs": np.asarray(c3d["data"]["analogs"]),
+    }
+    if extract_forceplat_data:
+        data["platform"] = [dict(p) for p in c3d["data"]["platform"]]
+    header = {k: dict(v) for k, v in c3d["header"].items() if k in ("points", "analogs")}
+    return {"parameters": params, "header": header, "data": data}
+
+
+def _child(conn: Any, path: str, extract_forceplat_data: bool, mem_limit: int) -> None:
+    """Isolated ezc3d call: a crash or a runaway allocation ends this process, not the server."""
     try:
-        return ezc3d.c3d(str(path), extract_forceplat_data=extract_forceplat_data)
+        import resource
+
+        resource.setrlimit(resource.RLIMIT_AS, (mem_limit, mem_limit))
+    except (ImportError, ValueError, OSError):
+        pass
+    try:
+        conn.send(("ok", _plain(path, extract_forceplat_data)))
     except MemoryError:
-        raise LimitExceededError(path, "c3d content too large to load") from None
-    except Exception as exc:  # noqa: BLE001 - foreign C++ parser: anything it throws is a bad file
-        raise CorruptFileError(path, f"ezc3d could not parse the file: {exc}", "parameter section") from None
+        conn.send(("memory", "out of memory"))
+    except BaseException as exc:  # noqa: BLE001 - reported to the parent as a parse failure
+        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+    finally:
+        conn.close()
+
+
+def _ezc3d(path: Path, extract_forceplat_data: bool, isolate: bool = True) -> dict[str, Any]:
+    """ezc3d's parse of ``path``. With ``isolate`` it runs in a forked child process.
+
+    ezc3d is C++ and segfaults on some malformed parameter sections that pass the structural checks of
+    :func:`validate_c3d` (found by the fuzz tests), so untrusted uploads are parsed in a child whose
+    crash, time-out or memory blow-up becomes a :class:`CorruptFileError`.
+    """
+    if not isolate:
+        try:
+            return _plain(str(path), extract_forceplat_data)
+        except MemoryError:
+            raise LimitExceededError(path, "c3d content too large to load") from None
+        except Exception as exc:  # noqa: BLE001 - foreign C++ parser: anything it throws is a bad file
+            raise CorruptFileError(
+                path, f"ezc3d could not parse the file: {exc}", "parameter section"
+            ) from None
+    import multiprocessing as mp
+
+    import ezc3d  # noqa: F401 - loaded before forking so the child never imports under a lock
+
+    size = path.stat().st_size
+    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context("spawn")
+    parent, child = ctx.Pipe(duplex=False)
+    mem_limit = int(min(max(64 * size, 1 << 30), 8 << 30))  # ezc3d's objects take ~30× the file size
+    proc = ctx.Process(target=_child, args=(child, str(path), extract_forceplat_data, mem_limit), daemon=True)
+    proc.start()
+    child.close()
+    timeout = 30.0 + size / 2e6  # generous: ezc3d parses ~20 MB/s on the 2-core CI machine
+    try:
+        if not parent.poll(timeout):
+            raise LimitExceededError(path, f"c3d parse did not finish within {timeout:.0f} s")
+        status, payload = parent.recv()
+    except EOFError:
+        proc.join(5)
+        raise CorruptFileError(
+            path,
+            f"the c3d parser crashed on this file (exit code {proc.exitcode}): malformed parameter section",
+            "parameter section",
+        ) from None
+    finally:
+        parent.close()
+        if proc.is_alive():
+            proc.kill()
+        proc.join(5)
+    if status == "ok":
+        return payload
+    if status == "memory":
+        raise LimitExceededError(path, "c3d content too large to load")
+    raise CorruptFileError(path, f"ezc3d could not parse the file: {payload}", "parameter section")
 
 
 def _force_plates(c3d: Any) -> tuple[ForcePlate, ...]:
