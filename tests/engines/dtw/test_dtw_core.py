@@ -160,9 +160,8 @@ def test_checkpointed_path_equals_single_block(monkeypatch: pytest.MonkeyPatch) 
 
 
 def test_long_series_path_without_full_matrix() -> None:
-    # 20k x 20k = 4e8 cells; a one-byte-per-cell direction matrix would be 400 MB.  The checkpointed
-    # path must agree with the banded path where the band contains the optimum (compare distances with
-    # the distance-only sweep, an independent kernel).
+    # 3e7 cells: above the one-block limit, so the checkpointed path runs.  Its end cost must equal the
+    # anti-diagonal distance sweep (an independent kernel) and the summed local costs along the path.
     rng = np.random.default_rng(0)
     x = np.cumsum(rng.normal(size=6000))
     y = np.cumsum(rng.normal(size=5000))
