@@ -1,0 +1,158 @@
+"""Figures of the DTW engine (thesis ch. 4): raw vs aligned sequences (Figs. 4.2, 4.3), baseline envelope
+with a trial overlaid, local deviation along the cycle, feature means ± SD (Fig. 4.4), evolution over
+sessions.  Plain functions returning ``plotly.graph_objects.Figure``; Okabe–Ito palette via ``style``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+import plotly.graph_objects as go
+from numpy.typing import ArrayLike
+
+from xcski.engines.dtw import Baseline, Comparison, Evolution, MeanSD
+from xcski.figures.style import OKABE_ITO, figure
+
+__all__ = [
+    "aligned_sequences_figure",
+    "baseline_envelope_figure",
+    "evolution_figure",
+    "feature_means_figure",
+    "local_deviation_figure",
+    "raw_sequences_figure",
+]
+
+FEATURE_LABELS = {
+    "peak": "peak value",
+    "peak_timing": "timing of the peak (% of cycle)",
+    "range_of_motion": "range of motion",
+    "cycle_time": "cycle time (s)",
+    "distance": "DTW distance to baseline",
+}
+
+
+def _rgba(hex_colour: str, alpha: float) -> str:
+    h = hex_colour.lstrip("#")
+    r, g, b = (int(h[k:k + 2], 16) for k in (0, 2, 4))
+    return f"rgba({r},{g},{b},{alpha})"
+
+
+def raw_sequences_figure(a: ArrayLike, b: ArrayLike, fs_a: float, fs_b: float, *,
+                         names: tuple[str, str] = ("Vicon", "Xsens"), signal: str = "knee flexion–extension",
+                         unit: str = "deg") -> go.Figure:
+    """Two recordings of the same angle on their own time axes (Fig. 4.2)."""
+    xa, xb = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return figure(
+        f"{signal}: raw sequences", "time (s)", f"{signal} ({unit})",
+        [go.Scatter(x=np.arange(xa.size) / fs_a, y=xa, name=names[0], mode="lines"),
+         go.Scatter(x=np.arange(xb.size) / fs_b, y=xb, name=names[1], mode="lines")],
+    )
+
+
+def aligned_sequences_figure(a: ArrayLike, b: ArrayLike, path: ArrayLike, *,
+                             names: tuple[str, str] = ("Vicon", "Xsens"),
+                             signal: str = "knee flexion–extension", unit: str = "deg") -> go.Figure:
+    """Both sequences along the warping path (Fig. 4.3): sample ``k`` shows ``a[i_k]`` and ``b[j_k]``."""
+    xa, xb = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    p = np.asarray(path, dtype=np.int64)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise ValueError(f"path must be a k×2 array of index pairs, got shape {p.shape}")
+    k = np.arange(len(p))
+    return figure(
+        f"{signal}: after DTW alignment", "warping-path step (samples)", f"{signal} ({unit})",
+        [go.Scatter(x=k, y=xa[p[:, 0]], name=names[0], mode="lines"),
+         go.Scatter(x=k, y=xb[p[:, 1]], name=names[1], mode="lines")],
+    )
+
+
+def _cycle_axis(n: int) -> np.ndarray:
+    return 100.0 * np.arange(n) / n
+
+
+def baseline_envelope_figure(baseline: Baseline, comparison: Comparison | None = None, *,
+                             cycle: int | None = None, unit: str | None = None) -> go.Figure:
+    """Template and mean ± SD envelope over the cycle; a compared cycle (``cycle``) or the mean of all
+    compared cycles overlaid."""
+    u = unit if unit is not None else (baseline.unit or "signal units")
+    sig = baseline.signal or "signal"
+    x = _cycle_axis(baseline.template.size)
+    lo = baseline.envelope_mean - baseline.envelope_sd
+    hi = baseline.envelope_mean + baseline.envelope_sd
+    band = _rgba(OKABE_ITO[0], 0.2)
+    traces: list[go.Scatter] = [
+        go.Scatter(x=np.concatenate((x, x[::-1])), y=np.concatenate((hi, lo[::-1])), fill="toself",
+                   fillcolor=band, line={"width": 0}, name="baseline mean ± SD", hoverinfo="skip"),
+        go.Scatter(x=x, y=baseline.template, name=f"template ({baseline.n_members} cycles)", mode="lines",
+                   line={"color": OKABE_ITO[0]}),
+    ]
+    if comparison is not None:
+        if cycle is None:
+            y, label = comparison.aligned.mean(axis=0), f"trial, mean of {comparison.n_cycles} cycles"
+        else:
+            if not 0 <= cycle < comparison.n_cycles:
+                raise ValueError(f"cycle {cycle} does not exist (the comparison has {comparison.n_cycles})")
+            y, label = comparison.aligned[cycle], f"trial cycle {cycle + 1}"
+        traces.append(go.Scatter(x=x, y=y, name=label, mode="lines", line={"color": OKABE_ITO[3]}))
+    return figure(f"{sig}: baseline envelope", "cycle (%)", f"{sig} ({u})", traces)
+
+
+def local_deviation_figure(comparison: Comparison, baseline: Baseline | None = None, *,
+                           unit: str | None = None) -> go.Figure:
+    """Trial − template along the cycle (where the technique differs), each cycle and their mean; with the
+    baseline, its ± SD band around zero for scale."""
+    default_unit = baseline.unit if baseline is not None and baseline.unit else "signal units"
+    u = unit if unit is not None else default_unit
+    n = comparison.local_deviation.shape[1]
+    x = _cycle_axis(n)
+    traces: list[go.Scatter] = []
+    if baseline is not None:
+        sd = baseline.envelope_sd
+        traces.append(go.Scatter(x=np.concatenate((x, x[::-1])), y=np.concatenate((sd, -sd[::-1])),
+                                 fill="toself", fillcolor=_rgba(OKABE_ITO[0], 0.2), line={"width": 0},
+                                 name="baseline ± SD", hoverinfo="skip"))
+    for k, dev in enumerate(comparison.local_deviation):
+        traces.append(go.Scatter(x=x, y=dev, mode="lines", name=f"cycle {k + 1}", showlegend=k == 0,
+                                 legendgroup="cycles", line={"color": _rgba(OKABE_ITO[7], 0.25), "width": 1}))
+    traces.append(go.Scatter(x=x, y=comparison.local_deviation.mean(axis=0), mode="lines", name="mean",
+                             line={"color": OKABE_ITO[3], "width": 2}))
+    return figure("Local deviation from the baseline", "cycle (%)", f"trial − template ({u})", traces)
+
+
+def feature_means_figure(groups: Mapping[str, MeanSD], *, feature: str = "maximum knee flexion",
+                         unit: str = "deg") -> go.Figure:
+    """Mean ± SD of a feature per group (Fig. 4.4: maximum knee angle per gait cycle, left and right)."""
+    names = list(groups)
+    return figure(
+        f"{feature}: mean ± SD", "group", f"{feature} ({unit})",
+        [go.Bar(x=names, y=[groups[g].mean for g in names], marker={"color": OKABE_ITO[0]},
+                error_y={"type": "data", "array": [0.0 if np.isnan(groups[g].sd) else groups[g].sd
+                                                   for g in names], "color": OKABE_ITO[3]},
+                text=[f"n={groups[g].n}" for g in names], name=feature)],
+    )
+
+
+def evolution_figure(evo: Evolution, features: Sequence[str] = ("distance",), *,
+                     units: Mapping[str, str] | None = None) -> go.Figure:
+    """Per-session means ± SD over time: ``"distance"`` and/or feature names (``peak``, ``peak_timing``,
+    ``range_of_motion``, ``cycle_time``); several series share the y axis, so pass comparable ones."""
+    traces: list[go.Scatter] = []
+    for k, name in enumerate(features):
+        if name == "distance":
+            y, sd = evo.distance_mean, evo.distance_sd
+        elif name in evo.feature_mean:
+            y, sd = evo.feature_mean[name], evo.feature_sd[name]
+            if name == "peak_timing":
+                y, sd = 100.0 * y, 100.0 * sd
+        else:
+            raise ValueError(f"unknown series {name!r}; use 'distance' or one of {sorted(evo.feature_mean)}")
+        traces.append(go.Scatter(x=evo.dates, y=y, mode="lines+markers", name=FEATURE_LABELS.get(name, name),
+                                 error_y={"type": "data", "array": np.nan_to_num(sd)},
+                                 line={"color": OKABE_ITO[k % len(OKABE_ITO)]}))
+    if len(features) == 1:
+        label = FEATURE_LABELS.get(features[0], features[0])
+        unit = (units or {}).get(features[0])
+        y_title = f"{label} ({unit})" if unit else label
+    else:
+        y_title = "value" + (f" ({', '.join(f'{k}: {v}' for k, v in units.items())})" if units else "")
+    return figure("Technique evolution", "session date", y_title, traces)
