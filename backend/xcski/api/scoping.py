@@ -9,8 +9,16 @@ from xcski.api.deps import Principal
 from xcski.api.errors import not_found
 from xcski.store.models import Athlete, Baseline, Job, TrainingSession, Trial
 
+MAX_ID = 2**63 - 1  # database integer range; anything outside cannot exist
+
+
+def _valid(object_id: int, what: str) -> None:
+    if not 0 < object_id <= MAX_ID:
+        raise not_found(what)
+
 
 def athlete_of(db: Session, principal: Principal, athlete_id: int) -> Athlete:
+    _valid(athlete_id, "athlete")
     athlete = db.get(Athlete, athlete_id)
     if athlete is None or athlete.team_id != principal.team_id:
         raise not_found("athlete")
@@ -18,6 +26,7 @@ def athlete_of(db: Session, principal: Principal, athlete_id: int) -> Athlete:
 
 
 def session_of(db: Session, principal: Principal, session_id: int) -> TrainingSession:
+    _valid(session_id, "session")
     row = db.execute(
         select(TrainingSession)
         .join(Athlete, Athlete.id == TrainingSession.athlete_id)
@@ -29,6 +38,7 @@ def session_of(db: Session, principal: Principal, session_id: int) -> TrainingSe
 
 
 def trial_of(db: Session, principal: Principal, trial_id: int) -> Trial:
+    _valid(trial_id, "recording")
     row = db.execute(
         select(Trial)
         .join(TrainingSession, TrainingSession.id == Trial.session_id)
@@ -41,6 +51,7 @@ def trial_of(db: Session, principal: Principal, trial_id: int) -> Trial:
 
 
 def job_of(db: Session, principal: Principal, job_id: int) -> Job:
+    _valid(job_id, "job")
     job = db.get(Job, job_id)
     if job is None or job.team_id != principal.team_id:
         raise not_found("job")
@@ -48,6 +59,7 @@ def job_of(db: Session, principal: Principal, job_id: int) -> Job:
 
 
 def baseline_of(db: Session, principal: Principal, baseline_id: int) -> Baseline:
+    _valid(baseline_id, "baseline")
     row = db.execute(
         select(Baseline)
         .join(Athlete, Athlete.id == Baseline.athlete_id)

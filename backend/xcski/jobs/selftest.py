@@ -53,3 +53,23 @@ def run(ctx: JobContext) -> JobOutput:
 
 def check_inputs(trial_kinds: list[str]) -> None:
     """The self-test takes no recordings; any are ignored."""
+
+
+def figures(summary: dict, arrays: dict[str, np.ndarray]) -> dict[str, tuple[str, object]]:
+    from xcski.figures.selftest import oscillator_figure
+
+    return {
+        "oscillator": (
+            "Oscillator vs closed form",
+            lambda: oscillator_figure(arrays["t"], arrays["x"], arrays["x_exact"]),
+        )
+    }
+
+
+def tables(summary: dict, arrays: dict[str, np.ndarray]) -> dict[str, tuple[str, list[str], list[list]]]:
+    step = max(1, arrays["t"].size // 50)
+    rows = [
+        [float(t), float(x), float(e)]
+        for t, x, e in zip(arrays["t"][::step], arrays["x"][::step], arrays["x_exact"][::step], strict=True)
+    ]
+    return {"samples": ("Sampled positions", ["time_s", "x_m", "x_exact_m"], rows)}

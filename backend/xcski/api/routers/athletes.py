@@ -19,7 +19,7 @@ from xcski.api.schemas import (
     SessionOut,
     SessionPatch,
 )
-from xcski.api.scoping import athlete_of, session_of
+from xcski.api.scoping import MAX_ID, athlete_of, session_of
 from xcski.store.files import remove_upload
 from xcski.store.models import Athlete, Job, TrainingSession, Trial
 
@@ -137,7 +137,7 @@ def _session_out(db: Session, s: TrainingSession) -> SessionOut:
     summary="List training sessions, filtered by athlete and date range",
 )
 def list_sessions(
-    athlete_id: int | None = None,
+    athlete_id: int | None = Query(None, ge=1, le=MAX_ID),
     date_from: dt.date | None = None,
     date_to: dt.date | None = None,
     q: str | None = Query(None, max_length=200),

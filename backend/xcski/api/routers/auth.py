@@ -22,6 +22,7 @@ from xcski.api.schemas import (
     TokenIn,
     TokenOut,
 )
+from xcski.api.scoping import MAX_ID
 from xcski.settings import Settings
 from xcski.store import accounts
 from xcski.store.models import ApiToken, Coach, Team
@@ -111,7 +112,7 @@ def create_token(
 def delete_token(
     token_id: int, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
 ) -> Response:
-    token = db.get(ApiToken, token_id)
+    token = db.get(ApiToken, token_id) if 0 < token_id <= MAX_ID else None
     if token is None or token.coach_id != principal.coach.id or token.kind != "personal":
         raise not_found("token")
     db.delete(token)
@@ -151,7 +152,7 @@ def create_coach(
 def update_coach(
     coach_id: int, body: CoachPatch, principal: Principal = Depends(admin), db: Session = Depends(get_db)
 ) -> Coach:
-    coach = db.get(Coach, coach_id)
+    coach = db.get(Coach, coach_id) if 0 < coach_id <= MAX_ID else None
     if coach is None or coach.team_id != principal.team_id:
         raise not_found("coach")
     if coach.id == principal.coach.id and (body.role not in (None, "admin") or body.active is False):

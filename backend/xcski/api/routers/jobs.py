@@ -15,7 +15,7 @@ from sqlalchemy.orm import Session
 from xcski.api.deps import Principal, current_principal, get_db, writer
 from xcski.api.errors import ApiError
 from xcski.api.schemas import JobIn, JobOut, Page, RetryIn
-from xcski.api.scoping import job_of, trial_of
+from xcski.api.scoping import MAX_ID, job_of, trial_of
 from xcski.jobs.queue import TERMINAL, request_cancel
 from xcski.jobs.registry import available_kinds, get_kind
 from xcski.store.db import get_sessionmaker
@@ -103,7 +103,7 @@ def create_job(
 def list_jobs(
     status: str | None = None,
     kind: str | None = None,
-    trial_id: int | None = None,
+    trial_id: int | None = Query(None, ge=1, le=MAX_ID),
     limit: int = Query(50, ge=1, le=500),
     offset: int = Query(0, ge=0),
     principal: Principal = Depends(current_principal),

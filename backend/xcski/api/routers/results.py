@@ -1,0 +1,164 @@
+"""Results of succeeded jobs: figures (plotly JSON), tables (JSON or CSV), the what-if re-run."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from collections.abc import Callable
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from fastapi import APIRouter, Depends, Query, Request
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import JSONResponse, Response
+from sqlalchemy.orm import Session
+
+from xcski.api.deps import Principal, current_principal, get_db
+from xcski.api.errors import ApiError
+from xcski.api.scoping import job_of
+from xcski.jobs.registry import get_kind
+from xcski.store.models import Job
+
+router = APIRouter(prefix="/api/v1", tags=["results"])
+
+
+@lru_cache(maxsize=32)
+def _load_arrays(path: str, mtime: float) -> dict[str, np.ndarray]:
+    with np.load(path, allow_pickle=False) as data:
+        return {k: data[k] for k in data.files}
+
+
+def job_arrays(results_dir: Path, job: Job) -> dict[str, np.ndarray]:
+    if not job.result_artifact:
+        return {}
+    path = results_dir / job.result_artifact
+    if not path.is_file():
+        raise ApiError(410, "the result file of this job is missing; run the job again", code="file_missing")
+    return _load_arrays(str(path), path.stat().st_mtime)
+
+
+def _succeeded(db: Session, principal: Principal, job_id: int) -> Job:
+    job = job_of(db, principal, job_id)
+    if job.status != "succeeded":
+        raise ApiError(404, f"the job has no results: it is {job.status}")
+    return job
+
+
+def _module(job: Job):  # type: ignore[no-untyped-def]
+    kind = get_kind(job.kind)
+    if kind is None:
+        raise ApiError(404, f"this server cannot show '{job.kind}' results")
+    return kind.module()
+
+
+def figure_specs(job: Job, arrays: dict[str, np.ndarray]) -> dict[str, tuple[str, Callable[[], Any]]]:
+    module = _module(job)
+    return module.figures(job.result_summary or {}, arrays) if hasattr(module, "figures") else {}
+
+
+def table_specs(job: Job, arrays: dict[str, np.ndarray]) -> dict[str, tuple[str, list[str], list[list]]]:
+    module = _module(job)
+    return module.tables(job.result_summary or {}, arrays) if hasattr(module, "tables") else {}
+
+
+def figure_json(fig: Any) -> dict[str, Any]:
+    # plotly's own encoder turns numpy arrays into lists (or typed-array specs plotly.js reads).
+    return json.loads(fig.to_json())
+
+
+@router.get("/jobs/{job_id}/figures", summary="Figures of a job's result")
+def list_figures(
+    job_id: int,
+    request: Request,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db),
+) -> list[dict[str, str]]:
+    job = _succeeded(db, principal, job_id)
+    specs = figure_specs(job, job_arrays(request.app.state.settings.results_dir, job))
+    return [{"name": name, "title": title} for name, (title, _) in specs.items()]
+
+
+@router.get("/jobs/{job_id}/figures/{name}", summary="One figure as plotly JSON {data, layout, frames}")
+async def get_figure(
+    job_id: int,
+    name: str,
+    request: Request,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db),
+) -> JSONResponse:
+    job = _succeeded(db, principal, job_id)
+    specs = figure_specs(job, job_arrays(request.app.state.settings.results_dir, job))
+    if name not in specs:
+        raise ApiError(404, f"no figure '{name}' for this job; one of: {', '.join(specs)}")
+    fig = await run_in_threadpool(specs[name][1])
+    return JSONResponse(figure_json(fig))
+
+
+@router.get("/jobs/{job_id}/tables", summary="Tables of a job's result")
+def list_tables(
+    job_id: int,
+    request: Request,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db),
+) -> list[dict[str, Any]]:
+    job = _succeeded(db, principal, job_id)
+    specs = table_specs(job, job_arrays(request.app.state.settings.results_dir, job))
+    return [{"name": n, "title": t, "columns": cols} for n, (t, cols, _) in specs.items()]
+
+
+def rows_to_csv(columns: list[str], rows: list[list]) -> str:
+    out = io.StringIO()
+    writer = csv.writer(out)
+    writer.writerow(columns)
+    writer.writerows(rows)
+    return out.getvalue()
+
+
+@router.get("/jobs/{job_id}/tables/{name}", summary="One table as JSON {columns, rows}, or ?format=csv")
+def get_table(
+    job_id: int,
+    name: str,
+    request: Request,
+    format: str = Query("json", pattern="^(json|csv)$"),
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db),
+) -> Response:
+    job = _succeeded(db, principal, job_id)
+    specs = table_specs(job, job_arrays(request.app.state.settings.results_dir, job))
+    if name not in specs:
+        raise ApiError(404, f"no table '{name}' for this job; one of: {', '.join(specs)}")
+    title, columns, rows = specs[name]
+    if format == "csv":
+        return Response(
+            rows_to_csv(columns, rows),
+            media_type="text/csv",
+            headers={"Content-Disposition": f'attachment; filename="job-{job.id}-{name}.csv"'},
+        )
+    return JSONResponse({"name": name, "title": title, "columns": columns, "rows": rows})
+
+
+@router.post(
+    "/jobs/{job_id}/what-if",
+    summary="Re-run a simulation with changed μ, cd·A, mass, slope or "
+    "skating angle (reuses the stored run; answered in well under a second)",
+)
+async def what_if(
+    job_id: int,
+    body: dict[str, float],
+    request: Request,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db),
+) -> JSONResponse:
+    job = _succeeded(db, principal, job_id)
+    module = _module(job)
+    if not hasattr(module, "what_if"):
+        raise ApiError(422, "what-if re-runs exist for simulation results only")
+    arrays = job_arrays(request.app.state.settings.results_dir, job)
+    try:
+        fig, summary = await run_in_threadpool(module.what_if, job.result_summary or {}, arrays, body)
+    except ValueError as exc:
+        raise ApiError(422, str(exc)) from exc
+    return JSONResponse({"figure": figure_json(fig), "summary": summary})
