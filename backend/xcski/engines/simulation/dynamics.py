@@ -1,0 +1,201 @@
+"""Compiled equations of motion (eq. 2.29 / 3.1) for the 18-coordinate augmented formulation.
+
+    [ M   Cqᵀ ] [ q̈ ]   [ Qe + Qv                                ]
+    [ Cq  0   ] [ λ  ] = [ Qd − 2α(Cq q̇ + Ct) − β² C              ]
+
+M and Qv per body with R at the CoM (Shabana, Computational Dynamics, Euler-angle form; notes §4.3):
+M = diag(m I₃, Ḡᵀ Ī Ḡ),  Qv = [0; −Ḡᵀ(ω̄ × Ī ω̄ + Ī Ḡ̇ θ̇)].  Forces (all through CoMs, eq. 2.26–2.28):
+gravity on every body, Coulomb ski–snow friction on the ski (eq. 2.23, regularised by tanh(|v|/ε) so the
+right-hand side stays smooth at rest), air drag on body 3 (eq. 2.25) and the pushing leg's binding force
+on body 3 (eq. 2.28, rotated from the pushing ski's axes).
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+from numpy.typing import NDArray
+
+from xcski.engines.simulation import _gen_model1, _gen_model2
+from xcski.engines.simulation.kinematics import g_bar, g_bar_dot
+from xcski.engines.simulation.laws import eval_law
+
+FloatArray = NDArray[np.float64]
+N_Q = 18
+N_C = 17
+# scalar slots
+S_G, S_MU, S_NORMAL, S_EPS, S_HALF_RHO_CDA, S_ALPHA, S_BETA, S_T0, S_PUSH_HEADING = range(9)
+N_SCALARS = 9
+
+
+@nb.njit(cache=True)
+def eval_constraints(
+    model: int, q: FloatArray, u: FloatArray, d: FloatArray, dd: FloatArray, ddd: FloatArray, p: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    C = np.zeros(N_C)
+    Cq = np.zeros((N_C, N_Q))
+    Ct = np.zeros(N_C)
+    Qd = np.zeros(N_C)
+    if model == 1:
+        _gen_model1.evaluate(q, u, d, dd, ddd, p, C, Cq, Ct, Qd)
+    else:
+        _gen_model2.evaluate(q, u, d, dd, ddd, p, C, Cq, Ct, Qd)
+    return C, Cq, Ct, Qd
+
+
+@nb.njit(cache=True)
+def drivers_at(laws: FloatArray, tau: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    m = laws.shape[0]
+    d = np.empty(m)
+    dd = np.empty(m)
+    ddd = np.empty(m)
+    for j in range(m):
+        d[j], dd[j], ddd[j] = eval_law(laws[j], tau)
+    return d, dd, ddd
+
+
+@nb.njit(cache=True)
+def mass_matrix_qv(
+    q: FloatArray, u: FloatArray, masses: FloatArray, inertias: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    M = np.zeros((N_Q, N_Q))
+    Qv = np.zeros(N_Q)
+    for i in range(3):
+        o = 6 * i
+        for k in range(3):
+            M[o + k, o + k] = masses[i]
+        th, ps = q[o + 4], q[o + 5]
+        G = g_bar(th, ps)
+        Gd = g_bar_dot(th, ps, u[o + 4], u[o + 5])
+        I = inertias[i]
+        w = G @ u[o + 3 : o + 6]
+        Mtt = G.T @ I @ G
+        Iw = I @ w
+        wxIw = np.array(
+            [w[1] * Iw[2] - w[2] * Iw[1], w[2] * Iw[0] - w[0] * Iw[2], w[0] * Iw[1] - w[1] * Iw[0]]
+        )
+        qv = -G.T @ (wxIw + I @ (Gd @ u[o + 3 : o + 6]))
+        for a in range(3):
+            Qv[o + 3 + a] = qv[a]
+            for b in range(3):
+                M[o + 3 + a, o + 3 + b] = Mtt[a, b]
+    return M, Qv
+
+
+@nb.njit(cache=True)
+def applied_forces(
+    t: float, u: FloatArray, masses: FloatArray, push_laws: FloatArray, scal: FloatArray
+) -> FloatArray:
+    """External forces on each body (3×3, rows = bodies), gravity excluded."""
+    F = np.zeros((3, 3))
+    # eq. 2.23: friction opposes the ski's velocity, |N| = body weight (thesis), regularised at rest
+    v1 = u[0:3]
+    sp1 = np.sqrt(v1[0] ** 2 + v1[1] ** 2 + v1[2] ** 2)
+    if sp1 > 0.0:
+        f = -scal[S_MU] * scal[S_NORMAL] * np.tanh(sp1 / scal[S_EPS]) / sp1
+        F[0, 0] = f * v1[0]
+        F[0, 1] = f * v1[1]
+        F[0, 2] = f * v1[2]
+    # eq. 2.25: drag −½ρ|v|² cd A v/|v| on body 3
+    v3 = u[12:15]
+    sp3 = np.sqrt(v3[0] ** 2 + v3[1] ** 2 + v3[2] ** 2)
+    for k in range(3):
+        F[2, k] = -scal[S_HALF_RHO_CDA] * sp3 * v3[k]
+    # eq. 2.28: pushing-leg binding force, measured in the pushing ski's axes (x along, y left, z up)
+    tau = t - scal[S_T0]
+    fx = eval_law(push_laws[0], tau)[0]
+    fy = eval_law(push_laws[1], tau)[0]
+    fz = eval_law(push_laws[2], tau)[0]
+    c = np.cos(scal[S_PUSH_HEADING])
+    s = np.sin(scal[S_PUSH_HEADING])
+    F[2, 0] += c * fx - s * fy
+    F[2, 1] += s * fx + c * fy
+    F[2, 2] += fz
+    return F
+
+
+@nb.njit(cache=True)
+def accelerations(
+    model: int,
+    t: float,
+    q: FloatArray,
+    u: FloatArray,
+    masses: FloatArray,
+    inertias: FloatArray,
+    laws: FloatArray,
+    push_laws: FloatArray,
+    p: FloatArray,
+    scal: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Solve eq. 2.29 once: returns (q̈, λ, C, Ċ)."""
+    d, dd, ddd = drivers_at(laws, t - scal[S_T0])
+    C, Cq, Ct, Qd = eval_constraints(model, q, u, d, dd, ddd, p)
+    M, Qv = mass_matrix_qv(q, u, masses, inertias)
+    F = applied_forces(t, u, masses, push_laws, scal)
+    n = N_Q + N_C
+    K = np.zeros((n, n))
+    rhs = np.zeros(n)
+    K[:N_Q, :N_Q] = M
+    K[:N_Q, N_Q:] = Cq.T
+    K[N_Q:, :N_Q] = Cq
+    for i in range(3):
+        for k in range(3):
+            rhs[6 * i + k] = F[i, k]
+        rhs[6 * i + 2] -= masses[i] * scal[S_G]
+    rhs[:N_Q] += Qv
+    Cdot = Cq @ u + Ct
+    rhs[N_Q:] = Qd - 2.0 * scal[S_ALPHA] * Cdot - scal[S_BETA] ** 2 * C
+    x = np.linalg.solve(K, rhs)
+    return x[:N_Q], x[N_Q:], C, Cdot
+
+
+@nb.njit(cache=True)
+def rhs(
+    model: int,
+    t: float,
+    y: FloatArray,
+    masses: FloatArray,
+    inertias: FloatArray,
+    laws: FloatArray,
+    push_laws: FloatArray,
+    p: FloatArray,
+    scal: FloatArray,
+) -> FloatArray:
+    q = y[:N_Q]
+    u = y[N_Q:]
+    qdd, _, _, _ = accelerations(model, t, q, u, masses, inertias, laws, push_laws, p, scal)
+    out = np.empty(2 * N_Q)
+    out[:N_Q] = u
+    out[N_Q:] = qdd
+    return out
+
+
+@nb.njit(cache=True)
+def outputs(
+    model: int,
+    ts: FloatArray,
+    Y: FloatArray,
+    masses: FloatArray,
+    inertias: FloatArray,
+    laws: FloatArray,
+    push_laws: FloatArray,
+    p: FloatArray,
+    scal: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """q̈, λ, applied forces, ‖C‖ and ‖Ċ‖ at the output samples (Y: n × 36)."""
+    n = ts.size
+    qdd = np.empty((n, N_Q))
+    lam = np.empty((n, N_C))
+    Fap = np.empty((n, 3, 3))
+    cn = np.empty(n)
+    cdn = np.empty(n)
+    for k in range(n):
+        q = Y[k, :N_Q].copy()
+        u = Y[k, N_Q:].copy()
+        a, l, C, Cd = accelerations(model, ts[k], q, u, masses, inertias, laws, push_laws, p, scal)
+        qdd[k] = a
+        lam[k] = l
+        Fap[k] = applied_forces(ts[k], u, masses, push_laws, scal)
+        cn[k] = np.sqrt(np.sum(C * C))
+        cdn[k] = np.sqrt(np.sum(Cd * Cd))
+    return qdd, lam, Fap, cn, cdn
