@@ -1,0 +1,187 @@
+"""Per-cycle table and propulsive pole force (thesis ch. 5 intro: orientation + axial force → propulsion).
+
+A cycle runs from one pole plant to the next. With an axial force channel F (N, along the pole, from the
+tip towards the grip, compression positive) the ground reaction on the pole is F·â with â = R·ẑ the pole
+axis in the lab (R the heading-free DCM, z along the pole, x the direction of travel when the pole is
+vertical). Its propulsive component is the projection on the direction of travel: F·sin(pitch)·cos(roll)
+(the sagittal projection with pitch); the impulse is its time integral over the contact (trapezoid rule).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+CYCLE_COLUMNS = (
+    "cycle",
+    "plant_time_s",
+    "lift_time_s",
+    "cycle_time_s",
+    "contact_time_s",
+    "swing_time_s",
+    "roll_plant_deg",
+    "pitch_plant_deg",
+    "roll_lift_deg",
+    "pitch_lift_deg",
+    "roll_contact_mean_deg",
+    "pitch_contact_mean_deg",
+    "propulsive_impulse_Ns",
+    "propulsive_force_peak_N",
+)
+
+
+def propulsive_force(axial_force: ArrayLike, roll: ArrayLike, pitch: ArrayLike) -> FloatArray:
+    """Component of the axial pole force in the direction of travel: F·sin(pitch)·cos(roll) (N)."""
+    f = np.asarray(axial_force, dtype=float).reshape(-1)
+    r = np.asarray(roll, dtype=float).reshape(-1)
+    p = np.asarray(pitch, dtype=float).reshape(-1)
+    if not f.size == r.size == p.size:
+        raise ValueError(f"force ({f.size}), roll ({r.size}) and pitch ({p.size}) must have the same length")
+    return f * np.sin(p) * np.cos(r)
+
+
+@dataclass(frozen=True)
+class CycleTable:
+    """One row per complete cycle (plant → next plant). Angles in rad, times in s, force in N / N·s."""
+
+    plant_time: FloatArray
+    lift_time: FloatArray
+    cycle_time: FloatArray
+    contact_time: FloatArray
+    swing_time: FloatArray
+    roll_plant: FloatArray
+    pitch_plant: FloatArray
+    roll_lift: FloatArray
+    pitch_lift: FloatArray
+    roll_contact_mean: FloatArray
+    pitch_contact_mean: FloatArray
+    propulsive_impulse: FloatArray  # NaN without a force channel
+    propulsive_force_peak: FloatArray
+
+    def __len__(self) -> int:
+        return int(self.plant_time.size)
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        return {k: v for k, v in self.__dict__.items()}
+
+    def rows(self) -> list[dict[str, Any]]:
+        """Row dicts for CSV/JSON (degrees at this edge, column names say so; NaN → None)."""
+        out: list[dict[str, Any]] = []
+        deg = np.degrees
+
+        def val(x: float) -> float | None:
+            return float(x) if np.isfinite(x) else None
+
+        for i in range(len(self)):
+            out.append(
+                {
+                    "cycle": i + 1,
+                    "plant_time_s": val(self.plant_time[i]),
+                    "lift_time_s": val(self.lift_time[i]),
+                    "cycle_time_s": val(self.cycle_time[i]),
+                    "contact_time_s": val(self.contact_time[i]),
+                    "swing_time_s": val(self.swing_time[i]),
+                    "roll_plant_deg": val(deg(self.roll_plant[i])),
+                    "pitch_plant_deg": val(deg(self.pitch_plant[i])),
+                    "roll_lift_deg": val(deg(self.roll_lift[i])),
+                    "pitch_lift_deg": val(deg(self.pitch_lift[i])),
+                    "roll_contact_mean_deg": val(deg(self.roll_contact_mean[i])),
+                    "pitch_contact_mean_deg": val(deg(self.pitch_contact_mean[i])),
+                    "propulsive_impulse_Ns": val(self.propulsive_impulse[i]),
+                    "propulsive_force_peak_N": val(self.propulsive_force_peak[i]),
+                }
+            )
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        def stat(x: FloatArray, scale: float = 1.0) -> dict[str, float | None]:
+            f = x[np.isfinite(x)] * scale
+            if f.size == 0:
+                return {"mean": None, "sd": None}
+            return {"mean": float(f.mean()), "sd": float(f.std(ddof=1)) if f.size > 1 else 0.0}
+
+        d = 180.0 / np.pi
+        return {
+            "n_cycles": len(self),
+            "cycle_time_s": stat(self.cycle_time),
+            "contact_time_s": stat(self.contact_time),
+            "swing_time_s": stat(self.swing_time),
+            "pitch_plant_deg": stat(self.pitch_plant, d),
+            "pitch_lift_deg": stat(self.pitch_lift, d),
+            "roll_contact_mean_deg": stat(self.roll_contact_mean, d),
+            "propulsive_impulse_Ns": stat(self.propulsive_impulse),
+        }
+
+
+def cycle_table(
+    time: ArrayLike,
+    plant_times: ArrayLike,
+    lift_times: ArrayLike,
+    roll: ArrayLike,
+    pitch: ArrayLike,
+    propulsive: ArrayLike | None = None,
+) -> CycleTable:
+    """Cycles between consecutive plants; the lift must fall inside its cycle, else the row has NaN timing.
+
+    ``time`` (s) is the sample time base of ``roll``, ``pitch`` (rad) and ``propulsive`` (N).
+    """
+    t = np.asarray(time, dtype=float).reshape(-1)
+    r = np.asarray(roll, dtype=float).reshape(-1)
+    p = np.asarray(pitch, dtype=float).reshape(-1)
+    if not t.size == r.size == p.size:
+        raise ValueError(f"time ({t.size}), roll ({r.size}) and pitch ({p.size}) must have the same length")
+    pl = np.asarray(plant_times, dtype=float).reshape(-1)
+    li = np.asarray(lift_times, dtype=float).reshape(-1)
+    if pl.size != li.size:
+        raise ValueError(f"plant_times ({pl.size}) and lift_times ({li.size}) must pair up")
+    fp = None if propulsive is None else np.asarray(propulsive, dtype=float).reshape(-1)
+    if fp is not None and fp.size != t.size:
+        raise ValueError(f"propulsive force has {fp.size} samples, time has {t.size}")
+    m = max(0, pl.size - 1)
+    nan = np.full(m, np.nan)
+    cols = {
+        k: nan.copy()
+        for k in (
+            "lift_time",
+            "contact_time",
+            "swing_time",
+            "roll_plant",
+            "pitch_plant",
+            "roll_lift",
+            "pitch_lift",
+            "roll_contact_mean",
+            "pitch_contact_mean",
+            "propulsive_impulse",
+            "propulsive_force_peak",
+        )
+    }
+
+    def at(x: FloatArray, tt: float) -> float:
+        return float(np.interp(tt, t, x))
+
+    for i in range(m):
+        t0, t1, tl = pl[i], pl[i + 1], li[i]
+        cols["roll_plant"][i], cols["pitch_plant"][i] = at(r, t0), at(p, t0)
+        if not (np.isfinite(tl) and t0 < tl < t1):
+            continue
+        cols["lift_time"][i] = tl
+        cols["contact_time"][i] = tl - t0
+        cols["swing_time"][i] = t1 - tl
+        cols["roll_lift"][i], cols["pitch_lift"][i] = at(r, tl), at(p, tl)
+        m_c = (t >= t0) & (t <= tl)
+        if m_c.sum() >= 1:
+            cols["roll_contact_mean"][i] = float(r[m_c].mean())
+            cols["pitch_contact_mean"][i] = float(p[m_c].mean())
+            if fp is not None and m_c.sum() >= 2:
+                cols["propulsive_impulse"][i] = float(np.trapezoid(fp[m_c], t[m_c]))
+                cols["propulsive_force_peak"][i] = float(fp[m_c].max())
+    return CycleTable(
+        plant_time=pl[:m].copy(),
+        cycle_time=np.diff(pl) if m else np.zeros(0),
+        **cols,
+    )

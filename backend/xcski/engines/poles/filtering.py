@@ -1,0 +1,187 @@
+"""Calibration and low-pass filtering of pole IMU signals (thesis §5.3).
+
+The thesis calibrates bias and cross-axis sensitivity in the lab and then applies a first-order Butterworth
+low-pass at 10 Hz. Offline we apply it zero-phase (forward–backward): the causal filter delays a 1-Hz swing
+by ~16 ms and an impact peak by 5–10 ms, more than the event accuracy being claimed (notes §1.4 a).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.ndimage import uniform_filter1d
+from scipy.signal import butter, sosfilt, sosfilt_zi, sosfiltfilt
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+G = 9.80665  # standard gravity, m/s²
+
+
+def as_vectors(name: str, x: ArrayLike, n: int | None = None) -> FloatArray:
+    """Validate an n×3 float array of finite samples; ``name`` is used in the error message."""
+    a = np.asarray(x, dtype=float)
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"{name}: expected an n×3 array (one row per sample), got shape {a.shape}")
+    if a.shape[0] < 2:
+        raise ValueError(f"{name}: need at least 2 samples, got {a.shape[0]}")
+    if n is not None and a.shape[0] != n:
+        raise ValueError(f"{name}: has {a.shape[0]} samples but the other stream has {n}")
+    bad = ~np.isfinite(a)
+    if bad.any():
+        row = int(np.flatnonzero(bad.any(axis=1))[0])
+        raise ValueError(f"{name}: non-finite value at sample {row}")
+    return a
+
+
+def check_rate(rate: float) -> float:
+    r = float(rate)
+    if not np.isfinite(r) or r <= 0:
+        raise ValueError(f"rate must be a positive sampling rate in Hz, got {rate!r}")
+    return r
+
+
+def lowpass(
+    x: ArrayLike, rate: float, cutoff: float = 10.0, order: int = 1, zero_phase: bool = True
+) -> FloatArray:
+    """Butterworth low-pass along axis 0 (thesis §5.3: first order, 10 Hz).
+
+    ``zero_phase=True`` runs the filter forward and backward (no delay, squared magnitude: |H|² = 0.990 at
+    1 Hz for 1st order/10 Hz); ``False`` is the causal filter the thesis describes.
+    """
+    rate = check_rate(rate)
+    a = np.asarray(x, dtype=float)
+    if order < 1:
+        raise ValueError(f"lowpass: order must be ≥ 1, got {order}")
+    if not 0 < cutoff < rate / 2:
+        raise ValueError(
+            f"lowpass: cutoff {cutoff} Hz must lie between 0 and the Nyquist frequency {rate / 2} Hz"
+        )
+    sos = butter(order, cutoff / (rate / 2), output="sos")
+    if zero_phase:
+        padlen = min(a.shape[0] - 1, 3 * (2 * sos.shape[0] + 1) * 10)
+        return np.asarray(sosfiltfilt(sos, a, axis=0, padlen=padlen))
+    # causal: start from the first sample's steady state so the output does not ramp up from zero
+    zi0 = sosfilt_zi(sos)
+    zi = zi0[:, :, None] * a[0][None, None, :] if a.ndim == 2 else zi0 * a[0]
+    y, _ = sosfilt(sos, a, axis=0, zi=zi)
+    return np.asarray(y)
+
+
+def detect_rest(
+    acc: ArrayLike,
+    gyro: ArrayLike,
+    rate: float,
+    window: float = 1.0,
+    gyro_std: float = np.deg2rad(2.0),
+    gyro_abs: float = np.deg2rad(2.0),
+    acc_std: float = 0.5,
+    acc_dev: float = 0.6,
+) -> BoolArray:
+    """Rest (quasi-static) samples: gyro and accelerometer steady over a centred ``window`` (s).
+
+    Thresholds follow the spirit of VQF's rest detection (Laidig & Seel 2023: 2 °/s, 0.5 m/s²), applied to
+    10-Hz zero-phase low-passed signals so that they do not depend on sample rate or noise density (the
+    McGinnis gates do, notes §1.1). ``gyro_abs`` bounds the mean rate, which admits any realistic MEMS bias.
+    """
+    rate = check_rate(rate)
+    a = as_vectors("acc", acc)
+    g = as_vectors("gyro", gyro, a.shape[0])
+    cut = min(10.0, 0.45 * rate)
+    al = lowpass(a, rate, cut, order=2)
+    gl = lowpass(g, rate, cut, order=2)
+    n = max(3, int(round(window * rate)))
+    gm = uniform_filter1d(gl, n, axis=0, mode="nearest")
+    am = uniform_filter1d(al, n, axis=0, mode="nearest")
+    gv = uniform_filter1d(np.sum((gl - gm) ** 2, axis=1), n, mode="nearest")
+    av = uniform_filter1d(np.sum((al - am) ** 2, axis=1), n, mode="nearest")
+    return (
+        (np.sqrt(gv) < gyro_std)
+        & (np.linalg.norm(gm, axis=1) < gyro_abs)
+        & (np.sqrt(av) < acc_std)
+        & (np.abs(np.linalg.norm(am, axis=1) - G) < acc_dev)
+    )
+
+
+def runs(mask: BoolArray, min_length: int = 1) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Start and end (exclusive) indices of the True runs of ``mask`` at least ``min_length`` long."""
+    m = np.asarray(mask, dtype=bool)
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], m.astype(np.int8), [0]))))
+    start, end = edges[::2], edges[1::2]
+    keep = (end - start) >= min_length
+    return start[keep].astype(np.int64), end[keep].astype(np.int64)
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Per-axis sensor model ``true = (raw − bias) / scale`` for accelerometer and gyro (SI units)."""
+
+    acc_bias: FloatArray
+    acc_scale: FloatArray
+    gyro_bias: FloatArray
+    gyro_scale: FloatArray
+
+    def apply(self, acc: ArrayLike, gyro: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        a = as_vectors("acc", acc)
+        g = as_vectors("gyro", gyro, a.shape[0])
+        return (a - self.acc_bias) / self.acc_scale, (g - self.gyro_bias) / self.gyro_scale
+
+    def summary(self) -> dict[str, list[float]]:
+        return {
+            "acc_bias": self.acc_bias.tolist(),
+            "acc_scale": self.acc_scale.tolist(),
+            "gyro_bias": self.gyro_bias.tolist(),
+            "gyro_scale": self.gyro_scale.tolist(),
+        }
+
+
+def calibrate(
+    acc: ArrayLike,
+    gyro: ArrayLike,
+    rate: float,
+    static: ArrayLike | slice | None = None,
+    acc_bias: ArrayLike | None = None,
+    acc_scale: ArrayLike | None = None,
+    gyro_scale: ArrayLike | None = None,
+) -> Calibration:
+    """Gyro bias from a static period; accelerometer bias/scale only when a lab calibration is supplied.
+
+    ``static`` is a boolean mask or a slice of samples known to be still; by default the first rest run found
+    by :func:`detect_rest`. A single static pose cannot separate accelerometer bias from tilt, so the
+    accelerometer is left as is unless ``acc_bias``/``acc_scale`` come from a multi-pose lab calibration
+    (thesis §5.3: calibrated beforehand in the lab).
+    """
+    a = as_vectors("acc", acc)
+    g = as_vectors("gyro", gyro, a.shape[0])
+    if static is None:
+        start, end = runs(detect_rest(a, g, rate), min_length=max(2, int(0.5 * check_rate(rate))))
+        if start.size == 0:
+            raise ValueError(
+                "calibrate: no static period found (need ≥ 0.5 s of rest); pass static= explicitly"
+            )
+        sel = slice(int(start[0]), int(end[0]))
+        gb = g[sel].mean(axis=0)
+    else:
+        sel_arr = g[static]
+        if sel_arr.shape[0] < 2:
+            raise ValueError("calibrate: the static selection holds fewer than 2 samples")
+        gb = sel_arr.mean(axis=0)
+
+    def vec(name: str, v: ArrayLike | None, default: float) -> FloatArray:
+        if v is None:
+            return np.full(3, default)
+        arr = np.asarray(v, dtype=float).reshape(-1)
+        if arr.size != 3 or not np.all(np.isfinite(arr)):
+            raise ValueError(f"calibrate: {name} must be 3 finite numbers, got {v!r}")
+        if "scale" in name and np.any(arr <= 0):
+            raise ValueError(f"calibrate: {name} must be positive, got {v!r}")
+        return arr
+
+    return Calibration(
+        acc_bias=vec("acc_bias", acc_bias, 0.0),
+        acc_scale=vec("acc_scale", acc_scale, 1.0),
+        gyro_bias=np.asarray(gb, dtype=float),
+        gyro_scale=vec("gyro_scale", gyro_scale, 1.0),
+    )

@@ -1,0 +1,352 @@
+"""Pole roll and pitch from a 6-axis IMU (thesis §5.3).
+
+Three methods, so users can compare:
+
+``"mcginnis"``
+    The thesis's method: the gated PI complementary filter of McGinnis et al. (2014), implemented from the
+    equations re-stated in the notes (§1.1; the authors' code is GPL and was not ported). Its gates freeze
+    the correction while the pole moves, so it drifts without still periods.
+
+``"pole"`` (default, ours)
+    An offline tilt smoother. (1) The gyro bias is measured at *every* rest period and interpolated
+    between them. (2) The debiased gyro is integrated with the trapezoid rule into a strapdown frame I
+    that drifts only slowly. (3) The specific force is rotated into I and low-passed zero-phase there:
+    over a few seconds the mean linear acceleration of a body with bounded velocity is Δv/T ≈ 0, so what
+    is left is gravity, i.e. the vertical of I — the same physics as VQF's inertial-frame accelerometer
+    filter (Laidig & Seel 2023), but acausal, so it has no lag. (4) With ``grip_offset`` the specific
+    force is first compensated by the inverted-pendulum prediction (eq. 5.3) wherever the tip is planted,
+    so the input to (3) is pure gravity there (notes §1.4 f).
+
+``"vqf"``
+    The ``vqf`` package's offline filter (the best open filter measured in the notes, §2.4).
+
+Yaw is unobservable without a magnetometer (thesis §5.6): no method invents it. ``dcm`` is returned with
+heading zero, ``R = Ry(pitch)·Rx(roll)`` (sensor → lab, z up), and roll/pitch are the ZYX Euler angles
+``roll = atan2(u_y, u_z)``, ``pitch = atan2(−u_x, √(u_y² + u_z²))`` of the lab vertical u in sensor axes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.signal import butter, sosfiltfilt
+
+from ._kernels import integrate_gyro_trapezoid, mcginnis_filter
+from .filtering import G, as_vectors, check_rate, detect_rest, lowpass, runs
+from .pendulum import as_offset, pendulum_acceleration
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+Progress = Callable[[float, str], None]
+
+METHODS = ("pole", "mcginnis", "vqf")
+
+
+@dataclass(frozen=True)
+class Orientation:
+    """Roll/pitch of the sensor (rad), the heading-free DCM (n×3×3, sensor → lab) and the gyro bias used."""
+
+    method: str
+    rate: float
+    roll: FloatArray
+    pitch: FloatArray
+    up: FloatArray
+    dcm: FloatArray
+    gyro_bias: FloatArray
+    rest: BoolArray
+    compensated: BoolArray
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        return {
+            "roll": self.roll,
+            "pitch": self.pitch,
+            "up": self.up,
+            "gyro_bias": self.gyro_bias,
+            "rest": self.rest,
+            "compensated": self.compensated,
+        }
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "method": self.method,
+            "rate_hz": self.rate,
+            "n": int(self.roll.size),
+            "rest_fraction": float(self.rest.mean()),
+            "compensated_fraction": float(self.compensated.mean()),
+            "roll_deg_range": [float(np.degrees(self.roll.min())), float(np.degrees(self.roll.max()))],
+            "pitch_deg_range": [float(np.degrees(self.pitch.min())), float(np.degrees(self.pitch.max()))],
+            "gyro_bias_dps_mean": np.degrees(self.gyro_bias.mean(axis=0)).tolist(),
+            "yaw": "unobservable without a magnetometer; dcm has heading 0",
+        }
+
+
+def roll_pitch_from_up(up: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """ZYX roll and pitch from the lab vertical expressed in sensor axes (third row of the DCM)."""
+    roll = np.arctan2(up[:, 1], up[:, 2])
+    pitch = np.arctan2(-up[:, 0], np.hypot(up[:, 1], up[:, 2]))
+    return roll, pitch
+
+
+def dcm_from_roll_pitch(roll: FloatArray, pitch: FloatArray) -> FloatArray:
+    """R = Ry(pitch)·Rx(roll): sensor → lab with zero heading."""
+    cr, sr, cp, sp = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
+    R = np.empty((roll.size, 3, 3))
+    R[:, 0, 0] = cp
+    R[:, 0, 1] = sp * sr
+    R[:, 0, 2] = sp * cr
+    R[:, 1, 0] = 0.0
+    R[:, 1, 1] = cr
+    R[:, 1, 2] = -sr
+    R[:, 2, 0] = -sp
+    R[:, 2, 1] = cp * sr
+    R[:, 2, 2] = cp * cr
+    return R
+
+
+def quat_to_dcm(q: FloatArray) -> FloatArray:
+    """Unit quaternions (w, x, y, z) → rotation matrices (n×3×3)."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    R = np.empty((q.shape[0], 3, 3))
+    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    R[:, 0, 1] = 2 * (x * y - w * z)
+    R[:, 0, 2] = 2 * (x * z + w * y)
+    R[:, 1, 0] = 2 * (x * y + w * z)
+    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    R[:, 1, 2] = 2 * (y * z - w * x)
+    R[:, 2, 0] = 2 * (x * z - w * y)
+    R[:, 2, 1] = 2 * (y * z + w * x)
+    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return R
+
+
+def rest_bias(gyro: FloatArray, rest: BoolArray, rate: float, min_rest: float) -> tuple[FloatArray, int]:
+    """Gyro bias per rest run (mean rate), linearly interpolated in time between run centres.
+
+    Tracking the bias at every rest — not only the first, as McGinnis does — follows temperature drift
+    over long sessions. Before the first and after the last rest the nearest estimate is held.
+    """
+    start, end = runs(rest, min_length=max(2, int(round(min_rest * rate))))
+    n = gyro.shape[0]
+    if start.size == 0:
+        return np.zeros((n, 3)), 0
+    csum = np.vstack([np.zeros((1, 3)), np.cumsum(gyro, axis=0)])
+    means = (csum[end] - csum[start]) / (end - start)[:, None]
+    centres = 0.5 * (start + end - 1).astype(float)
+    k = np.arange(n, dtype=float)
+    bias = np.column_stack([np.interp(k, centres, means[:, i]) for i in range(3)])
+    return bias, int(start.size)
+
+
+def _mask_runs(mask: BoolArray, min_length: int) -> BoolArray:
+    """``mask`` with True runs shorter than ``min_length`` samples removed."""
+    s, e = runs(mask, min_length=min_length)
+    out = np.zeros(mask.size, dtype=bool)
+    if s.size:
+        # difference-array fill of the kept runs (vectorised)
+        d = np.zeros(mask.size + 1, dtype=np.int64)
+        np.add.at(d, s, 1)
+        np.add.at(d, e, -1)
+        out = np.cumsum(d[:-1]) > 0
+    return out
+
+
+def _pole(
+    acc: FloatArray,
+    gyro: FloatArray,
+    rate: float,
+    grip_offset: ArrayLike | None,
+    tau_acc: float = 3.0,
+    rest_window: float = 1.0,
+    min_rest: float = 1.5,
+    contact_threshold: float = 1.5,
+    min_contact: float = 0.05,
+    contact: ArrayLike | None = None,
+    swing_weight: float = 1e-3,
+    refine: bool = True,
+    progress: Progress | None = None,
+) -> Orientation:
+    if tau_acc <= 0:
+        raise ValueError(f"tau_acc must be positive seconds, got {tau_acc!r}")
+    n = acc.shape[0]
+    rest = detect_rest(acc, gyro, rate, window=rest_window)
+    bias, _ = rest_bias(gyro, rest, rate, min_rest)
+    w = gyro - bias
+    if progress:
+        progress(0.2, "orientation: gyro bias")
+    f = acc
+    comp = np.zeros(n, dtype=bool)
+    if grip_offset is not None:
+        r = as_offset(grip_offset)
+        a_pred, _ = pendulum_acceleration(w, rate, r)
+        if contact is None:
+            # orientation-free contact test (|‖f − a_pred‖ − g| small) on the low-passed force
+            f_lp = lowpass(acc, rate, min(10.0, 0.45 * rate), order=2)
+            ok = np.abs(np.linalg.norm(f_lp - a_pred, axis=1) - G) < contact_threshold
+            comp = _mask_runs(ok, max(1, int(round(min_contact * rate))))
+        else:
+            comp = np.asarray(contact, dtype=bool)
+            if comp.shape != (n,):
+                raise ValueError(f"contact mask must have {n} samples, got shape {comp.shape}")
+        # eq. 5.3: while the tip is planted, f − a_pred is gravity alone (notes §1.4 f)
+        f = acc - a_pred * comp[:, None]
+    q = integrate_gyro_trapezoid(np.ascontiguousarray(w), 1.0 / rate)
+    if progress:
+        progress(0.6, "orientation: strapdown")
+    R = quat_to_dcm(q)
+    fc = 1.0 / (2.0 * np.pi * tau_acc)
+    sos = butter(2, min(fc, 0.45 * rate) / (rate / 2.0), output="sos")
+
+    def vertical(f_s: FloatArray, wgt: FloatArray | None) -> FloatArray:
+        f_i = np.einsum("nij,nj->ni", R, f_s)
+        if wgt is None:
+            f_i_lp = sosfiltfilt(sos, f_i, axis=0)
+        else:
+            f_i_lp = (
+                sosfiltfilt(sos, f_i * wgt[:, None], axis=0)
+                / np.maximum(sosfiltfilt(sos, wgt), 1e-9)[:, None]
+            )
+        u_i = f_i_lp / np.linalg.norm(f_i_lp, axis=1, keepdims=True)
+        return np.einsum("nji,nj->ni", R, u_i)
+
+    if grip_offset is None:
+        up = vertical(f, None)
+    else:
+        # Normalised convolution: only samples known to be pure gravity (compensated contact, rest) vote.
+        # Removing the linear acceleration during contact alone would break the Δv/T ≈ 0 argument: the
+        # swing's own mean acceleration is minus the contact's, so it must not be averaged in. Other samples
+        # keep a tiny weight so that long swings without any contact still have an estimate.
+        up = vertical(f, np.where(comp | rest, 1.0, swing_weight))
+        if contact is None and refine:
+            # second pass: the orientation-aware residual ‖f − g·up − a_pred‖ (eq. 5.3) is a much sharper
+            # contact test than the orientation-free one, which swing samples sometimes pass by chance
+            resid = np.linalg.norm(acc - G * up - a_pred, axis=1)
+            comp = _mask_runs(resid < contact_threshold, max(1, int(round(min_contact * rate))))
+            f = acc - a_pred * comp[:, None]
+            up = vertical(f, np.where(comp | rest, 1.0, swing_weight))
+    roll, pitch = roll_pitch_from_up(up)
+    if progress:
+        progress(1.0, "orientation: done")
+    return Orientation("pole", rate, roll, pitch, up, dcm_from_roll_pitch(roll, pitch), bias, rest, comp)
+
+
+def _mcginnis(
+    acc: FloatArray,
+    gyro: FloatArray,
+    rate: float,
+    kp: float = 2.0,
+    ki: float = 1.0,
+    still: ArrayLike | None = None,
+    prefilter: bool = True,
+    progress: Progress | None = None,
+) -> Orientation:
+    n = acc.shape[0]
+    rest = detect_rest(acc, gyro, rate)
+    if still is None:
+        s, e = runs(rest, min_length=max(2, int(round(0.5 * rate))))
+        if s.size == 0 or s[0] > 0.2 * n:
+            raise ValueError("mcginnis: needs a still period (≥ 0.5 s) near the start of the recording")
+        S = np.zeros(n, dtype=bool)
+        S[s[0] : e[0]] = True
+    else:
+        S = np.asarray(still, dtype=bool)
+        if S.shape != (n,) or S.sum() < 2:
+            raise ValueError(f"mcginnis: still mask must be {n} booleans with at least 2 True")
+    if prefilter:  # thesis §5.3: 1st-order 10-Hz Butterworth before the filter (zero-phase offline)
+        cut = min(10.0, 0.45 * rate)
+        acc = lowpass(acc, rate, cut)
+        gyro = lowpass(gyro, rate, cut)
+    an = np.linalg.norm(acc, axis=1)
+    gn = np.linalg.norm(gyro, axis=1)
+    g0, sa = an[S].mean(), an[S].std()
+    w0, sw = gn[S].mean(), gn[S].std()
+    b0 = gyro[S].mean(axis=0)
+    w = np.ascontiguousarray(gyro - b0)
+    Z = acc[S].mean(axis=0)
+    Z = Z / np.linalg.norm(Z)
+    # initial frame: k̂ × Z degenerates when the sensor z axis is vertical (the usual pole mounting),
+    # so use the sensor axis least parallel to Z (notes §1.1)
+    ax = np.zeros(3)
+    ax[int(np.argmin(np.abs(Z)))] = 1.0
+    X = np.cross(ax, Z)
+    X /= np.linalg.norm(X)
+    Y = np.cross(Z, X)
+    R0 = np.vstack([X, Y, Z])
+    unit = np.ascontiguousarray(acc / np.maximum(an, 1e-12)[:, None])
+    Rs, c = mcginnis_filter(unit, w, R0, 1.0 / rate, kp, ki, g0 - 3 * sa, g0 + 3 * sa, w0 + 3 * sw, an)
+    up = Rs[:, 2, :]
+    up = up / np.linalg.norm(up, axis=1, keepdims=True)
+    roll, pitch = roll_pitch_from_up(up)
+    if progress:
+        progress(1.0, "orientation: done")
+    bias = b0[None, :] + c
+    return Orientation(
+        "mcginnis",
+        rate,
+        roll,
+        pitch,
+        up,
+        dcm_from_roll_pitch(roll, pitch),
+        bias,
+        rest,
+        np.zeros(n, dtype=bool),
+    )
+
+
+def _vqf(
+    acc: FloatArray, gyro: FloatArray, rate: float, progress: Progress | None = None, **params: Any
+) -> Orientation:
+    from vqf import offlineVQF
+
+    out = offlineVQF(np.ascontiguousarray(gyro), np.ascontiguousarray(acc), None, 1.0 / rate, params or None)
+    R = quat_to_dcm(np.asarray(out["quat6D"]))
+    up = R[:, 2, :]
+    roll, pitch = roll_pitch_from_up(up)
+    rest = np.asarray(out.get("restDetected", np.zeros(acc.shape[0])), dtype=bool)
+    if progress:
+        progress(1.0, "orientation: done")
+    return Orientation(
+        "vqf",
+        rate,
+        roll,
+        pitch,
+        up,
+        dcm_from_roll_pitch(roll, pitch),
+        np.asarray(out["bias"], dtype=float),
+        rest,
+        np.zeros(acc.shape[0], dtype=bool),
+    )
+
+
+def estimate_orientation(
+    acc: ArrayLike,
+    gyro: ArrayLike,
+    rate: float,
+    method: str = "pole",
+    grip_offset: ArrayLike | None = None,
+    progress: Progress | None = None,
+    **gains: Any,
+) -> Orientation:
+    """Roll and pitch of a pole IMU.
+
+    ``acc`` specific force in m/s², ``gyro`` in rad/s, both n×3 in sensor axes at ``rate`` Hz.
+    ``grip_offset`` (m, tip → sensor, sensor axes) enables the inverted-pendulum compensation of the
+    ``"pole"`` method. ``gains`` per method — pole: ``tau_acc`` (s, 3), ``rest_window`` (s, 1),
+    ``min_rest`` (s, 1.5), ``contact_threshold`` (m/s², 1.5), ``contact`` (mask); mcginnis: ``kp`` (2),
+    ``ki`` (1), ``still`` (mask), ``prefilter`` (True); vqf: any ``offlineVQF`` parameter.
+    """
+    rate = check_rate(rate)
+    a = as_vectors("acc", acc)
+    g = as_vectors("gyro", gyro, a.shape[0])
+    if method == "pole":
+        return _pole(a, g, rate, grip_offset, progress=progress, **gains)
+    if grip_offset is not None:
+        as_offset(grip_offset)  # validated, but only the pole method uses it
+    if method == "mcginnis":
+        return _mcginnis(a, g, rate, progress=progress, **gains)
+    if method == "vqf":
+        return _vqf(a, g, rate, progress=progress, **gains)
+    raise ValueError(f"unknown orientation method {method!r}; choose one of {', '.join(METHODS)}")

@@ -1,0 +1,70 @@
+"""The pole as an inverted pendulum about its planted tip (thesis §5.2, eq. 5.3).
+
+With the tip O fixed (v_O = a_O = 0) the acceleration of a point at r from the tip is
+``a = ω̇ × r + ω × (ω × r)`` (eq. 5.3 with a_O = 0); everything is expressed in sensor axes, so no
+orientation is needed for the prediction itself.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .filtering import as_vectors, check_rate, lowpass
+
+FloatArray = NDArray[np.float64]
+
+
+def as_offset(grip_offset: ArrayLike) -> FloatArray:
+    """Validate a tip → sensor vector (m, sensor axes)."""
+    r = np.asarray(grip_offset, dtype=float).reshape(-1)
+    if r.size != 3 or not np.all(np.isfinite(r)):
+        raise ValueError(
+            f"grip_offset must be a 3-vector in metres (tip → sensor, sensor axes), got {grip_offset!r}"
+        )
+    if not 0.05 <= float(np.linalg.norm(r)) <= 3.0:
+        raise ValueError(
+            f"grip_offset length {np.linalg.norm(r):.3f} m is not a plausible pole position (0.05–3 m)"
+        )
+    return r
+
+
+def angular_acceleration(omega: FloatArray, rate: float) -> FloatArray:
+    """ω̇ by central differences (one-sided at the ends). Use a low-passed ω: at 1 kHz raw-gyro noise would
+    give ~35 m/s² of noise in ω̇ × r (notes §1.4 e)."""
+    return np.gradient(omega, 1.0 / rate, axis=0)
+
+
+def pendulum_acceleration(
+    gyro: ArrayLike, rate: float, grip_offset: ArrayLike, cutoff: float | None = 10.0, order: int = 2
+) -> tuple[FloatArray, FloatArray]:
+    """Predicted sensor acceleration ``ω̇ × r + ω × (ω × r)`` (eq. 5.3, a_O = 0) and the ω used for it.
+
+    ``gyro`` (rad/s, bias removed) is low-passed zero-phase at ``cutoff`` Hz before differentiating
+    (``None`` skips that, e.g. when the caller has filtered already).
+    """
+    rate = check_rate(rate)
+    w = as_vectors("gyro", gyro)
+    r = as_offset(grip_offset)
+    if cutoff is not None:
+        w = lowpass(w, rate, min(cutoff, 0.45 * rate), order=order)
+    alpha = angular_acceleration(w, rate)
+    wxr = np.cross(w, r[None, :])
+    a_pred = np.cross(alpha, r[None, :]) + np.cross(w, wxr)
+    return a_pred, w
+
+
+def tip_residual(
+    acc: ArrayLike, up_sensor: ArrayLike | None, a_pred: FloatArray, g: float = 9.80665
+) -> FloatArray:
+    """Linear acceleration left unexplained by the pendulum: ≈ 0 while the tip is planted (hypothesis 2).
+
+    With an orientation (``up_sensor``, the lab vertical in sensor axes) the grip's linear acceleration is
+    ``f − g·up`` (f the specific force) and the residual is ``‖f − g·up − a_pred‖``. Without one, the
+    orientation-free variant ``| ‖f − a_pred‖ − g |`` is used (blind to residuals perpendicular to gravity).
+    """
+    f = np.asarray(acc, dtype=float)
+    if up_sensor is None:
+        return np.abs(np.linalg.norm(f - a_pred, axis=1) - g)
+    u = np.asarray(up_sensor, dtype=float)
+    return np.linalg.norm(f - g * u - a_pred, axis=1)

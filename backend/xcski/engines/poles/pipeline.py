@@ -1,0 +1,348 @@
+"""The whole pole pipeline (issue 6): sync → orientation → contact events → validation → per-cycle table.
+
+The grip IMU's clock is the reference time base. Tip IMU and button logger are put on it by the three-tap
+clock fit (or manual offsets); the tip IMU is then resampled onto the grip samples. Events inside the tap
+groups are sync gestures, not poling, and are left out of the events, cycles and validation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .button import ButtonEvents, debounce_button
+from .contacts import CONTACT_METHODS, Contacts, detect_contacts
+from .cycles import CycleTable, cycle_table, propulsive_force
+from .filtering import as_vectors, check_rate
+from .orientation import Orientation, estimate_orientation
+from .sync import ClockFit, SyncError, button_taps, fit_clock, imu_taps, manual_clock, resample
+from .validation import Validation, validate_events
+
+FloatArray = NDArray[np.float64]
+Progress = Callable[[float, str], None]
+
+
+@dataclass(frozen=True)
+class PoleAnalysis:
+    """Everything ``analyze`` computed; ``to_arrays`` (npz) and ``summary`` (JSON) for storage."""
+
+    time: FloatArray
+    rate: float
+    orientation: Orientation
+    contacts: dict[str, Contacts]
+    primary: str
+    plant_times: dict[str, FloatArray]  # reference clock, s, sync taps excluded
+    lift_times: dict[str, FloatArray]
+    cycles: CycleTable
+    sync: dict[str, ClockFit]
+    grip_taps: FloatArray | None
+    button: ButtonEvents | None
+    button_plants: FloatArray | None  # reference clock
+    button_lifts: FloatArray | None
+    validation: Validation | None
+    propulsive: FloatArray | None
+    window: tuple[float, float]
+    params: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def contact(self) -> NDArray[np.bool_]:
+        """Contact state of the primary method per grip sample."""
+        c = np.zeros(self.time.size, dtype=bool)
+        for p, q in zip(self.plant_times[self.primary], self.lift_times[self.primary], strict=True):
+            if np.isfinite(q):
+                c[(self.time >= p) & (self.time < q)] = True
+        return c
+
+    def cycle_rows(self) -> list[dict[str, Any]]:
+        return self.cycles.rows()
+
+    def validation_rows(self) -> list[dict[str, Any]]:
+        return self.validation.table() if self.validation is not None else []
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        prim = self.contacts[self.primary]
+        out: dict[str, np.ndarray] = {
+            "time": self.time,
+            "roll": self.orientation.roll,
+            "pitch": self.orientation.pitch,
+            "contact": self.contact,
+            "acc_measured": np.linalg.norm(prim.measured, axis=1),
+            "acc_predicted": np.linalg.norm(prim.predicted, axis=1),
+            "gyro_bias": self.orientation.gyro_bias,
+        }
+        for m in self.contacts:
+            out[f"{m}_plant_times"] = self.plant_times[m]
+            out[f"{m}_lift_times"] = self.lift_times[m]
+        for k, v in self.cycles.to_arrays().items():
+            out[f"cycle_{k}"] = v
+        if self.propulsive is not None:
+            out["propulsive_force"] = self.propulsive
+        if self.button_plants is not None and self.button_lifts is not None:
+            out["button_plant_times"] = self.button_plants
+            out["button_lift_times"] = self.button_lifts
+        if self.validation is not None:
+            out.update({f"validation_{k}": v for k, v in self.validation.to_arrays().items()})
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "rate_hz": self.rate,
+            "duration_s": float(self.time[-1] - self.time[0]),
+            "primary_method": self.primary,
+            "window_s": list(self.window),
+            "orientation": self.orientation.summary(),
+            "events": {
+                m: {
+                    "n_plants": int(self.plant_times[m].size),
+                    "n_lifts": int(np.isfinite(self.lift_times[m]).sum()),
+                    "n_rejected": int(self.contacts[m].rejected_times.size),
+                }
+                for m in self.contacts
+            },
+            "cycles": self.cycles.summary(),
+            "sync": {k: v.summary() for k, v in self.sync.items()},
+            "button": self.button.summary() if self.button is not None else None,
+            "validation": self.validation_rows(),
+            "params": self.params,
+        }
+
+
+def _clock_for(
+    name: str,
+    stream_taps: FloatArray | None,
+    ref_taps: FloatArray | None,
+    manual: Mapping[str, Any] | None,
+    sync: bool,
+) -> ClockFit:
+    if manual and name in manual:
+        spec = manual[name]
+        if isinstance(spec, (tuple, list)):
+            return manual_clock(float(spec[0]), float(spec[1]))
+        return manual_clock(float(spec))
+    if not sync:
+        return manual_clock(0.0)
+    if stream_taps is None or ref_taps is None:
+        raise SyncError(f"{name}: no taps to synchronise with; pass manual_offsets={{'{name}': seconds}}")
+    return fit_clock(stream_taps, ref_taps)
+
+
+def analyze(
+    grip_acc: ArrayLike,
+    grip_gyro: ArrayLike,
+    rate: float,
+    *,
+    pole_length: float,
+    grip_offset: ArrayLike | None = None,
+    grip_time: ArrayLike | None = None,
+    tip_acc: ArrayLike | None = None,
+    tip_gyro: ArrayLike | None = None,
+    tip_time: ArrayLike | None = None,
+    tip_rate: float | None = None,
+    tip_offset: ArrayLike | None = None,
+    button_time: ArrayLike | None = None,
+    button_state: ArrayLike | None = None,
+    button_stable: int = 2,
+    force: ArrayLike | None = None,
+    orientation_method: str = "pole",
+    orientation_gains: Mapping[str, Any] | None = None,
+    methods: Sequence[str] | None = None,
+    primary: str = "pendulum",
+    sync: bool = True,
+    manual_offsets: Mapping[str, Any] | None = None,
+    contact_options: Mapping[str, Any] | None = None,
+    tolerance: float = 0.1,
+    progress: Progress | None = None,
+) -> PoleAnalysis:
+    """Run the whole pole pipeline on one pole (see the module docstring).
+
+    Grip IMU: ``grip_acc`` (m/s²), ``grip_gyro`` (rad/s), n×3 at ``rate`` Hz, optional own ``grip_time``
+    (s); ``pole_length`` tip → grip sensor (m); ``grip_offset`` tip → sensor in sensor axes (default
+    ``[0, 0, pole_length]``). Tip IMU: arrays on its own clock ``tip_time`` (default uniform at
+    ``tip_rate`` or ``rate``), ``tip_offset`` (default ``[0, 0, 0.1]``), same sensor axes as the grip.
+    Button: ``button_time`` (s, logger clock) and 0/1 ``button_state``. ``force``: axial force (N) on the
+    grip samples. ``manual_offsets``: ``{"tip" | "button": offset_s or (offset_s, alpha)}`` overrides the
+    tap sync (``t_ref = alpha·t_stream + offset``); ``sync=False`` assumes all clocks already agree.
+    """
+    rate = check_rate(rate)
+    acc = as_vectors("grip_acc", grip_acc)
+    gyro = as_vectors("grip_gyro", grip_gyro, acc.shape[0])
+    n = acc.shape[0]
+    t = np.arange(n) / rate if grip_time is None else np.asarray(grip_time, dtype=float).reshape(-1)
+    if t.size != n:
+        raise ValueError(f"grip_time has {t.size} samples, grip_acc {n}")
+    r = (
+        np.array([0.0, 0.0, float(pole_length)])
+        if grip_offset is None
+        else np.asarray(grip_offset, dtype=float)
+    )
+    have_tip = tip_acc is not None or tip_gyro is not None
+    if have_tip and (tip_acc is None or tip_gyro is None):
+        raise ValueError("tip IMU needs both tip_acc and tip_gyro")
+    have_button = button_time is not None or button_state is not None
+    if have_button and (button_time is None or button_state is None):
+        raise ValueError("button needs both button_time and button_state")
+    if methods is None:
+        methods = (
+            ("pendulum", "velocity_ratio", "fasel", "myklebust")
+            if have_tip
+            else ("pendulum", "fasel", "myklebust")
+        )
+    for m in methods:
+        if m not in CONTACT_METHODS:
+            raise ValueError(f"unknown contact method {m!r}; choose from {', '.join(CONTACT_METHODS)}")
+        if m == "velocity_ratio" and not have_tip:
+            raise ValueError("method 'velocity_ratio' needs the tip IMU (tip_acc, tip_gyro)")
+    if primary not in methods:
+        raise ValueError(f"primary method {primary!r} is not among the methods {list(methods)}")
+    if force is not None:
+        force_arr = np.asarray(force, dtype=float).reshape(-1)
+        if force_arr.size != n:
+            raise ValueError(f"force has {force_arr.size} samples, the grip IMU {n}")
+    report = progress or (lambda f, s: None)
+
+    # --- 1. synchronisation -----------------------------------------------------------------------------
+    report(0.0, "sync")
+    need_taps = sync and (
+        (have_tip and not (manual_offsets and "tip" in manual_offsets))
+        or (have_button and not (manual_offsets and "button" in manual_offsets))
+    )
+    grip_taps: FloatArray | None = None
+    if need_taps or sync:
+        try:
+            grip_taps = imu_taps(t, acc, rate, name="grip")
+        except SyncError:
+            if need_taps:
+                raise
+            grip_taps = None
+    clocks: dict[str, ClockFit] = {}
+    tip_acc_r = tip_gyro_r = None
+    if have_tip:
+        ta = as_vectors("tip_acc", tip_acc)
+        tg = as_vectors("tip_gyro", tip_gyro, ta.shape[0])
+        trate = check_rate(tip_rate if tip_rate is not None else rate)
+        tt = (
+            np.arange(ta.shape[0]) / trate
+            if tip_time is None
+            else np.asarray(tip_time, dtype=float).reshape(-1)
+        )
+        if tt.size != ta.shape[0]:
+            raise ValueError(f"tip_time has {tt.size} samples, tip_acc {ta.shape[0]}")
+        taps = None
+        if sync and not (manual_offsets and "tip" in manual_offsets):
+            taps = imu_taps(tt, ta, trate, name="tip")
+        clocks["tip"] = _clock_for("tip", taps, grip_taps, manual_offsets, sync)
+        tip_acc_r = resample(tt, ta, clocks["tip"], t)
+        tip_gyro_r = resample(tt, tg, clocks["tip"], t)
+    button: ButtonEvents | None = None
+    if have_button:
+        # centred: a sampled edge is seen on average half a period late (button.py)
+        button = debounce_button(
+            np.asarray(button_time, dtype=float), np.asarray(button_state), button_stable, centre=True
+        )
+        taps = None
+        if sync and not (manual_offsets and "button" in manual_offsets):
+            taps = button_taps(button.press_times, name="button")
+        clocks["button"] = _clock_for("button", taps, grip_taps, manual_offsets, sync)
+
+    # events between the end of the start taps and the start of the end taps
+    if grip_taps is not None:
+        window = (float(grip_taps[2] + 0.3), float(grip_taps[3] - 0.3))
+    else:
+        window = (float(t[0]), float(t[-1]))
+
+    # --- 2. orientation -----------------------------------------------------------------------------------
+    report(0.15, "orientation")
+    gains = dict(orientation_gains or {})
+    orientation = estimate_orientation(
+        acc,
+        gyro,
+        rate,
+        method=orientation_method,
+        grip_offset=r if orientation_method == "pole" else None,
+        **gains,
+    )
+
+    # --- 3. contact events ----------------------------------------------------------------------------------
+    contacts: dict[str, Contacts] = {}
+    plants: dict[str, FloatArray] = {}
+    lifts: dict[str, FloatArray] = {}
+    opts = dict(contact_options or {})
+    idx = np.arange(n, dtype=float)
+    for i, m in enumerate(methods):
+        report(0.4 + 0.4 * i / len(methods), f"contacts: {m}")
+        c = detect_contacts(
+            acc,
+            gyro,
+            rate,
+            float(pole_length),
+            r,
+            method=m,
+            orientation=orientation,
+            tip_acc=tip_acc_r,
+            tip_gyro=tip_gyro_r,
+            tip_offset=tip_offset,
+            **opts,
+        )
+        contacts[m] = c
+        p_ref = np.interp(c.plant_times * rate, idx, t)
+        l_ref = np.where(
+            np.isfinite(c.lift_times), np.interp(np.nan_to_num(c.lift_times) * rate, idx, t), np.nan
+        )
+        keep = (p_ref > window[0]) & (p_ref < window[1])
+        plants[m], lifts[m] = p_ref[keep], l_ref[keep]
+
+    # --- 4. validation against the button ---------------------------------------------------------------
+    validation = None
+    b_plants = b_lifts = None
+    if button is not None:
+        clk = clocks["button"]
+        bp = clk.to_reference(button.press_times)
+        bl = clk.to_reference(button.release_times)
+        b_plants = bp[(bp > window[0]) & (bp < window[1])]
+        b_lifts = bl[(bl > window[0]) & (bl < window[1])]
+        validation = validate_events(
+            {m: (plants[m], lifts[m]) for m in methods}, b_plants, b_lifts, "button", tolerance
+        )
+
+    # --- 5. per-cycle table and force ----------------------------------------------------------------
+    report(0.9, "cycles")
+    prop = None
+    if force is not None:
+        prop = propulsive_force(force_arr, orientation.roll, orientation.pitch)
+    cycles = cycle_table(t, plants[primary], lifts[primary], orientation.roll, orientation.pitch, prop)
+    report(1.0, "done")
+    return PoleAnalysis(
+        time=t,
+        rate=rate,
+        orientation=orientation,
+        contacts=contacts,
+        primary=primary,
+        plant_times=plants,
+        lift_times=lifts,
+        cycles=cycles,
+        sync=clocks,
+        grip_taps=grip_taps,
+        button=button,
+        button_plants=b_plants,
+        button_lifts=b_lifts,
+        validation=validation,
+        propulsive=prop,
+        window=window,
+        params={
+            "pole_length_m": float(pole_length),
+            "grip_offset_m": r.tolist(),
+            "orientation_method": orientation_method,
+            "orientation_gains": {k: v for k, v in gains.items() if isinstance(v, (int, float, str, bool))},
+            "methods": list(methods),
+            "button_stable": button_stable,
+            "tolerance_s": tolerance,
+            "manual_offsets": {
+                k: v if isinstance(v, (int, float)) else list(v) for k, v in (manual_offsets or {}).items()
+            },
+            "sync": sync,
+        },
+    )
