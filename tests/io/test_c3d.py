@@ -9,7 +9,6 @@ from pathlib import Path
 import ezc3d
 import numpy as np
 import pytest
-
 from xcski.io import C3DRecording, CorruptFileError, LimitExceededError, ReadError, load, read_c3d
 
 from .helpers import find_parameter, write_small_c3d
@@ -34,7 +33,9 @@ REAL = [
 ]
 
 
-@pytest.mark.parametrize(("folder", "name", "n_labels", "rate", "frames", "n_analog", "a_rate", "plates", "events"), REAL)
+@pytest.mark.parametrize(
+    ("folder", "name", "n_labels", "rate", "frames", "n_analog", "a_rate", "plates", "events"), REAL
+)
 def test_real_c3d_metadata_matches_source_md(
     external_dir: Path,
     folder: str,
@@ -61,7 +62,9 @@ def test_real_c3d_metadata_matches_source_md(
     ref = ezc3d.c3d(str(external_dir / folder / name))
     assert ref["header"]["points"]["frame_rate"] == rec.rate
     lengths = [i for i, t in enumerate(rec.point_types) if t in ("marker", "modeled_marker")]
-    np.testing.assert_allclose(rec.points[:, lengths, :] * 1000.0, np.transpose(ref["data"]["points"][:3, lengths], (2, 1, 0)))
+    np.testing.assert_allclose(
+        rec.points[:, lengths, :] * 1000.0, np.transpose(ref["data"]["points"][:3, lengths], (2, 1, 0))
+    )
 
 
 def test_vicon_labels_and_nan_fraction(external_dir: Path) -> None:
@@ -93,7 +96,11 @@ def test_walk_events_and_analog_units(walk: C3DRecording) -> None:
     assert min(times) == pytest.approx(1.66, abs=0.01) and max(times) == pytest.approx(3.50, abs=0.01)
     # events fall inside the recorded frames (time axis starts at ACTUAL_START_FIELD 153 → 1.52 s)
     assert walk.time[0] == pytest.approx(1.52) and walk.time[0] < min(times) < max(times) < walk.time[-1]
-    acc = {u for c, u in zip(walk.analog_channels, walk.analog_units, strict=True) if " Acc." not in c and ".ACCX" in c}
+    acc = {
+        u
+        for c, u in zip(walk.analog_channels, walk.analog_units, strict=True)
+        if " Acc." not in c and ".ACCX" in c
+    }
     assert acc == {"m/s^2"}  # the raw 0xB2 byte in 'mm/s²' was decoded and converted to SI
 
 
@@ -119,7 +126,9 @@ def test_walking2_force_plates_match_opensim_reference(external_dir: Path, walki
     for k, plate in enumerate(walking2.force_plates):
         base = 1 + 9 * k
         np.testing.assert_allclose(plate.force[idx], grf[keep, base : base + 3], atol=1e-4)
-        np.testing.assert_allclose(plate.moment[idx] * 1000.0, grf[keep, base + 6 : base + 9], atol=1e-2)  # N·mm
+        np.testing.assert_allclose(
+            plate.moment[idx] * 1000.0, grf[keep, base + 6 : base + 9], atol=1e-2
+        )  # N·mm
         np.testing.assert_allclose(plate.cop[idx, :2] * 1000.0, cop[keep, base + 3 : base + 5], atol=1e-3)
         np.testing.assert_allclose(plate.free_torque[idx, 2] * 1000.0, cop[keep, base + 8], atol=1e-2)
 

@@ -131,6 +131,14 @@ def sniff(path: Path, head: bytes | None = None) -> TextLayout:
                     "." if delim == "," or not any(_DECIMAL_COMMA.match(c.strip()) for c in cells) else ","
                 )
                 values = numeric_fields(stripped, delim, decimal)
+                if values is not None and len(cells) >= 2 and delim != "," and decimal == ".":
+                    # the first row may hold only integers ("0;8;600"): look further for "1,25"
+                    for later in raw_lines[i + 1 : i + 200]:
+                        text = later.decode("utf-8", errors="replace")
+                        if any(_DECIMAL_COMMA.match(c.strip()) for c in text.split(delim)):
+                            decimal = ","
+                            values = numeric_fields(stripped, delim, decimal)
+                            break
                 if values is not None and len(cells) >= 2:
                     if len(cells) > MAX_COLUMNS:
                         raise LimitExceededError(

@@ -252,9 +252,10 @@ def read_binding_force(
         meta["calibration"] = {c: {"gain": g, "offset": o} for c, (g, o) in cal.items()}
     if rate is not None:
         try:
-            rate = check_rate(path, float(rate), "option rate")
+            rate_value = float(rate)
         except (TypeError, ValueError):
             raise ReadError(path, f"rate option {rate!r} is not a number", "option rate") from None
+        rate = check_rate(path, rate_value, "option rate")
     if "time" in mapping:
         t_unit = units.get("time") or time_unit or "s"  # a bare "time" column in these exports is seconds
         t = raw[:, mapping["time"]] * units_.factor(path, units_.TIME_UNITS, t_unit, "time", "time column")

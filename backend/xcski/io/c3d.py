@@ -447,7 +447,7 @@ def _events(params: dict[str, Any]) -> tuple[Event, ...]:
         t = 60.0 * arr[0, i] + arr[1, i]  # EVENT:TIMES rows are (minutes, seconds)
         out.append(
             Event(
-                time=float(t),
+                time=round(float(t), 6),  # EVENT:TIMES are float32: keep the µs they resolve
                 label=labels[i] if i < len(labels) else f"event{i + 1}",
                 context=contexts[i] if i < len(contexts) else "",
             )
@@ -480,7 +480,11 @@ def _child(conn: Any, path: str, extract_forceplat_data: bool, mem_limit: int) -
     try:
         import resource
 
-        resource.setrlimit(resource.RLIMIT_AS, (mem_limit, mem_limit))
+        # the budget comes on top of what the forked process already maps (pyarrow and numpy
+        # reserve large virtual ranges), otherwise a small limit fails every allocation
+        with open("/proc/self/statm") as fh:
+            current = int(fh.read().split()[0]) * resource.getpagesize()
+        resource.setrlimit(resource.RLIMIT_AS, (current + mem_limit, current + mem_limit))
     except (ImportError, ValueError, OSError):
         pass
     try:

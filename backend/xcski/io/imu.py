@@ -46,6 +46,7 @@ _TYPE_WORDS = {
     "compass": "mag",
     "magnetometer": "mag",
 }
+_SHORT = {"a": "acc", "g": "gyr", "w": "gyr", "m": "mag"}  # only glued to an axis: ax, gy, mz
 _TIME_WORDS = {"time", "t", "timestamp", "millis", "micros", "ts"}
 _YEI_DEFAULT = {"acc": "g", "gyr": "rad/s", "mag": "gauss"}  # YEI 3-Space manual, corrected components
 _TABLES = {"acc": units_.ACC_UNITS, "gyr": units_.GYRO_UNITS, "mag": units_.MAG_UNITS}
@@ -72,8 +73,8 @@ def _classify(cell: str) -> tuple[str, str, str, str | None, bool] | None:
     if axis is None:
         # "accx", "gyrox": type and axis glued together
         last = toks[-1]
-        if last[-1:] in ("x", "y", "z") and last[:-1] in _TYPE_WORDS:
-            axis, body = last[-1], [*toks[:-1], last[:-1]]
+        if last[-1:] in ("x", "y", "z") and (last[:-1] in _TYPE_WORDS or last[:-1] in _SHORT):
+            axis, body = last[-1], [*toks[:-1], _SHORT.get(last[:-1], last[:-1])]
         else:
             return None
     kinds = [i for i, t in enumerate(body) if t in _TYPE_WORDS]
