@@ -58,6 +58,7 @@ class JobContext:
     report: Callable[[float, str], None]
     log_lines: list[str] = field(default_factory=list)
     data_dir: Path = Path(".")
+    database_url: str = ""  # for kinds that read stored results (a baseline) — never for engines
 
     def progress(self, fraction: float, stage: str) -> None:
         """Report progress (0–1) and stage text; raises JobCancelled when a cancel was asked for."""

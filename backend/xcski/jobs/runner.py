@@ -60,6 +60,7 @@ def _load_context(database_url: str, data_dir: Path, job_id: int, reporter) -> J
             trials=trials,
             report=reporter,
             data_dir=data_dir,
+            database_url=database_url,
         )
 
 

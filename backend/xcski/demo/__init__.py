@@ -1,0 +1,1 @@
+"""First-run demo: a team, coaches, athletes and sessions with real and *synthetic* recordings."""

@@ -1,0 +1,117 @@
+"""Baselines and technique evolution through the API, on knee-flexion c3d files whose technique
+parameters are known (written with ezc3d, read back by our importer)."""
+
+from __future__ import annotations
+
+import math
+
+from xcski.demo.gait import write_knee_c3d
+
+from ..support import wait_job
+
+
+def _upload(client, headers, session_id: int, path) -> int:
+    r = client.post(
+        f"/api/v1/sessions/{session_id}/trials",
+        files={"file": (path.name, path.read_bytes())},
+        headers=headers,
+    )
+    assert r.status_code == 201, r.text
+    return r.json()["id"]
+
+
+def test_baseline_compare_and_evolution(client, admin_headers, tmp_path) -> None:
+    h = admin_headers
+    athlete = client.post(
+        "/api/v1/athletes", json={"name": "Knee", "height_m": 1.8, "mass_kg": 75}, headers=h
+    ).json()
+    dates = ["2026-01-05", "2026-01-12", "2026-01-19", "2026-01-26"]
+    peaks = [60.0, 60.0, 66.0, 72.0]  # the athlete's swing-phase knee flexion grows after week 2
+    sessions, trials = [], []
+    for k, (date, peak) in enumerate(zip(dates, peaks, strict=True)):
+        s = client.post(
+            "/api/v1/sessions", json={"athlete_id": athlete["id"], "date": date}, headers=h
+        ).json()
+        path = tmp_path / f"knee_{k}.c3d"
+        write_knee_c3d(path, peak_deg=peak, seed=k)
+        sessions.append(s["id"])
+        trials.append(_upload(client, h, s["id"], path))
+
+    r = client.post(
+        "/api/v1/baselines",
+        json={
+            "athlete_id": athlete["id"],
+            "signal": "RKneeAngles.x",
+            "trial_ids": trials[:2],
+            "name": "January reference",
+        },
+        headers=h,
+    )
+    assert r.status_code == 202, r.text
+    job = wait_job(client, h, r.json()["id"])
+    assert job["status"] == "succeeded", job
+    assert job["result_summary"]["n_cycles"] >= 10  # 6 cycles per file, cut at Right foot strikes
+    baselines = client.get(f"/api/v1/athletes/{athlete['id']}/baselines", headers=h).json()
+    assert len(baselines) == 1 and baselines[0]["signal"] == "RKneeAngles.x"
+    baseline = client.get(f"/api/v1/baselines/{baselines[0]['id']}", headers=h).json()
+    fig = baseline["figure"]
+    assert fig["data"] and fig["layout"]["xaxis"]["title"]["text"] == "cycle (%)"
+    assert "deg" in fig["layout"]["yaxis"]["title"]["text"]
+
+    r = client.post(f"/api/v1/baselines/{baselines[0]['id']}/compare", json={"trial_ids": trials}, headers=h)
+    assert r.status_code == 202, r.text
+    job = wait_job(client, h, r.json()["id"])
+    assert job["status"] == "succeeded", job
+    by_trial = {t["trial_id"]: t for t in job["result_summary"]["trials"]}
+    # Peak flexion delta in rad must match what the files were written with (±1.5° for noise and filtering).
+    for trial_id, peak in zip(trials, peaks, strict=True):
+        delta_deg = math.degrees(by_trial[trial_id]["feature_delta"]["peak"])
+        assert abs(delta_deg - (peak - 60.0)) < 1.5, (trial_id, delta_deg)
+    assert by_trial[trials[3]]["distance_mean"] > by_trial[trials[0]]["distance_mean"]
+
+    figs = client.get(f"/api/v1/jobs/{job['id']}/figures", headers=h).json()
+    assert {f["name"] for f in figs} >= {"envelope_0", "deviation_0"}
+    one = client.get(f"/api/v1/jobs/{job['id']}/figures/deviation_3", headers=h).json()
+    assert one["data"] and one["layout"]["yaxis"]["title"]["text"]
+    table = client.get(f"/api/v1/jobs/{job['id']}/tables/features", headers=h).json()
+    assert "z" in table["columns"] and len(table["rows"]) == 4 * 5
+    csv = client.get(f"/api/v1/jobs/{job['id']}/tables/features?format=csv", headers=h)
+    assert csv.headers["content-type"].startswith("text/csv") and csv.text.startswith("recording,feature")
+
+    evo = client.get(f"/api/v1/athletes/{athlete['id']}/evolution?signal=RKneeAngles.x", headers=h).json()
+    assert [p["date"] for p in evo["points"]] == dates
+    distances = [p["distance"] for p in evo["points"]]
+    assert distances[3] > distances[2] > max(distances[:2])  # the trend the files were written with
+    assert evo["figure"]["data"]
+    evo_csv = client.get(
+        f"/api/v1/athletes/{athlete['id']}/evolution?signal=RKneeAngles.x&format=csv", headers=h
+    )
+    assert evo_csv.text.splitlines()[0].startswith("session_id,date,distance")
+    assert len(evo_csv.text.strip().splitlines()) == 5
+    assert client.get(f"/api/v1/athletes/{athlete['id']}/signals", headers=h).json() == ["RKneeAngles.x"]
+
+
+def test_baseline_errors_are_in_coach_words(client, admin_headers, tmp_path) -> None:
+    h = admin_headers
+    athlete = client.post("/api/v1/athletes", json={"name": "E"}, headers=h).json()
+    s = client.post(
+        "/api/v1/sessions", json={"athlete_id": athlete["id"], "date": "2026-01-05"}, headers=h
+    ).json()
+    path = tmp_path / "k.c3d"
+    write_knee_c3d(path, peak_deg=60)
+    trial = _upload(client, h, s["id"], path)
+    r = client.post(
+        "/api/v1/baselines",
+        json={"athlete_id": athlete["id"], "signal": "RHipAngles.x", "trial_ids": [trial]},
+        headers=h,
+    )
+    job = wait_job(client, h, r.json()["id"])
+    assert job["status"] == "failed" and "has no signal 'RHipAngles.x'" in job["error"]
+    assert "RKneeAngles.x" in job["error"]
+    other = client.post("/api/v1/athletes", json={"name": "Other"}, headers=h).json()
+    r = client.post(
+        "/api/v1/baselines",
+        json={"athlete_id": other["id"], "signal": "RKneeAngles.x", "trial_ids": [trial]},
+        headers=h,
+    )
+    assert r.status_code == 422 and "not one of Other's recordings" in r.json()["detail"]
