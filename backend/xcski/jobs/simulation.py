@@ -1,0 +1,141 @@
+"""Job `simulation`: the skate-skier multibody models (thesis ch. 2–3) on measured or bundled strokes."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, Field
+
+from xcski import io as readers
+from xcski.engines import simulation as sim
+from xcski.jobs.context import JobContext, JobError, JobOutput, TrialInput
+
+# c3d marker labels (Plug-in Gait) used for the leg Euler angles of model 2 (§3.3).
+MARKERS = {
+    "left_ankle": "LANK",
+    "left_knee": "LKNE",
+    "left_hip": "LASI",
+    "right_ankle": "RANK",
+    "right_knee": "RKNE",
+    "right_hip": "RASI",
+}
+
+
+class AthleteParams(BaseModel):
+    height: float | None = Field(None, gt=0.5, lt=2.6, description="body height (m); else the athlete's")
+    mass: float | None = Field(None, gt=15, lt=250, description="body mass (kg); else the athlete's")
+
+
+class Params(BaseModel):
+    model: Literal[1, 2] = Field(
+        1, description="1: prismatic knee (ch. 2); 2: revolute knee, measured angles (ch. 3)"
+    )
+    preset: Literal["thesis", "field"] = Field(
+        "thesis", description="thesis: Tables 2.2/2.3/3.1; field: measured ski–snow friction and drag area"
+    )
+    strokes: int = Field(30, ge=1, le=200, description="number of strokes (alternating legs)")
+    athlete: AthleteParams = Field(default_factory=AthleteParams)
+    overrides: dict[str, float | int | str | bool] = Field(
+        default_factory=dict, description="preset values to change, e.g. mu, cd, skating_angle_deg"
+    )
+
+
+def check_inputs(trial_kinds: list[str]) -> None:
+    extra = [k for k in trial_kinds if k not in ("binding_force", "c3d")]
+    if extra:
+        raise ValueError(
+            f"a simulation takes a binding-force file and optionally a c3d with leg markers, not {extra[0]}"
+        )
+    if trial_kinds.count("binding_force") > 1 or trial_kinds.count("c3d") > 1:
+        raise ValueError("choose at most one binding-force file and one c3d")
+
+
+def _load(trial: TrialInput) -> Any:
+    try:
+        return readers.load(trial.path, kind=trial.kind)
+    except readers.ReadError as exc:
+        raise JobError(f"{trial.original_name} could not be read again: {exc}") from exc
+
+
+def _measurements(ctx: JobContext, mass: float | None) -> sim.Measurements | None:
+    forces = ctx.trials_of_kind("binding_force")
+    if not forces:
+        return None
+    rec = _load(forces[0])
+    try:
+        left, right = rec.left(), rec.right()
+    except KeyError as exc:
+        raise JobError(
+            f"{forces[0].original_name} lacks a force column the simulation needs: {exc.args[0]}"
+        ) from exc
+    markers: dict[str, np.ndarray] = {}
+    marker_rate = None
+    c3ds = ctx.trials_of_kind("c3d")
+    if c3ds:
+        c3d = _load(c3ds[0])
+        missing = [label for label in MARKERS.values() if f"{label}.x" not in c3d.channels]
+        if missing:
+            raise JobError(
+                f"{c3ds[0].original_name} has no {', '.join(missing)} marker(s); the leg angles of "
+                "model 2 need ankle, knee and hip markers of both legs"
+            )
+        for key, label in MARKERS.items():
+            markers[key] = np.stack([c3d.channel(f"{label}.{a}") for a in "xyz"], axis=1)
+        marker_rate = c3d.rate
+    g = 9.81
+    return sim.Measurements(
+        force_rate=rec.rate,
+        left_force=left,
+        right_force=right,
+        marker_rate=marker_rate,
+        markers=markers,
+        body_weight=mass * g if mass else None,
+    )
+
+
+def _athlete_body(ctx: JobContext, p: Params) -> tuple[float | None, float | None]:
+    """Height and mass from the parameters, else from the athlete whose recordings these are."""
+    height, mass = p.athlete.height, p.athlete.mass
+    if (height is None or mass is None) and ctx.trials and ctx.database_url:
+        from xcski.store.db import session_scope
+        from xcski.store.models import Athlete
+
+        with session_scope(ctx.database_url) as db:
+            athlete = db.get(Athlete, ctx.trials[0].athlete_id)
+            if athlete is not None:
+                height = height or athlete.height_m
+                mass = mass or athlete.mass_kg
+    return height, mass
+
+
+def run(ctx: JobContext) -> JobOutput:
+    p = Params.model_validate(ctx.params)
+    height, mass = _athlete_body(ctx, p)
+    overrides: dict[str, Any] = dict(p.overrides)
+    if height is not None:
+        overrides.setdefault("height", height)
+    if mass is not None:
+        overrides.setdefault("mass", mass)
+    ctx.progress(0.01, "reading recordings")
+    measurements = _measurements(ctx, mass)
+
+    def engine_progress(f: float, stage: str) -> None:
+        ctx.progress(0.02 + 0.95 * f, stage)
+
+    try:
+        result = sim.simulate(
+            model=p.model,
+            preset=p.preset,
+            strokes=p.strokes,
+            overrides=overrides or None,
+            measurements=measurements,
+            progress=engine_progress,
+        )
+    except sim.SimulationError as exc:
+        raise JobError(f"the simulation did not converge: {exc}") from exc
+    except ValueError as exc:
+        raise JobError(f"the simulation could not start: {exc}") from exc
+    summary = result.summary()
+    summary["measured"] = measurements is not None
+    return JobOutput(summary=summary, arrays=result.to_arrays())

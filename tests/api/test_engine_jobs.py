@@ -1,0 +1,78 @@
+"""Simulation and pole-analysis jobs through the HTTP API, on files written by our own writers from
+synthetic sessions whose truth is known."""
+
+from __future__ import annotations
+
+import numpy as np
+from xcski import io
+from xcski.engines.poles import synthetic
+
+from ..support import wait_job
+
+
+def _session(client, h) -> tuple[int, int]:
+    a = client.post(
+        "/api/v1/athletes", json={"name": "Engine", "height_m": 1.83, "mass_kg": 80}, headers=h
+    ).json()
+    s = client.post("/api/v1/sessions", json={"athlete_id": a["id"], "date": "2026-02-01"}, headers=h).json()
+    return a["id"], s["id"]
+
+
+def _upload(client, h, sid: int, path) -> dict:
+    r = client.post(
+        f"/api/v1/sessions/{sid}/trials", files={"file": (path.name, path.read_bytes())}, headers=h
+    )
+    assert r.status_code == 201, r.text
+    return r.json()
+
+
+def test_simulation_job_on_the_bundled_stroke(client, admin_headers) -> None:
+    h = admin_headers
+    r = client.post(
+        "/api/v1/jobs", json={"kind": "simulation", "params": {"model": 1, "strokes": 2}}, headers=h
+    )
+    assert r.status_code == 202, r.text
+    job = wait_job(client, h, r.json()["id"], timeout=300)
+    assert job["status"] == "succeeded", job
+    s = job["result_summary"]
+    assert len(s["strokes"]) == 2 and s["max_constraint_violation"] < 1e-6
+    assert [st["side"] for st in s["strokes"]] == ["left", "right"]
+    assert 1.0 < s["mean_speed"] < 15.0
+    bad = client.post("/api/v1/jobs", json={"kind": "simulation", "params": {"model": 3}}, headers=h)
+    assert bad.status_code == 422 and "model" in bad.json()["detail"]
+
+
+def test_pole_analysis_job_on_a_synthetic_session(client, admin_headers, tmp_path) -> None:
+    h = admin_headers
+    _, sid = _session(client, h)
+    truth = synthetic.pole_session(n_cycles=20, rate=500.0, seed=3)
+    io.write_imu_csv(tmp_path / "grip.csv", truth.grip.time, truth.grip.acc, truth.grip.gyro)
+    io.write_button_log(tmp_path / "button.csv", truth.button_time, truth.button_state)
+    grip = _upload(client, h, sid, tmp_path / "grip.csv")
+    button = _upload(client, h, sid, tmp_path / "button.csv")
+    assert (grip["kind"], button["kind"]) == ("imu_csv", "button_log")
+    r = client.post(
+        "/api/v1/jobs",
+        json={
+            "kind": "pole_analysis",
+            "trial_ids": [grip["id"], button["id"]],
+            "params": {"pole_length": truth.pole_length},
+        },
+        headers=h,
+    )
+    assert r.status_code == 202, r.text
+    job = wait_job(client, h, r.json()["id"], timeout=300)
+    assert job["status"] == "succeeded", job
+    s = job["result_summary"]
+    art = client.get(f"/api/v1/jobs/{job['id']}/artifact", headers=h)
+    (tmp_path / "r.npz").write_bytes(art.content)
+    with np.load(tmp_path / "r.npz") as arrays:
+        plants = arrays["pendulum_plant_times"]
+    # Every true pole plant found within 10 ms (the synthetic truth is on the grip clock).
+    nearest = np.min(np.abs(plants[:, None] - truth.plant_times[None, :]), axis=0)
+    assert np.all(nearest < 0.01), nearest.max()
+    assert s["inputs"]["button"] == "button.csv" and s["validation"]
+    wrong = client.post(
+        "/api/v1/jobs", json={"kind": "pole_analysis", "trial_ids": [button["id"]]}, headers=h
+    )
+    assert wrong.status_code == 422 and "grip IMU" in wrong.json()["detail"]
