@@ -95,8 +95,9 @@ def detect_rest(
     n = max(3, int(round(window * rate)))
     gm = uniform_filter1d(gl, n, axis=0, mode="nearest")
     am = uniform_filter1d(al, n, axis=0, mode="nearest")
-    gv = uniform_filter1d(np.sum((gl - gm) ** 2, axis=1), n, mode="nearest")
-    av = uniform_filter1d(np.sum((al - am) ** 2, axis=1), n, mode="nearest")
+    # running variances; clip the round-off negatives of the running mean before the square root
+    gv = np.maximum(uniform_filter1d(np.sum((gl - gm) ** 2, axis=1), n, mode="nearest"), 0.0)
+    av = np.maximum(uniform_filter1d(np.sum((al - am) ** 2, axis=1), n, mode="nearest"), 0.0)
     return (
         (np.sqrt(gv) < gyro_std)
         & (np.linalg.norm(gm, axis=1) < gyro_abs)

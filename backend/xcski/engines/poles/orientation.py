@@ -200,15 +200,18 @@ def _pole(
     fc = 1.0 / (2.0 * np.pi * tau_acc)
     sos = butter(2, min(fc, 0.45 * rate) / (rate / 2.0), output="sos")
 
+    # mirror padding over ~3 time constants: the default short odd extension would initialise this slow
+    # filter from a single noisy edge sample (degrees of error in the first seconds)
+    padlen = int(min(n - 1, 3.0 * tau_acc * rate))
+
     def vertical(f_s: FloatArray, wgt: FloatArray | None) -> FloatArray:
         f_i = np.einsum("nij,nj->ni", R, f_s)
         if wgt is None:
-            f_i_lp = sosfiltfilt(sos, f_i, axis=0)
+            f_i_lp = sosfiltfilt(sos, f_i, axis=0, padtype="even", padlen=padlen)
         else:
-            f_i_lp = (
-                sosfiltfilt(sos, f_i * wgt[:, None], axis=0)
-                / np.maximum(sosfiltfilt(sos, wgt), 1e-9)[:, None]
-            )
+            num = sosfiltfilt(sos, f_i * wgt[:, None], axis=0, padtype="even", padlen=padlen)
+            den = sosfiltfilt(sos, wgt, padtype="even", padlen=padlen)
+            f_i_lp = num / np.maximum(den, 1e-9)[:, None]
         u_i = f_i_lp / np.linalg.norm(f_i_lp, axis=1, keepdims=True)
         return np.einsum("nji,nj->ni", R, u_i)
 

@@ -1,0 +1,203 @@
+"""Pole plant / lift against known truth and against the bouncing push-button, three-tap sync, analyze()."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from xcski.engines.poles import (
+    SyncError,
+    agreement,
+    analyze,
+    detect_contacts,
+    estimate_orientation,
+    fit_clock,
+)
+from xcski.engines.poles.synthetic import pole_session
+
+N_CYCLES = 100
+
+
+@pytest.fixture(scope="module")
+def session():
+    return pole_session(n_cycles=N_CYCLES, seed=7)
+
+
+@pytest.fixture(scope="module")
+def result(session):
+    s = session
+    return analyze(
+        s.grip.acc,
+        s.grip.gyro,
+        s.grip.rate,
+        pole_length=s.pole_length,
+        grip_time=s.grip.time,
+        tip_acc=s.tip.acc,
+        tip_gyro=s.tip.gyro,
+        tip_time=s.tip.time,
+        tip_offset=s.tip.offset,
+        button_time=s.button_time,
+        button_state=s.button_state,
+        force=s.force,
+    )
+
+
+def test_pendulum_events_against_truth(session, result) -> None:
+    plant = agreement(result.plant_times["pendulum"], session.plant_times, "plant", "pendulum")
+    lift = agreement(result.lift_times["pendulum"], session.lift_times, "lift", "pendulum")
+    assert abs(plant.bias_ms) <= 3.0 and plant.sd_ms <= 5.0
+    assert abs(lift.bias_ms) <= 5.0 and lift.sd_ms <= 8.0
+    for a in (plant, lift):
+        assert a.detection_rate >= 0.99
+        assert a.false_per_100 < 1.0
+
+
+def test_pendulum_events_against_the_button(session, result) -> None:
+    v = result.validation
+    assert v is not None and v.reference == "button"
+    plant, lift = v.get("pendulum", "plant"), v.get("pendulum", "lift")
+    assert plant.n_reference == N_CYCLES and lift.n_reference == N_CYCLES
+    # a 100-Hz logger alone contributes period/√12 = 2.9 ms of SD; the limits hold even so
+    assert abs(plant.bias_ms) <= 3.0 and plant.sd_ms <= 5.0
+    assert abs(lift.bias_ms) <= 5.0 and lift.sd_ms <= 8.0
+    assert plant.detection_rate >= 0.99 and lift.detection_rate >= 0.99
+    assert plant.false_per_100 < 1.0 and lift.false_per_100 < 1.0
+    # Bland–Altman limits are bias ± 1.96 SD
+    assert plant.loa_upper_ms == pytest.approx(plant.bias_ms + 1.96 * plant.sd_ms)
+    assert plant.sd_ms >= 0.8 * 10.0 / np.sqrt(12.0)  # cannot beat the logger's quantisation
+
+
+def test_spurious_body_hits_are_rejected(session, result) -> None:
+    c = result.contacts["pendulum"]
+    assert session.spurious_times.size >= 5
+    for ts in session.spurious_times:
+        assert np.min(np.abs(c.rejected_times - ts)) < 0.005
+        assert np.min(np.abs(result.plant_times["pendulum"] - ts)) > 0.05
+
+
+def test_literature_methods_are_worse_and_fasel_lifts_late(session, result) -> None:
+    truth_lift = session.lift_times
+    ours = agreement(result.lift_times["pendulum"], truth_lift, "lift", "pendulum", tolerance=0.2)
+    fasel = agreement(result.lift_times["fasel"], truth_lift, "lift", "fasel", tolerance=0.2)
+    myk = agreement(result.lift_times["myklebust"], truth_lift, "lift", "myklebust", tolerance=0.2)
+    ratio = agreement(
+        result.lift_times["velocity_ratio"], truth_lift, "lift", "velocity_ratio", tolerance=0.2
+    )
+    # thesis §5.6: the contact is lost before the peak at the end of the contact phase that Fasel uses
+    assert fasel.bias_ms > 5.0
+    # thesis §5.7: the acceleration hypothesis beats the literature methods and the velocity ratio
+    for other in (fasel, myk, ratio):
+        assert ours.mean_abs_ms < other.mean_abs_ms
+    for m in ("fasel", "myklebust", "velocity_ratio"):
+        assert agreement(result.plant_times[m], session.plant_times, "plant", m).detection_rate >= 0.99
+
+
+def test_three_tap_sync_recovers_offset_and_drift(session, result) -> None:
+    tip, button = result.sync["tip"], result.sync["button"]
+    # IMU-to-IMU at 1 kHz: residual ≤ 1 ms, clock model close to the true one
+    assert tip.residual_rms <= 1e-3
+    assert tip.alpha == pytest.approx(session.tip.clock.alpha, abs=5e-6)
+    assert tip.beta == pytest.approx(session.tip.clock.beta, abs=5e-4)
+    # a 100-Hz button cannot do better than its quantisation: RMS of 6 residuals of a 2-parameter fit of
+    # uniform ±5 ms errors is about period/√12·√(4/6) = 2.4 ms; allow 2× for bounce
+    assert button.residual_rms <= 2 * 0.01 / np.sqrt(12) * np.sqrt(4 / 6)
+    assert button.alpha == pytest.approx(session.button_clock.alpha, abs=1.5e-4)
+
+
+def test_sync_residual_with_a_1khz_button() -> None:
+    s = pole_session(n_cycles=6, button_rate=1000.0, bounce=0.002, button_stable=3, seed=3)
+    r = analyze(
+        s.grip.acc,
+        s.grip.gyro,
+        s.grip.rate,
+        pole_length=s.pole_length,
+        button_time=s.button_time,
+        button_state=s.button_state,
+        button_stable=3,
+        methods=("pendulum",),
+    )
+    assert r.sync["button"].residual_rms <= 1e-3
+
+
+def test_propulsive_impulse_per_cycle(session, result) -> None:
+    t = session.grip.time
+    truth = []
+    for a, b in zip(session.plant_times[:-1], session.lift_times[:-1], strict=True):
+        m = (t >= a) & (t <= b)
+        truth.append(np.trapezoid(session.propulsive_force[m], t[m]))
+    est = result.cycles.propulsive_impulse
+    assert len(result.cycles) == N_CYCLES - 1
+    np.testing.assert_allclose(est, truth, rtol=0.03)
+    rows = result.cycle_rows()
+    assert rows[0]["cycle"] == 1 and "pitch_plant_deg" in rows[0]
+    np.testing.assert_allclose(
+        [r["contact_time_s"] for r in rows], session.lift_times[:-1] - session.plant_times[:-1], atol=0.01
+    )
+    np.testing.assert_allclose(
+        np.radians([r["pitch_plant_deg"] for r in rows]),
+        np.interp(session.plant_times[:-1], t, session.pitch),
+        atol=np.radians(0.5),
+    )
+
+
+def test_results_serialise(result) -> None:
+    arrays = result.to_arrays()
+    assert all(isinstance(v, np.ndarray) for v in arrays.values())
+    assert arrays["roll"].shape == arrays["time"].shape
+    text = json.dumps(result.summary())
+    back = json.loads(text)
+    assert back["primary_method"] == "pendulum"
+    assert {r["method"] for r in back["validation"]} == {"pendulum", "velocity_ratio", "fasel", "myklebust"}
+    json.dumps(result.cycle_rows())
+
+
+def test_manual_offsets_override_taps(session) -> None:
+    s = session
+    n = 40_000  # the start of the session, the end taps cut off: tap sync impossible
+    with pytest.raises(SyncError, match="taps"):
+        analyze(
+            s.grip.acc[:n],
+            s.grip.gyro[:n],
+            s.grip.rate,
+            pole_length=s.pole_length,
+            tip_acc=s.tip.acc[:n],
+            tip_gyro=s.tip.gyro[:n],
+            tip_time=s.tip.time[:n],
+            methods=("pendulum",),
+        )
+    r = analyze(
+        s.grip.acc[:n],
+        s.grip.gyro[:n],
+        s.grip.rate,
+        pole_length=s.pole_length,
+        tip_acc=s.tip.acc[:n],
+        tip_gyro=s.tip.gyro[:n],
+        tip_time=s.tip.time[:n],
+        manual_offsets={"tip": (s.tip.clock.beta, s.tip.clock.alpha)},
+        sync=True,
+        methods=("pendulum", "velocity_ratio"),
+    )
+    assert r.sync["tip"].manual
+    assert r.plant_times["velocity_ratio"].size > 10
+
+
+def test_fit_clock_closed_form() -> None:
+    ts = np.array([1.0, 1.5, 2.1, 100.0, 100.6, 101.1])
+    alpha, beta = 1.0 + 250e-6, -3.25
+    c = fit_clock(ts, alpha * ts + beta)
+    assert c.alpha == pytest.approx(alpha, rel=1e-12) and c.beta == pytest.approx(beta, abs=1e-9)
+    assert c.residual_rms < 1e-9 and c.drift_ppm == pytest.approx(250.0, rel=1e-6)
+    with pytest.raises(SyncError):
+        fit_clock(ts, ts[:5])
+
+
+def test_detect_contacts_rejects_bad_input(session) -> None:
+    g = session.grip
+    with pytest.raises(ValueError, match="pole_length"):
+        detect_contacts(g.acc[:2000], g.gyro[:2000], g.rate, pole_length=12.0)
+    with pytest.raises(ValueError, match="method"):
+        detect_contacts(g.acc[:2000], g.gyro[:2000], g.rate, 1.4, method="magic")
+    o = estimate_orientation(g.acc[:3000], g.gyro[:3000], g.rate)
+    with pytest.raises(ValueError, match="velocity_ratio needs"):
+        detect_contacts(g.acc[:3000], g.gyro[:3000], g.rate, 1.4, method="velocity_ratio", orientation=o)
