@@ -39,18 +39,24 @@ def build_setup(
     measured_force = measured_points = measured_t = None
     if measurements is None:
         T = float(params["stroke_time"])
-        ref = reference_stroke(T, float(params["mass"]) * float(params["g"]))
-        sig = StrokeSignals(
-            tau=ref.tau,
-            push_force=ref.push_force,
-            shank_roll=ref.shank_roll,
-            shank_pitch=ref.shank_pitch,
-            thigh_pitch=ref.shank_pitch - ref.knee_flexion,
-        )
-        signals = [sig] * strokes
         durations = [T] * strokes
         sides = [1 if k % 2 == 0 else -1 for k in range(strokes)]
+
+        def signals_for(scale: float, n: int) -> list[StrokeSignals]:
+            ref = reference_stroke(T, float(params["mass"]) * float(params["g"]), lateral_scale=scale)
+            sig = StrokeSignals(
+                tau=ref.tau,
+                push_force=ref.push_force,
+                shank_roll=ref.shank_roll,
+                shank_pitch=ref.shank_pitch,
+                thigh_pitch=ref.shank_pitch - ref.knee_flexion,
+            )
+            return [sig] * n
+
+        scale = _steady_lateral_scale(model, params, seg, points, hip, scal, signals_for, T)
+        signals = signals_for(scale, strokes)
         info["inputs"] = "synthetic reference stroke (not measured)"
+        info["reference_lateral_scale"] = scale
     else:
         prep = prepare_measurements(
             measurements, model=model, strokes=strokes, skating_angle_deg=float(params["skating_angle_deg"])
@@ -79,6 +85,44 @@ def build_setup(
         measured_t=measured_t,
         info=info,
     )
+
+
+def _steady_lateral_scale(
+    model: int, params: dict[str, Any], seg: Any, points: Any, hip: Any, scal: Any, signals_for: Any, T: float
+) -> float:
+    """Scale of the synthetic stroke's lateral push that makes it a steady stroke at the preset's v0.
+
+    The glide speed at the start of the third stroke (after one left and one right stroke) must equal the
+    start speed.  It is affine in the push scale up to the small speed dependence of drag, so two secant
+    steps on the exact reduced model (:mod:`reduced`) settle it.  The reference stroke is synthetic: this
+    only makes the bundled input self-consistent; it is reported as ``reference_lateral_scale``.
+    """
+    from xcski.engines.simulation.reduced import WhatIfContext, what_if, what_if_context
+
+    p2 = dict(params)
+    p2["strokes"] = 3
+    grids = None
+
+    def start_speed(scale: float) -> float:
+        nonlocal grids
+        strokes_, _ = build_strokes(p2, signals_for(scale, 3), [T] * 3, [1, -1, 1])
+        setup = ModelSetup(
+            model=model, params=p2, segments=seg, points=points, hip_on_thigh=hip, scal=scal, strokes=strokes_
+        )
+        ctx = what_if_context(setup) if grids is None else WhatIfContext(setup=setup, grids=grids)
+        grids = ctx.grids
+        res = what_if(ctx, full_outputs=False)
+        k = int(np.flatnonzero(res.stroke_index == 2)[0])
+        return float(np.linalg.norm(res.qd[k, 0:3]) - np.linalg.norm(res.qd[0, 0:3]))
+
+    a, b = 0.0, 1.0
+    fa, fb = start_speed(a), start_speed(b)
+    for _ in range(4):
+        if fb == fa or abs(fb) < 1e-10:
+            break
+        a, b, fa = b, b - fb * (b - a) / (fb - fa), fb
+        fb = start_speed(b)
+    return float(b)
 
 
 def simulate(

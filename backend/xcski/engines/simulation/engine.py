@@ -23,7 +23,14 @@ from xcski.engines.simulation import constraints as cs
 from xcski.engines.simulation import dynamics as dyn
 from xcski.engines.simulation.anthropometry import SegmentSet, frontal_area, segment_set
 from xcski.engines.simulation.kinematics import rotation_zxy_many
-from xcski.engines.simulation.laws import LAW_WIDTH, eval_laws, law_constant, law_fit, law_linear
+from xcski.engines.simulation.laws import (
+    LAW_WIDTH,
+    eval_laws,
+    law_constant,
+    law_fit,
+    law_linear,
+    scale_law,
+)
 from xcski.engines.simulation.result import SimulationResult
 
 FloatArray = NDArray[np.float64]
@@ -139,6 +146,20 @@ def build_strokes(
     t0 = 0.0
     out: list[Stroke] = []
     harmonics: list[list[int]] = []
+    cache: dict[tuple[int, str, float], tuple[FloatArray, int]] = {}
+
+    def fit(
+        sig: StrokeSignals, name: str, y: FloatArray, T: float, r2: float, nh: int | None
+    ) -> tuple[FloatArray, int]:
+        # strokes that share one input signal object (the reference stroke) are fitted once; `signals`
+        # keeps every sig alive, so id() is unique for the duration of this call
+        key = (id(sig), name, T)
+        if key not in cache:
+            cache[key] = law_fit(
+                sig.tau, y, T, max_harmonics=params["max_harmonics"], r2_target=r2, n_harmonics=nh
+            )
+        return cache[key]
+
     for k, (sig, T, side) in enumerate(zip(signals, durations, sides, strict=True)):
         laws = np.zeros((cs.N_DRIVERS, LAW_WIDTH))
         heading = side * phi
@@ -159,33 +180,22 @@ def build_strokes(
         else:
             if sig.shank_roll is None or sig.shank_pitch is None or sig.thigh_pitch is None:
                 raise SimulationError(f"model 2 needs leg angles for stroke {k}")
-            nh = params["force_harmonics"]
-            for slot, y, sign in (
-                (cs.D_LEG_ROLL, sig.shank_roll, side),
-                (cs.D_LEG_PITCH, sig.shank_pitch, 1),
-                (cs.D_LAST, sig.thigh_pitch, 1),
+            for slot, name, y, sign in (
+                (cs.D_LEG_ROLL, "roll", sig.shank_roll, side),
+                (cs.D_LEG_PITCH, "pitch", sig.shank_pitch, 1),
+                (cs.D_LAST, "thigh", sig.thigh_pitch, 1),
             ):
-                row, n = law_fit(
-                    sig.tau,
-                    sign * y,
-                    T,
-                    max_harmonics=params["max_harmonics"],
-                    r2_target=0.9999,
-                    n_harmonics=nh,
-                )
-                laws[slot] = row  # eqs. 3.3–3.6
+                row, n = fit(sig, name, y, T, params["angle_r2"], params["angle_harmonics"])
+                laws[slot] = scale_law(
+                    row, sign
+                )  # eqs. 3.3–3.6 (the fit is linear, so mirroring commutes with it)
                 used.append(n)
         push = np.zeros((3, LAW_WIDTH))
         for a, sign in enumerate((1.0, side, 1.0)):
-            row, n = law_fit(
-                sig.tau,
-                sign * sig.push_force[:, a],
-                T,
-                max_harmonics=params["max_harmonics"],
-                r2_target=params["force_r2"],
-                n_harmonics=params["force_harmonics"],
+            row, n = fit(
+                sig, f"push{a}", sig.push_force[:, a], T, params["force_r2"], params["force_harmonics"]
             )
-            push[a] = row
+            push[a] = scale_law(row, sign)
             used.append(n)
         harmonics.append(used)
         out.append(
@@ -410,7 +420,9 @@ def assemble(
     knee = q[:, 6:9] + A2 @ p[cs.P_KNEE_ON_SHANK : cs.P_KNEE_ON_SHANK + 3]
     hip = q[:, 12:15] + A3 @ setup.hip_on_thigh
     duration = float(t[-1] - t[0])
-    mean_speed = float((com[-1, 0] - com[0, 0]) / duration) if duration > 0 else float("nan")
+    # travel speed: time average of the CoM velocity along X (the hand-over re-places ski and lower leg,
+    # so CoM positions jump between strokes while its velocity is integrated continuously)
+    mean_speed = float(np.trapezoid(vcom[:, 0], t) / duration) if duration > 0 else float("nan")
     measured_force = measured_points = None
     if setup.measured_force is not None and setup.measured_t is not None:
         measured_force = np.stack(

@@ -1,9 +1,11 @@
-"""Time laws that drive the models: ``f(τ) = c0 + c1·τ + Σ_k a_k cos(kωτ) + b_k sin(kωτ)``.
+"""Time laws: ``f(τ) = c0 + c1·τ + c2·τ² + c3·τ³ + Σ_k a_k cos(kωτ) + b_k sin(kωτ)``.
 
 One form covers the thesis's linear laws (eqs. 2.13, 2.15, 2.16, 2.20: c0 + slope·τ), constants
-(eqs. 2.3–2.5, 2.19) and Fourier-fitted measured signals (eqs. 3.3–3.6; a linear trend through the stroke's
-end values plus a Fourier series of the remainder, so a non-periodic stroke does not ring at its ends —
-notes §5).  τ is the time since the stroke started.  Rows are stored in a fixed-width float array so the
+(eqs. 2.3–2.5, 2.19) and Fourier-fitted measured signals (eqs. 3.3–3.6): a cubic Hermite trend that
+matches the stroke's end values and end slopes, plus a Fourier series of the remainder.  The remainder then
+vanishes with its slope at both ends, so its periodic extension is C¹ and the fitted series does not ring
+at the stroke ends in the second derivative that drives the inverse dynamics (notes §5).
+τ is the time since the stroke started.  Rows are stored in a fixed-width float array so the
 compiled right-hand side can evaluate them with analytic first and second derivatives.
 """
 
@@ -13,11 +15,13 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from xcski.engines.fitting import FourierSeries, fit_fourier_auto
+from xcski.engines.fitting import FourierSeries, fourier_fit, r_squared
 
 FloatArray = NDArray[np.float64]
 N_HARMONICS_MAX = 12
-LAW_WIDTH = 3 + 2 * N_HARMONICS_MAX  # c0, c1, ω, a(N), b(N)
+LAW_WIDTH = 5 + 2 * N_HARMONICS_MAX  # c0, c1, ω, a(N), b(N), c2, c3
+C2 = 3 + 2 * N_HARMONICS_MAX
+C3 = C2 + 1
 
 
 def law_constant(value: float) -> FloatArray:
@@ -57,41 +61,63 @@ def law_fit(
     r2_target: float = 0.999,
     n_harmonics: int | None = None,
 ) -> tuple[FloatArray, int]:
-    """Fit a trend + Fourier law to one stroke of samples; returns (law row, harmonics used).
+    """Fit a cubic-trend + Fourier law to one stroke of samples; returns (law row, harmonics used).
 
-    The linear trend joins the mean of the first and last 2 % of samples, the Fourier series (fundamental =
-    stroke duration, Fintelman's approach) is fitted to the remainder; the harmonic count is the fewest
-    reaching ``r2_target`` unless ``n_harmonics`` fixes it.
+    The Fourier series (fundamental = stroke duration, Fintelman's approach) is fitted to the remainder
+    after the Hermite trend; the harmonic count is the fewest reaching ``r2_target`` (R² of the whole
+    signal) unless ``n_harmonics`` fixes it.
     """
-    from xcski.engines.fitting import fourier_fit
-
     tt = np.asarray(tau, dtype=float)
     yy = np.asarray(y, dtype=float)
     if tt.ndim != 1 or tt.shape != yy.shape or tt.size < 5:
         raise ValueError(
             f"law_fit: need matching 1-D tau and y with ≥ 5 samples, got {tt.shape} and {yy.shape}"
         )
-    k = max(1, tt.size // 50)
-    y0, y1 = float(np.mean(yy[:k])), float(np.mean(yy[-k:]))
-    t0, t1 = float(np.mean(tt[:k])), float(np.mean(tt[-k:]))
-    slope = (y1 - y0) / (t1 - t0)
-    rem = yy - slope * tt
+    T = float(duration)
+    k = max(3, tt.size // 20)
+    # end values and slopes from local least-squares lines over 5 % of the stroke at each end
+    s0, y0 = np.polyfit(tt[:k], yy[:k], 1)
+    s1, i1 = np.polyfit(tt[-k:], yy[-k:], 1)
+    y1 = s1 * T + i1
+    # Hermite cubic through (0, y0, s0) and (T, y1, s1)
+    c2 = (3 * (y1 - y0) / T - 2 * s0 - s1) / T
+    c3 = (s0 + s1 - 2 * (y1 - y0) / T) / T**2
+    trend = y0 + s0 * tt + c2 * tt**2 + c3 * tt**3
+    rem = yy - trend
     cap = min(max_harmonics, N_HARMONICS_MAX)
     if n_harmonics is not None:
         series = fourier_fit(tt, rem, duration, min(n_harmonics, N_HARMONICS_MAX))
-    elif np.ptp(rem) == 0:
+    elif np.ptp(yy) == 0 or np.ptp(rem) == 0:
         series = fourier_fit(tt, rem, duration, 0)
     else:
-        series = fit_fourier_auto(tt, rem, duration, max_harmonics=cap, r2_target=r2_target)
-    return law_from_fourier(series, c1=slope), series.n_harmonics
+        # fewest harmonics whose trend + series reaches the R² target on the signal itself
+        cap = min(cap, (tt.size - 1) // 2)
+        for n in range(cap + 1):
+            series = fourier_fit(tt, rem, duration, n)
+            if r_squared(yy, trend + series(tt)) >= r2_target:
+                break
+    row = law_from_fourier(series, c1=s0)
+    row[0] += y0
+    row[C2] = c2
+    row[C3] = c3
+    return row, series.n_harmonics
+
+
+def scale_law(row: FloatArray, factor: float) -> FloatArray:
+    """The law ``factor · f(τ)`` (every coefficient scales, the frequency does not)."""
+    out = np.asarray(row, dtype=float) * factor
+    out[2] = row[2]
+    return out
 
 
 @nb.njit(cache=True)
 def eval_law(row: FloatArray, tau: float) -> tuple[float, float, float]:
     """Value, first and second derivative of one law at τ."""
-    v = row[0] + row[1] * tau
-    dv = row[1]
-    ddv = 0.0
+    c2 = row[C2]
+    c3 = row[C3]
+    v = row[0] + row[1] * tau + c2 * tau * tau + c3 * tau * tau * tau
+    dv = row[1] + 2.0 * c2 * tau + 3.0 * c3 * tau * tau
+    ddv = 2.0 * c2 + 6.0 * c3 * tau
     w = row[2]
     if w != 0.0:
         for k in range(N_HARMONICS_MAX):
@@ -117,8 +143,10 @@ def eval_laws(rows: ArrayLike, tau: ArrayLike) -> tuple[FloatArray, FloatArray, 
     arg = tt[:, None, None] * kw[None]  # (n, m, N)
     c, s = np.cos(arg), np.sin(arg)
     a = r[:, 3 : 3 + N_HARMONICS_MAX][None]
-    b = r[:, 3 + N_HARMONICS_MAX :][None]
-    v = r[:, 0] + r[:, 1] * tt[:, None] + np.sum(a * c + b * s, axis=-1)
-    dv = r[:, 1] + np.sum(kw * (-a * s + b * c), axis=-1)
-    ddv = -np.sum(kw**2 * (a * c + b * s), axis=-1)
-    return v, np.broadcast_to(dv, v.shape).copy(), ddv
+    b = r[:, 3 + N_HARMONICS_MAX : C2][None]
+    c2, c3 = r[:, C2], r[:, C3]
+    t1 = tt[:, None]
+    v = r[:, 0] + r[:, 1] * t1 + c2 * t1**2 + c3 * t1**3 + np.sum(a * c + b * s, axis=-1)
+    dv = r[:, 1] + 2 * c2 * t1 + 3 * c3 * t1**2 + np.sum(kw * (-a * s + b * c), axis=-1)
+    ddv = 2 * c2 + 6 * c3 * t1 - np.sum(kw**2 * (a * c + b * s), axis=-1)
+    return v, dv, ddv

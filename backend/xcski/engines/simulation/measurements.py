@@ -87,7 +87,7 @@ def segment_strokes(
     if not rate > 0:
         raise ValueError(f"force rate must be positive, got {rate!r}")
     fz = np.stack([lf[:, 2], rf[:, 2]])
-    thr = threshold if threshold is not None else 0.1 * float(np.percentile(fz, 95))
+    thr = threshold if threshold is not None else 0.05 * float(np.percentile(fz, 95))
     events: list[tuple[int, int]] = []
     for s in range(2):
         on = fz[s] > thr

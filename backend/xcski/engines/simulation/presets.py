@@ -43,6 +43,8 @@ _COMMON: dict[str, Any] = {
     "force_harmonics": None,  # None → fewest reaching force_r2 (Fintelman: by fit quality)
     "force_r2": 0.999,
     "max_harmonics": 10,
+    "angle_harmonics": None,  # leg-angle laws of model 2, same rule
+    "angle_r2": 0.9999,
     # model 1 leg laws (eqs. 2.15, 2.16, 2.20; yaw fixed along the ski, eq. 2.19)
     "roll_range_deg": [0.0, 45.0],
     "pitch_range_deg": [-20.0, 20.0],

@@ -379,7 +379,7 @@ def _light_result(setup: ModelSetup, sols: list[StrokeSolution]) -> SimulationRe
         stroke_index=k.astype(np.int64),
         side=side.astype(np.int64),
         stroke_start=np.array([s.stroke.t0 for s in sols]),
-        mean_speed=float((com[-1, 0] - com[0, 0]) / (t[-1] - t[0])),
+        mean_speed=float(np.trapezoid(vcom[:, 0], t) / (t[-1] - t[0])),
         params=dict(setup.params),
         joints=_joint_map(setup.model),
         extra={"path": "reduced", "outputs": "light"},
