@@ -477,6 +477,9 @@ def _plain(path: str, extract_forceplat_data: bool) -> dict[str, Any]:
 
 def _child(conn: Any, path: str, extract_forceplat_data: bool, mem_limit: int) -> None:
     """Isolated ezc3d call: a crash or a runaway allocation ends this process, not the server."""
+    import faulthandler
+
+    faulthandler.disable()  # an expected crash here must not print the parent's stack dump
     try:
         import resource
 

@@ -15,6 +15,7 @@ Layout (MVN user manual, MVNX section): ``<mvnx><subject frameRate=…><segments
 from __future__ import annotations
 
 import math
+import re
 import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from pathlib import Path
@@ -304,17 +305,8 @@ def write_mvnx(
 
 
 def is_mvnx(head: bytes) -> bool:
+    """True when the first element (after the declaration, comments and any DOCTYPE) is <mvnx>."""
     text = head[:4096].decode("utf-8", errors="replace").lstrip("\ufeff \t\r\n")
-    if not text.startswith("<"):
-        return False
-    # skip declaration, comments and a DOCTYPE (read_mvnx refuses the DOCTYPE with a clear message)
-    idx = 0
-    while True:
-        idx = text.find("<", idx)
-        if idx < 0:
-            return False
-        if text.startswith(("<?", "<!"), idx):
-            idx += 2
-            continue
-        name = text[idx + 1 :].split(None, 1)[0].split(">", 1)[0].split(":")[-1]
-        return name == "mvnx"
+    text = re.sub(r"<\?.*?\?>|<!--.*?-->|<!DOCTYPE[^\[>]*(\[.*?\])?\s*>", "", text, flags=re.S)
+    m = re.match(r"\s*<([A-Za-z_][\w.\-]*:)?([A-Za-z_][\w.\-]*)", text)
+    return bool(m) and m.group(2) == "mvnx"
