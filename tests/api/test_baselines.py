@@ -115,3 +115,26 @@ def test_baseline_errors_are_in_coach_words(client, admin_headers, tmp_path) -> 
         headers=h,
     )
     assert r.status_code == 422 and "not one of Other's recordings" in r.json()["detail"]
+
+
+def test_session_report_is_self_contained_and_escapes_user_text(client, admin_headers, tmp_path) -> None:
+    h = admin_headers
+    evil = '<script>alert("x")</script>'
+    athlete = client.post("/api/v1/athletes", json={"name": evil}, headers=h).json()
+    s = client.post("/api/v1/sessions", json={"athlete_id": athlete["id"], "date": "2026-01-05", "notes": evil},
+                    headers=h).json()
+    trials = []
+    for k in range(2):
+        path = tmp_path / f"k{k}.c3d"
+        write_knee_c3d(path, peak_deg=60, seed=k)
+        trials.append(_upload(client, h, s["id"], path))
+    job = client.post("/api/v1/baselines", json={"athlete_id": athlete["id"], "signal": "RKneeAngles.x",
+                                                 "trial_ids": trials}, headers=h).json()
+    assert wait_job(client, h, job["id"])["status"] == "succeeded"
+    r = client.get(f"/api/v1/sessions/{s['id']}/report", headers=h)
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
+    assert "attachment" in r.headers["content-disposition"]
+    page = r.text
+    assert evil not in page and "&lt;script&gt;alert" in page
+    assert "<script src" not in page and "<link" not in page  # nothing fetched: plotly.js is inline
+    assert "Plotly.newPlot" in page and 'id="figures"' in page and "k0.c3d" in page

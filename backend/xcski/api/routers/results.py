@@ -162,3 +162,70 @@ async def what_if(
     except ValueError as exc:
         raise ApiError(422, str(exc)) from exc
     return JSONResponse({"figure": figure_json(fig), "summary": summary})
+
+
+@router.get(
+    "/sessions/{session_id}/report",
+    summary="The session as one self-contained HTML report (offline, printable)",
+    response_class=Response,
+)
+def session_report(
+    session_id: int,
+    request: Request,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db),
+) -> Response:
+    import datetime as dt
+
+    from sqlalchemy import select
+
+    from xcski.api.scoping import session_of
+    from xcski.figures.report import ReportSection, render_session_report
+    from xcski.store.models import Athlete, Team, Trial
+
+    session = session_of(db, principal, session_id)
+    athlete = db.get(Athlete, session.athlete_id)
+    team = db.get(Team, principal.team_id)
+    trials = list(db.scalars(select(Trial).where(Trial.session_id == session.id).order_by(Trial.id)))
+    trial_ids = {t.id for t in trials}
+    results_dir = request.app.state.settings.results_dir
+    sections = []
+    jobs = db.scalars(
+        select(Job).where(Job.team_id == principal.team_id, Job.status == "succeeded").order_by(Job.id)
+    )
+    for job in jobs:
+        if not trial_ids.intersection(int(t) for t in job.trial_ids or []):
+            continue
+        kind = get_kind(job.kind)
+        title = f"{kind.title if kind else job.kind} (job {job.id})"
+        try:
+            arrays = job_arrays(results_dir, job)
+            figs = [(t, figure_json(build())) for t, build in figure_specs(job, arrays).values()]
+            tabs = list(table_specs(job, arrays).values())
+        except ApiError as exc:
+            sections.append(ReportSection(title=title, status=job.status, note=exc.detail))
+            continue
+        sections.append(ReportSection(title=title, status=job.status, figures=figs, tables=tabs))
+    body = render_session_report(
+        team=team.name if team else "",
+        athlete={"name": athlete.name, "height_m": athlete.height_m, "mass_kg": athlete.mass_kg}
+        if athlete
+        else {},
+        session={
+            "date": session.date.isoformat(),
+            "place": session.place,
+            "technique": session.technique,
+            "snow_temperature_c": session.snow_temperature_c,
+            "air_temperature_c": session.air_temperature_c,
+            "notes": session.notes,
+        },
+        recordings=[{"original_name": t.original_name, "kind": t.kind, "meta": t.meta or {}} for t in trials],
+        sections=sections,
+        generated_at=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+    )
+    filename = f"xcski-report-{session.date.isoformat()}-session-{session.id}.html"
+    return Response(
+        body,
+        media_type="text/html; charset=utf-8",
+        headers={"Content-Disposition": f'attachment; filename="{filename}"'},
+    )
