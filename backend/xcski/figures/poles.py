@@ -1,0 +1,216 @@
+"""Figures of the pole engine (thesis ch. 5): roll and pitch with contact phases (Fig. 5.19), one cycle in
+detail (Figs. 5.16–5.20), measured vs inverted-pendulum acceleration (Figs. 5.16–5.17), event timing
+error histogram per method (Fig. 5.18).
+
+Every builder takes the arrays of a pole analysis — ``PoleAnalysis.to_arrays()`` or the same keys loaded
+back from the stored npz — so the API can draw stored results without re-running the engine. Angles are
+converted to degrees here, at the edge. Okabe–Ito palette via ``style``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+import plotly.graph_objects as go
+from plotly.subplots import make_subplots
+
+from xcski.figures.style import OKABE_ITO, base_layout, figure
+
+__all__ = [
+    "acceleration_figure",
+    "cycle_detail_figure",
+    "roll_pitch_figure",
+    "timing_error_histogram",
+]
+
+METHOD_LABELS = {
+    "pendulum": "inverted pendulum (hypothesis 2)",
+    "velocity_ratio": "velocity ratio (hypothesis 1)",
+    "fasel": "Fasel-style peak",
+    "myklebust": "Myklebust-style jerk/span",
+}
+
+
+def _need(arrays: Mapping[str, np.ndarray], *keys: str) -> list[np.ndarray]:
+    missing = [k for k in keys if k not in arrays]
+    if missing:
+        raise ValueError(f"pole figure: the result arrays lack {', '.join(missing)}")
+    return [np.asarray(arrays[k]) for k in keys]
+
+
+def _rgba(hex_colour: str, alpha: float) -> str:
+    h = hex_colour.lstrip("#")
+    r, g, b = (int(h[k : k + 2], 16) for k in (0, 2, 4))
+    return f"rgba({r},{g},{b},{alpha})"
+
+
+def _decimate(n: int, max_points: int) -> slice:
+    return slice(None, None, max(1, int(np.ceil(n / max_points))))
+
+
+def _contact_band(t: np.ndarray, contact: np.ndarray, lo: float, hi: float) -> list[go.Scatter]:
+    """Contact phases as one filled step band between ``lo`` and ``hi`` (one trace pair instead of one
+    shape per cycle, which would slow the browser down on long sessions)."""
+    y = np.where(contact.astype(bool), hi, lo)
+    return [
+        go.Scatter(
+            x=t, y=np.full(t.size, lo), mode="lines", line={"width": 0}, hoverinfo="skip", showlegend=False
+        ),
+        go.Scatter(
+            x=t,
+            y=y,
+            mode="lines",
+            line={"width": 0, "shape": "hv"},
+            fill="tonexty",
+            fillcolor=_rgba(OKABE_ITO[7], 0.10),
+            name="pole contact",
+            hoverinfo="skip",
+        ),
+    ]
+
+
+def roll_pitch_figure(arrays: Mapping[str, np.ndarray], max_points: int = 20000) -> go.Figure:
+    """Roll and pitch (deg) over time with the primary method's contact phases shaded (Fig. 5.19)."""
+    t, roll, pitch, contact = _need(arrays, "time", "roll", "pitch", "contact")
+    s = _decimate(t.size, max_points)
+    r, p = np.degrees(roll[s]), np.degrees(pitch[s])
+    lo = float(min(r.min(), p.min())) - 2.0
+    hi = float(max(r.max(), p.max())) + 2.0
+    traces = [
+        *_contact_band(t[s], contact[s], lo, hi),
+        go.Scatter(x=t[s], y=p, name="pitch", mode="lines", line={"color": OKABE_ITO[0]}),
+        go.Scatter(x=t[s], y=r, name="roll", mode="lines", line={"color": OKABE_ITO[1]}),
+    ]
+    return figure(
+        "Pole roll and pitch with contact phases",
+        "time (s)",
+        "angle (deg)",
+        traces,
+        yaxis={"title": {"text": "angle (deg)"}, "range": [lo, hi]},
+    )
+
+
+def acceleration_figure(arrays: Mapping[str, np.ndarray], max_points: int = 20000) -> go.Figure:
+    """Measured grip acceleration (gravity removed) against the inverted-pendulum prediction (eq. 5.3)."""
+    t, meas, pred, contact = _need(arrays, "time", "acc_measured", "acc_predicted", "contact")
+    s = _decimate(t.size, max_points)
+    hi = float(max(meas[s].max(), pred[s].max())) * 1.05 + 1e-9
+    traces = [
+        *_contact_band(t[s], contact[s], 0.0, hi),
+        go.Scatter(
+            x=t[s],
+            y=meas[s],
+            name="measured ‖a‖ (gravity removed)",
+            mode="lines",
+            line={"color": OKABE_ITO[0]},
+        ),
+        go.Scatter(
+            x=t[s],
+            y=pred[s],
+            name="inverted pendulum ‖ω̇×r + ω×(ω×r)‖",
+            mode="lines",
+            line={"color": OKABE_ITO[3]},
+        ),
+    ]
+    return figure(
+        "Grip acceleration: measured vs inverted-pendulum prediction",
+        "time (s)",
+        "acceleration (m/s²)",
+        traces,
+    )
+
+
+def cycle_detail_figure(
+    arrays: Mapping[str, np.ndarray], cycle: int = 0, method: str = "pendulum", margin: float = 0.15
+) -> go.Figure:
+    """One cycle (plant → next plant): acceleration measured vs predicted with plant/lift and button events
+    on top, roll and pitch below (Figs. 5.16–5.20). ``cycle`` counts from 0."""
+    t, roll, pitch, meas, pred = _need(arrays, "time", "roll", "pitch", "acc_measured", "acc_predicted")
+    plants, lifts = _need(arrays, f"{method}_plant_times", f"{method}_lift_times")
+    if not 0 <= cycle < plants.size - 1:
+        raise ValueError(
+            f"cycle {cycle} does not exist: the result has {max(0, plants.size - 1)} complete cycles"
+        )
+    t0, t1 = float(plants[cycle]) - margin, float(plants[cycle + 1]) + margin
+    m = (t >= t0) & (t <= t1)
+    fig = make_subplots(
+        rows=2,
+        cols=1,
+        shared_xaxes=True,
+        vertical_spacing=0.08,
+        subplot_titles=("acceleration", "pole angles"),
+    )
+    fig.add_trace(go.Scatter(x=t[m], y=meas[m], name="measured ‖a‖", line={"color": OKABE_ITO[0]}), 1, 1)
+    fig.add_trace(
+        go.Scatter(x=t[m], y=pred[m], name="pendulum prediction", line={"color": OKABE_ITO[3]}), 1, 1
+    )
+    fig.add_trace(
+        go.Scatter(x=t[m], y=np.degrees(pitch[m]), name="pitch", line={"color": OKABE_ITO[2]}), 2, 1
+    )
+    fig.add_trace(go.Scatter(x=t[m], y=np.degrees(roll[m]), name="roll", line={"color": OKABE_ITO[1]}), 2, 1)
+    events = [(float(plants[cycle]), "plant", OKABE_ITO[7], "solid")]
+    if np.isfinite(lifts[cycle]):
+        events.append((float(lifts[cycle]), "lift", OKABE_ITO[7], "dash"))
+    if "button_plant_times" in arrays and "button_lift_times" in arrays:
+        for key, label in (("button_plant_times", "button plant"), ("button_lift_times", "button lift")):
+            bt = np.asarray(arrays[key])
+            for x in bt[(bt >= t0) & (bt <= t1)]:
+                events.append((float(x), label, OKABE_ITO[4], "dot"))
+    for x, label, colour, dash in events:
+        fig.add_vline(
+            x=x,
+            line={"color": colour, "dash": dash, "width": 1.5},
+            annotation_text=label,
+            annotation_position="top",
+        )
+    fig.update_layout(
+        **base_layout(
+            f"Cycle {cycle + 1} in detail ({METHOD_LABELS.get(method, method)})",
+            "time (s)",
+            "acceleration (m/s²)",
+        )
+    )
+    fig.update_yaxes(title_text="acceleration (m/s²)", row=1, col=1)
+    fig.update_yaxes(title_text="angle (deg)", row=2, col=1)
+    fig.update_xaxes(title_text="time (s)", row=2, col=1)
+    return fig
+
+
+def timing_error_histogram(
+    arrays: Mapping[str, np.ndarray], methods: Sequence[str] | None = None, bin_ms: float = 2.0
+) -> go.Figure:
+    """Detected − reference event time (ms) per method, plant and lift side by side (Fig. 5.18)."""
+    keys = [k for k in arrays if k.startswith("validation_") and k.endswith("_diff_ms")]
+    if not keys:
+        raise ValueError("pole figure: no validation differences in the result (was a button log given?)")
+    found = sorted({k[len("validation_") :].rsplit("_", 3)[0] for k in keys})
+    use = list(methods) if methods is not None else found
+    fig = make_subplots(rows=1, cols=2, subplot_titles=("pole plant", "pole lift"), shared_yaxes=True)
+    for i, m in enumerate(use):
+        colour = OKABE_ITO[i % len(OKABE_ITO)]
+        for col, event in ((1, "plant"), (2, "lift")):
+            key = f"validation_{m}_{event}_diff_ms"
+            if key not in arrays:
+                continue
+            d = np.asarray(arrays[key], dtype=float)
+            fig.add_trace(
+                go.Histogram(
+                    x=d,
+                    name=METHOD_LABELS.get(m, m),
+                    legendgroup=m,
+                    showlegend=col == 1,
+                    marker={"color": colour},
+                    opacity=0.6,
+                    xbins={"size": bin_ms},
+                ),
+                1,
+                col,
+            )
+    fig.update_layout(
+        **base_layout("Event timing error vs the push-button", "detected − button (ms)", "events (count)"),
+        barmode="overlay",
+    )
+    fig.update_xaxes(title_text="detected − button (ms)")
+    fig.update_yaxes(title_text="events (count)", col=1)
+    return fig
