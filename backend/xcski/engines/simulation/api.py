@@ -22,6 +22,8 @@ from xcski.engines.simulation.presets import resolve_params
 from xcski.engines.simulation.reference import reference_stroke
 from xcski.engines.simulation.result import SimulationResult
 
+RESISTANCE_KEYS = ("mu", "cd", "frontal_area", "rho", "normal_force", "slope_deg", "terrain", "height_rise")
+
 
 def build_setup(
     model: int = 1,
@@ -53,7 +55,16 @@ def build_setup(
             )
             return [sig] * n
 
-        scale = _steady_lateral_scale(model, params, seg, points, hip, scal, signals_for, T)
+        # calibrate on the preset's resistances and flat ground, so that overrides of μ, drag or slope
+        # show their effect instead of being compensated by a stronger synthetic push
+        cal = resolve_params(
+            model, preset, strokes, {k: v for k, v in (overrides or {}).items() if k not in RESISTANCE_KEYS}
+        )
+        cal_seg = build_segments(cal)
+        cal_points, _ = point_vector(cal, cal_seg)
+        scale = _steady_lateral_scale(
+            model, cal, cal_seg, cal_points, hip, scalars(cal, cal_seg), signals_for, T
+        )
         signals = signals_for(scale, strokes)
         info["inputs"] = "synthetic reference stroke (not measured)"
         info["reference_lateral_scale"] = scale
