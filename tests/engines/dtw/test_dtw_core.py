@@ -70,6 +70,10 @@ def test_sakoe_chiba_window_matches_dtw_python(pattern: str) -> None:
         w = int(abs(n - m) + rng.integers(0, 8))
         assert_matches(rng.integers(0, 4, n).astype(float), rng.integers(0, 4, m).astype(float),
                        "manhattan", pattern, window=w)
+    # A zero-width band (only the diagonal; every other anti-diagonal is empty) and a one-wide band.
+    for n, w in ((1, 0), (17, 0), (17, 1)):
+        assert_matches(rng.normal(size=n), rng.normal(size=n), "manhattan", pattern, window=w)
+        assert_matches(rng.normal(size=(n, 2)), rng.normal(size=(n, 2)), "euclidean", pattern, window=w)
 
 
 @pytest.mark.parametrize("metric", ["manhattan", "euclidean", "sqeuclidean"])

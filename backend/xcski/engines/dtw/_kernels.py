@@ -177,69 +177,298 @@ def forward(
         last_row[j - lo[n - 1]] = prev[j + 1]
 
 
-@njit(cache=True, nogil=True)
-def block_directions(
-    x: np.ndarray,
-    y: np.ndarray,
-    lo: np.ndarray,
-    hi: np.ndarray,
-    r0: int,
-    r1: int,
-    start_row: np.ndarray,
-    metric: int,
-    wdiag: float,
-    open_begin: bool,
-    dirs: np.ndarray,
-    doff: np.ndarray,
-    end_row: np.ndarray,
-) -> None:
-    """Recompute rows ``r0..r1-1`` from the saved band of row ``r0 - 1`` and store their step codes;
-    the band of row ``r1 - 1`` is copied to ``end_row``.
+# ---------------------------------------------------------------------------------------------------------
+# Tiled anti-diagonal kernels (the fast path for distances and paths).
+#
+# Rows are processed in strips of H rows; inside a strip the cells are swept by anti-diagonals
+# s' = i' + j (i' = i - r0).  Cells of one anti-diagonal depend only on the two previous ones, so the
+# inner loop has no loop-carried dependency and vectorises; the three diagonal buffers have H + 2
+# entries and stay in L1 whatever N and M are (the untiled sweep's diagonals overflow L2 at N = 100k).
+# A strip reads the accumulated cost of row r0 - 1 (``bnd``) and writes that of row r1 - 1
+# (``out_row``), so strips chain into a full sweep, and the rows between strips are the checkpoints of
+# the exact path.  Buffer index k + 1 holds cell i' = k; index 0 (cell i' = -1) holds the boundary row.
+# Each cell's value and step code are the same expressions as in the row sweep above (same tie rule,
+# same rounding), only the visiting order differs.
+# ---------------------------------------------------------------------------------------------------------
 
-    The arithmetic is the same, in the same order, as in :func:`forward`, so the recomputed costs are
-    bit-identical and so are the steps.
-    """
-    m = y.shape[0]
-    prev = np.full(m + 2, np.inf)
-    cur = np.full(m + 2, np.inf)
-    if r0 > 0:
-        for j in range(lo[r0 - 1], hi[r0 - 1] + 1):
-            prev[j + 1] = start_row[j - lo[r0 - 1]]
-        _clear_after(prev, hi[r0 - 1], hi[r0])
-    for i in range(r0, r1):
-        if i == 0:
-            _row0(x, y, lo[0], hi[0], cur, metric, open_begin, dirs, doff[0], True)
+
+@njit(cache=True, nogil=True, inline="always")
+def _diag_uni(p2: np.ndarray, p1a: np.ndarray, p1b: np.ndarray, xs: np.ndarray, ys: np.ndarray,
+              out: np.ndarray, wdiag: float, cnt: int) -> None:
+    for k in range(cnt):
+        d = abs(xs[k] - ys[k])
+        a = p2[k] + wdiag * d  # (i-1, j-1)
+        b = p1a[k] + d  # (i, j-1)
+        e = p1b[k] + d  # (i-1, j)
+        a = b if b < a else a
+        a = e if e < a else a
+        out[k] = a
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _diag_uni_dirs(p2: np.ndarray, p1a: np.ndarray, p1b: np.ndarray, xs: np.ndarray, ys: np.ndarray,
+                   out: np.ndarray, dd: np.ndarray, wdiag: float, cnt: int) -> None:
+    for k in range(cnt):
+        d = abs(xs[k] - ys[k])
+        a = p2[k] + wdiag * d
+        b = p1a[k] + d
+        e = p1b[k] + d
+        c = np.uint8(STEP_DIAG)
+        if b < a:
+            a = b
+            c = np.uint8(STEP_LEFT)
+        if e < a:
+            a = e
+            c = np.uint8(STEP_UP)
+        out[k] = a
+        dd[k] = c
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _diag_cost(dv: np.ndarray, p2: np.ndarray, p1a: np.ndarray, p1b: np.ndarray, out: np.ndarray,
+               wdiag: float, cnt: int) -> None:
+    for k in range(cnt):
+        d = dv[k]
+        a = p2[k] + wdiag * d
+        b = p1a[k] + d
+        e = p1b[k] + d
+        a = b if b < a else a
+        a = e if e < a else a
+        out[k] = a
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _diag_cost_dirs(dv: np.ndarray, p2: np.ndarray, p1a: np.ndarray, p1b: np.ndarray, out: np.ndarray,
+                    dd: np.ndarray, wdiag: float, cnt: int) -> None:
+    for k in range(cnt):
+        d = dv[k]
+        a = p2[k] + wdiag * d
+        b = p1a[k] + d
+        e = p1b[k] + d
+        c = np.uint8(STEP_DIAG)
+        if b < a:
+            a = b
+            c = np.uint8(STEP_LEFT)
+        if e < a:
+            a = e
+            c = np.uint8(STEP_UP)
+        out[k] = a
+        dd[k] = c
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _fill_cost(xt: np.ndarray, yrt: np.ndarray, xo: int, yo: int, dv: np.ndarray, metric: int,
+               cnt: int) -> None:
+    # Channels accumulated in index order from 0.0, as scipy's cdist does.
+    for k in range(cnt):
+        dv[k] = 0.0
+    for c in range(xt.shape[0]):
+        xs = xt[c, xo:]
+        ys = yrt[c, yo:]
+        if metric == METRIC_MANHATTAN:
+            for k in range(cnt):
+                dv[k] += abs(xs[k] - ys[k])
         else:
-            _row(x, y, i, lo[i], hi[i], prev, cur, metric, wdiag, dirs, doff[i - r0], True)
-        if i + 1 < r1:
-            _clear_after(cur, hi[i], hi[i + 1])
-        tmp = prev
-        prev = cur
-        cur = tmp
-    for j in range(lo[r1 - 1], hi[r1 - 1] + 1):
-        end_row[j - lo[r1 - 1]] = prev[j + 1]
+            for k in range(cnt):
+                t = xs[k] - ys[k]
+                dv[k] += t * t
+    if metric == METRIC_EUCLIDEAN:
+        for k in range(cnt):
+            dv[k] = np.sqrt(dv[k])
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _diag_range(s: int, r0: int, h: int, mcols: int, window: int) -> tuple[int, int]:
+    ilo = max(0, s - (mcols - 1))
+    ihi = min(h - 1, s)
+    if window >= 0:
+        a = s - r0 - window
+        ilo = max(ilo, -((-a) // 2))  # ceil(a / 2): |i - j| <= w on this anti-diagonal
+        ihi = min(ihi, (s - r0 + window) // 2)
+    return ilo, ihi
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _strip_range(r0: int, r1: int, mcols: int, window: int) -> tuple[int, int]:
+    h = r1 - r0
+    if window < 0:
+        return 0, h - 1 + mcols - 1
+    return max(0, r0 - window), h - 1 + min(mcols - 1, r1 - 1 + window)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _before(d2: np.ndarray, d1: np.ndarray, d0: np.ndarray, bnd: np.ndarray, r0: int, s: int, ilo: int,
+            m: int) -> None:
+    if ilo == 0:
+        # Boundary row r0 - 1: cell (-1, s) is the "up" neighbour, (-1, s - 1) the diagonal one.
+        if r0 > 0:
+            d1[0] = bnd[s] if s < m else np.inf
+            d2[0] = bnd[s - 1] if s >= 1 else np.inf
+        else:
+            d1[0] = np.inf
+            d2[0] = np.inf
+    else:
+        d0[ilo] = np.inf
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _after(d0: np.ndarray, out_row: np.ndarray, s: int, ihi: int, h: int) -> None:
+    if ihi + 2 < h + 2:
+        d0[ihi + 2] = np.inf
+    if ihi == h - 1:
+        out_row[s - (h - 1)] = d0[h]
+
+
+# Four strip variants (univariate L1 or generic cost; with or without step codes).  They are separate
+# functions on purpose: with two inner loops in one function LLVM vectorised neither (measured 3-7
+# ns/cell instead of 0.7), and an early ``break`` out of the diagonal loop had the same effect.
+# Arguments, see strip_uni.
 
 
 @njit(cache=True, nogil=True)
-def backtrack_block(
-    lo: np.ndarray,
+def strip_uni(xt: np.ndarray, yrt: np.ndarray, r0: int, r1: int, mcols: int, window: int, bnd: np.ndarray,
+              out_row: np.ndarray, metric: int, wdiag: float, open_begin: bool) -> int:
+    """Sweep rows ``r0..r1-1`` over columns ``0..mcols-1`` (``window < 0``: no band), univariate L1.
+
+    ``xt`` is x transposed (channels × N); ``yrt`` is y reversed and transposed, ``yrt[c, M-1-j] =
+    y[j, c]``, so both are read forwards along an anti-diagonal.  ``bnd[j]``: accumulated cost of row
+    ``r0 - 1`` (+inf outside its band; unused for ``r0 = 0``); ``out_row[j]`` receives row ``r1 - 1``
+    for the columns of its band below ``mcols`` (the caller pre-fills +inf).  Returns the first
+    anti-diagonal ``s0``; the ``*_dirs`` variants store the step code of cell (i, j) at
+    ``dirs[(i' + j - s0) * H + i']``.
+    """
+    h = r1 - r0
+    m = yrt.shape[1]
+    d2 = np.full(h + 2, np.inf)
+    d1 = np.full(h + 2, np.inf)
+    d0 = np.full(h + 2, np.inf)
+    x0 = xt[0]
+    y0 = yrt[0]
+    s0, s1 = _strip_range(r0, r1, mcols, window)
+    for s in range(s0, s1 + 1):
+        ilo, ihi = _diag_range(s, r0, h, mcols, window)
+        cnt = ihi - ilo + 1  # 0 on odd anti-diagonals of a zero-width band: then only sentinels move
+        _before(d2, d1, d0, bnd, r0, s, ilo, m)
+        xo = r0 + ilo
+        yo = m - 1 - s + ilo
+        _diag_uni(d2[ilo:], d1[ilo + 1:], d1[ilo:], x0[xo:], y0[yo:], d0[ilo + 1:], wdiag, cnt)
+        if r0 == 0 and ilo == 0 and (open_begin or s == 0):
+            d0[1] = abs(x0[0] - y0[m - 1 - s])  # path start (row 0)
+        _after(d0, out_row, s, ihi, h)
+        tmp = d2
+        d2 = d1
+        d1 = d0
+        d0 = tmp
+    return s0
+
+
+@njit(cache=True, nogil=True)
+def strip_uni_dirs(xt: np.ndarray, yrt: np.ndarray, r0: int, r1: int, mcols: int, window: int,
+                   bnd: np.ndarray, out_row: np.ndarray, metric: int, wdiag: float, open_begin: bool,
+                   dirs: np.ndarray) -> int:
+    h = r1 - r0
+    m = yrt.shape[1]
+    d2 = np.full(h + 2, np.inf)
+    d1 = np.full(h + 2, np.inf)
+    d0 = np.full(h + 2, np.inf)
+    x0 = xt[0]
+    y0 = yrt[0]
+    s0, s1 = _strip_range(r0, r1, mcols, window)
+    for s in range(s0, s1 + 1):
+        ilo, ihi = _diag_range(s, r0, h, mcols, window)
+        cnt = ihi - ilo + 1  # 0 on odd anti-diagonals of a zero-width band: then only sentinels move
+        _before(d2, d1, d0, bnd, r0, s, ilo, m)
+        xo = r0 + ilo
+        yo = m - 1 - s + ilo
+        _diag_uni_dirs(d2[ilo:], d1[ilo + 1:], d1[ilo:], x0[xo:], y0[yo:], d0[ilo + 1:],
+                       dirs[(s - s0) * h + ilo:], wdiag, cnt)
+        if r0 == 0 and ilo == 0 and (open_begin or s == 0):
+            d0[1] = abs(x0[0] - y0[m - 1 - s])
+            dirs[(s - s0) * h] = np.uint8(STEP_START)
+        _after(d0, out_row, s, ihi, h)
+        tmp = d2
+        d2 = d1
+        d1 = d0
+        d0 = tmp
+    return s0
+
+
+@njit(cache=True, nogil=True)
+def strip_gen(xt: np.ndarray, yrt: np.ndarray, r0: int, r1: int, mcols: int, window: int, bnd: np.ndarray,
+              out_row: np.ndarray, metric: int, wdiag: float, open_begin: bool) -> int:
+    h = r1 - r0
+    m = yrt.shape[1]
+    d2 = np.full(h + 2, np.inf)
+    d1 = np.full(h + 2, np.inf)
+    d0 = np.full(h + 2, np.inf)
+    dv = np.empty(h + 2)
+    s0, s1 = _strip_range(r0, r1, mcols, window)
+    for s in range(s0, s1 + 1):
+        ilo, ihi = _diag_range(s, r0, h, mcols, window)
+        cnt = ihi - ilo + 1  # 0 on odd anti-diagonals of a zero-width band: then only sentinels move
+        _before(d2, d1, d0, bnd, r0, s, ilo, m)
+        _fill_cost(xt, yrt, r0 + ilo, m - 1 - s + ilo, dv, metric, cnt)
+        _diag_cost(dv, d2[ilo:], d1[ilo + 1:], d1[ilo:], d0[ilo + 1:], wdiag, cnt)
+        if r0 == 0 and ilo == 0 and (open_begin or s == 0):
+            d0[1] = dv[0]  # path start (row 0): dv[0] is this cell's local cost
+        _after(d0, out_row, s, ihi, h)
+        tmp = d2
+        d2 = d1
+        d1 = d0
+        d0 = tmp
+    return s0
+
+
+@njit(cache=True, nogil=True)
+def strip_gen_dirs(xt: np.ndarray, yrt: np.ndarray, r0: int, r1: int, mcols: int, window: int,
+                   bnd: np.ndarray, out_row: np.ndarray, metric: int, wdiag: float, open_begin: bool,
+                   dirs: np.ndarray) -> int:
+    h = r1 - r0
+    m = yrt.shape[1]
+    d2 = np.full(h + 2, np.inf)
+    d1 = np.full(h + 2, np.inf)
+    d0 = np.full(h + 2, np.inf)
+    dv = np.empty(h + 2)
+    s0, s1 = _strip_range(r0, r1, mcols, window)
+    for s in range(s0, s1 + 1):
+        ilo, ihi = _diag_range(s, r0, h, mcols, window)
+        cnt = ihi - ilo + 1  # 0 on odd anti-diagonals of a zero-width band: then only sentinels move
+        _before(d2, d1, d0, bnd, r0, s, ilo, m)
+        _fill_cost(xt, yrt, r0 + ilo, m - 1 - s + ilo, dv, metric, cnt)
+        _diag_cost_dirs(dv, d2[ilo:], d1[ilo + 1:], d1[ilo:], d0[ilo + 1:], dirs[(s - s0) * h + ilo:],
+                        wdiag, cnt)
+        if r0 == 0 and ilo == 0 and (open_begin or s == 0):
+            d0[1] = dv[0]
+            dirs[(s - s0) * h] = np.uint8(STEP_START)
+        _after(d0, out_row, s, ihi, h)
+        tmp = d2
+        d2 = d1
+        d1 = d0
+        d0 = tmp
+    return s0
+
+
+@njit(cache=True, nogil=True)
+def backtrack_strip(
     r0: int,
+    h: int,
+    s0: int,
     dirs: np.ndarray,
-    doff: np.ndarray,
     i: int,
     j: int,
     out_i: np.ndarray,
     out_j: np.ndarray,
     k: int,
 ) -> tuple[int, int, int, bool]:
-    """Follow step codes from cell (i, j) (inside the block) writing the path backwards into ``out``
-    from position ``k``.  Returns the first cell outside the block, the next free position and whether
-    the path start was reached."""
+    """Follow step codes stored by a ``strip_*_dirs`` kernel (anti-diagonal-major) from cell (i, j) of
+    the strip, writing the path backwards into ``out`` from position ``k``.  Returns the first cell
+    outside the strip, the next free position and whether the path start was reached."""
     while i >= r0:
         out_i[k] = i
         out_j[k] = j
         k -= 1
-        s = dirs[doff[i - r0] + j - lo[i]]
+        ip = i - r0
+        s = dirs[(ip + j - s0) * h + ip]
         if s == STEP_START:
             return i, j, k, True
         if s == STEP_DIAG:
@@ -250,64 +479,3 @@ def backtrack_block(
         else:
             i -= 1
     return i, j, k, False
-
-
-@njit(cache=True, nogil=True)
-def distance_antidiagonal(x: np.ndarray, y: np.ndarray, metric: int, wdiag: float) -> float:
-    """Exact distance without a window or open ends, sweeping anti-diagonals ``i + j = s``.
-
-    Cells on one anti-diagonal depend only on the two previous diagonals, so the inner loop has no
-    loop-carried dependency and the compiler vectorises it (the row sweep is bound by the
-    ``min → add`` chain along ``j``).  Three diagonal buffers indexed by ``i``; O(N + M) memory.
-    Only the minimum is needed, and ``min`` of rounded sums equals the row sweep's result bit for bit.
-    """
-    n = x.shape[0]
-    m = y.shape[0]
-    c = x.shape[1]
-    # Buffers indexed by i + 1 so that i - 1 = -1 reads the +inf sentinel at index 0.
-    d2 = np.full(n + 2, np.inf)  # diagonal s - 2
-    d1 = np.full(n + 2, np.inf)  # diagonal s - 1
-    d0 = np.full(n + 2, np.inf)  # diagonal s
-    x1 = np.empty(n)
-    y1 = np.empty(m)
-    uni = c == 1 and metric == METRIC_MANHATTAN
-    if uni:
-        # y stored reversed so that y[s - i] = yr[m - 1 - s + i] is read forwards (vectorisable).
-        for i in range(n):
-            x1[i] = x[i, 0]
-        for j in range(m):
-            y1[j] = y[m - 1 - j, 0]
-    d1[1] = _local_cost(x, y, 0, 0, metric)
-    for s in range(1, n + m - 1):
-        ilo = max(0, s - (m - 1))
-        ihi = min(n - 1, s)
-        # Reset the sentinels around the live range of this diagonal.
-        d0[ilo] = np.inf
-        if ihi + 2 < n + 2:
-            d0[ihi + 2] = np.inf
-        if uni:
-            off = m - 1 - s
-            for i in range(ilo, ihi + 1):
-                d = abs(x1[i] - y1[off + i])
-                a = d2[i] + wdiag * d  # (i-1, j-1)
-                b = d1[i + 1] + d  # (i, j-1)
-                e = d1[i] + d  # (i-1, j)
-                a = b if b < a else a
-                a = e if e < a else a
-                d0[i + 1] = a
-        else:
-            for i in range(ilo, ihi + 1):
-                d = _local_cost(x, y, i, s - i, metric)
-                a = d2[i] + wdiag * d
-                b = d1[i + 1] + d
-                e = d1[i] + d
-                a = b if b < a else a
-                a = e if e < a else a
-                d0[i + 1] = a
-        # The sentinels written above are exactly the out-of-range cells the next two diagonals read
-        # (bounds grow by at most one per diagonal), so stale buffer values are never used.
-        tmp = d2
-        d2 = d1
-        d1 = d0
-        d0 = tmp
-    return d1[n]

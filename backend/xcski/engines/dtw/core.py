@@ -15,13 +15,19 @@ Conventions follow Giorgino's ``dtw`` package (R / dtw-python) so results can be
 Local costs (thesis §4.4: Manhattan "worked in 100 % of the cases"): ``manhattan`` Σₖ|xₖ − yₖ| (default),
 ``euclidean`` √Σₖ(xₖ − yₖ)², ``sqeuclidean`` Σₖ(xₖ − yₖ)².
 
-Memory.  Nothing of size N×M is allocated unless ``return_cost_matrix=True``.  The distance needs two
-row buffers.  The path uses checkpointed rows: a forward sweep saves the accumulated-cost band of every
-``B``-th row (``B ≈ √(8N)``); then, block by block from the end, the ``B`` rows after a checkpoint are
-recomputed with one byte of step code per cell and the path is back-tracked through them.  This is exact
-(the recomputation repeats the same floating-point operations) and costs about two distance sweeps; memory
-is ``(N/B)·W·8 + B·W`` bytes for band width ``W`` — about 180 MB for two 100 000-sample series, 6 MB
-at 10 000, and proportional to the band with a window.  Small problems (≤ 4 M cells) use one block.
+Algorithm and memory.  Nothing of size N×M is allocated unless ``return_cost_matrix=True``.
+
+* Distance: the rows are cut into strips of 256; inside a strip the cells are swept by anti-diagonals,
+  whose cells are independent, so the compiled inner loop vectorises and its three diagonal buffers stay
+  in L1 cache at any N.  Memory O(N + M).
+* Path (exact, linear-ish memory): checkpointed strips.  A forward sweep in strips of ``H ≈ √(8N)``
+  rows keeps the accumulated-cost band of each strip's last row; then, from the last strip back, each
+  strip is recomputed from its checkpoint — only the columns left of the path's current column, which
+  is all a monotone path can still reach — storing a one-byte step code per cell, and the path is
+  back-tracked through it.  The recomputation repeats the same floating-point operations, so the path
+  is the one a full matrix would give.  Cost ≈ 1.5 distance sweeps; memory ≈ (N/H)·W·8 + H·(H + W)
+  bytes for band width W: ~6 MB at N = M = 10 000, ~180 MB at 100 000, proportional to the band with a
+  window.  Small problems (≤ 4 MB of step codes) use one strip and a single sweep.
 """
 
 from __future__ import annotations
@@ -53,8 +59,10 @@ METRICS: dict[str, int] = {
 }
 STEP_PATTERNS: dict[str, float] = {"symmetric1": 1.0, "symmetric2": 2.0}  # diagonal weight
 
-# One block (no checkpoints) below this many band cells: one byte each.
+# Paths: one strip (no checkpoints) while its step codes take at most this many bytes.
 _DIRECT_CELLS = 4_000_000
+# Distances: strip height; three diagonal buffers of this length stay in L1.
+_STRIP_ROWS = 256
 
 
 @dataclass(frozen=True)
@@ -180,71 +188,79 @@ def dtw(
     common = dict(n=n, m=m, metric=name, step_pattern=str(step_pattern), window=window,
                   open_begin=bool(open_begin), open_end=bool(open_end))
 
-    fast = window is None and not open_begin and not open_end and not return_path and not return_cost_matrix
-    if fast:
-        d = float(kern.distance_antidiagonal(xs, ys, code, wdiag))
-        norm = d / (n + m) if wdiag == 2.0 else math.nan
-        return DTWResult(distance=d, normalized_distance=norm, path=None, end_index=m - 1, **common)
-
+    xt = np.ascontiguousarray(xs.T)  # channels × N
+    yrt = np.ascontiguousarray(ys[::-1].T)  # channels × M, reversed: read forwards along anti-diagonals
+    wk = -1 if window is None else window
+    ob = bool(open_begin)
     widths = hi - lo + 1
-    total = int(widths.sum())
-    block = n if total <= _DIRECT_CELLS or not return_path else max(1, int(math.ceil(math.sqrt(8.0 * n))))
-    nblocks = -(-n // block)
-    ck_rows = np.arange(1, nblocks, dtype=np.int64) * block - 1
-    ck_w = widths[ck_rows]
-    ckpt_off = np.zeros(max(len(ck_rows), 1), dtype=np.int64)
-    if len(ck_rows) > 1:
-        ckpt_off[1:] = np.cumsum(ck_w)[:-1]
-    ckpt = np.empty(int(ck_w.sum()), dtype=np.float64)
-    last_row = np.empty(int(widths[-1]), dtype=np.float64)
-    cm = np.full((n, m), np.inf) if return_cost_matrix else np.empty((0, 0))
-    single = return_path and nblocks == 1
-    if return_cost_matrix or not single:
-        kern.forward(xs, ys, lo, hi, code, wdiag, bool(open_begin), block, ckpt, ckpt_off, last_row,
-                  cm, bool(return_cost_matrix))
-    dirs = np.empty(0, dtype=np.uint8)
-    doff = np.empty(0, dtype=np.int64)
-    if single:
-        # One block: a single sweep stores every step code and yields the last row.
-        dirs = np.empty(total, dtype=np.uint8)
-        doff = np.zeros(n, dtype=np.int64)
-        doff[1:] = np.cumsum(widths)[:-1]
-        kern.block_directions(xs, ys, lo, hi, 0, n, np.empty(0), code, wdiag, bool(open_begin), dirs, doff,
-                           last_row)
+    cm: NDArray[np.float64] | None = None
+    if return_cost_matrix:
+        # Asked for explicitly: the plain row sweep fills the N×M matrix (+inf outside the band).
+        cm = np.full((n, m), np.inf)
+        kern.forward(xs, ys, lo, hi, code, wdiag, ob, n, np.empty(0), np.zeros(1, dtype=np.int64),
+                     np.empty(int(widths[-1])), cm, True)
+    last_row = np.full(m, np.inf)
+    uni = xs.shape[1] == 1 and code == kern.METRIC_MANHATTAN
+    strip = kern.strip_uni if uni else kern.strip_gen
+    strip_dirs = kern.strip_uni_dirs if uni else kern.strip_gen_dirs
+
+    def sweep(height: int, save: list[NDArray[np.float64]] | None) -> None:
+        # Strips are chained from Python (a few µs each): compiled into one function, LLVM inlines the
+        # strip into the loop over strips and stops vectorising it.
+        a = np.full(m, np.inf)
+        b = np.empty(m)
+        for r0 in range(0, n, height):
+            r1 = min(n, r0 + height)
+            b.fill(np.inf)
+            strip(xt, yrt, r0, r1, m, wk, a, b, code, wdiag, ob)
+            if save is not None and r1 < n:
+                save.append(b[lo[r1 - 1]:hi[r1 - 1] + 1].copy())  # band of row r1 - 1 only
+            a, b = b, a
+        last_row[:] = a
+
+    if not return_path:
+        sweep(_STRIP_ROWS, None)
+    else:
+        span_n = n + m - 1 if window is None else min(n + m - 1, 2 * n + 2 * window - 1)
+        single = n * span_n <= _DIRECT_CELLS
+        height = n if single else max(16, int(math.ceil(math.sqrt(8.0 * n))))
+        nblocks = -(-n // height)
+        span_h = height + m - 1 if window is None else min(height + m - 1, 2 * height + 2 * window - 1)
+        dirs = np.empty(height * max(span_h, 1), dtype=np.uint8)
+        if single:
+            s0 = strip_dirs(xt, yrt, 0, n, m, wk, np.empty(0), last_row, code, wdiag, ob, dirs)
+        else:
+            checkpoints: list[NDArray[np.float64]] = []
+            sweep(height, checkpoints)
 
     cols = np.arange(lo[-1], hi[-1] + 1)
     if open_end:
-        score = last_row / (n + cols + 1.0) if wdiag == 2.0 else last_row
+        vals = last_row[cols]
+        score = vals / (n + cols + 1.0) if wdiag == 2.0 else vals
         jend = int(cols[int(np.argmin(score))])
     else:
         jend = m - 1
-    distance = float(last_row[jend - lo[-1]])
+    distance = float(last_row[jend])
 
     path: NDArray[np.int64] | None = None
     if return_path:
         out_i = np.empty(n + m - 1, dtype=np.int64)
         out_j = np.empty(n + m - 1, dtype=np.int64)
         i, j, k = n - 1, jend, n + m - 2
-        if nblocks == 1:
-            i, j, k, _ = kern.backtrack_block(lo, 0, dirs, doff, i, j, out_i, out_j, k)
+        if single:
+            i, j, k, _ = kern.backtrack_strip(0, n, s0, dirs, i, j, out_i, out_j, k)
         else:
-            bw = np.array([int(widths[b * block:(b + 1) * block].sum()) for b in range(nblocks)])
-            dirs = np.empty(int(bw.max()), dtype=np.uint8)
-            scratch = np.empty(int(widths.max()), dtype=np.float64)
+            bnd = np.empty(m)
+            scratch = np.empty(m)
             for b in range(nblocks - 1, -1, -1):
-                r0, r1 = b * block, min(n, (b + 1) * block)
-                if i < r0:
-                    continue
+                r0, r1 = b * height, min(n, (b + 1) * height)
                 if b > 0:
-                    o = int(ckpt_off[b - 1])
-                    start = ckpt[o:o + int(ck_w[b - 1])]
-                else:
-                    start = np.empty(0)
-                doff = np.zeros(r1 - r0, dtype=np.int64)
-                doff[1:] = np.cumsum(widths[r0:r1])[:-1]
-                kern.block_directions(xs, ys, lo, hi, r0, r1, start, code, wdiag, bool(open_begin),
-                                      dirs, doff, scratch)
-                i, j, k, done = kern.backtrack_block(lo, r0, dirs, doff, i, j, out_i, out_j, k)
+                    r = r0 - 1
+                    bnd.fill(np.inf)
+                    bnd[lo[r]:hi[r] + 1] = checkpoints[b - 1]
+                # Only columns <= j matter: the path below this point never moves right.
+                s0 = strip_dirs(xt, yrt, r0, r1, j + 1, wk, bnd, scratch, code, wdiag, ob, dirs)
+                i, j, k, done = kern.backtrack_strip(r0, r1 - r0, s0, dirs, i, j, out_i, out_j, k)
                 if done:
                     break
         path = np.column_stack((out_i[k + 1:], out_j[k + 1:]))
@@ -257,7 +273,7 @@ def dtw(
     else:
         norm = distance / len(path) if path is not None else math.nan
     return DTWResult(distance=distance, normalized_distance=norm, path=path, end_index=jend,
-                     cost_matrix=cm if return_cost_matrix else None, **common)
+                     cost_matrix=cm, **common)
 
 
 def dtw_many(
