@@ -1,0 +1,144 @@
+// Live job progress (server-sent events read through fetch), cancel, retry, and the launcher with
+// a parameter form generated from the job kind's schema and defaults.
+import { canWrite, followJob, get, post } from "./api.js";
+import { errorBox, h, mount } from "./dom.js";
+import { paramsForm } from "./forms.js";
+
+export const KIND_NAMES = {
+  simulation: "Stroke forces (simulation)",
+  baseline_build: "Build baseline",
+  dtw_compare: "Baseline comparison (DTW)",
+  pole_analysis: "Pole angles",
+  selftest: "Self-test of the job queue",
+};
+
+const STATUS_WORDS = {
+  queued: "Waiting for a free worker…",
+  running: "Running",
+  succeeded: "Finished",
+  failed: "Failed",
+  cancelled: "Cancelled",
+};
+
+let kindsCache = null;
+/** Job kinds this server runs: [{kind, title, params_schema, defaults}]. */
+export async function jobKinds() {
+  if (!kindsCache) kindsCache = get("job-kinds").catch((err) => { kindsCache = null; throw err; });
+  return kindsCache;
+}
+
+export function statusBadge(status) {
+  return h("span", { class: `badge ${status}`, "data-status": status }, status);
+}
+
+/** A progress bar with role=progressbar (screen readers) and a visible percentage. */
+export function progressBar(label) {
+  const bar = h("div", { class: "bar" });
+  const pct = h("span", { class: "pct" }, "0 %");
+  const el = h("div", {
+    class: "progress", role: "progressbar", "aria-label": label,
+    "aria-valuemin": "0", "aria-valuemax": "100", "aria-valuenow": "0",
+  }, bar, pct);
+  return {
+    el,
+    set(fraction, state = "") {
+      const v = Math.max(0, Math.min(100, Math.round(fraction * 100)));
+      bar.style.width = `${v}%`;
+      pct.textContent = `${v} %`;
+      el.setAttribute("aria-valuenow", String(v));
+      el.classList.toggle("done", state === "done");
+      el.classList.toggle("failed", state === "failed");
+    },
+  };
+}
+
+/**
+ * A panel that follows one job live: status, stage text, progress bar, cancel while running,
+ * retry after failure or cancel, a link to the result when it succeeded.
+ * onFinished(job) is called once the job (or its retry) ends.
+ */
+export function jobPanel(job, { signal, onFinished, showLink = true } = {}) {
+  const title = h("strong", {}, `${KIND_NAMES[job.kind] || job.kind} · job ${job.id}`);
+  const badge = h("span", {});
+  const stage = h("span", { class: "stage muted", "aria-live": "polite" });
+  const bar = progressBar(`Progress of job ${job.id}`);
+  const actions = h("div", { class: "row" });
+  const message = h("div", {});
+  const panel = h("div", { class: "card job-panel", "data-job-id": String(job.id) },
+    h("div", { class: "row space" }, title, badge), bar.el, h("div", { class: "row" }, stage), message, actions);
+  let current = job;
+  let finished = false;
+
+  function show(j) {
+    current = j;
+    mount(badge, statusBadge(j.status));
+    const words = STATUS_WORDS[j.status] || j.status;
+    stage.textContent = j.status === "running" && j.stage ? `${words}: ${j.stage}` : words;
+    bar.set(j.status === "succeeded" ? 1 : j.progress || 0, j.status === "succeeded" ? "done" : j.status === "failed" ? "failed" : "");
+    mount(message, j.status === "failed" ? errorBox(`The analysis stopped: ${j.error || "no reason was given"}.`) : null);
+    const buttons = [];
+    if (canWrite() && (j.status === "queued" || j.status === "running")) {
+      buttons.push(h("button", {
+        type: "button", class: "danger",
+        onclick: async (ev) => {
+          ev.target.disabled = true;
+          try { show(await post(`jobs/${j.id}/cancel`)); } catch (err) { mount(message, errorBox(err.message)); ev.target.disabled = false; }
+        },
+      }, "Cancel"));
+    }
+    if (canWrite() && (j.status === "failed" || j.status === "cancelled")) {
+      buttons.push(h("button", {
+        type: "button", class: "secondary",
+        onclick: async (ev) => {
+          ev.target.disabled = true;
+          try {
+            const again = await post(`jobs/${j.id}/retry`);
+            const next = jobPanel(again, { signal, onFinished, showLink });
+            panel.replaceWith(next);
+          } catch (err) { mount(message, errorBox(err.message)); ev.target.disabled = false; }
+        },
+      }, "Retry"));
+    }
+    if (showLink && j.status === "succeeded") buttons.push(h("a", { class: "button", href: `#/jobs/${j.id}` }, "Open result"));
+    mount(actions, buttons);
+  }
+
+  show(job);
+  if (!["succeeded", "failed", "cancelled"].includes(job.status)) {
+    followJob(job.id, show, signal).then((end) => {
+      if (end) show(end);
+      if (!finished && end && onFinished) { finished = true; onFinished(end); }
+    }).catch((err) => { if (!signal || !signal.aborted) mount(message, errorBox(err.message)); });
+  }
+  return panel;
+}
+
+/**
+ * A "Run …" form for one job kind: the schema-generated parameters, and a Run button that starts
+ * the job with the chosen recordings (trialIds() → ids) and hands the created job to onStarted.
+ */
+export function launcher(kindInfo, { trialIds, onStarted, hidden = [], extra = {}, start } = {}) {
+  const form = paramsForm(kindInfo.params_schema, kindInfo.defaults, { hidden });
+  const message = h("div", { "aria-live": "assertive" });
+  const run = h("button", { type: "submit" }, "Run");
+  const el = h("form", { class: "launcher", novalidate: true, "data-kind": kindInfo.kind, "aria-label": `Parameters: ${kindInfo.title}` },
+    form.element, message, h("div", { class: "row" }, run));
+  el.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    mount(message);
+    let params;
+    try { params = { ...form.values(), ...(typeof extra === "function" ? extra() : extra) }; } catch (err) { mount(message, errorBox(err.message)); return; }
+    run.disabled = true;
+    try {
+      const ids = trialIds ? trialIds() : [];
+      if (kindInfo.kind !== "selftest" && ids.length === 0) throw new Error("Tick the recordings this analysis should use (table above).");
+      const job = start ? await start(params, ids) : await post("jobs", { kind: kindInfo.kind, params, trial_ids: ids });
+      onStarted(job);
+    } catch (err) {
+      mount(message, errorBox(err.message));
+    } finally {
+      run.disabled = false;
+    }
+  });
+  return el;
+}

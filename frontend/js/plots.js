@@ -1,0 +1,117 @@
+// Drawing plotly figures sent by the backend's figure builders, plus small charts built here.
+import { h } from "./dom.js";
+
+// Okabe & Ito (2008), "Color universal design": distinguishable with every common colour-vision
+// deficiency. Black last so it stays free for reference lines.
+export const OKABE_ITO = ["#0072B2", "#E69F00", "#009E73", "#D55E00", "#56B4E9", "#CC79A7", "#F0E442", "#000000"];
+
+const CONFIG = {
+  responsive: true,
+  displaylogo: false,
+  // Downloads of the plot image stay local (no call home to plotly's cloud).
+  modeBarButtonsToRemove: ["sendDataToCloud", "lasso2d", "select2d"],
+  toImageButtonOptions: { format: "png", scale: 2 },
+};
+
+export function plotlyReady() {
+  return typeof window.Plotly !== "undefined";
+}
+
+function axisNames(layout) {
+  return Object.keys(layout).filter((k) => /^[xy]axis\d*$/.test(k));
+}
+
+/** Apply the house style without overriding what the figure builder chose. */
+function styled(layout = {}) {
+  const out = { ...layout };
+  out.colorway = out.colorway || OKABE_ITO;
+  out.font = { family: "system-ui, sans-serif", size: 13, ...(out.font || {}) };
+  out.margin = { l: 60, r: 20, t: out.title ? 50 : 20, b: 55, ...(out.margin || {}) };
+  out.autosize = true;
+  delete out.width;
+  out.paper_bgcolor = out.paper_bgcolor || "#ffffff";
+  out.plot_bgcolor = out.plot_bgcolor || "#ffffff";
+  for (const name of axisNames(out)) {
+    out[name] = { gridcolor: "#e3e8ed", zerolinecolor: "#b9c2cc", automargin: true, ...out[name] };
+  }
+  out.legend = { orientation: "h", y: -0.2, ...(out.legend || {}) };
+  return out;
+}
+
+/**
+ * Draw `fig` ({data, layout, frames?}) into `div`. Returns a promise resolved when drawn.
+ * Animated figures (frames) get a Play / Pause pair of real buttons (keyboard reachable).
+ */
+export async function drawFigure(div, fig, { onClick } = {}) {
+  if (!plotlyReady()) throw new Error("The chart library did not load; reload the page.");
+  const layout = styled(fig.layout);
+  const hasFrames = Array.isArray(fig.frames) && fig.frames.length > 0;
+  if (hasFrames) delete layout.updatemenus; // our own controls below (plotly's are not keyboard friendly)
+  await window.Plotly.react(div, fig.data || [], layout, CONFIG);
+  if (hasFrames) {
+    await window.Plotly.addFrames(div, fig.frames);
+    const controls = h("div", { class: "row no-print", role: "group", "aria-label": "Animation" },
+      h("button", {
+        type: "button", class: "secondary",
+        onclick: () => window.Plotly.animate(div, null, {
+          frame: { duration: 40, redraw: false }, transition: { duration: 0 }, fromcurrent: true, mode: "immediate",
+        }),
+      }, "▶ Play animation"),
+      h("button", {
+        type: "button", class: "secondary",
+        onclick: () => window.Plotly.animate(div, [null], { mode: "immediate", frame: { duration: 0 } }),
+      }, "⏸ Pause"));
+    div.after(controls);
+  }
+  if (onClick) {
+    div.removeAllListeners?.("plotly_click");
+    div.on("plotly_click", (ev) => { if (ev && ev.points && ev.points.length) onClick(ev.points[0]); });
+  }
+  return div;
+}
+
+/** Title text of an axis whatever form the builder used (string or {text}). */
+export function axisTitle(axis) {
+  if (!axis || !axis.title) return "";
+  return typeof axis.title === "string" ? axis.title : axis.title.text || "";
+}
+
+/**
+ * A tiny inline SVG line (roster sparkline). Values are drawn left to right by session order;
+ * the label describes the trend for screen readers.
+ */
+export function sparkline(values, { width = 120, height = 28, label = "" } = {}) {
+  const ns = "http://www.w3.org/2000/svg";
+  const svg = document.createElementNS(ns, "svg");
+  svg.setAttribute("width", String(width));
+  svg.setAttribute("height", String(height));
+  svg.setAttribute("viewBox", `0 0 ${width} ${height}`);
+  svg.setAttribute("role", "img");
+  svg.setAttribute("class", "sparkline");
+  const title = document.createElementNS(ns, "title");
+  title.textContent = label;
+  svg.append(title);
+  svg.setAttribute("aria-label", label);
+  const finite = values.filter((v) => Number.isFinite(v));
+  if (finite.length === 0) return svg;
+  const lo = Math.min(...finite);
+  const hi = Math.max(...finite);
+  const span = hi - lo || 1;
+  const pad = 3;
+  const step = finite.length > 1 ? (width - 2 * pad) / (finite.length - 1) : 0;
+  const pts = finite.map((v, i) => [pad + i * step, height - pad - ((v - lo) / span) * (height - 2 * pad)]);
+  const line = document.createElementNS(ns, "polyline");
+  line.setAttribute("points", pts.map(([x, y]) => `${x.toFixed(1)},${y.toFixed(1)}`).join(" "));
+  line.setAttribute("fill", "none");
+  line.setAttribute("stroke", OKABE_ITO[0]);
+  line.setAttribute("stroke-width", "2");
+  svg.append(line);
+  const [lx, ly] = pts[pts.length - 1];
+  const dot = document.createElementNS(ns, "circle");
+  dot.setAttribute("cx", String(lx));
+  dot.setAttribute("cy", String(ly));
+  dot.setAttribute("r", "3");
+  dot.setAttribute("fill", OKABE_ITO[1]);
+  svg.append(dot);
+  return svg;
+}

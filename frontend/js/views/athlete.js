@@ -1,0 +1,159 @@
+// Athlete page: details, sessions timeline, baselines (build from chosen trials), and the
+// technique-evolution chart (distance to the baseline per session; click a point → that session).
+import { canWrite, download, get } from "../api.js";
+import { empty, errorBox, fmt, fmtDate, h, loading, mount, toast, uid } from "../dom.js";
+import { athleteDialog, sessionDialog } from "../forms.js";
+import { jobKinds, jobPanel, launcher } from "../jobs.js";
+import { drawFigure } from "../plots.js";
+
+export async function athleteView(main, { params: [athleteId], signal, go }) {
+  mount(main, loading("Loading the athlete…"));
+  const athlete = await get(`athletes/${athleteId}`);
+  const sessionsPage = await get("sessions", { athlete_id: athleteId, limit: 500 });
+  if (signal.aborted) return;
+  const sessions = sessionsPage.items;
+  const writer = canWrite();
+
+  const facts = [
+    ["Sex", athlete.sex || "—"], ["Born", athlete.birth_year ?? "—"],
+    ["Height", athlete.height_m ? `${fmt(athlete.height_m)} m` : "—"],
+    ["Body mass", athlete.mass_kg ? `${fmt(athlete.mass_kg)} kg` : "—"],
+    ["Sessions", String(athlete.session_count)],
+  ];
+  const header = h("div", {},
+    h("p", { class: "crumbs" }, h("a", { href: "#/athletes" }, "Athletes")),
+    h("div", { class: "row space" }, h("h1", {}, athlete.name),
+      writer ? h("div", { class: "row" },
+        h("button", { type: "button", class: "secondary", onclick: () => athleteDialog(athlete, () => go(location.hash)) }, "Edit athlete"),
+        h("button", { type: "button", id: "new-session", onclick: () => sessionDialog(athlete.id, null, (s) => go(`#/sessions/${s.id}`)) }, "+ New session"))
+        : null),
+    h("dl", { class: "kv" }, facts.flatMap(([k, v]) => [h("dt", {}, k), h("dd", {}, v)])),
+    athlete.notes ? h("p", {}, athlete.notes) : null);
+
+  // ---- sessions timeline ----
+  const timeline = sessions.length === 0
+    ? empty(writer ? "No sessions yet. Create one with “New session”." : "No sessions yet.")
+    : h("ol", { class: "timeline", id: "sessions" }, sessions.map((s) => h("li", {},
+      h("a", { href: `#/sessions/${s.id}` }, fmtDate(s.date)),
+      h("span", { class: "muted" }, ` · ${[s.technique, s.place].filter(Boolean).join(" · ")} · ${s.trial_count} recording${s.trial_count === 1 ? "" : "s"}`))));
+
+  // ---- evolution ----
+  const evoSelect = h("select", { id: "evolution-signal" });
+  const evoFigure = h("div", { class: "figure", id: "evolution-figure", role: "img", "aria-label": "Technique evolution chart" });
+  const evoMsg = h("div", {});
+  const evoCsv = h("button", { type: "button", class: "secondary", disabled: true }, "⇩ CSV");
+  const evoCard = h("section", { class: "card", "aria-labelledby": "evo-title" },
+    h("div", { class: "row space" }, h("h2", { id: "evo-title" }, "Technique evolution"), evoCsv),
+    h("div", { class: "field", style: "max-width: 22rem" }, h("label", { for: "evolution-signal" }, "Signal"), evoSelect),
+    evoMsg, evoFigure,
+    h("p", { class: "muted small" }, "Distance of each session to the baseline (lower is closer to the athlete's reference technique). Click a point to open that session."));
+
+  async function loadEvolution() {
+    const sig = evoSelect.value;
+    if (!sig) return;
+    mount(evoMsg, loading("Loading the evolution…"));
+    try {
+      const evo = await get(`athletes/${athleteId}/evolution`, { signal: sig });
+      if (signal.aborted) return;
+      mount(evoMsg, evo.points && evo.points.length ? null : empty("No session has been compared with this baseline yet."));
+      const points = evo.points || [];
+      if (evo.figure) {
+        await drawFigure(evoFigure, evo.figure, {
+          onClick: (pt) => {
+            // The builder may put the session id in customdata; else match the point's index.
+            const cd = Array.isArray(pt.customdata) ? pt.customdata[0] : pt.customdata;
+            const sid = Number.isFinite(Number(cd)) && cd !== null && cd !== undefined ? Number(cd)
+              : points[pt.pointIndex] && points[pt.pointIndex].session_id;
+            if (sid) go(`#/sessions/${sid}`);
+          },
+        });
+      }
+      evoCsv.disabled = false;
+      evoCsv.onclick = () => download(`athletes/${athleteId}/evolution`, `evolution-${athleteId}-${sig}.csv`, { signal: sig, format: "csv" })
+        .catch((err) => mount(evoMsg, errorBox(err.message)));
+    } catch (err) {
+      mount(evoMsg, errorBox(err.message));
+    }
+  }
+  evoSelect.addEventListener("change", loadEvolution);
+
+  // ---- baselines ----
+  const baselineList = h("div", { id: "baselines" });
+  const buildBox = h("div", {});
+  async function loadBaselines() {
+    let baselines;
+    try { baselines = await get(`athletes/${athleteId}/baselines`); } catch (err) { mount(baselineList, errorBox(err.message)); return; }
+    if (signal.aborted) return;
+    mount(baselineList, baselines.length === 0 ? empty("No baseline yet. A baseline is built from a few reference recordings of good technique.")
+      : h("ul", {}, baselines.map((b) => h("li", {},
+        h("a", { href: `#/baselines/${b.id}` }, b.name || `Baseline ${b.id}`),
+        h("span", { class: "muted" }, ` · ${b.signal}${b.member_trial_ids ? ` · ${b.member_trial_ids.length} recordings` : ""}${b.n_cycles ? ` · ${b.n_cycles} cycles` : ""}${b.created_at ? ` · ${fmtDate(b.created_at)}` : ""}`)))));
+  }
+
+  // A baseline is a `baseline_build` job over the ticked reference recordings (ch. 4: template + spread).
+  async function openBuilder() {
+    mount(buildBox, loading("Loading recordings…"));
+    const all = [];
+    for (const s of sessions) {
+      if (!s.trial_count) continue;
+      try { for (const t of await get(`sessions/${s.id}/trials`)) all.push({ ...t, session: s }); } catch { /* skipped */ }
+    }
+    if (all.length === 0) { mount(buildBox, empty("Upload recordings to a session first.")); return; }
+    let info;
+    try {
+      info = (await jobKinds()).find((k) => k.kind === "baseline_build");
+    } catch (err) { mount(buildBox, errorBox(err.message)); return; }
+    if (!info) { mount(buildBox, empty("This server cannot build baselines yet.")); return; }
+    const boxes = all.map((t) => ({ t, id: uid("bt"), box: null }));
+    for (const b of boxes) b.box = h("input", { type: "checkbox", id: b.id, value: String(b.t.id) });
+    // Suggest signal names from the recordings' channels, angles (rad) first as the backend does.
+    const channels = all.flatMap((t) => (Array.isArray(t.meta.channels) ? t.meta.channels : []))
+      .map((c) => (typeof c === "string" ? { name: c, unit: "" } : c));
+    const angles = channels.filter((c) => c.unit === "rad").map((c) => c.name);
+    const suggestions = [...new Set(angles.length ? angles : channels.map((c) => c.name))].slice(0, 500);
+    const datalist = h("datalist", { id: "baseline-signals" }, suggestions.map((n) => h("option", { value: n })));
+    const form = launcher(info, {
+      trialIds: () => boxes.filter((b) => b.box.checked).map((b) => b.t.id),
+      onStarted: (job) => mount(buildBox, jobPanel(job, { signal, onFinished: (end) => { loadBaselines(); if (end.status === "succeeded") toast("Baseline ready."); } })),
+    });
+    const sigInput = form.querySelector('[data-param="signal"] input');
+    if (sigInput) { sigInput.setAttribute("list", "baseline-signals"); if (!sigInput.value && suggestions.length) sigInput.value = suggestions[0]; }
+    const nameInput = form.querySelector('[data-param="name"] input');
+    if (nameInput && !nameInput.value) nameInput.value = `Reference ${new Date().toISOString().slice(0, 10)}`;
+    const pick = h("fieldset", {}, h("legend", {}, "Reference recordings"),
+      boxes.map(({ t, box, id }) => h("div", { class: "field check" }, box,
+        h("label", { for: id }, `${t.original_name} · ${fmtDate(t.session.date)}`))));
+    form.prepend(pick);
+    form.append(datalist, h("button", { type: "button", class: "secondary", onclick: () => mount(buildBox) }, "Cancel"));
+    mount(buildBox, h("h3", {}, "Build a baseline"), form);
+  }
+
+  const baselineCard = h("section", { class: "card", "aria-labelledby": "bl-title" },
+    h("div", { class: "row space" }, h("h2", { id: "bl-title" }, "Baselines"),
+      writer ? h("button", { type: "button", class: "secondary", id: "build-baseline", onclick: openBuilder }, "+ Build baseline") : null),
+    baselineList, buildBox);
+
+  mount(main, header,
+    h("div", { class: "grid" },
+      h("section", { class: "card", "aria-labelledby": "sess-title" }, h("h2", { id: "sess-title" }, "Sessions"), timeline),
+      baselineCard),
+    evoCard);
+
+  loadBaselines();
+  try {
+    const signals = await get(`athletes/${athleteId}/signals`);
+    if (signal.aborted) return;
+    if (!signals.length) {
+      evoSelect.disabled = true;
+      mount(evoMsg, empty("Nothing to show yet: build a baseline and compare sessions with it."));
+      evoFigure.remove();
+    } else {
+      mount(evoSelect, signals.map((s) => h("option", { value: s }, s)));
+      await loadEvolution();
+    }
+  } catch (err) {
+    evoSelect.disabled = true;
+    evoFigure.remove();
+    mount(evoMsg, errorBox(`The evolution chart is not available: ${err.message}`));
+  }
+}

@@ -1,0 +1,261 @@
+// Result of one job: live progress while it runs; then the figures and tables the backend's figure
+// builders made for its kind (stroke forces, technique evolution, pole angles), CSV export, the
+// simulation's what-if sliders, and the raw result arrays for the sport scientist.
+import { canWrite, download, fetchBytes, get, post, saveBlob } from "../api.js";
+import { empty, errorBox, fmt, fmtDate, h, loading, mount, uid } from "../dom.js";
+import { jobPanel, KIND_NAMES, statusBadge } from "../jobs.js";
+import { readNpz } from "../npz.js";
+import { drawFigure } from "../plots.js";
+
+function kv(obj) {
+  const entries = Object.entries(obj || {});
+  if (!entries.length) return empty("—");
+  return h("dl", { class: "kv" }, entries.flatMap(([k, v]) => [h("dt", {}, k.replace(/_/g, " ")), h("dd", {}, fmt(v, 4))]));
+}
+
+const MAX_ROWS = 500;
+
+/** A data table (columns, rows) as an HTML table; long tables show the first rows, CSV has all. */
+export function dataTable(columns, rows, caption) {
+  const shown = rows.slice(0, MAX_ROWS);
+  return h("div", { class: "table-wrap" }, h("table", {},
+    caption ? h("caption", {}, caption) : null,
+    h("thead", {}, h("tr", {}, columns.map((c) => h("th", { scope: "col", class: "num" }, String(c))))),
+    h("tbody", {}, shown.map((r) => h("tr", {}, (Array.isArray(r) ? r : columns.map((c) => r[c])).map((v) => h("td", { class: typeof v === "number" ? "num" : "" }, fmt(v, 4))))))),
+  rows.length > MAX_ROWS ? h("p", { class: "muted small" }, `First ${MAX_ROWS} of ${rows.length} rows shown; the CSV has them all.`) : null);
+}
+
+async function figuresSection(job, box) {
+  let list;
+  try {
+    list = await get(`jobs/${job.id}/figures`);
+  } catch (err) {
+    if (err.status === 404) return false;
+    mount(box, errorBox(err.message));
+    return true;
+  }
+  if (!list.length) return false;
+  mount(box);
+  for (const f of list) {
+    const div = h("div", { class: "figure", "data-figure": f.name, role: "img", "aria-label": f.title });
+    const card = h("section", { class: "card figure-card" }, h("h3", {}, f.title), div);
+    box.append(card);
+    try {
+      const fig = await get(`jobs/${job.id}/figures/${encodeURIComponent(f.name)}`);
+      await drawFigure(div, fig);
+    } catch (err) {
+      div.replaceWith(errorBox(`This chart could not be drawn: ${err.message}`));
+    }
+  }
+  return true;
+}
+
+async function tablesSection(job, box) {
+  let list;
+  try {
+    list = await get(`jobs/${job.id}/tables`);
+  } catch (err) {
+    if (err.status === 404) return false;
+    mount(box, errorBox(err.message));
+    return true;
+  }
+  if (!list.length) return false;
+  mount(box);
+  for (const t of list) {
+    const msg = h("div", {});
+    const csv = h("button", {
+      type: "button", class: "secondary", "data-table": t.name,
+      onclick: () => download(`jobs/${job.id}/tables/${encodeURIComponent(t.name)}`, `job-${job.id}-${t.name}.csv`, { format: "csv" })
+        .catch((err) => mount(msg, errorBox(err.message))),
+    }, "⇩ CSV");
+    const body = h("div", {}, loading());
+    box.append(h("section", { class: "card" }, h("div", { class: "row space" }, h("h3", {}, t.title), csv), msg, body));
+    try {
+      const data = await get(`jobs/${job.id}/tables/${encodeURIComponent(t.name)}`);
+      mount(body, data.rows.length ? dataTable(data.columns, data.rows) : empty("This table is empty."));
+    } catch (err) {
+      mount(body, errorBox(err.message));
+    }
+  }
+  return true;
+}
+
+// ---- what-if (simulation) ----------------------------------------------------------------------
+// Ranges cover skate skiing on snow and roller skis: μ ≈ 0.02–0.1 (eq. 2.23–2.24), cd·A of a crouched to
+// upright skier ≈ 0.2–0.8 m² (eq. 2.25), slopes of a tunnel treadmill or course, skating angles ±.
+const WHAT_IF = [
+  { key: "mu", label: "Friction coefficient μ", unit: "", min: 0, max: 0.2, step: 0.001, fallback: 0.03 },
+  { key: "cd_a", label: "Drag area cd·A", unit: "m²", min: 0.1, max: 1.0, step: 0.01, fallback: 0.5 },
+  { key: "mass", label: "Body mass", unit: "kg", min: 30, max: 130, step: 0.5, fallback: 70 },
+  { key: "slope_deg", label: "Slope", unit: "°", min: -15, max: 15, step: 0.1, fallback: 0 },
+  { key: "skating_angle_deg", label: "Skating angle", unit: "°", min: 0, max: 45, step: 0.5, fallback: 15 },
+];
+
+function whatIfPanel(job) {
+  // Start from the run's own values: explicit overrides, the athlete's mass, else the summary.
+  const params = job.params || {};
+  const p = { ...params, ...(params.overrides || {}) };
+  if (params.athlete && typeof params.athlete.mass === "number") p.mass = params.athlete.mass;
+  const s = job.result_summary || {};
+  const inputs = {};
+  const figure = h("div", { class: "figure", id: "what-if-figure", role: "img", "aria-label": "What-if result" });
+  const summary = h("div", { "aria-live": "polite" });
+  const msg = h("div", {});
+  const rows = WHAT_IF.map((w) => {
+    const start = [p[w.key], s[w.key], w.fallback].find((v) => typeof v === "number");
+    const id = uid("wi");
+    const input = h("input", { type: "range", id, min: w.min, max: w.max, step: w.step, value: start, "data-param": w.key });
+    const out = h("output", { for: id }, `${fmt(start, 4)}${w.unit ? ` ${w.unit}` : ""}`);
+    inputs[w.key] = { input, out, w, start };
+    return h("div", { class: "slider-row" }, h("label", { for: id }, w.label, w.unit ? h("span", { class: "unit" }, ` (${w.unit})`) : null), input, out);
+  });
+  let asRun = null;
+  let seq = 0;
+  let timer = 0;
+  async function rerun() {
+    const body = Object.fromEntries(Object.entries(inputs).map(([k, { input }]) => [k, Number(input.value)]));
+    const mine = ++seq;
+    mount(msg, loading("Re-running…"));
+    try {
+      const res = await post(`jobs/${job.id}/what-if`, body);
+      if (mine !== seq) return;
+      mount(msg);
+      const fig = res.figure || { data: [], layout: {} };
+      if (!asRun) {
+        // The first answer (sliders at the run's own values) is the reference the later ones overlay.
+        asRun = fig.data.map((t) => ({ ...t, name: `${t.name || "trace"} (as run)`, line: { ...(t.line || {}), dash: "dot" }, opacity: 0.6 }));
+        await drawFigure(figure, fig);
+      } else {
+        await drawFigure(figure, { data: [...asRun, ...fig.data], layout: fig.layout });
+      }
+      mount(summary, kv(res.summary));
+    } catch (err) {
+      if (mine === seq) mount(msg, errorBox(err.message));
+    }
+  }
+  for (const { input, out, w } of Object.values(inputs)) {
+    input.addEventListener("input", () => {
+      out.textContent = `${fmt(Number(input.value), 4)}${w.unit ? ` ${w.unit}` : ""}`;
+      clearTimeout(timer);
+      timer = setTimeout(rerun, 300);
+    });
+  }
+  const reset = h("button", {
+    type: "button", class: "secondary",
+    onclick: () => {
+      for (const { input, out, w, start } of Object.values(inputs)) { input.value = start; out.textContent = `${fmt(start, 4)}${w.unit ? ` ${w.unit}` : ""}`; }
+      rerun();
+    },
+  }, "Back to the run's values");
+  const card = h("section", { class: "card", id: "what-if", "aria-labelledby": "wi-title" },
+    h("h2", { id: "wi-title" }, "What if…"),
+    h("p", { class: "muted small" }, "Move a slider to re-run the stroke with other conditions; dotted lines are the original run."),
+    rows, h("div", { class: "row" }, reset), msg, figure, summary);
+  rerun();
+  return card;
+}
+
+// ---- raw arrays (.npz) ---------------------------------------------------------------------------
+function isTime(name) {
+  return /^(t|time|time_s|t_s)$/i.test(name);
+}
+
+/** Equal-length 1-D arrays as CSV text (time first). */
+export function arraysCsv(arrays) {
+  const cols = arrays.filter((a) => a.values && a.shape.length === 1);
+  const n = Math.max(0, ...cols.map((a) => a.shape[0]));
+  const same = cols.filter((a) => a.shape[0] === n).sort((a, b) => Number(isTime(b.name)) - Number(isTime(a.name)));
+  const lines = [same.map((a) => (isTime(a.name) ? `${a.name} (s)` : a.name)).join(",")];
+  for (let i = 0; i < n; i += 1) lines.push(same.map((a) => String(a.values[i])).join(","));
+  return `${lines.join("\n")}\n`;
+}
+
+async function arraysSection(job, box) {
+  mount(box, loading("Reading the result arrays…"));
+  let arrays;
+  try {
+    arrays = await readNpz(await fetchBytes(`jobs/${job.id}/artifact`));
+  } catch (err) {
+    mount(box, errorBox(`The result arrays could not be read: ${err.message}`));
+    return;
+  }
+  const stats = arrays.map((a) => {
+    const finite = a.values ? a.values.filter(Number.isFinite) : [];
+    return [a.name, a.shape.join(" × ") || "scalar", a.dtype,
+      finite.length ? Math.min(...finite) : null, finite.length ? Math.max(...finite) : null];
+  });
+  const time = arrays.find((a) => isTime(a.name) && a.shape.length === 1 && a.values);
+  const div = h("div", { class: "figure", "data-figure": "arrays", role: "img", "aria-label": "Result arrays over time" });
+  const csvBtn = h("button", {
+    type: "button", class: "secondary", id: "arrays-csv",
+    onclick: () => saveBlob(new Blob([arraysCsv(arrays)], { type: "text/csv" }), `job-${job.id}-${job.kind}-arrays.csv`),
+  }, "⇩ Arrays as CSV");
+  mount(box, h("div", { class: "row space" }, h("h3", {}, "Result arrays"), csvBtn),
+    dataTable(["array", "shape", "type", "min", "max"], stats), time ? div : null);
+  if (time) {
+    const n = time.shape[0];
+    const traces = arrays.filter((a) => a !== time && a.values && a.shape.length === 1 && a.shape[0] === n)
+      .map((a) => ({ type: "scatter", mode: "lines", name: a.name, x: time.values, y: a.values }));
+    await drawFigure(div, {
+      data: traces,
+      layout: {
+        xaxis: { title: { text: "time (s)" } },
+        yaxis: { title: { text: "value (SI units)" } },
+        legend: { orientation: "h" },
+      },
+    });
+  }
+}
+
+export async function jobView(main, { params: [jobId], signal, go }) {
+  mount(main, loading("Loading the result…"));
+  const job = await get(`jobs/${jobId}`);
+  let session = null;
+  if (job.trial_ids.length) {
+    try {
+      const trial = await get(`trials/${job.trial_ids[0]}`);
+      session = await get(`sessions/${trial.session_id}`);
+    } catch { session = null; }
+  }
+  if (signal.aborted) return;
+  const name = KIND_NAMES[job.kind] || job.kind;
+  const crumbs = h("p", { class: "crumbs" }, h("a", { href: "#/athletes" }, "Athletes"),
+    session ? [" › ", h("a", { href: `#/athletes/${session.athlete_id}` }, "Athlete"), " › ", h("a", { href: `#/sessions/${session.id}` }, `Session ${fmtDate(session.date)}`)] : null);
+  const head = h("div", {}, crumbs,
+    h("div", { class: "row space" }, h("h1", {}, `${name} · job ${job.id}`), statusBadge(job.status)),
+    h("p", { class: "muted small" }, `Started ${fmtDate(job.created_at)}${job.finished_at ? ` · finished ${fmtDate(job.finished_at)}` : ""}${job.retry_of ? ` · retry of job ${job.retry_of}` : ""}`));
+
+  if (job.status !== "succeeded") {
+    mount(main, head, jobPanel(job, { signal, showLink: false, onFinished: (end) => go(`#/jobs/${end.id}`) }),
+      h("section", { class: "card" }, h("h2", {}, "Parameters"), kv(job.params)));
+    return;
+  }
+  const figures = h("div", { id: "figures" }, loading("Loading the charts…"));
+  const tables = h("div", { id: "tables" });
+  const arrays = h("div", { id: "arrays" });
+  const log = h("pre", { class: "small", style: "white-space: pre-wrap" });
+  const logDetails = h("details", {}, h("summary", {}, "Technical log"), log);
+  logDetails.addEventListener("toggle", async () => {
+    if (logDetails.open && !log.textContent) {
+      try {
+        const res = await fetch(`/api/v1/jobs/${job.id}/log`, { headers: { Authorization: `Bearer ${sessionStorage.getItem("xcski.token")}` } });
+        log.textContent = res.ok ? (await res.text()) || "(empty)" : "The log is not available.";
+      } catch { log.textContent = "The log is not available."; }
+    }
+  });
+  const npzBtn = job.has_artifact ? h("button", {
+    type: "button", class: "secondary",
+    onclick: () => download(`jobs/${job.id}/artifact`, `job-${job.id}-${job.kind}.npz`).catch(() => {}),
+  }, "⇩ Arrays (.npz)") : null;
+  mount(main, head,
+    h("div", { class: "grid" },
+      h("section", { class: "card" }, h("h2", {}, "Summary"), kv(job.result_summary)),
+      h("section", { class: "card" }, h("h2", {}, "Parameters"), kv(job.params), h("div", { class: "row" }, npzBtn), logDetails)),
+    job.kind === "simulation" && canWrite() ? whatIfPanel(job) : null,
+    figures, tables,
+    job.has_artifact ? h("section", { class: "card" }, arrays) : null);
+  const hadFigures = await figuresSection(job, figures);
+  if (!hadFigures) mount(figures);
+  await tablesSection(job, tables);
+  if (job.has_artifact && !signal.aborted) await arraysSection(job, arrays);
+}

@@ -1,0 +1,247 @@
+// Session page: drag-and-drop upload of several recordings (progress per file, parsed metadata or
+// the importer's message in place), the recordings table, analyses with live progress, report export.
+import { canWrite, download, get, uploadFile } from "../api.js";
+import { empty, errorBox, fmt, fmtDate, h, loading, mount, toast } from "../dom.js";
+import { sessionDialog } from "../forms.js";
+import { jobKinds, jobPanel, KIND_NAMES, launcher, progressBar } from "../jobs.js";
+
+const KIND_LABELS = {
+  c3d: "Motion capture (c3d)",
+  mvnx: "Xsens suit (MVNX)",
+  imu_csv: "IMU (CSV)",
+  binding_force: "Binding forces",
+  button_log: "Pole push-button log",
+};
+
+/** The importer's summary as a few facts a coach can check at a glance. */
+export function metaFacts(meta = {}) {
+  const facts = [];
+  if (meta.rate_hz !== undefined) facts.push(["Rate", `${fmt(meta.rate_hz)} Hz`]);
+  if (meta.n_frames !== undefined) facts.push(["Frames", fmt(meta.n_frames)]);
+  if (meta.duration_s !== undefined) facts.push(["Duration", `${fmt(meta.duration_s)} s`]);
+  if (Array.isArray(meta.channels)) {
+    const names = meta.channels.map((c) => (typeof c === "string" ? c : c.name));
+    const shown = names.slice(0, 4).join(", ");
+    facts.push(["Channels", `${names.length}${names.length ? ` (${shown}${names.length > 4 ? ", …" : ""})` : ""}`]);
+  }
+  return facts;
+}
+
+function factsList(meta) {
+  return h("dl", { class: "kv small" }, metaFacts(meta).flatMap(([k, v]) => [h("dt", {}, k), h("dd", {}, v)]));
+}
+
+export async function sessionView(main, { params: [sessionId], signal }) {
+  mount(main, loading("Loading the session…"));
+  const session = await get(`sessions/${sessionId}`);
+  const athlete = await get(`athletes/${session.athlete_id}`);
+  if (signal.aborted) return;
+  const writer = canWrite();
+  const selected = new Set();
+  const trialsBox = h("div", { "aria-live": "polite" });
+  const jobsBox = h("div", { id: "jobs" });
+  const analysisBox = h("div", {});
+  const reportMsg = h("div", {});
+  let trials = [];
+
+  const reportBtn = h("button", {
+    type: "button", class: "secondary", id: "export-report",
+    onclick: async () => {
+      reportBtn.disabled = true;
+      mount(reportMsg, loading("Preparing the report…"));
+      try {
+        const out = await download(`sessions/${sessionId}/report`, `session-${sessionId}-report.html`);
+        mount(reportMsg, h("p", { class: "ok small" }, `Saved ${out.name}.`));
+      } catch (err) {
+        mount(reportMsg, errorBox(`The report could not be made: ${err.message}`));
+      } finally {
+        reportBtn.disabled = false;
+      }
+    },
+  }, "⇩ Export session report (HTML)");
+
+  const header = h("div", {},
+    h("p", { class: "crumbs" }, h("a", { href: "#/athletes" }, "Athletes"), " › ",
+      h("a", { href: `#/athletes/${athlete.id}` }, athlete.name)),
+    h("div", { class: "row space" },
+      h("h1", {}, `${athlete.name} · ${fmtDate(session.date)}`),
+      h("div", { class: "row" },
+        writer ? h("button", { type: "button", class: "secondary", onclick: () => sessionDialog(athlete.id, session, () => location.reload()) }, "Edit session") : null,
+        reportBtn)),
+    reportMsg,
+    h("p", { class: "muted" }, [session.technique, session.place,
+      session.snow_temperature_c !== null ? `snow ${fmt(session.snow_temperature_c)} °C` : null,
+      session.air_temperature_c !== null ? `air ${fmt(session.air_temperature_c)} °C` : null].filter(Boolean).join(" · ")),
+    session.notes ? h("p", {}, session.notes) : null);
+
+  // ---- upload ----
+  let uploadCard = null;
+  if (writer) {
+    const input = h("input", { type: "file", id: "upload-input", multiple: true, class: "visually-hidden" });
+    const kind = h("select", { id: "upload-kind" },
+      h("option", { value: "" }, "detect automatically"),
+      ...Object.entries(KIND_LABELS).map(([k, v]) => h("option", { value: k }, v)));
+    const list = h("ul", { class: "upload-list", id: "upload-list", "aria-live": "polite" });
+    const zone = h("div", { class: "dropzone", id: "dropzone" },
+      h("p", {}, "Drop recordings here (several at once is fine)"),
+      h("p", {}, "or ", h("label", { for: "upload-input", class: "button", tabindex: "0", role: "button",
+        onkeydown: (ev) => { if (ev.key === "Enter" || ev.key === " ") { ev.preventDefault(); input.click(); } } }, "Choose files…")),
+      input);
+    const start = (files) => {
+      for (const file of files) uploadOne(file, kind.value, list);
+    };
+    input.addEventListener("change", () => { start([...input.files]); input.value = ""; });
+    zone.addEventListener("dragover", (ev) => { ev.preventDefault(); zone.classList.add("over"); });
+    zone.addEventListener("dragleave", () => zone.classList.remove("over"));
+    zone.addEventListener("drop", (ev) => {
+      ev.preventDefault();
+      zone.classList.remove("over");
+      if (ev.dataTransfer && ev.dataTransfer.files.length) start([...ev.dataTransfer.files]);
+    });
+    uploadCard = h("section", { class: "card", "aria-labelledby": "upload-title" },
+      h("h2", { id: "upload-title" }, "Upload recordings"),
+      h("div", { class: "field", style: "max-width: 22rem" }, h("label", { for: "upload-kind" }, "File type"), kind),
+      zone, list);
+  }
+
+  // One file: a row with its own progress bar, then the detected kind + metadata, or the error.
+  async function uploadOne(file, kindHint, list) {
+    const bar = progressBar(`Upload of ${file.name}`);
+    const result = h("div", { class: "result" }, h("span", { class: "muted small" }, "Sending…"));
+    const li = h("li", { "data-file": file.name }, h("strong", {}, file.name), bar.el, result);
+    list.append(li);
+    const out = await uploadFile(sessionId, file, { kind: kindHint }, (f) => {
+      bar.set(f);
+      if (f >= 1) mount(result, h("span", { class: "muted small" }, "Reading the file…"));
+    });
+    if (out.error) {
+      bar.set(1, "failed");
+      li.classList.add("failed");
+      mount(result, errorBox(`Not stored. ${out.error}`));
+      return;
+    }
+    bar.set(1, "done");
+    const t = out.body;
+    mount(result,
+      h("p", { class: "ok small" }, out.status === 200 ? "Already in this session (same file)." : "Stored. ",
+        "Detected: ", h("strong", { class: "detected-kind", "data-kind": t.kind }, KIND_LABELS[t.kind] || t.kind)),
+      factsList(t.meta));
+    await loadTrials();
+  }
+
+  // ---- recordings ----
+  async function loadTrials() {
+    try {
+      trials = await get(`sessions/${sessionId}/trials`);
+    } catch (err) {
+      mount(trialsBox, errorBox(err.message));
+      return;
+    }
+    if (signal.aborted) return;
+    if (trials.length === 0) {
+      mount(trialsBox, empty(writer ? "No recordings yet: upload them above." : "No recordings in this session yet."));
+      return;
+    }
+    mount(trialsBox, h("div", { class: "table-wrap" }, h("table", { id: "trials" },
+      h("caption", {}, "Tick the recordings an analysis should use."),
+      h("thead", {}, h("tr", {},
+        h("th", { scope: "col" }, "Use"), h("th", { scope: "col" }, "File"), h("th", { scope: "col" }, "Type"),
+        h("th", { scope: "col", class: "num" }, "Rate (Hz)"), h("th", { scope: "col", class: "num" }, "Duration (s)"),
+        h("th", { scope: "col", class: "num hide-narrow" }, "Channels"), h("th", { scope: "col" }, h("span", { class: "visually-hidden" }, "Download")))),
+      h("tbody", {}, trials.map((t) => {
+        const box = h("input", { type: "checkbox", id: `use-trial-${t.id}`, checked: selected.has(t.id), "aria-label": `Use ${t.original_name}` });
+        box.addEventListener("change", () => { if (box.checked) selected.add(t.id); else selected.delete(t.id); });
+        return h("tr", { "data-trial-id": String(t.id) },
+          h("td", {}, box),
+          h("td", {}, t.original_name, t.label ? h("span", { class: "muted small" }, ` · ${t.label}`) : null),
+          h("td", {}, KIND_LABELS[t.kind] || t.kind),
+          h("td", { class: "num" }, fmt(t.meta.rate_hz)),
+          h("td", { class: "num" }, fmt(t.meta.duration_s)),
+          h("td", { class: "num hide-narrow" }, Array.isArray(t.meta.channels) ? String(t.meta.channels.length) : "—"),
+          h("td", {}, h("button", {
+            type: "button", class: "link", "aria-label": `Download ${t.original_name}`,
+            onclick: () => download(`trials/${t.id}/download`, t.original_name).catch((err) => toast(err.message)),
+          }, "Download")));
+      })))));
+  }
+
+  // ---- analyses ----
+  const jobIds = new Set();
+  function addJob(job, { top = true } = {}) {
+    if (jobIds.has(job.id)) return;
+    jobIds.add(job.id);
+    const panel = jobPanel(job, { signal });
+    if (top) jobsBox.prepend(panel); else jobsBox.append(panel);
+    if (jobsBox.querySelector(".empty")) jobsBox.querySelector(".empty").remove();
+  }
+
+  async function loadJobs() {
+    const seen = new Map();
+    for (const t of trials) {
+      try {
+        const page = await get("jobs", { trial_id: t.id, limit: 20 });
+        for (const j of page.items) seen.set(j.id, j);
+      } catch { /* shown per job when opened */ }
+    }
+    const jobs = [...seen.values()].sort((a, b) => b.id - a.id);
+    if (signal.aborted) return;
+    if (jobs.length === 0 && jobIds.size === 0) mount(jobsBox, empty("No analyses for this session yet."));
+    for (const j of jobs) addJob(j, { top: false });
+  }
+
+  async function buildAnalyses() {
+    if (!writer) { mount(analysisBox, h("p", { class: "muted" }, "Viewer accounts can open results but not start analyses.")); return; }
+    let kinds;
+    try { kinds = await jobKinds(); } catch (err) { mount(analysisBox, errorBox(err.message)); return; }
+    const byKind = Object.fromEntries(kinds.map((k) => [k.kind, k]));
+    const formBox = h("div", { id: "job-form" });
+    const chosen = () => [...selected];
+    const buttons = [];
+    const open = (info, opts = {}) => {
+      const heading = h("h3", {}, KIND_NAMES[info.kind] || info.title);
+      mount(formBox, heading, opts.before || null, launcher(info, {
+        trialIds: chosen, onStarted: (job) => { addJob(job); mount(formBox); toast(`Started: ${KIND_NAMES[job.kind] || job.kind}`); }, ...opts,
+      }));
+      heading.tabIndex = -1;
+      heading.focus();
+    };
+    for (const kind of ["simulation", "dtw_compare", "pole_analysis", "selftest"]) {
+      const info = byKind[kind];
+      if (!info) continue;
+      const label = kind === "dtw_compare" ? "Compare with baseline" : kind === "simulation" ? "Run simulation"
+        : kind === "pole_analysis" ? "Analyse poles" : "Run self-test";
+      buttons.push(h("button", {
+        type: "button", class: kind === "selftest" ? "secondary" : "", "data-kind": kind,
+        onclick: async () => {
+          if (kind !== "dtw_compare") { open(info); return; }
+          // A comparison needs a baseline of this athlete: choose it, then compare the ticked trials.
+          let baselines = [];
+          try { baselines = await get(`athletes/${athlete.id}/baselines`); } catch (err) { mount(formBox, errorBox(err.message)); return; }
+          if (!baselines.length) {
+            mount(formBox, empty(`${athlete.name} has no baseline yet. Build one on the athlete page first.`));
+            return;
+          }
+          const sel = h("select", { id: "compare-baseline" }, baselines.map((b) => h("option", { value: String(b.id) }, `${b.name} (${b.signal})`)));
+          open(info, {
+            before: h("div", { class: "field" }, h("label", { for: "compare-baseline" }, "Baseline"), sel),
+            hidden: ["baseline_id"],
+            extra: () => ({ baseline_id: Number(sel.value) }),
+          });
+        },
+      }, label));
+    }
+    mount(analysisBox,
+      buttons.length ? h("div", { class: "row", role: "group", "aria-label": "Start an analysis" }, buttons)
+        : empty("This server runs no analyses yet."),
+      formBox);
+  }
+
+  mount(main, header, uploadCard,
+    h("section", { class: "card", "aria-labelledby": "trials-title" }, h("h2", { id: "trials-title" }, "Recordings"), trialsBox),
+    h("section", { class: "card", "aria-labelledby": "analyses-title" }, h("h2", { id: "analyses-title" }, "Analyses"), analysisBox,
+      h("h3", {}, "Jobs"), jobsBox));
+  mount(trialsBox, loading("Loading recordings…"));
+  await loadTrials();
+  await buildAnalyses();
+  await loadJobs();
+}
