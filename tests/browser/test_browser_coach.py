@@ -42,8 +42,9 @@ def _drop_bytes(page: Any, selector: str, name: str, data: bytes) -> None:
             const dt = new DataTransfer();
             dt.items.add(new File([new Uint8Array(bytes)], name, {type: "application/octet-stream"}));
             const zone = document.querySelector(selector);
-            zone.dispatchEvent(new DragEvent("dragover", {dataTransfer: dt, bubbles: true, cancelable: true}));
-            zone.dispatchEvent(new DragEvent("drop", {dataTransfer: dt, bubbles: true, cancelable: true}));
+            const init = {dataTransfer: dt, bubbles: true, cancelable: true};
+            zone.dispatchEvent(new DragEvent("dragover", init));
+            zone.dispatchEvent(new DragEvent("drop", init));
         }""",
         [selector, name, list(data)],
     )
@@ -214,7 +215,8 @@ def test_browser_coach_flow(new_page: Any, api: Any, tmp_path: Any) -> None:
         info.value.save_as(path)
         rows = list(csv.reader(io.StringIO(path.read_text())))
         assert rows[0] == spec["columns"]
-        server_rows = client.get(f"/api/v1/jobs/{job_id}/tables/{spec['name']}", headers=headers).json()["rows"]
+        table_url = f"/api/v1/jobs/{job_id}/tables/{spec['name']}"
+        server_rows = client.get(table_url, headers=headers).json()["rows"]
         assert len(rows) - 1 == len(server_rows) == card.locator("tbody tr").count()
     samples = list(csv.reader(io.StringIO((tmp_path / f"job-{job_id}-samples.csv").read_text())))
     for t, _, exact in samples[1:]:
@@ -354,6 +356,7 @@ def test_browser_viewer_sees_no_write_buttons(new_page: Any, api: Any) -> None:
     assert page.locator("#new-session").count() == 0
     assert page.get_by_role("button", name="Edit athlete").count() == 0
     page.locator("#sessions a").first.click()
+    page.wait_for_url(re.compile(rf"#/sessions/{session['id']}$"))
     page.get_by_text("Viewer accounts can open results").wait_for()
     assert page.locator("#dropzone").count() == 0
     assert page.locator("button[data-kind]").count() == 0
@@ -385,5 +388,7 @@ def test_browser_tablet_layout_fits(new_page: Any, api: Any) -> None:
         assert page.evaluate("document.documentElement.scrollWidth <= window.innerWidth"), route
         shot(page, name)
     # Controls stay finger-sized (>= 36 CSS px high) on the tablet.
-    heights = page.locator("main button").evaluate_all("(els) => els.map((e) => e.getBoundingClientRect().height)")
+    heights = page.locator("main button").evaluate_all(
+        "(els) => els.map((e) => e.getBoundingClientRect().height)"
+    )
     assert heights and min(heights) >= 36, heights
