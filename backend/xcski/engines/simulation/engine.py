@@ -413,6 +413,14 @@ def assemble(
     lam = np.concatenate(parts["lam"])
     joints = _joint_map(setup.model)
     a0, a1 = joints["ankle"]
+    # force of the ski on the leg: the ankle joint's +λ (eq. 2.7 sign), and in model 1 also the reaction
+    # of the leg-extension constraint C17 = ‖R³ − R¹‖ − l(t) on body 3, which acts between ski and hip
+    # (−∂C17/∂R³ λ17), so that the sum is what a binding force plate under the foot would carry
+    ankle_force = lam[:, a0:a1].copy()
+    if setup.model == 1:
+        r = q[:, 12:15] - q[:, 0:3]
+        e0, _ = joints["extension"]
+        ankle_force -= r / np.linalg.norm(r, axis=1)[:, None] * lam[:, e0 : e0 + 1]
     A2 = rotation_zxy_many(q[:, 9:12])
     A3 = rotation_zxy_many(q[:, 15:18])
     p = setup.points
@@ -446,7 +454,7 @@ def assemble(
         masses=m.copy(),
         applied_forces=np.concatenate(parts["F"]),
         gravity=np.array([0.0, 0.0, -setup.params["g"]]),
-        ankle_force=lam[:, a0:a1].copy(),
+        ankle_force=ankle_force,
         com=com,
         com_speed=np.linalg.norm(vcom, axis=1),
         constraint_violation=np.concatenate(parts["cn"]),

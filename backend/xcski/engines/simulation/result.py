@@ -19,8 +19,9 @@ class SimulationResult:
     q, qd, qdd: n×18 (bodies ski, lower leg, upper leg; per body Rx, Ry, Rz, φ, θ, ψ).  lam: n×17 Lagrange
     multipliers (rows as in ``joints``).  applied_forces: n×3×3 external force on each body, gravity
     excluded (ski: friction; upper leg: drag + pushing-leg force).  ankle_force: force of the ski on the
-    lower leg (global), = +λ of the ankle rows.  binding_force: the gliding leg's binding force components
-    (propulsive along travel X, lateral Y, vertical Z) = ankle_force.  com/com_speed: whole-model centre
+    leg (global): +λ of the ankle rows, plus in model 1 the leg-extension constraint's reaction on body 3.
+    binding_force: the gliding leg's binding force components (propulsive along travel X, lateral Y,
+    vertical Z) = ankle_force.  com/com_speed: whole-model centre
     of mass.  joint_points: n×3×3 ankle, knee, hip.  stroke_index / side per sample (+1 left, −1 right).
     """
 
