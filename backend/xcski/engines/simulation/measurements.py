@@ -196,12 +196,17 @@ def prepare_measurements(
                 j: np.asarray(meas.markers[f"{sg.glide}_{j}"], dtype=float)[i0:i1]
                 for j in ("ankle", "knee", "hip")
             }
-            if min(len(v) for v in mk.values()) < 5:
-                raise ValueError(f"markers do not cover the stroke starting at {sg.start / rate:.3f} s")
+            ok = np.all(np.isfinite(np.concatenate([v for v in mk.values()], axis=1)), axis=1)
+            if ok.size < 5 or ok.mean() < 0.9:
+                raise ValueError(
+                    f"{sg.glide} leg markers cover only {100 * ok.mean() if ok.size else 0:.0f} % "
+                    f"of the stroke starting at {sg.start / rate:.3f} s (need 90 %)"
+                )
+            mk = {j: v[ok] for j, v in mk.items()}
             if side < 0:
                 mk = {j: _mirror(v) for j, v in mk.items()}
             lower, upper = leg_euler_angles(mk["ankle"], mk["knee"], mk["hip"])
-            tm = np.arange(i1 - i0) / mr
+            tm = np.flatnonzero(ok) / mr
             roll = np.interp(tau, tm, lower[:, 1])
             pitch = np.interp(tau, tm, lower[:, 2])
             thigh_pitch = np.interp(tau, tm, upper[:, 2])
