@@ -42,7 +42,12 @@ def cmd_serve(args: argparse.Namespace) -> int:
     if args.demo_if_empty:
         from xcski.commands.demo import load_demo_if_empty
 
-        load_demo_if_empty(settings)
+        if admin is not None:
+            load_demo_if_empty(
+                settings, email=admin.email, password=admin.password or os.environ.get("XCSKI_ADMIN_PASSWORD")
+            )
+        else:
+            load_demo_if_empty(settings)
     host = args.host or settings.host
     port = args.port or settings.port
     print(f"XC Ski Lab on http://{host}:{port}  (API docs: http://{host}:{port}/docs)", flush=True)

@@ -62,13 +62,11 @@ def run(ctx: JobContext) -> JobOutput:
     for k, trial in enumerate(ctx.trials):
         ctx.progress(0.3 * k / len(ctx.trials), f"cutting cycles of {trial.original_name}")
         sc = cycles_of(
-            trial.path,
-            trial.original_name,
+            trial,
             p.signal,
             cycle_source=p.cycle_source,
             min_cycle_s=p.min_cycle_s,
             lowpass_hz=p.lowpass_hz,
-            kind=trial.kind,
         )
         if fs is not None and abs(sc.fs - fs) > 1e-9:
             # Cycles at another rate would distort the timing features: bring them to the first rate.

@@ -52,13 +52,11 @@ def run(ctx: JobContext) -> JobOutput:
     for k, trial in enumerate(ctx.trials):
         ctx.progress(k / len(ctx.trials), f"comparing {trial.original_name}")
         sc = cycles_of(
-            trial.path,
-            trial.original_name,
+            trial,
             baseline.signal,
             cycle_source=p.cycle_source,
             min_cycle_s=p.min_cycle_s,
             lowpass_hz=p.lowpass_hz,
-            kind=trial.kind,
         )
         cycles = (
             sc.cycles

@@ -7,9 +7,9 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, Field
 
-from xcski import io as readers
 from xcski.engines import poles as pole_engine
 from xcski.jobs.context import JobContext, JobError, JobOutput, TrialInput
+from xcski.jobs.inputs import load_recording
 
 
 class Params(BaseModel):
@@ -55,13 +55,6 @@ def check_inputs(trial_kinds: list[str]) -> None:
         raise ValueError("choose at most two IMU recordings (grip and tip) and one button log")
 
 
-def _load(trial: TrialInput) -> Any:
-    try:
-        return readers.load(trial.path, kind=trial.kind)
-    except readers.ReadError as exc:
-        raise JobError(f"{trial.original_name} could not be read again: {exc}") from exc
-
-
 def _pick(ctx: JobContext, p: Params) -> tuple[TrialInput, TrialInput | None, TrialInput | None]:
     imus = ctx.trials_of_kind("imu_csv")
     by_id = {t.id: t for t in imus}
@@ -83,10 +76,10 @@ def run(ctx: JobContext) -> JobOutput:
     p = Params.model_validate(ctx.params)
     grip_t, tip_t, button_t = _pick(ctx, p)
     ctx.progress(0.02, f"reading {grip_t.original_name}")
-    grip = _load(grip_t)
+    grip = load_recording(grip_t)
     kwargs: dict[str, Any] = {}
     if tip_t is not None:
-        tip = _load(tip_t)
+        tip = load_recording(tip_t)
         kwargs.update(
             tip_acc=tip.acc(),
             tip_gyro=tip.gyro(),
@@ -95,7 +88,7 @@ def run(ctx: JobContext) -> JobOutput:
             tip_offset=p.tip_offset,
         )
     if button_t is not None:
-        button = _load(button_t)
+        button = load_recording(button_t)
         kwargs.update(
             button_time=button.time,
             button_state=button.raw_state if button.raw_state.size else button.data[:, 0],

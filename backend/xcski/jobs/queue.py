@@ -58,6 +58,26 @@ def claim_next(db: Session, worker: str) -> int | None:
     return None
 
 
+def claim(db: Session, job_id: int, worker: str) -> bool:
+    """Claim one given job (the demo loader runs its own jobs, not whatever else is queued)."""
+    now = utcnow()
+    result = db.execute(
+        update(Job)
+        .where(Job.id == job_id, Job.status == "queued")
+        .values(
+            status="running",
+            attempts=Job.attempts + 1,
+            worker=worker,
+            started_at=now,
+            heartbeat_at=now,
+            stage="waiting for a worker",
+            progress=0.0,
+        )
+    )
+    db.commit()
+    return result.rowcount == 1  # type: ignore[attr-defined]
+
+
 def requeue_or_fail(db: Session, job_id: int, reason: str) -> str:
     """A job whose worker died: back to the queue, or failed after MAX_ATTEMPTS."""
     job = db.get(Job, job_id)

@@ -7,14 +7,14 @@ filtered the same way (thesis §4.3: filter, offset, cycles from events or peaks
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from pathlib import Path
 from typing import Literal
 
 import numpy as np
 
 from xcski import io as readers
 from xcski.engines import dtw as dtw_engine
-from xcski.jobs.context import JobError
+from xcski.jobs.context import JobError, TrialInput
+from xcski.jobs.inputs import load_recording
 
 CycleSource = Literal["auto", "events", "peaks", "whole"]
 ANGLE_UNITS = ("rad",)
@@ -74,19 +74,15 @@ def _strike_events(recording: readers.Recording, side: str) -> np.ndarray:
 
 
 def cycles_of(
-    path: Path,
-    file: str,
+    trial: TrialInput,
     signal: str,
     *,
     cycle_source: CycleSource = "auto",
     min_cycle_s: float = 0.4,
     lowpass_hz: float | None = 12.0,
-    kind: str | None = None,
 ) -> SignalCycles:
-    try:
-        recording = readers.load(path, kind=kind)
-    except readers.ReadError as exc:
-        raise JobError(f"{file} could not be read again: {exc}") from exc
+    file = trial.original_name
+    recording = load_recording(trial)
     if signal not in recording.channels:
         raise JobError(f"{file} has no signal '{signal}'. It has: {', '.join(signal_names(recording)[:12])}")
     unit = recording.units[recording.channels.index(signal)]

@@ -7,9 +7,9 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, Field
 
-from xcski import io as readers
 from xcski.engines import simulation as sim
-from xcski.jobs.context import JobContext, JobError, JobOutput, TrialInput
+from xcski.jobs.context import JobContext, JobError, JobOutput
+from xcski.jobs.inputs import load_recording
 
 # c3d marker labels (Plug-in Gait) used for the leg Euler angles of model 2 (§3.3).
 MARKERS = {
@@ -51,18 +51,11 @@ def check_inputs(trial_kinds: list[str]) -> None:
         raise ValueError("choose at most one binding-force file and one c3d")
 
 
-def _load(trial: TrialInput) -> Any:
-    try:
-        return readers.load(trial.path, kind=trial.kind)
-    except readers.ReadError as exc:
-        raise JobError(f"{trial.original_name} could not be read again: {exc}") from exc
-
-
 def _measurements(ctx: JobContext, mass: float | None) -> sim.Measurements | None:
     forces = ctx.trials_of_kind("binding_force")
     if not forces:
         return None
-    rec = _load(forces[0])
+    rec = load_recording(forces[0])
     try:
         left, right = rec.left(), rec.right()
     except KeyError as exc:
@@ -73,7 +66,7 @@ def _measurements(ctx: JobContext, mass: float | None) -> sim.Measurements | Non
     marker_rate = None
     c3ds = ctx.trials_of_kind("c3d")
     if c3ds:
-        c3d = _load(c3ds[0])
+        c3d = load_recording(c3ds[0])
         missing = [label for label in MARKERS.values() if f"{label}.x" not in c3d.channels]
         if missing:
             raise JobError(

@@ -19,6 +19,7 @@ from xcski.api.errors import ApiError
 from xcski.api.multipart import read_upload
 from xcski.api.schemas import TrialOut, TrialPatch
 from xcski.api.scoping import session_of, trial_of
+from xcski.jobs.inputs import IMPORT_OPTIONS_KEY
 from xcski.store.files import UploadTooLarge, commit_upload, remove_upload
 from xcski.store.models import Trial
 
@@ -34,7 +35,10 @@ def _parse(path: str, kind: str | None, options: dict[str, Any], filename: str) 
         raise ApiError(422, str(exc).replace(path, filename), code="unreadable_file") from exc
     except TypeError as exc:  # an option the importer does not take
         raise ApiError(422, f"{filename}: unsupported import option ({exc})", code="invalid_option") from exc
-    return recording.kind, recording.summary()
+    meta = recording.summary()
+    if options:  # jobs re-read the file later with the same options (units, rate, calibration)
+        meta[IMPORT_OPTIONS_KEY] = options
+    return recording.kind, meta
 
 
 @router.post(
