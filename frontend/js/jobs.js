@@ -131,7 +131,6 @@ export function launcher(kindInfo, { trialIds, onStarted, hidden = [], extra = {
     run.disabled = true;
     try {
       const ids = trialIds ? trialIds() : [];
-      if (kindInfo.kind !== "selftest" && ids.length === 0) throw new Error("Tick the recordings this analysis should use (table above).");
       const job = start ? await start(params, ids) : await post("jobs", { kind: kindInfo.kind, params, trial_ids: ids });
       onStarted(job);
     } catch (err) {

@@ -1,9 +1,9 @@
 // Athlete page: details, sessions timeline, baselines (build from chosen trials), and the
 // technique-evolution chart (distance to the baseline per session; click a point → that session).
-import { canWrite, download, get } from "../api.js";
+import { canWrite, download, get, post } from "../api.js";
 import { empty, errorBox, fmt, fmtDate, h, loading, mount, toast, uid } from "../dom.js";
-import { athleteDialog, sessionDialog } from "../forms.js";
-import { jobKinds, jobPanel, launcher } from "../jobs.js";
+import { athleteDialog, paramsForm, sessionDialog } from "../forms.js";
+import { jobKinds, jobPanel } from "../jobs.js";
 import { drawFigure } from "../plots.js";
 
 export async function athleteView(main, { params: [athleteId], signal, go }) {
@@ -90,7 +90,9 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
         h("span", { class: "muted" }, ` · ${b.signal}${b.member_trial_ids ? ` · ${b.member_trial_ids.length} recordings` : ""}${b.n_cycles ? ` · ${b.n_cycles} cycles` : ""}${b.created_at ? ` · ${fmtDate(b.created_at)}` : ""}`)))));
   }
 
-  // A baseline is a `baseline_build` job over the ticked reference recordings (ch. 4: template + spread).
+  // A baseline (ch. 4: template + spread of reference cycles) is built by a background job from the
+  // ticked reference recordings. Signal and name are asked here; the other baseline_build
+  // parameters (cycle cutting, filter, DTW cost) come from the job kind's schema under "More options".
   async function openBuilder() {
     mount(buildBox, loading("Loading recordings…"));
     const all = [];
@@ -99,11 +101,11 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
       try { for (const t of await get(`sessions/${s.id}/trials`)) all.push({ ...t, session: s }); } catch { /* skipped */ }
     }
     if (all.length === 0) { mount(buildBox, empty("Upload recordings to a session first.")); return; }
-    let info;
+    let options = null;
     try {
-      info = (await jobKinds()).find((k) => k.kind === "baseline_build");
-    } catch (err) { mount(buildBox, errorBox(err.message)); return; }
-    if (!info) { mount(buildBox, empty("This server cannot build baselines yet.")); return; }
+      const info = (await jobKinds()).find((k) => k.kind === "baseline_build");
+      if (info) options = paramsForm(info.params_schema, info.defaults, { hidden: ["signal", "name"] });
+    } catch { options = null; } // the builder works with the server's defaults
     const boxes = all.map((t) => ({ t, id: uid("bt"), box: null }));
     for (const b of boxes) b.box = h("input", { type: "checkbox", id: b.id, value: String(b.t.id) });
     // Suggest signal names from the recordings' channels, angles (rad) first as the backend does.
@@ -111,20 +113,38 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
       .map((c) => (typeof c === "string" ? { name: c, unit: "" } : c));
     const angles = channels.filter((c) => c.unit === "rad").map((c) => c.name);
     const suggestions = [...new Set(angles.length ? angles : channels.map((c) => c.name))].slice(0, 500);
-    const datalist = h("datalist", { id: "baseline-signals" }, suggestions.map((n) => h("option", { value: n })));
-    const form = launcher(info, {
-      trialIds: () => boxes.filter((b) => b.box.checked).map((b) => b.t.id),
-      onStarted: (job) => mount(buildBox, jobPanel(job, { signal, onFinished: (end) => { loadBaselines(); if (end.status === "succeeded") toast("Baseline ready."); } })),
+    const sigInput = h("input", { id: "baseline-signal", required: true, maxlength: 100, list: "baseline-signals", value: suggestions[0] || "" });
+    const nameInput = h("input", { id: "baseline-name", maxlength: 200, value: `Reference ${new Date().toISOString().slice(0, 10)}` });
+    const msg = h("div", { "aria-live": "assertive" });
+    const form = h("form", { novalidate: true, "aria-label": "Build a baseline" },
+      h("fieldset", {}, h("legend", {}, "Reference recordings"),
+        boxes.map(({ t, box, id }) => h("div", { class: "field check" }, box,
+          h("label", { for: id }, `${t.original_name} · ${fmtDate(t.session.date)}`)))),
+      h("div", { class: "form-grid" },
+        h("div", { class: "field" }, h("label", { for: "baseline-signal" }, "Signal to track"), sigInput,
+          h("datalist", { id: "baseline-signals" }, suggestions.map((n) => h("option", { value: n })))),
+        h("div", { class: "field" }, h("label", { for: "baseline-name" }, "Name"), nameInput)),
+      options ? h("details", {}, h("summary", {}, "More options"), options.element) : null,
+      msg,
+      h("div", { class: "row" }, h("button", { type: "submit" }, "Build baseline"),
+        h("button", { type: "button", class: "secondary", onclick: () => mount(buildBox) }, "Cancel")));
+    form.addEventListener("submit", async (ev) => {
+      ev.preventDefault();
+      mount(msg);
+      const ids = boxes.filter((b) => b.box.checked).map((b) => b.t.id);
+      try {
+        if (!ids.length) throw new Error("Tick at least one reference recording.");
+        if (!sigInput.value.trim()) throw new Error("Choose the signal the baseline should track.");
+        const params = options ? options.values() : {};
+        const job = await post("baselines", { athlete_id: athlete.id, signal: sigInput.value.trim(), name: nameInput.value.trim(), trial_ids: ids, params });
+        mount(buildBox, jobPanel(job, {
+          signal,
+          onFinished: (end) => { loadBaselines(); loadSignals(); if (end.status === "succeeded") toast("Baseline ready."); },
+        }));
+      } catch (err) {
+        mount(msg, errorBox(err.message));
+      }
     });
-    const sigInput = form.querySelector('[data-param="signal"] input');
-    if (sigInput) { sigInput.setAttribute("list", "baseline-signals"); if (!sigInput.value && suggestions.length) sigInput.value = suggestions[0]; }
-    const nameInput = form.querySelector('[data-param="name"] input');
-    if (nameInput && !nameInput.value) nameInput.value = `Reference ${new Date().toISOString().slice(0, 10)}`;
-    const pick = h("fieldset", {}, h("legend", {}, "Reference recordings"),
-      boxes.map(({ t, box, id }) => h("div", { class: "field check" }, box,
-        h("label", { for: id }, `${t.original_name} · ${fmtDate(t.session.date)}`))));
-    form.prepend(pick);
-    form.append(datalist, h("button", { type: "button", class: "secondary", onclick: () => mount(buildBox) }, "Cancel"));
     mount(buildBox, h("h3", {}, "Build a baseline"), form);
   }
 
@@ -140,20 +160,31 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
     evoCard);
 
   loadBaselines();
-  try {
-    const signals = await get(`athletes/${athleteId}/signals`);
-    if (signal.aborted) return;
-    if (!signals.length) {
+  await loadSignals();
+
+  async function loadSignals() {
+    try {
+      const signals = await get(`athletes/${athleteId}/signals`);
+      if (signal.aborted) return;
+      if (!signals.length) {
+        evoSelect.disabled = true;
+        evoCsv.disabled = true;
+        evoSelect.closest(".field").hidden = true;
+        evoFigure.hidden = true;
+        mount(evoMsg, empty("Nothing to show yet: build a baseline and compare sessions with it."));
+      } else {
+        const keep = evoSelect.value;
+        evoSelect.disabled = false;
+        evoSelect.closest(".field").hidden = false;
+        evoFigure.hidden = false;
+        mount(evoSelect, signals.map((s) => h("option", { value: s, selected: s === keep })));
+        for (const o of evoSelect.options) o.textContent = o.value;
+        await loadEvolution();
+      }
+    } catch (err) {
       evoSelect.disabled = true;
-      mount(evoMsg, empty("Nothing to show yet: build a baseline and compare sessions with it."));
-      evoFigure.remove();
-    } else {
-      mount(evoSelect, signals.map((s) => h("option", { value: s }, s)));
-      await loadEvolution();
+      evoFigure.hidden = true;
+      mount(evoMsg, errorBox(`The evolution chart is not available: ${err.message}`));
     }
-  } catch (err) {
-    evoSelect.disabled = true;
-    evoFigure.remove();
-    mount(evoMsg, errorBox(`The evolution chart is not available: ${err.message}`));
   }
 }

@@ -7,10 +7,28 @@ import { jobPanel, KIND_NAMES, statusBadge } from "../jobs.js";
 import { readNpz } from "../npz.js";
 import { drawFigure } from "../plots.js";
 
-function kv(obj) {
+/** A value of a result summary: lists of records as a table, records as nested lists, else text. */
+function valueNode(v, depth = 0) {
+  if (Array.isArray(v) && v.length && v.every((r) => r && typeof r === "object" && !Array.isArray(r))) {
+    const cols = [...new Set(v.flatMap((r) => Object.keys(r)))];
+    const flat = cols.every((c) => v.every((r) => r[c] === null || typeof r[c] !== "object"));
+    if (flat) return dataTable(cols, v.map((r) => cols.map((c) => r[c])));
+  }
+  if (v && typeof v === "object" && !Array.isArray(v) && depth < 2) return kv(v, depth + 1);
+  return h("span", { class: "value" }, fmt(v, 4));
+}
+
+function kv(obj, depth = 0) {
   const entries = Object.entries(obj || {});
   if (!entries.length) return empty("—");
-  return h("dl", { class: "kv" }, entries.flatMap(([k, v]) => [h("dt", {}, k.replace(/_/g, " ")), h("dd", {}, fmt(v, 4))]));
+  const rows = entries.flatMap(([k, v]) => {
+    const big = v && typeof v === "object" && (Array.isArray(v) ? v.length > 6 : Object.keys(v).length > 3);
+    const node = valueNode(v, depth);
+    const label = k.replace(/_/g, " ");
+    // Long lists and records fold away so the page stays readable for the coach.
+    return [h("dt", {}, label), h("dd", {}, big ? h("details", {}, h("summary", {}, Array.isArray(v) ? `${v.length} items` : "details"), node) : node)];
+  });
+  return h("dl", { class: "kv" }, rows);
 }
 
 const MAX_ROWS = 500;
@@ -18,9 +36,12 @@ const MAX_ROWS = 500;
 /** A data table (columns, rows) as an HTML table; long tables show the first rows, CSV has all. */
 export function dataTable(columns, rows, caption) {
   const shown = rows.slice(0, MAX_ROWS);
-  return h("div", { class: "table-wrap" }, h("table", {},
+  return h("div", { class: "table-wrap scroll" }, h("table", {},
     caption ? h("caption", {}, caption) : null,
-    h("thead", {}, h("tr", {}, columns.map((c) => h("th", { scope: "col", class: "num" }, String(c))))),
+    h("thead", {}, h("tr", {}, columns.map((c, j) => {
+      const first = shown.length ? (Array.isArray(shown[0]) ? shown[0][j] : shown[0][c]) : null;
+      return h("th", { scope: "col", class: typeof first === "number" ? "num" : "" }, String(c));
+    }))),
     h("tbody", {}, shown.map((r) => h("tr", {}, (Array.isArray(r) ? r : columns.map((c) => r[c])).map((v) => h("td", { class: typeof v === "number" ? "num" : "" }, fmt(v, 4))))))),
   rows.length > MAX_ROWS ? h("p", { class: "muted small" }, `First ${MAX_ROWS} of ${rows.length} rows shown; the CSV has them all.`) : null);
 }
@@ -201,7 +222,7 @@ async function arraysSection(job, box) {
       layout: {
         xaxis: { title: { text: "time (s)" } },
         yaxis: { title: { text: "value (SI units)" } },
-        legend: { orientation: "h" },
+        legend: { orientation: "h", y: 1.02, yanchor: "bottom", x: 0 },
       },
     });
   }

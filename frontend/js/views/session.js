@@ -1,6 +1,6 @@
 // Session page: drag-and-drop upload of several recordings (progress per file, parsed metadata or
 // the importer's message in place), the recordings table, analyses with live progress, report export.
-import { canWrite, download, get, uploadFile } from "../api.js";
+import { canWrite, download, get, post, uploadFile } from "../api.js";
 import { empty, errorBox, fmt, fmtDate, h, loading, mount, toast } from "../dom.js";
 import { sessionDialog } from "../forms.js";
 import { jobKinds, jobPanel, KIND_NAMES, launcher, progressBar } from "../jobs.js";
@@ -225,7 +225,7 @@ export async function sessionView(main, { params: [sessionId], signal }) {
           open(info, {
             before: h("div", { class: "field" }, h("label", { for: "compare-baseline" }, "Baseline"), sel),
             hidden: ["baseline_id"],
-            extra: () => ({ baseline_id: Number(sel.value) }),
+            start: (params, ids) => post(`baselines/${sel.value}/compare`, { trial_ids: ids, params }),
           });
         },
       }, label));
