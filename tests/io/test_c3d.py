@@ -67,6 +67,35 @@ def test_real_c3d_metadata_matches_source_md(
     )
 
 
+@pytest.mark.parametrize(("folder", "name"), [(f, n) for f, n, *_ in REAL])
+def test_numpy_decoder_matches_ezc3d(external_dir: Path, folder: str, name: str) -> None:
+    """Our data-section decoder against ezc3d's full parse of the same real file."""
+    path = external_dir / folder / name
+    ours = read_c3d(path, force_plates=False)
+    ref = read_c3d(path, engine="ezc3d", force_plates=False)
+    assert ours.meta["engine"] == "numpy" and ref.meta["engine"] == "ezc3d"
+    assert (ours.channels, ours.units, ours.events) == (ref.channels, ref.units, ref.events)
+    np.testing.assert_array_equal(np.isnan(ours.data), np.isnan(ref.data))
+    np.testing.assert_allclose(ours.data, ref.data, rtol=1e-6, equal_nan=True)
+    np.testing.assert_allclose(ours.analog, ref.analog, rtol=1e-5, atol=1e-9)
+    assert (ours.analog_channels, ours.analog_units) == (ref.analog_channels, ref.analog_units)
+    np.testing.assert_allclose(ours.time, ref.time)
+    np.testing.assert_allclose(ours.analog_time, ref.analog_time)
+    if name != "Qualisys.c3d":
+        # ezc3d reports 0 for every Qualisys residual; the residual words hold 19–24 × |scale| ≈ 1.5 mm
+        np.testing.assert_allclose(ours.residuals, ref.residuals, equal_nan=True)
+
+
+def test_qualisys_residuals_follow_the_residual_word(external_dir: Path) -> None:
+    rec = read_c3d(external_dir / "pyomeca-ezc3d" / "Qualisys.c3d", force_plates=False)
+    blob = (external_dir / "pyomeca-ezc3d" / "Qualisys.c3d").read_bytes()
+    start = (struct.unpack("<H", blob[16:18])[0] - 1) * 512  # header word 9: first data block
+    (word,) = struct.unpack("<f", blob[start + 12 : start + 16])  # point 1, frame 1, 4th value
+    scale = abs(struct.unpack("<f", blob[12:16])[0])
+    assert rec.residuals[0, 0] == pytest.approx((int(word) & 0xFF) * scale / 1000.0)
+    assert 0.5e-3 < np.nanmedian(rec.residuals) < 3e-3  # optical residuals are around a millimetre
+
+
 def test_vicon_labels_and_nan_fraction(external_dir: Path) -> None:
     rec = read_c3d(external_dir / "pyomeca-ezc3d" / "Vicon.c3d")
     assert sum(lab.startswith("boite:") for lab in rec.point_labels) == 8

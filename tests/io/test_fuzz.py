@@ -90,6 +90,7 @@ def _seed(name: str) -> bytes:
 @given(st.one_of(st.binary(max_size=4096), mutated(_seed("markers.c3d"), focus=1536)))
 def test_fuzz_c3d(blob: bytes) -> None:
     _only_read_errors(read_c3d, blob, ".c3d")
+    _only_read_errors(read_c3d, blob, ".c3d", engine="ezc3d")  # ezc3d in its forked child
 
 
 @budget(150)

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from xcski.io._text import check_rate, check_size
-from xcski.io.errors import CorruptFileError, LimitExceededError, ReadError, UnitError
+from xcski.io.errors import CorruptFileError, DataError, LimitExceededError, ReadError, UnitError
 from xcski.io.recording import C3DRecording, Event, ForcePlate
 
 C3D_MAGIC = 0x50  # byte 2 of every c3d header
@@ -205,6 +205,13 @@ def validate_c3d(path: Path, max_bytes: int | None = None) -> dict[str, Any]:
         "storage": "float" if scale < 0 else "int16",
         "parameter_blocks": n_blocks,
         "n_plates": int(scalar("FORCE_PLATFORM", "USED") or 0),
+        "decoder": dec,
+        "raw_parameters": params,
+        "data_offset": d_off,
+        "scale": scale,
+        "analog_per_frame": h_analog_per_frame if h_analog_per_frame > 0 else per_frame_analog,
+        "first_frame": first,
+        "header_rate": h_rate,
     }
 
 
@@ -236,6 +243,10 @@ def _walk_parameters(
             if ptype not in (-1, 1, 2, 4):
                 raise CorruptFileError(
                     path, f"parameter {name} has unknown type {ptype}", f"byte {p_off + q + 2}"
+                )
+            if ndim > 7:  # C3D user guide: at most 7 dimensions
+                raise CorruptFileError(
+                    path, f"parameter {name} has {ndim} dimensions (at most 7)", f"byte {p_off + q + 3}"
                 )
             if q + 4 + ndim > end:
                 raise CorruptFileError(
@@ -292,28 +303,38 @@ def read_c3d(
     path: str | Path,
     *,
     force_plates: bool = True,
+    engine: str = "numpy",
     isolate: bool = True,
     max_bytes: int | None = None,
     progress: Callable[[float, str], None] | None = None,
 ) -> C3DRecording:
     """Read a c3d trial: markers (m), model outputs (rad, N, N·m, W), analogs, force plates, events.
 
-    ``isolate=False`` runs ezc3d in this process (faster by a fork); use it only for files that were
-    already read once with isolation, e.g. a stored upload re-read by an engine job.
+    ``engine="numpy"`` (default) decodes parameters and the data section here with one
+    ``numpy.frombuffer`` (no C++ on untrusted bytes, ~5× faster than ezc3d on a thesis-size trial);
+    ``engine="ezc3d"`` takes everything from ezc3d. Force plates always come from ezc3d's
+    FORCE_PLATFORM computation. ``isolate=False`` runs ezc3d in this process (saves a fork); use it only
+    for files already read once with isolation, e.g. a stored upload re-read by an engine job.
     """
     path = Path(path)
     info = validate_c3d(path, max_bytes)
+    if info["n_points"] == 0 and info["n_analog"] == 0:
+        raise DataError(path, "c3d has neither points nor analog channels", "parameter POINT:USED")
     if progress:
         progress(0.1, "c3d header checked")
     plate_error = ""
-    c3d = None
+    with_plates: dict[str, Any] | None = None
     if force_plates and info["n_plates"] > 0:
         try:
-            c3d = _ezc3d(path, True, isolate)
+            with_plates = _ezc3d(path, True, isolate)
         except ReadError as exc:
             plate_error = f"force platforms could not be computed: {exc.reason}"
-    if c3d is None:
-        c3d = _ezc3d(path, False, isolate)
+    if engine == "numpy":
+        c3d = _decode(path, info)
+    elif engine == "ezc3d":
+        c3d = with_plates if with_plates is not None else _ezc3d(path, False, isolate)
+    else:
+        raise ReadError(path, f"engine must be 'numpy' or 'ezc3d', not {engine!r}", "option engine")
     if progress:
         progress(0.6, "c3d parsed")
     params = c3d["parameters"]
@@ -393,6 +414,7 @@ def read_c3d(
     plates: tuple[ForcePlate, ...] = ()
     meta: dict[str, Any] = {
         "processor": info["processor"],
+        "engine": engine,
         "storage": info["storage"],
         "first_frame": first_frame + 1,
         "point_units_declared": length_unit,
@@ -403,8 +425,8 @@ def read_c3d(
     }
     if unconverted:
         meta["analog_units_not_si"] = unconverted  # declared unit → channel count, kept as declared
-    if "platform" in c3d["data"]:
-        plates = _force_plates(c3d)
+    if with_plates is not None:
+        plates = _force_plates(with_plates)
     if plate_error:
         meta["force_platform_error"] = plate_error
     if progress:
@@ -453,6 +475,109 @@ def _events(params: dict[str, Any]) -> tuple[Event, ...]:
             )
         )
     return tuple(sorted(out, key=lambda e: e.time))
+
+
+def _param_value(dec: _Decoder, ptype: int, dims: tuple[int, ...], data: bytes) -> Any:
+    """One parameter's value: strings for CHAR, arrays in the c3d (Fortran) dimension order otherwise."""
+    if ptype == -1:
+        width = dims[0] if len(dims) > 1 else len(data)
+        items = [data[i : i + width] for i in range(0, len(data), width)] if width else []
+        return [_text(b) for b in items] if len(dims) > 1 else [_text(data)]
+    if ptype == 1:
+        arr = np.frombuffer(data, dtype=np.int8).astype(np.int64)
+    elif ptype == 2:
+        arr = np.frombuffer(data, dtype=dec.endian + "i2").astype(np.int64)
+    elif dec.processor == "dec":
+        arr = _dec_floats(data).astype(np.float64)
+    else:
+        arr = np.frombuffer(data, dtype=dec.endian + "f4").astype(np.float64)
+    if len(dims) > 1:
+        return arr.reshape(dims, order="F")
+    return arr
+
+
+def _text(raw: bytes) -> str:
+    """c3d strings are ASCII in practice; UTF-8 when valid, else Latin-1 (Vicon's raw 0xB2 in 'mm/s²')."""
+    try:
+        return raw.decode("utf-8").strip()
+    except UnicodeDecodeError:
+        return raw.decode("latin-1").strip()
+
+
+def _dec_floats(data: bytes) -> np.ndarray:
+    # vectorised form of _dec_float: swap the two 16-bit words of each value, read IEEE LE, divide by 4
+    words = np.frombuffer(data[: len(data) // 4 * 4], dtype="<u2").reshape(-1, 2)[:, ::-1].copy()
+    return words.view("<f4").ravel() / np.float32(4.0)
+
+
+def _decode(path: Path, info: dict[str, Any]) -> dict[str, Any]:
+    """Decode parameters and the data section with numpy (one ``frombuffer`` over the whole section).
+
+    Layout per frame (C3D user guide ch. 4): ``n_points × (x, y, z, residual word)`` then
+    ``analog_per_frame × n_analog`` samples, as float32 when POINT:SCALE < 0, else int16 × scale.
+    The residual word holds the camera mask (high byte) and the residual in units of |scale| (low
+    byte); a negative word marks an invalid (occluded) sample. Analog values are
+    ``(raw − ANALOG:OFFSET) · ANALOG:SCALE · ANALOG:GEN_SCALE``.
+    """
+    dec: _Decoder = info["decoder"]
+    params: dict[str, dict[str, dict[str, Any]]] = {}
+    for (group, name), (ptype, dims, data) in info["raw_parameters"].items():
+        params.setdefault(group, {})[name] = {"value": _param_value(dec, ptype, dims, data)}
+    n_pts, n_an, n_fr = info["n_points"], info["n_analog"], info["n_frames"]
+    apf = info["analog_per_frame"] if n_an else 0
+    is_float = info["scale"] < 0
+    n_vals = 4 * n_pts + apf * n_an
+    word = 4 if is_float else 2
+    with open(path, "rb") as fh:
+        fh.seek(info["data_offset"])
+        buf = fh.read(n_fr * n_vals * word)
+    if not is_float:
+        block = np.frombuffer(buf, dtype=dec.endian + "i2")
+    elif dec.processor == "dec":
+        block = _dec_floats(buf)
+    else:
+        block = np.frombuffer(buf, dtype=dec.endian + "f4")
+    block = block.reshape(n_fr, n_vals)
+    pts = block[:, : 4 * n_pts].reshape(n_fr, n_pts, 4)
+    scale = abs(info["scale"])
+    w = pts[:, :, 3].astype(np.float64)
+    # a float residual word holds an integer; anything non-finite or out of int16 range is invalid
+    word4 = np.where(np.isfinite(w), np.clip(w, -1.0, 65535.0), -1.0).astype(np.int32)
+    invalid = word4 < 0
+    xyz = pts[:, :, :3].astype(np.float64) * (1.0 if is_float else scale)
+    xyz[invalid] = np.nan
+    residual = np.where(invalid, -1.0, (word4 & 0xFF) * scale)
+    points = np.empty((4, n_pts, n_fr))
+    points[:3] = np.transpose(xyz, (2, 1, 0))
+    points[3] = 1.0
+    analog_raw = block[:, 4 * n_pts :].reshape(n_fr * apf, n_an).astype(np.float64)
+    if n_an:
+        fmt = (_strings(params, "ANALOG", "FORMAT") or ["SIGNED"])[0].upper()
+        if not is_float and fmt.startswith("UNSIGNED"):
+            analog_raw = np.where(analog_raw < 0, analog_raw + 65536.0, analog_raw)
+        offset = _per_channel(_value(params, "ANALOG", "OFFSET"), n_an, 0.0)
+        a_scale = _per_channel(_value(params, "ANALOG", "SCALE"), n_an, 1.0)
+        gen = np.asarray(_value(params, "ANALOG", "GEN_SCALE", [1.0]), dtype=np.float64).ravel()
+        analog_raw = (analog_raw - offset) * a_scale * (float(gen[0]) if gen.size else 1.0)
+    rate = float(info["rate"])
+    first0 = int(info["first_frame"]) - 1
+    return {
+        "parameters": params,
+        "header": {
+            "points": {"frame_rate": rate, "first_frame": first0},
+            "analogs": {"frame_rate": apf * rate, "first_frame": first0 * apf},
+        },
+        "data": {
+            "points": points,
+            "meta_points": {"residuals": np.transpose(residual, (1, 0))[None, :, :]},
+            "analogs": analog_raw.T[None, :, :],
+        },
+    }
+
+
+def _per_channel(value: Any, n: int, default: float) -> np.ndarray:
+    arr = np.asarray(value if value is not None else [], dtype=np.float64).ravel()[:n]
+    return np.concatenate([arr, np.full(n - arr.size, default)])
 
 
 def _plain(path: str, extract_forceplat_data: bool) -> dict[str, Any]:

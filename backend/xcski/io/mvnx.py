@@ -195,6 +195,10 @@ def read_mvnx(
     except ET.ParseError as exc:
         line, col = getattr(exc, "position", (0, 0))
         raise CorruptFileError(path, f"malformed XML: {exc}", f"line {line}, column {col}") from None
+    except LookupError as exc:  # expat looks up the declared encoding ("ATF-8")
+        raise CorruptFileError(path, f"unknown XML encoding: {exc}", "line 1") from None
+    except UnicodeError as exc:
+        raise CorruptFileError(path, f"text does not match its declared encoding: {exc}") from None
     except MemoryError:
         raise LimitExceededError(path, "MVNX content too large to load") from None
     except OSError as exc:
