@@ -121,15 +121,19 @@ def test_session_report_is_self_contained_and_escapes_user_text(client, admin_he
     h = admin_headers
     evil = '<script>alert("x")</script>'
     athlete = client.post("/api/v1/athletes", json={"name": evil}, headers=h).json()
-    s = client.post("/api/v1/sessions", json={"athlete_id": athlete["id"], "date": "2026-01-05", "notes": evil},
-                    headers=h).json()
+    s = client.post(
+        "/api/v1/sessions", json={"athlete_id": athlete["id"], "date": "2026-01-05", "notes": evil}, headers=h
+    ).json()
     trials = []
     for k in range(2):
         path = tmp_path / f"k{k}.c3d"
         write_knee_c3d(path, peak_deg=60, seed=k)
         trials.append(_upload(client, h, s["id"], path))
-    job = client.post("/api/v1/baselines", json={"athlete_id": athlete["id"], "signal": "RKneeAngles.x",
-                                                 "trial_ids": trials}, headers=h).json()
+    job = client.post(
+        "/api/v1/baselines",
+        json={"athlete_id": athlete["id"], "signal": "RKneeAngles.x", "trial_ids": trials},
+        headers=h,
+    ).json()
     assert wait_job(client, h, job["id"])["status"] == "succeeded"
     r = client.get(f"/api/v1/sessions/{s['id']}/report", headers=h)
     assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")

@@ -38,6 +38,30 @@ def test_simulation_job_on_the_bundled_stroke(client, admin_headers) -> None:
     assert len(s["strokes"]) == 2 and s["max_constraint_violation"] < 1e-6
     assert [st["side"] for st in s["strokes"]] == ["left", "right"]
     assert 1.0 < s["mean_speed"] < 15.0
+    figs = client.get(f"/api/v1/jobs/{job['id']}/figures", headers=h).json()
+    assert {f["name"] for f in figs} >= {"forces", "speed", "com_xy", "com_xz", "leg"}
+    for f in figs:
+        fig = client.get(f"/api/v1/jobs/{job['id']}/figures/{f['name']}", headers=h).json()
+        assert fig["data"], f
+        layout = fig["layout"]
+        axis_titles = [
+            v["title"]["text"]
+            for k, v in layout.items()
+            if k.startswith(("xaxis", "yaxis", "scene")) and isinstance(v, dict) and "title" in v
+        ]
+        assert axis_titles or "scene" in layout, f
+    assert client.get(f"/api/v1/jobs/{job['id']}/figures/leg", headers=h).json()["frames"]
+    strokes = client.get(f"/api/v1/jobs/{job['id']}/tables/strokes", headers=h).json()
+    assert len(strokes["rows"]) == 2
+    # What-if: more ski–snow friction can only slow the skier down (the forces in are the same).
+    base_mu = s["params"]["mu"]
+    slower = client.post(f"/api/v1/jobs/{job['id']}/what-if", json={"mu": base_mu * 2}, headers=h)
+    assert slower.status_code == 200, slower.text
+    faster = client.post(f"/api/v1/jobs/{job['id']}/what-if", json={"mu": base_mu / 2}, headers=h).json()
+    assert slower.json()["summary"]["mean_speed"] < s["mean_speed"] < faster["summary"]["mean_speed"]
+    assert slower.json()["figure"]["data"]
+    bad_change = client.post(f"/api/v1/jobs/{job['id']}/what-if", json={"strokes": 3}, headers=h)
+    assert bad_change.status_code == 422
     bad = client.post("/api/v1/jobs", json={"kind": "simulation", "params": {"model": 3}}, headers=h)
     assert bad.status_code == 422 and "model" in bad.json()["detail"]
 

@@ -2,14 +2,40 @@
 
 Both are `concurrent.futures.Executor`s running the same plain function `run_job`; the database job
 table stays the source of truth either way.
+
+Dask (``XCSKI_DASK_SCHEDULER=tcp://host:8786``) needs care the process pool does not:
+
+* When the client loses the scheduler, Dask *cancels* every pending future. The dispatcher treats a
+  failed future as "the worker died, re-queue the job", but ``Future.exception()`` of a cancelled
+  future raises ``CancelledError`` instead of returning one, so a lost scheduler would drop the job
+  until its heartbeat went stale. :class:`DaskExecutor` turns that cancellation into a
+  :class:`DaskJobLost` exception, so the dispatcher's ``queue.requeue_or_fail`` path handles it like a
+  ``KilledWorker`` (a task whose workers died ``distributed.scheduler.allowed-failures`` + 1 times)
+  or a ``CommClosedError``.
+* Dask forgets a task whose last client-side future is garbage-collected, so the executor holds every
+  Dask future until it is done.
+* The client is created on first use and re-created when it has closed (the scheduler was gone longer
+  than the reconnect timeout); a scheduler that cannot be reached is a ``RuntimeError`` from
+  ``submit``, which the dispatcher answers by rebuilding the executor and re-queueing the job.
+* ``shutdown`` closes the client, so rebuilding the executor does not leak connections.
 """
 
 from __future__ import annotations
 
 import multiprocessing
-from concurrent.futures import Executor, ProcessPoolExecutor
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from typing import Any
 
 from xcski.settings import Settings
+
+CONNECT_TIMEOUT_S = 20.0
+
+
+class DaskJobLost(RuntimeError):
+    """The Dask cluster lost a submitted job (scheduler connection lost, task cancelled)."""
 
 
 def make_local_pool(workers: int) -> ProcessPoolExecutor:
@@ -18,10 +44,100 @@ def make_local_pool(workers: int) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=max(1, workers), mp_context=multiprocessing.get_context("spawn"))
 
 
-def make_executor(settings: Settings) -> Executor:
-    if settings.dask_scheduler:
+class DaskExecutor(Executor):
+    """`concurrent.futures.Executor` over a `distributed.Client`, robust to a lost scheduler."""
+
+    def __init__(self, address: str, connect_timeout_s: float = CONNECT_TIMEOUT_S) -> None:
+        if not address.startswith(("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")):
+            raise ValueError(f"XCSKI_DASK_SCHEDULER={address!r} is not a scheduler address like tcp://host:8786")
+        self.address = address
+        self.connect_timeout_s = connect_timeout_s
+        self._client: Any = None
+        self._lock = threading.Lock()
+        self._pending: set[Any] = set()  # Dask futures kept alive until done (see module docstring)
+        self._shutdown = False
+
+    def _connected_client(self) -> Any:
         from distributed import Client
 
-        client = Client(settings.dask_scheduler, set_as_default=False, timeout="20s")
-        return client.get_executor(pure=False)
+        with self._lock:
+            client = self._client
+            if client is not None and client.status == "connecting":
+                # The scheduler went away a moment ago and the client is reconnecting by itself.
+                deadline = time.monotonic() + self.connect_timeout_s
+                while client.status == "connecting" and time.monotonic() < deadline:
+                    time.sleep(0.1)
+            if client is not None and client.status != "running":
+                self._close_client()
+                client = None
+            if client is None:
+                try:
+                    client = Client(self.address, set_as_default=False, timeout=f"{self.connect_timeout_s}s")
+                except (OSError, TimeoutError) as exc:
+                    raise RuntimeError(f"the Dask scheduler at {self.address} cannot be reached: {exc}") from exc
+                self._client = client
+            return client
+
+    def _close_client(self) -> None:
+        client, self._client = self._client, None
+        if client is not None:
+            try:
+                client.close(timeout=5)
+            except Exception:  # noqa: BLE001 - a client whose scheduler is gone may fail to close cleanly
+                pass
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
+        if self._shutdown:
+            raise RuntimeError("cannot submit to a Dask executor after shutdown")
+        client = self._connected_client()
+        task = client.submit(fn, *args, pure=False, **kwargs)
+        outer: Future[Any] = Future()
+        outer.set_running_or_notify_cancel()
+        self._pending.add(task)
+
+        def relay(done: Any) -> None:
+            # Runs in a Dask callback thread once the task finished, erred or was cancelled.
+            self._pending.discard(done)
+            if outer.done():
+                return
+            status = done.status
+            try:
+                if status == "finished":
+                    outer.set_result(done.result())
+                elif status == "cancelled":
+                    outer.set_exception(
+                        DaskJobLost(f"the Dask cluster at {self.address} lost the job (scheduler connection lost)")
+                    )
+                else:
+                    outer.set_exception(done.exception())
+            except BaseException as exc:  # noqa: BLE001 - fetching the outcome can itself fail (comm closed)
+                if not outer.done():
+                    outer.set_exception(exc)
+
+        task.add_done_callback(relay)
+        return outer
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        if self._shutdown:
+            return
+        self._shutdown = True
+        with self._lock:
+            pending = list(self._pending)
+            if pending and self._client is not None:
+                try:
+                    if wait and not cancel_futures:
+                        from distributed import wait as dask_wait
+
+                        dask_wait(pending)
+                    else:
+                        self._client.cancel(pending)
+                except Exception:  # noqa: BLE001 - a lost scheduler cannot cancel; the futures are gone anyway
+                    pass
+            self._pending.clear()
+            self._close_client()
+
+
+def make_executor(settings: Settings) -> Executor:
+    if settings.dask_scheduler:
+        return DaskExecutor(settings.dask_scheduler)
     return make_local_pool(settings.workers)

@@ -148,3 +148,53 @@ def _finite(value: Any) -> Any:
     if isinstance(value, float) and not np.isfinite(value):
         return None
     return value
+
+
+def figures(summary: dict[str, Any], arrays: dict[str, np.ndarray]) -> dict[str, tuple[str, Any]]:
+    from xcski.figures import poles as pole_figures
+
+    out: dict[str, tuple[str, Any]] = {
+        "roll_pitch": (
+            "Pole roll and pitch with contact phases",
+            lambda: pole_figures.roll_pitch_figure(arrays),
+        ),
+        "acceleration": (
+            "Grip acceleration: measured vs inverted pendulum",
+            lambda: pole_figures.acceleration_figure(arrays),
+        ),
+    }
+    primary = summary.get("primary_method", "pendulum")
+    if arrays.get(f"{primary}_plant_times", np.zeros(0)).size >= 3:
+        out["cycle"] = (
+            "One poling cycle in detail",
+            lambda: pole_figures.cycle_detail_figure(arrays, cycle=1, method=primary),
+        )
+    if any(k.startswith("validation_") and k.endswith("_diff_ms") for k in arrays):
+        out["timing_errors"] = (
+            "Event timing vs the push-button, per method",
+            lambda: pole_figures.timing_error_histogram(arrays),
+        )
+    return out
+
+
+def tables(
+    summary: dict[str, Any], arrays: dict[str, np.ndarray]
+) -> dict[str, tuple[str, list[str], list[list]]]:
+    out: dict[str, tuple[str, list[str], list[list]]] = {}
+    rows = summary.get("cycle_rows") or []
+    if rows:
+        columns = list(rows[0])
+        out["cycles"] = (
+            "Per-cycle timing and angles (angles in degrees, times in s)",
+            columns,
+            [[r.get(c) for c in columns] for r in rows],
+        )
+    validation = summary.get("validation") or []
+    if validation:
+        columns = list(validation[0])
+        out["validation"] = (
+            "Agreement with the push-button (ms)",
+            columns,
+            [[r.get(c) for c in columns] for r in validation],
+        )
+    return out

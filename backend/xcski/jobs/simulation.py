@@ -8,7 +8,7 @@ import numpy as np
 from pydantic import BaseModel, Field
 
 from xcski.engines import simulation as sim
-from xcski.jobs.context import JobContext, JobError, JobOutput
+from xcski.jobs.context import JobContext, JobError, JobOutput, TrialInput
 from xcski.jobs.inputs import load_recording
 
 # c3d marker labels (Plug-in Gait) used for the leg Euler angles of model 2 (§3.3).
@@ -132,3 +132,148 @@ def run(ctx: JobContext) -> JobOutput:
     summary = result.summary()
     summary["measured"] = measurements is not None
     return JobOutput(summary=summary, arrays=result.to_arrays())
+
+
+def result_from_arrays(summary: dict[str, Any], arrays: dict[str, np.ndarray]) -> sim.SimulationResult:
+    """Rebuild the engine result from the stored artifact, for the figure builders."""
+    names = (
+        "t",
+        "q",
+        "qd",
+        "qdd",
+        "lam",
+        "masses",
+        "applied_forces",
+        "gravity",
+        "ankle_force",
+        "com",
+        "com_speed",
+        "constraint_violation",
+        "velocity_violation",
+        "joint_points",
+        "stroke_index",
+        "side",
+        "stroke_start",
+    )
+    return sim.SimulationResult(
+        **{n: arrays[n] for n in names},
+        mean_speed=float(arrays["mean_speed"]),
+        params=dict(summary.get("params") or {}),
+        joints={},
+        measured_force=arrays.get("measured_force"),
+        measured_points=arrays.get("measured_points"),
+    )
+
+
+def figures(summary: dict[str, Any], arrays: dict[str, np.ndarray]) -> dict[str, tuple[str, Any]]:
+    from xcski.figures import simulation as sim_figures
+
+    result = result_from_arrays(summary, arrays)
+    out: dict[str, tuple[str, Any]] = {
+        "forces": (
+            "Binding force of the gliding leg: propulsive, lateral, vertical",
+            lambda: sim_figures.force_components(result),
+        ),
+        "speed": ("Speed", lambda: sim_figures.speed(result)),
+        "com_xy": ("Centre of mass, X–Y path", lambda: sim_figures.com_path_xy(result)),
+        "com_xz": ("Centre of mass, X–Z path", lambda: sim_figures.com_path_xz(result)),
+        "leg": ("Leg stick figure over a stroke (animated)", lambda: sim_figures.leg_stick_animation(result)),
+    }
+    if result.measured_force is not None:
+        sim_total = np.linalg.norm(result.ankle_force, axis=1)
+        measured_total = np.linalg.norm(result.measured_force, axis=1)
+        out["bland_altman"] = (
+            "Bland–Altman: simulated vs measured total force",
+            lambda: sim_figures.bland_altman_plot(sim_total, measured_total),
+        )
+    return out
+
+
+def tables(
+    summary: dict[str, Any], arrays: dict[str, np.ndarray]
+) -> dict[str, tuple[str, list[str], list[list]]]:
+    strokes = summary.get("strokes") or []
+    columns = [
+        "stroke",
+        "side",
+        "start",
+        "peak_propulsive",
+        "peak_lateral",
+        "peak_vertical",
+        "peak_total",
+        "mean_speed",
+    ]
+    out = {
+        "strokes": (
+            "Per-stroke peaks (N) and mean speed (m/s)",
+            columns,
+            [[s.get(c) for c in columns] for s in strokes],
+        )
+    }
+    agreement = summary.get("force_agreement")
+    if agreement:
+        ba = agreement.get("bland_altman_total", {})
+        rows = [[axis, r] for axis, r in (agreement.get("pearson_r") or {}).items()]
+        rows.append(["total", agreement.get("pearson_r_total")])
+        out["agreement"] = (
+            "Simulated vs measured force: Pearson r per component",
+            ["component", "pearson_r"],
+            rows,
+        )
+        out["bland_altman"] = ("Bland–Altman of the total force (N)", list(ba), [list(ba.values())])
+    return out
+
+
+_WHAT_IF_CACHE: dict[int, Any] = {}
+
+
+def what_if(
+    job: Any, inputs: list[TrialInput], changes: dict[str, float], arrays: dict[str, np.ndarray]
+) -> tuple[Any, dict[str, Any]]:
+    """Re-run a stored simulation with changed μ, cd·A, mass, slope or skating angle (reduced 1-DoF path).
+
+    The kinematic tables of the stored run are built once per job and kept, so a slider move costs only
+    the 1-DoF integration (see xcski.engines.simulation.reduced)."""
+    from xcski.engines.simulation.reduced import WHAT_IF_KEYS, what_if_context
+    from xcski.engines.simulation.reduced import what_if as engine_what_if
+    from xcski.figures.what_if import what_if_figure
+
+    bad = sorted(set(changes) - set(WHAT_IF_KEYS))
+    if bad:
+        raise ValueError(f"what-if can change only {', '.join(WHAT_IF_KEYS)}; not {', '.join(bad)}")
+    context = _WHAT_IF_CACHE.get(job.id)
+    if context is None:
+        p = Params.model_validate(job.params)
+        params = job.result_summary.get("params") or {}
+        overrides = dict(p.overrides)
+        for key in ("height", "mass"):
+            if key in params:
+                overrides.setdefault(key, params[key])
+        ctx = JobContext(
+            job_id=job.id, team_id=job.team_id, params=job.params, trials=inputs, report=lambda f, s: None
+        )
+        setup = sim.build_setup(
+            p.model, p.preset, p.strokes, overrides or None, _measurements(ctx, overrides.get("mass"))
+        )
+        context = what_if_context(setup)
+        if len(_WHAT_IF_CACHE) > 16:
+            _WHAT_IF_CACHE.pop(next(iter(_WHAT_IF_CACHE)))
+        _WHAT_IF_CACHE[job.id] = context
+    new = engine_what_if(context, full_outputs=False, **changes)
+    label = ", ".join(f"{k} = {v:g}" for k, v in changes.items()) or "unchanged"
+    fig = what_if_figure(
+        arrays["t"],
+        arrays["com_speed"],
+        arrays["ankle_force"][:, 0],
+        new.t,
+        new.com_speed,
+        new.ankle_force[:, 0],
+        label,
+    )
+    summary = {
+        "changes": changes,
+        "mean_speed": float(new.mean_speed),
+        "base_mean_speed": float(arrays["mean_speed"]),
+        "delta_mean_speed": float(new.mean_speed) - float(arrays["mean_speed"]),
+    }
+    return fig, summary

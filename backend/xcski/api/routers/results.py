@@ -156,9 +156,16 @@ async def what_if(
     module = _module(job)
     if not hasattr(module, "what_if"):
         raise ApiError(422, "what-if re-runs exist for simulation results only")
-    arrays = job_arrays(request.app.state.settings.results_dir, job)
+    settings = request.app.state.settings
+    arrays = job_arrays(settings.results_dir, job)
+    from xcski.jobs.runner import _load_context
+
     try:
-        fig, summary = await run_in_threadpool(module.what_if, job.result_summary or {}, arrays, body)
+        inputs = _load_context(settings.database_url, settings.data_dir, job.id, lambda f, s: None).trials
+    except Exception as exc:  # noqa: BLE001 - a deleted recording: say so instead of a 500
+        raise ApiError(409, f"the recordings of this simulation are no longer available ({exc})") from exc
+    try:
+        fig, summary = await run_in_threadpool(module.what_if, job, inputs, body, arrays)
     except ValueError as exc:
         raise ApiError(422, str(exc)) from exc
     return JSONResponse({"figure": figure_json(fig), "summary": summary})
