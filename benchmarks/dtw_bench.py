@@ -177,6 +177,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-gb", type=float, default=6.0, help="skip peers that would need more memory")
     ap.add_argument("--timeout", type=float, default=300.0)
     ap.add_argument("--json", default=None, help="write the rows here")
+    ap.add_argument("--impl", nargs="*", default=None, help="only these implementations (xcski always runs)")
+    ap.add_argument("--task", nargs="*", default=None, help="only these tasks")
     args = ap.parse_args(argv)
     ns = args.n or ([1000, 2000] if args.quick else [1000, 10000, 20000, 100000])
     # The pip fastdtw is pure Python (0.3-3 s per 1000² pair): in --quick only r=1 at the smallest N.
@@ -194,7 +196,10 @@ def main(argv: list[str] | None = None) -> int:
         tasks = [("distance", None, 1), ("distance+path", None, 1), ("band10%_distance", w10, 1),
                  ("band10%_distance+path", w10, 1), ("3ch_distance", None, 3), ("3ch_distance+path", None, 3)]
         for task, window, ch in tasks:
-            impls = list(_impls(task, 50, window, ch, radii))
+            if args.task and task not in args.task:
+                continue
+            impls = [i for i in _impls(task, 50, window, ch, radii)
+                     if i == "xcski" or args.impl is None or i in args.impl]
             ours: dict[str, Any] | None = None
             for impl in impls:
                 if impl != "xcski" and ch == 3 and impl.startswith("fastdtw"):

@@ -448,6 +448,108 @@ def strip_gen_dirs(xt: np.ndarray, yrt: np.ndarray, r0: int, r1: int, mcols: int
     return s0
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _diag_c3(p2: np.ndarray, p1a: np.ndarray, p1b: np.ndarray, xa: np.ndarray, xb: np.ndarray,
+             xc: np.ndarray, ya: np.ndarray, yb: np.ndarray, yc: np.ndarray, out: np.ndarray, wdiag: float,
+             cnt: int) -> None:
+    for k in range(cnt):
+        # ((|a| + |b|) + |c|): cdist's order (0.0 + |a| is exact, so it is the same sum).
+        d = abs(xa[k] - ya[k]) + abs(xb[k] - yb[k]) + abs(xc[k] - yc[k])
+        a = p2[k] + wdiag * d
+        b = p1a[k] + d
+        e = p1b[k] + d
+        a = b if b < a else a
+        a = e if e < a else a
+        out[k] = a
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _diag_c3_dirs(p2: np.ndarray, p1a: np.ndarray, p1b: np.ndarray, xa: np.ndarray, xb: np.ndarray,
+                  xc: np.ndarray, ya: np.ndarray, yb: np.ndarray, yc: np.ndarray, out: np.ndarray,
+                  dd: np.ndarray, wdiag: float, cnt: int) -> None:
+    for k in range(cnt):
+        d = abs(xa[k] - ya[k]) + abs(xb[k] - yb[k]) + abs(xc[k] - yc[k])
+        a = p2[k] + wdiag * d
+        b = p1a[k] + d
+        e = p1b[k] + d
+        c = np.uint8(STEP_DIAG)
+        if b < a:
+            a = b
+            c = np.uint8(STEP_LEFT)
+        if e < a:
+            a = e
+            c = np.uint8(STEP_UP)
+        out[k] = a
+        dd[k] = c
+
+
+# Three-channel L1 (IMU axes, 3-D joint angles): the cost is fused into the recurrence loop instead of
+# filled channel by channel (1.6x the univariate time instead of 2.6x).  Two channels use it with a
+# zero third channel (adding |0 - 0| = +0.0 is exact).
+
+
+@njit(cache=True, nogil=True)
+def strip_c3(xt: np.ndarray, yrt: np.ndarray, r0: int, r1: int, mcols: int, window: int, bnd: np.ndarray,
+             out_row: np.ndarray, metric: int, wdiag: float, open_begin: bool) -> int:
+    h = r1 - r0
+    m = yrt.shape[1]
+    d2 = np.full(h + 2, np.inf)
+    d1 = np.full(h + 2, np.inf)
+    d0 = np.full(h + 2, np.inf)
+    xa, xb, xc = xt[0], xt[1], xt[2]
+    ya, yb, yc = yrt[0], yrt[1], yrt[2]
+    s0, s1 = _strip_range(r0, r1, mcols, window)
+    for s in range(s0, s1 + 1):
+        ilo, ihi = _diag_range(s, r0, h, mcols, window)
+        cnt = ihi - ilo + 1
+        _before(d2, d1, d0, bnd, r0, s, ilo, m)
+        xo = r0 + ilo
+        yo = m - 1 - s + ilo
+        _diag_c3(d2[ilo:], d1[ilo + 1:], d1[ilo:], xa[xo:], xb[xo:], xc[xo:], ya[yo:], yb[yo:], yc[yo:],
+                 d0[ilo + 1:], wdiag, cnt)
+        if r0 == 0 and ilo == 0 and (open_begin or s == 0):
+            j = m - 1 - s
+            d0[1] = abs(xa[0] - ya[j]) + abs(xb[0] - yb[j]) + abs(xc[0] - yc[j])
+        _after(d0, out_row, s, ihi, h)
+        tmp = d2
+        d2 = d1
+        d1 = d0
+        d0 = tmp
+    return s0
+
+
+@njit(cache=True, nogil=True)
+def strip_c3_dirs(xt: np.ndarray, yrt: np.ndarray, r0: int, r1: int, mcols: int, window: int,
+                  bnd: np.ndarray, out_row: np.ndarray, metric: int, wdiag: float, open_begin: bool,
+                  dirs: np.ndarray) -> int:
+    h = r1 - r0
+    m = yrt.shape[1]
+    d2 = np.full(h + 2, np.inf)
+    d1 = np.full(h + 2, np.inf)
+    d0 = np.full(h + 2, np.inf)
+    xa, xb, xc = xt[0], xt[1], xt[2]
+    ya, yb, yc = yrt[0], yrt[1], yrt[2]
+    s0, s1 = _strip_range(r0, r1, mcols, window)
+    for s in range(s0, s1 + 1):
+        ilo, ihi = _diag_range(s, r0, h, mcols, window)
+        cnt = ihi - ilo + 1
+        _before(d2, d1, d0, bnd, r0, s, ilo, m)
+        xo = r0 + ilo
+        yo = m - 1 - s + ilo
+        _diag_c3_dirs(d2[ilo:], d1[ilo + 1:], d1[ilo:], xa[xo:], xb[xo:], xc[xo:], ya[yo:], yb[yo:],
+                      yc[yo:], d0[ilo + 1:], dirs[(s - s0) * h + ilo:], wdiag, cnt)
+        if r0 == 0 and ilo == 0 and (open_begin or s == 0):
+            j = m - 1 - s
+            d0[1] = abs(xa[0] - ya[j]) + abs(xb[0] - yb[j]) + abs(xc[0] - yc[j])
+            dirs[(s - s0) * h] = np.uint8(STEP_START)
+        _after(d0, out_row, s, ihi, h)
+        tmp = d2
+        d2 = d1
+        d1 = d0
+        d0 = tmp
+    return s0
+
+
 @njit(cache=True, nogil=True)
 def backtrack_strip(
     r0: int,

@@ -200,9 +200,16 @@ def dtw(
         kern.forward(xs, ys, lo, hi, code, wdiag, ob, n, np.empty(0), np.zeros(1, dtype=np.int64),
                      np.empty(int(widths[-1])), cm, True)
     last_row = np.full(m, np.inf)
-    uni = xs.shape[1] == 1 and code == kern.METRIC_MANHATTAN
-    strip = kern.strip_uni if uni else kern.strip_gen
-    strip_dirs = kern.strip_uni_dirs if uni else kern.strip_gen_dirs
+    c = xs.shape[1]
+    if code == kern.METRIC_MANHATTAN and c == 1:
+        strip, strip_dirs = kern.strip_uni, kern.strip_uni_dirs
+    elif code == kern.METRIC_MANHATTAN and c in (2, 3):
+        strip, strip_dirs = kern.strip_c3, kern.strip_c3_dirs
+        if c == 2:
+            xt = np.vstack((xt, np.zeros((1, n))))
+            yrt = np.vstack((yrt, np.zeros((1, m))))
+    else:
+        strip, strip_dirs = kern.strip_gen, kern.strip_gen_dirs
 
     def sweep(height: int, save: list[NDArray[np.float64]] | None) -> None:
         # Strips are chained from Python (a few µs each): compiled into one function, LLVM inlines the
