@@ -2,7 +2,8 @@
 
 Exact L1 (Manhattan) cost, symmetric1, float64 random walks, single core.  Every measurement runs in a
 forked child so that its peak memory (``peak_mb``: max RSS above the RSS at fork) is its own; the time
-is the minimum of ``--reps`` repetitions (the machine is shared: compare minima, see the load column).
+is the minimum of ``--reps`` repetitions, wall clock and CPU time of the child (the machine is shared:
+compare minima and CPU times, see the load column; ratios are CPU-time ratios).
 
 Peers are skipped where they would need more memory than ``--max-gb`` (dtw-python allocates 24 B per
 cell even for distances, tslearn 17 B, dtaidistance's L1 path 8 B).  fastdtw is approximate: its rows
@@ -137,14 +138,17 @@ def _child(conn: Any, impl: str, task: str, n: int, window: int | None, channels
         f = _impls(task, n, window, channels, radii)[impl]
         base = _rss_mb()
         best = float("inf")
+        best_cpu = float("inf")
         result: tuple[float, Any] = (float("nan"), None)
         for _ in range(reps):
             t = time.perf_counter()
+            c = time.process_time()
             result = f()
+            best_cpu = min(best_cpu, time.process_time() - c)
             best = min(best, time.perf_counter() - t)
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0 - base
         p = result[1]
-        conn.send({"seconds": best, "peak_mb": max(peak, 0.0), "distance": result[0],
+        conn.send({"seconds": best, "cpu_seconds": best_cpu, "peak_mb": max(peak, 0.0), "distance": result[0],
                    "path_len": None if p is None else len(p),
                    "path": None if p is None or len(p) > 300_000 else np.asarray(p)})
     except Exception as exc:  # report, do not kill the run
@@ -218,13 +222,15 @@ def main(argv: list[str] | None = None) -> int:
                 i = np.arange(n)
                 cells = n * n if window is None else int(
                     (np.minimum(n - 1, i + window) - np.maximum(0, i - window) + 1).sum())
-                row.update({"seconds": res["seconds"], "peak_mb": res["peak_mb"],
-                            "ns_per_cell": res["seconds"] / cells * 1e9, "distance": res["distance"],
+                row.update({"seconds": res["seconds"], "cpu_seconds": res["cpu_seconds"],
+                            "peak_mb": res["peak_mb"], "ns_per_cell": res["seconds"] / cells * 1e9,
+                            "cpu_ns_per_cell": res["cpu_seconds"] / cells * 1e9, "distance": res["distance"],
                             "path_len": res["path_len"]})
                 if impl == "xcski":
                     ours = res
                 elif ours is not None:
                     row["speed_ratio_vs_xcski"] = res["seconds"] / ours["seconds"]
+                    row["cpu_ratio_vs_xcski"] = res["cpu_seconds"] / ours["cpu_seconds"]
                     row["rel_distance_error"] = abs(res["distance"] - ours["distance"]) / max(
                         ours["distance"], 1e-300)
                     if ours.get("path") is not None and res.get("path") is not None:
@@ -242,7 +248,7 @@ def _print_row(r: Row) -> None:
     if r.get("seconds") is None:
         print(f"{r['impl']:>14} {r['task']:>22} {r['n']:>7}  error: {r.get('error')}", flush=True)
         return
-    ratio = r.get("speed_ratio_vs_xcski")
+    ratio = r.get("cpu_ratio_vs_xcski")
     err = r.get("rel_distance_error")
     if ratio is None:
         extra = ""
@@ -252,8 +258,9 @@ def _print_row(r: Row) -> None:
         extra += f"  dist err {err:.1e}"
     if r.get("same_path") is not None:
         extra += f"  same path: {r['same_path']}"
-    print(f"{r['impl']:>14} {r['task']:>22} {r['n']:>7} {r['seconds']:10.4f} s "
-          f"{r['ns_per_cell']:7.2f} ns/cell {r['peak_mb']:9.1f} MB  load {r['load']:.1f}{extra}", flush=True)
+    print(f"{r['impl']:>14} {r['task']:>22} {r['n']:>7} {r['seconds']:9.4f} s wall "
+          f"{r['cpu_seconds']:9.4f} s cpu {r['cpu_ns_per_cell']:7.2f} ns/cell {r['peak_mb']:8.1f} MB  "
+          f"load {r['load']:.1f}{extra}", flush=True)
 
 
 if __name__ == "__main__":
