@@ -231,3 +231,19 @@ def test_malformed_requests_never_500(client, admin_headers) -> None:
         r = client.request(method, url, headers=headers, **kwargs)
         assert 400 <= r.status_code < 500, (method, url, r.status_code, r.text)
         assert set(r.json()) >= {"detail", "code"}, r.text
+
+
+def test_every_real_file_is_either_stored_or_refused_with_a_reason(client, admin_headers) -> None:
+    """Formats we do not import (hdf5, OpenSim .sto/.mot, other CSV layouts) get a 422 naming the file."""
+    sid = _session(client, admin_headers)
+    seen = 0
+    for path in sorted(EXTERNAL.glob("*/*")):
+        if path.name == "SOURCE.md":
+            continue
+        r = client.post(f"/api/v1/sessions/{sid}/trials", files={"file": (path.name, path.read_bytes())},
+                        headers=admin_headers)
+        assert r.status_code in (200, 201, 422), (path, r.status_code, r.text)
+        if r.status_code == 422:
+            assert path.name in r.json()["detail"], r.text
+        seen += 1
+    assert seen >= 19
