@@ -130,3 +130,26 @@ def test_bad_input_is_named() -> None:
         estimate_orientation(bad, acc, 100.0)
     with pytest.raises(ValueError, match="grip_offset"):
         estimate_orientation(acc + [0, 0, 9.8], acc, 100.0, grip_offset=[0, 0])
+
+
+def test_compiled_filtfilt_matches_scipy() -> None:
+    from scipy.signal import butter, sosfiltfilt
+    from xcski.engines.poles.filtering import filtfilt_sos, lowpass_slow
+
+    rng = np.random.default_rng(0)
+    x = np.cumsum(rng.standard_normal((5000, 3)), axis=0)
+    for order, wn in ((1, 0.02), (2, 0.05), (4, 0.3)):
+        sos = butter(order, wn, output="sos")
+        for padtype, padlen in (("odd", None), ("even", 400)):
+            ref = sosfiltfilt(sos, x, axis=0, padtype=padtype, padlen=padlen)
+            np.testing.assert_allclose(filtfilt_sos(sos, x, padlen=padlen, padtype=padtype), ref, atol=1e-9)
+    # the decimated slow low-pass agrees with full-rate filtering away from the edges
+    rate = 1000.0
+    t = np.arange(0, 60, 1 / rate)
+    y = np.column_stack(
+        [np.sin(2 * np.pi * 0.01 * t), np.cos(2 * np.pi * 0.03 * t)]
+    ) + 0.1 * rng.standard_normal((t.size, 2))
+    full = sosfiltfilt(butter(2, 0.05 / (rate / 2), output="sos"), y, axis=0, padtype="even", padlen=9000)
+    fast = lowpass_slow(y, rate, 0.05, padtime=9.0)
+    mid = slice(10_000, 50_000)
+    np.testing.assert_allclose(fast[mid], full[mid], atol=2e-3)

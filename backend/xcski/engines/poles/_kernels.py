@@ -178,3 +178,163 @@ def debounce_runs(state: NDArray[np.int8], stable: int) -> NDArray[np.int64]:
             out[m] = run_start
             m += 1
     return out[:m]
+
+
+@nb.njit(cache=True)
+def sosfilt_columns(sos: FloatArray, x: FloatArray, zi: FloatArray) -> FloatArray:
+    """Cascade of biquads (scipy ``sos`` layout, transposed direct form II) along axis 0 of x (n×c).
+
+    ``zi`` (sections × 2 × c) is the initial state. Same recursion as ``scipy.signal.sosfilt``; compiled and
+    column-wise so that 3-axis IMU signals are filtered in one pass over memory.
+    """
+    n, c = x.shape
+    ns = sos.shape[0]
+    y = np.empty((n, c))
+    z = zi.copy()
+    for j in range(c):
+        for k in range(n):
+            v = x[k, j]
+            for s in range(ns):
+                b0, b1, b2, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5]
+                out = b0 * v + z[s, 0, j]
+                z[s, 0, j] = b1 * v - a1 * out + z[s, 1, j]
+                z[s, 1, j] = b2 * v - a2 * out
+                v = out
+            y[k, j] = v
+    return y
+
+
+@nb.njit(cache=True)
+def rotate_vectors(q: FloatArray, v: FloatArray, inverse: bool) -> FloatArray:
+    """R(q)·v (or R(q)ᵀ·v) per row for unit quaternions (w, x, y, z), without forming the n×3×3 DCMs."""
+    n = q.shape[0]
+    out = np.empty((n, 3))
+    for k in range(n):
+        w, x, y, z = q[k, 0], q[k, 1], q[k, 2], q[k, 3]
+        r00 = 1 - 2 * (y * y + z * z)
+        r01 = 2 * (x * y - w * z)
+        r02 = 2 * (x * z + w * y)
+        r10 = 2 * (x * y + w * z)
+        r11 = 1 - 2 * (x * x + z * z)
+        r12 = 2 * (y * z - w * x)
+        r20 = 2 * (x * z - w * y)
+        r21 = 2 * (y * z + w * x)
+        r22 = 1 - 2 * (x * x + y * y)
+        a, b, c = v[k, 0], v[k, 1], v[k, 2]
+        if inverse:
+            out[k, 0] = r00 * a + r10 * b + r20 * c
+            out[k, 1] = r01 * a + r11 * b + r21 * c
+            out[k, 2] = r02 * a + r12 * b + r22 * c
+        else:
+            out[k, 0] = r00 * a + r01 * b + r02 * c
+            out[k, 1] = r10 * a + r11 * b + r12 * c
+            out[k, 2] = r20 * a + r21 * b + r22 * c
+    return out
+
+
+@nb.njit(cache=True)
+def pendulum_kernel(w: FloatArray, rate: float, r: FloatArray) -> FloatArray:
+    """ω̇ × r + ω × (ω × r) (eq. 5.3, a_O = 0) with ω̇ by central differences (one-sided at the ends)."""
+    n = w.shape[0]
+    out = np.empty((n, 3))
+    rx, ry, rz = r[0], r[1], r[2]
+    for k in range(n):
+        if n == 1:
+            ax = ay = az = 0.0
+        elif k == 0:
+            ax, ay, az = (w[1, 0] - w[0, 0]) * rate, (w[1, 1] - w[0, 1]) * rate, (w[1, 2] - w[0, 2]) * rate
+        elif k == n - 1:
+            ax = (w[k, 0] - w[k - 1, 0]) * rate
+            ay = (w[k, 1] - w[k - 1, 1]) * rate
+            az = (w[k, 2] - w[k - 1, 2]) * rate
+        else:
+            ax = 0.5 * (w[k + 1, 0] - w[k - 1, 0]) * rate
+            ay = 0.5 * (w[k + 1, 1] - w[k - 1, 1]) * rate
+            az = 0.5 * (w[k + 1, 2] - w[k - 1, 2]) * rate
+        wx, wy, wz = w[k, 0], w[k, 1], w[k, 2]
+        # ω × r
+        cx = wy * rz - wz * ry
+        cy = wz * rx - wx * rz
+        cz = wx * ry - wy * rx
+        out[k, 0] = (ay * rz - az * ry) + (wy * cz - wz * cy)
+        out[k, 1] = (az * rx - ax * rz) + (wz * cx - wx * cz)
+        out[k, 2] = (ax * ry - ay * rx) + (wx * cy - wy * cx)
+    return out
+
+
+@nb.njit(cache=True)
+def roll_pitch_dcm(roll: FloatArray, pitch: FloatArray) -> FloatArray:
+    """R = Ry(pitch)·Rx(roll) per sample (sensor → lab, heading 0)."""
+    n = roll.shape[0]
+    R = np.empty((n, 3, 3))
+    for k in range(n):
+        cr, sr, cp, sp = np.cos(roll[k]), np.sin(roll[k]), np.cos(pitch[k]), np.sin(pitch[k])
+        R[k, 0, 0] = cp
+        R[k, 0, 1] = sp * sr
+        R[k, 0, 2] = sp * cr
+        R[k, 1, 0] = 0.0
+        R[k, 1, 1] = cr
+        R[k, 1, 2] = -sr
+        R[k, 2, 0] = -sp
+        R[k, 2, 1] = cp * sr
+        R[k, 2, 2] = cp * cr
+    return R
+
+
+@nb.njit(cache=True)
+def impact_onset(mag: FloatArray, k: int, lo: int, hi: int) -> float:
+    """Sub-sample half-height crossing before peak k; baseline = median of mag[lo:hi] (contacts._onset)."""
+    base = np.median(mag[lo:hi]) if hi > lo else mag[lo]
+    half = base + 0.5 * (mag[k] - base)
+    j = k
+    while j > lo and mag[j - 1] > half:
+        j -= 1
+    if j == 0 or mag[j] == mag[j - 1]:
+        return float(j)
+    return (j - 1) + (half - mag[j - 1]) / (mag[j] - mag[j - 1])
+
+
+@nb.njit(cache=True)
+def block_mean(x: FloatArray, b: int) -> FloatArray:
+    """Means of consecutive blocks of ``b`` rows (the tail shorter than b is dropped)."""
+    n, c = x.shape
+    m = n // b
+    out = np.zeros((m, c))
+    for i in range(m):
+        for k in range(i * b, (i + 1) * b):
+            for j in range(c):
+                out[i, j] += x[k, j]
+        for j in range(c):
+            out[i, j] /= b
+    return out
+
+
+@nb.njit(cache=True)
+def upsample_linear(y: FloatArray, b: int, n: int) -> FloatArray:
+    """Linear interpolation from block centres ((i + ½)·b − ½) back to n samples; ends held."""
+    m, c = y.shape
+    out = np.empty((n, c))
+    half = 0.5 * (b - 1)
+    for k in range(n):
+        pos = (k - half) / b
+        if pos <= 0.0:
+            for j in range(c):
+                out[k, j] = y[0, j]
+        elif pos >= m - 1:
+            for j in range(c):
+                out[k, j] = y[m - 1, j]
+        else:
+            i = int(pos)
+            f = pos - i
+            for j in range(c):
+                out[k, j] = (1.0 - f) * y[i, j] + f * y[i + 1, j]
+    return out
+
+
+@nb.njit(cache=True)
+def row_norm(x: FloatArray) -> FloatArray:
+    n = x.shape[0]
+    out = np.empty(n)
+    for k in range(n):
+        out[k] = np.sqrt(x[k, 0] * x[k, 0] + x[k, 1] * x[k, 1] + x[k, 2] * x[k, 2])
+    return out

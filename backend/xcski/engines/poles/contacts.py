@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 from scipy.signal import find_peaks
 
+from ._kernels import impact_onset, row_norm
 from .filtering import G, as_vectors, check_rate, lowpass
 from .orientation import Orientation, estimate_orientation
 from .pendulum import as_offset, pendulum_acceleration
@@ -84,21 +85,14 @@ def _onset(mag: FloatArray, k: int, rate: float, lookback: float = 0.06) -> floa
     """
     lo = max(0, k - int(round(lookback * rate)))
     hi = max(lo + 1, k - int(round(0.01 * rate)))
-    base = float(np.median(mag[lo:hi])) if hi > lo else float(mag[lo])
-    half = base + 0.5 * (mag[k] - base)
-    j = k
-    while j > lo and mag[j - 1] > half:
-        j -= 1
-    if j == 0 or mag[j] == mag[j - 1]:
-        return float(j)
-    return (j - 1) + (half - mag[j - 1]) / (mag[j] - mag[j - 1])
+    return float(impact_onset(mag, int(k), int(lo), int(min(hi, k))))
 
 
 def plant_candidates(
     acc: FloatArray, rate: float, prominence: float, min_separation: float, wlen: float = 0.15
 ) -> IntArray:
     """Indices of sharp ‖f‖ peaks (raw signal) with local ``prominence`` (m/s²) within ``wlen`` s."""
-    mag = np.linalg.norm(acc, axis=1)
+    mag = row_norm(np.ascontiguousarray(acc))
     pk, _ = find_peaks(
         mag,
         prominence=prominence,
@@ -106,6 +100,36 @@ def plant_candidates(
         wlen=max(3, int(round(wlen * rate)) | 1),
     )
     return pk.astype(np.int64)
+
+
+@dataclass(frozen=True)
+class ContactInputs:
+    """Signals every contact method shares (compute once with :func:`contact_inputs`, reuse per method)."""
+
+    r: FloatArray
+    omega: FloatArray  # low-passed, debiased gyro (rad/s)
+    predicted: FloatArray  # eq. 5.3 with a_O = 0
+    measured: FloatArray  # f − g·up
+    residual: FloatArray  # ‖measured − predicted‖
+    magnitude: FloatArray  # ‖f‖ (raw)
+
+
+def contact_inputs(
+    acc: FloatArray,
+    gyro: FloatArray,
+    rate: float,
+    r: FloatArray,
+    orientation: Orientation,
+    pendulum_cutoff: float = 25.0,
+) -> ContactInputs:
+    """Pendulum prediction and residual on the grip samples (thesis hypothesis 2, eq. 5.3)."""
+    w = gyro - orientation.gyro_bias
+    # ω̇ needs a low-passed ω; 25 Hz (2nd order, zero-phase) keeps ω̇ × r noise ≲ 0.3 m/s² at the thesis
+    # noise floor while not smearing the fast change of ω̇ at lift backwards in time (10 Hz does, by ~10 ms)
+    a_pred, w_lp = pendulum_acceleration(w, rate, r, cutoff=min(pendulum_cutoff, 0.45 * rate))
+    a_meas = acc - G * orientation.up  # eq. 5.3 left side: specific force minus gravity, sensor axes
+    resid = row_norm(np.ascontiguousarray(a_meas - a_pred))
+    return ContactInputs(r, w_lp, a_pred, a_meas, resid, row_norm(np.ascontiguousarray(acc)))
 
 
 def _first_sustained(mask: BoolArray, start: int, stop: int, hold: int) -> int:
@@ -168,6 +192,7 @@ def detect_contacts(
     span_factor: float = 4.0,
     pendulum_cutoff: float = 25.0,
     max_rise: float = 0.015,
+    prepared: ContactInputs | None = None,
 ) -> Contacts:
     """Pole plant and lift times (s, sample 0 at t = 0) from the grip IMU.
 
@@ -189,13 +214,12 @@ def detect_contacts(
         orientation = estimate_orientation(acc, gyro, rate, method="pole", grip_offset=r)
     elif orientation.roll.size != n:
         raise ValueError(f"orientation has {orientation.roll.size} samples, the grip IMU {n}")
-    w = gyro - orientation.gyro_bias
-    # ω̇ needs a low-passed ω; 25 Hz (2nd order, zero-phase) keeps ω̇ × r noise ≲ 0.3 m/s² at the thesis
-    # noise floor while not smearing the fast change of ω̇ at lift backwards in time (10 Hz does, by ~10 ms)
-    a_pred, w_lp = pendulum_acceleration(w, rate, r, cutoff=min(pendulum_cutoff, 0.45 * rate))
-    a_meas = acc - G * orientation.up  # eq. 5.3 left side: specific force minus gravity, sensor axes
-    resid = np.linalg.norm(a_meas - a_pred, axis=1)
-    mag = np.linalg.norm(acc, axis=1)
+    if prepared is None:
+        prepared = contact_inputs(acc, gyro, rate, r, orientation, pendulum_cutoff)
+    elif prepared.residual.size != n:
+        raise ValueError(f"prepared inputs have {prepared.residual.size} samples, the grip IMU {n}")
+    a_pred, w_lp, a_meas = prepared.predicted, prepared.omega, prepared.measured
+    resid, mag = prepared.residual, prepared.magnitude
 
     peaks = plant_candidates(acc, rate, prominence, min_separation=0.05)
     nb, nv = int(round(blank * rate)), max(2, int(round(min_contact * rate)))
@@ -203,15 +227,11 @@ def detect_contacts(
     # pendulum (median residual small over the minimum contact time); the pole hitting the body or a jerk
     # of the hand fails one of the two (thesis §5.5: the hypotheses discard extra peaks)
     onsets = np.array([_onset(mag, int(k), rate) for k in peaks], dtype=float)
-    valid = np.array(
-        [
-            k + nb + nv <= n
-            and (k - o) <= max_rise * rate
-            and float(np.median(resid[k + nb : k + nb + nv])) < lift_threshold
-            for k, o in zip(peaks, onsets, strict=True)
-        ],
-        dtype=bool,
-    )
+    # median(resid[window]) < threshold  ⇔  more than half the window is below it (O(1) per peak)
+    below = np.concatenate(([0], np.cumsum(resid < lift_threshold)))
+    starts = np.minimum(peaks + nb, n)
+    frac_below = (below[np.minimum(starts + nv, n)] - below[starts]) / nv
+    valid = (peaks + nb + nv <= n) & ((peaks - onsets) <= max_rise * rate) & (frac_below > 0.5)
     plants_idx, rejected_idx = _select_plants(peaks, valid, mag, int(round(min_cycle * rate)))
     nh = max(1, int(round(hold * rate)))
     plant_t = np.empty(plants_idx.size)

@@ -173,11 +173,12 @@ def cycle_table(
         cols["contact_time"][i] = tl - t0
         cols["swing_time"][i] = t1 - tl
         cols["roll_lift"][i], cols["pitch_lift"][i] = at(r, tl), at(p, tl)
-        m_c = (t >= t0) & (t <= tl)
-        if m_c.sum() >= 1:
+        # samples within the contact (t is sorted: a slice, not a mask over the whole session)
+        m_c = slice(int(np.searchsorted(t, t0, "left")), int(np.searchsorted(t, tl, "right")))
+        if m_c.stop - m_c.start >= 1:
             cols["roll_contact_mean"][i] = float(r[m_c].mean())
             cols["pitch_contact_mean"][i] = float(p[m_c].mean())
-            if fp is not None and m_c.sum() >= 2:
+            if fp is not None and m_c.stop - m_c.start >= 2:
                 cols["propulsive_impulse"][i] = float(np.trapezoid(fp[m_c], t[m_c]))
                 cols["propulsive_force_peak"][i] = float(fp[m_c].max())
     return CycleTable(

@@ -12,7 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import uniform_filter1d
-from scipy.signal import butter, sosfilt, sosfilt_zi, sosfiltfilt
+from scipy.signal import butter, sosfilt, sosfilt_zi
+
+from ._kernels import block_mean, sosfilt_columns, upsample_linear
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -43,6 +45,64 @@ def check_rate(rate: float) -> float:
     return r
 
 
+def filtfilt_sos(
+    sos: FloatArray, x: ArrayLike, padlen: int | None = None, padtype: str = "odd"
+) -> FloatArray:
+    """Forward–backward sos filtering along axis 0 with scipy's ``sosfiltfilt`` conventions (edge padding,
+    steady-state initial conditions), run by the compiled column kernel — several times faster than scipy
+    on n×3 IMU arrays. Checked against ``scipy.signal.sosfiltfilt`` in the tests."""
+    a = np.asarray(x, dtype=float)
+    one_d = a.ndim == 1
+    a2 = a[:, None] if one_d else a
+    n = a2.shape[0]
+    if padlen is None:  # scipy's default: 3 × the number of taps, first-order sections counted as such
+        ntaps = 2 * sos.shape[0] + 1 - min(int((sos[:, 2] == 0).sum()), int((sos[:, 5] == 0).sum()))
+        padlen = 3 * ntaps
+    padlen = int(min(max(padlen, 0), n - 1))
+    if padlen > 0:
+        left, right = a2[padlen:0:-1], a2[-2 : -(padlen + 2) : -1]
+        if padtype == "odd":
+            left, right = 2 * a2[0] - left, 2 * a2[-1] - right
+        elif padtype != "even":
+            raise ValueError(f"filtfilt_sos: padtype must be 'odd' or 'even', got {padtype!r}")
+        ext = np.concatenate([left, a2, right])
+    else:
+        ext = a2
+    zi = sosfilt_zi(sos)
+    y = sosfilt_columns(sos, np.ascontiguousarray(ext), zi[:, :, None] * ext[0][None, None, :])
+    yr = np.ascontiguousarray(y[::-1])
+    y = sosfilt_columns(sos, yr, zi[:, :, None] * yr[0][None, None, :])[::-1]
+    if padlen > 0:
+        y = y[padlen : padlen + n]
+    y = np.ascontiguousarray(y)
+    return y[:, 0] if one_d else y
+
+
+def lowpass_slow(
+    x: ArrayLike, rate: float, cutoff: float, order: int = 2, padtime: float = 0.0
+) -> FloatArray:
+    """Zero-phase low-pass for cut-offs far below the sample rate: block means down to ≥ 40·cutoff
+    (and ≥ 25 Hz), filter there, interpolate back. The block mean is a boxcar with negligible loss at the
+    cut-off (sinc(b·f/rate) ≈ 1), so this matches full-rate filtering while touching each sample once."""
+    rate = check_rate(rate)
+    a = np.asarray(x, dtype=float)
+    one_d = a.ndim == 1
+    a2 = a[:, None] if one_d else a
+    n = a2.shape[0]
+    b = int(max(1, np.floor(rate / max(40.0 * cutoff, 25.0))))
+    m = n // b
+    if b == 1 or m < 8:
+        sos = butter(order, min(cutoff, 0.45 * rate) / (rate / 2), output="sos")
+        y = filtfilt_sos(sos, a2, padlen=int(padtime * rate), padtype="even")
+    else:
+        head = block_mean(np.ascontiguousarray(a2), b)
+        r2 = rate / b
+        sos = butter(order, min(cutoff, 0.45 * r2) / (r2 / 2), output="sos")
+        yd = filtfilt_sos(sos, head, padlen=int(padtime * r2), padtype="even")
+        y = upsample_linear(np.ascontiguousarray(yd), b, n)
+    return y[:, 0] if one_d else y
+
+
 def lowpass(
     x: ArrayLike, rate: float, cutoff: float = 10.0, order: int = 1, zero_phase: bool = True
 ) -> FloatArray:
@@ -62,7 +122,7 @@ def lowpass(
     sos = butter(order, cutoff / (rate / 2), output="sos")
     if zero_phase:
         padlen = min(a.shape[0] - 1, 3 * (2 * sos.shape[0] + 1) * 10)
-        return np.asarray(sosfiltfilt(sos, a, axis=0, padlen=padlen))
+        return filtfilt_sos(sos, a, padlen=padlen)
     # causal: start from the first sample's steady state so the output does not ramp up from zero
     zi0 = sosfilt_zi(sos)
     zi = zi0[:, :, None] * a[0][None, None, :] if a.ndim == 2 else zi0 * a[0]
@@ -89,21 +149,38 @@ def detect_rest(
     rate = check_rate(rate)
     a = as_vectors("acc", acc)
     g = as_vectors("gyro", gyro, a.shape[0])
-    cut = min(10.0, 0.45 * rate)
-    al = lowpass(a, rate, cut, order=2)
-    gl = lowpass(g, rate, cut, order=2)
-    n = max(3, int(round(window * rate)))
+    # statistics on block means at ≥ 50 Hz: the 10-Hz band is all the test looks at, and a 1-kHz
+    # recording then costs a twentieth
+    n_full = a.shape[0]
+    blk = int(max(1, np.floor(rate / 50.0)))
+    m = n_full // blk
+    if blk > 1 and m >= 8:
+        a = block_mean(a, blk)
+        g = block_mean(g, blk)
+        rate_d = rate / blk
+    else:
+        blk, rate_d = 1, rate
+    cut = min(10.0, 0.45 * rate_d)
+    al = lowpass(a, rate_d, cut, order=2)
+    gl = lowpass(g, rate_d, cut, order=2)
+    n = max(3, int(round(window * rate_d)))
     gm = uniform_filter1d(gl, n, axis=0, mode="nearest")
     am = uniform_filter1d(al, n, axis=0, mode="nearest")
     # running variances; clip the round-off negatives of the running mean before the square root
     gv = np.maximum(uniform_filter1d(np.sum((gl - gm) ** 2, axis=1), n, mode="nearest"), 0.0)
     av = np.maximum(uniform_filter1d(np.sum((al - am) ** 2, axis=1), n, mode="nearest"), 0.0)
-    return (
+    rest = (
         (np.sqrt(gv) < gyro_std)
         & (np.linalg.norm(gm, axis=1) < gyro_abs)
         & (np.sqrt(av) < acc_std)
         & (np.abs(np.linalg.norm(am, axis=1) - G) < acc_dev)
     )
+    if blk == 1:
+        return rest
+    out = np.zeros(n_full, dtype=bool)
+    out[: m * blk] = np.repeat(rest, blk)
+    out[m * blk :] = rest[-1]
+    return out
 
 
 def runs(mask: BoolArray, min_length: int = 1) -> tuple[NDArray[np.int64], NDArray[np.int64]]:

@@ -33,10 +33,9 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.signal import butter, sosfiltfilt
 
-from ._kernels import integrate_gyro_trapezoid, mcginnis_filter
-from .filtering import G, as_vectors, check_rate, detect_rest, lowpass, runs
+from ._kernels import integrate_gyro_trapezoid, mcginnis_filter, roll_pitch_dcm, rotate_vectors, row_norm
+from .filtering import G, as_vectors, check_rate, detect_rest, lowpass, lowpass_slow, runs
 from .pendulum import as_offset, pendulum_acceleration
 
 FloatArray = NDArray[np.float64]
@@ -92,19 +91,8 @@ def roll_pitch_from_up(up: FloatArray) -> tuple[FloatArray, FloatArray]:
 
 
 def dcm_from_roll_pitch(roll: FloatArray, pitch: FloatArray) -> FloatArray:
-    """R = Ry(pitch)·Rx(roll): sensor → lab with zero heading."""
-    cr, sr, cp, sp = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
-    R = np.empty((roll.size, 3, 3))
-    R[:, 0, 0] = cp
-    R[:, 0, 1] = sp * sr
-    R[:, 0, 2] = sp * cr
-    R[:, 1, 0] = 0.0
-    R[:, 1, 1] = cr
-    R[:, 1, 2] = -sr
-    R[:, 2, 0] = -sp
-    R[:, 2, 1] = cp * sr
-    R[:, 2, 2] = cp * cr
-    return R
+    """R = Ry(pitch)·Rx(roll): sensor → lab with zero heading (compiled; n×3×3)."""
+    return roll_pitch_dcm(np.ascontiguousarray(roll, dtype=float), np.ascontiguousarray(pitch, dtype=float))
 
 
 def quat_to_dcm(q: FloatArray) -> FloatArray:
@@ -185,7 +173,7 @@ def _pole(
         if contact is None:
             # orientation-free contact test (|‖f − a_pred‖ − g| small) on the low-passed force
             f_lp = lowpass(acc, rate, min(10.0, 0.45 * rate), order=2)
-            ok = np.abs(np.linalg.norm(f_lp - a_pred, axis=1) - G) < contact_threshold
+            ok = np.abs(row_norm(f_lp - a_pred) - G) < contact_threshold
             comp = _mask_runs(ok, max(1, int(round(min_contact * rate))))
         else:
             comp = np.asarray(contact, dtype=bool)
@@ -196,24 +184,20 @@ def _pole(
     q = integrate_gyro_trapezoid(np.ascontiguousarray(w), 1.0 / rate)
     if progress:
         progress(0.6, "orientation: strapdown")
-    R = quat_to_dcm(q)
     fc = 1.0 / (2.0 * np.pi * tau_acc)
-    sos = butter(2, min(fc, 0.45 * rate) / (rate / 2.0), output="sos")
-
-    # mirror padding over ~3 time constants: the default short odd extension would initialise this slow
-    # filter from a single noisy edge sample (degrees of error in the first seconds)
-    padlen = int(min(n - 1, 3.0 * tau_acc * rate))
+    # mirror padding over ~3 time constants: a short odd extension would initialise this slow filter from
+    # a single noisy edge sample (degrees of error in the first seconds)
+    padtime = 3.0 * tau_acc
 
     def vertical(f_s: FloatArray, wgt: FloatArray | None) -> FloatArray:
-        f_i = np.einsum("nij,nj->ni", R, f_s)
+        f_i = rotate_vectors(q, np.ascontiguousarray(f_s), False)
         if wgt is None:
-            f_i_lp = sosfiltfilt(sos, f_i, axis=0, padtype="even", padlen=padlen)
+            f_i_lp = lowpass_slow(f_i, rate, fc, padtime=padtime)
         else:
-            num = sosfiltfilt(sos, f_i * wgt[:, None], axis=0, padtype="even", padlen=padlen)
-            den = sosfiltfilt(sos, wgt, padtype="even", padlen=padlen)
-            f_i_lp = num / np.maximum(den, 1e-9)[:, None]
-        u_i = f_i_lp / np.linalg.norm(f_i_lp, axis=1, keepdims=True)
-        return np.einsum("nji,nj->ni", R, u_i)
+            both = lowpass_slow(np.column_stack([f_i * wgt[:, None], wgt]), rate, fc, padtime=padtime)
+            f_i_lp = both[:, :3] / np.maximum(both[:, 3], 1e-9)[:, None]
+        u_i = f_i_lp / row_norm(np.ascontiguousarray(f_i_lp))[:, None]
+        return rotate_vectors(q, np.ascontiguousarray(u_i), True)
 
     if grip_offset is None:
         up = vertical(f, None)
@@ -226,7 +210,7 @@ def _pole(
         if contact is None and refine:
             # second pass: the orientation-aware residual ‖f − g·up − a_pred‖ (eq. 5.3) is a much sharper
             # contact test than the orientation-free one, which swing samples sometimes pass by chance
-            resid = np.linalg.norm(acc - G * up - a_pred, axis=1)
+            resid = row_norm(acc - G * up - a_pred)
             comp = _mask_runs(resid < contact_threshold, max(1, int(round(min_contact * rate))))
             f = acc - a_pred * comp[:, None]
             up = vertical(f, np.where(comp | rest, 1.0, swing_weight))

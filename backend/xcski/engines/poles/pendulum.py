@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._kernels import pendulum_kernel
 from .filtering import as_vectors, check_rate, lowpass
 
 FloatArray = NDArray[np.float64]
@@ -48,9 +49,8 @@ def pendulum_acceleration(
     r = as_offset(grip_offset)
     if cutoff is not None:
         w = lowpass(w, rate, min(cutoff, 0.45 * rate), order=order)
-    alpha = angular_acceleration(w, rate)
-    wxr = np.cross(w, r[None, :])
-    a_pred = np.cross(alpha, r[None, :]) + np.cross(w, wxr)
+    # compiled: central-difference ω̇ and both cross products in one pass (same as angular_acceleration)
+    a_pred = pendulum_kernel(np.ascontiguousarray(w), float(rate), r)
     return a_pred, w
 
 

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .button import ButtonEvents, debounce_button
-from .contacts import CONTACT_METHODS, Contacts, detect_contacts
+from .contacts import CONTACT_METHODS, Contacts, contact_inputs, detect_contacts
 from .cycles import CycleTable, cycle_table, propulsive_force
 from .filtering import as_vectors, check_rate
 from .orientation import Orientation, estimate_orientation
@@ -54,7 +54,9 @@ class PoleAnalysis:
         c = np.zeros(self.time.size, dtype=bool)
         for p, q in zip(self.plant_times[self.primary], self.lift_times[self.primary], strict=True):
             if np.isfinite(q):
-                c[(self.time >= p) & (self.time < q)] = True
+                c[int(np.searchsorted(self.time, p, "left")) : int(np.searchsorted(self.time, q, "left"))] = (
+                    True
+                )
         return c
 
     def cycle_rows(self) -> list[dict[str, Any]]:
@@ -272,6 +274,10 @@ def analyze(
     lifts: dict[str, FloatArray] = {}
     opts = dict(contact_options or {})
     idx = np.arange(n, dtype=float)
+    # the pendulum prediction and residual are shared by all methods: compute them once
+    prepared = contact_inputs(
+        acc, gyro, rate, np.asarray(r, dtype=float), orientation, float(opts.get("pendulum_cutoff", 25.0))
+    )
     for i, m in enumerate(methods):
         report(0.4 + 0.4 * i / len(methods), f"contacts: {m}")
         c = detect_contacts(
@@ -285,6 +291,7 @@ def analyze(
             tip_acc=tip_acc_r,
             tip_gyro=tip_gyro_r,
             tip_offset=tip_offset,
+            prepared=prepared,
             **opts,
         )
         contacts[m] = c

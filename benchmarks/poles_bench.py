@@ -1,0 +1,312 @@
+"""Pole orientation and pipeline speed/accuracy against peer libraries, measured in the same run (issue 6).
+
+Tasks
+- ``swing``: the thesis's inverted-pendulum swing (±15.12°, 30.24° travel, 0.5 °/s gyro bias, YEI noise
+  floor) at 100 and 1000 Hz, 60 s (and 1 h without ``--quick``): roll/pitch RMSE, median p2p travel.
+- ``broad``: the four BROAD trials (real IMU, optical truth): inclination RMSE over ``movement`` samples,
+  raw and with the optical reference shifted by the camera lag measured from gyro vs optical rate.
+- ``pipeline``: ``analyze`` on a synthetic poling session (grip + tip IMU at 1 kHz + button): samples/s.
+
+Peers: ``vqf`` (offline and real-time), ``imufusion`` (Python loop over its C core), ``ahrs``
+(Complementary, Madgwick, Mahony; pure Python) — peers get the gyro debiased with the still-period mean.
+Peak memory is the tracemalloc peak of the call (numpy buffers are traced).
+
+    python benchmarks/poles_bench.py [--quick] [--json OUT]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import tracemalloc
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+BROAD = REPO.parent / "shared" / "data" / "external" / "broad"
+
+from xcski.engines.poles import analyze, estimate_orientation  # noqa: E402
+from xcski.engines.poles.orientation import quat_to_dcm, roll_pitch_from_up  # noqa: E402
+from xcski.engines.poles.synthetic import pendulum_swing, pole_session  # noqa: E402
+
+Up = np.ndarray
+
+
+def _measure(fn: Callable[..., Any], *args: Any, warm: bool = True) -> tuple[Any, float, float, float]:
+    """(result, wall s, CPU s, tracemalloc peak MB). The shared 2-core machine is often overloaded, so the
+    per-core throughput is computed from the process CPU time; wall time is reported beside it."""
+    if warm:
+        fn(*args)  # numba compilation, caches
+    tracemalloc.start()
+    t0, c0 = time.perf_counter(), time.process_time()
+    out = fn(*args)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return out, wall, cpu, peak / 2**20
+
+
+# ---- implementations: each returns the lab vertical in sensor axes (n×3) -----------------------------
+
+
+def _debias(gyr: np.ndarray, still: slice) -> np.ndarray:
+    return gyr - gyr[still].mean(axis=0)
+
+
+def ours(method: str, grip_offset: np.ndarray | None = None) -> Callable[..., Up]:
+    def run(acc: np.ndarray, gyr: np.ndarray, rate: float, still: slice) -> Up:
+        return estimate_orientation(acc, gyr, rate, method=method, grip_offset=grip_offset).up
+
+    return run
+
+
+def vqf_realtime(acc: np.ndarray, gyr: np.ndarray, rate: float, still: slice) -> Up:
+    import vqf
+
+    out = vqf.VQF(1.0 / rate).updateBatch(
+        np.ascontiguousarray(_debias(gyr, still)), np.ascontiguousarray(acc)
+    )
+    return quat_to_dcm(out["quat6D"])[:, 2, :]
+
+
+def imufusion_default(acc: np.ndarray, gyr: np.ndarray, rate: float, still: slice) -> Up:
+    import imufusion
+
+    a = imufusion.Ahrs()
+    a.set_settings(
+        imufusion.AhrsSettings(
+            sample_rate=int(round(rate)),
+            convention=imufusion.CONVENTION_NWU,
+            gain=0.5,
+            gyroscope_range=2000,
+            acceleration_rejection=0,
+            magnetic_rejection=0,
+            rejection_timeout=0,
+        )
+    )
+    g = np.degrees(_debias(gyr, still))
+    f = acc / 9.80665
+    q = np.empty((acc.shape[0], 4))
+    for k in range(acc.shape[0]):
+        a.update_no_magnetometer(g[k], f[k])
+        q[k] = a.get_quaternion()
+    return quat_to_dcm(q)[:, 2, :]
+
+
+def ahrs_filter(name: str, **kw: Any) -> Callable[..., Up]:
+    def run(acc: np.ndarray, gyr: np.ndarray, rate: float, still: slice) -> Up:
+        import ahrs
+
+        cls = getattr(ahrs.filters, name)
+        g = _debias(gyr, still)
+        if name == "Complementary":
+            f = cls(gyr=g, acc=acc, frequency=rate, **kw)
+        else:
+            f = cls(gyr=g, acc=acc, frequency=rate, **kw)
+        return quat_to_dcm(np.asarray(f.Q))[:, 2, :]
+
+    return run
+
+
+def peers(include_slow: bool) -> dict[str, Callable[..., Up]]:
+    p: dict[str, Callable[..., Up]] = {
+        "vqf_offline": ours("vqf"),
+        "vqf_realtime": vqf_realtime,
+        "imufusion_default": imufusion_default,
+    }
+    if include_slow:
+        p["ahrs_complementary"] = ahrs_filter("Complementary")
+        p["ahrs_madgwick"] = ahrs_filter("Madgwick")
+        p["ahrs_mahony"] = ahrs_filter("Mahony")
+    return p
+
+
+# ---- tasks --------------------------------------------------------------------------------------------
+
+
+def _p2p(pitch: np.ndarray, t: np.ndarray, t0: float, t1: float) -> float:
+    vals = [np.ptp(pitch[(t >= k) & (t < k + 1)]) for k in range(int(np.ceil(t0)), int(np.floor(t1)))]
+    return float(np.degrees(np.median(vals)))
+
+
+def swing_rows(rate: float, duration: float, ahrs_limit: int) -> list[dict[str, Any]]:
+    s = pendulum_swing(rate=rate, duration=duration, seed=2)
+    still = slice(0, int(s.still[0] * rate) - 1)
+    n = s.time.size
+    impls: dict[str, Callable[..., Up]] = {
+        "ours_pole_pendulum": ours("pole", s.grip_offset),
+        "ours_pole": ours("pole"),
+        "ours_mcginnis": ours("mcginnis"),
+    }
+    impls.update(peers(include_slow=n <= ahrs_limit))
+    rows = []
+    for name, fn in impls.items():
+        up, sec, cpu, mb = _measure(fn, s.acc, s.gyro, rate, still, warm=not name.startswith("ahrs"))
+        roll, pitch = roll_pitch_from_up(up)
+        sw = (s.time > s.still[0]) & (s.time < s.still[0] + duration)
+        last = s.time > s.still[0] + duration - 60.0
+        rows.append(
+            {
+                "impl": name,
+                "task": f"swing_{int(rate)}Hz_{int(duration)}s",
+                "n": n,
+                "seconds": sec,
+                "cpu_seconds": cpu,
+                "peak_mb": mb,
+                "samples_per_s": n / cpu,
+                "roll_rmse_deg": float(np.degrees(np.sqrt(np.mean(roll[sw] ** 2)))),
+                "pitch_rmse_deg": float(np.degrees(np.sqrt(np.mean((pitch - s.pitch)[sw] ** 2)))),
+                "pitch_rmse_last_minute_deg": float(
+                    np.degrees(np.sqrt(np.mean((pitch - s.pitch)[last & sw] ** 2)))
+                ),
+                "p2p_deg": _p2p(pitch, s.time, s.still[0] + 3, s.still[0] + duration - 3),
+            }
+        )
+    return rows
+
+
+def _lag(gyr: np.ndarray, quat: np.ndarray, rate: float, mv: np.ndarray) -> float:
+    sys.path.insert(0, str(REPO / "tests" / "engines" / "poles"))
+    from test_poles_broad import reference_lag
+
+    return reference_lag(gyr, quat, rate, mv)
+
+
+def _incl(up: np.ndarray, quat: np.ndarray, mv: np.ndarray, lag: float) -> float:
+    from test_poles_broad import inclination_rmse_deg
+
+    return inclination_rmse_deg(up, quat, mv, lag)
+
+
+def broad_rows(trials: list[str], include_slow: bool) -> list[dict[str, Any]]:
+    import h5py
+
+    rows = []
+    for trial in trials:
+        with h5py.File(BROAD / trial, "r") as h:
+            acc, gyr, quat = h["imu_acc"][:], h["imu_gyr"][:], h["opt_quat"][:]
+            mv = h["movement"][:].astype(bool)
+            rate = float(h.attrs["sampling_rate"])
+        still = slice(0, int(np.argmax(mv)) - 1)
+        lag = _lag(gyr, quat, rate, mv)
+        impls = {"ours_pole": ours("pole"), "ours_mcginnis": ours("mcginnis")}
+        impls.update(peers(include_slow))
+        for name, fn in impls.items():
+            up, sec, cpu, mb = _measure(fn, acc, gyr, rate, still, warm=not name.startswith("ahrs"))
+            # rectangle-rule filters (all peers) lead by dt/2: score them at their own best alignment too
+            rect = name not in ("ours_pole", "ours_mcginnis")
+            rows.append(
+                {
+                    "impl": name,
+                    "task": f"broad_{trial[:2]}",
+                    "n": acc.shape[0],
+                    "seconds": sec,
+                    "cpu_seconds": cpu,
+                    "peak_mb": mb,
+                    "samples_per_s": acc.shape[0] / cpu,
+                    "camera_lag_samples": lag,
+                    "inclination_rmse_raw_deg": _incl(up, quat, mv, 0.0),
+                    "inclination_rmse_deg": _incl(up, quat, mv, lag - (0.5 if rect else 0.0)),
+                }
+            )
+    return rows
+
+
+def pipeline_rows(n_cycles: int) -> list[dict[str, Any]]:
+    s = pole_session(n_cycles=n_cycles, seed=5)
+    kw = dict(
+        pole_length=s.pole_length,
+        grip_time=s.grip.time,
+        tip_acc=s.tip.acc,
+        tip_gyro=s.tip.gyro,
+        tip_time=s.tip.time,
+        tip_offset=s.tip.offset,
+        button_time=s.button_time,
+        button_state=s.button_state,
+        force=s.force,
+    )
+    rows = []
+    for label, extra in (("all_methods", {}), ("pendulum_only", {"methods": ("pendulum",)})):
+        res, sec, cpu, mb = _measure(lambda e=extra: analyze(s.grip.acc, s.grip.gyro, s.grip.rate, **kw, **e))
+        n = s.grip.time.size + s.tip.time.size
+        plant = res.validation.get("pendulum", "plant")
+        lift = res.validation.get("pendulum", "lift")
+        rows.append(
+            {
+                "impl": f"ours_analyze_{label}",
+                "task": f"pipeline_{n_cycles}_cycles",
+                "n": n,
+                "seconds": sec,
+                "cpu_seconds": cpu,
+                "peak_mb": mb,
+                "samples_per_s": n / cpu,
+                "plant_bias_ms": plant.bias_ms,
+                "plant_sd_ms": plant.sd_ms,
+                "lift_bias_ms": lift.bias_ms,
+                "lift_sd_ms": lift.sd_ms,
+                "sync_tip_residual_ms": 1e3 * res.sync["tip"].residual_rms,
+                "sync_button_residual_ms": 1e3 * res.sync["button"].residual_rms,
+            }
+        )
+    return rows
+
+
+def print_table(rows: list[dict[str, Any]]) -> None:
+    by_task: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        by_task.setdefault(r["task"], []).append(r)
+    for task, rs in by_task.items():
+        # "vs ours": speed relative to the first of our implementations in the task (> 1 = faster than ours)
+        ref = next((r for r in rs if r["impl"].startswith("ours")), rs[0])
+        print(f"\n== {task} (n = {rs[0]['n']})")
+        skip = ("impl", "task", "n", "seconds", "cpu_seconds", "peak_mb", "samples_per_s")
+        keys = [k for k in rs[0] if k not in skip]
+        print(
+            f"{'impl':28s} {'wall s':>8s} {'cpu s':>8s} {'M/s/cpu':>8s} {'vs ours':>7s} {'MB':>7s} "
+            + " ".join(f"{k[:22]:>22s}" for k in keys)
+        )
+        for r in rs:
+            ratio = ref["cpu_seconds"] / r["cpu_seconds"]
+            vals = " ".join(
+                f"{r.get(k, float('nan')):22.3f}" if isinstance(r.get(k), float) else f"{r.get(k)!s:>22s}"
+                for k in keys
+            )
+            print(
+                f"{r['impl']:28s} {r['seconds']:8.3f} {r['cpu_seconds']:8.3f} "
+                f"{r['samples_per_s'] / 1e6:8.3f} {ratio:7.2f} "
+                f"{r['peak_mb']:7.1f} {vals}"
+            )
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument(
+        "--quick", action="store_true", help="60-s swings, two BROAD trials, short session (< 1 min)"
+    )
+    ap.add_argument("--json", help="write the rows as JSON to this file")
+    args = ap.parse_args()
+    rows: list[dict[str, Any]] = []
+    if args.quick:
+        rows += swing_rows(100.0, 60.0, ahrs_limit=8000)
+        rows += swing_rows(1000.0, 60.0, ahrs_limit=0)
+        rows += broad_rows(["16_undisturbed_fast_translation_B.hdf5", "24_disturbed_tapping_A.hdf5"], False)
+        rows += pipeline_rows(30)
+    else:
+        for rate in (100.0, 1000.0):
+            rows += swing_rows(rate, 60.0, ahrs_limit=80_000)
+            rows += swing_rows(rate, 3600.0, ahrs_limit=0)
+        rows += broad_rows(sorted(p.name for p in BROAD.glob("*.hdf5")), True)
+        rows += pipeline_rows(200)
+    print_table(rows)
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1), encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
