@@ -22,6 +22,7 @@ Dask (``XCSKI_DASK_SCHEDULER=tcp://host:8786``) needs care the process pool does
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import threading
 import time
@@ -49,7 +50,9 @@ class DaskExecutor(Executor):
 
     def __init__(self, address: str, connect_timeout_s: float = CONNECT_TIMEOUT_S) -> None:
         if not address.startswith(("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")):
-            raise ValueError(f"XCSKI_DASK_SCHEDULER={address!r} is not a scheduler address like tcp://host:8786")
+            raise ValueError(
+                f"XCSKI_DASK_SCHEDULER={address!r} is not a scheduler address like tcp://host:8786"
+            )
         self.address = address
         self.connect_timeout_s = connect_timeout_s
         self._client: Any = None
@@ -74,17 +77,18 @@ class DaskExecutor(Executor):
                 try:
                     client = Client(self.address, set_as_default=False, timeout=f"{self.connect_timeout_s}s")
                 except (OSError, TimeoutError) as exc:
-                    raise RuntimeError(f"the Dask scheduler at {self.address} cannot be reached: {exc}") from exc
+                    raise RuntimeError(
+                        f"the Dask scheduler at {self.address} cannot be reached: {exc}"
+                    ) from exc
                 self._client = client
             return client
 
     def _close_client(self) -> None:
         client, self._client = self._client, None
         if client is not None:
-            try:
+            # A client whose scheduler is gone may fail to close cleanly; it is dropped either way.
+            with contextlib.suppress(Exception):
                 client.close(timeout=5)
-            except Exception:  # noqa: BLE001 - a client whose scheduler is gone may fail to close cleanly
-                pass
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
         if self._shutdown:
@@ -106,7 +110,9 @@ class DaskExecutor(Executor):
                     outer.set_result(done.result())
                 elif status == "cancelled":
                     outer.set_exception(
-                        DaskJobLost(f"the Dask cluster at {self.address} lost the job (scheduler connection lost)")
+                        DaskJobLost(
+                            f"the Dask cluster at {self.address} lost the job (scheduler connection lost)"
+                        )
                     )
                 else:
                     outer.set_exception(done.exception())

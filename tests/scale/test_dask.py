@@ -1,0 +1,171 @@
+"""Jobs through a real Dask cluster (issue 8): `dask scheduler` + two `dask worker --nthreads 1`
+processes on loopback, the app started with XCSKI_DASK_SCHEDULER, jobs of every engine kind, a worker
+killed mid-job and a scheduler that dies and comes back. The database job table stays the source of
+truth: whatever Dask loses, the dispatcher re-queues."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import numpy as np
+import psutil
+import pytest
+from xcski import io
+from xcski.demo.gait import write_knee_c3d
+from xcski.engines.poles import synthetic
+
+from ..support import live_server, login, wait_job
+from .cluster import DaskCluster
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[DaskCluster]:
+    # allowed-failures 0: the first worker death of a task is reported as KilledWorker, so the test
+    # sees the dispatcher's own re-queue path (with Dask's default 3 the scheduler would quietly
+    # re-run the task on another worker, which the app never notices).
+    c = DaskCluster(tmp_path_factory.mktemp("dask"), n_workers=2, allowed_failures=0)
+    try:
+        yield c.start()
+    finally:
+        c.stop()
+
+
+@pytest.fixture(scope="module")
+def server(cluster: DaskCluster, tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+    data = tmp_path_factory.mktemp("app") / "data"
+    with live_server(data, XCSKI_DASK_SCHEDULER=cluster.address, XCSKI_WORKERS="2") as s:
+        yield s
+
+
+def _upload(c: httpx.Client, h: dict[str, str], sid: int, path: Path) -> int:
+    r = c.post(f"/api/v1/sessions/{sid}/trials", files={"file": (path.name, path.read_bytes())}, headers=h)
+    assert r.status_code == 201, r.text
+    return int(r.json()["id"])
+
+
+def _processing(cluster: DaskCluster) -> dict[str, list[str]]:
+    with cluster.client() as client:
+        return {w: list(keys) for w, keys in client.processing().items()}
+
+
+def test_jobs_of_every_engine_run_on_the_dask_workers(server, cluster: DaskCluster, tmp_path: Path) -> None:
+    with httpx.Client(base_url=server.url, timeout=30) as c:
+        h = login(c)
+        a = c.post(
+            "/api/v1/athletes", json={"name": "Dask", "height_m": 1.8, "mass_kg": 75}, headers=h
+        ).json()
+        sid = c.post(
+            "/api/v1/sessions", json={"athlete_id": a["id"], "date": "2026-02-01"}, headers=h
+        ).json()["id"]
+        truth = synthetic.pole_session(n_cycles=12, rate=500.0, seed=5)
+        io.write_imu_csv(tmp_path / "grip.csv", truth.grip.time, truth.grip.acc, truth.grip.gyro)
+        io.write_button_log(tmp_path / "button.csv", truth.button_time, truth.button_state)
+        grip, button = _upload(c, h, sid, tmp_path / "grip.csv"), _upload(c, h, sid, tmp_path / "button.csv")
+        knees = []
+        for k in range(2):
+            write_knee_c3d(tmp_path / f"knee{k}.c3d", peak_deg=60.0, seed=k)
+            knees.append(_upload(c, h, sid, tmp_path / f"knee{k}.c3d"))
+        submitted = {
+            "selftest": c.post(
+                "/api/v1/jobs", json={"kind": "selftest", "params": {"steps": 4, "seconds": 0.5}}, headers=h
+            ),
+            "simulation": c.post(
+                "/api/v1/jobs", json={"kind": "simulation", "params": {"model": 1, "strokes": 2}}, headers=h
+            ),
+            "pole_analysis": c.post(
+                "/api/v1/jobs",
+                json={
+                    "kind": "pole_analysis",
+                    "trial_ids": [grip, button],
+                    "params": {"pole_length": truth.pole_length},
+                },
+                headers=h,
+            ),
+            "baseline_build": c.post(
+                "/api/v1/baselines",
+                json={"athlete_id": a["id"], "signal": "RKneeAngles.x", "trial_ids": knees},
+                headers=h,
+            ),
+        }
+        for kind, r in submitted.items():
+            assert r.status_code == 202, (kind, r.text)
+        seen_on: set[str] = set()
+        deadline = time.monotonic() + 240
+        done: dict[str, dict] = {}
+        while len(done) < len(submitted) and time.monotonic() < deadline:
+            for workers_keys in _processing(cluster).items():
+                if any(k.startswith("run_job") for k in workers_keys[1]):
+                    seen_on.add(workers_keys[0])
+            for kind, r in submitted.items():
+                job = c.get(f"/api/v1/jobs/{r.json()['id']}", headers=h).json()
+                if job["status"] in ("succeeded", "failed", "cancelled"):
+                    done[kind] = job
+            time.sleep(0.2)
+        assert set(done) == set(submitted), f"unfinished: {set(submitted) - set(done)}"
+        for kind, job in done.items():
+            assert job["status"] == "succeeded", (kind, job)
+        # Both workers took work: four jobs, two single-threaded workers, two dispatcher slots.
+        assert seen_on <= set(cluster.workers) and len(seen_on) == 2, seen_on
+        # The app ran no job itself: no local process pool under the server process.
+        assert psutil.Process(server.proc.pid).children(recursive=True) == []
+
+        # The results are the engines' (checked against physics and the synthetic truth).
+        # Velocity Verlet on x'' = -ω²x: global error O((ω dt)²) ≈ 4e-5 for ω dt = 2π·1e-3.
+        assert done["selftest"]["result_summary"]["max_error"] < 1e-4
+        sim = done["simulation"]["result_summary"]
+        assert [s["side"] for s in sim["strokes"]] == ["left", "right"]
+        assert sim["max_constraint_violation"] < 1e-6  # eq. 2.29 keeps C(q, t) = 0
+        art = c.get(f"/api/v1/jobs/{done['pole_analysis']['id']}/artifact", headers=h)
+        (tmp_path / "r.npz").write_bytes(art.content)
+        with np.load(tmp_path / "r.npz") as arrays:
+            plants = arrays["pendulum_plant_times"]
+        nearest = np.min(np.abs(plants[:, None] - truth.plant_times[None, :]), axis=0)
+        assert np.all(nearest < 0.01), nearest.max()  # every true pole plant found within 10 ms
+        assert done["baseline_build"]["result_summary"]["n_cycles"] >= 10  # 6 strides per file
+        baselines = c.get(f"/api/v1/athletes/{a['id']}/baselines", headers=h).json()
+        assert len(baselines) == 1  # written by the worker into the app's database
+
+
+def _long_selftest(c: httpx.Client, h: dict[str, str]) -> int:
+    r = c.post("/api/v1/jobs", json={"kind": "selftest", "params": {"steps": 20, "seconds": 8.0}}, headers=h)
+    assert r.status_code == 202, r.text
+    job_id = int(r.json()["id"])
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        job = c.get(f"/api/v1/jobs/{job_id}", headers=h).json()
+        if job["status"] == "running" and job["progress"] > 0:
+            return job_id
+        time.sleep(0.1)
+    raise AssertionError(f"job {job_id} never started on the cluster: {job}")
+
+
+def test_worker_killed_mid_job_is_requeued_and_finishes(server, cluster: DaskCluster) -> None:
+    with httpx.Client(base_url=server.url, timeout=30) as c:
+        h = login(c)
+        job_id = _long_selftest(c, h)
+        busy = [w for w, keys in _processing(cluster).items() if any(k.startswith("run_job") for k in keys)]
+        assert len(busy) == 1, busy
+        cluster.workers.pop(busy[0]).kill()  # SIGKILL to the nanny and its worker: a crashed machine
+        cluster.start_worker()  # the cluster heals; the job may land on the survivor or the newcomer
+        job = wait_job(c, h, job_id, timeout=120)
+        assert job["status"] == "succeeded" and job["progress"] == 1.0
+        assert job["attempts"] == 2  # the killed attempt, then the one that finished
+        log = c.get(f"/api/v1/jobs/{job_id}/log", headers=h).text
+        assert "re-queued after attempt 1" in log and "KilledWorker" in log
+
+
+def test_scheduler_lost_mid_job_is_requeued_and_finishes(server, cluster: DaskCluster) -> None:
+    with httpx.Client(base_url=server.url, timeout=30) as c:
+        h = login(c)
+        job_id = _long_selftest(c, h)
+        assert cluster.scheduler is not None
+        cluster.scheduler.kill()
+        cluster.start_scheduler()  # same address: the workers and the app's client reconnect
+        job = wait_job(c, h, job_id, timeout=150)
+        assert job["status"] == "succeeded", job
+        assert job["attempts"] >= 2
+        log = c.get(f"/api/v1/jobs/{job_id}/log", headers=h).text
+        assert "re-queued after attempt 1" in log and "lost the job" in log
