@@ -139,12 +139,8 @@ def _dba_update(template_len: int, results: Sequence[DTWResult], members: Sequen
 
 def _align_all(template: FloatArray, members: Sequence[FloatArray], metric: str, step_pattern: str,
                window_fraction: float | None) -> list[DTWResult]:
-    if window_fraction is None:
-        return dtw_many(template, members, metric=metric, step_pattern=step_pattern)
-    # Windows differ per member length, so submit individually (still one thread per core via dtw_many
-    # when there is no window).
-    return [dtw(template, m, metric=metric, step_pattern=step_pattern,
-                window=_window(template.size, m.size, window_fraction)) for m in members]
+    windows = [_window(template.size, m.size, window_fraction) for m in members]
+    return dtw_many(template, members, metric=metric, step_pattern=step_pattern, window=windows)
 
 
 def dba(
@@ -402,11 +398,9 @@ def compare_to_baseline(
     if not cs:
         raise ValueError("compare_to_baseline: no cycles given")
     tpl = baseline.template
-    if baseline.window_fraction is None:
-        res = dtw_many(tpl, cs, metric=baseline.metric, step_pattern=baseline.step_pattern, progress=progress)
-    else:
-        res = [dtw(tpl, c, metric=baseline.metric, step_pattern=baseline.step_pattern,
-                   window=_window(tpl.size, c.size, baseline.window_fraction)) for c in cs]
+    windows = [_window(tpl.size, c.size, baseline.window_fraction) for c in cs]
+    res = dtw_many(tpl, cs, metric=baseline.metric, step_pattern=baseline.step_pattern, window=windows,
+                   progress=progress)
     aligned = np.vstack([_aligned_on_template(r.path, c, tpl.size)  # type: ignore[arg-type]
                          for r, c in zip(res, cs, strict=True)])
     feats = cycle_features(cs, baseline.fs, baseline.peak)  # type: ignore[arg-type]

@@ -289,7 +289,7 @@ def dtw_many(
     *,
     metric: Metric | str = "manhattan",
     step_pattern: StepPattern | str = "symmetric1",
-    window: int | None = None,
+    window: int | None | Sequence[int | None] = None,
     open_begin: bool = False,
     open_end: bool = False,
     return_path: bool = True,
@@ -301,20 +301,28 @@ def dtw_many(
 
     Runs on all cores: the compiled kernels release the GIL, so by default a thread pool of
     ``os.cpu_count()`` workers is used; any ``concurrent.futures.Executor`` may be passed instead
-    (a process pool, a Dask client's executor).  Results come back in input order.
+    (a process pool, a Dask client's executor).  Results come back in input order.  ``window`` may be
+    one value or one per reference (cycles of different lengths need ``window >= |N - M|`` each).
     """
     q = as_series("query", query)
     refs = [as_series(f"references[{k}]", r) for k, r in enumerate(references)]
     if not refs:
         return []
-    kw = dict(metric=metric, step_pattern=step_pattern, window=window, open_begin=open_begin,
-              open_end=open_end, return_path=return_path)
+    if window is None or isinstance(window, int | np.integer):
+        windows: list[int | None] = [window] * len(refs)  # type: ignore[list-item]
+    else:
+        windows = list(window)
+        if len(windows) != len(refs):
+            raise ValueError(f"dtw_many: {len(windows)} windows for {len(refs)} references")
+    kw = dict(metric=metric, step_pattern=step_pattern, open_begin=open_begin, open_end=open_end,
+              return_path=return_path)
     # Fail early (and in the caller's thread) on bad options.
-    _check_options(str(metric), str(step_pattern), window)
+    for w in windows:
+        _check_options(str(metric), str(step_pattern), w)
     own = executor is None
     ex = executor if executor is not None else ThreadPoolExecutor(max_workers=max_workers)
     try:
-        futures = [ex.submit(dtw, q, r, **kw) for r in refs]
+        futures = [ex.submit(dtw, q, r, window=w, **kw) for r, w in zip(refs, windows, strict=True)]
         results: list[DTWResult] = []
         for k, f in enumerate(futures):
             results.append(f.result())
