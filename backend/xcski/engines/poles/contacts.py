@@ -23,7 +23,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import bisect
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -112,6 +113,10 @@ class ContactInputs:
     measured: FloatArray  # f − g·up
     residual: FloatArray  # ‖measured − predicted‖
     magnitude: FloatArray  # ‖f‖ (raw)
+    # plant candidates are the same for every method: remembered per option set (not part of equality)
+    plant_cache: dict[tuple[float, ...], tuple[IntArray, IntArray]] = field(
+        default_factory=dict, repr=False, compare=False
+    )
 
 
 def contact_inputs(
@@ -150,10 +155,13 @@ def _select_plants(
     good = peaks[valid]
     rejected = peaks[~valid]
     order = good[np.argsort(-mag[good], kind="stable")]
-    taken: list[int] = []
+    taken: list[int] = []  # kept sorted; highest peaks claim their ±min_cycle neighbourhood first
     for k in order:
-        if all(abs(int(k) - t) >= min_cycle for t in taken):
-            taken.append(int(k))
+        pos = bisect.bisect_left(taken, int(k))
+        left_ok = pos == 0 or int(k) - taken[pos - 1] >= min_cycle
+        right_ok = pos == len(taken) or taken[pos] - int(k) >= min_cycle
+        if left_ok and right_ok:
+            taken.insert(pos, int(k))
     plants = np.sort(np.asarray(taken, dtype=np.int64))
     dropped = np.setdiff1d(good, plants)
     return plants, np.sort(np.concatenate([rejected, dropped])).astype(np.int64)
@@ -165,6 +173,33 @@ def _state(n: int, plants: FloatArray, lifts: FloatArray, rate: float) -> BoolAr
         if np.isfinite(q):
             st[max(0, int(np.ceil(p * rate))) : min(n, int(np.ceil(q * rate)))] = True
     return st
+
+
+def _plants(
+    acc: FloatArray,
+    rate: float,
+    mag: FloatArray,
+    resid: FloatArray,
+    prominence: float,
+    min_cycle: float,
+    nb: int,
+    nv: int,
+    lift_threshold: float,
+    max_rise: float,
+) -> tuple[IntArray, IntArray]:
+    """Pole plants (peak indices) and rejected peaks."""
+    n = mag.size
+    peaks = plant_candidates(acc, rate, prominence, min_separation=0.05)
+    # a plant is an impact (sharp rise: half-height to peak within max_rise) followed by a planted
+    # pendulum (median residual small over the minimum contact time); the pole hitting the body or a jerk
+    # of the hand fails one of the two (thesis §5.5: the hypotheses discard extra peaks)
+    onsets = np.array([_onset(mag, int(k), rate) for k in peaks], dtype=float)
+    # median(resid[window]) < threshold  ⇔  more than half the window is below it (O(1) per peak)
+    below = np.concatenate(([0], np.cumsum(resid < lift_threshold)))
+    starts = np.minimum(peaks + nb, n)
+    frac_below = (below[np.minimum(starts + nv, n)] - below[starts]) / nv
+    valid = (peaks + nb + nv <= n) & ((peaks - onsets) <= max_rise * rate) & (frac_below > 0.5)
+    return _select_plants(peaks, valid, mag, int(round(min_cycle * rate)))
 
 
 def detect_contacts(
@@ -221,18 +256,13 @@ def detect_contacts(
     a_pred, w_lp, a_meas = prepared.predicted, prepared.omega, prepared.measured
     resid, mag = prepared.residual, prepared.magnitude
 
-    peaks = plant_candidates(acc, rate, prominence, min_separation=0.05)
     nb, nv = int(round(blank * rate)), max(2, int(round(min_contact * rate)))
-    # a plant is an impact (sharp rise: half-height to peak within max_rise) followed by a planted
-    # pendulum (median residual small over the minimum contact time); the pole hitting the body or a jerk
-    # of the hand fails one of the two (thesis §5.5: the hypotheses discard extra peaks)
-    onsets = np.array([_onset(mag, int(k), rate) for k in peaks], dtype=float)
-    # median(resid[window]) < threshold  ⇔  more than half the window is below it (O(1) per peak)
-    below = np.concatenate(([0], np.cumsum(resid < lift_threshold)))
-    starts = np.minimum(peaks + nb, n)
-    frac_below = (below[np.minimum(starts + nv, n)] - below[starts]) / nv
-    valid = (peaks + nb + nv <= n) & ((peaks - onsets) <= max_rise * rate) & (frac_below > 0.5)
-    plants_idx, rejected_idx = _select_plants(peaks, valid, mag, int(round(min_cycle * rate)))
+    key = (rate, prominence, min_cycle, min_contact, blank, lift_threshold, max_rise)
+    if key not in prepared.plant_cache:
+        prepared.plant_cache[key] = _plants(
+            acc, rate, mag, resid, prominence, min_cycle, nb, nv, lift_threshold, max_rise
+        )
+    plants_idx, rejected_idx = prepared.plant_cache[key]
     nh = max(1, int(round(hold * rate)))
     plant_t = np.empty(plants_idx.size)
     lift_t = np.full(plants_idx.size, np.nan)

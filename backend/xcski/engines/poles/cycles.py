@@ -161,18 +161,20 @@ def cycle_table(
         )
     }
 
-    def at(x: FloatArray, tt: float) -> float:
-        return float(np.interp(tt, t, x))
-
+    if m:
+        # angles at the plant and lift instants (linear interpolation, all cycles at once)
+        cols["roll_plant"][:], cols["pitch_plant"][:] = np.interp(pl[:m], t, r), np.interp(pl[:m], t, p)
+        ok = np.isfinite(li[:m]) & (li[:m] > pl[:m]) & (li[:m] < pl[1:])
+        tl_ok = np.where(ok, li[:m], pl[:m])
+        cols["lift_time"][ok] = li[:m][ok]
+        cols["contact_time"][ok] = (li[:m] - pl[:m])[ok]
+        cols["swing_time"][ok] = (pl[1:] - li[:m])[ok]
+        cols["roll_lift"][ok] = np.interp(tl_ok, t, r)[ok]
+        cols["pitch_lift"][ok] = np.interp(tl_ok, t, p)[ok]
     for i in range(m):
         t0, t1, tl = pl[i], pl[i + 1], li[i]
-        cols["roll_plant"][i], cols["pitch_plant"][i] = at(r, t0), at(p, t0)
         if not (np.isfinite(tl) and t0 < tl < t1):
             continue
-        cols["lift_time"][i] = tl
-        cols["contact_time"][i] = tl - t0
-        cols["swing_time"][i] = t1 - tl
-        cols["roll_lift"][i], cols["pitch_lift"][i] = at(r, tl), at(p, tl)
         # samples within the contact (t is sorted: a slice, not a mask over the whole session)
         m_c = slice(int(np.searchsorted(t, t0, "left")), int(np.searchsorted(t, tl, "right")))
         if m_c.stop - m_c.start >= 1:

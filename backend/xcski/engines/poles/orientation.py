@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -54,10 +55,15 @@ class Orientation:
     roll: FloatArray
     pitch: FloatArray
     up: FloatArray
-    dcm: FloatArray
     gyro_bias: FloatArray
     rest: BoolArray
     compensated: BoolArray
+
+    @cached_property
+    def dcm(self) -> FloatArray:
+        """Heading-free DCMs R = Ry(pitch)·Rx(roll) (n×3×3, sensor → lab), built on first use: at 72 bytes a
+        sample they would otherwise dominate the memory of an hour at 1 kHz."""
+        return dcm_from_roll_pitch(self.roll, self.pitch)
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         return {
@@ -217,7 +223,7 @@ def _pole(
     roll, pitch = roll_pitch_from_up(up)
     if progress:
         progress(1.0, "orientation: done")
-    return Orientation("pole", rate, roll, pitch, up, dcm_from_roll_pitch(roll, pitch), bias, rest, comp)
+    return Orientation("pole", rate, roll, pitch, up, bias, rest, comp)
 
 
 def _mcginnis(
@@ -276,7 +282,6 @@ def _mcginnis(
         roll,
         pitch,
         up,
-        dcm_from_roll_pitch(roll, pitch),
         bias,
         rest,
         np.zeros(n, dtype=bool),
@@ -301,7 +306,6 @@ def _vqf(
         roll,
         pitch,
         up,
-        dcm_from_roll_pitch(roll, pitch),
         np.asarray(out["bias"], dtype=float),
         rest,
         np.zeros(acc.shape[0], dtype=bool),
