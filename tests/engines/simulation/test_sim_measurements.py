@@ -86,8 +86,12 @@ def test_simulation_from_measurements_reproduces_the_source(session) -> None:  #
     agree = summary["force_agreement"]
     assert agree["pearson_r_total"] > 0.97
     assert agree["pearson_r"]["vertical"] > 0.97
+    points = summary["point_agreement"]
+    assert points["ankle"]["XZ"] is None  # the ankle stays on flat snow: nothing to correlate
+    for joint in ("knee", "hip"):
+        assert points[joint]["XZ"] > 0.95
     for joint in ("ankle", "knee", "hip"):
-        assert summary["point_agreement"][joint]["XZ"] > 0.95
+        assert points[joint]["XY"] > 0.95
     ba = agree["bland_altman_total"]
     assert ba["lower"] < ba["bias"] < ba["upper"]
     assert abs(ba["bias"]) < 50.0

@@ -252,3 +252,15 @@ def test_progress_is_reported_per_stroke() -> None:
     simulate(model=2, preset="field", strokes=3, progress=lambda f, s: seen.append((f, s)))
     assert [f for f, _ in seen] == pytest.approx([0.0, 1 / 3, 2 / 3, 1.0])
     assert seen[-1][1] == "stroke 3/3"
+
+
+@pytest.mark.parametrize("model", [1, 2])
+def test_compiled_dopri5_matches_scipy(model: int) -> None:
+    # the compiled Dormand–Prince integrator (dense output at the 200 Hz samples) against scipy's DOP853
+    ov = {"rtol": 1e-10, "atol": 1e-12}
+    ours = simulate(model=model, preset="field", strokes=2, overrides={**ov, "method": "DOPRI5"})
+    ref = simulate(model=model, preset="field", strokes=2, overrides={**ov, "method": "DOP853"})
+    np.testing.assert_allclose(ours.q, ref.q, atol=1e-8)
+    np.testing.assert_allclose(ours.ankle_force, ref.ankle_force, atol=1e-4)
+    loose = simulate(model=model, preset="field", strokes=2, overrides={"rtol": 1e-6, "atol": 1e-8})
+    assert 1e-9 < np.max(np.abs(loose.com - ref.com)) < 1e-3

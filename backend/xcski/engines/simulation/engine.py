@@ -333,6 +333,30 @@ def integrate_stroke(
     t_eval = stroke.t0 + np.arange(n_out + 1) * (stroke.duration / n_out)
     t_eval[-1] = t_end
 
+    y0 = np.concatenate([q0, u0])
+    if pr["method"] == "DOPRI5":
+        from xcski.engines.simulation.integrator import dopri5
+
+        Y, nfev, status = dopri5(
+            model,
+            stroke.t0,
+            t_end,
+            y0,
+            t_eval,
+            pr["rtol"],
+            pr["atol"],
+            pr["max_step"],
+            seg.masses,
+            seg.inertias,
+            stroke.laws,
+            stroke.push_laws,
+            setup.points,
+            scal,
+        )
+        if status != 0:
+            raise SimulationError(f"integration failed in stroke {stroke.index} (step size underflow or NaN)")
+        return StrokeSolution(stroke=stroke, t=t_eval, Y=Y, nfev=int(nfev))
+
     def fun(t: float, y: FloatArray) -> FloatArray:
         return dyn.rhs(
             model, t, y, seg.masses, seg.inertias, stroke.laws, stroke.push_laws, setup.points, scal
@@ -341,7 +365,7 @@ def integrate_stroke(
     sol = solve_ivp(
         fun,
         (stroke.t0, t_end),
-        np.concatenate([q0, u0]),
+        y0,
         method=pr["method"],
         t_eval=t_eval,
         rtol=pr["rtol"],

@@ -32,7 +32,7 @@ _COMMON: dict[str, Any] = {
     "friction_eps": 0.01,  # m/s, tanh regularisation of the Coulomb law at rest (notes §1.2 point 6)
     "alpha": 10.0,  # Baumgarte α = β (critical damping ζ = 1, ω₀ = 10 s⁻¹; notes §4.1)
     "beta": 10.0,
-    "method": "DOP853",
+    "method": "DOPRI5",  # compiled Dormand–Prince 5(4) (integrator.py); or any solve_ivp method
     "rtol": 1e-8,
     "atol": 1e-10,
     "max_step": 0.02,
@@ -112,7 +112,7 @@ _POSITIVE = (
     "cd",
 )
 _NONNEG = ("mu", "alpha", "beta", "v0")
-METHODS = ("RK45", "DOP853", "RK23", "Radau", "BDF", "LSODA")
+METHODS = ("DOPRI5", "RK45", "DOP853", "RK23", "Radau", "BDF", "LSODA")
 
 
 def resolve_params(model: int, preset: str, strokes: int, overrides: dict[str, Any] | None) -> dict[str, Any]:

@@ -128,14 +128,16 @@ class SimulationResult:
                 "bland_altman_total": ba.as_dict(),
             }
         if self.measured_points is not None:
-            table: dict[str, dict[str, float]] = {}
+            table: dict[str, dict[str, float | None]] = {}
             for j, name in enumerate(("ankle", "knee", "hip")):
                 sim = self.joint_points[:, j]
                 mea = self.measured_points[:, j]
+                # Table 3.2: agreement of the path in the X–Y and X–Z planes, as the Pearson r of the
+                # coordinate across the travel direction; None when the measured point does not move in
+                # it by 1 mm (e.g. the ankle's height on flat snow), where r would only correlate noise
                 table[name] = {
-                    # Table 3.2: correlation of the planar path; the path's second coordinate vs the first
-                    "XY": pearson_r(sim[:, 1], mea[:, 1]) if np.ptp(mea[:, 1]) > 0 else float("nan"),
-                    "XZ": pearson_r(sim[:, 2], mea[:, 2]) if np.ptp(mea[:, 2]) > 0 else float("nan"),
+                    plane: (pearson_r(sim[:, i], mea[:, i]) if np.ptp(mea[:, i]) > 1e-3 else None)
+                    for plane, i in (("XY", 1), ("XZ", 2))
                 }
             out["point_agreement"] = table
         out.update({k: v for k, v in self.extra.items() if isinstance(v, (int, float, str, list, dict))})
