@@ -156,11 +156,16 @@ def test_checkpointed_path_equals_single_block(monkeypatch: pytest.MonkeyPatch) 
              for n, m, w in [(400, 350, None), (333, 300, 40), (257, 999, None), (1, 50, None),
                              (500, 500, 0)]]
     full = [dtw(x, y, window=w) for x, y, w in cases]
-    monkeypatch.setattr(core, "_DIRECT_CELLS", 16)  # force many blocks of ~√(8N) rows
-    for (x, y, w), f in zip(cases, full, strict=True):
-        r = dtw(x, y, window=w)
-        assert r.distance == f.distance
-        np.testing.assert_array_equal(r.path, f.path)
+    monkeypatch.setattr(core, "_DIRECT_CELLS", 16)  # no single-strip shortcut
+    for rows in (1024, 37, 16):  # one strip, and many checkpointed strips
+        monkeypatch.setattr(core, "_PATH_ROWS", rows)
+        for (x, y, w), f in zip(cases, full, strict=True):
+            r = dtw(x, y, window=w)
+            assert r.distance == f.distance
+            np.testing.assert_array_equal(r.path, f.path)
+    monkeypatch.setattr(core, "_STRIP_ROWS", 7)  # distance strips chained through many boundaries
+    for x, y, w in cases:
+        assert dtw(x, y, window=w, return_path=False).distance == dtw(x, y, window=w).distance
 
 
 def test_long_series_path_without_full_matrix() -> None:

@@ -17,17 +17,18 @@ Local costs (thesis §4.4: Manhattan "worked in 100 % of the cases"): ``manhatta
 
 Algorithm and memory.  Nothing of size N×M is allocated unless ``return_cost_matrix=True``.
 
-* Distance: the rows are cut into strips of 256; inside a strip the cells are swept by anti-diagonals,
+* Distance: the rows are cut into strips of 2048; inside a strip the cells are swept by anti-diagonals,
   whose cells are independent, so the compiled inner loop vectorises and its three diagonal buffers stay
-  in L1 cache at any N.  Memory O(N + M).
-* Path (exact, linear-ish memory): checkpointed strips.  A forward sweep in strips of ``H ≈ √(8N)``
-  rows keeps the accumulated-cost band of each strip's last row; then, from the last strip back, each
-  strip is recomputed from its checkpoint — only the columns left of the path's current column, which
-  is all a monotone path can still reach — storing a one-byte step code per cell, and the path is
-  back-tracked through it.  The recomputation repeats the same floating-point operations, so the path
-  is the one a full matrix would give.  Cost ≈ 1.5 distance sweeps; memory ≈ (N/H)·W·8 + H·(H + W)
-  bytes for band width W: ~6 MB at N = M = 10 000, ~180 MB at 100 000, proportional to the band with a
-  window.  Small problems (≤ 4 MB of step codes) use one strip and a single sweep.
+  in L2 cache at any N.  Memory O(N + M).
+* Path (exact, linear-ish memory): checkpointed strips.  A forward sweep in strips of ``H`` rows
+  (1024, fewer if their step codes would pass 128 MB) keeps the accumulated-cost band of each strip's
+  last row; then, from the last strip back, each strip is recomputed from its checkpoint — only the
+  columns left of the path's current column, which is all a monotone path can still reach — storing a
+  one-byte step code per cell, and the path is back-tracked through it.  The recomputation repeats the
+  same floating-point operations, so the path is the one a full matrix would give.  Cost ≈ 1.5
+  distance sweeps; memory ≈ (N/H)·W·8 + H·(H + W) bytes for band width W: ~12 MB at N = M = 10 000,
+  ~180 MB at 100 000, proportional to the band with
+  a window.  Small problems (≤ 4 MB of step codes) use one strip and a single sweep.
 """
 
 from __future__ import annotations
@@ -61,8 +62,11 @@ STEP_PATTERNS: dict[str, float] = {"symmetric1": 1.0, "symmetric2": 2.0}  # diag
 
 # Paths: one strip (no checkpoints) while its step codes take at most this many bytes.
 _DIRECT_CELLS = 4_000_000
-# Distances: strip height; three diagonal buffers of this length stay in L1.
-_STRIP_ROWS = 256
+# Distances: strip height; its three diagonal buffers (48 KB) and x slice stay in L2 at any N
+# (measured: 256 rows 1.0, 1024 rows 0.75, 2048 rows 0.70 ns/cell at N = 8000).
+_STRIP_ROWS = 2048
+# Paths: rows per checkpointed strip (see the module docstring).
+_PATH_ROWS = 1024
 
 
 @dataclass(frozen=True)
@@ -134,6 +138,11 @@ def _band(n: int, m: int, window: int | None) -> tuple[NDArray[np.int64], NDArra
     lo = np.maximum(0, i - window)
     hi = np.minimum(m - 1, i + window)
     return lo, hi
+
+
+def _span(height: int, m: int, window: int | None) -> int:
+    # Number of anti-diagonals a strip of `height` rows can touch (its step codes: height bytes each).
+    return height + m - 1 if window is None else min(height + m - 1, 2 * height + 2 * window - 1)
 
 
 def _check_options(
@@ -228,11 +237,18 @@ def dtw(
     if not return_path:
         sweep(_STRIP_ROWS, None)
     else:
-        span_n = n + m - 1 if window is None else min(n + m - 1, 2 * n + 2 * window - 1)
-        single = n * span_n <= _DIRECT_CELLS
-        height = n if single else max(16, int(math.ceil(math.sqrt(8.0 * n))))
+        single = n * _span(n, m, window) <= _DIRECT_CELLS
+        if single:
+            height = n
+        else:
+            # Tall strips vectorise better (fewer, longer anti-diagonals); √(8N) minimises memory.  Take
+            # 1024 rows unless their step codes would exceed 128 MB.
+            height = min(n, _PATH_ROWS)
+            while height > 16 and height * _span(height, m, window) > 128 * 2**20:
+                height //= 2
+            height = max(height, min(n, _PATH_ROWS, int(math.ceil(math.sqrt(8.0 * n)))))
         nblocks = -(-n // height)
-        span_h = height + m - 1 if window is None else min(height + m - 1, 2 * height + 2 * window - 1)
+        span_h = _span(height, m, window)
         dirs = np.empty(height * max(span_h, 1), dtype=np.uint8)
         if single:
             s0 = strip_dirs(xt, yrt, 0, n, m, wk, np.empty(0), last_row, code, wdiag, ob, dirs)
