@@ -26,7 +26,9 @@ function styled(layout = {}) {
   const out = { ...layout };
   out.colorway = out.colorway || OKABE_ITO;
   out.font = { family: "system-ui, sans-serif", size: 13, ...(out.font || {}) };
-  out.margin = { l: 60, r: 20, t: out.title ? 50 : 20, b: 55, ...(out.margin || {}) };
+  // Room for the title above subplot titles (annotations), and for a legend below the x axis.
+  const hasTitle = Boolean(out.title && (typeof out.title === "string" || out.title.text));
+  out.margin = { l: 60, r: 20, t: hasTitle ? 80 : 30, b: 60, ...(out.margin || {}) };
   out.autosize = true;
   delete out.width;
   out.paper_bgcolor = out.paper_bgcolor || "#ffffff";
@@ -34,7 +36,7 @@ function styled(layout = {}) {
   for (const name of axisNames(out)) {
     out[name] = { gridcolor: "#e3e8ed", zerolinecolor: "#b9c2cc", automargin: true, ...out[name] };
   }
-  out.legend = { orientation: "h", y: -0.2, ...(out.legend || {}) };
+  if (!out.sliders) out.legend = { orientation: "h", y: -0.22, yanchor: "top", ...(out.legend || {}) };
   return out;
 }
 
@@ -50,16 +52,17 @@ export async function drawFigure(div, fig, { onClick } = {}) {
   await window.Plotly.react(div, fig.data || [], layout, CONFIG);
   if (hasFrames) {
     await window.Plotly.addFrames(div, fig.frames);
-    const controls = h("div", { class: "row no-print", role: "group", "aria-label": "Animation" },
+    if (div.nextElementSibling && div.nextElementSibling.classList.contains("anim-controls")) div.nextElementSibling.remove();
+    const controls = h("div", { class: "row no-print anim-controls", role: "group", "aria-label": "Animation" },
       h("button", {
         type: "button", class: "secondary",
         onclick: () => window.Plotly.animate(div, null, {
           frame: { duration: 40, redraw: false }, transition: { duration: 0 }, fromcurrent: true, mode: "immediate",
-        }),
+        }).catch(() => {}), // a Pause interrupts the animation: plotly rejects its promise then
       }, "▶ Play animation"),
       h("button", {
         type: "button", class: "secondary",
-        onclick: () => window.Plotly.animate(div, [null], { mode: "immediate", frame: { duration: 0 } }),
+        onclick: () => window.Plotly.animate(div, [null], { mode: "immediate", frame: { duration: 0 } }).catch(() => {}),
       }, "⏸ Pause"));
     div.after(controls);
   }

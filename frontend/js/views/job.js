@@ -10,12 +10,25 @@ import { drawFigure } from "../plots.js";
 /** A value of a result summary: lists of records as a table, records as nested lists, else text. */
 function valueNode(v, depth = 0) {
   if (Array.isArray(v) && v.length && v.every((r) => r && typeof r === "object" && !Array.isArray(r))) {
-    const cols = [...new Set(v.flatMap((r) => Object.keys(r)))];
-    const flat = cols.every((c) => v.every((r) => r[c] === null || typeof r[c] !== "object"));
-    if (flat) return dataTable(cols, v.map((r) => cols.map((c) => r[c])));
+    // Records (e.g. one per stroke or per recording) as a table; nested records become
+    // "feature_delta.peak" columns so every number has its own cell.
+    const flat = v.map((r) => flatten(r));
+    const cols = [...new Set(flat.flatMap((r) => Object.keys(r)))];
+    if (cols.every((c) => flat.every((r) => r[c] === undefined || r[c] === null || typeof r[c] !== "object"))) {
+      return dataTable(cols, flat.map((r) => cols.map((c) => r[c])));
+    }
   }
   if (v && typeof v === "object" && !Array.isArray(v) && depth < 2) return kv(v, depth + 1);
   return h("span", { class: "value" }, fmt(v, 4));
+}
+
+function flatten(obj, prefix = "", out = {}) {
+  for (const [k, v] of Object.entries(obj)) {
+    const key = prefix ? `${prefix}.${k}` : k;
+    if (v && typeof v === "object" && !Array.isArray(v)) flatten(v, key, out);
+    else out[key] = v;
+  }
+  return out;
 }
 
 function kv(obj, depth = 0) {
@@ -36,13 +49,14 @@ const MAX_ROWS = 500;
 /** A data table (columns, rows) as an HTML table; long tables show the first rows, CSV has all. */
 export function dataTable(columns, rows, caption) {
   const shown = rows.slice(0, MAX_ROWS);
+  const cell = (r, j) => (Array.isArray(r) ? r[j] : r[columns[j]]);
+  // A column is numeric (right-aligned) when its values are numbers or empty.
+  const numeric = columns.map((_, j) => shown.some((r) => typeof cell(r, j) === "number")
+    && shown.every((r) => typeof cell(r, j) === "number" || cell(r, j) === null || cell(r, j) === undefined));
   return h("div", { class: "table-wrap scroll" }, h("table", {},
     caption ? h("caption", {}, caption) : null,
-    h("thead", {}, h("tr", {}, columns.map((c, j) => {
-      const first = shown.length ? (Array.isArray(shown[0]) ? shown[0][j] : shown[0][c]) : null;
-      return h("th", { scope: "col", class: typeof first === "number" ? "num" : "" }, String(c));
-    }))),
-    h("tbody", {}, shown.map((r) => h("tr", {}, (Array.isArray(r) ? r : columns.map((c) => r[c])).map((v) => h("td", { class: typeof v === "number" ? "num" : "" }, fmt(v, 4))))))),
+    h("thead", {}, h("tr", {}, columns.map((c, j) => h("th", { scope: "col", class: numeric[j] ? "num" : "" }, String(c))))),
+    h("tbody", {}, shown.map((r) => h("tr", {}, columns.map((_, j) => h("td", { class: numeric[j] ? "num" : "" }, fmt(cell(r, j), 4))))))),
   rows.length > MAX_ROWS ? h("p", { class: "muted small" }, `First ${MAX_ROWS} of ${rows.length} rows shown; the CSV has them all.`) : null);
 }
 
@@ -113,42 +127,52 @@ const WHAT_IF = [
 ];
 
 function whatIfPanel(job) {
-  // Start from the run's own values: explicit overrides, the athlete's mass, else the summary.
+  // Start from the run's own values: the parameters the simulation actually used (summary.params),
+  // then what the coach asked for (overrides, the athlete's mass).
   const params = job.params || {};
-  const p = { ...params, ...(params.overrides || {}) };
-  if (params.athlete && typeof params.athlete.mass === "number") p.mass = params.athlete.mass;
   const s = job.result_summary || {};
+  const used = s.params || {};
+  const p = { ...used, ...params, ...(params.overrides || {}) };
+  if (params.athlete && typeof params.athlete.mass === "number") p.mass = params.athlete.mass;
+  if (typeof p.cd_a !== "number" && typeof p.cd === "number" && typeof p.frontal_area === "number") p.cd_a = p.cd * p.frontal_area;
   const inputs = {};
-  const figure = h("div", { class: "figure", id: "what-if-figure", role: "img", "aria-label": "What-if result" });
+  const figure = h("div", { class: "figure", id: "what-if-figure", role: "img", "aria-label": "What-if result", hidden: true });
   const summary = h("div", { "aria-live": "polite" });
-  const msg = h("div", {});
+  const msg = h("div", {}, h("p", { class: "muted small" }, "Move a slider to re-run the stroke under other conditions."));
   const rows = WHAT_IF.map((w) => {
-    const start = [p[w.key], s[w.key], w.fallback].find((v) => typeof v === "number");
+    const known = typeof p[w.key] === "number";
+    const start = known ? p[w.key] : w.fallback;
     const id = uid("wi");
-    const input = h("input", { type: "range", id, min: w.min, max: w.max, step: w.step, value: start, "data-param": w.key });
+    const input = h("input", {
+      type: "range", id, min: Math.min(w.min, start), max: Math.max(w.max, start), step: w.step, value: start, "data-param": w.key,
+    });
     const out = h("output", { for: id }, `${fmt(start, 4)}${w.unit ? ` ${w.unit}` : ""}`);
     inputs[w.key] = { input, out, w, start };
     return h("div", { class: "slider-row" }, h("label", { for: id }, w.label, w.unit ? h("span", { class: "unit" }, ` (${w.unit})`) : null), input, out);
   });
-  let asRun = null;
   let seq = 0;
   let timer = 0;
   async function rerun() {
-    const body = Object.fromEntries(Object.entries(inputs).map(([k, { input }]) => [k, Number(input.value)]));
+    // Only what the coach moved is sent: the rest stays exactly as in the stored run.
+    const body = {};
+    for (const [k, { input, start }] of Object.entries(inputs)) {
+      if (Number(input.value) !== Number(start)) body[k] = Number(input.value);
+    }
     const mine = ++seq;
-    mount(msg, loading("Re-running…"));
+    if (!Object.keys(body).length) {
+      figure.hidden = true;
+      mount(summary);
+      mount(msg, h("p", { class: "muted small" }, "All sliders are at the run's values."));
+      return;
+    }
+    mount(msg, loading("Re-running the stroke… (the first re-run of a result takes longest)"));
     try {
       const res = await post(`jobs/${job.id}/what-if`, body);
       if (mine !== seq) return;
       mount(msg);
-      const fig = res.figure || { data: [], layout: {} };
-      if (!asRun) {
-        // The first answer (sliders at the run's own values) is the reference the later ones overlay.
-        asRun = fig.data.map((t) => ({ ...t, name: `${t.name || "trace"} (as run)`, line: { ...(t.line || {}), dash: "dot" }, opacity: 0.6 }));
-        await drawFigure(figure, fig);
-      } else {
-        await drawFigure(figure, { data: [...asRun, ...fig.data], layout: fig.layout });
-      }
+      figure.hidden = false;
+      // The server's figure overlays the stored run and the re-run.
+      await drawFigure(figure, res.figure || { data: [], layout: {} });
       mount(summary, kv(res.summary));
     } catch (err) {
       if (mine === seq) mount(msg, errorBox(err.message));
@@ -158,7 +182,7 @@ function whatIfPanel(job) {
     input.addEventListener("input", () => {
       out.textContent = `${fmt(Number(input.value), 4)}${w.unit ? ` ${w.unit}` : ""}`;
       clearTimeout(timer);
-      timer = setTimeout(rerun, 300);
+      timer = setTimeout(rerun, 350);
     });
   }
   const reset = h("button", {
@@ -168,12 +192,9 @@ function whatIfPanel(job) {
       rerun();
     },
   }, "Back to the run's values");
-  const card = h("section", { class: "card", id: "what-if", "aria-labelledby": "wi-title" },
+  return h("section", { class: "card", id: "what-if", "aria-labelledby": "wi-title" },
     h("h2", { id: "wi-title" }, "What if…"),
-    h("p", { class: "muted small" }, "Move a slider to re-run the stroke with other conditions; dotted lines are the original run."),
     rows, h("div", { class: "row" }, reset), msg, figure, summary);
-  rerun();
-  return card;
 }
 
 // ---- raw arrays (.npz) ---------------------------------------------------------------------------
@@ -200,6 +221,12 @@ async function arraysSection(job, box) {
     mount(box, errorBox(`The result arrays could not be read: ${err.message}`));
     return;
   }
+  const numericArrays = arrays.filter((a) => a.values && a.shape.length > 0);
+  if (!numericArrays.length) {
+    box.closest("section").remove(); // only packed metadata (JSON) inside: nothing to plot or export
+    return;
+  }
+  arrays = numericArrays;
   const stats = arrays.map((a) => {
     const finite = a.values ? a.values.filter(Number.isFinite) : [];
     return [a.name, a.shape.join(" × ") || "scalar", a.dtype,
@@ -232,16 +259,18 @@ export async function jobView(main, { params: [jobId], signal, go }) {
   mount(main, loading("Loading the result…"));
   const job = await get(`jobs/${jobId}`);
   let session = null;
+  let athlete = null;
   if (job.trial_ids.length) {
     try {
       const trial = await get(`trials/${job.trial_ids[0]}`);
       session = await get(`sessions/${trial.session_id}`);
+      athlete = await get(`athletes/${session.athlete_id}`);
     } catch { session = null; }
   }
   if (signal.aborted) return;
   const name = KIND_NAMES[job.kind] || job.kind;
   const crumbs = h("p", { class: "crumbs" }, h("a", { href: "#/athletes" }, "Athletes"),
-    session ? [" › ", h("a", { href: `#/athletes/${session.athlete_id}` }, "Athlete"), " › ", h("a", { href: `#/sessions/${session.id}` }, `Session ${fmtDate(session.date)}`)] : null);
+    session ? [" › ", h("a", { href: `#/athletes/${session.athlete_id}` }, athlete ? athlete.name : "Athlete"), " › ", h("a", { href: `#/sessions/${session.id}` }, `Session ${fmtDate(session.date)}`)] : null);
   const head = h("div", {}, crumbs,
     h("div", { class: "row space" }, h("h1", {}, `${name} · job ${job.id}`), statusBadge(job.status)),
     h("p", { class: "muted small" }, `Started ${fmtDate(job.created_at)}${job.finished_at ? ` · finished ${fmtDate(job.finished_at)}` : ""}${job.retry_of ? ` · retry of job ${job.retry_of}` : ""}`));
@@ -269,9 +298,8 @@ export async function jobView(main, { params: [jobId], signal, go }) {
     onclick: () => download(`jobs/${job.id}/artifact`, `job-${job.id}-${job.kind}.npz`).catch(() => {}),
   }, "⇩ Arrays (.npz)") : null;
   mount(main, head,
-    h("div", { class: "grid" },
-      h("section", { class: "card" }, h("h2", {}, "Summary"), kv(job.result_summary)),
-      h("section", { class: "card" }, h("h2", {}, "Parameters"), kv(job.params), h("div", { class: "row" }, npzBtn), logDetails)),
+    h("section", { class: "card" }, h("h2", {}, "Summary"), kv(job.result_summary)),
+    h("section", { class: "card" }, h("h2", {}, "Parameters"), kv(job.params), h("div", { class: "row" }, npzBtn), logDetails),
     job.kind === "simulation" && canWrite() ? whatIfPanel(job) : null,
     figures, tables,
     job.has_artifact ? h("section", { class: "card" }, arrays) : null);
