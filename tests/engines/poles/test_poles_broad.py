@@ -92,3 +92,24 @@ def test_pole_inclination_within_one_degree(external_dir: Path, trial: str) -> N
     v = estimate_orientation(d["acc"], d["gyr"], d["rate"], method="vqf")
     ref = inclination_rmse_deg(v.up, d["quat"], d["movement"], lag - 0.5)  # VQF's rectangle rule leads dt/2
     assert ref <= 1.0
+
+
+def test_three_tap_clock_fit_on_real_taps(external_dir: Path) -> None:
+    """Trial 24's finger taps (|a| up to 158 m/s²) as sync impulses: a second logger with a drifting clock
+    (150 ppm, started 0.3 s later) samples the same motion; its clock is recovered from the taps."""
+    from xcski.engines.poles import fit_clock, imu_taps
+
+    d = _load(external_dir / "broad" / "24_disturbed_tapping_A.hdf5")
+    acc, rate = d["acc"], d["rate"]
+    t = np.arange(acc.shape[0]) / rate
+    # the trial's taps come one every few seconds, so the "groups" are the first and last three taps
+    ref = imu_taps(t, acc, rate, threshold=30.0, max_gap=10.0, name="broad 24")
+    assert ref.size == 6
+    alpha, beta = 1.0 + 150e-6, 0.3
+    t_local = np.arange(int((t[-1] - beta) / alpha * rate)) / rate
+    t_true = alpha * t_local + beta  # when the second logger's samples were really taken
+    acc2 = np.column_stack([np.interp(t_true, t, acc[:, i]) for i in range(3)])
+    fit = fit_clock(imu_taps(t_local, acc2, rate, threshold=30.0, max_gap=10.0, name="second"), ref)
+    assert fit.residual_rms <= 1e-3
+    assert abs(fit.alpha - alpha) <= 20e-6
+    assert abs(fit.beta - beta) <= 3e-3

@@ -247,8 +247,10 @@ class _TipPath:
         n = t.size
         p, v, a = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2))
         seg = np.clip(np.searchsorted(self.breaks, t, side="right") - 1, 0, len(self.kinds) - 1)
+        order = np.argsort(seg, kind="stable")  # sample times are sorted in practice: this is a no-op then
+        bounds = np.searchsorted(seg[order], np.arange(len(self.kinds) + 1))
         for k in np.unique(seg):
-            m = seg == k
+            m = order[bounds[k] : bounds[k + 1]]
             kind, par = self.kinds[k]
             tt = t[m]
             if kind == "hold":
@@ -276,7 +278,7 @@ class _TipPath:
                     pos_f = Tk**2 * (
                         (s - np.sin(two * s) / two) / two - 2 * (s - np.sin(four * s) / four) / four
                     )
-                    idx = np.flatnonzero(m)[w]
+                    idx = m[w]
                     scale = self.kick * (Tk / self.kick_time)
                     for i in range(2):
                         a[idx, i] += scale[i] * acc_f
@@ -435,12 +437,11 @@ def pole_session(
         for i in range(spurious_every - 1, n_cycles - 1, spurious_every):
             ts = 0.5 * (lifts[i] + plants[i + 1])
             spur.append(ts)
-            tau = t_grip - ts
-            x = np.clip(tau, 0.0, None) / 0.0015
+            # the pulse has decayed to e^-65 after 0.1 s: only that window is touched
+            w = slice(int(np.searchsorted(t_grip, ts)), int(np.searchsorted(t_grip, ts + 0.1)))
+            x = (t_grip[w] - ts) / 0.0015
             pulse = x * np.exp(1 - x)
-            acc_g += (2.2 * touch_speed / (0.0015 * np.e) * pulse)[:, None] * np.array([0.8, 0.6, 0.0])[
-                None, :
-            ]
+            acc_g[w] += (2.2 * touch_speed / (0.0015 * np.e) * pulse)[:, None] * np.array([0.8, 0.6, 0.0])
     if noise:
         gyr_g = gyr_g + rng.normal(0, sg, gyr_g.shape)
         acc_g = acc_g + rng.normal(0, sa, acc_g.shape)
@@ -450,7 +451,7 @@ def pole_session(
     # axial force (half-sine during each skiing contact) and the true propulsive component F·(R ẑ)_x
     force = np.zeros(t_grip.size)
     for tp, tl in zip(plants, lifts, strict=True):
-        m = (t_grip >= tp) & (t_grip < tl)
+        m = slice(int(np.searchsorted(t_grip, tp)), int(np.searchsorted(t_grip, tl)))
         force[m] = force_peak * np.sin(np.pi * (t_grip[m] - tp) / (tl - tp))
     prop = force * kg["R"][:, 0, 2]
     if noise:
