@@ -7,11 +7,12 @@ PIP := $(VENV)/bin/pip
 EXTRAS_RUN := scale
 EXTRAS_TEST := test,scale
 
-.PHONY: run test lint bench bench-full fuzz install install-test clean-data help
+.PHONY: run test test-postgres lint bench bench-full fuzz install install-test clean-data help
 
 help:
 	@echo "make run        install into .venv, migrate, load the demo, serve http://127.0.0.1:8000"
 	@echo "make test       install test dependencies (Chromium, PostgreSQL via apt when missing), run all tests"
+	@echo "make test-postgres  only the second pass: store/API/job tests on a throw-away PostgreSQL"
 	@echo "make lint       ruff"
 	@echo "make bench      benchmarks against peer libraries (--quick); make bench-full for full sizes"
 	@echo "make fuzz       long fuzzing of the importers"
@@ -39,9 +40,27 @@ install-test: $(VENV)/.test-installed
 run: $(VENV)/.run-installed
 	$(VENV)/bin/xcski serve --demo-if-empty
 
+# Second pass of `make test`: the store, API and job-queue tests again, against a throw-away
+# PostgreSQL 15 cluster (scripts/with-postgres.sh). Left out of that pass, because they exercise
+# nothing the database changes and are the slowest: the 300 MB / over-limit upload streams, the
+# self-contained HTML report, the process-pool worker kill (the same queue calls run in the restart
+# test), and the CLI test, which asserts the SQLite file it creates.
+PG_TESTS := tests/api
+PG_DESELECT := \
+  --deselect tests/api/test_uploads.py::test_300_mb_upload_streams_with_flat_memory \
+  --deselect tests/api/test_uploads.py::test_upload_over_the_limit_is_413 \
+  --deselect tests/api/test_baselines.py::test_session_report_is_self_contained_and_escapes_user_text \
+  --deselect tests/api/test_jobs.py::test_worker_killed_mid_job_is_requeued_and_finishes \
+  --deselect tests/api/test_cli.py::test_migrate_create_coach_and_selftest
+
 test: $(VENV)/.test-installed
 	bash scripts/test-system-deps.sh
 	$(VENV)/bin/pytest
+	bash scripts/with-postgres.sh $(VENV)/bin/pytest -q $(PG_TESTS) $(PG_DESELECT)
+
+# Only the PostgreSQL pass (needs the PostgreSQL server package: scripts/test-system-deps.sh).
+test-postgres: $(VENV)/.test-installed
+	bash scripts/with-postgres.sh $(VENV)/bin/pytest -q $(PG_TESTS) $(PG_DESELECT)
 
 lint: $(VENV)/.test-installed
 	$(VENV)/bin/ruff check --config backend/pyproject.toml backend tests benchmarks

@@ -158,10 +158,6 @@ class PostgresCluster:
             shutil.chown(self.tmp, "postgres", "postgres")
             self.prefix = ["runuser", "-u", "postgres", "--"]
 
-    @property
-    def url(self) -> str:
-        return f"postgresql+psycopg://postgres@127.0.0.1:{self.port}/xcski"
-
     def _run(self, *argv: str) -> None:
         r = subprocess.run([*self.prefix, *argv], capture_output=True, text=True, timeout=120)
         if r.returncode != 0:
@@ -185,10 +181,14 @@ class PostgresCluster:
             opts,
             "start",
         )
-        self._run(
-            str(self.bindir / "createdb"), "-h", "127.0.0.1", "-p", str(self.port), "-U", "postgres", "xcski"
-        )
         return self
+
+    def create_owned_database(self, user: str, database: str) -> str:
+        """A role and a database it owns (as the postgres image does from POSTGRES_USER/POSTGRES_DB)."""
+        base = ["-h", "127.0.0.1", "-p", str(self.port), "-U", "postgres"]
+        self._run(str(self.bindir / "createuser"), *base, user)
+        self._run(str(self.bindir / "createdb"), *base, "-O", user, database)
+        return f"127.0.0.1:{self.port}"
 
     def stop(self) -> None:
         subprocess.run(
