@@ -191,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
                 com_error_m=float(np.abs(res.com - ref.com).max()),
             )
         peer = LambdifyPeer(model)
-        peer_strokes = min(strokes, 2 if quick else strokes)
+        peer_strokes = min(strokes, 1 if quick else strokes)
         for rt in (1e-3, 1e-6):
             ps = build_setup(model=model, strokes=peer_strokes, overrides={"rtol": rt, "atol": rt * 1e-2})
             t, mb, (nfev, cmax) = measure(
@@ -217,7 +217,7 @@ def main(argv: list[str] | None = None) -> int:
     row("xcski-reduced", f"what_if_speed_only_model1_{n1}strokes", n1, t, mb)
     t, mb, _ = measure(lambda: what_if(ctx, mu=0.04), rep)
     row("xcski-reduced", f"what_if_full_outputs_model1_{n1}strokes", n1, t, mb)
-    nv = 100
+    nv = 20 if quick else 100
     variants = _sweep_variants(nv)
     t, mb, _ = measure(lambda: sweep(variants, base=ctx), 1)
     row("xcski-reduced-serial", f"sweep_{nv}_model1_{n1}strokes", nv, t, mb)

@@ -163,6 +163,7 @@ class StrokeGrid:
     A: FloatArray
     h: float
     out_every: int  # output sample every out_every full steps
+    push_local: FloatArray  # pushing-leg force on the half-step grid, pushing-ski axes (2N+1, 3)
 
 
 @dataclass(frozen=True)
@@ -175,7 +176,7 @@ class WhatIfContext:
 
 def _grid_key(setup: ModelSetup, k: int) -> bytes:
     st = _with_start(setup.strokes[k], 0.0, 0.0, setup.params)
-    return st.laws.tobytes() + np.float64(st.duration).tobytes()
+    return st.laws.tobytes() + st.push_laws.tobytes() + np.float64(st.duration).tobytes()
 
 
 def what_if_context(
@@ -205,7 +206,8 @@ def what_if_context(
             d0 = eval_laws(st.laws, 0.0)[0][0]
             q0 = consistent_position(setup.model, d0, setup.points, 0.0)
             Q, U, A = kinematics_grid(setup.model, st.laws, setup.points, taus, q0)
-            cache[key] = StrokeGrid(taus=taus, Q=Q, U=U, A=A, h=h, out_every=sub)
+            push = np.stack([eval_laws(st.push_laws[a], taus)[0][:, 0] for a in range(3)], 1)
+            cache[key] = StrokeGrid(taus=taus, Q=Q, U=U, A=A, h=h, out_every=sub, push_local=push)
         grids.append(cache[key])
     return WhatIfContext(setup=setup, grids=tuple(grids))
 
@@ -272,7 +274,7 @@ def what_if(
         z_start = z_base  # thesis z(t): each stroke's height law starts where the last one ended (eq. 2.13)
         f = [fi + np.array([0.0, 0.0, z_start]) for fi in f]
         efdd = sum(masses[i] * (fdd[i] @ e) for i in range(3))
-        push_local = np.stack([eval_laws(stroke.push_laws[a], grid.taus)[0][:, 0] for a in range(3)], 1)
+        push_local = grid.push_local
         ph = stroke.push_heading - side * dphi
         push = push_local @ _rot(ph).T
         if prev_state is None:
@@ -386,16 +388,22 @@ def _light_result(setup: ModelSetup, sols: list[StrokeSolution]) -> SimulationRe
     )
 
 
-def _sweep_one(args: tuple[WhatIfContext, dict[str, Any]]) -> dict[str, Any]:
-    ctx, changes = args
-    res = what_if(ctx, full_outputs=False, **changes)
-    return {"changes": changes, "mean_speed": res.mean_speed, "final_speed": float(res.com_speed[-1])}
+def _sweep_batch(args: tuple[WhatIfContext, list[dict[str, Any]]]) -> list[dict[str, Any]]:
+    ctx, batch = args
+    out = []
+    for changes in batch:
+        res = what_if(ctx, full_outputs=False, **changes)
+        out.append(
+            {"changes": changes, "mean_speed": res.mean_speed, "final_speed": float(res.com_speed[-1])}
+        )
+    return out
 
 
 def sweep(
     variants: Iterable[Mapping[str, Any]],
     executor: Executor | None = None,
     base: SimulationResult | ModelSetup | WhatIfContext | None = None,
+    batches: int = 8,
 ) -> list[dict[str, Any]]:
     """Evaluate many what-if variants of ``base`` (default: model 1, thesis preset, 30 strokes).
 
@@ -406,41 +414,15 @@ def sweep(
     from xcski.engines.simulation.api import build_setup
 
     ctx = what_if_context(base if base is not None else build_setup())
-    jobs = [(ctx, dict(v)) for v in variants]
-    for _, ch in jobs:
+    todo = [dict(v) for v in variants]
+    for ch in todo:
         bad = sorted(set(ch) - set(WHAT_IF_KEYS))
         if bad:
             raise ValueError(f"sweep variant {ch} has unsupported keys {bad}; allowed {WHAT_IF_KEYS}")
     if executor is None:
-        return [_sweep_one(j) for j in jobs]
-    return list(executor.map(_sweep_one, jobs))
-
-
-def changed_setup(base: SimulationResult | ModelSetup | WhatIfContext, **changes: Any) -> ModelSetup:
-    """The base set-up with what-if ``changes`` applied and the same inputs (no re-calibration)."""
-    setup = what_if_context(base).setup if not isinstance(base, ModelSetup) else base
-    params, _, scal = _apply_changes(setup, changes)
-    seg = build_segments(params)
-    from xcski.engines.simulation.engine import point_vector
-
-    points, hip = point_vector(params, seg)
-    dphi = np.radians(params["skating_angle_deg"]) - np.radians(setup.params["skating_angle_deg"])
-    grade = np.tan(np.radians(params["slope_deg"])) if params["terrain"] == "slope" else 0.0
-    strokes = []
-    for st in setup.strokes:
-        laws = st.laws.copy()
-        heading = laws[cs.D_SKI_HEADING, 0] + st.side * dphi
-        laws[cs.D_SKI_HEADING, 0] = heading
-        laws[cs.D_LEG_HEADING, 0] += st.side * dphi
-        laws[cs.D_SKI_PITCH, 0] = -np.arctan(np.cos(heading) * grade)
-        strokes.append(replace(st, laws=laws, push_heading=st.push_heading - st.side * dphi))
-    return replace(
-        setup, params=params, segments=seg, points=points, hip_on_thigh=hip, scal=scal, strokes=tuple(strokes)
-    )
-
-
-def full_rerun(base: SimulationResult | ModelSetup | WhatIfContext, **changes: Any) -> SimulationResult:
-    """The same what-if through the full 18-coordinate model (slower; the reference for what_if)."""
-    from xcski.engines.simulation.engine import run
-
-    return run(changed_setup(base, **changes))
+        return _sweep_batch((ctx, todo))
+    # a few batches, so the context is shipped to the workers a few times rather than once per variant
+    n_batches = min(len(todo), batches)
+    size = -(-len(todo) // n_batches) if todo else 1
+    parts = [todo[i : i + size] for i in range(0, len(todo), size)]
+    return [r for part in executor.map(_sweep_batch, [(ctx, p) for p in parts]) for r in part]
