@@ -106,7 +106,8 @@ def test_three_tap_sync_recovers_offset_and_drift(session, result) -> None:
 
 
 def test_sync_residual_with_a_1khz_button() -> None:
-    s = pole_session(n_cycles=6, button_rate=1000.0, bounce=0.002, button_stable=3, seed=3)
+    bounce, period = 0.002, 0.001
+    s = pole_session(n_cycles=6, button_rate=1.0 / period, bounce=bounce, button_stable=3, seed=3)
     r = analyze(
         s.grip.acc,
         s.grip.gyro,
@@ -117,7 +118,11 @@ def test_sync_residual_with_a_1khz_button() -> None:
         button_stable=3,
         methods=("pendulum",),
     )
-    assert r.sync["button"].residual_rms <= 1e-3
+    # a 1-kHz logger is limited by its switch, not its clock: the stable run starts after the last bounce
+    # (≈ uniform over the bounce time) plus ±½ sample; RMS of 6 residuals of a 2-parameter fit
+    expected = np.sqrt(4 / 6) * np.sqrt(bounce**2 / 12 + period**2 / 12)
+    assert r.sync["button"].residual_rms <= 2 * expected
+    assert expected < 1e-3  # i.e. millisecond sync is within reach of a ≥ 1-kHz logger
 
 
 def test_propulsive_impulse_per_cycle(session, result) -> None:

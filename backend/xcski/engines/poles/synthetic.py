@@ -356,7 +356,7 @@ def pole_session(
     for _ in range(3):  # three taps: short touches of the tip, pole held nearly vertical
         contacts.append(_Contact(t, t + 0.08, x, (0.0, -0.9)))
         taps.append(t)
-        t += 0.55
+        t += 0.55 + 0.1 * (rng.random() - 0.5)  # taps by hand: irregular spacing
     t_ski = t + 1.0
     hold_pitch(t_ski - 0.6, tap_pitch)
     t = t_ski
@@ -381,7 +381,7 @@ def pole_session(
     for _ in range(3):
         contacts.append(_Contact(t, t + 0.08, x, (0.0, -0.9)))
         taps.append(t)
-        t += 0.55
+        t += 0.55 + 0.1 * (rng.random() - 0.5)  # taps by hand: irregular spacing
     t_hold = t + 0.3
     hold_pitch(t_hold, tap_pitch)
     t_total = t_hold + still
@@ -424,24 +424,49 @@ def pole_session(
     sg, sa = _noise_sigma(rate)
     gclk = Clock(1.0, 0.0)
     t_grip = np.arange(int(round(t_total * rate))) / rate
-    kg = kinematics(t_grip, r_grip)
+    # spurious peaks: the pole hits the body mid-swing — a sharp, short jolt (1.5-ms rise) at the grip only
+    spur = (
+        [0.5 * (lifts[i] + plants[i + 1]) for i in range(spurious_every - 1, n_cycles - 1, spurious_every)]
+        if spurious_every > 0
+        else []
+    )
+    jolt_dir = np.array([0.8, 0.6, 0.0])
+    jolt_amp = 2.2 * touch_speed / (0.0015 * np.e)
+
+    def jolts(tt: FloatArray) -> FloatArray:
+        out = np.zeros((tt.size, 3))
+        for ts in spur:  # each pulse has decayed to e^-65 after 0.1 s: only that window is touched
+            w = slice(int(np.searchsorted(tt, ts)), int(np.searchsorted(tt, ts + 0.1)))
+            x = (tt[w] - ts) / 0.0015
+            out[w] += (jolt_amp * x * np.exp(1 - x))[:, None] * jolt_dir[None, :]
+        return out
+
+    def sensor(tt: FloatArray, r: FloatArray, with_jolts: bool) -> dict[str, FloatArray]:
+        """What an IMU sampling at ``rate`` reports: the kinematics averaged over each sample period
+        (a delay-free anti-aliasing filter, evaluated on a ≥ 1 kHz sub-grid), so that impacts shorter than
+        the sample period are smeared as in a real sensor instead of being missed between samples."""
+        q = int(np.ceil(1000.0 / rate))
+        if q <= 1:
+            out = kinematics(tt, r)
+            if with_jolts:
+                out["f"] = out["f"] + jolts(tt)
+            return out
+        offs = (np.arange(q) - 0.5 * (q - 1)) / (q * rate)
+        t_fine = (tt[:, None] + offs[None, :]).reshape(-1)
+        fine = kinematics(t_fine, r)
+        f_fine = fine["f"] + jolts(t_fine) if with_jolts else fine["f"]
+        out = kinematics(tt, r)  # angles and R at the sample instants
+        out["f"] = f_fine.reshape(tt.size, q, 3).mean(axis=1)
+        out["w"] = fine["w"].reshape(tt.size, q, 3).mean(axis=1)
+        return out
+
+    kg = sensor(t_grip, r_grip, True)
     tclk = Clock(*tip_clock)
     t_tip_local = np.arange(int(round(tclk.local(np.array([t_total]))[0] * rate))) / rate
-    kt = kinematics(tclk.ref(t_tip_local), r_tip)
+    kt = sensor(tclk.ref(t_tip_local), r_tip, False)
 
     acc_g, gyr_g = kg["f"].copy(), kg["w"] + np.deg2rad(np.asarray(gyro_bias_dps))[None, :]
     acc_t, gyr_t = kt["f"].copy(), kt["w"] + np.deg2rad(np.asarray(tip_gyro_bias_dps))[None, :]
-    # spurious peaks: the pole hits the body mid-swing — a sharp, short jolt at the grip only
-    spur: list[float] = []
-    if spurious_every > 0:
-        for i in range(spurious_every - 1, n_cycles - 1, spurious_every):
-            ts = 0.5 * (lifts[i] + plants[i + 1])
-            spur.append(ts)
-            # the pulse has decayed to e^-65 after 0.1 s: only that window is touched
-            w = slice(int(np.searchsorted(t_grip, ts)), int(np.searchsorted(t_grip, ts + 0.1)))
-            x = (t_grip[w] - ts) / 0.0015
-            pulse = x * np.exp(1 - x)
-            acc_g[w] += (2.2 * touch_speed / (0.0015 * np.e) * pulse)[:, None] * np.array([0.8, 0.6, 0.0])
     if noise:
         gyr_g = gyr_g + rng.normal(0, sg, gyr_g.shape)
         acc_g = acc_g + rng.normal(0, sa, acc_g.shape)
