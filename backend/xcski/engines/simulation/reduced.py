@@ -426,3 +426,33 @@ def sweep(
     size = -(-len(todo) // n_batches) if todo else 1
     parts = [todo[i : i + size] for i in range(0, len(todo), size)]
     return [r for part in executor.map(_sweep_batch, [(ctx, p) for p in parts]) for r in part]
+
+
+def changed_setup(base: SimulationResult | ModelSetup | WhatIfContext, **changes: Any) -> ModelSetup:
+    """The base set-up with what-if ``changes`` applied and the same inputs (no re-calibration)."""
+    setup = what_if_context(base).setup if not isinstance(base, ModelSetup) else base
+    params, _, scal = _apply_changes(setup, changes)
+    seg = build_segments(params)
+    from xcski.engines.simulation.engine import point_vector
+
+    points, hip = point_vector(params, seg)
+    dphi = np.radians(params["skating_angle_deg"]) - np.radians(setup.params["skating_angle_deg"])
+    grade = np.tan(np.radians(params["slope_deg"])) if params["terrain"] == "slope" else 0.0
+    strokes = []
+    for st in setup.strokes:
+        laws = st.laws.copy()
+        heading = laws[cs.D_SKI_HEADING, 0] + st.side * dphi
+        laws[cs.D_SKI_HEADING, 0] = heading
+        laws[cs.D_LEG_HEADING, 0] += st.side * dphi
+        laws[cs.D_SKI_PITCH, 0] = -np.arctan(np.cos(heading) * grade)
+        strokes.append(replace(st, laws=laws, push_heading=st.push_heading - st.side * dphi))
+    return replace(
+        setup, params=params, segments=seg, points=points, hip_on_thigh=hip, scal=scal, strokes=tuple(strokes)
+    )
+
+
+def full_rerun(base: SimulationResult | ModelSetup | WhatIfContext, **changes: Any) -> SimulationResult:
+    """The same what-if through the full 18-coordinate model (slower; the reference for what_if)."""
+    from xcski.engines.simulation.engine import run
+
+    return run(changed_setup(base, **changes))
