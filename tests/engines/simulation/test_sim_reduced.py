@@ -152,3 +152,12 @@ def test_sweep_maps_over_an_executor() -> None:
     assert all(a > b for a, b in zip(speeds, speeds[1:], strict=False))
     with pytest.raises(ValueError, match="unsupported keys"):
         sweep([{"alpha": 3.0}], base=ctx)
+
+
+def test_speed_only_what_if_still_gives_the_leg_force() -> None:
+    ctx = what_if_context(build_setup(model=2, preset="field", strokes=3))
+    light = what_if(ctx, full_outputs=False, mu=0.05)
+    full = what_if(ctx, mu=0.05)
+    np.testing.assert_allclose(light.ankle_force, full.ankle_force, atol=1e-6)
+    np.testing.assert_allclose(light.com_speed, full.com_speed, atol=1e-12)
+    assert np.all(np.isnan(light.lam))

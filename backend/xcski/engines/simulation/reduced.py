@@ -259,6 +259,7 @@ def what_if(
     grade = np.tan(np.radians(params["slope_deg"])) if params["terrain"] == "slope" else 0.0
     m_tot = float(masses.sum())
     sols: list[StrokeSolution] = []
+    light_forces: list[FloatArray] = []
     new_strokes = []
     prev_state: tuple[FloatArray, FloatArray] | None = None  # (body-3 XY, X momentum)
     z_base = 0.0
@@ -324,6 +325,14 @@ def what_if(
         st = replace(stroke, laws=laws, push_heading=ph)
         new_strokes.append(st)
         sols.append(StrokeSolution(stroke=st, t=stroke.t0 + idx * grid.h, Y=np.hstack([q, u]), nfev=0))
+        # ski-on-leg force from Newton's law on bodies 2+3 (exact for prescribed kinematics):
+        # F = Σ_{2,3} m_i r̈_i − F_ext(2,3) + (m2 + m3) g ẑ, with F_ext(2,3) = drag + pushing-leg force
+        v3 = v[idx, None] * e + fd[2][gi]
+        drag = -scal[dyn.S_HALF_RHO_CDA] * np.linalg.norm(v3, axis=1)[:, None] * v3
+        acc = [a[idx, None] * e + fdd[i][gi] for i in range(3)]
+        ankle = masses[1] * acc[1] + masses[2] * acc[2] - drag - push[gi]
+        ankle[:, 2] += (masses[1] + masses[2]) * params["g"]
+        light_forces.append(ankle)
     seg = build_segments(params)
     from xcski.engines.simulation.engine import point_vector
 
@@ -338,14 +347,14 @@ def what_if(
         strokes=tuple(new_strokes),
     )
     if not full_outputs:
-        return _light_result(new_setup, sols)
+        return _light_result(new_setup, sols, light_forces)
     res = assemble(new_setup, sols, extra={"path": "reduced"})
     res.extra["_setup"] = new_setup
     return res
 
 
-def _light_result(setup: ModelSetup, sols: list[StrokeSolution]) -> SimulationResult:
-    """Positions/velocities only (no λ): for sweeps that need speeds, not reactions."""
+def _light_result(setup: ModelSetup, sols: list[StrokeSolution], ankle: list[FloatArray]) -> SimulationResult:
+    """States, speeds and the ski-on-leg force, without λ and q̈ (NaN): for sliders and sweeps."""
     t = np.concatenate([s.t[:-1] if j < len(sols) - 1 else s.t for j, s in enumerate(sols)])
     Y = np.concatenate([s.Y[:-1] if j < len(sols) - 1 else s.Y for j, s in enumerate(sols)])
     m = setup.segments.masses
@@ -372,7 +381,7 @@ def _light_result(setup: ModelSetup, sols: list[StrokeSolution]) -> SimulationRe
         masses=m.copy(),
         applied_forces=np.full((n, 3, 3), np.nan),
         gravity=np.array([0.0, 0.0, -setup.params["g"]]),
-        ankle_force=np.full((n, 3), np.nan),
+        ankle_force=np.concatenate([f[:-1] if j < len(ankle) - 1 else f for j, f in enumerate(ankle)]),
         com=com,
         com_speed=np.linalg.norm(vcom, axis=1),
         constraint_violation=np.zeros(n),
