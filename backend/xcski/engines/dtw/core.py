@@ -25,9 +25,10 @@ Algorithm and memory.  Nothing of size N×M is allocated unless ``return_cost_ma
   last row; then, from the last strip back, each strip is recomputed from its checkpoint — only the
   columns left of the path's current column, which is all a monotone path can still reach — storing a
   one-byte step code per cell, and the path is back-tracked through it.  The recomputation repeats the
-  same floating-point operations, so the path is the one a full matrix would give.  Cost ≈ 1.5
-  distance sweeps; memory ≈ (N/H)·W·8 + H·(H + W) bytes for band width W: ~12 MB at N = M = 10 000,
-  ~180 MB at 100 000, proportional to the band with
+  same floating-point operations, so the path is the one a full matrix would give.  Cost: one
+  distance sweep plus about half a sweep with step codes (measured 2.1–2.3× the distance).  Memory
+  ≈ (N/H)·W·8 + H·(H + W) bytes for band width W: ~12 MB at N = M = 10 000, ~180 MB at 100 000,
+  proportional to the band with
   a window.  Small problems (≤ 4 MB of step codes) use one strip and a single sweep.
 """
 
