@@ -1,0 +1,384 @@
+"""API load: many concurrent clients reading rosters, evolution and results while jobs run (issue 8).
+
+    python benchmarks/api_load.py [--quick] [--clients 50] [--seconds 60] [--json OUT]
+
+Starts its own `xcski serve` on a free loopback port with a temporary data folder (SQLite by default,
+or --database-url / XCSKI_TEST_DATABASE_URL for PostgreSQL), seeds it through the API (athletes,
+sessions of knee-flexion c3d recordings, a baseline and a comparison per athlete so evolution has
+points, finished simulation and pole results), then runs N clients on keep-alive connections for the
+given time while selftest and simulation jobs keep the job workers busy. Each client picks the next
+request round-robin from the mix below, without think time (a closed loop: each client has one request
+in flight, so throughput is what the server sustains with N requests in flight).
+
+Reported per request kind and overall: requests, throughput, p50/p99 latency, errors (any non-2xx or
+transport error). Target (issue 8): p99 < 100 ms, 0 errors. The peer row is `/api/v1/health`, which
+touches neither the database nor the figure code: the ratio column shows what the real reads cost
+above the bare framework + event-loop floor measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+import psutil
+
+ADMIN_EMAIL = "load@example.org"
+ADMIN_PASSWORD = "load test password"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class Server:
+    def __init__(self, data_dir: Path, database_url: str | None, workers: int) -> None:
+        self.port = _free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        env = {k: v for k, v in os.environ.items() if not k.startswith("XCSKI_")}
+        env.update(
+            XCSKI_DATA_DIR=str(data_dir),
+            XCSKI_PORT=str(self.port),
+            XCSKI_ADMIN_EMAIL=ADMIN_EMAIL,
+            XCSKI_ADMIN_PASSWORD=ADMIN_PASSWORD,
+            XCSKI_WORKERS=str(workers),
+            XCSKI_LOG_LEVEL="WARNING",
+        )
+        if database_url:
+            env["XCSKI_DATABASE_URL"] = database_url
+        data_dir.mkdir(parents=True, exist_ok=True)
+        self.log = open(data_dir / "server.log", "ab")  # noqa: SIM115 - closed in stop()
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "xcski.cli", "serve"],
+            env=env,
+            stdout=self.log,
+            stderr=self.log,
+            start_new_session=True,
+        )
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"server exited: {(data_dir / 'server.log').read_text()[-2000:]}")
+            try:
+                if httpx.get(self.url + "/api/v1/health", timeout=1).status_code == 200:
+                    return
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.2)
+        raise RuntimeError("server did not start")
+
+    def rss_mb(self) -> float:
+        try:
+            root = psutil.Process(self.proc.pid)
+            procs = [root, *root.children(recursive=True)]
+            return sum(p.memory_info().rss for p in procs if p.is_running()) / 2**20
+        except psutil.Error:
+            return 0.0
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGTERM)
+            try:
+                self.proc.wait(20)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+        self.log.close()
+
+
+def _wait(c: httpx.Client, job_id: int, timeout: float = 300) -> dict[str, Any]:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        job = c.get(f"/api/v1/jobs/{job_id}").json()
+        if job["status"] in ("succeeded", "failed", "cancelled"):
+            if job["status"] != "succeeded":
+                raise RuntimeError(f"seed job {job_id} {job['status']}: {job.get('error')}")
+            return job
+        time.sleep(0.2)
+    raise RuntimeError(f"seed job {job_id} did not finish")
+
+
+def seed(url: str, tmp: Path, n_athletes: int = 3, n_sessions: int = 4) -> dict[str, Any]:
+    """Athletes with weekly sessions, a baseline and a comparison each, and finished engine results."""
+    from xcski import io
+    from xcski.demo.gait import write_knee_c3d
+    from xcski.engines.poles import synthetic
+
+    c = httpx.Client(base_url=url, timeout=60)
+    token = c.post("/api/v1/auth/login", json={"email": ADMIN_EMAIL, "password": ADMIN_PASSWORD}).json()[
+        "token"
+    ]
+    c.headers["Authorization"] = f"Bearer {token}"
+    athletes, trials = [], {}
+    for a in range(n_athletes):
+        athlete = c.post(
+            "/api/v1/athletes", json={"name": f"Athlete {a}", "height_m": 1.8, "mass_kg": 72}
+        ).json()
+        athletes.append(athlete["id"])
+        trials[athlete["id"]] = []
+        for s in range(n_sessions):
+            sess = c.post(
+                "/api/v1/sessions", json={"athlete_id": athlete["id"], "date": f"2026-01-{5 + 7 * s:02d}"}
+            ).json()
+            path = tmp / f"knee_{a}_{s}.c3d"
+            write_knee_c3d(path, peak_deg=60.0 + 3.0 * s, seed=10 * a + s)  # a trend over the weeks
+            r = c.post(
+                f"/api/v1/sessions/{sess['id']}/trials", files={"file": (path.name, path.read_bytes())}
+            )
+            r.raise_for_status()
+            trials[athlete["id"]].append(r.json()["id"])
+    # All baselines queued at once, then all comparisons: the job workers never wait for the seeder.
+    baseline_jobs = [
+        c.post(
+            "/api/v1/baselines", json={"athlete_id": a, "signal": "RKneeAngles.x", "trial_ids": trials[a][:2]}
+        ).json()["id"]
+        for a in athletes
+    ]
+    for job_id in baseline_jobs:
+        _wait(c, job_id)
+    compare_jobs = []
+    for a in athletes:
+        baseline = c.get(f"/api/v1/athletes/{a}/baselines").json()[0]
+        job = c.post(f"/api/v1/baselines/{baseline['id']}/compare", json={"trial_ids": trials[a]}).json()
+        compare_jobs.append(job["id"])
+    sim = c.post("/api/v1/jobs", json={"kind": "simulation", "params": {"model": 1, "strokes": 2}}).json()
+    truth = synthetic.pole_session(n_cycles=10, rate=500.0, seed=1)
+    io.write_imu_csv(tmp / "grip.csv", truth.grip.time, truth.grip.acc, truth.grip.gyro)
+    sess = c.get("/api/v1/sessions", params={"athlete_id": athletes[0]}).json()["items"][0]
+    grip = c.post(
+        f"/api/v1/sessions/{sess['id']}/trials", files={"file": ("grip.csv", (tmp / "grip.csv").read_bytes())}
+    ).json()
+    pole = c.post(
+        "/api/v1/jobs",
+        json={
+            "kind": "pole_analysis",
+            "trial_ids": [grip["id"]],
+            "params": {"pole_length": truth.pole_length},
+        },
+    ).json()
+    for job_id in compare_jobs:
+        _wait(c, job_id)
+    result_jobs = [_wait(c, sim["id"])["id"], _wait(c, pole["id"])["id"], *compare_jobs]
+    c.close()
+    return {"token": token, "athletes": athletes, "result_jobs": result_jobs}
+
+
+def request_mix(seeded: dict[str, Any]) -> list[tuple[str, str]]:
+    """(kind, path) pairs the clients cycle through: what a dashboard page load reads."""
+    mix: list[tuple[str, str]] = [("health (peer floor)", "/api/v1/health"), ("roster", "/api/v1/athletes")]
+    for a in seeded["athletes"]:
+        mix.append(("sessions", f"/api/v1/sessions?athlete_id={a}"))
+        mix.append(("evolution", f"/api/v1/athletes/{a}/evolution?signal=RKneeAngles.x"))
+    for j in seeded["result_jobs"]:
+        mix.append(("job result", f"/api/v1/jobs/{j}/result"))
+        mix.append(("job status", f"/api/v1/jobs/{j}"))
+    mix.append(("job list", "/api/v1/jobs?limit=20"))
+    return mix
+
+
+async def _client(
+    k: int,
+    url: str,
+    token: str,
+    mix: list[tuple[str, str]],
+    stop_at: float,
+    out: list[tuple[str, float, bool]],
+) -> None:
+    headers = {"Authorization": f"Bearer {token}"}
+    limits = httpx.Limits(max_connections=1, max_keepalive_connections=1)
+    async with httpx.AsyncClient(base_url=url, headers=headers, timeout=30, limits=limits) as c:
+        i = k  # clients start at different points of the mix
+        while time.perf_counter() < stop_at:
+            kind, path = mix[i % len(mix)]
+            i += 1
+            t0 = time.perf_counter()
+            try:
+                r = await c.get(path)
+                ok = 200 <= r.status_code < 300
+                await r.aread()
+            except httpx.HTTPError:
+                ok = False
+            out.append((kind, time.perf_counter() - t0, ok))
+
+
+async def _load(url: str, token: str, mix: list[tuple[str, str]], clients: int, seconds: float) -> list:
+    out: list[tuple[str, float, bool]] = []
+    stop_at = time.perf_counter() + seconds
+    await asyncio.gather(*(_client(k, url, token, mix, stop_at, out) for k in range(clients)))
+    return out
+
+
+def _keep_jobs_running(url: str, token: str, stop: threading.Event, counter: list[int]) -> None:
+    """Background work during the load: selftest and simulation jobs, one queued behind another."""
+    with httpx.Client(base_url=url, headers={"Authorization": f"Bearer {token}"}, timeout=30) as c:
+        k = 0
+        while not stop.is_set():
+            running = c.get("/api/v1/jobs", params={"status": "running"}).json()["total"]
+            queued = c.get("/api/v1/jobs", params={"status": "queued"}).json()["total"]
+            if running + queued < 2:
+                body = (
+                    {"kind": "simulation", "params": {"model": 1, "strokes": 2}}
+                    if k % 2
+                    else {"kind": "selftest", "params": {"steps": 20, "seconds": 3.0}}
+                )
+                c.post("/api/v1/jobs", json=body).raise_for_status()
+                counter[0] += 1
+                k += 1
+            stop.wait(0.5)
+
+
+def _measure(
+    server: Server, seeded: dict[str, Any], mix: list[tuple[str, str]], clients: int, seconds: float
+) -> tuple[list[tuple[str, float, bool]], float, float, int]:
+    """One load level: (per-request results, elapsed s, server peak RSS MB, jobs started meanwhile)."""
+    stop = threading.Event()
+    jobs_started = [0]
+    feeder = threading.Thread(
+        target=_keep_jobs_running, args=(server.url, seeded["token"], stop, jobs_started), daemon=True
+    )
+    feeder.start()
+    peak = [server.rss_mb()]
+
+    def sample() -> None:
+        while not stop.is_set():
+            peak[0] = max(peak[0], server.rss_mb())
+            stop.wait(0.5)
+
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    started = time.perf_counter()
+    results = asyncio.run(_load(server.url, seeded["token"], mix, clients, seconds))
+    elapsed = time.perf_counter() - started
+    stop.set()
+    feeder.join(30)
+    sampler.join(5)
+    return results, elapsed, peak[0], jobs_started[0]
+
+
+def _report(
+    results: list[tuple[str, float, bool]],
+    mix: list[tuple[str, str]],
+    backend: str,
+    clients: int,
+    elapsed: float,
+    peak_mb: float,
+    jobs_started: int,
+) -> list[dict[str, Any]]:
+    rows: list[dict[str, Any]] = []
+    for kind in ["all", *dict.fromkeys(k for k, _ in mix)]:
+        sel = [(d, ok) for k, d, ok in results if kind == "all" or k == kind]
+        if not sel:
+            continue
+        lat = np.array([d for d, _ in sel]) * 1000.0
+        rows.append(
+            {
+                "impl": f"xcski-api ({backend})",
+                "task": f"GET {kind}",
+                "n": len(sel),
+                "seconds": elapsed,
+                "peak_mb": round(peak_mb, 1),
+                "clients": clients,
+                "throughput_rps": len(sel) / elapsed,
+                "p50_ms": float(np.percentile(lat, 50)),
+                "p99_ms": float(np.percentile(lat, 99)),
+                "max_ms": float(lat.max()),
+                "errors": sum(1 for _, ok in sel if not ok),
+                "jobs_started_during_load": jobs_started,
+            }
+        )
+    floor = next((r for r in rows if r["task"] == "GET health (peer floor)"), rows[0])
+    print(f"\n{clients} concurrent clients, {elapsed:.1f} s")
+    print(
+        f"{'request':26s} {'n':>7s} {'req/s':>8s} {'p50 ms':>8s} {'p99 ms':>8s}"
+        f" {'x floor p99':>11s} {'errors':>6s}"
+    )
+    for r in rows:
+        ratio = r["p99_ms"] / floor["p99_ms"] if floor["p99_ms"] else float("nan")
+        print(
+            f"{r['task'][4:]:26s} {r['n']:7d} {r['throughput_rps']:8.1f} {r['p50_ms']:8.1f}"
+            f" {r['p99_ms']:8.1f} {ratio:11.2f} {r['errors']:6d}"
+        )
+    overall = rows[0]
+    verdict = "meets" if overall["p99_ms"] < 100 and overall["errors"] == 0 else "MISSES"
+    print(
+        f"overall p99 {overall['p99_ms']:.1f} ms, {overall['errors']} errors: {verdict} the target"
+        f" (p99 < 100 ms, 0 errors); {jobs_started} jobs started during the load; server peak RSS"
+        f" {peak_mb:.0f} MB"
+    )
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="10 s of load instead of 60 s")
+    ap.add_argument(
+        "--clients",
+        type=int,
+        nargs="+",
+        default=[50],
+        help="concurrent clients; several values run one after another",
+    )
+    ap.add_argument("--seconds", type=float, default=None)
+    ap.add_argument(
+        "--throwaway-database-url",
+        dest="database_url",
+        default=os.environ.get("XCSKI_TEST_DATABASE_URL"),
+        help="a PostgreSQL database for this run only: its public schema is DROPPED first"
+        " (default XCSKI_TEST_DATABASE_URL, as set by scripts/with-postgres.sh; else SQLite in a temp dir)",
+    )
+    ap.add_argument("--json", type=Path, default=None, help="write result rows to this file")
+    args = ap.parse_args(argv)
+    seconds = args.seconds or (10.0 if args.quick else 60.0)
+    if min(args.clients) < 1 or seconds <= 0:
+        ap.error("--clients and --seconds must be positive")
+    backend = "postgresql" if args.database_url else "sqlite"
+
+    with tempfile.TemporaryDirectory(prefix="xcski-load.") as tmpdir:
+        tmp = Path(tmpdir)
+        if args.database_url:  # a clean schema, as the tests do
+            from sqlalchemy import create_engine, text
+
+            engine = create_engine(args.database_url)
+            with engine.begin() as conn:
+                conn.execute(text("DROP SCHEMA public CASCADE"))
+                conn.execute(text("CREATE SCHEMA public"))
+            engine.dispose()
+        server = Server(tmp / "data", args.database_url, workers=1)
+        try:
+            t0 = time.perf_counter()
+            seeded = seed(
+                server.url, tmp, n_athletes=2 if args.quick else 3, n_sessions=3 if args.quick else 4
+            )
+            print(f"seeded in {time.perf_counter() - t0:.1f} s ({backend}); {seconds:.0f} s per load level")
+            mix = request_mix(seeded)
+            runs = []
+            for clients in args.clients:
+                runs.append((clients, *_measure(server, seeded, mix, clients, seconds)))
+        finally:
+            server.stop()
+
+    rows: list[dict[str, Any]] = []
+    for clients, results, elapsed, peak_mb, jobs_started in runs:
+        rows += _report(results, mix, backend, clients, elapsed, peak_mb, jobs_started)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(rows, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
