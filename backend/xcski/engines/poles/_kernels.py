@@ -338,3 +338,19 @@ def row_norm(x: FloatArray) -> FloatArray:
     for k in range(n):
         out[k] = np.sqrt(x[k, 0] * x[k, 0] + x[k, 1] * x[k, 1] + x[k, 2] * x[k, 2])
     return out
+
+
+@nb.njit(cache=True)
+def rotate_roll_pitch(roll: FloatArray, pitch: FloatArray, v: FloatArray) -> FloatArray:
+    """Ry(pitch)·Rx(roll)·v per row (sensor → heading-free lab) without building the DCMs."""
+    n = v.shape[0]
+    out = np.empty((n, 3))
+    for k in range(n):
+        cr, sr, cp, sp = np.cos(roll[k]), np.sin(roll[k]), np.cos(pitch[k]), np.sin(pitch[k])
+        a, b, c = v[k, 0], v[k, 1], v[k, 2]
+        y = cr * b - sr * c
+        z = sr * b + cr * c
+        out[k, 0] = cp * a + sp * z
+        out[k, 1] = y
+        out[k, 2] = -sp * a + cp * z
+    return out

@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 from scipy.signal import find_peaks
 
-from ._kernels import impact_onset, row_norm
+from ._kernels import impact_onset, rotate_roll_pitch, row_norm
 from .filtering import G, as_vectors, check_rate, lowpass
 from .orientation import Orientation, estimate_orientation
 from .pendulum import as_offset, pendulum_acceleration
@@ -167,6 +167,11 @@ def _select_plants(
     return plants, np.sort(np.concatenate([rejected, dropped])).astype(np.int64)
 
 
+def _to_lab(orientation: Orientation, k: int, v: FloatArray) -> FloatArray:
+    """One sensor-axes vector at sample k in the heading-free lab frame."""
+    return rotate_roll_pitch(orientation.roll[k : k + 1], orientation.pitch[k : k + 1], v[None, :])[0]
+
+
 def _state(n: int, plants: FloatArray, lifts: FloatArray, rate: float) -> BoolArray:
     st = np.zeros(n, dtype=bool)
     for p, q in zip(plants, lifts, strict=True):
@@ -288,9 +293,10 @@ def detect_contacts(
             raise ValueError("velocity_ratio needs tip_acc and tip_gyro (the tip IMU on the grip time base)")
         ta = as_vectors("tip_acc", tip_acc, n)
         r2 = as_offset(tip_offset) if tip_offset is not None else np.array([0.0, 0.0, 0.1])
-        R = orientation.dcm
-        lin1 = np.einsum("nij,nj->ni", R, a_meas)
-        lin2 = np.einsum("nij,nj->ni", R, ta - G * orientation.up)
+        roll_c = np.ascontiguousarray(orientation.roll)
+        pitch_c = np.ascontiguousarray(orientation.pitch)
+        lin1 = rotate_roll_pitch(roll_c, pitch_c, np.ascontiguousarray(a_meas))
+        lin2 = rotate_roll_pitch(roll_c, pitch_c, np.ascontiguousarray(ta - G * orientation.up))
         expected = float(np.linalg.norm(r) / np.linalg.norm(r2))
         criterion = np.full(n, np.nan)
         for i, k in enumerate(plants_idx):
@@ -299,10 +305,10 @@ def detect_contacts(
             if e - s < 3:
                 continue
             # eq. 5.1–5.2 with v_O = 0 at the start of the contact: v = ω × r, then integrate (trapezoid)
-            v1 = R[s] @ np.cross(w_lp[s], r) + np.concatenate(
+            v1 = _to_lab(orientation, s, np.cross(w_lp[s], r)) + np.concatenate(
                 ([np.zeros(3)], np.cumsum(0.5 * (lin1[s + 1 : e] + lin1[s : e - 1]), axis=0) / rate)
             )
-            v2 = R[s] @ np.cross(w_lp[s], r2) + np.concatenate(
+            v2 = _to_lab(orientation, s, np.cross(w_lp[s], r2)) + np.concatenate(
                 ([np.zeros(3)], np.cumsum(0.5 * (lin2[s + 1 : e] + lin2[s : e - 1]), axis=0) / rate)
             )
             ratio = np.linalg.norm(v1, axis=1) / np.maximum(np.linalg.norm(v2, axis=1), 1e-6)
@@ -317,9 +323,9 @@ def detect_contacts(
         for i, k in enumerate(plants_idx):
             plant_t[i] = k / rate  # Fasel: the acceleration peak itself
             s, e = int(k) + nv, int(bounds[i + 1])
-            cand = pk[(pk >= s) & (pk < e)]
-            if cand.size:
-                lift_t[i] = cand[0] / rate
+            q = int(np.searchsorted(pk, s))  # first low-passed peak after the minimum contact time
+            if q < pk.size and pk[q] < e:
+                lift_t[i] = pk[q] / rate
     else:  # myklebust
         jerk = np.concatenate(([0.0], np.linalg.norm(np.diff(acc, axis=0), axis=1) * rate))
         axial = lowpass(acc[:, 2], rate, min(10.0, 0.45 * rate))
