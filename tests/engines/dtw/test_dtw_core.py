@@ -179,6 +179,11 @@ def test_long_series_path_without_full_matrix() -> None:
     assert r.distance == d
     cost = np.abs(x[r.path[:, 0]] - y[r.path[:, 1]]).sum()
     assert cost == pytest.approx(r.distance, rel=1e-9)
+    seen: list[tuple[float, str]] = []
+    dtw(x, y, progress=lambda f, stage: seen.append((f, stage)))
+    fractions = [f for f, _ in seen]
+    assert fractions == sorted(fractions) and fractions[-1] == pytest.approx(1.0)
+    assert {stage for _, stage in seen} == {"distance", "path"}
 
 
 def test_bad_input_is_rejected_with_clear_errors() -> None:

@@ -172,12 +172,15 @@ def dtw(
     open_end: bool = False,
     return_path: bool = True,
     return_cost_matrix: bool = False,
+    *,
+    progress: Progress | None = None,
 ) -> DTWResult:
     """Align ``x`` (query, N samples) to ``y`` (reference, M samples); see the module docstring.
 
     ``x`` and ``y`` are 1-D or (samples × channels) with the same channel count.  Raises ``ValueError``
     for NaN/inf, mismatched channels, unknown options, or a window too narrow for any path
-    (a closed alignment needs ``window >= |N - M|``).
+    (a closed alignment needs ``window >= |N - M|``).  ``progress(fraction, stage)`` is called after each
+    strip of rows (stages ``"distance"`` and ``"path"``), useful for 100 000-sample series.
     """
     code, wdiag, window = _check_options(str(metric), str(step_pattern), window)
     xs = as_series("x", x)
@@ -230,6 +233,8 @@ def dtw(
             r1 = min(n, r0 + height)
             b.fill(np.inf)
             strip(xt, yrt, r0, r1, m, wk, a, b, code, wdiag, ob)
+            if progress is not None:
+                progress(r1 / n * (0.6 if return_path else 1.0), "distance")
             if save is not None and r1 < n:
                 save.append(b[lo[r1 - 1]:hi[r1 - 1] + 1].copy())  # band of row r1 - 1 only
             a, b = b, a
@@ -267,6 +272,8 @@ def dtw(
     distance = float(last_row[jend])
 
     path: NDArray[np.int64] | None = None
+    if progress is not None and (single or not return_path):
+        progress(1.0, "path" if return_path else "distance")
     if return_path:
         out_i = np.empty(n + m - 1, dtype=np.int64)
         out_j = np.empty(n + m - 1, dtype=np.int64)
@@ -285,6 +292,8 @@ def dtw(
                 # Only columns <= j matter: the path below this point never moves right.
                 s0 = strip_dirs(xt, yrt, r0, r1, j + 1, wk, bnd, scratch, code, wdiag, ob, dirs)
                 i, j, k, done = kern.backtrack_strip(r0, r1 - r0, s0, dirs, i, j, out_i, out_j, k)
+                if progress is not None:
+                    progress(0.6 + 0.4 * (n - r0) / n, "path")
                 if done:
                     break
         path = np.column_stack((out_i[k + 1:], out_j[k + 1:]))
