@@ -258,7 +258,7 @@ def main(argv: list[str] | None = None) -> int:
             k: v for k, v in r.items() if k not in ("impl", "task", "n", "seconds", "peak_mb") and v != ""
         }
         ex = " ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in extra.items())
-        print(f"{r['impl']:24s} {r['task']:44s} {r['n']:5d} {r['seconds']:10.4f} {r['peak_mb']:8.2f}  {ex}")
+        print(f"{r['impl']:24s} {r['task']:44s} {r['n']:5d} {r['seconds']:10.3g} {r['peak_mb']:8.2f}  {ex}")
     by = {(r["impl"], r["task"]): r["seconds"] for r in rows}
     print("\nratios (peer time / xcski time, same task, same run):")
     for r in rows:
