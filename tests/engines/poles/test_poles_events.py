@@ -206,3 +206,23 @@ def test_detect_contacts_rejects_bad_input(session) -> None:
     o = estimate_orientation(g.acc[:3000], g.gyro[:3000], g.rate)
     with pytest.raises(ValueError, match="velocity_ratio needs"):
         detect_contacts(g.acc[:3000], g.gyro[:3000], g.rate, 1.4, method="velocity_ratio", orientation=o)
+
+
+def test_lab_calibration_is_applied_before_the_pipeline() -> None:
+    from xcski.engines.poles import calibrate
+
+    s = pole_session(n_cycles=8, rate=500.0, seed=12)
+    scale, bias = np.array([1.03, 0.97, 1.02]), np.array([0.3, -0.2, 0.4])
+    raw_acc = s.grip.acc * scale + bias  # a miscalibrated accelerometer: raw = true·scale + bias
+    cal = calibrate(raw_acc, s.grip.gyro, 500.0, static=slice(0, 2000), acc_bias=bias, acc_scale=scale)
+    kw = dict(pole_length=s.pole_length, methods=("pendulum",))
+    good = analyze(s.grip.acc, s.grip.gyro, 500.0, **kw)
+    fixed = analyze(raw_acc, s.grip.gyro, 500.0, grip_calibration=cal, **kw)
+    broken = analyze(raw_acc, s.grip.gyro, 500.0, **kw)
+    np.testing.assert_allclose(fixed.plant_times["pendulum"], good.plant_times["pendulum"], atol=5e-4)
+    # cal also removes the still-period gyro bias; the pipeline then finds ≈ 0 residual bias at each rest
+
+    def err(r: object) -> float:
+        return float(np.degrees(np.sqrt(np.mean((r.orientation.pitch - s.pitch) ** 2))))
+
+    assert err(fixed) < 0.3 < err(broken)

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from .button import ButtonEvents, debounce_button
 from .contacts import CONTACT_METHODS, Contacts, contact_inputs, detect_contacts
 from .cycles import CycleTable, cycle_table, propulsive_force
-from .filtering import as_vectors, check_rate
+from .filtering import Calibration, as_vectors, check_rate
 from .orientation import Orientation, estimate_orientation
 from .sync import ClockFit, SyncError, button_taps, fit_clock, imu_taps, manual_clock, resample
 from .validation import Validation, validate_events
@@ -149,6 +149,8 @@ def analyze(
     button_state: ArrayLike | None = None,
     button_stable: int = 2,
     force: ArrayLike | None = None,
+    grip_calibration: Calibration | None = None,
+    tip_calibration: Calibration | None = None,
     orientation_method: str = "pole",
     orientation_gains: Mapping[str, Any] | None = None,
     methods: Sequence[str] | None = None,
@@ -166,12 +168,16 @@ def analyze(
     ``[0, 0, pole_length]``). Tip IMU: arrays on its own clock ``tip_time`` (default uniform at
     ``tip_rate`` or ``rate``), ``tip_offset`` (default ``[0, 0, 0.1]``), same sensor axes as the grip.
     Button: ``button_time`` (s, logger clock) and 0/1 ``button_state``. ``force``: axial force (N) on the
-    grip samples. ``manual_offsets``: ``{"tip" | "button": offset_s or (offset_s, alpha)}`` overrides the
+    grip samples. ``grip_calibration``/``tip_calibration`` (from :func:`calibrate` with a lab calibration,
+    thesis §5.3) are applied first; without them the gyro bias is still measured at every rest.
+    ``manual_offsets``: ``{"tip" | "button": offset_s or (offset_s, alpha)}`` overrides the
     tap sync (``t_ref = alpha·t_stream + offset``); ``sync=False`` assumes all clocks already agree.
     """
     rate = check_rate(rate)
     acc = as_vectors("grip_acc", grip_acc)
     gyro = as_vectors("grip_gyro", grip_gyro, acc.shape[0])
+    if grip_calibration is not None:
+        acc, gyro = grip_calibration.apply(acc, gyro)
     n = acc.shape[0]
     t = np.arange(n) / rate if grip_time is None else np.asarray(grip_time, dtype=float).reshape(-1)
     if t.size != n:
@@ -225,6 +231,8 @@ def analyze(
     if have_tip:
         ta = as_vectors("tip_acc", tip_acc)
         tg = as_vectors("tip_gyro", tip_gyro, ta.shape[0])
+        if tip_calibration is not None:
+            ta, tg = tip_calibration.apply(ta, tg)
         trate = check_rate(tip_rate if tip_rate is not None else rate)
         tt = (
             np.arange(ta.shape[0]) / trate
