@@ -109,10 +109,10 @@ def c3d_xcski(path: str) -> dict[str, Any]:
     return {"out_mb": rec.data.nbytes / 1e6}
 
 
-def c3d_xcski_inprocess(path: str) -> dict[str, Any]:
+def c3d_xcski_ezc3d_engine(path: str) -> dict[str, Any]:
     from xcski.io import read_c3d
 
-    rec = read_c3d(path, isolate=False)
+    rec = read_c3d(path, engine="ezc3d")  # ezc3d in a forked child, as for untrusted uploads
     return {"out_mb": rec.data.nbytes / 1e6}
 
 
@@ -133,8 +133,8 @@ def make_mvnx(path: Path, target_mb: float) -> int:
     from xcski.io import write_mvnx
 
     rng = np.random.default_rng(1)
-    # ~3.9 kB per frame for a full 23-segment suit with free acceleration
-    n = int(target_mb * 1e6 / 3900)
+    # ~2.63 kB per frame for a full 23-segment suit with free acceleration (6-digit values)
+    n = int(target_mb * 1e6 / 2630)
     write_mvnx(
         path,
         rate=60.0,
@@ -226,7 +226,7 @@ def imu_pyarrow(path: str) -> dict[str, Any]:
 IMPLS: dict[str, dict[str, Callable[[str], dict[str, Any]]]] = {
     "c3d_16s_37markers_1kHz": {
         "xcski": c3d_xcski,
-        "xcski_inprocess": c3d_xcski_inprocess,
+        "xcski_engine_ezc3d": c3d_xcski_ezc3d_engine,
         "ezc3d": c3d_ezc3d,
     },
     "mvnx_stream": {"xcski": mvnx_xcski, "defusedxml_dom": mvnx_dom},
@@ -274,12 +274,12 @@ def main() -> int:
                 )
                 rows.append(row)
                 print(
-                    f"  {task:24s} {impl:16s} {row['seconds']:8.3f} s  {row['mb_per_s']:7.1f} MB/s",
+                    f"  {task:24s} {impl:18s} {row['seconds']:8.3f} s  {row['mb_per_s']:7.1f} MB/s",
                     flush=True,
                 )
     print()
     print(
-        f"{'task':24s} {'impl':16s} {'n':>9s} {'file MB':>8s} {'s':>8s} {'MB/s':>7s} {'peak MB':>8s} "
+        f"{'task':24s} {'impl':18s} {'n':>9s} {'file MB':>8s} {'s':>8s} {'MB/s':>7s} {'peak MB':>8s} "
         f"{'traced MB':>9s} {'out MB':>7s} {'vs xcski':>8s}"
     )
     for task in IMPLS:
@@ -287,7 +287,7 @@ def main() -> int:
         for r in (r for r in rows if r["task"] == task):
             r["ratio_vs_xcski"] = r["seconds"] / ours["seconds"]
             print(
-                f"{r['task']:24s} {r['impl']:16s} {r['n']:9d} {r['file_mb']:8.1f} {r['seconds']:8.3f} "
+                f"{r['task']:24s} {r['impl']:18s} {r['n']:9d} {r['file_mb']:8.1f} {r['seconds']:8.3f} "
                 f"{r['mb_per_s']:7.1f} {r['peak_mb']:8.1f} {r['traced_peak_mb']:9.1f} "
                 f"{r.get('out_mb', 0):7.1f} "
                 f"{r['ratio_vs_xcski']:8.2f}"

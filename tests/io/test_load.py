@@ -178,3 +178,20 @@ def test_cli_inspect_options_and_errors(capsys: pytest.CaptureFixture[str], exte
     assert code == 0
     text = capsys.readouterr().out
     assert "imu_csv, 204.8 Hz, 7928 frames" in text
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED_KIND))
+def test_progress_reaches_one(name: str) -> None:
+    seen: list[tuple[float, str]] = []
+    load(EXAMPLES / name, progress=lambda f, stage: seen.append((f, stage)), **OPTIONS.get(name, {}))
+    fractions = [f for f, _ in seen]
+    assert fractions and fractions[-1] == 1.0 and fractions == sorted(fractions)
+    assert all(isinstance(stage, str) and stage for _, stage in seen)
+
+
+def test_non_finite_timestamp_named(tmp_path: Path) -> None:
+    path = tmp_path / "inf.csv"
+    path.write_text("millis,state\n0,0\n10,1\ninf,1\n30,0\n")
+    with pytest.raises(ReadError, match="non-finite") as info:
+        load(path)
+    assert info.value.where == "line 4"

@@ -259,6 +259,9 @@ def read_binding_force(
     if "time" in mapping:
         t_unit = units.get("time") or time_unit or "s"  # a bare "time" column in these exports is seconds
         t = raw[:, mapping["time"]] * units_.factor(path, units_.TIME_UNITS, t_unit, "time", "time column")
+        if not np.isfinite(t).all():
+            k = int(np.flatnonzero(~np.isfinite(t))[0])
+            raise DataError(path, "missing or non-finite time value", f"line {layout.first_data_line + k}")
         bad = np.flatnonzero(~(np.diff(t) > 0))
         if bad.size:
             raise DataError(
@@ -284,6 +287,8 @@ def read_binding_force(
         rate_out = check_rate(path, rate if rate is not None else float(hdr), "header rate")  # type: ignore[arg-type]
         t = np.arange(raw.shape[0]) / rate_out
         meta["time_source"] = "rate parameter" if rate is not None else "header rate"
+    if progress:
+        progress(1.0, "binding force done")
     return BindingForceRecording(
         kind="binding_force",
         rate=float(rate_out),

@@ -277,9 +277,9 @@ def _time_axis(
             path, "time column has no unit; name it time_s / time [ms] or pass time_unit=", "time column"
         )
     t = raw[:, time_col] * units_.factor(path, units_.TIME_UNITS, unit, "time", "time column")
-    if np.isnan(t).any():
-        k = int(np.flatnonzero(np.isnan(t))[0])
-        raise DataError(path, "missing timestamp", f"line {layout.first_data_line + k}")
+    if not np.isfinite(t).all():
+        k = int(np.flatnonzero(~np.isfinite(t))[0])
+        raise DataError(path, "missing or non-finite timestamp", f"line {layout.first_data_line + k}")
     dt = np.diff(t)
     bad = dt <= 0
     if bad.any():
