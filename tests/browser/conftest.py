@@ -1,5 +1,6 @@
-"""Real-browser fixtures: one `xcski serve` on a free port with a temp database, Debian's Chromium
-driven by Playwright, an HTTP client signed in as the admin to check what the page claims."""
+"""Real-browser fixtures: one `xcski serve` on a free port with a temp database (shared by the browser
+tests; each makes its own athletes), Debian's Chromium driven by Playwright, and an HTTP client signed
+in as the admin to check what the page claims."""
 
 from __future__ import annotations
 
@@ -27,19 +28,19 @@ LAPTOP = {"width": 1366, "height": 820}
 TABLET = {"width": 800, "height": 1280}  # a 10" tablet held upright (CSS pixels)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
     with live_server(tmp_path_factory.mktemp("browser-data"), XCSKI_WORKERS="1") as srv:
         yield srv
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def api(server: LiveServer) -> Iterator[tuple[httpx.Client, dict[str, str]]]:
     with httpx.Client(base_url=server.url, timeout=30) as client:
         yield client, login(client)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def browser() -> Iterator[Any]:
     from playwright.sync_api import sync_playwright
 
@@ -94,4 +95,5 @@ def sign_in(page: Any, email: str, password: str) -> None:
     page.get_by_label("Email").fill(email)
     page.get_by_label("Password").fill(password)
     page.get_by_role("button", name="Sign in").click()
-    page.locator("#athlete-search").wait_for()
+    # Password hashing is deliberately slow and the machine is shared: allow a busy minute.
+    page.locator("#athlete-search").wait_for(timeout=60_000)

@@ -62,11 +62,10 @@ def test_browser_coach_flow(new_page: Any, api: Any, tmp_path: Any) -> None:
     page.keyboard.press("Tab")
     page.keyboard.type(ADMIN_PASSWORD)
     page.keyboard.press("Enter")
-    page.locator("#athlete-search").wait_for()
+    page.locator("#athlete-search").wait_for(timeout=60_000)
     me = client.get("/api/v1/auth/me", headers=headers).json()
     assert page.get_by_test_id("coach-name").inner_text() == me["coach"]["name"]
     assert me["team"]["name"] in page.get_by_test_id("team-name").inner_text()
-    assert "No athletes yet" in page.locator("main").inner_text()
     assert page.evaluate("sessionStorage.getItem('xcski.token')")
     assert "xcs_" not in page.url  # the token never appears in an address
 
