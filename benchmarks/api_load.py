@@ -6,9 +6,11 @@ Starts its own `xcski serve` on a free loopback port with a temporary data folde
 or --database-url / XCSKI_TEST_DATABASE_URL for PostgreSQL), seeds it through the API (athletes,
 sessions of knee-flexion c3d recordings, a baseline and a comparison per athlete so evolution has
 points, finished simulation and pole results), then runs N clients on keep-alive connections for the
-given time while selftest and simulation jobs keep the job workers busy. Each client picks the next
-request round-robin from the mix below, without think time (a closed loop: each client has one request
-in flight, so throughput is what the server sustains with N requests in flight).
+given time while selftest and simulation jobs keep the job workers busy. Each client is a thread with
+its own keep-alive connection (threads spread over two processes) that takes the next request
+round-robin from the mix below, without think time: a closed loop with N requests in flight, so the
+throughput is what the server sustains at that concurrency. The generator shares the machine with the
+server, as a team's own scripts on the same box would.
 
 Reported per request kind and overall: requests, throughput, p50/p99 latency, errors (any non-2xx or
 transport error). Target (issue 8): p99 < 100 ms, 0 errors. The peer row is `/api/v1/health`, which
@@ -19,8 +21,9 @@ above the bare framework + event-loop floor measured in the same run.
 from __future__ import annotations
 
 import argparse
-import asyncio
+import http.client
 import json
+import multiprocessing
 import os
 import signal
 import socket
@@ -29,6 +32,7 @@ import sys
 import tempfile
 import threading
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -190,36 +194,70 @@ def request_mix(seeded: dict[str, Any]) -> list[tuple[str, str]]:
     return mix
 
 
-async def _client(
-    k: int,
-    url: str,
+def _client_threads(
+    port: int,
     token: str,
     mix: list[tuple[str, str]],
+    clients: range,
+    start_at: float,
     stop_at: float,
-    out: list[tuple[str, float, bool]],
-) -> None:
+    think_s: float = 0.0,
+) -> list[tuple[str, float, bool]]:
+    """Closed-loop clients as threads of one process, each on its own keep-alive connection.
+
+    Plain http.client, not httpx: measured here, an httpx.AsyncClient load generator saturated at
+    ~30 req/s with 50 coroutines while the server sat idle, so it measured itself, not the server.
+    """
+    out: list[tuple[str, float, bool]] = []
     headers = {"Authorization": f"Bearer {token}"}
-    limits = httpx.Limits(max_connections=1, max_keepalive_connections=1)
-    async with httpx.AsyncClient(base_url=url, headers=headers, timeout=30, limits=limits) as c:
+
+    def run(k: int) -> None:
+        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
         i = k  # clients start at different points of the mix
-        while time.perf_counter() < stop_at:
+        while time.time() < start_at:
+            time.sleep(0.001)
+        while time.time() < stop_at:
             kind, path = mix[i % len(mix)]
             i += 1
             t0 = time.perf_counter()
             try:
-                r = await c.get(path)
-                ok = 200 <= r.status_code < 300
-                await r.aread()
-            except httpx.HTTPError:
+                conn.request("GET", path, headers=headers)
+                r = conn.getresponse()
+                r.read()
+                ok = 200 <= r.status < 300
+            except (OSError, http.client.HTTPException):
                 ok = False
+                conn.close()
+                conn = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
             out.append((kind, time.perf_counter() - t0, ok))
+            if think_s:
+                time.sleep(think_s)
+        conn.close()
 
-
-async def _load(url: str, token: str, mix: list[tuple[str, str]], clients: int, seconds: float) -> list:
-    out: list[tuple[str, float, bool]] = []
-    stop_at = time.perf_counter() + seconds
-    await asyncio.gather(*(_client(k, url, token, mix, stop_at, out) for k in range(clients)))
+    threads = [threading.Thread(target=run, args=(k,)) for k in clients]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
     return out
+
+
+def _load(
+    port: int, token: str, mix: list[tuple[str, str]], clients: int, seconds: float, think_s: float = 0.0
+) -> list:
+    """Clients spread over two processes, so the generator's own GIL is not the bottleneck."""
+    n_proc = min(2, clients)
+    start_at = time.time() + 3.0  # every process has started its threads before the clock runs
+    stop_at = start_at + seconds
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=n_proc, mp_context=ctx) as pool:
+        futures = [
+            pool.submit(
+                _client_threads, port, token, mix, range(p, clients, n_proc), start_at, stop_at, think_s
+            )
+            for p in range(n_proc)
+        ]
+        return [row for f in futures for row in f.result()]
 
 
 def _keep_jobs_running(url: str, token: str, stop: threading.Event, counter: list[int]) -> None:
@@ -242,7 +280,12 @@ def _keep_jobs_running(url: str, token: str, stop: threading.Event, counter: lis
 
 
 def _measure(
-    server: Server, seeded: dict[str, Any], mix: list[tuple[str, str]], clients: int, seconds: float
+    server: Server,
+    seeded: dict[str, Any],
+    mix: list[tuple[str, str]],
+    clients: int,
+    seconds: float,
+    think_s: float = 0.0,
 ) -> tuple[list[tuple[str, float, bool]], float, float, int]:
     """One load level: (per-request results, elapsed s, server peak RSS MB, jobs started meanwhile)."""
     stop = threading.Event()
@@ -260,9 +303,8 @@ def _measure(
 
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
-    started = time.perf_counter()
-    results = asyncio.run(_load(server.url, seeded["token"], mix, clients, seconds))
-    elapsed = time.perf_counter() - started
+    results = _load(server.port, seeded["token"], mix, clients, seconds, think_s)
+    elapsed = seconds
     stop.set()
     feeder.join(30)
     sampler.join(5)
@@ -277,6 +319,7 @@ def _report(
     elapsed: float,
     peak_mb: float,
     jobs_started: int,
+    think_ms: float = 0.0,
 ) -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
     for kind in ["all", *dict.fromkeys(k for k, _ in mix)]:
@@ -292,6 +335,7 @@ def _report(
                 "seconds": elapsed,
                 "peak_mb": round(peak_mb, 1),
                 "clients": clients,
+                "think_ms": think_ms,
                 "throughput_rps": len(sel) / elapsed,
                 "p50_ms": float(np.percentile(lat, 50)),
                 "p99_ms": float(np.percentile(lat, 99)),
@@ -301,7 +345,7 @@ def _report(
             }
         )
     floor = next((r for r in rows if r["task"] == "GET health (peer floor)"), rows[0])
-    print(f"\n{clients} concurrent clients, {elapsed:.1f} s")
+    print(f"\n{clients} concurrent clients, {think_ms:.0f} ms think time, {elapsed:.1f} s")
     print(
         f"{'request':26s} {'n':>7s} {'req/s':>8s} {'p50 ms':>8s} {'p99 ms':>8s}"
         f" {'x floor p99':>11s} {'errors':>6s}"
@@ -333,6 +377,12 @@ def main(argv: list[str] | None = None) -> int:
         help="concurrent clients; several values run one after another",
     )
     ap.add_argument("--seconds", type=float, default=None)
+    ap.add_argument(
+        "--think-ms",
+        type=float,
+        default=0.0,
+        help="pause of each client between requests (0: closed loop, the issue's worst case)",
+    )
     ap.add_argument(
         "--throwaway-database-url",
         dest="database_url",
@@ -367,13 +417,13 @@ def main(argv: list[str] | None = None) -> int:
             mix = request_mix(seeded)
             runs = []
             for clients in args.clients:
-                runs.append((clients, *_measure(server, seeded, mix, clients, seconds)))
+                runs.append((clients, *_measure(server, seeded, mix, clients, seconds, args.think_ms / 1000)))
         finally:
             server.stop()
 
     rows: list[dict[str, Any]] = []
     for clients, results, elapsed, peak_mb, jobs_started in runs:
-        rows += _report(results, mix, backend, clients, elapsed, peak_mb, jobs_started)
+        rows += _report(results, mix, backend, clients, elapsed, peak_mb, jobs_started, args.think_ms)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(rows, indent=2))
