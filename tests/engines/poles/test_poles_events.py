@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 from xcski.engines.poles import (
+    PoleAnalysis,
     SyncError,
     agreement,
     analyze,
@@ -222,7 +223,7 @@ def test_lab_calibration_is_applied_before_the_pipeline() -> None:
     np.testing.assert_allclose(fixed.plant_times["pendulum"], good.plant_times["pendulum"], atol=5e-4)
     # cal also removes the still-period gyro bias; the pipeline then finds ≈ 0 residual bias at each rest
 
-    def err(r: object) -> float:
+    def err(r: PoleAnalysis) -> float:
         return float(np.degrees(np.sqrt(np.mean((r.orientation.pitch - s.pitch) ** 2))))
 
     assert err(fixed) < 0.3 < err(broken)
