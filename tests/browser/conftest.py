@@ -75,12 +75,21 @@ def new_page(browser: Any, server: LiveServer) -> Iterator[Any]:
         page = ctx.new_page()
         page.script_errors = PageErrors()
         page.on("pageerror", page.script_errors)
+        # Offline by design (ski tunnel): every request must go to our own server, none to a CDN or font host.
+        page.foreign_requests = []
+        page.on(
+            "request",
+            lambda req: None
+            if req.url.startswith((server.url, "blob:", "data:"))
+            else page.foreign_requests.append(req.url),
+        )
         return page
 
     yield make
     for ctx in contexts:
         for page in ctx.pages:
             assert page.script_errors.errors == [], page.script_errors.errors
+            assert page.foreign_requests == [], page.foreign_requests
         ctx.close()
 
 

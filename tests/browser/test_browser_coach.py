@@ -115,7 +115,12 @@ def test_browser_coach_flow(new_page: Any, api: Any, tmp_path: Any) -> None:
 
     # --- uploads: a real Vicon file chosen, a truncated one dropped -----------------------------
     rate, frames, first_label = _c3d_facts(VICON)
-    page.locator("#upload-input").set_input_files(str(VICON))
+    # "Choose files…" works from the keyboard: Enter on it opens the file chooser.
+    page.locator('label[for="upload-input"]').focus()
+    with page.expect_file_chooser() as chooser:
+        page.keyboard.press("Enter")
+    assert chooser.value.is_multiple()
+    chooser.value.set_files(str(VICON))
     _drop_bytes(page, "#dropzone", "truncated.c3d", VICON.read_bytes()[:1500])
     good = page.locator('#upload-list li[data-file="Vicon.c3d"]')
     bad = page.locator('#upload-list li[data-file="truncated.c3d"]')
@@ -391,3 +396,28 @@ def test_browser_tablet_layout_fits(new_page: Any, api: Any) -> None:
         "(els) => els.map((e) => e.getBoundingClientRect().height)"
     )
     assert heights and min(heights) >= 36, heights
+
+
+def test_browser_expired_sign_in_returns_to_the_page(new_page: Any, api: Any) -> None:
+    client, headers = api
+    athlete = client.post("/api/v1/athletes", json={"name": "Expiry Eva"}, headers=headers).json()
+    page = new_page()
+    sign_in(page, ADMIN_EMAIL, ADMIN_PASSWORD)
+    token = page.evaluate("sessionStorage.getItem('xcski.token')")
+    # The token dies on the server (as when it expires); the page must notice and ask again.
+    assert client.post("/api/v1/auth/logout", headers={"Authorization": f"Bearer {token}"}).status_code == 204
+    page.goto(f"/#/athletes/{athlete['id']}")
+    page.locator("#login-title").wait_for()
+    assert "sign-in has expired" in page.locator("#toast").inner_text()
+    page.get_by_label("Email").fill(ADMIN_EMAIL)
+    page.get_by_label("Password").fill(ADMIN_PASSWORD)
+    page.get_by_role("button", name="Sign in").click()
+    page.wait_for_url(re.compile(rf"#/athletes/{athlete['id']}$"), timeout=60_000)
+    page.get_by_role("heading", name="Expiry Eva").wait_for()
+    # A wrong password is said plainly and nothing is stored.
+    page.locator("#sign-out").click()
+    page.get_by_label("Email").fill(ADMIN_EMAIL)
+    page.get_by_label("Password").fill("not the password")
+    page.get_by_role("button", name="Sign in").click()
+    assert page.get_by_role("alert").inner_text() == "Wrong email or password."
+    assert page.evaluate("sessionStorage.getItem('xcski.token')") is None
