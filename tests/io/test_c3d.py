@@ -275,3 +275,45 @@ def test_not_c3d_gets_read_error(tmp_path: Path) -> None:
     path.write_bytes(b"hello")
     with pytest.raises(CorruptFileError):
         read_c3d(path)
+
+
+def test_int16_storage_decoded_like_ezc3d(tmp_path: Path) -> None:
+    """Integer c3d files (POINT:SCALE > 0): x·scale for coordinates, same residual word, raw analogs."""
+    src = tmp_path / "float.c3d"
+    c = ezc3d.c3d()
+    c["parameters"]["POINT"]["RATE"]["value"] = [100]
+    c["parameters"]["POINT"]["LABELS"]["value"] = ["A", "B"]
+    rng = np.random.default_rng(3)
+    pts = np.ones((4, 2, 12))
+    pts[:3] = np.round(rng.uniform(-3000, 3000, (3, 2, 12))) / 10.0  # multiples of the 0.1 mm scale
+    pts[:3, 1, 4] = np.nan
+    c["data"]["points"] = pts
+    c["parameters"]["ANALOG"]["RATE"]["value"] = [200]
+    c["parameters"]["ANALOG"]["LABELS"]["value"] = ["Fz"]
+    c["data"]["analogs"] = np.round(rng.uniform(-2000, 2000, (1, 1, 24)))
+    c.write(str(src))
+    blob = bytearray(src.read_bytes())
+    d_off = (struct.unpack("<H", blob[16:18])[0] - 1) * 512
+    n_vals = 2 * 4 + 2 * 1
+    floats = (
+        np.frombuffer(bytes(blob[d_off : d_off + 12 * n_vals * 4]), dtype="<f4").reshape(12, n_vals).copy()
+    )
+    ints = floats.copy()
+    for p in range(2):
+        ints[:, 4 * p : 4 * p + 3] = np.round(floats[:, 4 * p : 4 * p + 3] / 0.1)
+        gap = np.isnan(floats[:, 4 * p : 4 * p + 3]).any(axis=1)
+        ints[gap, 4 * p + 3] = -1  # an integer writer marks the occluded sample with a negative residual
+    ints = np.nan_to_num(ints, nan=0.0).astype("<i2")
+    blob[12:16] = struct.pack("<f", 0.1)  # header scale
+    at = find_parameter(bytes(blob), "POINT", "SCALE")
+    blob[at : at + 4] = struct.pack("<f", 0.1)
+    int_path = tmp_path / "int.c3d"
+    body = bytes(blob[:d_off]) + ints.tobytes()
+    int_path.write_bytes(body + b"\x00" * (-len(body) % 512))
+    ours = read_c3d(int_path)
+    ref = read_c3d(int_path, engine="ezc3d")
+    assert ours.meta["storage"] == "int16"
+    np.testing.assert_allclose(ours.data, ref.data, equal_nan=True, rtol=1e-6)
+    np.testing.assert_allclose(ours.point("A"), pts[:3, 0].T / 1000.0, rtol=1e-6)  # mm → m
+    assert np.isnan(ours.point("B")[4]).all()
+    np.testing.assert_allclose(ours.analog, ref.analog)

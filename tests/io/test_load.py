@@ -119,8 +119,18 @@ def test_unknown_kind_and_option_are_read_errors(tmp_path: Path) -> None:
     path = EXAMPLES / "imu.csv"
     with pytest.raises(UnknownFormatError, match="kinds are"):
         load(path, kind="gpx")
-    with pytest.raises(ReadError, match="unexpected keyword"):
+    with pytest.raises(ReadError, match="no option 'colour'; options are acc_unit"):
         load(path, colour="red")
+    with pytest.raises(ReadError, match="not a number") as info:
+        load(path, rate="fast")
+    assert info.value.where == "option rate"
+    with pytest.raises(ReadError, match="must be text"):
+        load(path, acc_unit=9.81)
+    with pytest.raises(ReadError, match="columns must map"):
+        load(EXAMPLES / "binding_force.txt", columns="left")
+    # form-style strings are accepted for numbers and flags
+    rec = load(EXAMPLES / "button_log.csv", min_stable="0.03", repair_timestamps="false")
+    assert rec.meta["min_stable_s"] == 0.03
     assert set(KINDS) == {"c3d", "binding_force", "mvnx", "imu_csv", "button_log"}
 
 

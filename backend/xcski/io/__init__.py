@@ -8,7 +8,7 @@ formats (and MVNX) make realistic test and demo files. Formats: ``docs/formats.m
 from xcski.io.binding import read_binding_force, write_binding_force
 from xcski.io.button import debounce, read_button_log, write_button_log
 from xcski.io.c3d import read_c3d
-from xcski.io.detect import ACCEPTED, detect_kind, load
+from xcski.io.detect import ACCEPTED, OPTIONS, detect_kind, load
 from xcski.io.errors import (
     CorruptFileError,
     DataError,
@@ -36,6 +36,7 @@ from xcski.io.recording import (
 __all__ = [
     "ACCEPTED",
     "KINDS",
+    "OPTIONS",
     "BindingForceRecording",
     "ButtonLogRecording",
     "C3DRecording",

@@ -198,7 +198,12 @@ def read_binding_force(
             )
     forces = [c for c in CHANNELS if c in mapping]
     if not forces:
-        raise DataError(path, "no force columns recognised (left_fx … right_fz)", f"line {header_line}")
+        raise DataError(
+            path,
+            "no force columns recognised (left_fx … right_fz); rename them or pass "
+            "columns={'left_fz': 3, ...}",
+            f"line {header_line}",
+        )
     cal = load_calibration(path, calibration)
     declared = {units.get(c) for c in forces} - {None}
     if len(declared) > 1:

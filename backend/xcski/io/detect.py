@@ -63,17 +63,93 @@ def detect_kind(path: str | Path) -> str:
     )
 
 
+_NUMBER = "number"
+_TEXT = "text"
+_FLAG = "flag"
+# option → kind of value, per reader (what an upload form or a CLI -o can send)
+OPTIONS: dict[str, dict[str, str]] = {
+    "c3d": {"force_plates": _FLAG, "engine": _TEXT, "isolate": _FLAG},
+    "mvnx": {},
+    "imu_csv": {
+        "acc_unit": _TEXT,
+        "gyro_unit": _TEXT,
+        "mag_unit": _TEXT,
+        "time_unit": _TEXT,
+        "rate": _NUMBER,
+        "repair_timestamps": _FLAG,
+    },
+    "binding_force": {
+        "rate": _NUMBER,
+        "unit": _TEXT,
+        "time_unit": _TEXT,
+        "calibration": "calibration",
+        "columns": "columns",
+    },
+    "button_log": {"min_stable": _NUMBER, "time_unit": _TEXT, "repair_timestamps": _FLAG},
+}
+_COMMON = {"max_bytes": "int", "progress": "callable"}
+
+
+def _coerce(path: Path, kind: str, options: dict[str, Any]) -> dict[str, Any]:
+    """Check option names and types; accept form-style strings ("204.8", "true") for numbers and flags."""
+    allowed = {**OPTIONS[kind], **_COMMON}
+    out: dict[str, Any] = {}
+    for name, value in options.items():
+        if name not in allowed:
+            raise ReadError(
+                path,
+                f"{kind} reader takes no option {name!r}; options are {', '.join(sorted(allowed))}",
+                "options",
+            )
+        want = allowed[name]
+        if value is None:
+            out[name] = None
+            continue
+        where = f"option {name}"
+        if want == _NUMBER:
+            try:
+                out[name] = float(value)
+            except (TypeError, ValueError):
+                raise ReadError(path, f"{name}={value!r} is not a number", where) from None
+        elif want == _FLAG:
+            if isinstance(value, bool):
+                out[name] = value
+            elif isinstance(value, str) and value.lower() in ("true", "false", "1", "0", "yes", "no"):
+                out[name] = value.lower() in ("true", "1", "yes")
+            else:
+                raise ReadError(path, f"{name}={value!r} is not true/false", where)
+        elif want == _TEXT:
+            if not isinstance(value, str):
+                raise ReadError(path, f"{name}={value!r} must be text", where)
+            out[name] = value
+        elif want == "calibration":
+            if not isinstance(value, str | Path | dict):
+                raise ReadError(path, "calibration must be a file path or a mapping", where)
+            out[name] = value
+        elif want == "columns":
+            if not isinstance(value, dict) or not all(isinstance(v, int) for v in value.values()):
+                raise ReadError(path, "columns must map channel names to 0-based column numbers", where)
+            out[name] = value
+        elif want == "int":
+            if not isinstance(value, int) or isinstance(value, bool):
+                raise ReadError(path, f"{name} must be an integer", where)
+            out[name] = value
+        else:
+            if not callable(value):
+                raise ReadError(path, f"{name} must be callable", where)
+            out[name] = value
+    return out
+
+
 def load(path: str | Path, kind: str | None = None, **options: Any) -> Recording:
-    """Read any supported file: ``kind`` detected from content when None; options go to the reader."""
+    """Read any supported file: ``kind`` detected from content when None; options go to the reader.
+
+    Options are checked against :data:`OPTIONS` first (unknown names and wrong types are a
+    ReadError naming the option), so form fields from the upload API can be passed straight through.
+    """
     path = Path(path)
     if kind is None:
         kind = detect_kind(path)
     if kind not in READERS:
         raise UnknownFormatError(path, f"unknown kind {kind!r}; kinds are {', '.join(KINDS)}", "option kind")
-    try:
-        return READERS[kind](path, **options)
-    except TypeError as exc:
-        # an option the reader does not take (from an API form field): a client error, not a crash
-        if "unexpected keyword argument" in str(exc):
-            raise ReadError(path, f"{kind} reader: {exc}", "options") from None
-        raise
+    return READERS[kind](path, **_coerce(path, kind, options))
