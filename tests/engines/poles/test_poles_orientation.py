@@ -153,3 +153,19 @@ def test_compiled_filtfilt_matches_scipy() -> None:
     fast = lowpass_slow(y, rate, 0.05, padtime=9.0)
     mid = slice(10_000, 50_000)
     np.testing.assert_allclose(fast[mid], full[mid], atol=2e-3)
+
+
+def test_pendulum_prediction_matches_closed_form_swing() -> None:
+    from xcski.engines.poles import pendulum_acceleration, tip_residual
+
+    s = pendulum_swing(rate=1000.0, noise=False, gyro_bias_dps=(0.0, 0.0, 0.0), duration=20.0)
+    a_pred, _ = pendulum_acceleration(s.gyro, 1000.0, s.grip_offset, cutoff=None)
+    # eq. 5.3 about the fixed tip: tangential Lθ̈ along x, centripetal −Lθ̇² along z (sensor axes)
+    # (Lθ̈ from the closed-form specific force f_x = Lθ̈ − g sinθ; central differences are O(dt²) off)
+    L, th1 = 1.5, s.gyro[:, 1]
+    mid = slice(5, -5)
+    np.testing.assert_allclose(a_pred[mid, 0], (s.acc[:, 0] + 9.80665 * np.sin(s.pitch))[mid], atol=2e-3)
+    np.testing.assert_allclose(a_pred[:, 2], -L * th1**2, atol=1e-9)
+    up = np.column_stack([-np.sin(s.pitch), np.zeros_like(s.pitch), np.cos(s.pitch)])
+    assert np.max(tip_residual(s.acc, up, a_pred)[mid]) < 0.01  # tip planted: nothing left over
+    assert np.max(tip_residual(s.acc, None, a_pred)[mid]) < 0.01

@@ -30,12 +30,6 @@ def as_offset(grip_offset: ArrayLike) -> FloatArray:
     return r
 
 
-def angular_acceleration(omega: FloatArray, rate: float) -> FloatArray:
-    """ω̇ by central differences (one-sided at the ends). Use a low-passed ω: at 1 kHz raw-gyro noise would
-    give ~35 m/s² of noise in ω̇ × r (notes §1.4 e)."""
-    return np.gradient(omega, 1.0 / rate, axis=0)
-
-
 def pendulum_acceleration(
     gyro: ArrayLike, rate: float, grip_offset: ArrayLike, cutoff: float | None = 10.0, order: int = 2
 ) -> tuple[FloatArray, FloatArray]:
@@ -49,7 +43,8 @@ def pendulum_acceleration(
     r = as_offset(grip_offset)
     if cutoff is not None:
         w = lowpass(w, rate, min(cutoff, 0.45 * rate), order=order)
-    # compiled: central-difference ω̇ and both cross products in one pass (same as angular_acceleration)
+    # compiled: ω̇ by central differences of the low-passed ω (raw-gyro noise at 1 kHz would give ~35 m/s²
+    # of noise in ω̇ × r, notes §1.4 e) and both cross products, in one pass
     a_pred = pendulum_kernel(np.ascontiguousarray(w), float(rate), r)
     return a_pred, w
 
