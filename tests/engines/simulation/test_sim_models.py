@@ -189,7 +189,7 @@ def test_baumgarte_damps_an_inconsistent_start() -> None:
     st, q0, u0 = start_state(setup, setup.strokes[0], None, 0.0)
     q0 = q0.copy()
     q0[14] += 0.01
-    sol = integrate_stroke(setup, st, q0, u0, last=True)
+    sol = integrate_stroke(setup, st, q0, u0)
     seg = setup.segments
     scal = setup.scal.copy()
     _, _, _, cn, _ = dyn.outputs(
@@ -264,3 +264,12 @@ def test_compiled_dopri5_matches_scipy(model: int) -> None:
     np.testing.assert_allclose(ours.ankle_force, ref.ankle_force, atol=1e-4)
     loose = simulate(model=model, preset="field", strokes=2, overrides={"rtol": 1e-6, "atol": 1e-8})
     assert 1e-9 < np.max(np.abs(loose.com - ref.com)) < 1e-3
+
+
+@pytest.mark.parametrize("model", [1, 2])
+def test_reference_stroke_is_steady_at_the_start_speed(model: int) -> None:
+    # the synthetic push is calibrated so that a left + right stroke pair returns to the start speed
+    res = simulate(model=model, preset="field", strokes=5)
+    starts = [np.linalg.norm(res.qd[np.flatnonzero(res.stroke_index == k)[0], 0:3]) for k in range(5)]
+    np.testing.assert_allclose(starts[2::2], starts[0], rtol=1e-6)
+    assert res.extra["reference_lateral_scale"] != 1.0

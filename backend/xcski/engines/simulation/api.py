@@ -108,20 +108,21 @@ def _steady_lateral_scale(
     steps on the exact reduced model (:mod:`reduced`) settle it.  The reference stroke is synthetic: this
     only makes the bundled input self-consistent; it is reported as ``reference_lateral_scale``.
     """
-    from xcski.engines.simulation.reduced import WhatIfContext, what_if, what_if_context
+    from xcski.engines.simulation.reduced import what_if, what_if_context, with_inputs
 
     p2 = dict(params)
     p2["strokes"] = 3
-    grids = None
+    tables = None
 
     def start_speed(scale: float) -> float:
-        nonlocal grids
+        nonlocal tables
         strokes_, _ = build_strokes(p2, signals_for(scale, 3), [T] * 3, [1, -1, 1])
         setup = ModelSetup(
             model=model, params=p2, segments=seg, points=points, hip_on_thigh=hip, scal=scal, strokes=strokes_
         )
-        ctx = what_if_context(setup) if grids is None else WhatIfContext(setup=setup, grids=grids)
-        grids = ctx.grids
+        # the kinematics do not depend on the push scale: tabulate them once, re-tabulate the force
+        ctx = what_if_context(setup) if tables is None else with_inputs(tables, setup)
+        tables = ctx
         res = what_if(ctx, full_outputs=False)
         k = int(np.flatnonzero(res.stroke_index == 2)[0])
         return float(np.linalg.norm(res.qd[k, 0:3]) - np.linalg.norm(res.qd[0, 0:3]))

@@ -319,9 +319,7 @@ class StrokeSolution:
     nfev: int
 
 
-def integrate_stroke(
-    setup: ModelSetup, stroke: Stroke, q0: FloatArray, u0: FloatArray, last: bool
-) -> StrokeSolution:
+def integrate_stroke(setup: ModelSetup, stroke: Stroke, q0: FloatArray, u0: FloatArray) -> StrokeSolution:
     pr = setup.params
     scal = setup.scal.copy()
     scal[dyn.S_T0] = stroke.t0
@@ -385,7 +383,7 @@ def run(setup: ModelSetup, progress: Progress | None = None) -> SimulationResult
     n = len(setup.strokes)
     for k, stroke in enumerate(setup.strokes):
         st, q0, u0 = start_state(setup, stroke, prev, z_prev)
-        sol = integrate_stroke(setup, st, q0, u0, last=k == n - 1)
+        sol = integrate_stroke(setup, st, q0, u0)
         sols.append(sol)
         prev = (sol.Y[-1, :18], sol.Y[-1, 18:])
         z_prev = float(eval_laws(st.laws[cs.D_HEIGHT], st.duration)[0][0, 0])

@@ -212,6 +212,18 @@ def what_if_context(
     return WhatIfContext(setup=setup, grids=tuple(grids))
 
 
+def with_inputs(ctx: WhatIfContext, setup: ModelSetup) -> WhatIfContext:
+    """Context for ``setup`` that keeps ``ctx``'s kinematic tables (same laws) but re-tabulates the
+    pushing-leg force of ``setup`` (used when only the force input changes)."""
+    if len(setup.strokes) != len(ctx.grids):
+        raise ValueError("with_inputs: the set-up must have as many strokes as the context")
+    grids = []
+    for g, st in zip(ctx.grids, setup.strokes, strict=True):
+        push = np.stack([eval_laws(st.push_laws[a], g.taus)[0][:, 0] for a in range(3)], 1)
+        grids.append(replace(g, push_local=push))
+    return WhatIfContext(setup=setup, grids=tuple(grids))
+
+
 def _rot(phi: float) -> FloatArray:
     c, s = np.cos(phi), np.sin(phi)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
