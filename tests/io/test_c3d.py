@@ -317,3 +317,15 @@ def test_int16_storage_decoded_like_ezc3d(tmp_path: Path) -> None:
     np.testing.assert_allclose(ours.point("A"), pts[:3, 0].T / 1000.0, rtol=1e-6)  # mm → m
     assert np.isnan(ours.point("B")[4]).all()
     np.testing.assert_allclose(ours.analog, ref.analog)
+
+
+def test_file_without_points_or_analogs_rejected(tmp_path: Path) -> None:
+    path = tmp_path / "empty.c3d"
+    write_small_c3d(path)
+    blob = bytearray(path.read_bytes())
+    for group in ("POINT", "ANALOG"):
+        at = find_parameter(bytes(blob), group, "USED")
+        blob[at : at + 2] = struct.pack("<H", 0)
+    path.write_bytes(bytes(blob))
+    with pytest.raises(ReadError, match="neither points nor analog"):
+        read_c3d(path)

@@ -318,8 +318,10 @@ def read_c3d(
     """
     path = Path(path)
     info = validate_c3d(path, max_bytes)
-    if info["n_points"] == 0 and info["n_analog"] == 0:
-        raise DataError(path, "c3d has neither points nor analog channels", "parameter POINT:USED")
+    if 4 * info["n_points"] + info["n_analog"] * info["analog_per_frame"] == 0:
+        # nothing stored per frame: the frame count alone (up to 2^32 via TRIAL fields) would set the
+        # size of the time axis, so an empty file could ask for gigabytes
+        raise DataError(path, "c3d has neither points nor analog samples", "parameter POINT:USED")
     if progress:
         progress(0.1, "c3d header checked")
     plate_error = ""
