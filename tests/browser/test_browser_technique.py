@@ -154,6 +154,13 @@ def test_browser_baseline_comparison_and_evolution(new_page: Any, api: Any, tmp_
     assert [p["session_id"] for p in evo["points"]] == [s["id"] for s in sessions]
     assert page.locator("#evolution-figure").evaluate("(gd) => gd._fullData[0].x.length") == len(sessions)
     _check_figure(page, "#evolution-figure")
+    # The key-feature table under the chart, in degrees: each session's swing peak as written.
+    table = page.locator("#evolution-table table")
+    heads = table.locator("thead th").all_inner_texts()
+    col = heads.index("peak (°)")
+    for k, tr in enumerate(table.locator("tbody tr").all()):
+        value = float(tr.locator("td").nth(col).inner_text().split(" (z")[0])
+        assert value == pytest.approx(PEAKS_DEG[k], abs=2.0), (k, value)
     shot(page, "22-athlete-evolution")
     with page.expect_download() as info:
         page.get_by_role("button", name="⇩ CSV").click()

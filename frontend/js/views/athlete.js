@@ -6,6 +6,34 @@ import { athleteDialog, paramsForm, sessionDialog } from "../forms.js";
 import { jobKinds, jobPanel } from "../jobs.js";
 import { drawFigure } from "../plots.js";
 
+const FEATURE_WORDS = {
+  peak: "peak", peak_timing: "peak timing (cycle fraction)", range_of_motion: "range of motion", cycle_time: "cycle time (s)",
+};
+
+/** Key features per session with their z-score against the baseline's own spread (ch. 4). */
+// Angles are radians inside; shown in degrees (DESIGN: degrees only at the edges).
+const ANGLE_FEATURES = new Set(["peak", "range_of_motion"]);
+
+function featuresTable(points, unit) {
+  const names = [...new Set(points.flatMap((p) => Object.keys(p.features || {})))];
+  const toDeg = unit === "rad";
+  const shown = (n, v) => (toDeg && ANGLE_FEATURES.has(n) && typeof v === "number" ? (v * 180) / Math.PI : v);
+  const head = (n) => {
+    const base = FEATURE_WORDS[n] || n.replace(/_/g, " ");
+    if (!ANGLE_FEATURES.has(n)) return base;
+    return toDeg ? `${base} (°)` : unit ? `${base} (${unit})` : base;
+  };
+  const z = (v) => (typeof v === "number" && Number.isFinite(v) ? ` (z ${fmt(v, 2)})` : "");
+  return h("div", { class: "table-wrap" }, h("table", {},
+    h("caption", {}, "Per session: distance to the baseline and key features (z = how many baseline SDs away)"),
+    h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "Session"), h("th", { scope: "col", class: "num" }, "Distance"),
+      names.map((n) => h("th", { scope: "col", class: "num" }, head(n))))),
+    h("tbody", {}, points.map((p) => h("tr", {},
+      h("td", {}, h("a", { href: `#/sessions/${p.session_id}` }, fmtDate(p.date))),
+      h("td", { class: "num" }, `${fmt(p.distance, 3)}${z(p.distance_z)}`),
+      names.map((n) => h("td", { class: "num" }, `${fmt(shown(n, (p.features || {})[n]), 3)}${z((p.feature_z || {})[n])}`)))))));
+}
+
 export async function athleteView(main, { params: [athleteId], signal, go }) {
   mount(main, loading("Loading the athlete…"));
   const athlete = await get(`athletes/${athleteId}`);
@@ -41,11 +69,12 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
   const evoSelect = h("select", { id: "evolution-signal" });
   const evoFigure = h("div", { class: "figure", id: "evolution-figure", role: "img", "aria-label": "Technique evolution chart" });
   const evoMsg = h("div", {});
+  const evoTable = h("div", { id: "evolution-table" });
   const evoCsv = h("button", { type: "button", class: "secondary", disabled: true }, "⇩ CSV");
   const evoCard = h("section", { class: "card", "aria-labelledby": "evo-title" },
     h("div", { class: "row space" }, h("h2", { id: "evo-title" }, "Technique evolution"), evoCsv),
     h("div", { class: "field", style: "max-width: 22rem" }, h("label", { for: "evolution-signal" }, "Signal"), evoSelect),
-    evoMsg, evoFigure,
+    evoMsg, evoFigure, evoTable,
     h("p", { class: "muted small" }, "Distance of each session to the baseline (lower is closer to the athlete's reference technique). Click a point to open that session."));
 
   async function loadEvolution() {
@@ -55,8 +84,9 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
     try {
       const evo = await get(`athletes/${athleteId}/evolution`, { signal: sig });
       if (signal.aborted) return;
-      mount(evoMsg, evo.points && evo.points.length ? null : empty("No session has been compared with this baseline yet."));
       const points = evo.points || [];
+      mount(evoMsg, points.length ? null : empty("No session has been compared with this baseline yet."));
+      mount(evoTable, points.length ? featuresTable(points, baselineUnits[sig]) : null);
       if (evo.figure) {
         await drawFigure(evoFigure, evo.figure, {
           onClick: (pt) => {
@@ -79,11 +109,13 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
 
   // ---- baselines ----
   const baselineList = h("div", { id: "baselines" });
+  const baselineUnits = {};
   const buildBox = h("div", {});
   async function loadBaselines() {
     let baselines;
     try { baselines = await get(`athletes/${athleteId}/baselines`); } catch (err) { mount(baselineList, errorBox(err.message)); return; }
     if (signal.aborted) return;
+    for (const b of baselines) if (!(b.signal in baselineUnits)) baselineUnits[b.signal] = b.unit;
     mount(baselineList, baselines.length === 0 ? empty("No baseline yet. A baseline is built from a few reference recordings of good technique.")
       : h("ul", {}, baselines.map((b) => h("li", {},
         h("a", { href: `#/baselines/${b.id}` }, b.name || `Baseline ${b.id}`),
@@ -159,7 +191,7 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
       baselineCard),
     evoCard);
 
-  loadBaselines();
+  await loadBaselines();
   await loadSignals();
 
   async function loadSignals() {

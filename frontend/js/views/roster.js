@@ -50,7 +50,7 @@ export async function rosterView(main, { signal, go }) {
       return;
     }
     const rows = page.items.map((a) => {
-      const spark = h("td", { class: "hide-narrow" }, h("span", { class: "muted small" }, a.session_count ? "…" : "—"));
+      const spark = h("td", { class: "hide-phone" }, h("span", { class: "muted small" }, a.session_count ? "…" : "—"));
       const edit = canWrite()
         ? h("button", { type: "button", class: "secondary", "aria-label": `Edit ${a.name}`, onclick: () => athleteDialog(a, () => load()) }, "Edit")
         : null;
@@ -76,7 +76,7 @@ export async function rosterView(main, { signal, go }) {
         h("th", { scope: "col", class: "num" }, "Mass (kg)"),
         h("th", { scope: "col", class: "num" }, "Sessions"),
         h("th", { scope: "col" }, "Last session"),
-        h("th", { scope: "col", class: "hide-narrow" }, "Evolution (distance to baseline)"),
+        h("th", { scope: "col", class: "hide-phone" }, "Evolution (distance to baseline)"),
         h("th", { scope: "col" }, h("span", { class: "visually-hidden" }, "Actions")))),
       h("tbody", {}, rows.map((r) => r.tr)))));
     const pages = Math.ceil(page.total / PAGE);
