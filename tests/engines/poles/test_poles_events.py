@@ -227,3 +227,15 @@ def test_lab_calibration_is_applied_before_the_pipeline() -> None:
         return float(np.degrees(np.sqrt(np.mean((r.orientation.pitch - s.pitch) ** 2))))
 
     assert err(fixed) < 0.3 < err(broken)
+
+
+def test_still_recording_has_no_taps_events_or_cycles() -> None:
+    rng = np.random.default_rng(0)
+    n = 2000
+    acc = np.tile([0.0, 0.0, 9.81], (n, 1)) + 0.01 * rng.standard_normal((n, 3))
+    gyr = 0.001 * rng.standard_normal((n, 3))
+    r = analyze(acc, gyr, 100.0, pole_length=1.4)
+    assert r.grip_taps is None and r.window == (0.0, (n - 1) / 100.0)
+    assert all(v.size == 0 for v in r.plant_times.values())
+    assert len(r.cycles) == 0 and r.cycle_rows() == [] and r.validation is None
+    json.dumps(r.summary())

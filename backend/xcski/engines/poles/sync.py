@@ -92,13 +92,17 @@ def imu_taps(
 ) -> FloatArray:
     """Tap instants (s, the stream's clock) from the acceleration magnitude: impact onsets (half-height).
 
-    ``threshold`` (m/s², on ‖f‖ − g prominence) defaults to 40 % of the largest peak of the recording.
+    ``threshold`` (m/s², peak prominence of ‖f‖) defaults to 40 % of the largest peak of the recording but
+    at least 1.5 g: a tap is an impact, and sensor noise or arm swing must never pass for one.
     """
     rate = check_rate(rate)
     t = np.asarray(time, dtype=float).reshape(-1)
     a = as_vectors(f"{name} acc", acc, t.size)
     mag = np.linalg.norm(a, axis=1)
-    thr = 0.4 * float(np.max(mag - np.median(mag))) if threshold is None else float(threshold)
+    if threshold is None:
+        thr = max(0.4 * float(np.max(mag - np.median(mag))), 1.5 * 9.80665)
+    else:
+        thr = float(threshold)
     pk, _ = find_peaks(
         mag,
         prominence=thr,
