@@ -160,3 +160,14 @@ def test_missing_axis_rejected(tmp_path: Path) -> None:
     path.write_text("time_s,acc_x [g],acc_y [g],gyr_x [dps],gyr_y [dps],gyr_z [dps]\n0,0,0,0,0,0\n")
     with pytest.raises(DataError, match=r"acc needs x, y and z"):
         read_imu_csv(path)
+
+
+def test_infinite_value_names_line_and_channel(tmp_path: Path) -> None:
+    path = tmp_path / "inf.csv"
+    path.write_text(
+        "time_s,acc_x [g],acc_y [g],acc_z [g],gyr_x [dps],gyr_y [dps],gyr_z [dps]\n"
+        "0,0,0,1,0,0,0\n0.01,0,0,1e308,0,0,0\n"
+    )
+    with pytest.raises(DataError, match="out of range") as info:
+        read_imu_csv(path)
+    assert info.value.where == "line 3, channel acc_z"

@@ -256,10 +256,15 @@ def locate_bad_line(layout: TextLayout, detail: str) -> ReadError:
     return DataError(path, f"unparseable numeric body: {detail[:200]}", f"line {layout.first_data_line}")
 
 
-def require_finite_channels(path: Path, data: np.ndarray, names: list[str]) -> None:
-    """A channel that is NaN everywhere is unusable: name it."""
+def require_finite_channels(path: Path, data: np.ndarray, names: list[str], first_line: int = 0) -> None:
+    """A channel that is NaN everywhere is unusable, an infinite value is out of range: name them."""
     if data.shape[0] == 0:
         return
+    inf = np.isinf(data)
+    if inf.any():
+        row, col = (int(v[0]) for v in np.nonzero(inf))
+        where = f"line {first_line + row}, channel {names[col]}" if first_line else f"channel {names[col]}"
+        raise DataError(path, "value out of range (infinite after unit conversion)", where)
     all_nan = np.isnan(data).all(axis=0)
     if all_nan.any():
         bad = [names[j] for j in np.flatnonzero(all_nan)]

@@ -244,10 +244,11 @@ def read_binding_force(
     if progress:
         progress(0.8, "binding force parsed")
     data = np.empty((raw.shape[0], len(forces)))
-    for j, c in enumerate(forces):
-        gain, offset = cal.get(c, (1.0, 0.0))
-        data[:, j] = gain * (raw[:, mapping[c]] - offset) * scale  # calibration: F = gain·(raw − offset)
-    require_finite_channels(path, data, forces)
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow → inf, reported below with its line
+        for j, c in enumerate(forces):
+            gain, offset = cal.get(c, (1.0, 0.0))
+            data[:, j] = gain * (raw[:, mapping[c]] - offset) * scale  # calibration: F = gain·(raw − offset)
+    require_finite_channels(path, data, forces, layout.first_data_line)
     meta: dict[str, Any] = {
         "delimiter": layout.delimiter,
         "decimal": layout.decimal,

@@ -220,8 +220,9 @@ def read_imu_csv(
     order = sorted(cols, key=lambda c: (sensors.index(c[1]), ("acc", "gyr", "mag").index(c[2]), c[3]))
     channels = tuple(f"{s + '/' if s else ''}{k}_{a}" for _, s, k, a in order)
     data = raw[:, [c[0] for c in order]]
-    data *= np.array([factors[(s, k)] for _, s, k, _ in order])[None, :]
-    require_finite_channels(path, data, list(channels))
+    with np.errstate(over="ignore"):  # overflow → inf, reported below with its line
+        data *= np.array([factors[(s, k)] for _, s, k, _ in order])[None, :]
+    require_finite_channels(path, data, list(channels), layout.first_data_line)
     meta: dict[str, Any] = {"layout": "yei" if yei else "generic", "units_declared": unit_source}
     if ignored:
         meta["ignored_columns"] = ignored[:50]
