@@ -87,7 +87,7 @@ def generate_source(model: SymbolicModel) -> str:
     lines.append("")
     text = "\n".join(lines)
     # silence ruff on generated code (unused driver symbols are expected for constant laws)
-    return "# ruff: noqa\n" + text
+    return "# ruff: noqa\n# fmt: off\n" + text
 
 
 def target_path(name: str) -> Path:
