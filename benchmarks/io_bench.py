@@ -250,11 +250,11 @@ def main() -> int:
         c3d_path = d / "trial.c3d"
         n_c3d = make_c3d(c3d_path, 16.0)  # the thesis trial size even in --quick: it is small
         mvnx_path = d / "suit.mvnx"
-        n_mvnx = make_mvnx(mvnx_path, 10.0 if args.quick else 100.0)
+        n_mvnx = make_mvnx(mvnx_path, 4.0 if args.quick else 100.0)
         imu_path = d / "imu.csv"
-        n_imu = make_imu(imu_path, 360.0 if args.quick else 3600.0)
+        n_imu = make_imu(imu_path, 120.0 if args.quick else 3600.0)
         cases = [
-            ("c3d_16s_37markers_1kHz", c3d_path, n_c3d, 3),
+            ("c3d_16s_37markers_1kHz", c3d_path, n_c3d, 1 if args.quick else 3),
             ("mvnx_stream", mvnx_path, n_mvnx, 1),
             ("imu_csv_1kHz_6axis", imu_path, n_imu, 2 if args.quick else 1),
         ]
