@@ -49,6 +49,8 @@ export async function drawFigure(div, fig, { onClick } = {}) {
   const layout = styled(fig.layout);
   const hasFrames = Array.isArray(fig.frames) && fig.frames.length > 0;
   if (hasFrames) delete layout.updatemenus; // our own controls below (plotly's are not keyboard friendly)
+  // 3-D scenes (the leg stick figure) need more room than a time series to be readable.
+  if (Object.keys(layout).some((k) => /^scene\d*$/.test(k)) && !layout.height) div.style.minHeight = "520px";
   await window.Plotly.react(div, fig.data || [], layout, CONFIG);
   if (hasFrames) {
     await window.Plotly.addFrames(div, fig.frames);

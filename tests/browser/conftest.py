@@ -106,3 +106,14 @@ def sign_in(page: Any, email: str, password: str) -> None:
     page.get_by_role("button", name="Sign in").click()
     # Password hashing is deliberately slow and the machine is shared: allow a busy minute.
     page.locator("#athlete-search").wait_for(timeout=60_000)
+
+
+UNLABELLED = """() => Array.from(
+        document.querySelectorAll('main input, main select, main textarea, dialog input'))
+    .filter((el) => el.type !== 'hidden' && el.labels.length === 0 && !el.getAttribute('aria-label'))
+    .map((el) => el.outerHTML.slice(0, 120))"""
+
+
+def assert_labelled(page: Any) -> None:
+    """Every form control on the page has a label a screen reader announces."""
+    assert page.evaluate(UNLABELLED) == []

@@ -17,7 +17,7 @@ import pytest
 
 from ..conftest import EXTERNAL
 from ..support import ADMIN_EMAIL, ADMIN_PASSWORD
-from .conftest import shot, sign_in
+from .conftest import assert_labelled, shot, sign_in
 
 pytestmark = pytest.mark.browser
 
@@ -77,6 +77,7 @@ def test_browser_coach_flow(new_page: Any, api: Any, tmp_path: Any) -> None:
     dialog.get_by_label("Body mass (kg)").fill("72.5")
     dialog.get_by_label("Sex").select_option("female")
     dialog.get_by_label("Birth year").fill("2001")
+    assert_labelled(page)
     dialog.get_by_role("button", name="Add athlete").click()
     page.wait_for_url(re.compile(r"#/athletes/\d+$"))
     athlete_id = int(page.url.rsplit("/", 1)[1])
@@ -91,7 +92,7 @@ def test_browser_coach_flow(new_page: Any, api: Any, tmp_path: Any) -> None:
     assert page.locator("h1").inner_text() == HOSTILE_NAME
     assert page.locator("main img").count() == 0
     assert page.evaluate("window.__xss") is None
-    assert "No sessions yet" in page.locator("main").inner_text()
+    page.get_by_text("No sessions yet").wait_for()
 
     # --- a bad value gets a message, not a silent failure ---------------------------------------
     page.get_by_role("button", name="Edit athlete").click()
@@ -111,7 +112,7 @@ def test_browser_coach_flow(new_page: Any, api: Any, tmp_path: Any) -> None:
     page.wait_for_url(re.compile(r"#/sessions/\d+$"))
     session_id = int(page.url.rsplit("/", 1)[1])
     page.locator("#dropzone").wait_for()
-    assert "No recordings yet" in page.locator("main").inner_text()
+    page.get_by_text("No recordings yet").wait_for()
 
     # --- uploads: a real Vicon file chosen, a truncated one dropped -----------------------------
     rate, frames, first_label = _c3d_facts(VICON)
@@ -144,6 +145,7 @@ def test_browser_coach_flow(new_page: Any, api: Any, tmp_path: Any) -> None:
     page.locator('button[data-kind="selftest"]').click()
     form = page.locator('form.launcher[data-kind="selftest"]')
     assert form.get_by_label("Seconds (s)").input_value() == "0"  # default from the schema, unit shown
+    assert_labelled(page)
     form.get_by_label("Steps").fill("8")
     form.get_by_label("Seconds (s)").fill("3")
     form.get_by_role("button", name="Run").click()

@@ -17,7 +17,7 @@ from xcski import io as readers
 from xcski.engines.poles import synthetic
 
 from ..support import ADMIN_EMAIL, ADMIN_PASSWORD
-from .conftest import shot, sign_in
+from .conftest import assert_labelled, shot, sign_in
 
 pytestmark = pytest.mark.browser
 
@@ -70,6 +70,7 @@ def test_browser_stroke_forces_and_what_if(new_page: Any, api: Any) -> None:
     assert form.get_by_label("Strokes").input_value() == str(defaults["strokes"])
     assert form.locator('fieldset[data-param="athlete"] legend').count() == 1
     assert "(m)" in form.locator('fieldset[data-param="athlete"]').inner_text()  # unit of the height
+    assert_labelled(page)
     form.get_by_label("Strokes").fill("2")
     form.get_by_role("button", name="Run").click()
     panel = page.locator(".job-panel").first
@@ -79,6 +80,7 @@ def test_browser_stroke_forces_and_what_if(new_page: Any, api: Any) -> None:
     page.wait_for_url(re.compile(rf"#/jobs/{job_id}$"))
     names = _all_figures_drawn(page, client, headers, job_id)
     assert {"forces", "speed", "leg"} <= set(names)
+    assert_labelled(page)  # the what-if sliders
 
     # The animated leg: frames were added and the Play button moves it.
     leg = page.locator('#figures [data-figure="leg"]')
@@ -104,6 +106,9 @@ def test_browser_stroke_forces_and_what_if(new_page: Any, api: Any) -> None:
     panel.locator("#what-if-figure .main-svg").first.wait_for(timeout=150_000)
     traces = panel.locator("#what-if-figure").evaluate("(gd) => gd._fullData.map((t) => t.name)")
     assert "stored run" in traces and len(traces) >= 2  # the re-run is overlaid on the stored run
+    # Only the moved slider is sent: the other conditions stay those of the stored run.
+    changes = panel.locator("dl dd dl").first.inner_text()
+    assert "mu" in changes and "skating" not in changes and "mass" not in changes, changes
     summary = panel.locator("dl").first.inner_text()
     assert "delta mean speed" in summary
     delta = float(re.search(r"delta mean speed\s+(-?[\d.e+-]+)", summary).group(1))
@@ -136,6 +141,7 @@ def test_browser_pole_angles(new_page: Any, api: Any, tmp_path: Any) -> None:
         page.locator(f"#use-trial-{t['id']}").check()
     page.locator('button[data-kind="pole_analysis"]').click()
     form = page.locator('form.launcher[data-kind="pole_analysis"]')
+    assert_labelled(page)
     form.get_by_label("Pole Length (m)").fill(str(truth.pole_length))
     form.get_by_role("button", name="Run").click()
     panel = page.locator(".job-panel").first

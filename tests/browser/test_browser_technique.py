@@ -16,7 +16,7 @@ import pytest
 from xcski.demo.gait import write_knee_c3d
 
 from ..support import ADMIN_EMAIL, ADMIN_PASSWORD, wait_job
-from .conftest import shot, sign_in
+from .conftest import assert_labelled, shot, sign_in
 
 pytestmark = pytest.mark.browser
 
@@ -86,6 +86,7 @@ def test_browser_baseline_comparison_and_evolution(new_page: Any, api: Any, tmp_
     page.locator("#build-baseline").click()
     for t in trials[:2]:
         page.get_by_label(re.compile(rf"^{t['original_name']} ")).check()
+    assert_labelled(page)
     page.get_by_label("Signal to track").fill(SIGNAL)
     page.get_by_label("Name", exact=True).fill("January reference")
     page.get_by_role("button", name="Build baseline", exact=True).click()

@@ -121,9 +121,9 @@ async function tablesSection(job, box) {
 const WHAT_IF = [
   { key: "mu", label: "Friction coefficient μ", unit: "", min: 0, max: 0.2, step: 0.001, fallback: 0.03 },
   { key: "cd_a", label: "Drag area cd·A", unit: "m²", min: 0.1, max: 1.0, step: 0.01, fallback: 0.5 },
-  { key: "mass", label: "Body mass", unit: "kg", min: 30, max: 130, step: 0.5, fallback: 70 },
+  { key: "mass", label: "Body mass", unit: "kg", min: 30, max: 130, step: 0.1, fallback: 70 },
   { key: "slope_deg", label: "Slope", unit: "°", min: -15, max: 15, step: 0.1, fallback: 0 },
-  { key: "skating_angle_deg", label: "Skating angle", unit: "°", min: 0, max: 45, step: 0.5, fallback: 15 },
+  { key: "skating_angle_deg", label: "Skating angle", unit: "°", min: 0, max: 45, step: 0.1, fallback: 15 },
 ];
 
 function whatIfPanel(job) {
@@ -147,7 +147,8 @@ function whatIfPanel(job) {
       type: "range", id, min: Math.min(w.min, start), max: Math.max(w.max, start), step: w.step, value: start, "data-param": w.key,
     });
     const out = h("output", { for: id }, `${fmt(start, 4)}${w.unit ? ` ${w.unit}` : ""}`);
-    inputs[w.key] = { input, out, w, start };
+    // A range input snaps to its step grid (14.3° shows as 14.5): "unchanged" means at that snapped value.
+    inputs[w.key] = { input, out, w, start, snapped: Number(input.value) };
     return h("div", { class: "slider-row" }, h("label", { for: id }, w.label, w.unit ? h("span", { class: "unit" }, ` (${w.unit})`) : null), input, out);
   });
   let seq = 0;
@@ -155,8 +156,8 @@ function whatIfPanel(job) {
   async function rerun() {
     // Only what the coach moved is sent: the rest stays exactly as in the stored run.
     const body = {};
-    for (const [k, { input, start }] of Object.entries(inputs)) {
-      if (Number(input.value) !== Number(start)) body[k] = Number(input.value);
+    for (const [k, { input, snapped }] of Object.entries(inputs)) {
+      if (Number(input.value) !== snapped) body[k] = Number(input.value);
     }
     const mine = ++seq;
     if (!Object.keys(body).length) {
