@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from xcski.io import C3DRecording, CorruptFileError, LimitExceededError, ReadError, load, read_c3d
 
+from ..conftest import REPO
 from .helpers import find_parameter, write_small_c3d
 
 
@@ -254,7 +255,8 @@ def test_two_gigabyte_file_rejected_quickly(tmp_path: Path) -> None:
         load(path)
 
 
-def test_crashing_parameter_section_is_a_read_error(tmp_path: Path) -> None:
+@pytest.mark.parametrize("engine", ["numpy", "ezc3d"])
+def test_crashing_parameter_section_is_a_read_error(tmp_path: Path, engine: str) -> None:
     """A label count that disagrees with POINT:USED passes the size check; the parse must still be safe."""
     path = tmp_path / "labels.c3d"
     write_small_c3d(path)
@@ -264,10 +266,32 @@ def test_crashing_parameter_section_is_a_read_error(tmp_path: Path) -> None:
     blob[at - 1] = 0  # zero labels while POINT:USED says 4
     path.write_bytes(bytes(blob))
     try:
-        rec = read_c3d(path)
+        rec = read_c3d(path, engine=engine)
     except ReadError:
         return
-    assert len(rec.point_labels) == 4  # if ezc3d copes, every point still has a label
+    assert len(rec.point_labels) == 4  # if the engine copes, every point still has a label
+
+
+def test_ezc3d_segfault_is_contained(tmp_path: Path) -> None:
+    """A LABELS description length running into the next record segfaults ezc3d 1.7.2 (found by fuzzing).
+
+    The forked child dies, the reader answers with a CorruptFileError and this process lives on; the
+    default numpy decoder ignores descriptions and reads the markers.
+    """
+    blob = bytearray((REPO / "docs" / "examples" / "markers.c3d").read_bytes())
+    at = find_parameter(bytes(blob), "POINT", "LABELS")
+    desc_len = at + 3 * 11  # three 11-character labels, then the description length byte
+    assert blob[desc_len] == 0
+    blob[desc_len] = 155
+    path = tmp_path / "desc.c3d"
+    path.write_bytes(bytes(blob))
+    assert read_c3d(path).point_labels == ("LKNE", "LANK", "LKneeAngles")
+    try:
+        rec = read_c3d(path, engine="ezc3d")
+    except CorruptFileError as exc:
+        assert "crashed" in str(exc) or "ezc3d could not parse" in str(exc)
+    else:  # a later ezc3d may cope: then it must agree with the decoder
+        assert rec.point_labels == ("LKNE", "LANK", "LKneeAngles")
 
 
 def test_not_c3d_gets_read_error(tmp_path: Path) -> None:
