@@ -1,21 +1,39 @@
 """Simulation engine: augmented-Lagrangian multibody core and the two skate-skier models (thesis ch. 2–3).
 
-Public API: :func:`simulate`, :class:`SimulationResult`, :func:`what_if`, :func:`sweep`,
-:func:`synthetic_session`, :class:`Measurements`.
+Public API: :func:`simulate`, :class:`SimulationResult`, :func:`what_if` (with :func:`what_if_context`),
+:func:`full_rerun`, :func:`sweep`, :func:`synthetic_session`, :class:`Measurements`,
+:func:`joint_reactions`.  See docs/simulation.md.
 """
 
 from xcski.engines.simulation.api import build_setup, simulate
 from xcski.engines.simulation.engine import SimulationError, joint_reactions
 from xcski.engines.simulation.measurements import Measurements, leg_euler_angles, segment_strokes
+from xcski.engines.simulation.reduced import (
+    WHAT_IF_KEYS,
+    WhatIfContext,
+    full_rerun,
+    sweep,
+    what_if,
+    what_if_context,
+)
+from xcski.engines.simulation.reference import SyntheticSession, synthetic_session
 from xcski.engines.simulation.result import SimulationResult
 
 __all__ = [
+    "WHAT_IF_KEYS",
     "Measurements",
     "SimulationError",
     "SimulationResult",
+    "SyntheticSession",
+    "WhatIfContext",
     "build_setup",
+    "full_rerun",
     "joint_reactions",
     "leg_euler_angles",
     "segment_strokes",
     "simulate",
+    "sweep",
+    "synthetic_session",
+    "what_if",
+    "what_if_context",
 ]
