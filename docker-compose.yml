@@ -47,6 +47,8 @@ services:
 
   worker:
     <<: *image
+    # A Dask worker that loses the scheduler shuts down; `restart: unless-stopped` (from x-image)
+    # brings it back, and the app re-queues what the lost scheduler had.
     # One thread per worker process: a job keeps one core busy with compiled numerics, and one job
     # per process means a crash (or the OOM killer) takes one job with it, which is then re-queued.
     command: ["dask", "worker", "tcp://scheduler:8786", "--nthreads", "1", "--nworkers", "${XCSKI_WORKER_PROCESSES:-2}", "--memory-limit", "${XCSKI_WORKER_MEMORY:-4GiB}", "--no-dashboard"]

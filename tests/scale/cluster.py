@@ -68,6 +68,9 @@ class DaskCluster:
         self.port = free_port()
         self.address = f"tcp://127.0.0.1:{self.port}"
         self.env = dict(os.environ)
+        # Workers can unpickle functions defined in the test modules (tests/ is not installed).
+        repo = str(Path(__file__).resolve().parents[2])
+        self.env["PYTHONPATH"] = os.pathsep.join(p for p in (repo, os.environ.get("PYTHONPATH", "")) if p)
         if allowed_failures is not None:
             # How many worker deaths a task survives before Dask gives up with KilledWorker.
             self.env["DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES"] = str(allowed_failures)
@@ -117,6 +120,17 @@ class DaskCluster:
         self.workers[address] = proc
         _wait_port(port, proc.proc, proc.log, timeout=90)
         return address
+
+    def replace_workers(self) -> None:
+        """New worker processes for the current ones, as compose's `restart: unless-stopped` does:
+        a Dask worker that loses its scheduler shuts itself down instead of waiting for it."""
+        old = list(self.workers.values())
+        self.workers.clear()
+        for proc in old:
+            proc.stop()
+        for _ in old:
+            self.start_worker()
+        self.wait_workers(len(old))
 
     def start(self) -> DaskCluster:
         self.start_scheduler()

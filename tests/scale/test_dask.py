@@ -163,9 +163,59 @@ def test_scheduler_lost_mid_job_is_requeued_and_finishes(server, cluster: DaskCl
         job_id = _long_selftest(c, h)
         assert cluster.scheduler is not None
         cluster.scheduler.kill()
-        cluster.start_scheduler()  # same address: the workers and the app's client reconnect
+        cluster.start_scheduler()  # same address: the app's client reconnects to it
+        cluster.replace_workers()  # the workers stopped themselves when the scheduler went away
         job = wait_job(c, h, job_id, timeout=150)
         assert job["status"] == "succeeded", job
         assert job["attempts"] >= 2
         log = c.get(f"/api/v1/jobs/{job_id}/log", headers=h).text
         assert "re-queued after attempt 1" in log and "lost the job" in log
+
+
+def _sweep_in_a_task(mus: list[float]) -> dict:
+    """What a sweep job does on a worker: fan the variants out over the cluster from inside its task."""
+    from distributed import get_worker
+    from xcski.engines.simulation.api import build_setup
+    from xcski.engines.simulation.reduced import sweep
+    from xcski.jobs.executors import fan_out_executor
+
+    base = build_setup(model=1, strokes=2)
+    with fan_out_executor() as ex:
+        assert ex is not None, "inside a Dask task the fan-out executor is the cluster"
+        rows = sweep([{"mu": m} for m in mus], executor=ex, base=base, batches=len(mus))
+    return {"rows": rows, "worker": get_worker().address}
+
+
+def test_a_sweep_inside_one_task_fans_out_over_the_cluster(cluster: DaskCluster) -> None:
+    from xcski.engines.simulation.api import build_setup
+    from xcski.engines.simulation.reduced import sweep
+    from xcski.jobs.executors import fan_out_executor
+
+    mus = [0.02, 0.04, 0.06, 0.08]
+    with cluster.client() as client:
+        out = client.submit(_sweep_in_a_task, mus, pure=False).result(timeout=120)
+        # The variant batches were tasks of their own on the scheduler, not a loop inside the job.
+        # (dask names a task prefix by its function without leading underscores)
+        batches = client.run_on_scheduler(
+            lambda dask_scheduler: {
+                state: n for state, n in dask_scheduler.task_prefixes["sweep_batch"].state_counts.items() if n
+            }
+            if "sweep_batch" in dask_scheduler.task_prefixes
+            else {}
+        )
+    # state_counts counts transitions: each of the batches was computed on a worker (-> memory) once.
+    assert batches.get("memory") == batches.get("processing") == len(mus), batches
+    with fan_out_executor() as ex:
+        assert ex is None  # outside a Dask task: sequential
+    local = sweep([{"mu": m} for m in mus], base=build_setup(model=1, strokes=2))
+    rows = out["rows"]
+    assert [r["changes"] for r in rows] == [{"mu": m} for m in mus]  # results in the order given
+    np.testing.assert_allclose([r["mean_speed"] for r in rows], [r["mean_speed"] for r in local], rtol=1e-9)
+    # Physics (eq. 2.23-2.24): Coulomb friction μ|N| with N independent of μ is a constant extra
+    # deceleration ∝ Δμ, so the speed deficit grows linearly in time from the common start: the
+    # final-speed loss is linear in μ and the mean-speed loss is half of it.
+    final = np.array([r["final_speed"] for r in rows])
+    mean = np.array([r["mean_speed"] for r in rows])
+    assert np.all(np.diff(final) < 0)
+    np.testing.assert_allclose(np.diff(final, 2), 0.0, atol=0.02 * abs(np.diff(final)).mean())
+    np.testing.assert_allclose(np.diff(mean), np.diff(final) / 2, rtol=0.1)

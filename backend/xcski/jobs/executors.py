@@ -26,7 +26,7 @@ import contextlib
 import multiprocessing
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from typing import Any
 
@@ -141,6 +141,29 @@ class DaskExecutor(Executor):
                     pass
             self._pending.clear()
             self._close_client()
+
+
+@contextlib.contextmanager
+def fan_out_executor() -> Iterator[Executor | None]:
+    """An executor for work a running job fans out (e.g. ``simulation.sweep(variants, executor=ex)``).
+
+    On a Dask worker it is the cluster itself, through ``distributed.worker_client``: the job's task
+    secedes from the worker's thread pool while it waits, so its sub-tasks may use this worker's slot
+    too (with ``--nthreads 1`` a job that waited inside its slot would deadlock its own worker).
+    Anywhere else (the local process pool, a notebook) it is None: run sequentially, because a pool
+    job already is one of N parallel jobs on this machine.
+    """
+    try:
+        from distributed import get_worker
+
+        get_worker()
+    except (ImportError, ValueError):  # no distributed, or not inside a Dask task
+        yield None
+        return
+    from distributed import worker_client
+
+    with worker_client(separate_thread=True) as client:
+        yield client.get_executor(pure=False)
 
 
 def make_executor(settings: Settings) -> Executor:
