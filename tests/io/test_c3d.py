@@ -353,3 +353,24 @@ def test_file_without_points_or_analogs_rejected(tmp_path: Path) -> None:
     path.write_bytes(bytes(blob))
     with pytest.raises(ReadError, match="neither points nor analog"):
         read_c3d(path)
+
+
+def _read_in_daemon(path: str, queue: object) -> None:
+    rec = read_c3d(path)
+    queue.put(len(rec.force_plates))  # type: ignore[attr-defined]
+
+
+def test_force_plates_from_a_daemonic_worker(external_dir: Path) -> None:
+    """multiprocessing.Pool workers are daemonic and may not fork children: plates must still come."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    queue = ctx.Queue()
+    proc = ctx.Process(
+        target=_read_in_daemon, args=(str(external_dir / "opensim-core" / "walking2.c3d"), queue)
+    )
+    proc.daemon = True
+    proc.start()
+    proc.join(120)
+    assert proc.exitcode == 0
+    assert queue.get(timeout=5) == 2

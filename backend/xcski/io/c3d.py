@@ -652,7 +652,14 @@ def _ezc3d(path: Path, extract_forceplat_data: bool, isolate: bool = True) -> di
     parent, child = ctx.Pipe(duplex=False)
     mem_limit = int(min(max(64 * size, 1 << 30), 8 << 30))  # ezc3d's objects take ~30× the file size
     proc = ctx.Process(target=_child, args=(child, str(path), extract_forceplat_data, mem_limit), daemon=True)
-    proc.start()
+    try:
+        proc.start()
+    except (AssertionError, OSError):
+        # daemonic workers (multiprocessing.Pool, some Dask set-ups) may not have children: parse in
+        # this process instead; the structural checks of validate_c3d have already passed
+        parent.close()
+        child.close()
+        return _ezc3d(path, extract_forceplat_data, isolate=False)
     child.close()
     timeout = 30.0 + size / 2e6  # generous: ezc3d parses ~20 MB/s on the 2-core CI machine
     try:
