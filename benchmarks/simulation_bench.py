@@ -37,14 +37,20 @@ from xcski.engines.simulation.laws import eval_laws
 from xcski.engines.simulation.reduced import sweep, what_if, what_if_context
 
 
-def measure(fn: Callable[[], Any], repeat: int = 3) -> tuple[float, float, Any]:
-    """Best wall time of ``repeat`` calls, peak traced memory of one call [MB], last result."""
+def measure(fn: Callable[[], Any], repeat: int = 3, trace: bool = True) -> tuple[float, float, Any]:
+    """Best wall time of ``repeat`` calls, peak traced memory of one extra call [MB], last result.
+
+    ``trace=False`` skips the memory run (tracemalloc slows allocation-heavy pure-Python code ~10×);
+    the peak is then reported as NaN.
+    """
     best = float("inf")
     out = None
     for _ in range(repeat):
         t = time.perf_counter()
         out = fn()
         best = min(best, time.perf_counter() - t)
+    if not trace:
+        return best, float("nan"), out
     tracemalloc.start()
     fn()
     _, peak = tracemalloc.get_traced_memory()
@@ -191,11 +197,11 @@ def main(argv: list[str] | None = None) -> int:
                 com_error_m=float(np.abs(res.com - ref.com).max()),
             )
         peer = LambdifyPeer(model)
-        peer_strokes = min(strokes, 1 if quick else strokes)
+        peer_strokes = min(strokes, 1 if quick else 6)
         for rt in (1e-3, 1e-6):
             ps = build_setup(model=model, strokes=peer_strokes, overrides={"rtol": rt, "atol": rt * 1e-2})
             t, mb, (nfev, cmax) = measure(
-                lambda s=ps, r=rt, pr=peer: pr.run(s, r, 1e-6 if r >= 1e-3 else r * 1e-3), 1
+                lambda s=ps, r=rt, pr=peer: pr.run(s, r, 1e-6 if r >= 1e-3 else r * 1e-3), 1, trace=False
             )
             row(
                 "numpy-sympy-lambdify",
