@@ -40,6 +40,17 @@ export function forgetSession() {
 }
 
 let onUnauthorized = () => {};
+
+/**
+ * The server refused token `used`. Forget the session only if that is still our token: a slow
+ * answer to a request sent before a new sign-in must not sign the coach out again.
+ */
+function expired(used) {
+  if (used && used === token()) {
+    forgetSession();
+    onUnauthorized();
+  }
+}
 /** Called when the server says the token is no longer valid (expired, revoked). */
 export function setUnauthorizedHandler(fn) {
   onUnauthorized = fn;
@@ -81,6 +92,7 @@ export async function api(method, path, body, { query } = {}) {
     const s = qs.toString();
     if (s) url += `?${s}`;
   }
+  const used = token();
   const init = { method, headers: authHeaders({ Accept: "application/json" }) };
   if (body !== undefined) {
     init.headers["Content-Type"] = "application/json";
@@ -97,10 +109,7 @@ export async function api(method, path, body, { query } = {}) {
   const text = await res.text();
   try { data = text ? JSON.parse(text) : null; } catch { data = null; }
   if (!res.ok) {
-    if (res.status === 401 && !url.endsWith("/auth/login")) {
-      forgetSession();
-      onUnauthorized();
-    }
+    if (res.status === 401 && !url.endsWith("/auth/login")) expired(used);
     throw new ApiError(res.status, explain(res.status, data), data && data.code);
   }
   return data;
@@ -142,6 +151,7 @@ export function uploadFile(sessionId, file, fields, onProgress) {
     xhr.open("POST", `${API}/sessions/${sessionId}/trials`);
     const tok = token();
     if (tok) xhr.setRequestHeader("Authorization", `Bearer ${tok}`);
+    const used = tok;
     xhr.setRequestHeader("Accept", "application/json");
     xhr.upload.addEventListener("progress", (ev) => {
       if (ev.lengthComputable && ev.total > 0) onProgress(ev.loaded / ev.total);
@@ -150,7 +160,7 @@ export function uploadFile(sessionId, file, fields, onProgress) {
       let body = null;
       try { body = JSON.parse(xhr.responseText); } catch { body = null; }
       if (xhr.status >= 400) {
-        if (xhr.status === 401) { forgetSession(); onUnauthorized(); }
+        if (xhr.status === 401) expired(used);
         // 422 from the importer already names the file and where it broke: show it as it is.
         const message = xhr.status === 422 && body && typeof body.detail === "string"
           ? body.detail : explain(xhr.status, body);
@@ -176,6 +186,7 @@ export function uploadFile(sessionId, file, fields, onProgress) {
 export async function followJob(jobId, onUpdate, signal) {
   const terminal = new Set(["succeeded", "failed", "cancelled"]);
   let last = null;
+  const used = token();
   for (let attempt = 0; attempt < 1000 && !(signal && signal.aborted); attempt += 1) {
     try {
       const res = await fetch(`${API}/jobs/${jobId}/events`, {
@@ -183,7 +194,7 @@ export async function followJob(jobId, onUpdate, signal) {
         signal,
       });
       if (!res.ok) {
-        if (res.status === 401) { forgetSession(); onUnauthorized(); }
+        if (res.status === 401) expired(used);
         let data = null;
         try { data = await res.json(); } catch { data = null; }
         throw new ApiError(res.status, explain(res.status, data));
@@ -260,6 +271,7 @@ export function saveBlob(blob, filename) {
 export async function download(path, fallbackName, query) {
   let url = `${API}/${path}`;
   if (query) url += `?${new URLSearchParams(query)}`;
+  const used = token();
   let res;
   try {
     res = await fetch(url, { headers: authHeaders() });
@@ -269,7 +281,7 @@ export async function download(path, fallbackName, query) {
   if (!res.ok) {
     let data = null;
     try { data = await res.json(); } catch { data = null; }
-    if (res.status === 401) { forgetSession(); onUnauthorized(); }
+    if (res.status === 401) expired(used);
     throw new ApiError(res.status, explain(res.status, data), data && data.code);
   }
   const blob = await res.blob();

@@ -76,6 +76,11 @@ def new_page(browser: Any, server: LiveServer) -> Iterator[Any]:
         page.script_errors = PageErrors()
         page.on("pageerror", page.script_errors)
         # Offline by design (ski tunnel): every request must go to our own server, none to a CDN or font host.
+        # What the page did, printed when a step fails (a reviewer can follow the flow).
+        page.trail = []
+        page.on("response", lambda r: page.trail.append(f"{r.status} {r.request.method} {r.url}"))
+        page.on("framenavigated", lambda f: page.trail.append(f"navigated {f.url}"))
+        page.on("console", lambda m: page.trail.append(f"console {m.type}: {m.text}"))
         page.foreign_requests = []
         page.on(
             "request",
@@ -105,7 +110,12 @@ def sign_in(page: Any, email: str, password: str) -> None:
     page.get_by_label("Password").fill(password)
     page.get_by_role("button", name="Sign in").click()
     # Password hashing is deliberately slow and the machine is shared: allow a busy minute.
-    page.locator("#athlete-search").wait_for(timeout=60_000)
+    try:
+        page.locator("#athlete-search").wait_for(timeout=60_000)
+    except Exception:
+        shot(page, "failed-sign-in")
+        print("\n".join(page.trail[-40:]))
+        raise
 
 
 UNLABELLED = """() => Array.from(

@@ -16,14 +16,15 @@ import ezc3d
 import pytest
 
 from ..conftest import EXTERNAL
-from ..support import ADMIN_EMAIL, ADMIN_PASSWORD
-from .conftest import assert_labelled, shot, sign_in
+from ..support import ADMIN_EMAIL, ADMIN_PASSWORD, wait_job
+from .conftest import TABLET, assert_labelled, shot, sign_in
 
 pytestmark = pytest.mark.browser
 
 VICON = EXTERNAL / "pyomeca-ezc3d" / "Vicon.c3d"
 # Markup in a name must come out as text: if it were parsed, the <img> would run its handler.
 HOSTILE_NAME = 'Åsa <img src=x onerror="window.__xss=1"> Lind'
+BROKEN_NAME = "<img src=x onerror=window.__xss=2>truncated.c3d"  # a file name is user text too
 
 
 def _c3d_facts(path: Any) -> tuple[float, int, str]:
@@ -122,9 +123,9 @@ def test_browser_coach_flow(new_page: Any, api: Any, tmp_path: Any) -> None:
         page.keyboard.press("Enter")
     assert chooser.value.is_multiple()
     chooser.value.set_files(str(VICON))
-    _drop_bytes(page, "#dropzone", "truncated.c3d", VICON.read_bytes()[:1500])
+    _drop_bytes(page, "#dropzone", BROKEN_NAME, VICON.read_bytes()[:1500])
     good = page.locator('#upload-list li[data-file="Vicon.c3d"]')
-    bad = page.locator('#upload-list li[data-file="truncated.c3d"]')
+    bad = page.locator(f'#upload-list li[data-file="{BROKEN_NAME}"]')
     good.locator(".detected-kind").wait_for()
     bad.locator("[role=alert]").wait_for()
     assert good.locator(".detected-kind").get_attribute("data-kind") == "c3d"
@@ -135,7 +136,8 @@ def test_browser_coach_flow(new_page: Any, api: Any, tmp_path: Any) -> None:
     assert first_label in good_text
     assert good.get_by_role("progressbar").get_attribute("aria-valuenow") == "100"
     error = bad.locator("[role=alert]").inner_text()
-    assert "Not stored" in error and "truncated.c3d" in error
+    assert "Not stored" in error and BROKEN_NAME in error  # the importer's words, the file's own name
+    assert page.locator("main img").count() == 0 and page.evaluate("window.__xss") is None
     trials = client.get(f"/api/v1/sessions/{session_id}/trials", headers=headers).json()
     assert [t["original_name"] for t in trials] == ["Vicon.c3d"]  # nothing of the broken file kept
     page.locator(f'#trials tr[data-trial-id="{trials[0]["id"]}"]').wait_for()
@@ -379,14 +381,16 @@ def test_browser_tablet_layout_fits(new_page: Any, api: Any) -> None:
         json={"athlete_id": athlete["id"], "date": "2026-12-12", "place": "Track side"},
         headers=headers,
     ).json()
-    from .conftest import TABLET
-
+    selftest = {"kind": "selftest", "params": {"steps": 2}}
+    job = client.post("/api/v1/jobs", json=selftest, headers=headers).json()
+    assert wait_job(client, headers, job["id"])["status"] == "succeeded"
     page = new_page(TABLET)
     sign_in(page, ADMIN_EMAIL, ADMIN_PASSWORD)
     for route, ready, name in (
         ("#/athletes", "main table", "10-tablet-roster"),
         (f"#/athletes/{athlete['id']}", "#sessions", "11-tablet-athlete"),
         (f"#/sessions/{session['id']}", "#dropzone", "12-tablet-session"),
+        (f"#/jobs/{job['id']}", "#figures .main-svg", "13-tablet-result"),
     ):
         page.goto(f"/{route}")
         page.locator(ready).first.wait_for()
