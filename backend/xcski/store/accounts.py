@@ -8,7 +8,7 @@ import secrets
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
-from sqlalchemy import delete, func, select
+from sqlalchemy import delete, func, or_, select, update
 from sqlalchemy.orm import Session
 
 from xcski.store.models import ApiToken, Coach, LoginAttempt, Team, utcnow
@@ -94,7 +94,21 @@ def resolve_token(db: Session, secret: str) -> tuple[ApiToken, Coach] | None:
         return None
     # Touch at most once a minute: a write per request would serialise readers on SQLite.
     if token.last_used_at is None or (now - token.last_used_at).total_seconds() > 60:
-        token.last_used_at = now
+        # One conditional UPDATE, committed at once: only the first of many concurrent requests with
+        # this token writes, and no request keeps the write lock (SQLite) or the row lock (PostgreSQL)
+        # while its handler runs. Left in the request's transaction, 50 concurrent clients sharing a
+        # token queued behind each other's handlers at every minute mark until the 30 s pool timeout
+        # (benchmarks/api_load.py).
+        cutoff = now - dt.timedelta(seconds=60)
+        db.execute(
+            update(ApiToken)
+            .where(
+                ApiToken.id == token.id,
+                or_(ApiToken.last_used_at.is_(None), ApiToken.last_used_at < cutoff),
+            )
+            .values(last_used_at=now)
+        )
+        db.commit()
     return token, coach
 
 
