@@ -5,11 +5,12 @@ from __future__ import annotations
 import re
 
 from sqlalchemy import select
+from xcski.demo.gait import write_knee_c3d
 from xcski.store import accounts
 from xcski.store.db import session_scope
 from xcski.store.models import Job, Team
 
-from ..support import login
+from ..support import login, wait_job
 
 
 def _team_b(client, settings) -> dict[str, str]:
@@ -25,7 +26,25 @@ def test_every_route_hides_other_teams_objects(client, settings, admin_headers, 
     session = client.post(
         "/api/v1/sessions", json={"athlete_id": athlete["id"], "date": "2026-02-01"}, headers=b
     ).json()
-    job = client.post("/api/v1/jobs", json={"kind": "selftest", "params": {"steps": 1}}, headers=b).json()
+    trials = []
+    for k in range(2):
+        path = tmp_path / f"b{k}.c3d"
+        write_knee_c3d(path, peak_deg=60, seed=k)
+        r = client.post(
+            f"/api/v1/sessions/{session['id']}/trials",
+            files={"file": (path.name, path.read_bytes())},
+            headers=b,
+        )
+        assert r.status_code == 201, r.text
+        trials.append(r.json()["id"])
+    job = client.post(
+        "/api/v1/baselines",
+        json={"athlete_id": athlete["id"], "signal": "RKneeAngles.x", "trial_ids": trials},
+        headers=b,
+    ).json()
+    done = wait_job(client, b, job["id"])
+    assert done["status"] == "succeeded", done
+    baseline_id = done["result_summary"]["baseline_id"]
     token = client.post("/api/v1/tokens", json={"name": "b tool"}, headers=b).json()
     with session_scope(settings.database_url) as db:
         b_team = db.scalar(select(Team).where(Team.name == "Team B"))
@@ -35,10 +54,12 @@ def test_every_route_hides_other_teams_objects(client, settings, admin_headers, 
         "session_id": session["id"],
         "job_id": job["id"],
         "token_id": token["id"],
-        "trial_id": 1,
+        "trial_id": trials[0],
         "coach_id": 2,
-        "baseline_id": 1,
+        "baseline_id": baseline_id,
     }
+    # Bodies that would be valid for the owner, so only ownership can make the answer a 404.
+    bodies = {"/compare": {"trial_ids": [trials[0]]}, "/what-if": {"mu": 0.1}, "/retry": {}}
 
     # Team A sees none of it in listings ...
     assert client.get("/api/v1/athletes", headers=admin_headers).json()["total"] == 0
@@ -61,9 +82,19 @@ def test_every_route_hides_other_teams_objects(client, settings, admin_headers, 
             body = {} if method in ("POST", "PATCH", "PUT") else None
             if method == "PATCH" and "trials" in path:
                 body = {"label": "x"}
+            for suffix, value in bodies.items():
+                if path.endswith(suffix):
+                    body = value
             r = client.request(
                 method,
-                url + ("?confirm=true" if method == "DELETE" else ""),
+                url
+                + (
+                    "?confirm=true"
+                    if method == "DELETE"
+                    else "?signal=RKneeAngles.x"
+                    if "evolution" in url
+                    else ""
+                ),
                 json=body,
                 headers=admin_headers,
             )
