@@ -122,6 +122,15 @@ export const del = (path, query) => api("DELETE", path, undefined, { query });
 
 export async function signIn(email, password) {
   const out = await api("POST", "auth/login", { email, password });
+  // The server may answer the sign-in a moment before its database has the new token (it commits
+  // after the response is sent). Wait until the token is accepted, briefly, so the first page
+  // does not bounce the coach back to this form with "sign-in expired".
+  for (let attempt = 0; attempt < 20; attempt += 1) {
+    const res = await fetch(`${API}/auth/me`, { headers: { Authorization: `Bearer ${out.token}` } }).catch(() => null);
+    if (res && res.ok) break;
+    if (res && res.status !== 401) break;
+    await new Promise((r) => setTimeout(r, 150));
+  }
   saveSession(out.token, { coach: out.coach, team: out.team });
   return out;
 }

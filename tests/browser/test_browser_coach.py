@@ -144,6 +144,8 @@ def test_browser_coach_flow(new_page: Any, api: Any, tmp_path: Any) -> None:
     shot(page, "04-session-uploads")
 
     # --- run the self-test job and watch the bar reach 100 % ------------------------------------
+    # The first listing of job kinds loads the engines on the server: allow for it on a busy machine.
+    page.locator('button[data-kind="selftest"]').wait_for(timeout=90_000)
     page.locator('button[data-kind="selftest"]').click()
     form = page.locator('form.launcher[data-kind="selftest"]')
     assert form.get_by_label("Seconds (s)").input_value() == "0"  # default from the schema, unit shown

@@ -191,6 +191,7 @@ export async function sessionView(main, { params: [sessionId], signal }) {
 
   async function buildAnalyses() {
     if (!writer) { mount(analysisBox, h("p", { class: "muted" }, "Viewer accounts can open results but not start analyses.")); return; }
+    mount(analysisBox, loading("Loading the analyses this server runs…"));
     let kinds;
     try { kinds = await jobKinds(); } catch (err) { mount(analysisBox, errorBox(err.message)); return; }
     const byKind = Object.fromEntries(kinds.map((k) => [k.kind, k]));
