@@ -19,7 +19,6 @@ COPY backend/pyproject.toml backend/pyproject.toml
 RUN python -c "import tomllib; p = tomllib.load(open('backend/pyproject.toml', 'rb'))['project']; \
 print('\n'.join(p['dependencies'] + p['optional-dependencies']['scale']))" > /tmp/requirements.txt \
  && pip install --only-binary=:all: -r /tmp/requirements.txt
-COPY README.md README.md
 COPY backend backend
 RUN pip install --no-deps -e "backend[scale]" --config-settings editable_mode=compat
 
