@@ -82,3 +82,23 @@ def test_openapi_documents_every_route(client) -> None:
     for path, ops in spec["paths"].items():
         for method, op in ops.items():
             assert op.get("summary"), (method, path)
+
+
+def test_job_kinds_list_every_kind_with_schema_and_defaults(client, admin_headers) -> None:
+    kinds = {k["kind"]: k for k in client.get("/api/v1/job-kinds", headers=admin_headers).json()}
+    assert set(kinds) == {"selftest", "simulation", "baseline_build", "dtw_compare", "pole_analysis"}
+    assert kinds["simulation"]["defaults"]["strokes"] == 30  # Table 2.3: 30 strokes
+    assert kinds["pole_analysis"]["defaults"]["pole_length"] > 1.0
+    assert "signal" not in kinds["baseline_build"]["defaults"]  # required, no default
+    assert "signal" in kinds["baseline_build"]["params_schema"]["required"]
+
+
+def test_a_write_is_committed_before_its_response(client, admin_headers) -> None:
+    """The session is committed inside the request (not after the response): an immediate read sees it."""
+    for k in range(20):
+        a = client.post("/api/v1/athletes", json={"name": f"Fast {k}"}, headers=admin_headers).json()
+        assert client.get(f"/api/v1/athletes/{a['id']}", headers=admin_headers).status_code == 200
+        token = client.post(
+            "/api/v1/auth/login", json={"email": "admin@example.org", "password": "correct horse battery"}
+        ).json()["token"]
+        assert client.get("/api/v1/auth/me", headers={"Authorization": f"Bearer {token}"}).status_code == 200

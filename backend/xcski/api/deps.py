@@ -59,7 +59,7 @@ def _bearer(request: Request) -> str:
     return secret.strip()
 
 
-def current_principal(request: Request, db: Session = Depends(get_db)) -> Principal:
+def current_principal(request: Request, db: Session = Depends(get_db, scope="function")) -> Principal:
     found = resolve_token(db, _bearer(request))
     if found is None:
         raise ApiError(

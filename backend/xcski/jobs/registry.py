@@ -26,6 +26,17 @@ class JobKind:
         """Raise ValueError (coach's words) when the chosen recordings cannot feed this kind."""
         self.module().check_inputs(trial_kinds)
 
+    def defaults(self) -> dict[str, Any]:
+        """The value of every parameter that has one (required ones, e.g. a baseline's signal, are absent)."""
+        from pydantic_core import to_jsonable_python
+
+        fields = self.module().Params.model_fields
+        return {
+            name: to_jsonable_python(f.get_default(call_default_factory=True))
+            for name, f in fields.items()
+            if not f.is_required()
+        }
+
     def params_schema(self) -> dict[str, Any]:
         return self.module().Params.model_json_schema()
 

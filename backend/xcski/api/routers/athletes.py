@@ -43,7 +43,7 @@ def list_athletes(
     limit: int = Query(50, ge=1, le=500),
     offset: int = Query(0, ge=0),
     principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db),
+    db: Session = Depends(get_db, scope="function"),
 ) -> Page[AthleteOut]:
     where = [Athlete.team_id == principal.team_id]
     if q:
@@ -57,7 +57,7 @@ def list_athletes(
 
 @router.post("/athletes", response_model=AthleteOut, status_code=201, summary="Add an athlete")
 def create_athlete(
-    body: AthleteIn, principal: Principal = Depends(writer), db: Session = Depends(get_db)
+    body: AthleteIn, principal: Principal = Depends(writer), db: Session = Depends(get_db, scope="function")
 ) -> AthleteOut:
     athlete = Athlete(team_id=principal.team_id, **body.model_dump())
     db.add(athlete)
@@ -67,14 +67,19 @@ def create_athlete(
 
 @router.get("/athletes/{athlete_id}", response_model=AthleteOut, summary="One athlete")
 def get_athlete(
-    athlete_id: int, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+    athlete_id: int,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db, scope="function"),
 ) -> AthleteOut:
     return _athlete_out(db, athlete_of(db, principal, athlete_id))
 
 
 @router.patch("/athletes/{athlete_id}", response_model=AthleteOut, summary="Edit an athlete")
 def update_athlete(
-    athlete_id: int, body: AthletePatch, principal: Principal = Depends(writer), db: Session = Depends(get_db)
+    athlete_id: int,
+    body: AthletePatch,
+    principal: Principal = Depends(writer),
+    db: Session = Depends(get_db, scope="function"),
 ) -> AthleteOut:
     athlete = athlete_of(db, principal, athlete_id)
     for key, value in body.model_dump(exclude_unset=True).items():
@@ -92,7 +97,7 @@ def delete_athlete(
     request: Request,
     confirm: bool = Query(False),
     principal: Principal = Depends(writer),
-    db: Session = Depends(get_db),
+    db: Session = Depends(get_db, scope="function"),
 ) -> Response:
     athlete = athlete_of(db, principal, athlete_id)
     if not confirm:
@@ -144,7 +149,7 @@ def list_sessions(
     limit: int = Query(50, ge=1, le=500),
     offset: int = Query(0, ge=0),
     principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db),
+    db: Session = Depends(get_db, scope="function"),
 ) -> Page[SessionOut]:
     where = [Athlete.team_id == principal.team_id]
     if athlete_id is not None:
@@ -171,7 +176,7 @@ def list_sessions(
     summary="Create a training session for an athlete",
 )
 def create_session(
-    body: SessionIn, principal: Principal = Depends(writer), db: Session = Depends(get_db)
+    body: SessionIn, principal: Principal = Depends(writer), db: Session = Depends(get_db, scope="function")
 ) -> SessionOut:
     athlete_of(db, principal, body.athlete_id)
     session = TrainingSession(**body.model_dump())
@@ -182,7 +187,9 @@ def create_session(
 
 @router.get("/sessions/{session_id}", response_model=SessionOut, tags=["sessions"], summary="One session")
 def get_session(
-    session_id: int, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+    session_id: int,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db, scope="function"),
 ) -> SessionOut:
     return _session_out(db, session_of(db, principal, session_id))
 
@@ -191,7 +198,10 @@ def get_session(
     "/sessions/{session_id}", response_model=SessionOut, tags=["sessions"], summary="Edit a session"
 )
 def update_session(
-    session_id: int, body: SessionPatch, principal: Principal = Depends(writer), db: Session = Depends(get_db)
+    session_id: int,
+    body: SessionPatch,
+    principal: Principal = Depends(writer),
+    db: Session = Depends(get_db, scope="function"),
 ) -> SessionOut:
     session = session_of(db, principal, session_id)
     for key, value in body.model_dump(exclude_unset=True).items():
@@ -206,7 +216,10 @@ def update_session(
     summary="Delete a session and its recordings",
 )
 def delete_session(
-    session_id: int, request: Request, principal: Principal = Depends(writer), db: Session = Depends(get_db)
+    session_id: int,
+    request: Request,
+    principal: Principal = Depends(writer),
+    db: Session = Depends(get_db, scope="function"),
 ) -> Response:
     session = session_of(db, principal, session_id)
     keys = list(db.scalars(select(Trial.storage_key).where(Trial.session_id == session.id)))

@@ -36,7 +36,10 @@ def _client_address(request: Request) -> str:
 
 @router.post("/auth/login", response_model=LoginOut, summary="Sign in with email and password")
 def login(
-    body: LoginIn, request: Request, db: Session = Depends(get_db), settings: Settings = Depends(get_settings)
+    body: LoginIn,
+    request: Request,
+    db: Session = Depends(get_db, scope="function"),
+    settings: Settings = Depends(get_settings),
 ) -> LoginOut:
     address = _client_address(request)
     by_email, by_address = accounts.recent_failures(db, body.email, address, settings.login_window_s)
@@ -65,7 +68,9 @@ def login(
 
 
 @router.post("/auth/logout", status_code=204, summary="Revoke the token used for this request")
-def logout(principal: Principal = Depends(current_principal), db: Session = Depends(get_db)) -> Response:
+def logout(
+    principal: Principal = Depends(current_principal), db: Session = Depends(get_db, scope="function")
+) -> Response:
     token = db.get(ApiToken, principal.token.id)
     if token is not None:
         db.delete(token)
@@ -73,7 +78,9 @@ def logout(principal: Principal = Depends(current_principal), db: Session = Depe
 
 
 @router.get("/auth/me", response_model=MeOut, summary="Who am I (coach and team)")
-def me(principal: Principal = Depends(current_principal), db: Session = Depends(get_db)) -> MeOut:
+def me(
+    principal: Principal = Depends(current_principal), db: Session = Depends(get_db, scope="function")
+) -> MeOut:
     return MeOut(
         coach=CoachOut.model_validate(principal.coach),
         team=TeamOut.model_validate(db.get(Team, principal.team_id)),
@@ -82,7 +89,7 @@ def me(principal: Principal = Depends(current_principal), db: Session = Depends(
 
 @router.get("/tokens", response_model=list[TokenOut], tags=["tokens"], summary="My personal API tokens")
 def list_tokens(
-    principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+    principal: Principal = Depends(current_principal), db: Session = Depends(get_db, scope="function")
 ) -> list[ApiToken]:
     return list(
         db.scalars(
@@ -101,7 +108,9 @@ def list_tokens(
     summary="Create a personal API token for a team tool (the secret is shown once)",
 )
 def create_token(
-    body: TokenIn, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+    body: TokenIn,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db, scope="function"),
 ) -> TokenCreated:
     lifetime = dt.timedelta(days=body.expires_days) if body.expires_days else None
     token, secret = accounts.issue_token(db, principal.coach, "personal", body.name, lifetime)
@@ -110,7 +119,9 @@ def create_token(
 
 @router.delete("/tokens/{token_id}", status_code=204, tags=["tokens"], summary="Revoke a personal token")
 def delete_token(
-    token_id: int, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+    token_id: int,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db, scope="function"),
 ) -> Response:
     token = db.get(ApiToken, token_id) if 0 < token_id <= MAX_ID else None
     if token is None or token.coach_id != principal.coach.id or token.kind != "personal":
@@ -121,7 +132,7 @@ def delete_token(
 
 @router.get("/coaches", response_model=list[CoachOut], tags=["coaches"], summary="Coaches of my team")
 def list_coaches(
-    principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+    principal: Principal = Depends(current_principal), db: Session = Depends(get_db, scope="function")
 ) -> list[Coach]:
     return list(db.scalars(select(Coach).where(Coach.team_id == principal.team_id).order_by(Coach.id)))
 
@@ -134,7 +145,7 @@ def list_coaches(
     summary="Add a coach or viewer to my team (admin)",
 )
 def create_coach(
-    body: CoachIn, principal: Principal = Depends(admin), db: Session = Depends(get_db)
+    body: CoachIn, principal: Principal = Depends(admin), db: Session = Depends(get_db, scope="function")
 ) -> Coach:
     if db.scalar(select(Coach).where(Coach.email == body.email.lower())) is not None:
         raise ApiError(409, "an account with this email already exists")
@@ -150,7 +161,10 @@ def create_coach(
     summary="Change a coach's name, role, password or active flag (admin)",
 )
 def update_coach(
-    coach_id: int, body: CoachPatch, principal: Principal = Depends(admin), db: Session = Depends(get_db)
+    coach_id: int,
+    body: CoachPatch,
+    principal: Principal = Depends(admin),
+    db: Session = Depends(get_db, scope="function"),
 ) -> Coach:
     coach = db.get(Coach, coach_id) if 0 < coach_id <= MAX_ID else None
     if coach is None or coach.team_id != principal.team_id:

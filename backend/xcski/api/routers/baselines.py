@@ -60,7 +60,9 @@ def _baseline_out(row: Baseline, with_figure: bool = False) -> dict[str, Any]:
 
 @router.get("/athletes/{athlete_id}/baselines", summary="An athlete's baselines")
 def list_baselines(
-    athlete_id: int, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+    athlete_id: int,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db, scope="function"),
 ) -> list[dict[str, Any]]:
     athlete = athlete_of(db, principal, athlete_id)
     rows = db.scalars(select(Baseline).where(Baseline.athlete_id == athlete.id).order_by(Baseline.id.desc()))
@@ -74,7 +76,10 @@ def list_baselines(
     summary="Build a baseline from reference recordings (starts a baseline_build job)",
 )
 def create_baseline(
-    body: BaselineIn, request: Request, principal: Principal = Depends(writer), db: Session = Depends(get_db)
+    body: BaselineIn,
+    request: Request,
+    principal: Principal = Depends(writer),
+    db: Session = Depends(get_db, scope="function"),
 ) -> JobOut:
     athlete = athlete_of(db, principal, body.athlete_id)
     for trial_id in body.trial_ids:
@@ -90,14 +95,16 @@ def create_baseline(
 
 @router.get("/baselines/{baseline_id}", summary="A baseline with its envelope figure (plotly JSON)")
 def get_baseline(
-    baseline_id: int, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+    baseline_id: int,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db, scope="function"),
 ) -> JSONResponse:
     return JSONResponse(_baseline_out(baseline_of(db, principal, baseline_id), with_figure=True))
 
 
 @router.delete("/baselines/{baseline_id}", status_code=204, summary="Delete a baseline and its comparisons")
 def delete_baseline(
-    baseline_id: int, principal: Principal = Depends(writer), db: Session = Depends(get_db)
+    baseline_id: int, principal: Principal = Depends(writer), db: Session = Depends(get_db, scope="function")
 ) -> Response:
     db.delete(baseline_of(db, principal, baseline_id))
     return Response(status_code=204)
@@ -114,7 +121,7 @@ def compare_with_baseline(
     body: CompareIn,
     request: Request,
     principal: Principal = Depends(writer),
-    db: Session = Depends(get_db),
+    db: Session = Depends(get_db, scope="function"),
 ) -> JobOut:
     baseline = baseline_of(db, principal, baseline_id)
     job = _make_job(db, principal, "dtw_compare", {**body.params, "baseline_id": baseline.id}, body.trial_ids)
@@ -124,7 +131,9 @@ def compare_with_baseline(
 
 @router.get("/athletes/{athlete_id}/signals", summary="Signals that have baselines or comparisons")
 def athlete_signals(
-    athlete_id: int, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+    athlete_id: int,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db, scope="function"),
 ) -> list[str]:
     athlete = athlete_of(db, principal, athlete_id)
     return sorted(set(db.scalars(select(Baseline.signal).where(Baseline.athlete_id == athlete.id))))
@@ -213,7 +222,7 @@ def athlete_evolution(
     baseline_id: int | None = Query(None, ge=1, le=2**63 - 1),
     format: str = Query("json", pattern="^(json|csv)$"),
     principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db),
+    db: Session = Depends(get_db, scope="function"),
 ) -> Response:
     athlete = athlete_of(db, principal, athlete_id)
     baseline, points, items = _evolution_points(db, athlete.id, signal, baseline_id)

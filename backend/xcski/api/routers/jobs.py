@@ -84,7 +84,7 @@ def job_kinds(principal: Principal = Depends(current_principal)) -> list[dict[st
             "kind": k.name,
             "title": k.title,
             "params_schema": k.params_schema(),
-            "defaults": k.validate_params({}),
+            "defaults": k.defaults(),
         }
         for k in available_kinds().values()
     ]
@@ -92,7 +92,10 @@ def job_kinds(principal: Principal = Depends(current_principal)) -> list[dict[st
 
 @router.post("/jobs", status_code=202, response_model=JobOut, summary="Start an analysis job")
 def create_job(
-    body: JobIn, request: Request, principal: Principal = Depends(writer), db: Session = Depends(get_db)
+    body: JobIn,
+    request: Request,
+    principal: Principal = Depends(writer),
+    db: Session = Depends(get_db, scope="function"),
 ) -> JobOut:
     job = _make_job(db, principal, body.kind, body.params, body.trial_ids)
     _wake(request)
@@ -107,7 +110,7 @@ def list_jobs(
     limit: int = Query(50, ge=1, le=500),
     offset: int = Query(0, ge=0),
     principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db),
+    db: Session = Depends(get_db, scope="function"),
 ) -> Page[JobOut]:
     where = [Job.team_id == principal.team_id]
     if status:
@@ -129,7 +132,9 @@ def list_jobs(
 
 @router.get("/jobs/{job_id}", response_model=JobOut, summary="Status, progress and result summary of a job")
 def get_job(
-    job_id: int, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+    job_id: int,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db, scope="function"),
 ) -> JobOut:
     return job_out(job_of(db, principal, job_id))
 
@@ -140,7 +145,9 @@ def get_job(
     summary="The technical log of a job (for the scientist)",
 )
 def job_log(
-    job_id: int, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+    job_id: int,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db, scope="function"),
 ) -> str:
     return job_of(db, principal, job_id).log or ""
 
@@ -154,7 +161,7 @@ async def job_events(
     job_id: int,
     request: Request,
     principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db),
+    db: Session = Depends(get_db, scope="function"),
 ) -> StreamingResponse:
     job_of(db, principal, job_id)
     db.close()
@@ -196,7 +203,9 @@ async def job_events(
 
 
 @router.post("/jobs/{job_id}/cancel", response_model=JobOut, summary="Cancel a queued or running job")
-def cancel_job(job_id: int, principal: Principal = Depends(writer), db: Session = Depends(get_db)) -> JobOut:
+def cancel_job(
+    job_id: int, principal: Principal = Depends(writer), db: Session = Depends(get_db, scope="function")
+) -> JobOut:
     job = job_of(db, principal, job_id)
     if job.status in TERMINAL:
         raise ApiError(409, f"the job has already {job.status}")
@@ -216,7 +225,7 @@ def retry_job(
     request: Request,
     body: RetryIn | None = None,
     principal: Principal = Depends(writer),
-    db: Session = Depends(get_db),
+    db: Session = Depends(get_db, scope="function"),
 ) -> JobOut:
     old = job_of(db, principal, job_id)
     if old.status not in TERMINAL:
@@ -234,7 +243,7 @@ def job_artifact(
     job_id: int,
     request: Request,
     principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db),
+    db: Session = Depends(get_db, scope="function"),
 ) -> FileResponse:
     job = job_of(db, principal, job_id)
     if job.status != "succeeded" or not job.result_artifact:
@@ -245,7 +254,9 @@ def job_artifact(
 
 @router.get("/jobs/{job_id}/result", summary="The job's result summary (JSON)")
 def job_result(
-    job_id: int, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+    job_id: int,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db, scope="function"),
 ) -> JSONResponse:
     job = job_of(db, principal, job_id)
     if job.status != "succeeded":

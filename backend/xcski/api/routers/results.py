@@ -74,7 +74,7 @@ def list_figures(
     job_id: int,
     request: Request,
     principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db),
+    db: Session = Depends(get_db, scope="function"),
 ) -> list[dict[str, str]]:
     job = _succeeded(db, principal, job_id)
     specs = figure_specs(job, job_arrays(request.app.state.settings.results_dir, job))
@@ -87,7 +87,7 @@ async def get_figure(
     name: str,
     request: Request,
     principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db),
+    db: Session = Depends(get_db, scope="function"),
 ) -> JSONResponse:
     job = _succeeded(db, principal, job_id)
     specs = figure_specs(job, job_arrays(request.app.state.settings.results_dir, job))
@@ -102,7 +102,7 @@ def list_tables(
     job_id: int,
     request: Request,
     principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db),
+    db: Session = Depends(get_db, scope="function"),
 ) -> list[dict[str, Any]]:
     job = _succeeded(db, principal, job_id)
     specs = table_specs(job, job_arrays(request.app.state.settings.results_dir, job))
@@ -124,7 +124,7 @@ def get_table(
     request: Request,
     format: str = Query("json", pattern="^(json|csv)$"),
     principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db),
+    db: Session = Depends(get_db, scope="function"),
 ) -> Response:
     job = _succeeded(db, principal, job_id)
     specs = table_specs(job, job_arrays(request.app.state.settings.results_dir, job))
@@ -150,7 +150,7 @@ async def what_if(
     body: dict[str, float],
     request: Request,
     principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db),
+    db: Session = Depends(get_db, scope="function"),
 ) -> JSONResponse:
     job = _succeeded(db, principal, job_id)
     module = _module(job)
@@ -180,7 +180,7 @@ def session_report(
     session_id: int,
     request: Request,
     principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db),
+    db: Session = Depends(get_db, scope="function"),
 ) -> Response:
     import datetime as dt
 

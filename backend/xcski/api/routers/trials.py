@@ -53,7 +53,10 @@ def _parse(path: str, kind: str | None, options: dict[str, Any], filename: str) 
     },
 )
 async def upload_trial(
-    session_id: int, request: Request, principal: Principal = Depends(writer), db: Session = Depends(get_db)
+    session_id: int,
+    request: Request,
+    principal: Principal = Depends(writer),
+    db: Session = Depends(get_db, scope="function"),
 ) -> Response:
     session = session_of(db, principal, session_id)
     settings = request.app.state.settings
@@ -111,7 +114,9 @@ async def upload_trial(
 
 @router.get("/sessions/{session_id}/trials", response_model=list[TrialOut], summary="Recordings of a session")
 def list_trials(
-    session_id: int, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+    session_id: int,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db, scope="function"),
 ) -> list[Trial]:
     session = session_of(db, principal, session_id)
     return list(db.scalars(select(Trial).where(Trial.session_id == session.id).order_by(Trial.id)))
@@ -119,14 +124,19 @@ def list_trials(
 
 @router.get("/trials/{trial_id}", response_model=TrialOut, summary="One recording and its parsed metadata")
 def get_trial(
-    trial_id: int, principal: Principal = Depends(current_principal), db: Session = Depends(get_db)
+    trial_id: int,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db, scope="function"),
 ) -> Trial:
     return trial_of(db, principal, trial_id)
 
 
 @router.patch("/trials/{trial_id}", response_model=TrialOut, summary="Label a recording")
 def update_trial(
-    trial_id: int, body: TrialPatch, principal: Principal = Depends(writer), db: Session = Depends(get_db)
+    trial_id: int,
+    body: TrialPatch,
+    principal: Principal = Depends(writer),
+    db: Session = Depends(get_db, scope="function"),
 ) -> Trial:
     trial = trial_of(db, principal, trial_id)
     trial.label = body.label
@@ -138,7 +148,7 @@ def download_trial(
     trial_id: int,
     request: Request,
     principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db),
+    db: Session = Depends(get_db, scope="function"),
 ) -> FileResponse:
     trial = trial_of(db, principal, trial_id)
     path = request.app.state.settings.uploads_dir / trial.storage_key
@@ -149,7 +159,10 @@ def download_trial(
 
 @router.delete("/trials/{trial_id}", status_code=204, summary="Delete a recording")
 def delete_trial(
-    trial_id: int, request: Request, principal: Principal = Depends(writer), db: Session = Depends(get_db)
+    trial_id: int,
+    request: Request,
+    principal: Principal = Depends(writer),
+    db: Session = Depends(get_db, scope="function"),
 ) -> Response:
     trial = trial_of(db, principal, trial_id)
     key = trial.storage_key
