@@ -26,8 +26,7 @@ from xcski.jobs.runner import run_job
 from xcski.settings import Settings
 from xcski.store import accounts
 from xcski.store.db import session_scope
-from xcski.store.files import remove_upload
-from xcski.store.ingest import ingest_file
+from xcski.store.ingest import ingest_file, remove_unreferenced
 from xcski.store.models import Athlete, Coach, Job, Team, TrainingSession, Trial
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -90,9 +89,7 @@ def _wipe_team(db, settings: Settings, team_id: int) -> None:  # type: ignore[no
     for athlete in db.scalars(select(Athlete).where(Athlete.team_id == team_id)):
         db.delete(athlete)
     db.flush()
-    for key in keys:
-        if db.scalar(select(Trial.id).where(Trial.storage_key == key)) is None:
-            remove_upload(settings.uploads_dir, key)
+    remove_unreferenced(db, settings, keys)
 
 
 def _job(db, team_id: int, coach_id: int, kind: str, params: dict, trial_ids: list[int]) -> int:  # type: ignore[no-untyped-def]

@@ -38,22 +38,7 @@ def claim_next(db: Session, worker: str) -> int | None:
         if job_id is None:
             db.commit()
             return None
-        now = utcnow()
-        result = db.execute(
-            update(Job)
-            .where(Job.id == job_id, Job.status == "queued")
-            .values(
-                status="running",
-                attempts=Job.attempts + 1,
-                worker=worker,
-                started_at=now,
-                heartbeat_at=now,
-                stage="waiting for a worker",
-                progress=0.0,
-            )
-        )
-        db.commit()
-        if result.rowcount == 1:  # type: ignore[attr-defined]
+        if claim(db, job_id, worker):
             return job_id
     return None
 

@@ -7,12 +7,12 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from xcski import io as readers
 from xcski.settings import Settings
-from xcski.store.files import IncomingFile, commit_upload
+from xcski.store.files import IncomingFile, commit_upload, remove_upload
 from xcski.store.models import TrainingSession, Trial
 
 
@@ -65,3 +65,10 @@ def copy_tree(src: Path, dst: Path) -> None:
     for item in src.iterdir():
         if item.is_file():
             shutil.copy2(item, dst / item.name)
+
+
+def remove_unreferenced(db: Session, settings: Settings, keys: set[str] | list[str]) -> None:
+    """Delete stored files no trial references any more (after the rows went; files are shared by hash)."""
+    for key in set(keys):
+        if db.scalar(select(func.count()).select_from(Trial).where(Trial.storage_key == key)) == 0:
+            remove_upload(settings.uploads_dir, key)

@@ -20,7 +20,7 @@ from xcski.api.schemas import (
     SessionPatch,
 )
 from xcski.api.scoping import MAX_ID, athlete_of, session_of
-from xcski.store.files import remove_upload
+from xcski.store.ingest import remove_unreferenced
 from xcski.store.models import Athlete, Job, TrainingSession, Trial
 
 router = APIRouter(prefix="/api/v1", tags=["athletes"])
@@ -124,9 +124,7 @@ def delete_athlete(
                 (settings.results_dir / job.result_artifact).unlink(missing_ok=True)
             db.delete(job)
     db.commit()
-    for key in set(keys):
-        if db.scalar(select(func.count()).select_from(Trial).where(Trial.storage_key == key)) == 0:
-            remove_upload(settings.uploads_dir, key)
+    remove_unreferenced(db, settings, keys)
     return Response(status_code=204)
 
 
@@ -225,7 +223,5 @@ def delete_session(
     keys = list(db.scalars(select(Trial.storage_key).where(Trial.session_id == session.id)))
     db.delete(session)
     db.commit()
-    for key in set(keys):
-        if db.scalar(select(func.count()).select_from(Trial).where(Trial.storage_key == key)) == 0:
-            remove_upload(request.app.state.settings.uploads_dir, key)
+    remove_unreferenced(db, request.app.state.settings, keys)
     return Response(status_code=204)

@@ -9,7 +9,7 @@ from fastapi import APIRouter, Depends, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse
 from python_multipart.exceptions import MultipartParseError
-from sqlalchemy import func, select
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 from starlette.requests import ClientDisconnect
 
@@ -20,7 +20,8 @@ from xcski.api.multipart import read_upload
 from xcski.api.schemas import TrialOut, TrialPatch
 from xcski.api.scoping import session_of, trial_of
 from xcski.jobs.inputs import IMPORT_OPTIONS_KEY
-from xcski.store.files import UploadTooLarge, commit_upload, remove_upload
+from xcski.store.files import UploadTooLarge, commit_upload
+from xcski.store.ingest import remove_unreferenced
 from xcski.store.models import Trial
 
 router = APIRouter(prefix="/api/v1", tags=["recordings"])
@@ -104,8 +105,7 @@ async def upload_trial(
             db.commit()
         except Exception:
             db.rollback()
-            if db.scalar(select(func.count()).select_from(Trial).where(Trial.storage_key == key)) == 0:
-                remove_upload(settings.uploads_dir, key)
+            remove_unreferenced(db, settings, [key])
             raise
         return JSONResponse(TrialOut.model_validate(trial).model_dump(mode="json"), status_code=201)
     finally:
@@ -168,6 +168,5 @@ def delete_trial(
     key = trial.storage_key
     db.delete(trial)
     db.commit()
-    if db.scalar(select(func.count()).select_from(Trial).where(Trial.storage_key == key)) == 0:
-        remove_upload(request.app.state.settings.uploads_dir, key)
+    remove_unreferenced(db, request.app.state.settings, [key])
     return Response(status_code=204)
