@@ -64,11 +64,15 @@ def _load_context(database_url: str, data_dir: Path, job_id: int, reporter) -> J
         )
 
 
+class _Superseded(Exception):
+    """This run's attempt no longer owns the job (re-queued and claimed again, or deleted)."""
+
+
 class _Reporter:
     """Writes progress to the job row (throttled) and turns a cancel request into JobCancelled."""
 
-    def __init__(self, database_url: str, job_id: int) -> None:
-        self.database_url, self.job_id = database_url, job_id
+    def __init__(self, database_url: str, job_id: int, attempt: int) -> None:
+        self.database_url, self.job_id, self.attempt = database_url, job_id, attempt
         self._last = 0.0
         self._last_stage = ""
 
@@ -79,8 +83,8 @@ class _Reporter:
         self._last, self._last_stage = now, stage
         with session_scope(self.database_url) as db:
             job = db.get(Job, self.job_id)
-            if job is None:
-                raise JobCancelled()
+            if job is None or job.status != "running" or job.attempts != self.attempt:
+                raise _Superseded()
             if job.cancel_requested:
                 raise JobCancelled()
             job.progress, job.stage, job.heartbeat_at = fraction, stage[:200], utcnow()
@@ -110,10 +114,13 @@ def run_job(job_id: int, database_url: str, data_dir: str) -> str:
             return "cancelled"
         job.stage = "starting"
         kind_name = job.kind
+        # A run that lost its scheduler may still be going when the job was re-queued and claimed
+        # again; every write below checks that this run's attempt still owns the row.
+        attempt = job.attempts
     stop = threading.Event()
     beat = threading.Thread(target=_heartbeat, args=(database_url, job_id, stop), daemon=True)
     beat.start()
-    reporter = _Reporter(database_url, job_id)
+    reporter = _Reporter(database_url, job_id, attempt)
     ctx: JobContext | None = None
     try:
         kind = get_kind(kind_name)
@@ -123,12 +130,13 @@ def run_job(job_id: int, database_url: str, data_dir: str) -> str:
         output = kind.module().run(ctx)
         artifact = None
         if output.arrays:
-            artifact = f"{job_id}.npz"
+            artifact = f"{job_id}-{attempt}.npz"  # a superseded run cannot overwrite the newer one
             write_npz_atomic(data_path / "results" / artifact, output.arrays)
         session = get_sessionmaker(database_url)()
         try:
             job = session.get(Job, job_id)
-            assert job is not None
+            if job is None or job.status != "running" or job.attempts != attempt:
+                return job.status if job else "missing"  # superseded: a newer attempt owns the job
             if job.cancel_requested:
                 raise JobCancelled()
             if output.store is not None:
@@ -144,30 +152,38 @@ def run_job(job_id: int, database_url: str, data_dir: str) -> str:
         finally:
             session.close()
         return "succeeded"
+    except _Superseded:
+        return "superseded"
     except JobCancelled:
-        _finish(database_url, job_id, "cancelled", None, "", ctx)
-        return "cancelled"
+        return _finish(database_url, job_id, attempt, "cancelled", None, "", ctx)
     except JobError as exc:
-        _finish(database_url, job_id, "failed", exc.message, exc.detail, ctx)
-        return "failed"
+        return _finish(database_url, job_id, attempt, "failed", exc.message, exc.detail, ctx)
     except Exception as exc:  # noqa: BLE001 - any engine error becomes a failed job, never a dead worker
         stage = reporter._last_stage or "start-up"
         message = f"The analysis failed while '{stage}': {exc}"
-        _finish(database_url, job_id, "failed", message, traceback.format_exc(), ctx)
-        return "failed"
+        return _finish(database_url, job_id, attempt, "failed", message, traceback.format_exc(), ctx)
     finally:
         stop.set()
 
 
 def _finish(
-    database_url: str, job_id: int, status: str, error: str | None, detail: str, ctx: JobContext | None
-) -> None:
+    database_url: str,
+    job_id: int,
+    attempt: int,
+    status: str,
+    error: str | None,
+    detail: str,
+    ctx: JobContext | None,
+) -> str:
     with session_scope(database_url) as db:
         job = db.get(Job, job_id)
         if job is None:
-            return
+            return "missing"
+        if job.status != "running" or job.attempts != attempt:
+            return job.status  # superseded by a newer attempt, or already finished
         job.status, job.finished_at = status, utcnow()
         job.stage = "cancelled" if status == "cancelled" else job.stage
         job.error = error
         lines = (ctx.log_lines if ctx else []) + ([detail] if detail else [])
         job.log = (job.log or "") + "".join(f"\n{line}" for line in lines)
+    return status
