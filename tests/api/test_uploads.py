@@ -240,8 +240,11 @@ def test_every_real_file_is_either_stored_or_refused_with_a_reason(client, admin
     for path in sorted(EXTERNAL.glob("*/*")):
         if path.name == "SOURCE.md":
             continue
-        r = client.post(f"/api/v1/sessions/{sid}/trials", files={"file": (path.name, path.read_bytes())},
-                        headers=admin_headers)
+        r = client.post(
+            f"/api/v1/sessions/{sid}/trials",
+            files={"file": (path.name, path.read_bytes())},
+            headers=admin_headers,
+        )
         assert r.status_code in (200, 201, 422), (path, r.status_code, r.text)
         if r.status_code == 422:
             assert path.name in r.json()["detail"], r.text
