@@ -25,7 +25,7 @@ from xcski.store.models import Job
 router = APIRouter(prefix="/api/v1", tags=["results"])
 
 
-@lru_cache(maxsize=32)
+@lru_cache(maxsize=8)  # artifacts can be large (an hour of 1 kHz pole data)
 def _load_arrays(path: str, mtime: float) -> dict[str, np.ndarray]:
     with np.load(path, allow_pickle=False) as data:
         return {k: data[k] for k in data.files}
