@@ -70,7 +70,18 @@ def test_pole_analysis_job_on_a_synthetic_session(client, admin_headers, tmp_pat
     h = admin_headers
     _, sid = _session(client, h)
     truth = synthetic.pole_session(n_cycles=20, rate=500.0, seed=3)
-    io.write_imu_csv(tmp_path / "grip.csv", truth.grip.time, truth.grip.acc, truth.grip.gyro)
+    # The grip logger also records the axial pole force (N) in an extra column.
+    with open(tmp_path / "grip.csv", "w") as fh:
+        fh.write(
+            "time [s],acc_x [m/s^2],acc_y [m/s^2],acc_z [m/s^2],gyr_x [rad/s],gyr_y [rad/s],gyr_z [rad/s],"
+            "axial force [N]\n"
+        )
+        np.savetxt(
+            fh,
+            np.column_stack([truth.grip.time, truth.grip.acc, truth.grip.gyro, truth.force]),
+            delimiter=",",
+            fmt="%.10g",
+        )
     io.write_button_log(tmp_path / "button.csv", truth.button_time, truth.button_state)
     grip = _upload(client, h, sid, tmp_path / "grip.csv")
     button = _upload(client, h, sid, tmp_path / "button.csv")
@@ -92,6 +103,12 @@ def test_pole_analysis_job_on_a_synthetic_session(client, admin_headers, tmp_pat
     (tmp_path / "r.npz").write_bytes(art.content)
     with np.load(tmp_path / "r.npz") as arrays:
         plants = arrays["pendulum_plant_times"]
+        propulsive = arrays["propulsive_force"]
+    # The propulsive (travel-direction) component from the measured axial force and the estimated pitch
+    # follows the synthetic truth: within 5 % of its peak wherever the pole is planted.
+    planted = truth.propulsive_force > 1.0
+    err = np.abs(propulsive[planted] - truth.propulsive_force[planted])
+    assert np.percentile(err, 95) < 0.05 * truth.propulsive_force.max()
     # Every true pole plant found within 10 ms (the synthetic truth is on the grip clock).
     nearest = np.min(np.abs(plants[:, None] - truth.plant_times[None, :]), axis=0)
     assert np.all(nearest < 0.01), nearest.max()

@@ -171,3 +171,21 @@ def test_infinite_value_names_line_and_channel(tmp_path: Path) -> None:
     with pytest.raises(DataError, match="out of range") as info:
         read_imu_csv(path)
     assert info.value.where == "line 3, channel acc_z"
+
+
+def test_axial_force_column_is_kept_in_newtons(tmp_path) -> None:
+    """A pole logger's extra 'force' column (thesis ch. 5) is read with its declared unit."""
+    import pytest
+    from xcski.io import UnitError, read_imu_csv
+
+    head = ("time [s],acc_x [g],acc_y [g],acc_z [g],gyr_x [deg/s],gyr_y [deg/s],gyr_z [deg/s],"
+            "axial force [kN]\n")
+    rows = "".join(f"{k / 100:.2f},0,0,1,0,0,0,{0.1 * k:.1f}\n" for k in range(20))
+    path = tmp_path / "pole.csv"
+    path.write_text(head + rows)
+    rec = read_imu_csv(path)
+    assert rec.channels[-1] == "force" and rec.units[-1] == "N"
+    assert rec.channel("force")[5] == pytest.approx(500.0)  # 0.5 kN
+    path.write_text(head.replace(" [kN]", "") + rows)
+    with pytest.raises(UnitError, match="force"):
+        read_imu_csv(path)

@@ -52,6 +52,9 @@ _YEI_DEFAULT = {"acc": "g", "gyr": "rad/s", "mag": "gauss"}  # YEI 3-Space manua
 _TABLES = {"acc": units_.ACC_UNITS, "gyr": units_.GYRO_UNITS, "mag": units_.MAG_UNITS}
 
 
+_FORCE_UNITS = {"n": 1.0, "kn": 1000.0}
+
+
 def _classify(cell: str) -> tuple[str, str, str, str | None, bool] | None:
     """Header cell → (type, axis, sensor prefix, unit, yei_corrected) or None; type 'time' for time."""
     name, unit = units_.split_name_unit(cell)
@@ -143,9 +146,16 @@ def read_imu_csv(
     kind_units: dict[tuple[str, str], str] = {}
     ignored: list[str] = []
     yei = False
+    force_col: int | None = None
+    force_unit: str | None = None
     for j, cell in enumerate(names):
         c = _classify(cell)
         if c is None:
+            name, unit = units_.split_name_unit(cell)
+            if force_col is None and "force" in units_.tokens(name):
+                # An axial pole-force channel logged with the IMU (thesis ch. 5): kept, in newtons.
+                force_col, force_unit = j, unit
+                continue
             ignored.append(cell)
             continue
         kind, axis, sensor, unit, is_yei = c
@@ -222,6 +232,20 @@ def read_imu_csv(
     data = raw[:, [c[0] for c in order]]
     with np.errstate(over="ignore"):  # overflow → inf, reported below with its line
         data *= np.array([factors[(s, k)] for _, s, k, _ in order])[None, :]
+    if force_col is not None:
+        if force_unit is None:
+            raise UnitError(
+                path, f"column {names[force_col]!r}: write its unit, e.g. 'force [N]'", f"line {header_line}"
+            )
+        scale = _FORCE_UNITS.get(units_.norm_unit(force_unit))
+        if scale is None:
+            raise UnitError(
+                path,
+                f"column {names[force_col]!r}: force unit {force_unit!r} is not N or kN",
+                f"line {header_line}",
+            )
+        channels = (*channels, "force")
+        data = np.column_stack([data, raw[:, force_col] * scale])
     require_finite_channels(path, data, list(channels), layout.first_data_line)
     meta: dict[str, Any] = {"layout": "yei" if yei else "generic", "units_declared": unit_source}
     if ignored:
@@ -233,7 +257,7 @@ def read_imu_csv(
         meta.pop("kept_rows", None)
     if progress:
         progress(1.0, "imu done")
-    units = tuple(units_.SI_NAME[k] for _, _, k, _ in order)
+    units = tuple(units_.SI_NAME[k] for _, _, k, _ in order) + (("N",) if force_col is not None else ())
     return IMURecording(
         kind="imu_csv",
         rate=rate_out,

@@ -94,6 +94,8 @@ def run(ctx: JobContext) -> JobOutput:
             button_state=button.raw_state if button.raw_state.size else button.data[:, 0],
             button_stable=p.button_stable,
         )
+    if "force" in grip.channels:  # axial pole force logged with the grip IMU (N), on its samples
+        kwargs["force"] = grip.channel("force")
     manual = {}
     if p.button_offset_s is not None:
         manual["button"] = p.button_offset_s
