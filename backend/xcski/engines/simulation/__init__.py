@@ -2,12 +2,18 @@
 
 Public API: :func:`simulate`, :class:`SimulationResult`, :func:`what_if` (with :func:`what_if_context`),
 :func:`full_rerun`, :func:`sweep`, :func:`synthetic_session`, :class:`Measurements`,
-:func:`joint_reactions`.  See docs/simulation.md.
+:func:`joint_reactions`, :func:`segment_strokes` / :func:`segment_strokes_from_markers`.
+See docs/simulation.md.
 """
 
 from xcski.engines.simulation.api import build_setup, simulate
 from xcski.engines.simulation.engine import SimulationError, joint_reactions
-from xcski.engines.simulation.measurements import Measurements, leg_euler_angles, segment_strokes
+from xcski.engines.simulation.measurements import (
+    Measurements,
+    leg_euler_angles,
+    segment_strokes,
+    segment_strokes_from_markers,
+)
 from xcski.engines.simulation.reduced import (
     WHAT_IF_KEYS,
     WhatIfContext,
@@ -31,6 +37,7 @@ __all__ = [
     "joint_reactions",
     "leg_euler_angles",
     "segment_strokes",
+    "segment_strokes_from_markers",
     "simulate",
     "sweep",
     "synthetic_session",

@@ -67,6 +67,13 @@ class SegmentSet:
         )
 
 
+def ski_inertia(ski_mass: float, ski_length: float) -> FloatArray:
+    """Ski: slender rod along its x axis (a 1 cm × 4.5 cm section sets the small axial term)."""
+    return np.diag(
+        [ski_mass * (0.045**2 + 0.01**2) / 12, ski_mass * ski_length**2 / 12, ski_mass * ski_length**2 / 12]
+    )
+
+
 def segment_set(
     height: float,
     mass: float,
@@ -120,10 +127,7 @@ def segment_set(
     I3 = np.diag(
         [m_thigh * (rts * L3) ** 2 + par, m_thigh * (rtt * L3) ** 2 + par, m_thigh * (rtl * L3) ** 2]
     )
-    # ski: slender rod along its x axis (a 1 cm × 4.5 cm section sets the small axial term)
-    I1 = np.diag(
-        [ski_mass * (0.045**2 + 0.01**2) / 12, ski_mass * ski_length**2 / 12, ski_mass * ski_length**2 / 12]
-    )
+    I1 = ski_inertia(ski_mass, ski_length)
     return SegmentSet(
         masses=np.array([ski_mass, m2, m3]),
         inertias=np.stack([I1, I2, I3]),

@@ -32,6 +32,7 @@ from xcski.engines.simulation.laws import (
     scale_law,
 )
 from xcski.engines.simulation.result import SimulationResult
+from xcski.engines.simulation.yeadon_inertia import yeadon_segment_set
 
 FloatArray = NDArray[np.float64]
 Progress = Callable[[float, str], None]
@@ -85,15 +86,21 @@ class ModelSetup:
 
 
 def build_segments(params: dict[str, Any]) -> SegmentSet:
-    seg = segment_set(
-        params["height"],
-        params["mass"],
-        params["sex"],
-        params["ski_mass"],
-        params["ski_length"],
-        params["shank_length"],
-        params["thigh_length"],
-    )
+    if params.get("yeadon_measurements") is not None:
+        # Yeadon (1990) from the full measurement set; segment lengths come from the measurements
+        seg = yeadon_segment_set(
+            params["yeadon_measurements"], params["mass"], params["ski_mass"], params["ski_length"]
+        )
+    else:
+        seg = segment_set(
+            params["height"],
+            params["mass"],
+            params["sex"],
+            params["ski_mass"],
+            params["ski_length"],
+            params["shank_length"],
+            params["thigh_length"],
+        )
     if params["inertia_scale"] != 1.0:
         seg = seg.scaled_inertia(float(params["inertia_scale"]))
     return seg

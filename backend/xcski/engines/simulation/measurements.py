@@ -1,6 +1,7 @@
 """From measured arrays to model inputs (thesis §2.4 and §3.3) — arrays in, no files.
 
-* Stroke segmentation from the left/right binding forces: a stroke starts when a ski touches down
+* Stroke segmentation from the left/right binding forces (or from ski/ankle markers, by the skis'
+  vertical lift, :func:`segment_strokes_from_markers`): a stroke starts when a ski touches down
   (vertical force rising through a threshold) and ends when the other ski touches down; the ski that
   touched down glides (it is the modelled leg), the other leg pushes and its force drives body 3
   (eq. 2.28).  Strokes therefore alternate legs as in Table 2.3.
@@ -39,6 +40,9 @@ class Measurements:
     marker_rate: float | None = None
     markers: dict[str, FloatArray] = field(default_factory=dict)
     body_weight: float | None = None
+    # "force": touch-downs in the binding forces; "markers": touch-downs of the ski markers
+    # ("left_ski"/"right_ski" if given, else the ankles) — see segment_strokes_from_markers
+    segmentation: str = "force"
 
 
 @dataclass(frozen=True)
@@ -93,19 +97,100 @@ def segment_strokes(
         on = fz[s] > thr
         rises = np.flatnonzero(on[1:] & ~on[:-1]) + 1
         events.extend((int(i), s) for i in rises)
-    events.sort()
     # keep alternating touch-downs separated by at least min_stroke
-    kept: list[tuple[int, int]] = []
+    return _alternating_strokes(events, min_stroke * rate, "binding forces")
+
+
+def _alternating_strokes(
+    events: list[tuple[float, int]], min_samples: float, what: str, scale: float = 1.0
+) -> list[Stroke]:
+    """Strokes between alternate touch-downs ``(sample, side)``, at least ``min_samples`` apart.
+
+    Samples may be fractional (interpolated touch-downs); the stroke indices are the samples times
+    ``scale`` (another sampling rate), rounded.
+    """
+    events = sorted(events)
+    kept: list[tuple[float, int]] = []
     for i, s in events:
-        if kept and (s == kept[-1][1] or i - kept[-1][0] < min_stroke * rate):
+        if kept and (s == kept[-1][1] or i - kept[-1][0] < min_samples):
             continue
         kept.append((i, s))
-    strokes = [Stroke(a, b, SIDES[s]) for (a, s), (b, _) in zip(kept[:-1], kept[1:], strict=False)]
+    strokes = [
+        Stroke(int(round(a * scale)), int(round(b * scale)), SIDES[s])
+        for (a, s), (b, _) in zip(kept[:-1], kept[1:], strict=False)
+    ]
     if not strokes:
-        raise ValueError(
-            "no complete stroke found: need alternating left/right touch-downs in the binding forces"
-        )
+        raise ValueError(f"no complete stroke found: need alternating left/right touch-downs in the {what}")
     return strokes
+
+
+def _check_markers(name: str, x: FloatArray) -> FloatArray:
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (n, 3) [X, Y, Z], got {arr.shape}")
+    return arr
+
+
+def segment_strokes_from_markers(
+    left_marker: FloatArray,
+    right_marker: FloatArray,
+    rate: float,
+    force_rate: float | None = None,
+    lift: float = 0.02,
+    contact: float = 0.005,
+    min_stroke: float = 0.25,
+) -> list[Stroke]:
+    """Strokes between alternate touch-downs of the skis seen in ski (or ankle) marker trajectories.
+
+    The height of each marker above the lower of the two at that instant is the ski's lift (the lower
+    ski is on the snow; comparing the two makes the rule independent of slope and track height,
+    eq. 2.13).  A ski comes down when its lift falls below ``lift`` [m]; its touch-down is where the
+    straight line through that final descent (the samples between ``lift`` and ``contact``) reaches
+    zero lift — a ski is set down with a finite vertical speed, so a plain threshold would fire early by
+    lift / speed.  A stroke starts at a touch-down and ends at the other ski's touch-down (§3.3); the ski
+    that touched down glides, the other leg pushes.  A missing (NaN) marker counts as "not on the snow";
+    a touch-down counts only if the ski was higher than 2·``lift`` (or unseen) within the preceding
+    ``min_stroke`` seconds (or the recording is younger), so noise around ``lift`` as a ski leaves the
+    snow is ignored.  Indices are marker samples, or force samples when ``force_rate`` is given.
+    """
+    lm = _check_markers("left_marker", left_marker)
+    rm = _check_markers("right_marker", right_marker)
+    if lm.shape != rm.shape:
+        raise ValueError(f"left and right markers must have the same length, got {lm.shape} and {rm.shape}")
+    if not rate > 0:
+        raise ValueError(f"marker rate must be positive, got {rate!r}")
+    if force_rate is not None and not force_rate > 0:
+        raise ValueError(f"force rate must be positive, got {force_rate!r}")
+    if not 0 < contact < lift:
+        raise ValueError(f"need 0 < contact < lift, got contact={contact!r}, lift={lift!r}")
+    z = np.stack([lm[:, 2], rm[:, 2]])
+    seen = np.all(np.isfinite(np.stack([lm, rm])), axis=2)
+    zz = np.where(seen, z, np.inf)
+    ground = np.min(zz, axis=0)
+    with np.errstate(invalid="ignore"):  # inf − inf where neither ski is seen
+        h = np.where(seen, zz - ground, np.inf)  # lift of each ski above the lower one
+    on = h <= lift
+    window = max(int(min_stroke * rate), 1)
+    events: list[tuple[float, int]] = []
+    for s in range(2):
+        for i0 in np.flatnonzero(on[s, 1:] & ~on[s, :-1]) + 1:
+            # hysteresis: a touch-down needs the ski clearly in the air (> 2·lift, or unseen) within
+            # the preceding min_stroke; marker noise around `lift` at lift-off is not a touch-down
+            # (near the recording's start the history is unknown and the touch-down is kept)
+            if i0 >= window and not np.max(h[s, i0 - window : i0]) > 2 * lift:
+                continue
+            seg = h[s, i0 : i0 + window]
+            down = np.flatnonzero(seg <= contact)
+            j = int(down[0]) if down.size else seg.size - 1
+            td = float(i0 + j)
+            if j >= 2 and np.all(np.isfinite(seg[: j + 1])):
+                # least-squares line through the last descent, extrapolated to zero lift
+                slope, icpt = np.polyfit(np.arange(j + 1, dtype=float), seg[: j + 1], 1)
+                if slope < 0:
+                    td = float(i0) + float(np.clip(-icpt / slope, 0.0, seg.size - 1))
+            events.append((td, s))
+    k = 1.0 if force_rate is None else float(force_rate) / float(rate)
+    return _alternating_strokes(events, min_stroke * rate, "ski markers", scale=k)
 
 
 def friction_coefficient(force: FloatArray, load_fraction: float = 0.3) -> float:
@@ -158,7 +243,24 @@ def prepare_measurements(
     lf = _check_force("left_force", meas.left_force)
     rf = _check_force("right_force", meas.right_force)
     rate = float(meas.force_rate)
-    segs = segment_strokes(lf, rf, rate)
+    if meas.segmentation == "force":
+        segs = segment_strokes(lf, rf, rate)
+    elif meas.segmentation == "markers":
+        names = [f"{side}_ski" if f"{side}_ski" in meas.markers else f"{side}_ankle" for side in SIDES]
+        missing = [n for n in names if n not in meas.markers]
+        if missing:
+            raise ValueError(f"segmentation='markers' needs markers {missing} (or '<side>_ski')")
+        if not (meas.marker_rate and meas.marker_rate > 0):
+            raise ValueError("marker_rate must be positive when segmentation='markers'")
+        segs = segment_strokes_from_markers(
+            meas.markers[names[0]], meas.markers[names[1]], float(meas.marker_rate), force_rate=rate
+        )
+        n_force = lf.shape[0]
+        segs = [sg for sg in segs if sg.stop <= n_force]
+        if not segs:
+            raise ValueError("the marker strokes lie outside the binding-force recording")
+    else:
+        raise ValueError(f"segmentation must be 'force' or 'markers', got {meas.segmentation!r}")
     if strokes is not None:
         segs = segs[:strokes]
     forces = {"left": lf, "right": rf}

@@ -16,6 +16,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from xcski.engines.simulation.yeadon_inertia import yeadon_mass
+
 G = 9.81
 
 _COMMON: dict[str, Any] = {
@@ -38,6 +40,8 @@ _COMMON: dict[str, Any] = {
     "max_step": 0.02,
     "output_rate": 200.0,  # Hz of the returned time series
     "inertia_scale": 1.0,
+    # Yeadon (1990) model: a yeadon measurement file path or dict of the 95 measurements [m]; None → de Leva
+    "yeadon_measurements": None,
     "slope_deg": 0.0,  # terrain z(s) grade (used when terrain == "slope")
     "height_rise": 0.14,  # m per stroke, eq. 2.13 (used when terrain == "thesis")
     "force_harmonics": None,  # None → fewest reaching force_r2 (Fintelman: by fit quality)
@@ -158,4 +162,14 @@ def resolve_params(model: int, preset: str, strokes: int, overrides: dict[str, A
         params[key] = [float(v[0]), float(v[1])]
     if params["frontal_area"] is not None and not float(params["frontal_area"]) > 0:
         raise ValueError(f"frontal_area must be positive, got {params['frontal_area']!r}")
+    ym = params["yeadon_measurements"]
+    if ym is not None:
+        if isinstance(ym, dict):
+            params["yeadon_measurements"] = {str(k): float(v) for k, v in ym.items()}
+        elif not isinstance(ym, str):
+            raise ValueError(
+                f"yeadon_measurements must be a file path or a dict of measurements, got {type(ym).__name__}"
+            )
+        if "mass" not in (overrides or {}):  # the skier's mass is Yeadon's unless given (then rescaled)
+            params["mass"] = yeadon_mass(params["yeadon_measurements"])
     return params
