@@ -10,6 +10,7 @@ from pydantic import BaseModel, Field
 from xcski.engines import poles as pole_engine
 from xcski.jobs.context import JobContext, JobError, JobOutput, TrialInput
 from xcski.jobs.inputs import load_recording
+from xcski.jsonsafe import jsonsafe
 
 
 class Params(BaseModel):
@@ -137,19 +138,7 @@ def run(ctx: JobContext) -> JobOutput:
         "button": button_t.original_name if button_t else None,
     }
     summary["cycle_rows"] = result.cycle_rows()
-    return JobOutput(summary=_finite(summary), arrays=result.to_arrays())
-
-
-def _finite(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    return value
+    return JobOutput(summary=jsonsafe(summary), arrays=result.to_arrays())
 
 
 def figures(summary: dict[str, Any], arrays: dict[str, np.ndarray]) -> dict[str, tuple[str, Any]]:

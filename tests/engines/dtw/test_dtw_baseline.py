@@ -164,3 +164,26 @@ def test_baseline_from_real_strides(external_dir: Path) -> None:
     assert np.median(cmp.distances) < member_d.mean() + 3 * member_d.std(ddof=1)
     backwards = compare_to_baseline([c[::-1] for c in rest], b)
     assert np.all(backwards.distances > cmp.distances)
+
+
+def test_pooled_comparisons_equal_one_comparison_of_all_cycles() -> None:
+    """Pooling per-recording comparisons of a session gives the same distances and feature means as
+    comparing all its cycles at once."""
+    from xcski.engines.dtw import build_baseline, compare_to_baseline, pool_comparisons
+
+    t = np.linspace(0.0, 1.0, 100, endpoint=False)
+    rng = np.random.default_rng(5)
+    members = [np.sin(2 * np.pi * t) + 0.05 * rng.standard_normal(t.size) for _ in range(4)]
+    baseline = build_baseline(members, 100.0)
+    def cycle() -> np.ndarray:
+        return 1.2 * np.sin(2 * np.pi * t) + 0.05 * rng.standard_normal(t.size)
+
+    trials = [[cycle() for _ in range(k)] for k in (2, 3)]
+    pooled = pool_comparisons([compare_to_baseline(c, baseline) for c in trials])
+    together = compare_to_baseline(trials[0] + trials[1], baseline)
+    np.testing.assert_allclose(pooled.distances, together.distances, rtol=1e-12)
+    assert pooled.distance_mean == pytest.approx(together.distance_mean, rel=1e-12)
+    for k in together.feature_mean:
+        assert pooled.feature_mean[k] == pytest.approx(together.feature_mean[k], rel=1e-12)
+        assert pooled.feature_delta[k] == pytest.approx(together.feature_delta[k], rel=1e-12)
+    assert pool_comparisons([together]) is together

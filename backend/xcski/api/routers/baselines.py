@@ -17,6 +17,7 @@ from xcski.api.routers.jobs import _make_job, _wake, job_out
 from xcski.api.routers.results import figure_json, rows_to_csv
 from xcski.api.schemas import JobOut
 from xcski.api.scoping import athlete_of, baseline_of
+from xcski.jsonsafe import jsonsafe
 from xcski.store.models import Baseline, Comparison, TrainingSession, Trial
 
 router = APIRouter(prefix="/api/v1", tags=["baselines"])
@@ -143,6 +144,7 @@ def _evolution_points(
     db: Session, athlete_id: int, signal: str, baseline_id: int | None
 ) -> tuple[Baseline | None, list[dict[str, Any]], list[tuple[dt.date, Any]]]:
     from xcski.engines.dtw import Comparison as EngineComparison
+    from xcski.engines.dtw import pool_comparisons
 
     q = select(Baseline).where(Baseline.athlete_id == athlete_id, Baseline.signal == signal)
     if baseline_id is not None:
@@ -168,7 +170,7 @@ def _evolution_points(
         session = items[0][2]
         comps = [EngineComparison.from_dict(c.data) for c, _, _ in items]
         # One session may hold several recordings: pool their cycles into one comparison per session.
-        merged = comps[0] if len(comps) == 1 else _merge(comps)
+        merged = pool_comparisons(comps)
         engine_items.append((session.date, merged))
         points.append(
             {
@@ -182,34 +184,6 @@ def _evolution_points(
             }
         )
     return baseline, points, engine_items
-
-
-def _merge(comps: list[Any]) -> Any:
-    import numpy as np
-
-    from xcski.engines.dtw import Comparison as EngineComparison
-
-    feats = {k: np.concatenate([c.features[k] for c in comps]) for k in comps[0].features}
-    dist = np.concatenate([c.distances for c in comps])
-    weights = np.array([c.n_cycles for c in comps], dtype=float)
-
-    def wmean(values: list[float]) -> float:
-        return float(np.average(values, weights=weights))
-
-    return EngineComparison(
-        distances=dist,
-        normalized_distances=np.concatenate([c.normalized_distances for c in comps]),
-        aligned=np.vstack([c.aligned for c in comps]),
-        local_deviation=np.vstack([c.local_deviation for c in comps]),
-        local_z=np.vstack([c.local_z for c in comps]),
-        features=feats,
-        feature_mean={k: float(v.mean()) for k, v in feats.items()},
-        feature_delta={k: wmean([c.feature_delta[k] for c in comps]) for k in feats},
-        feature_z={k: wmean([c.feature_z[k] for c in comps]) for k in feats},
-        distance_mean=float(dist.mean()),
-        distance_z=wmean([c.distance_z for c in comps]),
-        paths=[],
-    )
 
 
 @router.get(
@@ -255,19 +229,7 @@ def athlete_evolution(
             "signal": signal,
             "baseline_id": baseline.id if baseline else None,
             "unit": (baseline.data or {}).get("unit", "") if baseline else "",
-            "points": _jsonable(points),
+            "points": jsonsafe(points),
             "figure": figure,
         }
     )
-
-
-def _jsonable(value: Any) -> Any:
-    import math
-
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value

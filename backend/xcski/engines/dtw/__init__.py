@@ -13,6 +13,7 @@ from .baseline import (
     cycle_features,
     dba,
     evolution,
+    pool_comparisons,
 )
 from .core import METRICS, STEP_PATTERNS, DTWResult, as_series, dtw, dtw_many
 from .preprocess import (
@@ -46,6 +47,7 @@ __all__ = [
     "SystemComparison",
     "anova_table", "as_series", "bland_altman", "build_baseline", "compare_systems", "compare_to_baseline",
     "cycle_features", "dba", "dtw", "dtw_many", "events_from_times", "evolution", "find_cycle_events",
-    "group_mean_sd", "lowpass", "map_axes", "mean_sd", "offset_correction", "one_way_anova", "resample",
+    "group_mean_sd", "lowpass", "map_axes", "mean_sd", "offset_correction", "one_way_anova",
+    "pool_comparisons", "resample",
     "split_cycles", "standing_value", "trim_standstill",
 ]

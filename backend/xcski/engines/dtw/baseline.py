@@ -421,6 +421,34 @@ def compare_to_baseline(
     )
 
 
+def pool_comparisons(comparisons: Sequence[Comparison]) -> Comparison:
+    """One comparison from several against the same baseline (e.g. all recordings of one session):
+    cycles are pooled; deltas and z-scores are averaged with the cycle counts as weights."""
+    if not comparisons:
+        raise ValueError("pool_comparisons: no comparisons given")
+    if len(comparisons) == 1:
+        return comparisons[0]
+    cs = list(comparisons)
+    feats = {k: np.concatenate([c.features[k] for c in cs]) for k in cs[0].features}
+    dist = np.concatenate([c.distances for c in cs])
+    weights = np.array([c.n_cycles for c in cs], dtype=np.float64)
+
+    def wmean(values: Sequence[float]) -> float:
+        return float(np.average(np.asarray(values, dtype=np.float64), weights=weights))
+
+    return Comparison(
+        distances=dist, normalized_distances=np.concatenate([c.normalized_distances for c in cs]),
+        aligned=np.vstack([c.aligned for c in cs]),
+        local_deviation=np.vstack([c.local_deviation for c in cs]),
+        local_z=np.vstack([c.local_z for c in cs]), features=feats,
+        feature_mean={k: float(v.mean()) for k, v in feats.items()},
+        feature_delta={k: wmean([c.feature_delta[k] for c in cs]) for k in feats},
+        feature_z={k: wmean([c.feature_z[k] for c in cs]) for k in feats},
+        distance_mean=float(dist.mean()), distance_z=wmean([c.distance_z for c in cs]),
+        paths=[p for c in cs for p in c.paths],
+    )
+
+
 @dataclass(frozen=True)
 class Evolution:
     """Per-session series for one athlete and signal, sorted by date."""
