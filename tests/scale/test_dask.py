@@ -36,12 +36,18 @@ def cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[DaskCluster]:
 @pytest.fixture(scope="module")
 def server(cluster: DaskCluster, tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
     data = tmp_path_factory.mktemp("app") / "data"
-    with live_server(data, XCSKI_DASK_SCHEDULER=cluster.address, XCSKI_WORKERS="2") as s:
+    with live_server(
+        data, XCSKI_DASK_SCHEDULER=cluster.address, XCSKI_WORKERS="2"
+    ) as s:
         yield s
 
 
 def _upload(c: httpx.Client, h: dict[str, str], sid: int, path: Path) -> int:
-    r = c.post(f"/api/v1/sessions/{sid}/trials", files={"file": (path.name, path.read_bytes())}, headers=h)
+    r = c.post(
+        f"/api/v1/sessions/{sid}/trials",
+        files={"file": (path.name, path.read_bytes())},
+        headers=h,
+    )
     assert r.status_code == 201, r.text
     return int(r.json()["id"])
 
@@ -51,29 +57,46 @@ def _processing(cluster: DaskCluster) -> dict[str, list[str]]:
         return {w: list(keys) for w, keys in client.processing().items()}
 
 
-def test_jobs_of_every_engine_run_on_the_dask_workers(server, cluster: DaskCluster, tmp_path: Path) -> None:
+def test_jobs_of_every_engine_run_on_the_dask_workers(
+    server, cluster: DaskCluster, tmp_path: Path
+) -> None:
     with httpx.Client(base_url=server.url, timeout=30) as c:
         h = login(c)
         a = c.post(
-            "/api/v1/athletes", json={"name": "Dask", "height_m": 1.8, "mass_kg": 75}, headers=h
+            "/api/v1/athletes",
+            json={"name": "Dask", "height_m": 1.8, "mass_kg": 75},
+            headers=h,
         ).json()
         sid = c.post(
-            "/api/v1/sessions", json={"athlete_id": a["id"], "date": "2026-02-01"}, headers=h
+            "/api/v1/sessions",
+            json={"athlete_id": a["id"], "date": "2026-02-01"},
+            headers=h,
         ).json()["id"]
         truth = synthetic.pole_session(n_cycles=12, rate=500.0, seed=5)
-        io.write_imu_csv(tmp_path / "grip.csv", truth.grip.time, truth.grip.acc, truth.grip.gyro)
-        io.write_button_log(tmp_path / "button.csv", truth.button_time, truth.button_state)
-        grip, button = _upload(c, h, sid, tmp_path / "grip.csv"), _upload(c, h, sid, tmp_path / "button.csv")
+        io.write_imu_csv(
+            tmp_path / "grip.csv", truth.grip.time, truth.grip.acc, truth.grip.gyro
+        )
+        io.write_button_log(
+            tmp_path / "button.csv", truth.button_time, truth.button_state
+        )
+        grip, button = (
+            _upload(c, h, sid, tmp_path / "grip.csv"),
+            _upload(c, h, sid, tmp_path / "button.csv"),
+        )
         knees = []
         for k in range(2):
             write_knee_c3d(tmp_path / f"knee{k}.c3d", peak_deg=60.0, seed=k)
             knees.append(_upload(c, h, sid, tmp_path / f"knee{k}.c3d"))
         submitted = {
             "selftest": c.post(
-                "/api/v1/jobs", json={"kind": "selftest", "params": {"steps": 4, "seconds": 0.5}}, headers=h
+                "/api/v1/jobs",
+                json={"kind": "selftest", "params": {"steps": 4, "seconds": 0.5}},
+                headers=h,
             ),
             "simulation": c.post(
-                "/api/v1/jobs", json={"kind": "simulation", "params": {"model": 1, "strokes": 2}}, headers=h
+                "/api/v1/jobs",
+                json={"kind": "simulation", "params": {"model": 1, "strokes": 2}},
+                headers=h,
             ),
             "pole_analysis": c.post(
                 "/api/v1/jobs",
@@ -86,7 +109,11 @@ def test_jobs_of_every_engine_run_on_the_dask_workers(server, cluster: DaskClust
             ),
             "baseline_build": c.post(
                 "/api/v1/baselines",
-                json={"athlete_id": a["id"], "signal": "RKneeAngles.x", "trial_ids": knees},
+                json={
+                    "athlete_id": a["id"],
+                    "signal": "RKneeAngles.x",
+                    "trial_ids": knees,
+                },
                 headers=h,
             ),
         }
@@ -123,14 +150,22 @@ def test_jobs_of_every_engine_run_on_the_dask_workers(server, cluster: DaskClust
         with np.load(tmp_path / "r.npz") as arrays:
             plants = arrays["pendulum_plant_times"]
         nearest = np.min(np.abs(plants[:, None] - truth.plant_times[None, :]), axis=0)
-        assert np.all(nearest < 0.01), nearest.max()  # every true pole plant found within 10 ms
-        assert done["baseline_build"]["result_summary"]["n_cycles"] >= 10  # 6 strides per file
+        assert np.all(nearest < 0.01), (
+            nearest.max()
+        )  # every true pole plant found within 10 ms
+        assert (
+            done["baseline_build"]["result_summary"]["n_cycles"] >= 10
+        )  # 6 strides per file
         baselines = c.get(f"/api/v1/athletes/{a['id']}/baselines", headers=h).json()
         assert len(baselines) == 1  # written by the worker into the app's database
 
 
 def _long_selftest(c: httpx.Client, h: dict[str, str]) -> int:
-    r = c.post("/api/v1/jobs", json={"kind": "selftest", "params": {"steps": 20, "seconds": 8.0}}, headers=h)
+    r = c.post(
+        "/api/v1/jobs",
+        json={"kind": "selftest", "params": {"steps": 20, "seconds": 8.0}},
+        headers=h,
+    )
     assert r.status_code == 202, r.text
     job_id = int(r.json()["id"])
     deadline = time.monotonic() + 60
@@ -142,13 +177,21 @@ def _long_selftest(c: httpx.Client, h: dict[str, str]) -> int:
     raise AssertionError(f"job {job_id} never started on the cluster: {job}")
 
 
-def test_worker_killed_mid_job_is_requeued_and_finishes(server, cluster: DaskCluster) -> None:
+def test_worker_killed_mid_job_is_requeued_and_finishes(
+    server, cluster: DaskCluster
+) -> None:
     with httpx.Client(base_url=server.url, timeout=30) as c:
         h = login(c)
         job_id = _long_selftest(c, h)
-        busy = [w for w, keys in _processing(cluster).items() if any(k.startswith("run_job") for k in keys)]
+        busy = [
+            w
+            for w, keys in _processing(cluster).items()
+            if any(k.startswith("run_job") for k in keys)
+        ]
         assert len(busy) == 1, busy
-        cluster.workers.pop(busy[0]).kill()  # SIGKILL to the nanny and its worker: a crashed machine
+        cluster.workers.pop(
+            busy[0]
+        ).kill()  # SIGKILL to the nanny and its worker: a crashed machine
         cluster.start_worker()  # the cluster heals; the job may land on the survivor or the newcomer
         job = wait_job(c, h, job_id, timeout=120)
         assert job["status"] == "succeeded" and job["progress"] == 1.0
@@ -157,7 +200,9 @@ def test_worker_killed_mid_job_is_requeued_and_finishes(server, cluster: DaskClu
         assert "re-queued after attempt 1" in log and "KilledWorker" in log
 
 
-def test_scheduler_lost_mid_job_is_requeued_and_finishes(server, cluster: DaskCluster) -> None:
+def test_scheduler_lost_mid_job_is_requeued_and_finishes(
+    server, cluster: DaskCluster
+) -> None:
     with httpx.Client(base_url=server.url, timeout=30) as c:
         h = login(c)
         job_id = _long_selftest(c, h)
@@ -186,7 +231,9 @@ def _sweep_in_a_task(mus: list[float]) -> dict:
     return {"rows": rows, "worker": get_worker().address}
 
 
-def test_a_sweep_inside_one_task_fans_out_over_the_cluster(cluster: DaskCluster) -> None:
+def test_a_sweep_inside_one_task_fans_out_over_the_cluster(
+    cluster: DaskCluster,
+) -> None:
     from xcski.engines.simulation.api import build_setup
     from xcski.engines.simulation.reduced import sweep
     from xcski.jobs.executors import fan_out_executor
@@ -198,7 +245,11 @@ def test_a_sweep_inside_one_task_fans_out_over_the_cluster(cluster: DaskCluster)
         # (dask names a task prefix by its function without leading underscores)
         batches = client.run_on_scheduler(
             lambda dask_scheduler: {
-                state: n for state, n in dask_scheduler.task_prefixes["sweep_batch"].state_counts.items() if n
+                state: n
+                for state, n in dask_scheduler.task_prefixes[
+                    "sweep_batch"
+                ].state_counts.items()
+                if n
             }
             if "sweep_batch" in dask_scheduler.task_prefixes
             else {}
@@ -209,13 +260,63 @@ def test_a_sweep_inside_one_task_fans_out_over_the_cluster(cluster: DaskCluster)
         assert ex is None  # outside a Dask task: sequential
     local = sweep([{"mu": m} for m in mus], base=build_setup(model=1, strokes=2))
     rows = out["rows"]
-    assert [r["changes"] for r in rows] == [{"mu": m} for m in mus]  # results in the order given
-    np.testing.assert_allclose([r["mean_speed"] for r in rows], [r["mean_speed"] for r in local], rtol=1e-9)
+    assert [r["changes"] for r in rows] == [
+        {"mu": m} for m in mus
+    ]  # results in the order given
+    np.testing.assert_allclose(
+        [r["mean_speed"] for r in rows], [r["mean_speed"] for r in local], rtol=1e-9
+    )
     # Physics (eq. 2.23-2.24): Coulomb friction μ|N| with N independent of μ is a constant extra
     # deceleration ∝ Δμ, so the speed deficit grows linearly in time from the common start: the
     # final-speed loss is linear in μ and the mean-speed loss is half of it.
     final = np.array([r["final_speed"] for r in rows])
     mean = np.array([r["mean_speed"] for r in rows])
     assert np.all(np.diff(final) < 0)
-    np.testing.assert_allclose(np.diff(final, 2), 0.0, atol=0.02 * abs(np.diff(final)).mean())
+    np.testing.assert_allclose(
+        np.diff(final, 2), 0.0, atol=0.02 * abs(np.diff(final)).mean()
+    )
     np.testing.assert_allclose(np.diff(mean), np.diff(final) / 2, rtol=0.1)
+
+
+def _sweep_batches_done(cluster: DaskCluster) -> int:
+    with cluster.client() as client:
+        return int(
+            client.run_on_scheduler(
+                lambda dask_scheduler: dask_scheduler.task_prefixes[
+                    "sweep_batch"
+                ].state_counts["memory"]
+                if "sweep_batch" in dask_scheduler.task_prefixes
+                else 0
+            )
+        )
+
+
+def test_a_simulation_job_with_a_sweep_fans_its_variants_out_over_the_workers(
+    server, cluster: DaskCluster
+) -> None:
+    mus = [0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08, 0.09]
+    before = _sweep_batches_done(cluster)
+    with httpx.Client(base_url=server.url, timeout=30) as c:
+        h = login(c)
+        r = c.post(
+            "/api/v1/jobs",
+            json={
+                "kind": "simulation",
+                "params": {"model": 1, "strokes": 2, "sweep": {"mu": mus}},
+            },
+            headers=h,
+        )
+        assert r.status_code == 202, r.text
+        job = wait_job(c, h, r.json()["id"], timeout=300)
+        assert job["status"] == "succeeded", job
+        assert job["result_summary"]["sweep"]["ran_on"] == "Dask cluster (2 workers)"
+        rows = c.get(f"/api/v1/jobs/{job['id']}/tables/sweep", headers=h).json()["rows"]
+    # One Dask task per variant batch (8 variants in 8 batches), not a loop inside the job's own task.
+    assert _sweep_batches_done(cluster) - before == len(mus)
+    assert [row[0] for row in rows] == mus
+    final = np.array([row[2] for row in rows])
+    # Coulomb friction with the same normal force: the final speed falls linearly in μ (eq. 2.23-2.24).
+    assert np.all(np.diff(final) < 0)
+    np.testing.assert_allclose(
+        np.diff(final, 2), 0.0, atol=0.02 * abs(np.diff(final)).mean()
+    )

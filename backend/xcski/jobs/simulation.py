@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import itertools
+import math
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, field_validator
 
 from xcski.engines import simulation as sim
 from xcski.jobs.context import JobContext, JobError, JobOutput, TrialInput
@@ -27,6 +29,26 @@ class AthleteParams(BaseModel):
     mass: float | None = Field(None, gt=15, lt=250, description="body mass (kg); else the athlete's")
 
 
+# What a sweep may vary (the what-if keys of the reduced path) and the physically sensible range of each.
+SWEEP_RANGES: dict[str, tuple[float, float]] = {
+    "mu": (0.0, 1.0),
+    "cd_a": (0.0, 5.0),
+    "mass": (15.0, 250.0),
+    "slope_deg": (-30.0, 30.0),
+    "skating_angle_deg": (0.0, 60.0),
+}
+SWEEP_MAX_VARIANTS = 400
+SweepKey = Literal["mu", "cd_a", "mass", "slope_deg", "skating_angle_deg"]
+
+
+def sweep_variants(grid: dict[str, list[float]]) -> tuple[list[str], list[dict[str, float]]]:
+    """Every combination of the grid's values, keys in what-if order (mu, cd_a, mass, slope, angle)."""
+    keys = [k for k in SWEEP_RANGES if k in grid]
+    return keys, [
+        dict(zip(keys, combo, strict=True)) for combo in itertools.product(*(grid[k] for k in keys))
+    ]
+
+
 class Params(BaseModel):
     model: Literal[1, 2] = Field(
         1, description="1: prismatic knee (ch. 2); 2: revolute knee, measured angles (ch. 3)"
@@ -39,6 +61,32 @@ class Params(BaseModel):
     overrides: dict[str, float | int | str | bool] = Field(
         default_factory=dict, description="preset values to change, e.g. mu, cd, skating_angle_deg"
     )
+    sweep: dict[SweepKey, list[float]] = Field(
+        default_factory=dict,
+        description=(
+            'what-if grid re-run after the simulation, e.g. {"mu": [0.02, 0.03], "cd_a": [0.3, 0.4]}: '
+            f"every combination (at most {SWEEP_MAX_VARIANTS}) by the reduced 1-DoF path; on a Dask "
+            "cluster the variants fan out over its workers"
+        ),
+    )
+
+    @field_validator("sweep")
+    @classmethod
+    def _check_sweep(cls, grid: dict[str, list[float]]) -> dict[str, list[float]]:
+        total = 1
+        for key, values in grid.items():
+            lo, hi = SWEEP_RANGES[key]
+            if not values:
+                raise ValueError(f"sweep {key}: give at least one value")
+            bad = [v for v in values if not (math.isfinite(v) and lo <= v <= hi)]
+            if bad:
+                raise ValueError(f"sweep {key}: {bad[0]!r} is outside {lo:g}..{hi:g}")
+            if len(set(values)) != len(values):
+                raise ValueError(f"sweep {key}: values repeat")
+            total *= len(values)
+        if total > SWEEP_MAX_VARIANTS:
+            raise ValueError(f"sweep has {total} combinations; at most {SWEEP_MAX_VARIANTS}")
+        return grid
 
 
 def check_inputs(trial_kinds: list[str]) -> None:
@@ -113,8 +161,10 @@ def run(ctx: JobContext) -> JobOutput:
     ctx.progress(0.01, "reading recordings")
     measurements = _measurements(ctx, mass)
 
+    share = 0.6 if p.sweep else 0.95  # of the progress bar, for the simulation itself
+
     def engine_progress(f: float, stage: str) -> None:
-        ctx.progress(0.02 + 0.95 * f, stage)
+        ctx.progress(0.02 + share * f, stage)
 
     try:
         result = sim.simulate(
@@ -131,7 +181,58 @@ def run(ctx: JobContext) -> JobOutput:
         raise JobError(f"the simulation could not start: {exc}") from exc
     summary = result.summary()
     summary["measured"] = measurements is not None
-    return JobOutput(summary=summary, arrays=result.to_arrays())
+    arrays = result.to_arrays()
+    if p.sweep:
+        summary["sweep"], sweep_arrays = _run_sweep(ctx, p.sweep, result, start=0.02 + share)
+        arrays.update(sweep_arrays)
+    return JobOutput(summary=summary, arrays=arrays)
+
+
+def _run_sweep(
+    ctx: JobContext, grid: dict[str, list[float]], result: sim.SimulationResult, start: float
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Re-run every variant of the grid from the stored run's kinematics (reduced path).
+
+    Inside a Dask task the variants fan out over the cluster (``fan_out_executor``); in the local pool
+    they run here, since this job already is one of the pool's parallel jobs. Rounds of variants keep
+    the progress bar moving and let a cancel stop the sweep between rounds."""
+    from xcski.engines.simulation.reduced import what_if_context
+    from xcski.jobs.executors import fan_out_executor
+
+    keys, variants = sweep_variants(grid)
+    ctx.progress(start, f"sweep: preparing {len(variants)} variants")
+    context = what_if_context(result)
+    rows: list[dict[str, Any]] = []
+    with fan_out_executor() as executor:
+        where = "sequential in the job's worker"
+        if executor is not None:
+            from distributed import get_client
+
+            n_workers = len(get_client().scheduler_info().get("workers", {}))
+            where = f"Dask cluster ({n_workers} workers)"
+        per_round = max(8, -(-len(variants) // 5))
+        for i in range(0, len(variants), per_round):
+            part = variants[i : i + per_round]
+            try:
+                rows += sim.sweep(part, executor=executor, base=context, batches=8)
+            except ValueError as exc:
+                raise JobError(f"the sweep could not run: {exc}") from exc
+            ctx.progress(
+                start + (1.0 - start) * len(rows) / len(variants), f"sweep: {len(rows)}/{len(variants)}"
+            )
+    mean = np.array([r["mean_speed"] for r in rows])
+    final = np.array([r["final_speed"] for r in rows])
+    best = int(np.argmax(mean))
+    summary = {
+        "keys": keys,
+        "variants": len(rows),
+        "ran_on": where,
+        "fastest": {"changes": rows[best]["changes"], "mean_speed": float(mean[best])},
+    }
+    values = np.array([[r["changes"][k] for k in keys] for r in rows], dtype=float).reshape(
+        len(rows), len(keys)
+    )
+    return summary, {"sweep_values": values, "sweep_mean_speed": mean, "sweep_final_speed": final}
 
 
 def result_from_arrays(summary: dict[str, Any], arrays: dict[str, np.ndarray]) -> sim.SimulationResult:
@@ -179,6 +280,16 @@ def figures(summary: dict[str, Any], arrays: dict[str, np.ndarray]) -> dict[str,
         "com_xz": ("Centre of mass, X–Z path", lambda: sim_figures.com_path_xz(result)),
         "leg": ("Leg stick figure over a stroke (animated)", lambda: sim_figures.leg_stick_animation(result)),
     }
+    if "sweep_values" in arrays:
+        from xcski.figures.sweep import sweep_figure
+
+        keys = list((summary.get("sweep") or {}).get("keys") or [])
+        out["sweep"] = (
+            "Parameter sweep: mean speed of every variant",
+            lambda: sweep_figure(
+                keys, arrays["sweep_values"], arrays["sweep_mean_speed"], float(arrays["mean_speed"])
+            ),
+        )
     if result.measured_force is not None:
         sim_total = np.linalg.norm(result.ankle_force, axis=1)
         measured_total = np.linalg.norm(result.measured_force, axis=1)
@@ -210,6 +321,22 @@ def tables(
             [[s.get(c) for c in columns] for s in strokes],
         )
     }
+    if "sweep_values" in arrays:
+        keys = list((summary.get("sweep") or {}).get("keys") or [])
+        base = float(arrays["mean_speed"])
+        out["sweep"] = (
+            "Parameter sweep: mean and final speed (m/s) of every variant, change against the stored run",
+            [*keys, "mean_speed", "final_speed", "delta_mean_speed"],
+            [
+                [*map(float, v), float(ms), float(fs), float(ms) - base]
+                for v, ms, fs in zip(
+                    arrays["sweep_values"],
+                    arrays["sweep_mean_speed"],
+                    arrays["sweep_final_speed"],
+                    strict=True,
+                )
+            ],
+        )
     agreement = summary.get("force_agreement")
     if agreement:
         ba = agreement.get("bland_altman_total", {})
