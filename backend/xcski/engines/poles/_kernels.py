@@ -1,7 +1,9 @@
 """Compiled inner loops of the pole engine (numba, ``cache=True``).
 
-Only the parts that are inherently sequential live here: strapdown integration of the gyro and the
-McGinnis et al. gated PI complementary filter. Everything else in the engine is vectorised numpy/scipy.
+The inherently sequential parts (strapdown integration, the McGinnis et al. gated PI filter, recursive
+low-pass filters, per-cycle event searches) and the per-sample passes of the default pipeline, fused so that
+an hour at 1 kHz is read a few times and never expanded into n×3×3 or chains of n×3 temporaries: float64
+outputs are allocated once and filled in place.
 """
 
 from __future__ import annotations
@@ -92,16 +94,19 @@ def mcginnis_filter(
     """Gated PI complementary filter of McGinnis et al. (2014), re-stated in notes §1.1 (not ported).
 
     ``acc_unit`` unit accelerometer direction, ``w`` debiased gyro (rad/s), ``R0`` initial DCM (rows X, Y, Z;
-    sensor → lab). Returns the DCMs (n×3×3) and the integral bias state c (n×3, rad/s).
+    sensor → lab). The DCM is carried as a 3×3 state; returned are its third row R(3,:) — the lab vertical
+    in sensor axes, all that roll and pitch need — per sample (n×3) and the integral bias state c (n×3,
+    rad/s). Storing the n×3×3 DCMs would cost 72 bytes a sample (260 MB for an hour at 1 kHz).
     """
     n = w.shape[0]
-    Rs = np.empty((n, 3, 3))
+    up = np.empty((n, 3))
     cs = np.zeros((n, 3))
-    Rs[0] = R0
     c = np.zeros(3)
     what_prev = w[0].copy()
+    R = R0.copy()
     Rm = np.empty((3, 3))
     Rk = np.empty((3, 3))
+    up[0, 0], up[0, 1], up[0, 2] = R[2, 0], R[2, 1], R[2, 2]
     for k in range(1, n):
         an = acc_norm[k]
         wn = np.sqrt(w[k, 0] ** 2 + w[k, 1] ** 2 + w[k, 2] ** 2)
@@ -114,7 +119,7 @@ def mcginnis_filter(
             kp, ki = 0.0, 0.0
         # 1. prediction with the uncorrected trapezoid rate
         _phi(
-            Rs[k - 1],
+            R,
             0.5 * dt * (w[k - 1, 0] + w[k, 0]),
             0.5 * dt * (w[k - 1, 1] + w[k, 1]),
             0.5 * dt * (w[k - 1, 2] + w[k, 2]),
@@ -133,9 +138,9 @@ def mcginnis_filter(
         wh0 = w[k, 0] - c[0] + kp * ex
         wh1 = w[k, 1] - c[1] + kp * ey
         wh2 = w[k, 2] - c[2] + kp * ez
-        # 4. correction step with the trapezoid of the corrected rates
+        # 4. correction step from R_{k-1} with the trapezoid of the corrected rates
         _phi(
-            Rs[k - 1],
+            R,
             0.5 * dt * (what_prev[0] + wh0),
             0.5 * dt * (what_prev[1] + wh1),
             0.5 * dt * (what_prev[2] + wh2),
@@ -143,14 +148,15 @@ def mcginnis_filter(
         )
         for i in range(3):
             for j in range(3):
-                Rs[k, i, j] = Rk[i, j]
+                R[i, j] = Rk[i, j]
+        up[k, 0], up[k, 1], up[k, 2] = R[2, 0], R[2, 1], R[2, 2]
         what_prev[0] = wh0
         what_prev[1] = wh1
         what_prev[2] = wh2
         cs[k, 0] = c[0]
         cs[k, 1] = c[1]
         cs[k, 2] = c[2]
-    return Rs, cs
+    return up, cs
 
 
 @nb.njit(cache=True)
@@ -178,58 +184,6 @@ def debounce_runs(state: NDArray[np.int8], stable: int) -> NDArray[np.int64]:
             out[m] = run_start
             m += 1
     return out[:m]
-
-
-@nb.njit(cache=True)
-def sosfilt_columns(sos: FloatArray, x: FloatArray, zi: FloatArray) -> FloatArray:
-    """Cascade of biquads (scipy ``sos`` layout, transposed direct form II) along axis 0 of x (n×c).
-
-    ``zi`` (sections × 2 × c) is the initial state. Same recursion as ``scipy.signal.sosfilt``; compiled and
-    column-wise so that 3-axis IMU signals are filtered in one pass over memory.
-    """
-    n, c = x.shape
-    ns = sos.shape[0]
-    y = np.empty((n, c))
-    z = zi.copy()
-    for j in range(c):
-        for k in range(n):
-            v = x[k, j]
-            for s in range(ns):
-                b0, b1, b2, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5]
-                out = b0 * v + z[s, 0, j]
-                z[s, 0, j] = b1 * v - a1 * out + z[s, 1, j]
-                z[s, 1, j] = b2 * v - a2 * out
-                v = out
-            y[k, j] = v
-    return y
-
-
-@nb.njit(cache=True)
-def rotate_vectors(q: FloatArray, v: FloatArray, inverse: bool) -> FloatArray:
-    """R(q)·v (or R(q)ᵀ·v) per row for unit quaternions (w, x, y, z), without forming the n×3×3 DCMs."""
-    n = q.shape[0]
-    out = np.empty((n, 3))
-    for k in range(n):
-        w, x, y, z = q[k, 0], q[k, 1], q[k, 2], q[k, 3]
-        r00 = 1 - 2 * (y * y + z * z)
-        r01 = 2 * (x * y - w * z)
-        r02 = 2 * (x * z + w * y)
-        r10 = 2 * (x * y + w * z)
-        r11 = 1 - 2 * (x * x + z * z)
-        r12 = 2 * (y * z - w * x)
-        r20 = 2 * (x * z - w * y)
-        r21 = 2 * (y * z + w * x)
-        r22 = 1 - 2 * (x * x + y * y)
-        a, b, c = v[k, 0], v[k, 1], v[k, 2]
-        if inverse:
-            out[k, 0] = r00 * a + r10 * b + r20 * c
-            out[k, 1] = r01 * a + r11 * b + r21 * c
-            out[k, 2] = r02 * a + r12 * b + r22 * c
-        else:
-            out[k, 0] = r00 * a + r01 * b + r02 * c
-            out[k, 1] = r10 * a + r11 * b + r12 * c
-            out[k, 2] = r20 * a + r21 * b + r22 * c
-    return out
 
 
 @nb.njit(cache=True)
@@ -353,4 +307,569 @@ def rotate_roll_pitch(roll: FloatArray, pitch: FloatArray, v: FloatArray) -> Flo
         out[k, 0] = cp * a + sp * z
         out[k, 1] = y
         out[k, 2] = -sp * a + cp * z
+    return out
+
+
+# ---- fused passes of the whole pipeline (each reads its inputs once and allocates only its outputs) -------
+
+
+@nb.njit(cache=True)
+def all_finite(x: FloatArray) -> bool:
+    """True when every element is finite (one pass, no n-sized boolean temporary)."""
+    for v in x.reshape(-1):  # noqa: SIM110 — an explicit loop compiles to an early-exit scan in numba
+        if not np.isfinite(v):
+            return False
+    return True
+
+
+@nb.njit(cache=True)
+def filtfilt_columns(
+    sos: FloatArray, x: FloatArray, padlen: int, odd: bool, zi: FloatArray, out: FloatArray
+) -> None:
+    """Zero-phase sos filtering along axis 0 of x (n×c) into ``out`` (may be x itself: in place).
+
+    Exactly scipy's ``sosfiltfilt``: an odd (or even) reflection of ``padlen`` samples at both ends, the
+    forward pass started from the steady state ``zi·ext[0]``, the backward pass from ``zi·y_fwd[-1]``, the
+    padding cut off. The padding is generated on the fly and the forward outputs of the right padding are
+    the only extra storage (padlen×c), so a 1-h, 1-kHz signal is filtered without any n-sized temporary.
+    """
+    n, c = x.shape
+    ns = sos.shape[0]
+    p = padlen
+    # right-padding sources x[n-2-i] (i < p) and the end values, saved before `out` may overwrite x
+    src = np.empty((p + 1, c))
+    for i in range(p + 1):
+        for j in range(c):
+            src[i, j] = x[n - 1 - i, j]
+    tail = np.empty((max(p, 1), c))
+    z = np.empty((ns, 2, c))
+    v = np.empty(c)
+    for j in range(c):
+        e0 = x[p, j] if p > 0 else x[0, j]
+        if p > 0 and odd:
+            e0 = 2.0 * x[0, j] - e0
+        for s in range(ns):
+            z[s, 0, j] = zi[s, 0] * e0
+            z[s, 1, j] = zi[s, 1] * e0
+    # forward over the left padding ext[i] = (2·x0 −) x[p − i]
+    for i in range(p):
+        for j in range(c):
+            val = x[p - i, j]
+            v[j] = 2.0 * x[0, j] - val if odd else val
+        for s in range(ns):
+            b0, b1, b2, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5]
+            for j in range(c):
+                o = b0 * v[j] + z[s, 0, j]
+                z[s, 0, j] = b1 * v[j] - a1 * o + z[s, 1, j]
+                z[s, 1, j] = b2 * v[j] - a2 * o
+                v[j] = o
+    # forward over the signal
+    for k in range(n):
+        for j in range(c):
+            v[j] = x[k, j]
+        for s in range(ns):
+            b0, b1, b2, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5]
+            for j in range(c):
+                o = b0 * v[j] + z[s, 0, j]
+                z[s, 0, j] = b1 * v[j] - a1 * o + z[s, 1, j]
+                z[s, 1, j] = b2 * v[j] - a2 * o
+                v[j] = o
+        for j in range(c):
+            out[k, j] = v[j]
+    # forward over the right padding ext = (2·x_{n−1} −) x[n − 2 − i]
+    for i in range(p):
+        for j in range(c):
+            val = src[i + 1, j]
+            v[j] = 2.0 * src[0, j] - val if odd else val
+        for s in range(ns):
+            b0, b1, b2, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5]
+            for j in range(c):
+                o = b0 * v[j] + z[s, 0, j]
+                z[s, 0, j] = b1 * v[j] - a1 * o + z[s, 1, j]
+                z[s, 1, j] = b2 * v[j] - a2 * o
+                v[j] = o
+        for j in range(c):
+            tail[i, j] = v[j]
+    # backward: from the end of the right padding, over it, then over the signal (the left padding is cut)
+    for j in range(c):
+        e1 = tail[p - 1, j] if p > 0 else out[n - 1, j]
+        for s in range(ns):
+            z[s, 0, j] = zi[s, 0] * e1
+            z[s, 1, j] = zi[s, 1] * e1
+    for i in range(p - 1, -1, -1):
+        for j in range(c):
+            v[j] = tail[i, j]
+        for s in range(ns):
+            b0, b1, b2, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5]
+            for j in range(c):
+                o = b0 * v[j] + z[s, 0, j]
+                z[s, 0, j] = b1 * v[j] - a1 * o + z[s, 1, j]
+                z[s, 1, j] = b2 * v[j] - a2 * o
+                v[j] = o
+    for k in range(n - 1, -1, -1):
+        for j in range(c):
+            v[j] = out[k, j]
+        for s in range(ns):
+            b0, b1, b2, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5]
+            for j in range(c):
+                o = b0 * v[j] + z[s, 0, j]
+                z[s, 0, j] = b1 * v[j] - a1 * o + z[s, 1, j]
+                z[s, 1, j] = b2 * v[j] - a2 * o
+                v[j] = o
+        for j in range(c):
+            out[k, j] = v[j]
+
+
+@nb.njit(cache=True)
+def rest_bias_apply(
+    gyro: FloatArray, starts: NDArray[np.int64], ends: NDArray[np.int64]
+) -> tuple[FloatArray, FloatArray]:
+    """Gyro bias = mean rate of each rest run, linearly interpolated between run centres (ends held), and
+    the debiased gyro, in one pass: (bias, gyro − bias)."""
+    n = gyro.shape[0]
+    m = starts.shape[0]
+    means = np.zeros((m, 3))
+    centres = np.empty(m)
+    for r in range(m):
+        for k in range(starts[r], ends[r]):
+            for j in range(3):
+                means[r, j] += gyro[k, j]
+        for j in range(3):
+            means[r, j] /= ends[r] - starts[r]
+        centres[r] = 0.5 * (starts[r] + ends[r] - 1)
+    bias = np.empty((n, 3))
+    w = np.empty((n, 3))
+    r = 0
+    for k in range(n):
+        x = float(k)
+        while r < m - 2 and x >= centres[r + 1]:
+            r += 1
+        for j in range(3):
+            if x <= centres[0]:
+                b = means[0, j]
+            elif x >= centres[m - 1]:
+                b = means[m - 1, j]
+            else:
+                b = means[r, j] + (x - centres[r]) * (means[r + 1, j] - means[r, j]) / (
+                    centres[r + 1] - centres[r]
+                )
+            bias[k, j] = b
+            w[k, j] = gyro[k, j] - b
+    return bias, w
+
+
+@nb.njit(cache=True)
+def free_contact_mask(f_lp: FloatArray, a_pred: FloatArray, g: float, threshold: float) -> NDArray[np.bool_]:
+    """|‖f − a_pred‖ − g| < threshold per row: the orientation-free planted-tip test (notes §1.4 e)."""
+    n = f_lp.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        x = f_lp[k, 0] - a_pred[k, 0]
+        y = f_lp[k, 1] - a_pred[k, 1]
+        z = f_lp[k, 2] - a_pred[k, 2]
+        out[k] = abs(np.sqrt(x * x + y * y + z * z) - g) < threshold
+    return out
+
+
+@nb.njit(cache=True)
+def residual_mask(
+    acc: FloatArray, up: FloatArray, a_pred: FloatArray, g: float, threshold: float
+) -> NDArray[np.bool_]:
+    """‖f − g·up − a_pred‖ < threshold per row: the orientation-aware planted-tip test (eq. 5.3)."""
+    n = acc.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        x = acc[k, 0] - g * up[k, 0] - a_pred[k, 0]
+        y = acc[k, 1] - g * up[k, 1] - a_pred[k, 1]
+        z = acc[k, 2] - g * up[k, 2] - a_pred[k, 2]
+        out[k] = np.sqrt(x * x + y * y + z * z) < threshold
+    return out
+
+
+@nb.njit(cache=True)
+def keep_long_runs(mask: NDArray[np.bool_], min_length: int) -> NDArray[np.bool_]:
+    """``mask`` with its True runs shorter than ``min_length`` samples removed."""
+    n = mask.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    k = 0
+    while k < n:
+        if mask[k]:
+            s = k
+            while k < n and mask[k]:
+                k += 1
+            if k - s >= min_length:
+                out[s:k] = True
+        else:
+            k += 1
+    return out
+
+
+@nb.njit(cache=True)
+def inertial_block_means(
+    q: FloatArray,
+    acc: FloatArray,
+    a_pred: FloatArray,
+    comp: NDArray[np.bool_],
+    rest: NDArray[np.bool_],
+    swing_weight: float,
+    b: int,
+) -> FloatArray:
+    """Block means (b rows, tail dropped) of [w·R(q)(f − comp·a_pred), w] with w = 1 on compensated-contact
+    or rest samples and ``swing_weight`` elsewhere: the numerator and weight of the normalised convolution
+    of orientation._pole, decimated in the same pass that rotates the specific force into the strapdown
+    frame (no n-sized temporaries)."""
+    n = acc.shape[0]
+    m = n // b
+    out = np.zeros((m, 4))
+    for i in range(m):
+        s0 = s1 = s2 = s3 = 0.0
+        for k in range(i * b, (i + 1) * b):
+            fx, fy, fz = acc[k, 0], acc[k, 1], acc[k, 2]
+            if comp[k]:
+                fx -= a_pred[k, 0]
+                fy -= a_pred[k, 1]
+                fz -= a_pred[k, 2]
+            wt = 1.0 if (comp[k] or rest[k]) else swing_weight
+            w, x, y, z = q[k, 0], q[k, 1], q[k, 2], q[k, 3]
+            s0 += wt * ((1 - 2 * (y * y + z * z)) * fx + 2 * (x * y - w * z) * fy + 2 * (x * z + w * y) * fz)
+            s1 += wt * (2 * (x * y + w * z) * fx + (1 - 2 * (x * x + z * z)) * fy + 2 * (y * z - w * x) * fz)
+            s2 += wt * (2 * (x * z - w * y) * fx + 2 * (y * z + w * x) * fy + (1 - 2 * (x * x + y * y)) * fz)
+            s3 += wt
+        out[i, 0] = s0 / b
+        out[i, 1] = s1 / b
+        out[i, 2] = s2 / b
+        out[i, 3] = s3 / b
+    return out
+
+
+@nb.njit(cache=True)
+def up_from_blocks(q: FloatArray, yd: FloatArray, b: int, n: int) -> FloatArray:
+    """The lab vertical in sensor axes: filtered block values (first 3 columns: the strapdown-frame gravity
+    direction) interpolated linearly from block centres back to n samples (ends held; cf. upsample_linear),
+    normalised, and rotated back to sensor axes with R(q)ᵀ."""
+    m = yd.shape[0]
+    out = np.empty((n, 3))
+    half = 0.5 * (b - 1)
+    for k in range(n):
+        pos = (k - half) / b
+        if pos <= 0.0:
+            ux, uy, uz = yd[0, 0], yd[0, 1], yd[0, 2]
+        elif pos >= m - 1:
+            ux, uy, uz = yd[m - 1, 0], yd[m - 1, 1], yd[m - 1, 2]
+        else:
+            i = int(pos)
+            f = pos - i
+            ux = (1.0 - f) * yd[i, 0] + f * yd[i + 1, 0]
+            uy = (1.0 - f) * yd[i, 1] + f * yd[i + 1, 1]
+            uz = (1.0 - f) * yd[i, 2] + f * yd[i + 1, 2]
+        nrm = np.sqrt(ux * ux + uy * uy + uz * uz)
+        ux, uy, uz = ux / nrm, uy / nrm, uz / nrm
+        w, x, y, z = q[k, 0], q[k, 1], q[k, 2], q[k, 3]
+        out[k, 0] = (1 - 2 * (y * y + z * z)) * ux + 2 * (x * y + w * z) * uy + 2 * (x * z - w * y) * uz
+        out[k, 1] = 2 * (x * y - w * z) * ux + (1 - 2 * (x * x + z * z)) * uy + 2 * (y * z + w * x) * uz
+        out[k, 2] = 2 * (x * z + w * y) * ux + 2 * (y * z - w * x) * uy + (1 - 2 * (x * x + y * y)) * uz
+    return out
+
+
+@nb.njit(cache=True)
+def roll_pitch_of_up(up: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """ZYX roll = atan2(u_y, u_z) and pitch = atan2(−u_x, √(u_y² + u_z²)) of the lab vertical u."""
+    n = up.shape[0]
+    roll = np.empty(n)
+    pitch = np.empty(n)
+    for k in range(n):
+        roll[k] = np.arctan2(up[k, 1], up[k, 2])
+        pitch[k] = np.arctan2(-up[k, 0], np.hypot(up[k, 1], up[k, 2]))
+    return roll, pitch
+
+
+@nb.njit(cache=True)
+def measured_and_residual(
+    acc: FloatArray, up: FloatArray, a_pred: FloatArray, g: float
+) -> tuple[FloatArray, FloatArray]:
+    """a_meas = f − g·up (grip linear acceleration, sensor axes) and ‖a_meas − a_pred‖ (eq. 5.3)."""
+    n = acc.shape[0]
+    meas = np.empty((n, 3))
+    resid = np.empty(n)
+    for k in range(n):
+        x = acc[k, 0] - g * up[k, 0]
+        y = acc[k, 1] - g * up[k, 1]
+        z = acc[k, 2] - g * up[k, 2]
+        meas[k, 0], meas[k, 1], meas[k, 2] = x, y, z
+        x -= a_pred[k, 0]
+        y -= a_pred[k, 1]
+        z -= a_pred[k, 2]
+        resid[k] = np.sqrt(x * x + y * y + z * z)
+    return meas, resid
+
+
+@nb.njit(cache=True)
+def interp_rows(t_ref: FloatArray, t_stream: FloatArray, v: FloatArray) -> FloatArray:
+    """``np.interp`` of every column of v (sorted ``t_stream``) at sorted ``t_ref``, ends held, in one
+    merge pass instead of a binary search per sample and column."""
+    n = t_ref.shape[0]
+    m, c = v.shape
+    out = np.empty((n, c))
+    i = 0
+    for k in range(n):
+        x = t_ref[k]
+        if x <= t_stream[0]:
+            for j in range(c):
+                out[k, j] = v[0, j]
+            continue
+        if x >= t_stream[m - 1]:
+            for j in range(c):
+                out[k, j] = v[m - 1, j]
+            continue
+        while t_stream[i + 1] < x:
+            i += 1
+        while i > 0 and t_stream[i] > x:  # unsorted reference times: step back
+            i -= 1
+        h = t_stream[i + 1] - t_stream[i]
+        f = (x - t_stream[i]) / h if h > 0 else 0.0
+        for j in range(c):
+            out[k, j] = v[i, j] + f * (v[i + 1, j] - v[i, j])
+    return out
+
+
+@nb.njit(cache=True)
+def impact_onsets(mag: FloatArray, peaks: NDArray[np.int64], lookback: int, skip: int) -> FloatArray:
+    """impact_onset for every peak k with the baseline window [k − lookback, k − skip) (contacts._onset)."""
+    out = np.empty(peaks.shape[0])
+    for i in range(peaks.shape[0]):
+        k = peaks[i]
+        lo = max(0, k - lookback)
+        hi = max(lo + 1, k - skip)
+        out[i] = impact_onset(mag, k, lo, min(hi, k))
+    return out
+
+
+@nb.njit(cache=True)
+def count_below(x: FloatArray, starts: NDArray[np.int64], length: int, threshold: float) -> FloatArray:
+    """Number of samples of x[s : s + length] (clipped to the end) below ``threshold``, per start s."""
+    n = x.shape[0]
+    out = np.zeros(starts.shape[0])
+    for i in range(starts.shape[0]):
+        c = 0
+        for k in range(starts[i], min(starts[i] + length, n)):
+            if x[k] < threshold:
+                c += 1
+        out[i] = c
+    return out
+
+
+@nb.njit(cache=True)
+def first_run_above(x: FloatArray, threshold: float, start: int, stop: int, hold: int) -> int:
+    """First i in [start, stop − hold] with x[i:i+hold] > threshold everywhere, or −1."""
+    if stop - start < hold:
+        return -1
+    run = 0
+    for i in range(start, stop):
+        if x[i] > threshold:
+            run += 1
+            if run >= hold:
+                return i - hold + 1
+        else:
+            run = 0
+    return -1
+
+
+@nb.njit(cache=True)
+def pendulum_lifts(
+    resid: FloatArray,
+    plants: NDArray[np.int64],
+    n: int,
+    nb: int,
+    hold: int,
+    threshold: float,
+    low: float,
+    rate: float,
+) -> FloatArray:
+    """Hypothesis-2 lift per plant: first sustained ``resid > threshold`` after the blanking, stepped back
+    to where resid last crossed ``low`` (hysteresis), crossing interpolated; NaN if none before the next
+    plant."""
+    m = plants.shape[0]
+    lift = np.full(m, np.nan)
+    for i in range(m):
+        k = plants[i]
+        stop = plants[i + 1] if i + 1 < m else n
+        j = first_run_above(resid, threshold, k + nb, stop, hold)
+        if j < 0:
+            continue
+        while j > k + nb and resid[j - 1] > low:
+            j -= 1
+        if resid[j] != resid[j - 1]:
+            lift[i] = ((j - 1) + (low - resid[j - 1]) / (resid[j] - resid[j - 1])) / rate
+        else:
+            lift[i] = j / rate
+    return lift
+
+
+@nb.njit(cache=True)
+def velocity_ratio_lifts(
+    plants: NDArray[np.int64],
+    n: int,
+    nb: int,
+    hold: int,
+    rate: float,
+    roll: FloatArray,
+    pitch: FloatArray,
+    a_meas: FloatArray,
+    tip_acc: FloatArray,
+    up: FloatArray,
+    g: float,
+    v1_0: FloatArray,
+    v2_0: FloatArray,
+    limit: float,
+) -> tuple[FloatArray, FloatArray]:
+    """Hypothesis 1 (eq. 5.5): from each plant (+ blanking) integrate the lab-frame linear accelerations of
+    grip (a_meas) and tip (f_tip − g·up) with the trapezoid rule, starting from the planted-pendulum
+    velocities v1_0, v2_0 (ω × r in the lab, per plant); lift where ‖v_grip‖/‖v_tip‖ stays below ``limit``
+    for ``hold`` samples. Returns (lift times s, the ratio per sample — NaN outside the contact windows)."""
+    m = plants.shape[0]
+    lift = np.full(m, np.nan)
+    crit = np.full(n, np.nan)
+    for i in range(m):
+        s = plants[i] + nb
+        e = plants[i + 1] if i + 1 < m else n
+        if e - s < 3:
+            continue
+        v1x, v1y, v1z = v1_0[i, 0], v1_0[i, 1], v1_0[i, 2]
+        v2x, v2y, v2z = v2_0[i, 0], v2_0[i, 1], v2_0[i, 2]
+        p1x = p1y = p1z = p2x = p2y = p2z = 0.0
+        run = 0
+        found = False
+        for k in range(s, e):
+            cr, sr, cp, sp = np.cos(roll[k]), np.sin(roll[k]), np.cos(pitch[k]), np.sin(pitch[k])
+            a, b_, c = a_meas[k, 0], a_meas[k, 1], a_meas[k, 2]
+            yy = cr * b_ - sr * c
+            zz = sr * b_ + cr * c
+            l1x, l1y, l1z = cp * a + sp * zz, yy, -sp * a + cp * zz
+            a = tip_acc[k, 0] - g * up[k, 0]
+            b_ = tip_acc[k, 1] - g * up[k, 1]
+            c = tip_acc[k, 2] - g * up[k, 2]
+            yy = cr * b_ - sr * c
+            zz = sr * b_ + cr * c
+            l2x, l2y, l2z = cp * a + sp * zz, yy, -sp * a + cp * zz
+            if k > s:
+                v1x += 0.5 * (l1x + p1x) / rate
+                v1y += 0.5 * (l1y + p1y) / rate
+                v1z += 0.5 * (l1z + p1z) / rate
+                v2x += 0.5 * (l2x + p2x) / rate
+                v2y += 0.5 * (l2y + p2y) / rate
+                v2z += 0.5 * (l2z + p2z) / rate
+            p1x, p1y, p1z, p2x, p2y, p2z = l1x, l1y, l1z, l2x, l2y, l2z
+            ratio = np.sqrt(v1x * v1x + v1y * v1y + v1z * v1z) / max(
+                np.sqrt(v2x * v2x + v2y * v2y + v2z * v2z), 1e-6
+            )
+            crit[k] = ratio
+            if not found:
+                if ratio < limit:
+                    run += 1
+                    if run >= hold:
+                        lift[i] = (k - hold + 1) / rate
+                        found = True
+                else:
+                    run = 0
+    return lift, crit
+
+
+@nb.njit(cache=True)
+def myklebust_events(
+    acc: FloatArray,
+    span: FloatArray,
+    plants: NDArray[np.int64],
+    n: int,
+    nb: int,
+    nv: int,
+    hold: int,
+    rate: float,
+    lookback: int,
+    jerk_fraction: float,
+    span_factor: float,
+) -> tuple[FloatArray, FloatArray]:
+    """The jerk/span template (notes §1.3): hit = first sample in the ``lookback`` before the peak where the
+    jerk ‖Δa‖·rate exceeds ``jerk_fraction`` of its maximum there; leave = first sustained
+    ``span > span_factor·max(level, 0.1)`` after the minimum contact, level = median span over the contact's
+    start. The jerk is evaluated only inside those windows."""
+    m = plants.shape[0]
+    plant = np.empty(m)
+    lift = np.full(m, np.nan)
+    for i in range(m):
+        k = plants[i]
+        lo = max(0, k - lookback)
+        jmax = -1.0
+        for p in range(lo, k + 1):
+            jp = 0.0
+            if p > 0:
+                dx, dy, dz = acc[p, 0] - acc[p - 1, 0], acc[p, 1] - acc[p - 1, 1], acc[p, 2] - acc[p - 1, 2]
+                jp = np.sqrt(dx * dx + dy * dy + dz * dz) * rate
+            jmax = max(jmax, jp)
+        hit = -1
+        for p in range(lo, k + 1):
+            jp = 0.0
+            if p > 0:
+                dx, dy, dz = acc[p, 0] - acc[p - 1, 0], acc[p, 1] - acc[p - 1, 1], acc[p, 2] - acc[p - 1, 2]
+                jp = np.sqrt(dx * dx + dy * dy + dz * dz) * rate
+            if jp > jerk_fraction * jmax:
+                hit = p
+                break
+        plant[i] = (hit if hit >= 0 else k) / rate
+        s = k + nv
+        e = plants[i + 1] if i + 1 < m else n
+        if e - s < 2:
+            continue
+        level = np.median(span[k + nb : s]) if s > k + nb else span[s]
+        j = first_run_above(span, span_factor * max(level, 0.1), s, e, hold)
+        if j >= 0:
+            lift[i] = j / rate
+    return plant, lift
+
+
+@nb.njit(cache=True)
+def contact_state(n: int, plants: FloatArray, lifts: FloatArray, rate: float) -> NDArray[np.bool_]:
+    """Contact mask: True from ceil(plant·rate) to ceil(lift·rate) (exclusive) where the lift exists."""
+    st = np.zeros(n, dtype=np.bool_)
+    for i in range(plants.shape[0]):
+        if np.isfinite(lifts[i]):
+            a = max(0, int(np.ceil(plants[i] * rate)))
+            b = min(n, int(np.ceil(lifts[i] * rate)))
+            for k in range(a, b):
+                st[k] = True
+    return st
+
+
+@nb.njit(cache=True)
+def cycle_contact_stats(
+    t: FloatArray,
+    roll: FloatArray,
+    pitch: FloatArray,
+    force: FloatArray,
+    lo: NDArray[np.int64],
+    hi: NDArray[np.int64],
+    with_force: bool,
+) -> FloatArray:
+    """Per cycle over the contact samples [lo, hi): mean roll, mean pitch, trapezoid impulse ∫F dt and peak
+    F (NaN where the slice is too short)."""
+    m = lo.shape[0]
+    out = np.full((m, 4), np.nan)
+    for i in range(m):
+        a, b = lo[i], hi[i]
+        if b - a < 1:
+            continue
+        sr = 0.0
+        sp = 0.0
+        for k in range(a, b):
+            sr += roll[k]
+            sp += pitch[k]
+        out[i, 0] = sr / (b - a)
+        out[i, 1] = sp / (b - a)
+        if with_force and b - a >= 2:
+            imp = 0.0
+            peak = force[a]
+            for k in range(a + 1, b):
+                imp += 0.5 * (force[k] + force[k - 1]) * (t[k] - t[k - 1])
+                peak = max(peak, force[k])
+            out[i, 2] = imp
+            out[i, 3] = peak
     return out

@@ -32,10 +32,22 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 from scipy.signal import find_peaks
 
-from ._kernels import impact_onset, rotate_roll_pitch, row_norm
+from ._kernels import (
+    contact_state,
+    count_below,
+    impact_onset,
+    impact_onsets,
+    measured_and_residual,
+    myklebust_events,
+    pendulum_kernel,
+    pendulum_lifts,
+    rotate_roll_pitch,
+    row_norm,
+    velocity_ratio_lifts,
+)
 from .filtering import G, as_vectors, check_rate, lowpass
 from .orientation import Orientation, estimate_orientation
-from .pendulum import as_offset, pendulum_acceleration
+from .pendulum import as_offset
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -89,11 +101,24 @@ def _onset(mag: FloatArray, k: int, rate: float, lookback: float = 0.06) -> floa
     return float(impact_onset(mag, int(k), int(lo), int(min(hi, k))))
 
 
+def onsets(mag: FloatArray, peaks: IntArray, rate: float, lookback: float = 0.06) -> FloatArray:
+    """:func:`_onset` of every peak in one compiled loop (samples, sub-sample resolution)."""
+    return impact_onsets(
+        mag, np.asarray(peaks, dtype=np.int64), int(round(lookback * rate)), int(round(0.01 * rate))
+    )
+
+
 def plant_candidates(
-    acc: FloatArray, rate: float, prominence: float, min_separation: float, wlen: float = 0.15
+    acc: FloatArray,
+    rate: float,
+    prominence: float,
+    min_separation: float,
+    wlen: float = 0.15,
+    magnitude: FloatArray | None = None,
 ) -> IntArray:
-    """Indices of sharp ‖f‖ peaks (raw signal) with local ``prominence`` (m/s²) within ``wlen`` s."""
-    mag = row_norm(np.ascontiguousarray(acc))
+    """Indices of sharp ‖f‖ peaks (raw signal) with local ``prominence`` (m/s²) within ``wlen`` s
+    (``magnitude``: ‖f‖ when the caller has it already)."""
+    mag = row_norm(np.ascontiguousarray(acc)) if magnitude is None else magnitude
     pk, _ = find_peaks(
         mag,
         prominence=prominence,
@@ -114,9 +139,11 @@ class ContactInputs:
     residual: FloatArray  # ‖measured − predicted‖
     magnitude: FloatArray  # ‖f‖ (raw)
     # plant candidates are the same for every method: remembered per option set (not part of equality)
-    plant_cache: dict[tuple[float, ...], tuple[IntArray, IntArray]] = field(
+    plant_cache: dict[tuple[float, ...], tuple[IntArray, IntArray, FloatArray]] = field(
         default_factory=dict, repr=False, compare=False
     )
+    # derived signals shared by several methods (e.g. the 10-Hz low-passed ‖f‖ and pole-axis f)
+    feature_cache: dict[tuple[Any, ...], Any] = field(default_factory=dict, repr=False, compare=False)
 
 
 def contact_inputs(
@@ -130,22 +157,32 @@ def contact_inputs(
     """Pendulum prediction and residual on the grip samples (thesis hypothesis 2, eq. 5.3)."""
     w = gyro - orientation.gyro_bias
     # ω̇ needs a low-passed ω; 25 Hz (2nd order, zero-phase) keeps ω̇ × r noise ≲ 0.3 m/s² at the thesis
-    # noise floor while not smearing the fast change of ω̇ at lift backwards in time (10 Hz does, by ~10 ms)
-    a_pred, w_lp = pendulum_acceleration(w, rate, r, cutoff=min(pendulum_cutoff, 0.45 * rate))
-    a_meas = acc - G * orientation.up  # eq. 5.3 left side: specific force minus gravity, sensor axes
-    resid = row_norm(np.ascontiguousarray(a_meas - a_pred))
-    return ContactInputs(r, w_lp, a_pred, a_meas, resid, row_norm(np.ascontiguousarray(acc)))
+    # noise floor while not smearing the fast change of ω̇ at lift backwards in time (10 Hz does, by ~10 ms).
+    # Filtered in place (w is ours), then ω̇ × r + ω × (ω × r) in one compiled pass (pendulum.py).
+    lowpass(w, rate, min(pendulum_cutoff, 0.45 * rate), order=2, out=w)
+    a_pred = pendulum_kernel(w, float(rate), np.ascontiguousarray(r, dtype=float))
+    # eq. 5.3 left side: specific force minus gravity (sensor axes), and its distance to the prediction
+    a_meas, resid = measured_and_residual(acc, np.ascontiguousarray(orientation.up), a_pred, G)
+    return ContactInputs(r, w, a_pred, a_meas, resid, row_norm(acc))
 
 
-def _first_sustained(mask: BoolArray, start: int, stop: int, hold: int) -> int:
-    """First index i in [start, stop) with mask[i:i+hold] all True, or −1."""
-    if stop - start < hold:
-        return -1
-    seg = mask[start:stop].astype(np.int32)
-    c = np.concatenate(([0], np.cumsum(seg)))
-    win = c[hold:] - c[:-hold]
-    idx = np.flatnonzero(win == hold)
-    return start + int(idx[0]) if idx.size else -1
+def _lowpassed_features(
+    prepared: ContactInputs, acc: FloatArray, rate: float
+) -> tuple[FloatArray, FloatArray]:
+    """‖f‖ and the pole-axis (z) specific force after the 1st-order 10-Hz zero-phase low-pass (thesis
+    §5.3), shared by the Fasel and Myklebust baselines: filtered axis by axis into one buffer, so the
+    n×3 filtered signal never exists."""
+    key = ("lp10", rate)
+    if key not in prepared.feature_cache:
+        cut = min(10.0, 0.45 * rate)
+        col = lowpass(acc[:, 0], rate, cut)
+        mag2 = col * col
+        lowpass(acc[:, 1], rate, cut, out=col)
+        mag2 += np.square(col, out=col)
+        axial = lowpass(acc[:, 2], rate, cut)
+        mag2 += np.multiply(axial, axial, out=col)
+        prepared.feature_cache[key] = (np.sqrt(mag2, out=mag2), axial)
+    return prepared.feature_cache[key]
 
 
 def _select_plants(
@@ -167,17 +204,8 @@ def _select_plants(
     return plants, np.sort(np.concatenate([rejected, dropped])).astype(np.int64)
 
 
-def _to_lab(orientation: Orientation, k: int, v: FloatArray) -> FloatArray:
-    """One sensor-axes vector at sample k in the heading-free lab frame."""
-    return rotate_roll_pitch(orientation.roll[k : k + 1], orientation.pitch[k : k + 1], v[None, :])[0]
-
-
 def _state(n: int, plants: FloatArray, lifts: FloatArray, rate: float) -> BoolArray:
-    st = np.zeros(n, dtype=bool)
-    for p, q in zip(plants, lifts, strict=True):
-        if np.isfinite(q):
-            st[max(0, int(np.ceil(p * rate))) : min(n, int(np.ceil(q * rate)))] = True
-    return st
+    return contact_state(n, np.asarray(plants, dtype=float), np.asarray(lifts, dtype=float), float(rate))
 
 
 def _plants(
@@ -191,20 +219,20 @@ def _plants(
     nv: int,
     lift_threshold: float,
     max_rise: float,
-) -> tuple[IntArray, IntArray]:
-    """Pole plants (peak indices) and rejected peaks."""
+) -> tuple[IntArray, IntArray, FloatArray]:
+    """Pole plants (peak indices), rejected peaks and the plants' impact onsets (samples)."""
     n = mag.size
-    peaks = plant_candidates(acc, rate, prominence, min_separation=0.05)
+    peaks = plant_candidates(acc, rate, prominence, min_separation=0.05, magnitude=mag)
     # a plant is an impact (sharp rise: half-height to peak within max_rise) followed by a planted
     # pendulum (median residual small over the minimum contact time); the pole hitting the body or a jerk
     # of the hand fails one of the two (thesis §5.5: the hypotheses discard extra peaks)
-    onsets = np.array([_onset(mag, int(k), rate) for k in peaks], dtype=float)
-    # median(resid[window]) < threshold  ⇔  more than half the window is below it (O(1) per peak)
-    below = np.concatenate(([0], np.cumsum(resid < lift_threshold)))
-    starts = np.minimum(peaks + nb, n)
-    frac_below = (below[np.minimum(starts + nv, n)] - below[starts]) / nv
-    valid = (peaks + nb + nv <= n) & ((peaks - onsets) <= max_rise * rate) & (frac_below > 0.5)
-    return _select_plants(peaks, valid, mag, int(round(min_cycle * rate)))
+    on = onsets(mag, peaks, rate)
+    # median(resid[window]) < threshold  ⇔  more than half the window is below it; counted only in the
+    # windows (never a full-length mask)
+    frac_below = count_below(resid, np.minimum(peaks + nb, n), nv, float(lift_threshold)) / nv
+    valid = (peaks + nb + nv <= n) & ((peaks - on) <= max_rise * rate) & (frac_below > 0.5)
+    plants, rejected = _select_plants(peaks, valid, mag, int(round(min_cycle * rate)))
+    return plants, rejected, on[np.searchsorted(peaks, plants)]
 
 
 def detect_contacts(
@@ -267,83 +295,74 @@ def detect_contacts(
         prepared.plant_cache[key] = _plants(
             acc, rate, mag, resid, prominence, min_cycle, nb, nv, lift_threshold, max_rise
         )
-    plants_idx, rejected_idx = prepared.plant_cache[key]
+    plants_idx, rejected_idx, plant_onsets = prepared.plant_cache[key]
     nh = max(1, int(round(hold * rate)))
-    plant_t = np.empty(plants_idx.size)
-    lift_t = np.full(plants_idx.size, np.nan)
-    criterion = resid
-    bounds = np.concatenate([plants_idx, [n]])
+    criterion: FloatArray = resid
 
     if method == "pendulum":
-        above = resid > lift_threshold
-        for i, k in enumerate(plants_idx):
-            plant_t[i] = _onset(mag, int(k), rate) / rate
-            j = _first_sustained(above, int(k) + nb, int(bounds[i + 1]), nh)
-            if j < 0:
-                continue
-            while j > k + nb and resid[j - 1] > lift_low:
-                j -= 1
-            # sub-sample: interpolate the crossing of the low threshold
-            if resid[j] != resid[j - 1]:
-                lift_t[i] = ((j - 1) + (lift_low - resid[j - 1]) / (resid[j] - resid[j - 1])) / rate
-            else:
-                lift_t[i] = j / rate
+        plant_t = plant_onsets / rate
+        lift_t = pendulum_lifts(resid, plants_idx, n, nb, nh, float(lift_threshold), float(lift_low), rate)
     elif method == "velocity_ratio":
         if tip_acc is None or tip_gyro is None:
             raise ValueError("velocity_ratio needs tip_acc and tip_gyro (the tip IMU on the grip time base)")
         ta = as_vectors("tip_acc", tip_acc, n)
         r2 = as_offset(tip_offset) if tip_offset is not None else np.array([0.0, 0.0, 0.1])
-        roll_c = np.ascontiguousarray(orientation.roll)
-        pitch_c = np.ascontiguousarray(orientation.pitch)
-        lin1 = rotate_roll_pitch(roll_c, pitch_c, np.ascontiguousarray(a_meas))
-        lin2 = rotate_roll_pitch(roll_c, pitch_c, np.ascontiguousarray(ta - G * orientation.up))
+        plant_t = plant_onsets / rate
+        # eq. 5.1–5.2 with v_O = 0 at the start of the contact: v = ω × r in the lab, then integrate
+        s0 = np.minimum(plants_idx + nb, n - 1)
+        rs, ps = orientation.roll[s0], orientation.pitch[s0]
+        v1_0 = rotate_roll_pitch(rs, ps, np.ascontiguousarray(np.cross(w_lp[s0], r)))
+        v2_0 = rotate_roll_pitch(rs, ps, np.ascontiguousarray(np.cross(w_lp[s0], r2)))
         expected = float(np.linalg.norm(r) / np.linalg.norm(r2))
-        criterion = np.full(n, np.nan)
-        for i, k in enumerate(plants_idx):
-            plant_t[i] = _onset(mag, int(k), rate) / rate
-            s, e = int(k) + nb, int(bounds[i + 1])
-            if e - s < 3:
-                continue
-            # eq. 5.1–5.2 with v_O = 0 at the start of the contact: v = ω × r, then integrate (trapezoid)
-            v1 = _to_lab(orientation, s, np.cross(w_lp[s], r)) + np.concatenate(
-                ([np.zeros(3)], np.cumsum(0.5 * (lin1[s + 1 : e] + lin1[s : e - 1]), axis=0) / rate)
-            )
-            v2 = _to_lab(orientation, s, np.cross(w_lp[s], r2)) + np.concatenate(
-                ([np.zeros(3)], np.cumsum(0.5 * (lin2[s + 1 : e] + lin2[s : e - 1]), axis=0) / rate)
-            )
-            ratio = np.linalg.norm(v1, axis=1) / np.maximum(np.linalg.norm(v2, axis=1), 1e-6)
-            criterion[s:e] = ratio
-            j = _first_sustained(ratio < expected * (1.0 - ratio_tolerance), 0, e - s, nh)
-            if j >= 0:
-                lift_t[i] = (s + j) / rate
+        lift_t, criterion = velocity_ratio_lifts(
+            plants_idx,
+            n,
+            nb,
+            nh,
+            rate,
+            np.ascontiguousarray(orientation.roll),
+            np.ascontiguousarray(orientation.pitch),
+            a_meas,
+            ta,
+            np.ascontiguousarray(orientation.up),
+            G,
+            v1_0,
+            v2_0,
+            expected * (1.0 - ratio_tolerance),
+        )
     elif method == "fasel":
-        mag_lp = np.linalg.norm(lowpass(acc, rate, min(10.0, 0.45 * rate)), axis=1)
+        mag_lp, _ = _lowpassed_features(prepared, acc, rate)
         criterion = mag_lp
-        pk, _ = find_peaks(mag_lp, prominence=0.5)
-        for i, k in enumerate(plants_idx):
-            plant_t[i] = k / rate  # Fasel: the acceleration peak itself
-            s, e = int(k) + nv, int(bounds[i + 1])
-            q = int(np.searchsorted(pk, s))  # first low-passed peak after the minimum contact time
-            if q < pk.size and pk[q] < e:
-                lift_t[i] = pk[q] / rate
+        fkey = ("fasel_peaks", rate)
+        if fkey not in prepared.feature_cache:
+            prepared.feature_cache[fkey] = find_peaks(mag_lp, prominence=0.5)[0]
+        pk = prepared.feature_cache[fkey]
+        plant_t = plants_idx / rate  # Fasel: the acceleration peak itself
+        # lift: the first low-passed peak after the minimum contact time, before the next plant
+        ends = np.concatenate([plants_idx[1:], [n]])
+        q = np.searchsorted(pk, plants_idx + nv)
+        qc = np.minimum(q, max(pk.size - 1, 0))
+        ok = (q < pk.size) & (pk[qc] < ends) if pk.size else np.zeros(plants_idx.size, dtype=bool)
+        lift_t = np.where(ok, pk[qc] / rate if pk.size else 0.0, np.nan)
     else:  # myklebust
-        jerk = np.concatenate(([0.0], np.linalg.norm(np.diff(acc, axis=0), axis=1) * rate))
-        axial = lowpass(acc[:, 2], rate, min(10.0, 0.45 * rate))
+        _, axial = _lowpassed_features(prepared, acc, rate)
         nw = max(2, int(round(span_window * rate)))
-        span = maximum_filter1d(axial, nw, origin=-(nw // 2)) - minimum_filter1d(axial, nw, origin=-(nw // 2))
+        span = maximum_filter1d(axial, nw, origin=-(nw // 2))
+        span -= minimum_filter1d(axial, nw, origin=-(nw // 2))
         criterion = span
-        for i, k in enumerate(plants_idx):
-            lo = max(0, int(k) - int(round(0.05 * rate)))
-            jk = jerk[lo : int(k) + 1]
-            hit = np.flatnonzero(jk > jerk_fraction * jk.max())
-            plant_t[i] = (lo + int(hit[0])) / rate if hit.size else k / rate
-            s, e = int(k) + nv, int(bounds[i + 1])
-            if e - s < 2:
-                continue
-            level = float(np.median(span[int(k) + nb : s])) if s > int(k) + nb else float(span[s])
-            j = _first_sustained(span > span_factor * max(level, 0.1), s, e, nh)
-            if j >= 0:
-                lift_t[i] = j / rate
+        plant_t, lift_t = myklebust_events(
+            acc,
+            span,
+            plants_idx,
+            n,
+            nb,
+            nv,
+            nh,
+            rate,
+            int(round(0.05 * rate)),
+            float(jerk_fraction),
+            float(span_factor),
+        )
 
     return Contacts(
         method=method,

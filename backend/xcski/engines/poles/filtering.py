@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import uniform_filter1d
 from scipy.signal import butter, sosfilt, sosfilt_zi
 
-from ._kernels import block_mean, sosfilt_columns, upsample_linear
+from ._kernels import all_finite, block_mean, filtfilt_columns, upsample_linear
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -25,15 +25,16 @@ G = 9.80665  # standard gravity, m/s²
 def as_vectors(name: str, x: ArrayLike, n: int | None = None) -> FloatArray:
     """Validate an n×3 float array of finite samples; ``name`` is used in the error message."""
     a = np.asarray(x, dtype=float)
+    if a.ndim == 2 and not a.flags.c_contiguous:  # the compiled passes read rows: give them C order
+        a = np.ascontiguousarray(a)
     if a.ndim != 2 or a.shape[1] != 3:
         raise ValueError(f"{name}: expected an n×3 array (one row per sample), got shape {a.shape}")
     if a.shape[0] < 2:
         raise ValueError(f"{name}: need at least 2 samples, got {a.shape[0]}")
     if n is not None and a.shape[0] != n:
         raise ValueError(f"{name}: has {a.shape[0]} samples but the other stream has {n}")
-    bad = ~np.isfinite(a)
-    if bad.any():
-        row = int(np.flatnonzero(bad.any(axis=1))[0])
+    if not all_finite(a):  # one compiled pass; the n×3 boolean mask is built only to name the bad row
+        row = int(np.flatnonzero((~np.isfinite(a)).any(axis=1))[0])
         raise ValueError(f"{name}: non-finite value at sample {row}")
     return a
 
@@ -46,12 +47,21 @@ def check_rate(rate: float) -> float:
 
 
 def filtfilt_sos(
-    sos: FloatArray, x: ArrayLike, padlen: int | None = None, padtype: str = "odd"
+    sos: FloatArray,
+    x: ArrayLike,
+    padlen: int | None = None,
+    padtype: str = "odd",
+    out: FloatArray | None = None,
 ) -> FloatArray:
     """Forward–backward sos filtering along axis 0 with scipy's ``sosfiltfilt`` conventions (edge padding,
-    steady-state initial conditions), run by the compiled column kernel — several times faster than scipy
-    on n×3 IMU arrays. Checked against ``scipy.signal.sosfiltfilt`` in the tests."""
+    steady-state initial conditions), run by one compiled kernel that builds the padding on the fly and
+    needs no n-sized temporary. ``out`` (same shape as x, float64; may be x itself) receives the result.
+    Checked against ``scipy.signal.sosfiltfilt`` in the tests."""
     a = np.asarray(x, dtype=float)
+    if a.ndim not in (1, 2):
+        raise ValueError(f"filtfilt_sos: expected a 1-D or 2-D array, got shape {a.shape}")
+    if padtype not in ("odd", "even"):
+        raise ValueError(f"filtfilt_sos: padtype must be 'odd' or 'even', got {padtype!r}")
     one_d = a.ndim == 1
     a2 = a[:, None] if one_d else a
     n = a2.shape[0]
@@ -59,23 +69,16 @@ def filtfilt_sos(
         ntaps = 2 * sos.shape[0] + 1 - min(int((sos[:, 2] == 0).sum()), int((sos[:, 5] == 0).sum()))
         padlen = 3 * ntaps
     padlen = int(min(max(padlen, 0), n - 1))
-    if padlen > 0:
-        left, right = a2[padlen:0:-1], a2[-2 : -(padlen + 2) : -1]
-        if padtype == "odd":
-            left, right = 2 * a2[0] - left, 2 * a2[-1] - right
-        elif padtype != "even":
-            raise ValueError(f"filtfilt_sos: padtype must be 'odd' or 'even', got {padtype!r}")
-        ext = np.concatenate([left, a2, right])
+    if out is None:
+        y = np.empty(a.shape)
     else:
-        ext = a2
-    zi = sosfilt_zi(sos)
-    y = sosfilt_columns(sos, np.ascontiguousarray(ext), zi[:, :, None] * ext[0][None, None, :])
-    yr = np.ascontiguousarray(y[::-1])
-    y = sosfilt_columns(sos, yr, zi[:, :, None] * yr[0][None, None, :])[::-1]
-    if padlen > 0:
-        y = y[padlen : padlen + n]
-    y = np.ascontiguousarray(y)
-    return y[:, 0] if one_d else y
+        if out.shape != a.shape or out.dtype != np.float64:
+            raise ValueError(f"filtfilt_sos: out must be float64 of shape {a.shape}")
+        y = out
+    y2 = y[:, None] if one_d else y
+    sos_c = np.ascontiguousarray(sos, dtype=float)
+    filtfilt_columns(sos_c, a2, padlen, padtype == "odd", sosfilt_zi(sos_c), y2)
+    return y
 
 
 def lowpass_slow(
@@ -104,12 +107,19 @@ def lowpass_slow(
 
 
 def lowpass(
-    x: ArrayLike, rate: float, cutoff: float = 10.0, order: int = 1, zero_phase: bool = True
+    x: ArrayLike,
+    rate: float,
+    cutoff: float = 10.0,
+    order: int = 1,
+    zero_phase: bool = True,
+    *,
+    out: FloatArray | None = None,
 ) -> FloatArray:
     """Butterworth low-pass along axis 0 (thesis §5.3: first order, 10 Hz).
 
     ``zero_phase=True`` runs the filter forward and backward (no delay, squared magnitude: |H|² = 0.990 at
-    1 Hz for 1st order/10 Hz); ``False`` is the causal filter the thesis describes.
+    1 Hz for 1st order/10 Hz); ``False`` is the causal filter the thesis describes. ``out`` (zero-phase
+    only; float64, x's shape, may be x itself) receives the result without allocating.
     """
     rate = check_rate(rate)
     a = np.asarray(x, dtype=float)
@@ -122,7 +132,9 @@ def lowpass(
     sos = butter(order, cutoff / (rate / 2), output="sos")
     if zero_phase:
         padlen = min(a.shape[0] - 1, 3 * (2 * sos.shape[0] + 1) * 10)
-        return filtfilt_sos(sos, a, padlen=padlen)
+        return filtfilt_sos(sos, a, padlen=padlen, out=out)
+    if out is not None:
+        raise ValueError("lowpass: out= is only supported for the zero-phase filter")
     # causal: start from the first sample's steady state so the output does not ramp up from zero
     zi0 = sosfilt_zi(sos)
     zi = zi0[:, :, None] * a[0][None, None, :] if a.ndim == 2 else zi0 * a[0]

@@ -34,10 +34,24 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.signal import butter
 
-from ._kernels import integrate_gyro_trapezoid, mcginnis_filter, roll_pitch_dcm, rotate_vectors, row_norm
-from .filtering import G, as_vectors, check_rate, detect_rest, lowpass, lowpass_slow, runs
-from .pendulum import as_offset, pendulum_acceleration
+from ._kernels import (
+    free_contact_mask,
+    inertial_block_means,
+    integrate_gyro_trapezoid,
+    keep_long_runs,
+    mcginnis_filter,
+    pendulum_kernel,
+    residual_mask,
+    rest_bias_apply,
+    roll_pitch_dcm,
+    roll_pitch_of_up,
+    row_norm,
+    up_from_blocks,
+)
+from .filtering import G, as_vectors, check_rate, detect_rest, filtfilt_sos, lowpass, runs
+from .pendulum import as_offset
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -91,9 +105,7 @@ class Orientation:
 
 def roll_pitch_from_up(up: FloatArray) -> tuple[FloatArray, FloatArray]:
     """ZYX roll and pitch from the lab vertical expressed in sensor axes (third row of the DCM)."""
-    roll = np.arctan2(up[:, 1], up[:, 2])
-    pitch = np.arctan2(-up[:, 0], np.hypot(up[:, 1], up[:, 2]))
-    return roll, pitch
+    return roll_pitch_of_up(np.ascontiguousarray(up, dtype=float))
 
 
 def dcm_from_roll_pitch(roll: FloatArray, pitch: FloatArray) -> FloatArray:
@@ -117,35 +129,65 @@ def quat_to_dcm(q: FloatArray) -> FloatArray:
     return R
 
 
-def rest_bias(gyro: FloatArray, rest: BoolArray, rate: float, min_rest: float) -> tuple[FloatArray, int]:
-    """Gyro bias per rest run (mean rate), linearly interpolated in time between run centres.
+def quat_up(q: FloatArray) -> FloatArray:
+    """Third row of the rotation matrix of unit quaternions (w, x, y, z): the lab vertical in sensor axes
+    (n×3), without forming the n×3×3 DCMs."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.column_stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
+
+
+def rest_bias(
+    gyro: FloatArray, rest: BoolArray, rate: float, min_rest: float
+) -> tuple[FloatArray, FloatArray, int]:
+    """Gyro bias per rest run (mean rate), linearly interpolated in time between run centres; returns
+    (bias, gyro − bias, number of rest runs).
 
     Tracking the bias at every rest — not only the first, as McGinnis does — follows temperature drift
     over long sessions. Before the first and after the last rest the nearest estimate is held.
     """
     start, end = runs(rest, min_length=max(2, int(round(min_rest * rate))))
-    n = gyro.shape[0]
     if start.size == 0:
-        return np.zeros((n, 3)), 0
-    csum = np.vstack([np.zeros((1, 3)), np.cumsum(gyro, axis=0)])
-    means = (csum[end] - csum[start]) / (end - start)[:, None]
-    centres = 0.5 * (start + end - 1).astype(float)
-    k = np.arange(n, dtype=float)
-    bias = np.column_stack([np.interp(k, centres, means[:, i]) for i in range(3)])
-    return bias, int(start.size)
+        return np.zeros(gyro.shape), gyro.copy(), 0
+    bias, w = rest_bias_apply(np.ascontiguousarray(gyro), start, end)
+    return bias, w, int(start.size)
 
 
 def _mask_runs(mask: BoolArray, min_length: int) -> BoolArray:
     """``mask`` with True runs shorter than ``min_length`` samples removed."""
-    s, e = runs(mask, min_length=min_length)
-    out = np.zeros(mask.size, dtype=bool)
-    if s.size:
-        # difference-array fill of the kept runs (vectorised)
-        d = np.zeros(mask.size + 1, dtype=np.int64)
-        np.add.at(d, s, 1)
-        np.add.at(d, e, -1)
-        out = np.cumsum(d[:-1]) > 0
-    return out
+    return keep_long_runs(np.ascontiguousarray(mask, dtype=bool), int(min_length))
+
+
+def _vertical(
+    q: FloatArray,
+    acc: FloatArray,
+    a_pred: FloatArray,
+    comp: BoolArray,
+    rest: BoolArray,
+    swing_weight: float,
+    rate: float,
+    cutoff: float,
+    padtime: float,
+) -> FloatArray:
+    """The lab vertical in sensor axes from the strapdown frame: rotate f − comp·a_pred into the frame,
+    low-pass it zero-phase there (2nd-order Butterworth at ``cutoff``, normalised convolution with weight 1
+    on compensated contact and rest, ``swing_weight`` elsewhere) and rotate the unit result back.
+
+    The cut-off is far below the sample rate, so the filtering runs on block means (≥ 40·cutoff and
+    ≥ 25 Hz; a boxcar, sinc(b·f/rate) ≈ 1 at the cut-off) computed in the same pass as the rotation, and
+    the result is interpolated back in the pass that rotates it: no n-sized intermediate at all.
+    """
+    n = acc.shape[0]
+    b = int(max(1, np.floor(rate / max(40.0 * cutoff, 25.0))))
+    if n // b < 8:
+        b = 1
+    blocks = inertial_block_means(q, acc, a_pred, comp, rest, float(swing_weight), b)
+    r2 = rate / b
+    sos = butter(2, min(cutoff, 0.45 * r2) / (r2 / 2), output="sos")
+    # mirror (even) padding over ~3 time constants: a short odd extension would initialise this slow
+    # filter from a single noisy edge sample (degrees of error in the first seconds)
+    filtfilt_sos(sos, blocks, padlen=int(padtime * r2), padtype="even", out=blocks)
+    # the weight column only rescales each 3-vector by a positive number: the direction is what counts
+    return up_from_blocks(q, blocks, b, n)
 
 
 def _pole(
@@ -167,60 +209,48 @@ def _pole(
         raise ValueError(f"tau_acc must be positive seconds, got {tau_acc!r}")
     n = acc.shape[0]
     rest = detect_rest(acc, gyro, rate, window=rest_window)
-    bias, _ = rest_bias(gyro, rest, rate, min_rest)
-    w = gyro - bias
+    bias, w, _ = rest_bias(gyro, rest, rate, min_rest)
     if progress:
         progress(0.2, "orientation: gyro bias")
-    f = acc
+    q = integrate_gyro_trapezoid(w, 1.0 / rate)
+    if progress:
+        progress(0.4, "orientation: strapdown")
     comp = np.zeros(n, dtype=bool)
+    a_pred = np.zeros((1, 3))  # read only where comp is True
     if grip_offset is not None:
         r = as_offset(grip_offset)
-        a_pred, _ = pendulum_acceleration(w, rate, r)
+        # eq. 5.3 prediction from the 10-Hz low-passed debiased gyro (pendulum.pendulum_acceleration),
+        # filtered in place: the raw debiased rate is not needed after the strapdown integration
+        lowpass(w, rate, min(10.0, 0.45 * rate), order=2, out=w)
+        a_pred = pendulum_kernel(w, float(rate), r)
         if contact is None:
             # orientation-free contact test (|‖f − a_pred‖ − g| small) on the low-passed force
             f_lp = lowpass(acc, rate, min(10.0, 0.45 * rate), order=2)
-            ok = np.abs(row_norm(f_lp - a_pred) - G) < contact_threshold
-            comp = _mask_runs(ok, max(1, int(round(min_contact * rate))))
+            ok = free_contact_mask(f_lp, a_pred, G, float(contact_threshold))
+            del f_lp
+            comp = keep_long_runs(ok, max(1, int(round(min_contact * rate))))
         else:
             comp = np.asarray(contact, dtype=bool)
             if comp.shape != (n,):
                 raise ValueError(f"contact mask must have {n} samples, got shape {comp.shape}")
-        # eq. 5.3: while the tip is planted, f − a_pred is gravity alone (notes §1.4 f)
-        f = acc - a_pred * comp[:, None]
-    q = integrate_gyro_trapezoid(np.ascontiguousarray(w), 1.0 / rate)
-    if progress:
-        progress(0.6, "orientation: strapdown")
+            comp = np.ascontiguousarray(comp)
+    del w
     fc = 1.0 / (2.0 * np.pi * tau_acc)
-    # mirror padding over ~3 time constants: a short odd extension would initialise this slow filter from
-    # a single noisy edge sample (degrees of error in the first seconds)
     padtime = 3.0 * tau_acc
-
-    def vertical(f_s: FloatArray, wgt: FloatArray | None) -> FloatArray:
-        f_i = rotate_vectors(q, np.ascontiguousarray(f_s), False)
-        if wgt is None:
-            f_i_lp = lowpass_slow(f_i, rate, fc, padtime=padtime)
-        else:
-            both = lowpass_slow(np.column_stack([f_i * wgt[:, None], wgt]), rate, fc, padtime=padtime)
-            f_i_lp = both[:, :3] / np.maximum(both[:, 3], 1e-9)[:, None]
-        u_i = f_i_lp / row_norm(np.ascontiguousarray(f_i_lp))[:, None]
-        return rotate_vectors(q, np.ascontiguousarray(u_i), True)
-
-    if grip_offset is None:
-        up = vertical(f, None)
-    else:
-        # Normalised convolution: only samples known to be pure gravity (compensated contact, rest) vote.
-        # Removing the linear acceleration during contact alone would break the Δv/T ≈ 0 argument: the
-        # swing's own mean acceleration is minus the contact's, so it must not be averaged in. Other samples
-        # keep a tiny weight so that long swings without any contact still have an estimate.
-        up = vertical(f, np.where(comp | rest, 1.0, swing_weight))
-        if contact is None and refine:
-            # second pass: the orientation-aware residual ‖f − g·up − a_pred‖ (eq. 5.3) is a much sharper
-            # contact test than the orientation-free one, which swing samples sometimes pass by chance
-            resid = row_norm(acc - G * up - a_pred)
-            comp = _mask_runs(resid < contact_threshold, max(1, int(round(min_contact * rate))))
-            f = acc - a_pred * comp[:, None]
-            up = vertical(f, np.where(comp | rest, 1.0, swing_weight))
-    roll, pitch = roll_pitch_from_up(up)
+    # Normalised convolution: only samples known to be pure gravity (compensated contact, rest) vote —
+    # while the tip is planted f − a_pred is gravity alone (eq. 5.3, notes §1.4 f). Removing the linear
+    # acceleration during contact alone would break the Δv/T ≈ 0 argument: the swing's own mean acceleration
+    # is minus the contact's, so it must not be averaged in. Other samples keep a tiny weight so that long
+    # swings without any contact still have an estimate. Without the pendulum model every sample weighs 1.
+    sw = float(swing_weight) if grip_offset is not None else 1.0
+    up = _vertical(q, acc, a_pred, comp, rest, sw, rate, fc, padtime)
+    if grip_offset is not None and contact is None and refine:
+        # second pass: the orientation-aware residual ‖f − g·up − a_pred‖ (eq. 5.3) is a much sharper
+        # contact test than the orientation-free one, which swing samples sometimes pass by chance
+        ok = residual_mask(acc, up, a_pred, G, float(contact_threshold))
+        comp = keep_long_runs(ok, max(1, int(round(min_contact * rate))))
+        up = _vertical(q, acc, a_pred, comp, rest, sw, rate, fc, padtime)
+    roll, pitch = roll_pitch_of_up(up)
     if progress:
         progress(1.0, "orientation: done")
     return Orientation("pole", rate, roll, pitch, up, bias, rest, comp)
@@ -269,10 +299,9 @@ def _mcginnis(
     Y = np.cross(Z, X)
     R0 = np.vstack([X, Y, Z])
     unit = np.ascontiguousarray(acc / np.maximum(an, 1e-12)[:, None])
-    Rs, c = mcginnis_filter(unit, w, R0, 1.0 / rate, kp, ki, g0 - 3 * sa, g0 + 3 * sa, w0 + 3 * sw, an)
-    up = Rs[:, 2, :]
-    up = up / np.linalg.norm(up, axis=1, keepdims=True)
-    roll, pitch = roll_pitch_from_up(up)
+    up, c = mcginnis_filter(unit, w, R0, 1.0 / rate, kp, ki, g0 - 3 * sa, g0 + 3 * sa, w0 + 3 * sw, an)
+    up /= row_norm(up)[:, None]
+    roll, pitch = roll_pitch_of_up(up)
     if progress:
         progress(1.0, "orientation: done")
     bias = b0[None, :] + c
@@ -294,9 +323,8 @@ def _vqf(
     from vqf import offlineVQF
 
     out = offlineVQF(np.ascontiguousarray(gyro), np.ascontiguousarray(acc), None, 1.0 / rate, params or None)
-    R = quat_to_dcm(np.asarray(out["quat6D"]))
-    up = R[:, 2, :]
-    roll, pitch = roll_pitch_from_up(up)
+    up = quat_up(np.asarray(out["quat6D"]))
+    roll, pitch = roll_pitch_of_up(up)
     rest = np.asarray(out.get("restDetected", np.zeros(acc.shape[0])), dtype=bool)
     if progress:
         progress(1.0, "orientation: done")
