@@ -10,7 +10,9 @@ from xcski.engines.poles.synthetic import pendulum_swing
 TRAVEL_DEG = 30.24  # thesis §5.4.1: ±15.12° swing
 
 
-def _median_p2p(angle: np.ndarray, t: np.ndarray, t0: float, t1: float, period: float = 1.0) -> float:
+def _median_p2p(
+    angle: np.ndarray, t: np.ndarray, t0: float, t1: float, period: float = 1.0
+) -> float:
     """Median peak-to-peak per swing period over the full-amplitude part of the swing."""
     p2p = []
     for k in range(int(np.ceil(t0 / period)), int(np.floor(t1 / period))):
@@ -25,10 +27,14 @@ def swing100():
 
 
 @pytest.mark.parametrize("rate,rmse_limit", [(100.0, 0.3), (1000.0, 0.1)])
-def test_pole_method_recovers_swing_travel_without_drift(rate: float, rmse_limit: float) -> None:
+def test_pole_method_recovers_swing_travel_without_drift(
+    rate: float, rmse_limit: float
+) -> None:
     # thesis noise floor (0.03 °/s/√Hz, 650 µg/√Hz) and a 0.5 °/s gyro bias are in the synthetic data
     s = pendulum_swing(rate=rate, seed=11)
-    o = estimate_orientation(s.acc, s.gyro, rate, method="pole", grip_offset=s.grip_offset)
+    o = estimate_orientation(
+        s.acc, s.gyro, rate, method="pole", grip_offset=s.grip_offset
+    )
     t = s.time
     start, end = s.still
     travel = _median_p2p(o.pitch, t, start + 3.0, t[-1] - end - 3.0)
@@ -79,7 +85,9 @@ def test_vqf_method_and_heading_free_dcm(swing100) -> None:
 def test_pendulum_compensation_beats_plain_tilt_on_the_swing() -> None:
     s = pendulum_swing(rate=100.0, seed=5, still=2.0, end_still=2.0)
     plain = estimate_orientation(s.acc, s.gyro, 100.0, tau_acc=0.3)
-    comp = estimate_orientation(s.acc, s.gyro, 100.0, grip_offset=s.grip_offset, tau_acc=0.3)
+    comp = estimate_orientation(
+        s.acc, s.gyro, 100.0, grip_offset=s.grip_offset, tau_acc=0.3
+    )
     err_plain = np.sqrt(np.mean((plain.pitch - s.pitch) ** 2))
     err_comp = np.sqrt(np.mean((comp.pitch - s.pitch) ** 2))
     # with a short accelerometer window the pendulum's own acceleration leaks into plain tilt
@@ -140,16 +148,35 @@ def test_compiled_filtfilt_matches_scipy() -> None:
     x = np.cumsum(rng.standard_normal((5000, 3)), axis=0)
     for order, wn in ((1, 0.02), (2, 0.05), (4, 0.3)):
         sos = butter(order, wn, output="sos")
-        for padtype, padlen in (("odd", None), ("even", 400)):
+        for padtype, padlen in (
+            ("odd", None),
+            ("even", 400),
+            ("odd", 0),
+            ("even", 4999),
+        ):
             ref = sosfiltfilt(sos, x, axis=0, padtype=padtype, padlen=padlen)
-            np.testing.assert_allclose(filtfilt_sos(sos, x, padlen=padlen, padtype=padtype), ref, atol=1e-9)
+            np.testing.assert_allclose(
+                filtfilt_sos(sos, x, padlen=padlen, padtype=padtype), ref, atol=1e-9
+            )
+            # in place (the pipeline filters its own buffers so) and on a strided single column
+            y = x.copy()
+            filtfilt_sos(sos, y, padlen=padlen, padtype=padtype, out=y)
+            np.testing.assert_allclose(y, ref, atol=1e-9)
+            col = filtfilt_sos(sos, x[:, 1], padlen=padlen, padtype=padtype)
+            np.testing.assert_allclose(col, ref[:, 1], atol=1e-9)
     # the decimated slow low-pass agrees with full-rate filtering away from the edges
     rate = 1000.0
     t = np.arange(0, 60, 1 / rate)
     y = np.column_stack(
         [np.sin(2 * np.pi * 0.01 * t), np.cos(2 * np.pi * 0.03 * t)]
     ) + 0.1 * rng.standard_normal((t.size, 2))
-    full = sosfiltfilt(butter(2, 0.05 / (rate / 2), output="sos"), y, axis=0, padtype="even", padlen=9000)
+    full = sosfiltfilt(
+        butter(2, 0.05 / (rate / 2), output="sos"),
+        y,
+        axis=0,
+        padtype="even",
+        padlen=9000,
+    )
     fast = lowpass_slow(y, rate, 0.05, padtime=9.0)
     mid = slice(10_000, 50_000)
     np.testing.assert_allclose(fast[mid], full[mid], atol=2e-3)
@@ -158,14 +185,20 @@ def test_compiled_filtfilt_matches_scipy() -> None:
 def test_pendulum_prediction_matches_closed_form_swing() -> None:
     from xcski.engines.poles import pendulum_acceleration, tip_residual
 
-    s = pendulum_swing(rate=1000.0, noise=False, gyro_bias_dps=(0.0, 0.0, 0.0), duration=20.0)
+    s = pendulum_swing(
+        rate=1000.0, noise=False, gyro_bias_dps=(0.0, 0.0, 0.0), duration=20.0
+    )
     a_pred, _ = pendulum_acceleration(s.gyro, 1000.0, s.grip_offset, cutoff=None)
     # eq. 5.3 about the fixed tip: tangential Lθ̈ along x, centripetal −Lθ̇² along z (sensor axes)
     # (Lθ̈ from the closed-form specific force f_x = Lθ̈ − g sinθ; central differences are O(dt²) off)
     L, th1 = 1.5, s.gyro[:, 1]
     mid = slice(5, -5)
-    np.testing.assert_allclose(a_pred[mid, 0], (s.acc[:, 0] + 9.80665 * np.sin(s.pitch))[mid], atol=2e-3)
+    np.testing.assert_allclose(
+        a_pred[mid, 0], (s.acc[:, 0] + 9.80665 * np.sin(s.pitch))[mid], atol=2e-3
+    )
     np.testing.assert_allclose(a_pred[:, 2], -L * th1**2, atol=1e-9)
     up = np.column_stack([-np.sin(s.pitch), np.zeros_like(s.pitch), np.cos(s.pitch)])
-    assert np.max(tip_residual(s.acc, up, a_pred)[mid]) < 0.01  # tip planted: nothing left over
+    assert (
+        np.max(tip_residual(s.acc, up, a_pred)[mid]) < 0.01
+    )  # tip planted: nothing left over
     assert np.max(tip_residual(s.acc, None, a_pred)[mid]) < 0.01

@@ -323,6 +323,63 @@ def all_finite(x: FloatArray) -> bool:
 
 
 @nb.njit(cache=True)
+def _filtfilt_biquad(
+    sos: FloatArray,
+    x: FloatArray,
+    p: int,
+    odd: bool,
+    zi: FloatArray,
+    out: FloatArray,
+    src: FloatArray,
+    tail: FloatArray,
+) -> None:
+    """filtfilt_columns for a single section, column by column with scalar state (see there)."""
+    n, c = x.shape
+    b0, b1, b2, a1, a2 = sos[0, 0], sos[0, 1], sos[0, 2], sos[0, 4], sos[0, 5]
+    zi0, zi1 = zi[0, 0], zi[0, 1]
+    for j in range(c):
+        x0 = x[0, j]
+        e0 = x[p, j] if p > 0 else x0
+        if p > 0 and odd:
+            e0 = 2.0 * x0 - e0
+        z0, z1 = zi0 * e0, zi1 * e0
+        for i in range(p):
+            v = x[p - i, j]
+            if odd:
+                v = 2.0 * x0 - v
+            o = b0 * v + z0
+            z0 = b1 * v - a1 * o + z1
+            z1 = b2 * v - a2 * o
+        for k in range(n):
+            v = x[k, j]
+            o = b0 * v + z0
+            z0 = b1 * v - a1 * o + z1
+            z1 = b2 * v - a2 * o
+            out[k, j] = o
+        for i in range(p):
+            v = src[i + 1, j]
+            if odd:
+                v = 2.0 * src[0, j] - v
+            o = b0 * v + z0
+            z0 = b1 * v - a1 * o + z1
+            z1 = b2 * v - a2 * o
+            tail[i, j] = o
+        e1 = tail[p - 1, j] if p > 0 else out[n - 1, j]
+        z0, z1 = zi0 * e1, zi1 * e1
+        for i in range(p - 1, -1, -1):
+            v = tail[i, j]
+            o = b0 * v + z0
+            z0 = b1 * v - a1 * o + z1
+            z1 = b2 * v - a2 * o
+        for k in range(n - 1, -1, -1):
+            v = out[k, j]
+            o = b0 * v + z0
+            z0 = b1 * v - a1 * o + z1
+            z1 = b2 * v - a2 * o
+            out[k, j] = o
+
+
+@nb.njit(cache=True)
 def filtfilt_columns(
     sos: FloatArray, x: FloatArray, padlen: int, odd: bool, zi: FloatArray, out: FloatArray
 ) -> None:
@@ -342,6 +399,10 @@ def filtfilt_columns(
         for j in range(c):
             src[i, j] = x[n - 1 - i, j]
     tail = np.empty((max(p, 1), c))
+    if ns == 1:
+        # one biquad (every 1st/2nd-order Butterworth of the engine): the state lives in registers
+        _filtfilt_biquad(sos, x, p, odd, zi, out, src, tail)
+        return
     z = np.empty((ns, 2, c))
     v = np.empty(c)
     for j in range(c):
@@ -487,6 +548,28 @@ def residual_mask(
 
 
 @nb.njit(cache=True)
+def true_runs(mask: NDArray[np.bool_], min_length: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Start and end (exclusive) indices of the True runs of ``mask`` at least ``min_length`` long."""
+    n = mask.shape[0]
+    starts = np.empty(n // 2 + 1, dtype=np.int64)
+    ends = np.empty(n // 2 + 1, dtype=np.int64)
+    m = 0
+    k = 0
+    while k < n:
+        if mask[k]:
+            s = k
+            while k < n and mask[k]:
+                k += 1
+            if k - s >= min_length:
+                starts[m] = s
+                ends[m] = k
+                m += 1
+        else:
+            k += 1
+    return starts[:m].copy(), ends[:m].copy()
+
+
+@nb.njit(cache=True)
 def keep_long_runs(mask: NDArray[np.bool_], min_length: int) -> NDArray[np.bool_]:
     """``mask`` with its True runs shorter than ``min_length`` samples removed."""
     n = mask.shape[0]
@@ -605,8 +688,8 @@ def measured_and_residual(
 
 @nb.njit(cache=True)
 def interp_rows(t_ref: FloatArray, t_stream: FloatArray, v: FloatArray) -> FloatArray:
-    """``np.interp`` of every column of v (sorted ``t_stream``) at sorted ``t_ref``, ends held, in one
-    merge pass instead of a binary search per sample and column."""
+    """``np.interp`` of every column of v (strictly increasing ``t_stream``) at non-decreasing ``t_ref``,
+    ends held, in one merge pass instead of a binary search per sample and column."""
     n = t_ref.shape[0]
     m, c = v.shape
     out = np.empty((n, c))
@@ -621,10 +704,8 @@ def interp_rows(t_ref: FloatArray, t_stream: FloatArray, v: FloatArray) -> Float
             for j in range(c):
                 out[k, j] = v[m - 1, j]
             continue
-        while t_stream[i + 1] < x:
+        while t_stream[i + 1] < x:  # both sorted: the segment only moves forward
             i += 1
-        while i > 0 and t_stream[i] > x:  # unsorted reference times: step back
-            i -= 1
         h = t_stream[i + 1] - t_stream[i]
         f = (x - t_stream[i]) / h if h > 0 else 0.0
         for j in range(c):
@@ -837,6 +918,38 @@ def contact_state(n: int, plants: FloatArray, lifts: FloatArray, rate: float) ->
             for k in range(a, b):
                 st[k] = True
     return st
+
+
+@nb.njit(cache=True)
+def propulsive_kernel(force: FloatArray, roll: FloatArray, pitch: FloatArray) -> FloatArray:
+    """F·sin(pitch)·cos(roll) per sample (cycles.propulsive_force)."""
+    n = force.shape[0]
+    out = np.empty(n)
+    for k in range(n):
+        out[k] = force[k] * np.sin(pitch[k]) * np.cos(roll[k])
+    return out
+
+
+@nb.njit(cache=True)
+def greedy_match(
+    cand_d: NDArray[np.int64], cand_r: NDArray[np.int64], order: NDArray[np.int64], nd: int, nr: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """One-to-one matching: take candidate pairs in ``order`` (increasing |Δt|), skip used events."""
+    used_d = np.zeros(nd, dtype=np.bool_)
+    used_r = np.zeros(nr, dtype=np.bool_)
+    md = np.empty(order.shape[0], dtype=np.int64)
+    mr = np.empty(order.shape[0], dtype=np.int64)
+    m = 0
+    for k in order:
+        d, r = cand_d[k], cand_r[k]
+        if used_d[d] or used_r[r]:
+            continue
+        used_d[d] = True
+        used_r[r] = True
+        md[m] = d
+        mr[m] = r
+        m += 1
+    return md[:m].copy(), mr[:m].copy()
 
 
 @nb.njit(cache=True)

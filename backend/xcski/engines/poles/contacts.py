@@ -266,8 +266,9 @@ def detect_contacts(
 
     ``grip_acc`` m/s² and ``grip_gyro`` rad/s (n×3, sensor axes, gyro bias removed or not — the bias is
     taken from ``orientation``); ``pole_length`` is the tip → grip-sensor distance (m); ``grip_offset``
-    the tip → sensor vector in sensor axes (default ``[0, 0, pole_length]``: z along the pole). Tip IMU
-    arrays (same time base, same axes) are needed for ``"velocity_ratio"``.
+    the tip → sensor vector in sensor axes (default ``[0, 0, pole_length]``: z along the pole). The tip
+    IMU's accelerometer ``tip_acc`` (same time base, same axes) is needed for ``"velocity_ratio"``; the
+    start velocities come from the grip gyro (planted pendulum, ω × r), so ``tip_gyro`` is optional.
     """
     rate = check_rate(rate)
     if method not in CONTACT_METHODS:
@@ -303,9 +304,11 @@ def detect_contacts(
         plant_t = plant_onsets / rate
         lift_t = pendulum_lifts(resid, plants_idx, n, nb, nh, float(lift_threshold), float(lift_low), rate)
     elif method == "velocity_ratio":
-        if tip_acc is None or tip_gyro is None:
-            raise ValueError("velocity_ratio needs tip_acc and tip_gyro (the tip IMU on the grip time base)")
+        if tip_acc is None:
+            raise ValueError("velocity_ratio needs tip_acc (the tip accelerometer on the grip time base)")
         ta = as_vectors("tip_acc", tip_acc, n)
+        if tip_gyro is not None:  # accepted for a 6-axis tip IMU; eq. 5.5 as implemented needs only f_tip
+            as_vectors("tip_gyro", tip_gyro, n)
         r2 = as_offset(tip_offset) if tip_offset is not None else np.array([0.0, 0.0, 0.1])
         plant_t = plant_onsets / rate
         # eq. 5.1–5.2 with v_O = 0 at the start of the contact: v = ω × r in the lab, then integrate

@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._kernels import cycle_contact_stats, propulsive_kernel
+
 FloatArray = NDArray[np.float64]
 
 CYCLE_COLUMNS = (
@@ -42,7 +44,7 @@ def propulsive_force(axial_force: ArrayLike, roll: ArrayLike, pitch: ArrayLike) 
     p = np.asarray(pitch, dtype=float).reshape(-1)
     if not f.size == r.size == p.size:
         raise ValueError(f"force ({f.size}), roll ({r.size}) and pitch ({p.size}) must have the same length")
-    return f * np.sin(p) * np.cos(r)
+    return propulsive_kernel(np.ascontiguousarray(f), np.ascontiguousarray(r), np.ascontiguousarray(p))
 
 
 @dataclass(frozen=True)
@@ -171,18 +173,23 @@ def cycle_table(
         cols["swing_time"][ok] = (pl[1:] - li[:m])[ok]
         cols["roll_lift"][ok] = np.interp(tl_ok, t, r)[ok]
         cols["pitch_lift"][ok] = np.interp(tl_ok, t, p)[ok]
-    for i in range(m):
-        t0, t1, tl = pl[i], pl[i + 1], li[i]
-        if not (np.isfinite(tl) and t0 < tl < t1):
-            continue
-        # samples within the contact (t is sorted: a slice, not a mask over the whole session)
-        m_c = slice(int(np.searchsorted(t, t0, "left")), int(np.searchsorted(t, tl, "right")))
-        if m_c.stop - m_c.start >= 1:
-            cols["roll_contact_mean"][i] = float(r[m_c].mean())
-            cols["pitch_contact_mean"][i] = float(p[m_c].mean())
-            if fp is not None and m_c.stop - m_c.start >= 2:
-                cols["propulsive_impulse"][i] = float(np.trapezoid(fp[m_c], t[m_c]))
-                cols["propulsive_force_peak"][i] = float(fp[m_c].max())
+        # contact means and force impulse over the samples within each contact ([plant, lift], t sorted),
+        # all cycles in one compiled pass
+        lo = np.searchsorted(t, pl[:m], "left").astype(np.int64)
+        hi = np.where(ok, np.searchsorted(t, tl_ok, "right"), lo).astype(np.int64)
+        st = cycle_contact_stats(
+            np.ascontiguousarray(t),
+            np.ascontiguousarray(r),
+            np.ascontiguousarray(p),
+            np.ascontiguousarray(fp) if fp is not None else np.zeros(1),
+            lo,
+            hi,
+            fp is not None,
+        )
+        cols["roll_contact_mean"][:] = st[:, 0]
+        cols["pitch_contact_mean"][:] = st[:, 1]
+        cols["propulsive_impulse"][:] = st[:, 2]
+        cols["propulsive_force_peak"][:] = st[:, 3]
     return CycleTable(
         plant_time=pl[:m].copy(),
         cycle_time=np.diff(pl) if m else np.zeros(0),

@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import uniform_filter1d
 from scipy.signal import butter, sosfilt, sosfilt_zi
 
-from ._kernels import all_finite, block_mean, filtfilt_columns, upsample_linear
+from ._kernels import block_mean, filtfilt_columns, true_runs, upsample_linear
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -33,7 +33,9 @@ def as_vectors(name: str, x: ArrayLike, n: int | None = None) -> FloatArray:
         raise ValueError(f"{name}: need at least 2 samples, got {a.shape[0]}")
     if n is not None and a.shape[0] != n:
         raise ValueError(f"{name}: has {a.shape[0]} samples but the other stream has {n}")
-    if not all_finite(a):  # one compiled pass; the n×3 boolean mask is built only to name the bad row
+    # a finite sum proves every element finite (NaN and ±inf propagate) in one SIMD pass; only when it is
+    # not (a bad sample, or an overflow of huge finite values) is the element-wise mask built
+    if not np.isfinite(a.sum()) and not np.isfinite(a).all():
         row = int(np.flatnonzero((~np.isfinite(a)).any(axis=1))[0])
         raise ValueError(f"{name}: non-finite value at sample {row}")
     return a
@@ -197,11 +199,7 @@ def detect_rest(
 
 def runs(mask: BoolArray, min_length: int = 1) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """Start and end (exclusive) indices of the True runs of ``mask`` at least ``min_length`` long."""
-    m = np.asarray(mask, dtype=bool)
-    edges = np.flatnonzero(np.diff(np.concatenate(([0], m.astype(np.int8), [0]))))
-    start, end = edges[::2], edges[1::2]
-    keep = (end - start) >= min_length
-    return start[keep].astype(np.int64), end[keep].astype(np.int64)
+    return true_runs(np.ascontiguousarray(mask, dtype=bool).reshape(-1), int(min_length))
 
 
 @dataclass(frozen=True)

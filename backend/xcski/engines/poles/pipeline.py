@@ -227,7 +227,7 @@ def analyze(
                 raise
             grip_taps = None
     clocks: dict[str, ClockFit] = {}
-    tip_acc_r = tip_gyro_r = None
+    tip_acc_r = None
     if have_tip:
         ta = as_vectors("tip_acc", tip_acc)
         tg = as_vectors("tip_gyro", tip_gyro, ta.shape[0])
@@ -245,8 +245,9 @@ def analyze(
         if sync and not (manual_offsets and "tip" in manual_offsets):
             taps = imu_taps(tt, ta, trate, name="tip")
         clocks["tip"] = _clock_for("tip", taps, grip_taps, manual_offsets, sync)
+        # only the tip accelerometer enters a contact method (hypothesis 1, eq. 5.5): resample just that
         tip_acc_r = resample(tt, ta, clocks["tip"], t)
-        tip_gyro_r = resample(tt, tg, clocks["tip"], t)
+        del tg
     button: ButtonEvents | None = None
     if have_button:
         # centred: a sampled edge is seen on average half a period late (button.py)
@@ -297,7 +298,6 @@ def analyze(
             method=m,
             orientation=orientation,
             tip_acc=tip_acc_r,
-            tip_gyro=tip_gyro_r,
             tip_offset=tip_offset,
             prepared=prepared,
             **opts,

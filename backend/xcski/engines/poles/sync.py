@@ -16,7 +16,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.signal import find_peaks
 
-from .contacts import _onset
+from ._kernels import interp_rows, row_norm
+from .contacts import onsets
 from .filtering import as_vectors, check_rate
 
 FloatArray = NDArray[np.float64]
@@ -98,7 +99,7 @@ def imu_taps(
     rate = check_rate(rate)
     t = np.asarray(time, dtype=float).reshape(-1)
     a = as_vectors(f"{name} acc", acc, t.size)
-    mag = np.linalg.norm(a, axis=1)
+    mag = row_norm(a)
     if threshold is None:
         thr = max(0.4 * float(np.max(mag - np.median(mag))), 1.5 * 9.80665)
     else:
@@ -111,7 +112,7 @@ def imu_taps(
     )
     if pk.size < 2 * n_taps:
         raise SyncError(f"{name}: found {pk.size} impacts above {thr:.1f} m/s², need {2 * n_taps} taps")
-    on = np.array([_onset(mag, int(k), rate) for k in pk])
+    on = onsets(mag, pk.astype(np.int64), rate)
     times = np.interp(on, np.arange(t.size), t)
     return _groups(times, name, n_taps, max_gap)
 
@@ -162,4 +163,9 @@ def resample(
         return v[k]
     if v.ndim == 1:
         return np.interp(tr, ts, v)
+    if tr.ndim == 1 and tr.size > 1 and np.all(tr[1:] >= tr[:-1]) and np.all(ts[1:] > ts[:-1]):
+        # sorted reference and stream times (every real recording): one compiled merge pass for all
+        # columns, np.interp's result without a binary search per sample and column
+        vc = np.ascontiguousarray(v, dtype=float)
+        return interp_rows(np.ascontiguousarray(tr), np.ascontiguousarray(ts), vc)
     return np.column_stack([np.interp(tr, ts, v[:, i]) for i in range(v.shape[1])])

@@ -16,6 +16,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from xcski.engines.fitting import bland_altman
 
+from ._kernels import greedy_match
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
@@ -77,32 +79,19 @@ def match_events(
     ds = d[d_ok]
     order = np.argsort(ds)
     ds_sorted = ds[order]
-    # candidates: the nearest detection on either side of each reference
+    # candidates: the nearest detection on either side of each reference (reference-major, left first)
     pos = np.searchsorted(ds_sorted, r)
-    cand_d: list[int] = []
-    cand_r: list[int] = []
-    cand_dt: list[float] = []
-    for j, p in enumerate(pos):
-        for q in (p - 1, p):
-            if 0 <= q < ds_sorted.size:
-                dt = abs(ds_sorted[q] - r[j])
-                if dt <= tolerance:
-                    cand_d.append(int(d_ok[order[q]]))
-                    cand_r.append(j)
-                    cand_dt.append(dt)
-    used_d: set[int] = set()
-    used_r: set[int] = set()
-    md: list[int] = []
-    mr: list[int] = []
-    for k in np.argsort(cand_dt, kind="stable"):
-        if cand_d[k] in used_d or cand_r[k] in used_r:
-            continue
-        used_d.add(cand_d[k])
-        used_r.add(cand_r[k])
-        md.append(cand_d[k])
-        mr.append(cand_r[k])
+    q = np.stack([pos - 1, pos], axis=1).reshape(-1)
+    j = np.repeat(np.arange(r.size), 2)
+    inside = (q >= 0) & (q < ds_sorted.size)
+    q, j = q[inside], j[inside]
+    dt = np.abs(ds_sorted[q] - r[j])
+    near = dt <= tolerance
+    cand_d, cand_r, cand_dt = d_ok[order[q[near]]].astype(np.int64), j[near].astype(np.int64), dt[near]
+    # greedy by increasing |Δt| (stable: ties keep the candidate order), each event used once
+    md, mr = greedy_match(cand_d, cand_r, np.argsort(cand_dt, kind="stable").astype(np.int64), d.size, r.size)
     o = np.argsort(mr)
-    return np.asarray(md, dtype=np.int64)[o], np.asarray(mr, dtype=np.int64)[o]
+    return md[o], mr[o]
 
 
 def agreement(
