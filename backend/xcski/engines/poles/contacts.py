@@ -128,12 +128,12 @@ def plant_candidates(
     return pk.astype(np.int64)
 
 
-@dataclass(frozen=True)
+@dataclass(eq=False)
 class ContactInputs:
     """Signals every contact method shares (compute once with :func:`contact_inputs`, reuse per method)."""
 
     r: FloatArray
-    omega: FloatArray  # low-passed, debiased gyro (rad/s)
+    omega: FloatArray | None  # low-passed, debiased gyro (rad/s); only hypothesis 1 reads it (None: dropped)
     predicted: FloatArray  # eq. 5.3 with a_O = 0
     measured: FloatArray  # f − g·up
     residual: FloatArray  # ‖measured − predicted‖
@@ -153,8 +153,12 @@ def contact_inputs(
     r: FloatArray,
     orientation: Orientation,
     pendulum_cutoff: float = 25.0,
+    keep_omega: bool = True,
 ) -> ContactInputs:
-    """Pendulum prediction and residual on the grip samples (thesis hypothesis 2, eq. 5.3)."""
+    """Pendulum prediction and residual on the grip samples (thesis hypothesis 2, eq. 5.3).
+
+    ``keep_omega=False`` drops the low-passed gyro once the prediction is made (only ``"velocity_ratio"``
+    reads it)."""
     w = gyro - orientation.gyro_bias
     # ω̇ needs a low-passed ω; 25 Hz (2nd order, zero-phase) keeps ω̇ × r noise ≲ 0.3 m/s² at the thesis
     # noise floor while not smearing the fast change of ω̇ at lift backwards in time (10 Hz does, by ~10 ms).
@@ -163,7 +167,7 @@ def contact_inputs(
     a_pred = pendulum_kernel(w, float(rate), np.ascontiguousarray(r, dtype=float))
     # eq. 5.3 left side: specific force minus gravity (sensor axes), and its distance to the prediction
     a_meas, resid = measured_and_residual(acc, np.ascontiguousarray(orientation.up), a_pred, G)
-    return ContactInputs(r, w, a_pred, a_meas, resid, row_norm(acc))
+    return ContactInputs(r, w if keep_omega else None, a_pred, a_meas, resid, row_norm(acc))
 
 
 def _lowpassed_features(
@@ -310,6 +314,8 @@ def detect_contacts(
         if tip_gyro is not None:  # accepted for a 6-axis tip IMU; eq. 5.5 as implemented needs only f_tip
             as_vectors("tip_gyro", tip_gyro, n)
         r2 = as_offset(tip_offset) if tip_offset is not None else np.array([0.0, 0.0, 0.1])
+        if w_lp is None:
+            raise ValueError("velocity_ratio: the prepared contact inputs were built without omega")
         plant_t = plant_onsets / rate
         # eq. 5.1–5.2 with v_O = 0 at the start of the contact: v = ω × r in the lab, then integrate
         s0 = np.minimum(plants_idx + nb, n - 1)

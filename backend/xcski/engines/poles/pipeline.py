@@ -113,6 +113,14 @@ class PoleAnalysis:
         }
 
 
+def _index_to_time(x: FloatArray, t: FloatArray) -> FloatArray:
+    """Times at fractional sample indices x on the time base t (np.interp(x, arange(n), t) without the
+    n-sized index array): linear between samples, ends held."""
+    xc = np.clip(x, 0.0, t.size - 1)
+    i = np.minimum(np.floor(xc).astype(np.int64), t.size - 2)
+    return t[i] + (xc - i) * (t[i + 1] - t[i])
+
+
 def _clock_for(
     name: str,
     stream_taps: FloatArray | None,
@@ -227,7 +235,6 @@ def analyze(
                 raise
             grip_taps = None
     clocks: dict[str, ClockFit] = {}
-    tip_acc_r = None
     if have_tip:
         ta = as_vectors("tip_acc", tip_acc)
         tg = as_vectors("tip_gyro", tip_gyro, ta.shape[0])
@@ -245,9 +252,7 @@ def analyze(
         if sync and not (manual_offsets and "tip" in manual_offsets):
             taps = imu_taps(tt, ta, trate, name="tip")
         clocks["tip"] = _clock_for("tip", taps, grip_taps, manual_offsets, sync)
-        # only the tip accelerometer enters a contact method (hypothesis 1, eq. 5.5): resample just that
-        tip_acc_r = resample(tt, ta, clocks["tip"], t)
-        del tg
+        del tg  # validated (and calibrated); no contact method reads the tip gyro
     button: ButtonEvents | None = None
     if have_button:
         # centred: a sampled edge is seen on average half a period late (button.py)
@@ -282,14 +287,25 @@ def analyze(
     plants: dict[str, FloatArray] = {}
     lifts: dict[str, FloatArray] = {}
     opts = dict(contact_options or {})
-    idx = np.arange(n, dtype=float)
-    # the pendulum prediction and residual are shared by all methods: compute them once
+    # the pendulum prediction and residual are shared by all methods: compute them once. Hypothesis 1 runs
+    # first: it alone needs the low-passed gyro and the resampled tip accelerometer, which are then
+    # released before the other methods add their criteria (peak memory of an hour at 1 kHz).
     prepared = contact_inputs(
-        acc, gyro, rate, np.asarray(r, dtype=float), orientation, float(opts.get("pendulum_cutoff", 25.0))
+        acc,
+        gyro,
+        rate,
+        np.asarray(r, dtype=float),
+        orientation,
+        float(opts.get("pendulum_cutoff", 25.0)),
+        keep_omega="velocity_ratio" in methods,
     )
-    for i, m in enumerate(methods):
+    order = sorted(methods, key=lambda m: m != "velocity_ratio")
+    found: dict[str, Contacts] = {}
+    for i, m in enumerate(order):
         report(0.4 + 0.4 * i / len(methods), f"contacts: {m}")
-        c = detect_contacts(
+        # only the tip accelerometer enters a contact method (eq. 5.5): resample just that, just for it
+        tip_acc_r = resample(tt, ta, clocks["tip"], t) if m == "velocity_ratio" else None
+        found[m] = detect_contacts(
             acc,
             gyro,
             rate,
@@ -302,11 +318,14 @@ def analyze(
             prepared=prepared,
             **opts,
         )
-        contacts[m] = c
-        p_ref = np.interp(c.plant_times * rate, idx, t)
-        l_ref = np.where(
-            np.isfinite(c.lift_times), np.interp(np.nan_to_num(c.lift_times) * rate, idx, t), np.nan
-        )
+        del tip_acc_r
+        if m == "velocity_ratio":
+            prepared.omega = None
+    for m in methods:
+        c = contacts[m] = found[m]
+        p_ref = _index_to_time(c.plant_times * rate, t)
+        lifted = np.isfinite(c.lift_times)
+        l_ref = np.where(lifted, _index_to_time(np.nan_to_num(c.lift_times) * rate, t), np.nan)
         keep = (p_ref > window[0]) & (p_ref < window[1])
         plants[m], lifts[m] = p_ref[keep], l_ref[keep]
 
