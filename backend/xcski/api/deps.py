@@ -2,27 +2,31 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import AsyncIterator
 from dataclasses import dataclass
 
 from fastapi import Depends, Request
+from fastapi.concurrency import run_in_threadpool
 from sqlalchemy.orm import Session
 
 from xcski.api.errors import ApiError
 from xcski.settings import Settings
-from xcski.store.accounts import resolve_token
-from xcski.store.db import get_sessionmaker
-from xcski.store.models import ApiToken, Coach
+from xcski.store.accounts import (
+    CoachInfo,
+    TokenInfo,
+    cached_principal,
+    remember_principal,
+    resolve_token,
+)
+from xcski.store.db import get_sessionmaker, has_writes
 
 
 def get_settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
-def get_db(request: Request) -> Iterator[Session]:
-    db = get_sessionmaker(request.app.state.settings.database_url)()
+def _commit_close(db: Session) -> None:
     try:
-        yield db
         db.commit()
     except BaseException:
         db.rollback()
@@ -31,10 +35,41 @@ def get_db(request: Request) -> Iterator[Session]:
         db.close()
 
 
+async def get_db(request: Request) -> AsyncIterator[Session]:
+    """The request's unit of work, committed before the response is sent (``scope="function"``).
+
+    An async dependency so that a read costs no extra threadpool round trips (each ~0.2 ms of
+    event-loop and thread hand-over, measured): creating the session does no I/O, and a session
+    that wrote nothing is closed on the loop (returning its connection ends a read transaction,
+    which never waits for a lock). A session with writes commits in the threadpool, because a commit
+    may wait for SQLite's write lock or PostgreSQL's fsync.
+    """
+    db = get_sessionmaker(request.app.state.settings.database_url)()
+    try:
+        yield db
+    except BaseException:
+        if has_writes(db):
+            await run_in_threadpool(_rollback_close, db)
+        else:
+            db.close()
+        raise
+    if has_writes(db):
+        await run_in_threadpool(_commit_close, db)
+    else:
+        db.close()
+
+
+def _rollback_close(db: Session) -> None:
+    try:
+        db.rollback()
+    finally:
+        db.close()
+
+
 @dataclass(frozen=True)
 class Principal:
-    coach: Coach
-    token: ApiToken
+    coach: CoachInfo
+    token: TokenInfo
 
     @property
     def team_id(self) -> int:
@@ -59,8 +94,15 @@ def _bearer(request: Request) -> str:
     return secret.strip()
 
 
-def current_principal(request: Request, db: Session = Depends(get_db, scope="function")) -> Principal:
-    found = resolve_token(db, _bearer(request))
+async def current_principal(request: Request, db: Session = Depends(get_db, scope="function")) -> Principal:
+    secret = _bearer(request)
+    # Async with a short-lived cache (store.accounts.PRINCIPAL_TTL_S): a hit costs neither a query nor
+    # a threadpool round trip; a miss resolves the token in the threadpool like any database call.
+    found = cached_principal(secret)
+    if found is None:
+        found = await run_in_threadpool(resolve_token, db, secret)
+        if found is not None:
+            remember_principal(secret, found)
     if found is None:
         raise ApiError(
             401,
@@ -72,13 +114,13 @@ def current_principal(request: Request, db: Session = Depends(get_db, scope="fun
     return Principal(coach=coach, token=token)
 
 
-def writer(principal: Principal = Depends(current_principal)) -> Principal:
+async def writer(principal: Principal = Depends(current_principal)) -> Principal:
     if not principal.can_write:
         raise ApiError(403, "viewer accounts can look but not change anything")
     return principal
 
 
-def admin(principal: Principal = Depends(current_principal)) -> Principal:
+async def admin(principal: Principal = Depends(current_principal)) -> Principal:
     if principal.role != "admin":
         raise ApiError(403, "only a team admin can manage coaches")
     return principal

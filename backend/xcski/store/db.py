@@ -7,7 +7,7 @@ from contextlib import contextmanager
 from functools import lru_cache
 
 from sqlalchemy import Engine, create_engine, event
-from sqlalchemy.orm import Session, sessionmaker
+from sqlalchemy.orm import ORMExecuteState, Session, sessionmaker
 
 
 def _sqlite_pragmas(dbapi_connection, _record) -> None:  # type: ignore[no-untyped-def]
@@ -35,7 +35,32 @@ def get_engine(url: str) -> Engine:
 
 @lru_cache(maxsize=8)
 def get_sessionmaker(url: str) -> sessionmaker[Session]:
-    return sessionmaker(bind=get_engine(url), expire_on_commit=False)
+    factory = sessionmaker(bind=get_engine(url), expire_on_commit=False)
+    # session.info["wrote"]: whether the open transaction changed anything (see has_writes).
+    event.listen(factory, "after_flush", _flushed)
+    event.listen(factory, "do_orm_execute", _executed)
+    event.listen(factory, "after_commit", _ended)
+    event.listen(factory, "after_rollback", _ended)
+    return factory
+
+
+def _flushed(session: Session, _ctx: object) -> None:
+    session.info["wrote"] = True
+
+
+def _executed(state: ORMExecuteState) -> None:
+    if not state.is_select:  # DML, DDL or text(): counted as a write
+        state.session.info["wrote"] = True
+
+
+def _ended(session: Session) -> None:
+    session.info["wrote"] = False
+
+
+def has_writes(session: Session) -> bool:
+    """True when the session has pending changes or its transaction wrote (a commit may then wait
+    for SQLite's write lock or PostgreSQL's WAL flush); False for a read-only unit of work."""
+    return bool(session.info.get("wrote") or session.new or session.dirty or session.deleted)
 
 
 @contextmanager
