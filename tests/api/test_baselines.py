@@ -90,6 +90,25 @@ def test_baseline_compare_and_evolution(client, admin_headers, tmp_path) -> None
     assert len(evo_csv.text.strip().splitlines()) == 5
     assert client.get(f"/api/v1/athletes/{athlete['id']}/signals", headers=h).json() == ["RKneeAngles.x"]
 
+    # The answer is cached and revalidated by ETag: unchanged -> 304 without a body ...
+    url = f"/api/v1/athletes/{athlete['id']}/evolution?signal=RKneeAngles.x"
+    first = client.get(url, headers=h)
+    etag = first.headers["etag"]
+    assert client.get(url, headers=h).json() == first.json()
+    again = client.get(url, headers={**h, "If-None-Match": etag})
+    assert again.status_code == 304 and again.content == b"" and again.headers["etag"] == etag
+    # ... but moving a session to another date re-orders the points and changes the ETag at once.
+    moved = client.patch(f"/api/v1/sessions/{sessions[0]}", json={"date": "2026-02-02"}, headers=h)
+    assert moved.status_code == 200, moved.text
+    after = client.get(url, headers={**h, "If-None-Match": etag})
+    assert after.status_code == 200 and after.headers["etag"] != etag
+    assert [p["date"] for p in after.json()["points"]] == [*dates[1:], "2026-02-02"]
+    assert after.json()["points"][-1]["distance"] == evo["points"][0]["distance"]
+    # Deleting a recording drops its comparison from the answer.
+    assert client.delete(f"/api/v1/trials/{trials[3]}", headers=h).status_code == 204
+    dropped = client.get(url, headers=h).json()
+    assert [p["date"] for p in dropped["points"]] == [dates[1], dates[2], "2026-02-02"]
+
 
 def test_baseline_errors_are_in_coach_words(client, admin_headers, tmp_path) -> None:
     h = admin_headers

@@ -3,15 +3,18 @@
 from __future__ import annotations
 
 import logging
+import os
 import time
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
 
+import anyio.to_thread
 import plotly
-from fastapi import FastAPI, Request
+from fastapi import FastAPI
 from fastapi.responses import FileResponse, Response
 from fastapi.staticfiles import StaticFiles
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from xcski import __version__
 from xcski.api import errors
@@ -26,12 +29,58 @@ FRONTEND_DIR = Path(__file__).resolve().parents[3] / "frontend"
 PLOTLY_JS = Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js"
 
 
+class RequestLog:
+    """Logs method, path, status and duration of every request, as plain ASGI middleware.
+
+    Not ``@app.middleware("http")``: Starlette's BaseHTTPMiddleware runs the rest of the app in a
+    separate task with memory streams between them, which cost more than some whole handlers.
+    """
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        start = time.perf_counter()
+        status = 500
+
+        async def send_status(message: Message) -> None:
+            nonlocal status
+            if message["type"] == "http.response.start":
+                status = message["status"]
+            await send(message)
+
+        try:
+            await self.app(scope, receive, send_status)
+        finally:
+            if log.isEnabledFor(logging.INFO):
+                log.info(
+                    "%s %s %d %.1fms",
+                    scope["method"],
+                    scope["path"],
+                    status,
+                    (time.perf_counter() - start) * 1000,
+                )
+
+
+# Threads that run sync handlers (anyio's default is 40). The handlers are CPU-bound Python under one
+# GIL: 40 runnable threads only take turns at random (the GIL is not fair) and stretch the latency
+# tail, while a few threads keep the CPU busy and let waiting requests queue in order (anyio's
+# limiter is FIFO). More than one so that a handler waiting on a lock or the network does not stall
+# the rest.
+REQUEST_THREADS = 8
+
+
 def create_app(settings: Settings | None = None, start_dispatcher: bool = True) -> FastAPI:
     settings = settings or load_settings()
     settings.ensure_dirs()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        threads = int(os.environ.get("XCSKI_REQUEST_THREADS") or REQUEST_THREADS)
+        anyio.to_thread.current_default_thread_limiter().total_tokens = threads
         if start_dispatcher:
             dispatcher = Dispatcher(settings, lambda: make_executor(settings))
             dispatcher.start()
@@ -55,25 +104,10 @@ def create_app(settings: Settings | None = None, start_dispatcher: bool = True) 
     app.state.settings = settings
     errors.install(app)
 
-    @app.middleware("http")
-    async def request_log(request: Request, call_next):  # type: ignore[no-untyped-def]
-        start = time.perf_counter()
-        status = 500
-        try:
-            response = await call_next(request)
-            status = response.status_code
-            return response
-        finally:
-            log.info(
-                "%s %s %d %.1fms",
-                request.method,
-                request.url.path,
-                status,
-                (time.perf_counter() - start) * 1000,
-            )
+    app.add_middleware(RequestLog)
 
     @app.get("/api/v1/health", response_model=Health, tags=["health"], summary="Liveness (no token needed)")
-    def health() -> Health:
+    async def health() -> Health:  # no I/O: answered on the event loop
         url = settings.database_url
         return Health(
             status="ok",

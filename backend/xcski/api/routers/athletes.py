@@ -8,6 +8,7 @@ from fastapi import APIRouter, Depends, Query, Request, Response
 from sqlalchemy import func, or_, select
 from sqlalchemy.orm import Session
 
+from xcski.api.cache import model_response
 from xcski.api.deps import Principal, current_principal, get_db, writer
 from xcski.api.errors import ApiError
 from xcski.api.schemas import (
@@ -44,15 +45,34 @@ def list_athletes(
     offset: int = Query(0, ge=0),
     principal: Principal = Depends(current_principal),
     db: Session = Depends(get_db, scope="function"),
-) -> Page[AthleteOut]:
+) -> Response:
     where = [Athlete.team_id == principal.team_id]
     if q:
         where.append(Athlete.name.ilike(f"%{q}%"))
     total = db.scalar(select(func.count()).select_from(Athlete).where(*where)) or 0
-    rows = db.scalars(
-        select(Athlete).where(*where).order_by(Athlete.name, Athlete.id).limit(limit).offset(offset)
+    # One grouped query for the page instead of one session count per athlete (N+1).
+    stats = (
+        select(
+            TrainingSession.athlete_id.label("athlete_id"),
+            func.max(TrainingSession.date).label("last"),
+            func.count(TrainingSession.id).label("n"),
+        )
+        .group_by(TrainingSession.athlete_id)
+        .subquery()
     )
-    return Page(items=[_athlete_out(db, a) for a in rows], total=total, limit=limit, offset=offset)
+    rows = db.execute(
+        select(Athlete, stats.c.last, stats.c.n)
+        .outerjoin(stats, stats.c.athlete_id == Athlete.id)
+        .where(*where)
+        .order_by(Athlete.name, Athlete.id)
+        .limit(limit)
+        .offset(offset)
+    ).all()
+    items = [
+        AthleteOut.model_validate(a).model_copy(update={"last_session_date": last, "session_count": n or 0})
+        for a, last, n in rows
+    ]
+    return model_response(Page[AthleteOut](items=items, total=total, limit=limit, offset=offset))
 
 
 @router.post("/athletes", response_model=AthleteOut, status_code=201, summary="Add an athlete")
@@ -148,7 +168,7 @@ def list_sessions(
     offset: int = Query(0, ge=0),
     principal: Principal = Depends(current_principal),
     db: Session = Depends(get_db, scope="function"),
-) -> Page[SessionOut]:
+) -> Response:
     where = [Athlete.team_id == principal.team_id]
     if athlete_id is not None:
         where.append(TrainingSession.athlete_id == athlete_id)
@@ -160,10 +180,16 @@ def list_sessions(
         where.append(or_(TrainingSession.place.ilike(f"%{q}%"), TrainingSession.notes.ilike(f"%{q}%")))
     base = select(TrainingSession).join(Athlete, Athlete.id == TrainingSession.athlete_id).where(*where)
     total = db.scalar(select(func.count()).select_from(base.subquery())) or 0
-    rows = db.scalars(
-        base.order_by(TrainingSession.date.desc(), TrainingSession.id.desc()).limit(limit).offset(offset)
-    )
-    return Page(items=[_session_out(db, s) for s in rows], total=total, limit=limit, offset=offset)
+    # The recording count rides along as a correlated subquery instead of one query per session.
+    n_trials = select(func.count(Trial.id)).where(Trial.session_id == TrainingSession.id).scalar_subquery()
+    rows = db.execute(
+        base.add_columns(n_trials)
+        .order_by(TrainingSession.date.desc(), TrainingSession.id.desc())
+        .limit(limit)
+        .offset(offset)
+    ).all()
+    items = [SessionOut.model_validate(s).model_copy(update={"trial_count": n}) for s, n in rows]
+    return model_response(Page[SessionOut](items=items, total=total, limit=limit, offset=offset))
 
 
 @router.post(

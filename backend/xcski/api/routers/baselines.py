@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as dt
+from dataclasses import dataclass
 from typing import Any
 
 from fastapi import APIRouter, Depends, Query, Request, Response
@@ -11,6 +12,7 @@ from pydantic import BaseModel, Field
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from xcski.api.cache import AnswerCache, conditional, etag_of, json_bytes
 from xcski.api.deps import Principal, current_principal, get_db, writer
 from xcski.api.errors import ApiError
 from xcski.api.routers.jobs import _make_job, _wake, job_out
@@ -140,18 +142,43 @@ def athlete_signals(
     return sorted(set(db.scalars(select(Baseline.signal).where(Baseline.athlete_id == athlete.id))))
 
 
+# Finished comparisons and baselines are never edited (a re-run adds rows), so an evolution answer
+# only changes when the set of comparisons, their recordings' sessions or those sessions' dates change.
+_evolution_cache = AnswerCache(maxsize=256)
+
+
+@dataclass(frozen=True)
+class _Evolution:
+    baseline_id: int | None
+    unit: str
+    points: list[dict[str, Any]]
+    json: bytes
+
+
+def _evolution_key(db: Session, athlete_id: int, signal: str, baseline_id: int | None) -> tuple | None:
+    """What the answer is computed from, as ids and dates only (no JSON columns parsed)."""
+    q = select(Baseline.id).where(Baseline.athlete_id == athlete_id, Baseline.signal == signal)
+    if baseline_id is not None:
+        q = q.where(Baseline.id == baseline_id)
+    found = db.scalar(q.order_by(Baseline.id.desc()))
+    if found is None:
+        return None
+    rows = db.execute(
+        select(Comparison.id, Trial.id, TrainingSession.id, TrainingSession.date)
+        .join(Trial, Trial.id == Comparison.trial_id)
+        .join(TrainingSession, TrainingSession.id == Trial.session_id)
+        .where(Comparison.baseline_id == found)
+        .order_by(TrainingSession.date, Comparison.id)
+    ).all()
+    return ("evolution", athlete_id, signal, found, tuple(tuple(r) for r in rows))
+
+
 def _evolution_points(
-    db: Session, athlete_id: int, signal: str, baseline_id: int | None
-) -> tuple[Baseline | None, list[dict[str, Any]], list[tuple[dt.date, Any]]]:
+    db: Session, baseline: Baseline
+) -> tuple[list[dict[str, Any]], list[tuple[dt.date, Any]]]:
     from xcski.engines.dtw import Comparison as EngineComparison
     from xcski.engines.dtw import pool_comparisons
 
-    q = select(Baseline).where(Baseline.athlete_id == athlete_id, Baseline.signal == signal)
-    if baseline_id is not None:
-        q = q.where(Baseline.id == baseline_id)
-    baseline = db.scalar(q.order_by(Baseline.id.desc()))
-    if baseline is None:
-        return None, [], []
     rows = db.execute(
         select(Comparison, Trial, TrainingSession)
         .join(Trial, Trial.id == Comparison.trial_id)
@@ -183,7 +210,30 @@ def _evolution_points(
                 "feature_z": merged.feature_z,
             }
         )
-    return baseline, points, engine_items
+    return points, engine_items
+
+
+def _build_evolution(db: Session, signal: str, baseline_id: int | None) -> _Evolution:
+    baseline = db.get(Baseline, baseline_id) if baseline_id is not None else None
+    points: list[dict[str, Any]] = []
+    figure = None
+    if baseline is not None:
+        points, items = _evolution_points(db, baseline)
+        points = jsonsafe(points)
+        if items:
+            from xcski.engines.dtw import evolution
+            from xcski.figures.dtw import evolution_figure
+
+            figure = figure_json(evolution_figure(evolution(items), ("distance",)))
+    unit = (baseline.data or {}).get("unit", "") if baseline else ""
+    body = {
+        "signal": signal,
+        "baseline_id": baseline.id if baseline else None,
+        "unit": unit,
+        "points": points,
+        "figure": figure,
+    }
+    return _Evolution(baseline.id if baseline else None, unit, points, json_bytes(body))
 
 
 @router.get(
@@ -192,6 +242,7 @@ def _evolution_points(
 )
 def athlete_evolution(
     athlete_id: int,
+    request: Request,
     signal: str = Query(..., min_length=1, max_length=100),
     baseline_id: int | None = Query(None, ge=1, le=2**63 - 1),
     format: str = Query("json", pattern="^(json|csv)$"),
@@ -199,8 +250,14 @@ def athlete_evolution(
     db: Session = Depends(get_db, scope="function"),
 ) -> Response:
     athlete = athlete_of(db, principal, athlete_id)
-    baseline, points, items = _evolution_points(db, athlete.id, signal, baseline_id)
+    key = _evolution_key(db, athlete.id, signal, baseline_id)
+    if key is None:
+        view = _build_evolution(db, signal, None)
+    else:
+        # Pooling the comparisons and building the figure cost ~30 ms; the key query well under 1 ms.
+        view = _evolution_cache.get_or_build(key, lambda: _build_evolution(db, signal, key[3]))
     if format == "csv":
+        points = view.points
         feature_names = sorted({k for p in points for k in p["features"]})
         columns = (
             ["session_id", "date", "distance", "distance_z"]
@@ -218,18 +275,6 @@ def athlete_evolution(
             media_type="text/csv",
             headers={"Content-Disposition": f'attachment; filename="evolution-{athlete.id}.csv"'},
         )
-    figure = None
-    if items:
-        from xcski.engines.dtw import evolution
-        from xcski.figures.dtw import evolution_figure
-
-        figure = figure_json(evolution_figure(evolution(items), ("distance",)))
-    return JSONResponse(
-        {
-            "signal": signal,
-            "baseline_id": baseline.id if baseline else None,
-            "unit": (baseline.data or {}).get("unit", "") if baseline else "",
-            "points": jsonsafe(points),
-            "figure": figure,
-        }
+    return conditional(
+        request, etag_of(key or ("evolution", athlete.id, signal)), lambda: view.json, "application/json"
     )

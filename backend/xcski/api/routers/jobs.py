@@ -7,13 +7,14 @@ import json
 from typing import Any
 
 from fastapi import APIRouter, Depends, Query, Request
-from fastapi.responses import FileResponse, JSONResponse, PlainTextResponse, StreamingResponse
+from fastapi.responses import FileResponse, PlainTextResponse, Response, StreamingResponse
 from pydantic import ValidationError
 from sqlalchemy import func, select
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, defer
 
+from xcski.api.cache import conditional, etag_of, json_bytes, model_response
 from xcski.api.deps import Principal, current_principal, get_db, writer
-from xcski.api.errors import ApiError
+from xcski.api.errors import ApiError, not_found
 from xcski.api.schemas import JobIn, JobOut, Page, RetryIn
 from xcski.api.scoping import MAX_ID, job_of, trial_of
 from xcski.jobs.queue import TERMINAL, request_cancel
@@ -111,23 +112,23 @@ def list_jobs(
     offset: int = Query(0, ge=0),
     principal: Principal = Depends(current_principal),
     db: Session = Depends(get_db, scope="function"),
-) -> Page[JobOut]:
+) -> Response:
     where = [Job.team_id == principal.team_id]
     if status:
         where.append(Job.status == status)
     if kind:
         where.append(Job.kind == kind)
-    rows = list(db.scalars(select(Job).where(*where).order_by(Job.id.desc())))
-    if trial_id is not None:
-        rows = [j for j in rows if trial_id in [int(t) for t in j.trial_ids or []]]
-    total = (
-        len(rows)
-        if trial_id is not None
-        else (db.scalar(select(func.count()).select_from(Job).where(*where)) or 0)
-    )
-    return Page(
-        items=[job_out(j) for j in rows[offset : offset + limit]], total=total, limit=limit, offset=offset
-    )
+    # The log is never listed (it grows with every run); without a recording filter the page is cut in
+    # SQL, so a team with thousands of jobs does not load them all for the first 20.
+    q = select(Job).options(defer(Job.log)).where(*where).order_by(Job.id.desc())
+    if trial_id is None:
+        total = db.scalar(select(func.count()).select_from(Job).where(*where)) or 0
+        rows = list(db.scalars(q.limit(limit).offset(offset)))
+    else:  # trial_ids is a JSON list: filtered here, portably across SQLite and PostgreSQL
+        matching = [j for j in db.scalars(q) if trial_id in [int(t) for t in j.trial_ids or []]]
+        total, rows = len(matching), matching[offset : offset + limit]
+    page = Page[JobOut](items=[job_out(j) for j in rows], total=total, limit=limit, offset=offset)
+    return model_response(page)
 
 
 @router.get("/jobs/{job_id}", response_model=JobOut, summary="Status, progress and result summary of a job")
@@ -135,8 +136,8 @@ def get_job(
     job_id: int,
     principal: Principal = Depends(current_principal),
     db: Session = Depends(get_db, scope="function"),
-) -> JobOut:
-    return job_out(job_of(db, principal, job_id))
+) -> Response:
+    return model_response(job_out(job_of(db, principal, job_id)))
 
 
 @router.get(
@@ -255,10 +256,21 @@ def job_artifact(
 @router.get("/jobs/{job_id}/result", summary="The job's result summary (JSON)")
 def job_result(
     job_id: int,
+    request: Request,
     principal: Principal = Depends(current_principal),
     db: Session = Depends(get_db, scope="function"),
-) -> JSONResponse:
-    job = job_of(db, principal, job_id)
-    if job.status != "succeeded":
-        raise ApiError(404, f"the job has no result: it is {job.status}")
-    return JSONResponse(job.result_summary or {})
+) -> Response:
+    if not 0 < job_id <= MAX_ID:
+        raise not_found("job")
+    row = db.execute(
+        select(Job.team_id, Job.status, Job.attempts, Job.finished_at, Job.result_summary).where(
+            Job.id == job_id
+        )
+    ).first()
+    if row is None or row.team_id != principal.team_id:
+        raise not_found("job")
+    if row.status != "succeeded":
+        raise ApiError(404, f"the job has no result: it is {row.status}")
+    # A succeeded attempt's result never changes (a re-run is a new job): the ETag names the attempt.
+    etag = etag_of(("result", job_id, row.attempts, row.finished_at))
+    return conditional(request, etag, lambda: json_bytes(row.result_summary or {}), "application/json")
