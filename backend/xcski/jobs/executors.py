@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing
+import os
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -39,10 +40,28 @@ class DaskJobLost(RuntimeError):
     """The Dask cluster lost a submitted job (scheduler connection lost, task cancelled)."""
 
 
+# Niceness added to the local pool's worker processes. Jobs are batch work that runs for seconds to
+# minutes while coaches click through pages: on a small machine (two cores: one web process, one
+# job worker, the clients' own load) an interactive read must not queue behind a simulation for its
+# CPU share. With +10 the kernel's CFS weight of a job worker is 110 against the server's 1024, so
+# the server gets ~90 % of a contended core and a job still has all of an idle one.
+JOB_NICENESS = 10
+
+
+def lower_priority(increment: int = JOB_NICENESS) -> None:
+    """Worker initializer: make this process (a job worker) yield the CPU to the web server."""
+    with contextlib.suppress(OSError):  # not permitted (some containers): run at normal priority
+        os.nice(increment)
+
+
 def make_local_pool(workers: int) -> ProcessPoolExecutor:
     # spawn, not fork: the server has threads (dispatcher, SQLAlchemy pools) that fork would copy
     # in an undefined state.
-    return ProcessPoolExecutor(max_workers=max(1, workers), mp_context=multiprocessing.get_context("spawn"))
+    return ProcessPoolExecutor(
+        max_workers=max(1, workers),
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=lower_priority,
+    )
 
 
 class DaskExecutor(Executor):
