@@ -6,19 +6,31 @@ Tasks
 - ``broad``: the four BROAD trials (real IMU, optical truth): inclination RMSE over ``movement`` samples,
   raw and with the optical reference shifted by the camera lag measured from gyro vs optical rate.
 - ``pipeline``: ``analyze`` on a synthetic poling session (grip + tip IMU at 1 kHz + button): samples/s.
+- ``session``: the whole default ``analyze`` (sync, orientation, all four contact methods, validation,
+  cycles, force) on a 1-h poling session at 1 kHz, grip + tip (``--session-minutes``; 10 with
+  ``--quick``): samples/s per core (grip + tip samples / process CPU s), peak traced memory, event and
+  pitch accuracy; our orientation alone and vqf's on the same grip stream, for a ratio.
+- ``compile``: numba compile time of the pipeline (fresh private cache dir, in a subprocess) and the
+  cache-load time of a new process (``--compile``; on by default, off with ``--quick``); every other row
+  is timed warm.
 
 Peers: ``vqf`` (offline and real-time), ``imufusion`` (Python loop over its C core), ``ahrs``
 (Complementary, Madgwick, Mahony; pure Python) — peers get the gyro debiased with the still-period mean.
-Peak memory is the tracemalloc peak of the call (numpy buffers are traced).
+Each fast implementation runs three times: a first call (``first s``: numba cache load, lazy imports), a
+timed call, and a call under tracemalloc for the peak memory (numpy and numba buffers are traced; the
+timed call is not slowed by tracing). Pure-Python ahrs runs once and is not traced (tracing slows it ~10×).
 
-    python benchmarks/poles_bench.py [--quick] [--json OUT]
+    python benchmarks/poles_bench.py [--quick] [--session-minutes M] [--[no-]compile] [--json OUT]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
 import sys
+import tempfile
 import time
 import tracemalloc
 from collections.abc import Callable
@@ -37,18 +49,37 @@ from xcski.engines.poles.synthetic import pendulum_swing, pole_session  # noqa: 
 Up = np.ndarray
 
 
-def _measure(fn: Callable[..., Any], *args: Any, warm: bool = True) -> tuple[Any, float, float, float]:
-    """(result, wall s, CPU s, tracemalloc peak MB). The shared 2-core machine is often overloaded, so the
-    per-core throughput is computed from the process CPU time; wall time is reported beside it."""
+HELD_MB: dict[
+    int, float
+] = {}  # traced memory still held by a result after its call, by id(result)
+
+
+def _measure(
+    fn: Callable[..., Any], *args: Any, warm: bool = True, memory: bool = True
+) -> tuple[Any, float, float, float, float]:
+    """(result, wall s, CPU s, tracemalloc peak MB, first-call wall s). The shared 2-core machine is often
+    overloaded, so the per-core throughput is computed from the process CPU time; wall time is reported
+    beside it. ``warm``: a first call (numba cache load, imports) is made and timed separately; ``memory``:
+    one more call under tracemalloc gives the peak (NaN when not measured) and, in ``HELD_MB``, what the
+    returned result itself keeps allocated."""
+    first = float("nan")
     if warm:
-        fn(*args)  # numba compilation, caches
-    tracemalloc.start()
+        t0 = time.perf_counter()
+        fn(*args)
+        first = time.perf_counter() - t0
     t0, c0 = time.perf_counter(), time.process_time()
     out = fn(*args)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    _, peak = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
-    return out, wall, cpu, peak / 2**20
+    peak = float("nan")
+    if memory:
+        del out
+        tracemalloc.start()
+        out = fn(*args)
+        held_b, peak_b = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        peak = peak_b / 2**20
+        HELD_MB[id(out)] = held_b / 2**20
+    return out, wall, cpu, peak, first
 
 
 # ---- implementations: each returns the lab vertical in sensor axes (n×3) -----------------------------
@@ -60,7 +91,9 @@ def _debias(gyr: np.ndarray, still: slice) -> np.ndarray:
 
 def ours(method: str, grip_offset: np.ndarray | None = None) -> Callable[..., Up]:
     def run(acc: np.ndarray, gyr: np.ndarray, rate: float, still: slice) -> Up:
-        return estimate_orientation(acc, gyr, rate, method=method, grip_offset=grip_offset).up
+        return estimate_orientation(
+            acc, gyr, rate, method=method, grip_offset=grip_offset
+        ).up
 
     return run
 
@@ -74,7 +107,9 @@ def vqf_realtime(acc: np.ndarray, gyr: np.ndarray, rate: float, still: slice) ->
     return quat_to_dcm(out["quat6D"])[:, 2, :]
 
 
-def imufusion_default(acc: np.ndarray, gyr: np.ndarray, rate: float, still: slice) -> Up:
+def imufusion_default(
+    acc: np.ndarray, gyr: np.ndarray, rate: float, still: slice
+) -> Up:
     import imufusion
 
     a = imufusion.Ahrs()
@@ -130,7 +165,10 @@ def peers(include_slow: bool) -> dict[str, Callable[..., Up]]:
 
 
 def _p2p(pitch: np.ndarray, t: np.ndarray, t0: float, t1: float) -> float:
-    vals = [np.ptp(pitch[(t >= k) & (t < k + 1)]) for k in range(int(np.ceil(t0)), int(np.floor(t1)))]
+    vals = [
+        np.ptp(pitch[(t >= k) & (t < k + 1)])
+        for k in range(int(np.ceil(t0)), int(np.floor(t1)))
+    ]
     return float(np.degrees(np.median(vals)))
 
 
@@ -146,7 +184,10 @@ def swing_rows(rate: float, duration: float, ahrs_limit: int) -> list[dict[str, 
     impls.update(peers(include_slow=n <= ahrs_limit))
     rows = []
     for name, fn in impls.items():
-        up, sec, cpu, mb = _measure(fn, s.acc, s.gyro, rate, still, warm=not name.startswith("ahrs"))
+        fast = not name.startswith("ahrs")
+        up, sec, cpu, mb, first = _measure(
+            fn, s.acc, s.gyro, rate, still, warm=fast, memory=fast
+        )
         roll, pitch = roll_pitch_from_up(up)
         sw = (s.time > s.still[0]) & (s.time < s.still[0] + duration)
         last = s.time > s.still[0] + duration - 60.0
@@ -158,13 +199,18 @@ def swing_rows(rate: float, duration: float, ahrs_limit: int) -> list[dict[str, 
                 "seconds": sec,
                 "cpu_seconds": cpu,
                 "peak_mb": mb,
+                "first_call_s": first,
                 "samples_per_s": n / cpu,
                 "roll_rmse_deg": float(np.degrees(np.sqrt(np.mean(roll[sw] ** 2)))),
-                "pitch_rmse_deg": float(np.degrees(np.sqrt(np.mean((pitch - s.pitch)[sw] ** 2)))),
+                "pitch_rmse_deg": float(
+                    np.degrees(np.sqrt(np.mean((pitch - s.pitch)[sw] ** 2)))
+                ),
                 "pitch_rmse_last_minute_deg": float(
                     np.degrees(np.sqrt(np.mean((pitch - s.pitch)[last & sw] ** 2)))
                 ),
-                "p2p_deg": _p2p(pitch, s.time, s.still[0] + 3, s.still[0] + duration - 3),
+                "p2p_deg": _p2p(
+                    pitch, s.time, s.still[0] + 3, s.still[0] + duration - 3
+                ),
             }
         )
     return rows
@@ -197,7 +243,10 @@ def broad_rows(trials: list[str], include_slow: bool) -> list[dict[str, Any]]:
         impls = {"ours_pole": ours("pole"), "ours_mcginnis": ours("mcginnis")}
         impls.update(peers(include_slow))
         for name, fn in impls.items():
-            up, sec, cpu, mb = _measure(fn, acc, gyr, rate, still, warm=not name.startswith("ahrs"))
+            fast = not name.startswith("ahrs")
+            up, sec, cpu, mb, first = _measure(
+                fn, acc, gyr, rate, still, warm=fast, memory=fast
+            )
             # rectangle-rule filters (all peers) lead by dt/2: score them at their own best alignment too
             rect = name not in ("ours_pole", "ours_mcginnis")
             rows.append(
@@ -208,10 +257,13 @@ def broad_rows(trials: list[str], include_slow: bool) -> list[dict[str, Any]]:
                     "seconds": sec,
                     "cpu_seconds": cpu,
                     "peak_mb": mb,
+                    "first_call_s": first,
                     "samples_per_s": acc.shape[0] / cpu,
                     "camera_lag_samples": lag,
                     "inclination_rmse_raw_deg": _incl(up, quat, mv, 0.0),
-                    "inclination_rmse_deg": _incl(up, quat, mv, lag - (0.5 if rect else 0.0)),
+                    "inclination_rmse_deg": _incl(
+                        up, quat, mv, lag - (0.5 if rect else 0.0)
+                    ),
                 }
             )
     return rows
@@ -231,8 +283,13 @@ def pipeline_rows(n_cycles: int) -> list[dict[str, Any]]:
         force=s.force,
     )
     rows = []
-    for label, extra in (("all_methods", {}), ("pendulum_only", {"methods": ("pendulum",)})):
-        res, sec, cpu, mb = _measure(lambda e=extra: analyze(s.grip.acc, s.grip.gyro, s.grip.rate, **kw, **e))
+    for label, extra in (
+        ("all_methods", {}),
+        ("pendulum_only", {"methods": ("pendulum",)}),
+    ):
+        res, sec, cpu, mb, first = _measure(
+            lambda e=extra: analyze(s.grip.acc, s.grip.gyro, s.grip.rate, **kw, **e)
+        )
         n = s.grip.time.size + s.tip.time.size
         plant = res.validation.get("pendulum", "plant")
         lift = res.validation.get("pendulum", "lift")
@@ -244,6 +301,7 @@ def pipeline_rows(n_cycles: int) -> list[dict[str, Any]]:
                 "seconds": sec,
                 "cpu_seconds": cpu,
                 "peak_mb": mb,
+                "first_call_s": first,
                 "samples_per_s": n / cpu,
                 "plant_bias_ms": plant.bias_ms,
                 "plant_sd_ms": plant.sd_ms,
@@ -256,6 +314,146 @@ def pipeline_rows(n_cycles: int) -> list[dict[str, Any]]:
     return rows
 
 
+def _session_kwargs(s: Any) -> dict[str, Any]:
+    return dict(
+        pole_length=s.pole_length,
+        grip_time=s.grip.time,
+        tip_acc=s.tip.acc,
+        tip_gyro=s.tip.gyro,
+        tip_time=s.tip.time,
+        tip_offset=s.tip.offset,
+        button_time=s.button_time,
+        button_state=s.button_state,
+        force=s.force,
+    )
+
+
+def session_rows(minutes: float) -> list[dict[str, Any]]:
+    """The whole default pipeline on a long session (1 h at 1 kHz, grip + tip, by default)."""
+    n_cycles = max(
+        10, int(round((minutes * 60.0 - 20.0) / 1.2))
+    )  # 1.2-s cycles + ~20 s of still and taps
+    t0 = time.perf_counter()
+    s = pole_session(n_cycles=n_cycles, seed=5)
+    gen = time.perf_counter() - t0
+    dur = float(s.grip.time[-1])
+    label = f"session_{dur / 60:.0f}min_1kHz"
+    kw = _session_kwargs(s)
+    res, sec, cpu, mb, first = _measure(
+        lambda: analyze(s.grip.acc, s.grip.gyro, s.grip.rate, **kw)
+    )
+    n = s.grip.time.size + s.tip.time.size
+    inputs_mb = (
+        sum(a.nbytes for a in (s.grip.acc, s.grip.gyro, s.tip.acc, s.tip.gyro)) / 2**20
+    )
+    plant, lift = (
+        res.validation.get("pendulum", "plant"),
+        res.validation.get("pendulum", "lift"),
+    )
+    sk = (s.grip.time > s.info["skiing"][0]) & (s.grip.time < s.info["skiing"][1])
+    pitch_err = np.degrees(np.sqrt(np.mean((res.orientation.pitch - s.pitch)[sk] ** 2)))
+    rows: list[dict[str, Any]] = [
+        {
+            "impl": "ours_analyze_default",
+            "task": f"{label}_grip+tip_whole_pipeline",
+            "n": n,
+            "seconds": sec,
+            "cpu_seconds": cpu,
+            "peak_mb": mb,
+            "first_call_s": first,
+            "samples_per_s": n / cpu,
+            "input_imu_mb": inputs_mb,
+            "result_held_mb": HELD_MB.get(id(res), float("nan")),
+            "hour_cpu_s": cpu * 3600.0 / dur,
+            "plant_bias_ms": plant.bias_ms,
+            "plant_sd_ms": plant.sd_ms,
+            "lift_bias_ms": lift.bias_ms,
+            "lift_sd_ms": lift.sd_ms,
+            "plant_detection": plant.detection_rate,
+            "pitch_rmse_deg": float(pitch_err),
+            "generate_s": gen,
+        }
+    ]
+    del res
+    # orientation alone on the grip stream, against vqf on the same samples
+    still = slice(0, int(s.info["still"] * s.grip.rate) - 1)
+    impls: dict[str, Callable[..., Up]] = {
+        "ours_pole_pendulum": ours("pole", s.grip.offset),
+        "vqf_offline": ours("vqf"),
+        "vqf_realtime": vqf_realtime,
+    }
+    for name, fn in impls.items():
+        up, sec, cpu, mb, first = _measure(
+            fn, s.grip.acc, s.grip.gyro, s.grip.rate, still
+        )
+        _, pitch = roll_pitch_from_up(up)
+        rows.append(
+            {
+                "impl": name,
+                "task": f"{label}_grip_orientation",
+                "n": s.grip.time.size,
+                "seconds": sec,
+                "cpu_seconds": cpu,
+                "peak_mb": mb,
+                "first_call_s": first,
+                "samples_per_s": s.grip.time.size / cpu,
+                "pitch_rmse_deg": float(
+                    np.degrees(np.sqrt(np.mean((pitch - s.pitch)[sk] ** 2)))
+                ),
+            }
+        )
+    return rows
+
+
+_COMPILE_PROBE = """
+import json, sys, time
+t0 = time.perf_counter()
+from xcski.engines.poles import analyze
+from xcski.engines.poles.synthetic import pole_session
+t_import = time.perf_counter() - t0
+s = pole_session(n_cycles=6, rate=1000.0, seed=3)
+kw = dict(pole_length=s.pole_length, grip_time=s.grip.time, tip_acc=s.tip.acc, tip_gyro=s.tip.gyro,
+          tip_time=s.tip.time, tip_offset=s.tip.offset, button_time=s.button_time,
+          button_state=s.button_state, force=s.force)
+t0 = time.perf_counter(); analyze(s.grip.acc, s.grip.gyro, s.grip.rate, **kw); first = time.perf_counter() - t0
+t0 = time.perf_counter(); analyze(s.grip.acc, s.grip.gyro, s.grip.rate, **kw); warm = time.perf_counter() - t0
+print(json.dumps({"import": t_import, "first": first, "warm": warm, "n": int(s.grip.time.size)}))
+"""
+
+
+def compile_rows() -> list[dict[str, Any]]:
+    """numba compile time (empty private cache) and cache-load time (second process, same cache) of
+    ``analyze``; the shared cache of the checkout is not touched."""
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="poles_numba_") as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache, PYTHONPATH=str(REPO / "backend"))
+        for label in ("cold_compile", "cache_load"):
+            out = subprocess.run(
+                [sys.executable, "-c", _COMPILE_PROBE],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=True,
+            )
+            r = json.loads(out.stdout.strip().splitlines()[-1])
+            rows.append(
+                {
+                    "impl": f"ours_analyze_{label}",
+                    "task": "compile",
+                    "n": r["n"],
+                    "seconds": r["first"],
+                    "cpu_seconds": r["first"],
+                    "peak_mb": float("nan"),
+                    "first_call_s": r["first"],
+                    "samples_per_s": r["n"] / r["first"],
+                    "jit_s": r["first"] - r["warm"],
+                    "import_s": r["import"],
+                    "warm_call_s": r["warm"],
+                }
+            )
+    return rows
+
+
 def print_table(rows: list[dict[str, Any]]) -> None:
     by_task: dict[str, list[dict[str, Any]]] = {}
     for r in rows:
@@ -264,45 +462,107 @@ def print_table(rows: list[dict[str, Any]]) -> None:
         # "vs ours": speed relative to the first of our implementations in the task (> 1 = faster than ours)
         ref = next((r for r in rs if r["impl"].startswith("ours")), rs[0])
         print(f"\n== {task} (n = {rs[0]['n']})")
-        skip = ("impl", "task", "n", "seconds", "cpu_seconds", "peak_mb", "samples_per_s")
+        skip = (
+            "impl",
+            "task",
+            "n",
+            "seconds",
+            "cpu_seconds",
+            "peak_mb",
+            "samples_per_s",
+            "first_call_s",
+        )
         keys = [k for k in rs[0] if k not in skip]
         print(
             f"{'impl':28s} {'wall s':>8s} {'cpu s':>8s} {'M/s/cpu':>8s} {'vs ours':>7s} {'MB':>7s} "
-            + " ".join(f"{k[:22]:>22s}" for k in keys)
+            f"{'first s':>8s} " + " ".join(f"{k[:22]:>22s}" for k in keys)
         )
         for r in rs:
             ratio = ref["cpu_seconds"] / r["cpu_seconds"]
             vals = " ".join(
-                f"{r.get(k, float('nan')):22.3f}" if isinstance(r.get(k), float) else f"{r.get(k)!s:>22s}"
+                f"{r.get(k, float('nan')):22.3f}"
+                if isinstance(r.get(k), float)
+                else f"{r.get(k)!s:>22s}"
                 for k in keys
             )
             print(
                 f"{r['impl']:28s} {r['seconds']:8.3f} {r['cpu_seconds']:8.3f} "
                 f"{r['samples_per_s'] / 1e6:8.3f} {ratio:7.2f} "
-                f"{r['peak_mb']:7.1f} {vals}"
+                f"{r['peak_mb']:7.1f} {r.get('first_call_s', float('nan')):8.3f} {vals}"
             )
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
-        "--quick", action="store_true", help="60-s swings, two BROAD trials, short session (< 1 min)"
+        "--quick",
+        action="store_true",
+        help="60-s swings, two BROAD trials, short session (< 1 min)",
     )
     ap.add_argument("--json", help="write the rows as JSON to this file")
+    ap.add_argument(
+        "--session-minutes",
+        type=float,
+        default=None,
+        help="length of the whole-pipeline session (default 60; 10 with --quick; 0 skips it)",
+    )
+    ap.add_argument(
+        "--tasks",
+        default="swing,broad,pipeline,session,compile",
+        help="comma-separated subset of swing, broad, pipeline, session, compile (default: all)",
+    )
+    ap.add_argument(
+        "--compile",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="measure the numba compile time in a subprocess (default: on, off with --quick)",
+    )
     args = ap.parse_args()
-    rows: list[dict[str, Any]] = []
+    minutes = (
+        args.session_minutes
+        if args.session_minutes is not None
+        else (10.0 if args.quick else 60.0)
+    )
+    print(
+        f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}"
+    )
+    tasks = {t.strip() for t in args.tasks.split(",") if t.strip()}
+    unknown = tasks - {"swing", "broad", "pipeline", "session", "compile"}
+    if unknown:
+        ap.error(f"unknown task(s) {sorted(unknown)}")
+    do_compile = "compile" in tasks and (
+        args.compile if args.compile is not None else not args.quick
+    )
+    rows: list[dict[str, Any]] = compile_rows() if do_compile else []
     if args.quick:
-        rows += swing_rows(100.0, 60.0, ahrs_limit=8000)
-        rows += swing_rows(1000.0, 60.0, ahrs_limit=0)
-        rows += broad_rows(["16_undisturbed_fast_translation_B.hdf5", "24_disturbed_tapping_A.hdf5"], False)
-        rows += pipeline_rows(30)
+        if "swing" in tasks:
+            rows += swing_rows(100.0, 60.0, ahrs_limit=8000)
+            rows += swing_rows(1000.0, 60.0, ahrs_limit=0)
+        if "broad" in tasks:
+            rows += broad_rows(
+                [
+                    "16_undisturbed_fast_translation_B.hdf5",
+                    "24_disturbed_tapping_A.hdf5",
+                ],
+                False,
+            )
+        if "pipeline" in tasks:
+            rows += pipeline_rows(30)
     else:
-        for rate in (100.0, 1000.0):
-            rows += swing_rows(rate, 60.0, ahrs_limit=80_000)
-            rows += swing_rows(rate, 3600.0, ahrs_limit=0)
-        rows += broad_rows(sorted(p.name for p in BROAD.glob("*.hdf5")), True)
-        rows += pipeline_rows(200)
+        if "swing" in tasks:
+            for rate in (100.0, 1000.0):
+                rows += swing_rows(rate, 60.0, ahrs_limit=80_000)
+                rows += swing_rows(rate, 3600.0, ahrs_limit=0)
+        if "broad" in tasks:
+            rows += broad_rows(sorted(p.name for p in BROAD.glob("*.hdf5")), True)
+        if "pipeline" in tasks:
+            rows += pipeline_rows(200)
+    if minutes > 0 and "session" in tasks:
+        rows += session_rows(minutes)
     print_table(rows)
+    print(
+        f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}"
+    )
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1), encoding="utf-8")
     return 0
