@@ -33,9 +33,16 @@ def integrate_gyro_trapezoid(gyro: FloatArray, dt: float) -> FloatArray:
         rx = 0.5 * dt * (gyro[k - 1, 0] + gyro[k, 0])
         ry = 0.5 * dt * (gyro[k - 1, 1] + gyro[k, 1])
         rz = 0.5 * dt * (gyro[k - 1, 2] + gyro[k, 2])
-        ang = np.sqrt(rx * rx + ry * ry + rz * rz)
-        s = np.sin(0.5 * ang) / ang if ang > 1e-12 else 0.5  # sin(x/2)/x → ½ as x → 0
-        c = np.cos(0.5 * ang)
+        a2 = rx * rx + ry * ry + rz * rz
+        if a2 < 2.5e-3:
+            # |angle| < 0.05 rad per step (< 2860 °/s at 1 kHz, 286 °/s at 100 Hz): Taylor series of
+            # sin(x/2)/x and cos(x/2) in x², truncated after x⁶ (error < 3e-14 relative at the bound)
+            s = 0.5 - a2 * (1.0 / 48.0 - a2 * (1.0 / 3840.0 - a2 * (1.0 / 645120.0)))
+            c = 1.0 - a2 * (0.125 - a2 * (1.0 / 384.0 - a2 * (1.0 / 46080.0)))
+        else:
+            ang = np.sqrt(a2)
+            s = np.sin(0.5 * ang) / ang
+            c = np.cos(0.5 * ang)
         dw, dx, dy, dz = c, rx * s, ry * s, rz * s
         # q ← q ⊗ Δq (body-frame increment)
         nw = w * dw - x * dx - y * dy - z * dz
@@ -380,6 +387,65 @@ def _filtfilt_biquad(
 
 
 @nb.njit(cache=True)
+def _filtfilt_biquad3(
+    sos: FloatArray,
+    x: FloatArray,
+    p: int,
+    odd: bool,
+    zi: FloatArray,
+    out: FloatArray,
+    src: FloatArray,
+    tail: FloatArray,
+) -> None:
+    """_filtfilt_biquad for exactly three columns, interleaved (same arithmetic per column)."""
+    n = x.shape[0]
+    b0, b1, b2, a1, a2 = sos[0, 0], sos[0, 1], sos[0, 2], sos[0, 4], sos[0, 5]
+    zi0, zi1 = zi[0, 0], zi[0, 1]
+    xa, xb, xc = x[0, 0], x[0, 1], x[0, 2]
+    ea, eb, ec = (x[p, 0], x[p, 1], x[p, 2]) if p > 0 else (xa, xb, xc)
+    if p > 0 and odd:
+        ea, eb, ec = 2.0 * xa - ea, 2.0 * xb - eb, 2.0 * xc - ec
+    pa, qa, pb, qb, pc, qc = zi0 * ea, zi1 * ea, zi0 * eb, zi1 * eb, zi0 * ec, zi1 * ec
+    for i in range(p):
+        va, vb, vc = x[p - i, 0], x[p - i, 1], x[p - i, 2]
+        if odd:
+            va, vb, vc = 2.0 * xa - va, 2.0 * xb - vb, 2.0 * xc - vc
+        oa, ob, oc = b0 * va + pa, b0 * vb + pb, b0 * vc + pc
+        pa, pb, pc = b1 * va - a1 * oa + qa, b1 * vb - a1 * ob + qb, b1 * vc - a1 * oc + qc
+        qa, qb, qc = b2 * va - a2 * oa, b2 * vb - a2 * ob, b2 * vc - a2 * oc
+    for k in range(n):
+        va, vb, vc = x[k, 0], x[k, 1], x[k, 2]
+        oa, ob, oc = b0 * va + pa, b0 * vb + pb, b0 * vc + pc
+        pa, pb, pc = b1 * va - a1 * oa + qa, b1 * vb - a1 * ob + qb, b1 * vc - a1 * oc + qc
+        qa, qb, qc = b2 * va - a2 * oa, b2 * vb - a2 * ob, b2 * vc - a2 * oc
+        out[k, 0], out[k, 1], out[k, 2] = oa, ob, oc
+    for i in range(p):
+        va, vb, vc = src[i + 1, 0], src[i + 1, 1], src[i + 1, 2]
+        if odd:
+            va, vb, vc = 2.0 * src[0, 0] - va, 2.0 * src[0, 1] - vb, 2.0 * src[0, 2] - vc
+        oa, ob, oc = b0 * va + pa, b0 * vb + pb, b0 * vc + pc
+        pa, pb, pc = b1 * va - a1 * oa + qa, b1 * vb - a1 * ob + qb, b1 * vc - a1 * oc + qc
+        qa, qb, qc = b2 * va - a2 * oa, b2 * vb - a2 * ob, b2 * vc - a2 * oc
+        tail[i, 0], tail[i, 1], tail[i, 2] = oa, ob, oc
+    if p > 0:
+        ea, eb, ec = tail[p - 1, 0], tail[p - 1, 1], tail[p - 1, 2]
+    else:
+        ea, eb, ec = out[n - 1, 0], out[n - 1, 1], out[n - 1, 2]
+    pa, qa, pb, qb, pc, qc = zi0 * ea, zi1 * ea, zi0 * eb, zi1 * eb, zi0 * ec, zi1 * ec
+    for i in range(p - 1, -1, -1):
+        va, vb, vc = tail[i, 0], tail[i, 1], tail[i, 2]
+        oa, ob, oc = b0 * va + pa, b0 * vb + pb, b0 * vc + pc
+        pa, pb, pc = b1 * va - a1 * oa + qa, b1 * vb - a1 * ob + qb, b1 * vc - a1 * oc + qc
+        qa, qb, qc = b2 * va - a2 * oa, b2 * vb - a2 * ob, b2 * vc - a2 * oc
+    for k in range(n - 1, -1, -1):
+        va, vb, vc = out[k, 0], out[k, 1], out[k, 2]
+        oa, ob, oc = b0 * va + pa, b0 * vb + pb, b0 * vc + pc
+        pa, pb, pc = b1 * va - a1 * oa + qa, b1 * vb - a1 * ob + qb, b1 * vc - a1 * oc + qc
+        qa, qb, qc = b2 * va - a2 * oa, b2 * vb - a2 * ob, b2 * vc - a2 * oc
+        out[k, 0], out[k, 1], out[k, 2] = oa, ob, oc
+
+
+@nb.njit(cache=True)
 def filtfilt_columns(
     sos: FloatArray, x: FloatArray, padlen: int, odd: bool, zi: FloatArray, out: FloatArray
 ) -> None:
@@ -400,8 +466,12 @@ def filtfilt_columns(
             src[i, j] = x[n - 1 - i, j]
     tail = np.empty((max(p, 1), c))
     if ns == 1:
-        # one biquad (every 1st/2nd-order Butterworth of the engine): the state lives in registers
-        _filtfilt_biquad(sos, x, p, odd, zi, out, src, tail)
+        # one biquad (every 1st/2nd-order Butterworth of the engine): the state lives in registers; three
+        # axes are run side by side so that their independent recursions overlap in the pipeline
+        if c == 3:
+            _filtfilt_biquad3(sos, x, p, odd, zi, out, src, tail)
+        else:
+            _filtfilt_biquad(sos, x, p, odd, zi, out, src, tail)
         return
     z = np.empty((ns, 2, c))
     v = np.empty(c)
@@ -793,8 +863,6 @@ def velocity_ratio_lifts(
     nb: int,
     hold: int,
     rate: float,
-    roll: FloatArray,
-    pitch: FloatArray,
     a_meas: FloatArray,
     tip_acc: FloatArray,
     up: FloatArray,
@@ -805,8 +873,10 @@ def velocity_ratio_lifts(
 ) -> tuple[FloatArray, FloatArray]:
     """Hypothesis 1 (eq. 5.5): from each plant (+ blanking) integrate the lab-frame linear accelerations of
     grip (a_meas) and tip (f_tip − g·up) with the trapezoid rule, starting from the planted-pendulum
-    velocities v1_0, v2_0 (ω × r in the lab, per plant); lift where ‖v_grip‖/‖v_tip‖ stays below ``limit``
-    for ``hold`` samples. Returns (lift times s, the ratio per sample — NaN outside the contact windows)."""
+    velocities v1_0, v2_0 (ω × r in the lab, per plant), rotating to the heading-free lab with
+    R = Ry(pitch)·Rx(roll) rebuilt from the vertical ``up`` (no trigonometry); lift where
+    ‖v_grip‖/‖v_tip‖ stays below ``limit`` for ``hold`` samples. Returns (lift times s, the ratio per
+    sample — NaN outside the contact windows)."""
     m = plants.shape[0]
     lift = np.full(m, np.nan)
     crit = np.full(n, np.nan)
@@ -821,7 +891,11 @@ def velocity_ratio_lifts(
         run = 0
         found = False
         for k in range(s, e):
-            cr, sr, cp, sp = np.cos(roll[k]), np.sin(roll[k]), np.cos(pitch[k]), np.sin(pitch[k])
+            # R = Ry(pitch)·Rx(roll) from its third row up = [−sin p, cos p·sin r, cos p·cos r]
+            h = np.hypot(up[k, 1], up[k, 2])
+            u = np.sqrt(up[k, 0] * up[k, 0] + h * h)
+            sp, cp = -up[k, 0] / u, h / u
+            sr, cr = (up[k, 1] / h, up[k, 2] / h) if h > 0.0 else (0.0, 1.0)
             a, b_, c = a_meas[k, 0], a_meas[k, 1], a_meas[k, 2]
             yy = cr * b_ - sr * c
             zz = sr * b_ + cr * c

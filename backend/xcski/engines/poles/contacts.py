@@ -329,8 +329,6 @@ def detect_contacts(
             nb,
             nh,
             rate,
-            np.ascontiguousarray(orientation.roll),
-            np.ascontiguousarray(orientation.pitch),
             a_meas,
             ta,
             np.ascontiguousarray(orientation.up),
