@@ -168,6 +168,36 @@ def test_checkpointed_path_equals_single_block(monkeypatch: pytest.MonkeyPatch) 
         assert dtw(x, y, window=w, return_path=False).distance == dtw(x, y, window=w).distance
 
 
+def test_checkpointed_path_with_entry_columns_equals_single_block_for_every_kernel(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # The back-tracking pass recomputes only the columns each strip's path can touch (from the entry
+    # column carried by the forward sweep).  Ties (small integers), open ends, windows, both step
+    # patterns and the three kernels (univariate L1, fused 2-3 channel L1, generic cost) must give the
+    # same path as one strip holding every step code.
+    rng = np.random.default_rng(21)
+    cases = []
+    for t in range(60):
+        n, m = int(rng.integers(2, 160)), int(rng.integers(2, 160))
+        ch = (1, 2, 3, 4)[t % 4]
+        x = rng.integers(0, 3, (n, ch)).astype(float) if t % 3 else rng.normal(size=(n, ch)).cumsum(0)
+        y = rng.integers(0, 3, (m, ch)).astype(float) if t % 3 else rng.normal(size=(m, ch)).cumsum(0)
+        ob, oe = bool(t % 5 == 1), bool(t % 7 == 2)
+        w = None if t % 2 else abs(n - m) + int(rng.integers(0, 30))
+        metric = ("manhattan", "euclidean", "sqeuclidean")[t % 3] if t % 4 else "manhattan"
+        pattern = "symmetric2" if t % 6 == 5 else "symmetric1"
+        if oe and w is not None and n - 1 - w > m - 1:
+            w = None
+        cases.append((x, y, dict(window=w, open_begin=ob, open_end=oe, metric=metric, step_pattern=pattern)))
+    full = [dtw(x, y, **kw) for x, y, kw in cases]
+    monkeypatch.setattr(core, "_DIRECT_CELLS", 16)
+    monkeypatch.setattr(core, "_PATH_ROWS", 16)
+    for (x, y, kw), f in zip(cases, full, strict=True):
+        r = dtw(x, y, **kw)
+        assert r.distance == f.distance, kw
+        np.testing.assert_array_equal(r.path, f.path)
+
+
 def test_long_series_path_without_full_matrix() -> None:
     # 3e7 cells: above the one-block limit, so the checkpointed path runs.  Its end cost must equal the
     # anti-diagonal distance sweep (an independent kernel) and the summed local costs along the path.

@@ -365,7 +365,7 @@ def strip_uni(xt: np.ndarray, yrt: np.ndarray, r0: int, r1: int, mcols: int, win
 @njit(cache=True, nogil=True)
 def strip_uni_dirs(xt: np.ndarray, yrt: np.ndarray, r0: int, r1: int, mcols: int, window: int,
                    bnd: np.ndarray, out_row: np.ndarray, metric: int, wdiag: float, open_begin: bool,
-                   dirs: np.ndarray) -> int:
+                   dirs: np.ndarray, coff: int) -> int:
     h = r1 - r0
     m = yrt.shape[1]
     d2 = np.full(h + 2, np.inf)
@@ -373,9 +373,9 @@ def strip_uni_dirs(xt: np.ndarray, yrt: np.ndarray, r0: int, r1: int, mcols: int
     d0 = np.full(h + 2, np.inf)
     x0 = xt[0]
     y0 = yrt[0]
-    s0, s1 = _strip_range(r0, r1, mcols, window)
+    s0, s1 = _strip_range(r0 - coff, r1 - coff, mcols, window)
     for s in range(s0, s1 + 1):
-        ilo, ihi = _diag_range(s, r0, h, mcols, window)
+        ilo, ihi = _diag_range(s, r0 - coff, h, mcols, window)
         cnt = ihi - ilo + 1  # 0 on odd anti-diagonals of a zero-width band: then only sentinels move
         _before(d2, d1, d0, bnd, r0, s, ilo, m)
         xo = r0 + ilo
@@ -422,16 +422,16 @@ def strip_gen(xt: np.ndarray, yrt: np.ndarray, r0: int, r1: int, mcols: int, win
 @njit(cache=True, nogil=True)
 def strip_gen_dirs(xt: np.ndarray, yrt: np.ndarray, r0: int, r1: int, mcols: int, window: int,
                    bnd: np.ndarray, out_row: np.ndarray, metric: int, wdiag: float, open_begin: bool,
-                   dirs: np.ndarray) -> int:
+                   dirs: np.ndarray, coff: int) -> int:
     h = r1 - r0
     m = yrt.shape[1]
     d2 = np.full(h + 2, np.inf)
     d1 = np.full(h + 2, np.inf)
     d0 = np.full(h + 2, np.inf)
     dv = np.empty(h + 2)
-    s0, s1 = _strip_range(r0, r1, mcols, window)
+    s0, s1 = _strip_range(r0 - coff, r1 - coff, mcols, window)
     for s in range(s0, s1 + 1):
-        ilo, ihi = _diag_range(s, r0, h, mcols, window)
+        ilo, ihi = _diag_range(s, r0 - coff, h, mcols, window)
         cnt = ihi - ilo + 1  # 0 on odd anti-diagonals of a zero-width band: then only sentinels move
         _before(d2, d1, d0, bnd, r0, s, ilo, m)
         _fill_cost(xt, yrt, r0 + ilo, m - 1 - s + ilo, dv, metric, cnt)
@@ -521,7 +521,7 @@ def strip_c3(xt: np.ndarray, yrt: np.ndarray, r0: int, r1: int, mcols: int, wind
 @njit(cache=True, nogil=True)
 def strip_c3_dirs(xt: np.ndarray, yrt: np.ndarray, r0: int, r1: int, mcols: int, window: int,
                   bnd: np.ndarray, out_row: np.ndarray, metric: int, wdiag: float, open_begin: bool,
-                  dirs: np.ndarray) -> int:
+                  dirs: np.ndarray, coff: int) -> int:
     h = r1 - r0
     m = yrt.shape[1]
     d2 = np.full(h + 2, np.inf)
@@ -529,9 +529,9 @@ def strip_c3_dirs(xt: np.ndarray, yrt: np.ndarray, r0: int, r1: int, mcols: int,
     d0 = np.full(h + 2, np.inf)
     xa, xb, xc = xt[0], xt[1], xt[2]
     ya, yb, yc = yrt[0], yrt[1], yrt[2]
-    s0, s1 = _strip_range(r0, r1, mcols, window)
+    s0, s1 = _strip_range(r0 - coff, r1 - coff, mcols, window)
     for s in range(s0, s1 + 1):
-        ilo, ihi = _diag_range(s, r0, h, mcols, window)
+        ilo, ihi = _diag_range(s, r0 - coff, h, mcols, window)
         cnt = ihi - ilo + 1
         _before(d2, d1, d0, bnd, r0, s, ilo, m)
         xo = r0 + ilo
@@ -550,6 +550,221 @@ def strip_c3_dirs(xt: np.ndarray, yrt: np.ndarray, r0: int, r1: int, mcols: int,
     return s0
 
 
+# ---------------------------------------------------------------------------------------------------------
+# Forward strips that also carry each cell's *entry column*: the column at which the optimal path to the
+# cell (followed back by the same first-minimum rule as the step codes) reaches the strip's first row
+# r0 coming from row r0 - 1 or from the path start.  The entry column of the cell where the path leaves
+# a strip is the left edge of everything the path touches in that strip, so the back-tracking pass only
+# recomputes columns entry - 1 .. exit of each strip (≈ 2·H·(N + M) cells instead of half the matrix).
+# The selections use the same expressions and comparisons as the ``*_dirs`` kernels, so the entry
+# column follows exactly the path they back-track.  ``entry_row[j]`` (int32) receives row r1 - 1's entry
+# columns.
+# ---------------------------------------------------------------------------------------------------------
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _diag_uni_orig(p2: np.ndarray, p1a: np.ndarray, p1b: np.ndarray, q2: np.ndarray, q1a: np.ndarray,
+                   q1b: np.ndarray, xs: np.ndarray, ys: np.ndarray, out: np.ndarray, qo: np.ndarray,
+                   wdiag: float, cnt: int) -> None:
+    for k in range(cnt):
+        d = abs(xs[k] - ys[k])
+        a = p2[k] + wdiag * d
+        b = p1a[k] + d
+        e = p1b[k] + d
+        # Selects, not branches: written this way LLVM vectorises the loop (1.1 vs 2.2 ns/cell).
+        o = q2[k]
+        ob = q1a[k]
+        oe = q1b[k]
+        cb = b < a
+        a = b if cb else a
+        o = ob if cb else o
+        ce = e < a
+        a = e if ce else a
+        o = oe if ce else o
+        out[k] = a
+        qo[k] = o
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _diag_cost_orig(dv: np.ndarray, p2: np.ndarray, p1a: np.ndarray, p1b: np.ndarray, q2: np.ndarray,
+                    q1a: np.ndarray, q1b: np.ndarray, out: np.ndarray, qo: np.ndarray, wdiag: float,
+                    cnt: int) -> None:
+    for k in range(cnt):
+        d = dv[k]
+        a = p2[k] + wdiag * d
+        b = p1a[k] + d
+        e = p1b[k] + d
+        # Selects, not branches: written this way LLVM vectorises the loop (1.1 vs 2.2 ns/cell).
+        o = q2[k]
+        ob = q1a[k]
+        oe = q1b[k]
+        cb = b < a
+        a = b if cb else a
+        o = ob if cb else o
+        ce = e < a
+        a = e if ce else a
+        o = oe if ce else o
+        out[k] = a
+        qo[k] = o
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _diag_c3_orig(p2: np.ndarray, p1a: np.ndarray, p1b: np.ndarray, q2: np.ndarray, q1a: np.ndarray,
+                  q1b: np.ndarray, xa: np.ndarray, xb: np.ndarray, xc: np.ndarray, ya: np.ndarray,
+                  yb: np.ndarray, yc: np.ndarray, out: np.ndarray, qo: np.ndarray, wdiag: float,
+                  cnt: int) -> None:
+    for k in range(cnt):
+        d = abs(xa[k] - ya[k]) + abs(xb[k] - yb[k]) + abs(xc[k] - yc[k])
+        a = p2[k] + wdiag * d
+        b = p1a[k] + d
+        e = p1b[k] + d
+        # Selects, not branches: written this way LLVM vectorises the loop (1.1 vs 2.2 ns/cell).
+        o = q2[k]
+        ob = q1a[k]
+        oe = q1b[k]
+        cb = b < a
+        a = b if cb else a
+        o = ob if cb else o
+        ce = e < a
+        a = e if ce else a
+        o = oe if ce else o
+        out[k] = a
+        qo[k] = o
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _orig_before(q2: np.ndarray, q1: np.ndarray, s: int, ilo: int) -> None:
+    if ilo == 0:
+        # Cell (r0, s) entering from row r0 - 1 (up or diagonal) enters at its own column.
+        q1[0] = s
+        q2[0] = s
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _orig_after(q0: np.ndarray, entry_row: np.ndarray, s: int, ihi: int, h: int) -> None:
+    if ihi == h - 1:
+        entry_row[s - (h - 1)] = q0[h]
+
+
+@njit(cache=True, nogil=True)
+def strip_uni_orig(xt: np.ndarray, yrt: np.ndarray, r0: int, r1: int, mcols: int, window: int,
+                   bnd: np.ndarray, out_row: np.ndarray, metric: int, wdiag: float, open_begin: bool,
+                   entry_row: np.ndarray) -> int:
+    h = r1 - r0
+    m = yrt.shape[1]
+    d2 = np.full(h + 2, np.inf)
+    d1 = np.full(h + 2, np.inf)
+    d0 = np.full(h + 2, np.inf)
+    q2 = np.zeros(h + 2, dtype=np.int32)
+    q1 = np.zeros(h + 2, dtype=np.int32)
+    q0 = np.zeros(h + 2, dtype=np.int32)
+    x0 = xt[0]
+    y0 = yrt[0]
+    s0, s1 = _strip_range(r0, r1, mcols, window)
+    for s in range(s0, s1 + 1):
+        ilo, ihi = _diag_range(s, r0, h, mcols, window)
+        cnt = ihi - ilo + 1
+        _before(d2, d1, d0, bnd, r0, s, ilo, m)
+        _orig_before(q2, q1, s, ilo)
+        xo = r0 + ilo
+        yo = m - 1 - s + ilo
+        _diag_uni_orig(d2[ilo:], d1[ilo + 1:], d1[ilo:], q2[ilo:], q1[ilo + 1:], q1[ilo:], x0[xo:], y0[yo:],
+                       d0[ilo + 1:], q0[ilo + 1:], wdiag, cnt)
+        if r0 == 0 and ilo == 0 and (open_begin or s == 0):
+            d0[1] = abs(x0[0] - y0[m - 1 - s])
+            q0[1] = s
+        _after(d0, out_row, s, ihi, h)
+        _orig_after(q0, entry_row, s, ihi, h)
+        tmp = d2
+        d2 = d1
+        d1 = d0
+        d0 = tmp
+        qt = q2
+        q2 = q1
+        q1 = q0
+        q0 = qt
+    return s0
+
+
+@njit(cache=True, nogil=True)
+def strip_gen_orig(xt: np.ndarray, yrt: np.ndarray, r0: int, r1: int, mcols: int, window: int,
+                   bnd: np.ndarray, out_row: np.ndarray, metric: int, wdiag: float, open_begin: bool,
+                   entry_row: np.ndarray) -> int:
+    h = r1 - r0
+    m = yrt.shape[1]
+    d2 = np.full(h + 2, np.inf)
+    d1 = np.full(h + 2, np.inf)
+    d0 = np.full(h + 2, np.inf)
+    q2 = np.zeros(h + 2, dtype=np.int32)
+    q1 = np.zeros(h + 2, dtype=np.int32)
+    q0 = np.zeros(h + 2, dtype=np.int32)
+    dv = np.empty(h + 2)
+    s0, s1 = _strip_range(r0, r1, mcols, window)
+    for s in range(s0, s1 + 1):
+        ilo, ihi = _diag_range(s, r0, h, mcols, window)
+        cnt = ihi - ilo + 1
+        _before(d2, d1, d0, bnd, r0, s, ilo, m)
+        _orig_before(q2, q1, s, ilo)
+        _fill_cost(xt, yrt, r0 + ilo, m - 1 - s + ilo, dv, metric, cnt)
+        _diag_cost_orig(dv, d2[ilo:], d1[ilo + 1:], d1[ilo:], q2[ilo:], q1[ilo + 1:], q1[ilo:], d0[ilo + 1:],
+                        q0[ilo + 1:], wdiag, cnt)
+        if r0 == 0 and ilo == 0 and (open_begin or s == 0):
+            d0[1] = dv[0]
+            q0[1] = s
+        _after(d0, out_row, s, ihi, h)
+        _orig_after(q0, entry_row, s, ihi, h)
+        tmp = d2
+        d2 = d1
+        d1 = d0
+        d0 = tmp
+        qt = q2
+        q2 = q1
+        q1 = q0
+        q0 = qt
+    return s0
+
+
+@njit(cache=True, nogil=True)
+def strip_c3_orig(xt: np.ndarray, yrt: np.ndarray, r0: int, r1: int, mcols: int, window: int,
+                  bnd: np.ndarray, out_row: np.ndarray, metric: int, wdiag: float, open_begin: bool,
+                  entry_row: np.ndarray) -> int:
+    h = r1 - r0
+    m = yrt.shape[1]
+    d2 = np.full(h + 2, np.inf)
+    d1 = np.full(h + 2, np.inf)
+    d0 = np.full(h + 2, np.inf)
+    q2 = np.zeros(h + 2, dtype=np.int32)
+    q1 = np.zeros(h + 2, dtype=np.int32)
+    q0 = np.zeros(h + 2, dtype=np.int32)
+    xa, xb, xc = xt[0], xt[1], xt[2]
+    ya, yb, yc = yrt[0], yrt[1], yrt[2]
+    s0, s1 = _strip_range(r0, r1, mcols, window)
+    for s in range(s0, s1 + 1):
+        ilo, ihi = _diag_range(s, r0, h, mcols, window)
+        cnt = ihi - ilo + 1
+        _before(d2, d1, d0, bnd, r0, s, ilo, m)
+        _orig_before(q2, q1, s, ilo)
+        xo = r0 + ilo
+        yo = m - 1 - s + ilo
+        _diag_c3_orig(d2[ilo:], d1[ilo + 1:], d1[ilo:], q2[ilo:], q1[ilo + 1:], q1[ilo:], xa[xo:], xb[xo:],
+                      xc[xo:], ya[yo:], yb[yo:], yc[yo:], d0[ilo + 1:], q0[ilo + 1:], wdiag, cnt)
+        if r0 == 0 and ilo == 0 and (open_begin or s == 0):
+            j = m - 1 - s
+            d0[1] = abs(xa[0] - ya[j]) + abs(xb[0] - yb[j]) + abs(xc[0] - yc[j])
+            q0[1] = s
+        _after(d0, out_row, s, ihi, h)
+        _orig_after(q0, entry_row, s, ihi, h)
+        tmp = d2
+        d2 = d1
+        d1 = d0
+        d0 = tmp
+        qt = q2
+        q2 = q1
+        q1 = q0
+        q0 = qt
+    return s0
+
+
 @njit(cache=True, nogil=True)
 def backtrack_strip(
     r0: int,
@@ -561,16 +776,18 @@ def backtrack_strip(
     out_i: np.ndarray,
     out_j: np.ndarray,
     k: int,
+    coff: int,
 ) -> tuple[int, int, int, bool]:
     """Follow step codes stored by a ``strip_*_dirs`` kernel (anti-diagonal-major) from cell (i, j) of
-    the strip, writing the path backwards into ``out`` from position ``k``.  Returns the first cell
+    the strip, writing the path backwards into ``out`` from position ``k``.  ``coff``: the strip was
+    computed on columns ``coff..`` (its step codes are indexed by ``j - coff``).  Returns the first cell
     outside the strip, the next free position and whether the path start was reached."""
     while i >= r0:
         out_i[k] = i
         out_j[k] = j
         k -= 1
         ip = i - r0
-        s = dirs[(ip + j - s0) * h + ip]
+        s = dirs[(ip + j - coff - s0) * h + ip]
         if s == STEP_START:
             return i, j, k, True
         if s == STEP_DIAG:

@@ -22,14 +22,16 @@ Algorithm and memory.  Nothing of size N×M is allocated unless ``return_cost_ma
   in L2 cache at any N.  Memory O(N + M).
 * Path (exact, linear-ish memory): checkpointed strips.  A forward sweep in strips of ``H`` rows
   (1024, fewer if their step codes would pass 128 MB) keeps the accumulated-cost band of each strip's
-  last row; then, from the last strip back, each strip is recomputed from its checkpoint — only the
-  columns left of the path's current column, which is all a monotone path can still reach — storing a
-  one-byte step code per cell, and the path is back-tracked through it.  The recomputation repeats the
-  same floating-point operations, so the path is the one a full matrix would give.  Cost: one
-  distance sweep plus about half a sweep with step codes (measured 2.1–2.3× the distance).  Memory
-  ≈ (N/H)·W·8 + H·(H + W) bytes for band width W: ~12 MB at N = M = 10 000, ~180 MB at 100 000,
-  proportional to the band with
-  a window.  Small problems (≤ 4 MB of step codes) use one strip and a single sweep.
+  last row and, for each cell of that row, the column where its optimal path entered the strip (carried
+  cell by cell with the same first-minimum rule as the step codes).  Then, from the last strip back,
+  each strip is recomputed from its checkpoint on the columns between the path's entry and exit only,
+  storing a one-byte step code per cell, and the path is back-tracked through it.  Cells left of the
+  entry read +inf, which can only raise costs off the path, so every comparison on the path, and the
+  path itself, is the one a full matrix would give.  Cost: one sweep that also carries the entry
+  columns (measured 1.5x the distance kernel) plus ≈ H·(N + M) recomputed cells (a few % at N = 100k;
+  the previous scheme recomputed half the matrix, 2.1–2.3x the distance).  Memory ≈ (N/H)·W·12 +
+  H·(H + W) bytes for band width W: ~12 MB at N = M = 10 000, ~180 MB at 100 000, proportional to the
+  band with a window.  Small problems (≤ 4 MB of step codes) use one strip and a single sweep.
 """
 
 from __future__ import annotations
@@ -215,26 +217,32 @@ def dtw(
     last_row = np.full(m, np.inf)
     c = xs.shape[1]
     if code == kern.METRIC_MANHATTAN and c == 1:
-        strip, strip_dirs = kern.strip_uni, kern.strip_uni_dirs
+        strip, strip_dirs, strip_orig = kern.strip_uni, kern.strip_uni_dirs, kern.strip_uni_orig
     elif code == kern.METRIC_MANHATTAN and c in (2, 3):
-        strip, strip_dirs = kern.strip_c3, kern.strip_c3_dirs
+        strip, strip_dirs, strip_orig = kern.strip_c3, kern.strip_c3_dirs, kern.strip_c3_orig
         if c == 2:
             xt = np.vstack((xt, np.zeros((1, n))))
             yrt = np.vstack((yrt, np.zeros((1, m))))
     else:
-        strip, strip_dirs = kern.strip_gen, kern.strip_gen_dirs
+        strip, strip_dirs, strip_orig = kern.strip_gen, kern.strip_gen_dirs, kern.strip_gen_orig
 
-    def sweep(height: int, save: list[NDArray[np.float64]] | None) -> None:
+    def sweep(height: int, save: list[NDArray[np.float64]] | None,
+              entries: list[NDArray[np.int32]] | None = None) -> None:
         # Strips are chained from Python (a few µs each): compiled into one function, LLVM inlines the
         # strip into the loop over strips and stops vectorising it.
         a = np.full(m, np.inf)
         b = np.empty(m)
+        entry = np.zeros(m, dtype=np.int32)
         for r0 in range(0, n, height):
             r1 = min(n, r0 + height)
             b.fill(np.inf)
-            strip(xt, yrt, r0, r1, m, wk, a, b, code, wdiag, ob)
+            if entries is None:
+                strip(xt, yrt, r0, r1, m, wk, a, b, code, wdiag, ob)
+            else:
+                strip_orig(xt, yrt, r0, r1, m, wk, a, b, code, wdiag, ob, entry)
+                entries.append(entry[lo[r1 - 1]:hi[r1 - 1] + 1].copy())
             if progress is not None:
-                progress(r1 / n * (0.6 if return_path else 1.0), "distance")
+                progress(r1 / n * (0.9 if return_path else 1.0), "distance")
             if save is not None and r1 < n:
                 save.append(b[lo[r1 - 1]:hi[r1 - 1] + 1].copy())  # band of row r1 - 1 only
             a, b = b, a
@@ -254,13 +262,13 @@ def dtw(
                 height //= 2
             height = max(height, min(n, _PATH_ROWS, int(math.ceil(math.sqrt(8.0 * n)))))
         nblocks = -(-n // height)
-        span_h = _span(height, m, window)
-        dirs = np.empty(height * max(span_h, 1), dtype=np.uint8)
         if single:
-            s0 = strip_dirs(xt, yrt, 0, n, m, wk, np.empty(0), last_row, code, wdiag, ob, dirs)
+            dirs = np.empty(height * max(_span(height, m, window), 1), dtype=np.uint8)
+            s0 = strip_dirs(xt, yrt, 0, n, m, wk, np.empty(0), last_row, code, wdiag, ob, dirs, 0)
         else:
             checkpoints: list[NDArray[np.float64]] = []
-            sweep(height, checkpoints)
+            entries: list[NDArray[np.int32]] = []
+            sweep(height, checkpoints, entries)
 
     cols = np.arange(lo[-1], hi[-1] + 1)
     if open_end:
@@ -279,21 +287,33 @@ def dtw(
         out_j = np.empty(n + m - 1, dtype=np.int64)
         i, j, k = n - 1, jend, n + m - 2
         if single:
-            i, j, k, _ = kern.backtrack_strip(0, n, s0, dirs, i, j, out_i, out_j, k)
+            i, j, k, _ = kern.backtrack_strip(0, n, s0, dirs, i, j, out_i, out_j, k, 0)
         else:
             bnd = np.empty(m)
             scratch = np.empty(m)
+            dirs = np.empty(0, dtype=np.uint8)
             for b in range(nblocks - 1, -1, -1):
                 r0, r1 = b * height, min(n, (b + 1) * height)
                 if b > 0:
                     r = r0 - 1
                     bnd.fill(np.inf)
                     bnd[lo[r]:hi[r] + 1] = checkpoints[b - 1]
-                # Only columns <= j matter: the path below this point never moves right.
-                s0 = strip_dirs(xt, yrt, r0, r1, j + 1, wk, bnd, scratch, code, wdiag, ob, dirs)
-                i, j, k, done = kern.backtrack_strip(r0, r1 - r0, s0, dirs, i, j, out_i, out_j, k)
+                # The path leaves this strip at (r1 - 1, j) and entered it at column `entry` of row r0:
+                # recompute only columns entry - 1 .. j (entry - 1 holds its diagonal predecessor in
+                # row r0 - 1).  Cells left of that are +inf here; that only raises values off the path,
+                # so every comparison made on the path, and hence its step codes, stays the same.
+                entry = int(entries[b][j - lo[r1 - 1]])
+                coff = max(entry - 1, 0)
+                mcols = j + 1 - coff
+                need = (r1 - r0) * max(_span(r1 - r0, mcols, window), 1)
+                if dirs.size < need:
+                    dirs = np.empty(need, dtype=np.uint8)
+                ys_part = np.ascontiguousarray(yrt[:, m - 1 - j:m - coff])
+                s0 = strip_dirs(xt, ys_part, r0, r1, mcols, wk, bnd[coff:], scratch, code, wdiag, ob, dirs,
+                                coff)
+                i, j, k, done = kern.backtrack_strip(r0, r1 - r0, s0, dirs, i, j, out_i, out_j, k, coff)
                 if progress is not None:
-                    progress(0.6 + 0.4 * (n - r0) / n, "path")
+                    progress(0.9 + 0.1 * (n - r0) / n, "path")
                 if done:
                     break
         path = np.column_stack((out_i[k + 1:], out_j[k + 1:]))
