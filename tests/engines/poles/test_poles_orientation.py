@@ -202,3 +202,27 @@ def test_pendulum_prediction_matches_closed_form_swing() -> None:
         np.max(tip_residual(s.acc, up, a_pred)[mid]) < 0.01
     )  # tip planted: nothing left over
     assert np.max(tip_residual(s.acc, None, a_pred)[mid]) < 0.01
+
+
+def test_prominent_peaks_equal_scipy_find_peaks() -> None:
+    """The height shortcut (x[p] ≥ min(x) + prominence) must return exactly scipy's peaks."""
+    from scipy.signal import find_peaks
+    from xcski.engines.poles.filtering import prominent_peaks
+
+    rng = np.random.default_rng(4)
+    x = 9.81 + 0.3 * rng.standard_normal(200_000)
+    hits = rng.choice(x.size - 50, 400, replace=False)
+    for k, amp in zip(hits, rng.uniform(5.0, 60.0, hits.size), strict=True):
+        x[k : k + 20] += amp * np.exp(
+            -np.arange(20) / 4.0
+        )  # impacts of many sizes, some close together
+    for prom, dist, wlen in (
+        (14.7, 50, 151),
+        (40.0, 200, 151),
+        (0.5, None, None),
+        (3.0, 5, None),
+    ):
+        ref, _ = find_peaks(x, prominence=prom, distance=dist, wlen=wlen)
+        np.testing.assert_array_equal(
+            prominent_peaks(x, prom, distance=dist, wlen=wlen), ref
+        )

@@ -603,21 +603,6 @@ def free_contact_mask(f_lp: FloatArray, a_pred: FloatArray, g: float, threshold:
 
 
 @nb.njit(cache=True)
-def residual_mask(
-    acc: FloatArray, up: FloatArray, a_pred: FloatArray, g: float, threshold: float
-) -> NDArray[np.bool_]:
-    """‖f − g·up − a_pred‖ < threshold per row: the orientation-aware planted-tip test (eq. 5.3)."""
-    n = acc.shape[0]
-    out = np.empty(n, dtype=np.bool_)
-    for k in range(n):
-        x = acc[k, 0] - g * up[k, 0] - a_pred[k, 0]
-        y = acc[k, 1] - g * up[k, 1] - a_pred[k, 1]
-        z = acc[k, 2] - g * up[k, 2] - a_pred[k, 2]
-        out[k] = np.sqrt(x * x + y * y + z * z) < threshold
-    return out
-
-
-@nb.njit(cache=True)
 def true_runs(mask: NDArray[np.bool_], min_length: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """Start and end (exclusive) indices of the True runs of ``mask`` at least ``min_length`` long."""
     n = mask.shape[0]
@@ -696,31 +681,64 @@ def inertial_block_means(
 
 
 @nb.njit(cache=True)
-def up_from_blocks(q: FloatArray, yd: FloatArray, b: int, n: int) -> FloatArray:
-    """The lab vertical in sensor axes: filtered block values (first 3 columns: the strapdown-frame gravity
-    direction) interpolated linearly from block centres back to n samples (ends held; cf. upsample_linear),
-    normalised, and rotated back to sensor axes with R(q)ᵀ."""
+def _up_at(q: FloatArray, yd: FloatArray, b: int, k: int) -> tuple[float, float, float]:
+    """Lab vertical in sensor axes at sample k: filtered block values (first 3 columns: the strapdown-frame
+    gravity direction) interpolated linearly from block centres (i + ½)·b − ½ (ends held; cf.
+    upsample_linear), normalised, rotated back to sensor axes with R(q_k)ᵀ."""
     m = yd.shape[0]
-    out = np.empty((n, 3))
-    half = 0.5 * (b - 1)
+    pos = (k - 0.5 * (b - 1)) / b
+    if pos <= 0.0:
+        ux, uy, uz = yd[0, 0], yd[0, 1], yd[0, 2]
+    elif pos >= m - 1:
+        ux, uy, uz = yd[m - 1, 0], yd[m - 1, 1], yd[m - 1, 2]
+    else:
+        i = int(pos)
+        f = pos - i
+        ux = (1.0 - f) * yd[i, 0] + f * yd[i + 1, 0]
+        uy = (1.0 - f) * yd[i, 1] + f * yd[i + 1, 1]
+        uz = (1.0 - f) * yd[i, 2] + f * yd[i + 1, 2]
+    nrm = np.sqrt(ux * ux + uy * uy + uz * uz)
+    ux, uy, uz = ux / nrm, uy / nrm, uz / nrm
+    w, x, y, z = q[k, 0], q[k, 1], q[k, 2], q[k, 3]
+    return (
+        (1 - 2 * (y * y + z * z)) * ux + 2 * (x * y + w * z) * uy + 2 * (x * z - w * y) * uz,
+        2 * (x * y - w * z) * ux + (1 - 2 * (x * x + z * z)) * uy + 2 * (y * z + w * x) * uz,
+        2 * (x * z + w * y) * ux + 2 * (y * z - w * x) * uy + (1 - 2 * (x * x + y * y)) * uz,
+    )
+
+
+@nb.njit(cache=True)
+def vertical_and_angles(
+    q: FloatArray, yd: FloatArray, b: int, n: int
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The lab vertical in sensor axes (n×3, _up_at) and its ZYX roll = atan2(u_y, u_z) and
+    pitch = atan2(−u_x, √(u_y² + u_z²)), in one pass."""
+    up = np.empty((n, 3))
+    roll = np.empty(n)
+    pitch = np.empty(n)
     for k in range(n):
-        pos = (k - half) / b
-        if pos <= 0.0:
-            ux, uy, uz = yd[0, 0], yd[0, 1], yd[0, 2]
-        elif pos >= m - 1:
-            ux, uy, uz = yd[m - 1, 0], yd[m - 1, 1], yd[m - 1, 2]
-        else:
-            i = int(pos)
-            f = pos - i
-            ux = (1.0 - f) * yd[i, 0] + f * yd[i + 1, 0]
-            uy = (1.0 - f) * yd[i, 1] + f * yd[i + 1, 1]
-            uz = (1.0 - f) * yd[i, 2] + f * yd[i + 1, 2]
-        nrm = np.sqrt(ux * ux + uy * uy + uz * uz)
-        ux, uy, uz = ux / nrm, uy / nrm, uz / nrm
-        w, x, y, z = q[k, 0], q[k, 1], q[k, 2], q[k, 3]
-        out[k, 0] = (1 - 2 * (y * y + z * z)) * ux + 2 * (x * y + w * z) * uy + 2 * (x * z - w * y) * uz
-        out[k, 1] = 2 * (x * y - w * z) * ux + (1 - 2 * (x * x + z * z)) * uy + 2 * (y * z + w * x) * uz
-        out[k, 2] = 2 * (x * z + w * y) * ux + 2 * (y * z - w * x) * uy + (1 - 2 * (x * x + y * y)) * uz
+        ux, uy, uz = _up_at(q, yd, b, k)
+        up[k, 0], up[k, 1], up[k, 2] = ux, uy, uz
+        roll[k] = np.arctan2(uy, uz)
+        pitch[k] = np.arctan2(-ux, np.hypot(uy, uz))
+    return up, roll, pitch
+
+
+@nb.njit(cache=True)
+def residual_mask_from_blocks(
+    q: FloatArray, yd: FloatArray, b: int, acc: FloatArray, a_pred: FloatArray, g: float, threshold: float
+) -> NDArray[np.bool_]:
+    """‖f − g·up − a_pred‖ < threshold — the orientation-aware planted-tip test (eq. 5.3) — with up
+    evaluated on the fly (_up_at): the first-pass vertical is only needed for this test, so it is never
+    stored."""
+    n = acc.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        ux, uy, uz = _up_at(q, yd, b, k)
+        x = acc[k, 0] - g * ux - a_pred[k, 0]
+        y = acc[k, 1] - g * uy - a_pred[k, 1]
+        z = acc[k, 2] - g * uz - a_pred[k, 2]
+        out[k] = np.sqrt(x * x + y * y + z * z) < threshold
     return out
 
 

@@ -30,7 +30,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
-from scipy.signal import find_peaks
 
 from ._kernels import (
     contact_state,
@@ -45,7 +44,7 @@ from ._kernels import (
     row_norm,
     velocity_ratio_lifts,
 )
-from .filtering import G, as_vectors, check_rate, lowpass
+from .filtering import G, as_vectors, check_rate, lowpass, prominent_peaks
 from .orientation import Orientation, estimate_orientation
 from .pendulum import as_offset
 
@@ -119,13 +118,13 @@ def plant_candidates(
     """Indices of sharp ‖f‖ peaks (raw signal) with local ``prominence`` (m/s²) within ``wlen`` s
     (``magnitude``: ‖f‖ when the caller has it already)."""
     mag = row_norm(np.ascontiguousarray(acc)) if magnitude is None else magnitude
-    pk, _ = find_peaks(
+    pk = prominent_peaks(
         mag,
-        prominence=prominence,
+        prominence,
         distance=max(1, int(round(min_separation * rate))),
         wlen=max(3, int(round(wlen * rate)) | 1),
     )
-    return pk.astype(np.int64)
+    return pk
 
 
 @dataclass(eq=False)
@@ -342,7 +341,7 @@ def detect_contacts(
         criterion = mag_lp
         fkey = ("fasel_peaks", rate)
         if fkey not in prepared.feature_cache:
-            prepared.feature_cache[fkey] = find_peaks(mag_lp, prominence=0.5)[0]
+            prepared.feature_cache[fkey] = prominent_peaks(mag_lp, 0.5)
         pk = prepared.feature_cache[fkey]
         plant_t = plants_idx / rate  # Fasel: the acceleration peak itself
         # lift: the first low-passed peak after the minimum contact time, before the next plant

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import uniform_filter1d
-from scipy.signal import butter, sosfilt, sosfilt_zi
+from scipy.signal import butter, find_peaks, sosfilt, sosfilt_zi
 
 from ._kernels import block_mean, filtfilt_columns, true_runs, upsample_linear
 
@@ -39,6 +39,35 @@ def as_vectors(name: str, x: ArrayLike, n: int | None = None) -> FloatArray:
         row = int(np.flatnonzero((~np.isfinite(a)).any(axis=1))[0])
         raise ValueError(f"{name}: non-finite value at sample {row}")
     return a
+
+
+def index_to_time(x: ArrayLike, t: FloatArray) -> FloatArray:
+    """Times at fractional sample indices x on the time base t — ``np.interp(x, arange(n), t)`` without the
+    n-sized index array: linear between samples, ends held."""
+    xc = np.clip(np.asarray(x, dtype=float), 0.0, t.size - 1)
+    if t.size < 2:
+        return np.full(xc.shape, float(t[0]) if t.size else np.nan)
+    i = np.minimum(np.floor(xc).astype(np.int64), t.size - 2)
+    return t[i] + (xc - i) * (t[i + 1] - t[i])
+
+
+def prominent_peaks(
+    x: FloatArray, prominence: float, distance: int | None = None, wlen: int | None = None
+) -> NDArray[np.int64]:
+    """``scipy.signal.find_peaks(x, prominence=, distance=, wlen=)`` indices, with an exact shortcut.
+
+    A peak's prominence is its height above a base that is a sample of x, so every peak that can pass
+    has x[p] ≥ min(x) + prominence. scipy applies ``height`` before ``distance`` and a peak is only ever
+    suppressed by a *higher* one within ``distance``, so dropping the lower peaks first cannot change which
+    of the others survive (up to the order of exactly equal heights, which numpy's sort leaves open
+    anyway) — but it spares sorting the ~10⁶ noise maxima of an hour at 1 kHz.
+    """
+    if x.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    pk, _ = find_peaks(
+        x, height=float(np.min(x)) + float(prominence), prominence=prominence, distance=distance, wlen=wlen
+    )
+    return pk.astype(np.int64)
 
 
 def check_rate(rate: float) -> float:

@@ -43,12 +43,12 @@ from ._kernels import (
     keep_long_runs,
     mcginnis_filter,
     pendulum_kernel,
-    residual_mask,
+    residual_mask_from_blocks,
     rest_bias_apply,
     roll_pitch_dcm,
     roll_pitch_of_up,
     row_norm,
-    up_from_blocks,
+    vertical_and_angles,
 )
 from .filtering import G, as_vectors, check_rate, detect_rest, filtfilt_sos, lowpass, runs
 from .pendulum import as_offset
@@ -157,7 +157,7 @@ def _mask_runs(mask: BoolArray, min_length: int) -> BoolArray:
     return keep_long_runs(np.ascontiguousarray(mask, dtype=bool), int(min_length))
 
 
-def _vertical(
+def _vertical_blocks(
     q: FloatArray,
     acc: FloatArray,
     a_pred: FloatArray,
@@ -167,14 +167,17 @@ def _vertical(
     rate: float,
     cutoff: float,
     padtime: float,
-) -> FloatArray:
-    """The lab vertical in sensor axes from the strapdown frame: rotate f − comp·a_pred into the frame,
+) -> tuple[FloatArray, int]:
+    """The gravity direction in the strapdown frame, low-passed: rotate f − comp·a_pred into the frame and
     low-pass it zero-phase there (2nd-order Butterworth at ``cutoff``, normalised convolution with weight 1
-    on compensated contact and rest, ``swing_weight`` elsewhere) and rotate the unit result back.
+    on compensated contact and rest, ``swing_weight`` elsewhere). Returns the filtered block values and the
+    block length; the kernels vertical_and_angles and residual_mask_from_blocks interpolate, normalise
+    and rotate them back to sensor axes per sample.
 
     The cut-off is far below the sample rate, so the filtering runs on block means (≥ 40·cutoff and
     ≥ 25 Hz; a boxcar, sinc(b·f/rate) ≈ 1 at the cut-off) computed in the same pass as the rotation, and
-    the result is interpolated back in the pass that rotates it: no n-sized intermediate at all.
+    the back-rotation interpolates: no n-sized intermediate at all. The weight column only rescales each
+    3-vector by a positive number, so the direction is unaffected by it.
     """
     n = acc.shape[0]
     b = int(max(1, np.floor(rate / max(40.0 * cutoff, 25.0))))
@@ -186,8 +189,7 @@ def _vertical(
     # mirror (even) padding over ~3 time constants: a short odd extension would initialise this slow
     # filter from a single noisy edge sample (degrees of error in the first seconds)
     filtfilt_sos(sos, blocks, padlen=int(padtime * r2), padtype="even", out=blocks)
-    # the weight column only rescales each 3-vector by a positive number: the direction is what counts
-    return up_from_blocks(q, blocks, b, n)
+    return blocks, b
 
 
 def _pole(
@@ -243,14 +245,14 @@ def _pole(
     # is minus the contact's, so it must not be averaged in. Other samples keep a tiny weight so that long
     # swings without any contact still have an estimate. Without the pendulum model every sample weighs 1.
     sw = float(swing_weight) if grip_offset is not None else 1.0
-    up = _vertical(q, acc, a_pred, comp, rest, sw, rate, fc, padtime)
+    blocks, b = _vertical_blocks(q, acc, a_pred, comp, rest, sw, rate, fc, padtime)
     if grip_offset is not None and contact is None and refine:
         # second pass: the orientation-aware residual ‖f − g·up − a_pred‖ (eq. 5.3) is a much sharper
         # contact test than the orientation-free one, which swing samples sometimes pass by chance
-        ok = residual_mask(acc, up, a_pred, G, float(contact_threshold))
+        ok = residual_mask_from_blocks(q, blocks, b, acc, a_pred, G, float(contact_threshold))
         comp = keep_long_runs(ok, max(1, int(round(min_contact * rate))))
-        up = _vertical(q, acc, a_pred, comp, rest, sw, rate, fc, padtime)
-    roll, pitch = roll_pitch_of_up(up)
+        blocks, b = _vertical_blocks(q, acc, a_pred, comp, rest, sw, rate, fc, padtime)
+    up, roll, pitch = vertical_and_angles(q, blocks, b, n)
     if progress:
         progress(1.0, "orientation: done")
     return Orientation("pole", rate, roll, pitch, up, bias, rest, comp)

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from .button import ButtonEvents, debounce_button
 from .contacts import CONTACT_METHODS, Contacts, contact_inputs, detect_contacts
 from .cycles import CycleTable, cycle_table, propulsive_force
-from .filtering import Calibration, as_vectors, check_rate
+from .filtering import Calibration, as_vectors, check_rate, index_to_time
 from .orientation import Orientation, estimate_orientation
 from .sync import ClockFit, SyncError, button_taps, fit_clock, imu_taps, manual_clock, resample
 from .validation import Validation, validate_events
@@ -111,14 +111,6 @@ class PoleAnalysis:
             "validation": self.validation_rows(),
             "params": self.params,
         }
-
-
-def _index_to_time(x: FloatArray, t: FloatArray) -> FloatArray:
-    """Times at fractional sample indices x on the time base t (np.interp(x, arange(n), t) without the
-    n-sized index array): linear between samples, ends held."""
-    xc = np.clip(x, 0.0, t.size - 1)
-    i = np.minimum(np.floor(xc).astype(np.int64), t.size - 2)
-    return t[i] + (xc - i) * (t[i + 1] - t[i])
 
 
 def _clock_for(
@@ -323,9 +315,9 @@ def analyze(
             prepared.omega = None
     for m in methods:
         c = contacts[m] = found[m]
-        p_ref = _index_to_time(c.plant_times * rate, t)
+        p_ref = index_to_time(c.plant_times * rate, t)
         lifted = np.isfinite(c.lift_times)
-        l_ref = np.where(lifted, _index_to_time(np.nan_to_num(c.lift_times) * rate, t), np.nan)
+        l_ref = np.where(lifted, index_to_time(np.nan_to_num(c.lift_times) * rate, t), np.nan)
         keep = (p_ref > window[0]) & (p_ref < window[1])
         plants[m], lifts[m] = p_ref[keep], l_ref[keep]
 

@@ -14,11 +14,10 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.signal import find_peaks
 
 from ._kernels import interp_rows, row_norm
 from .contacts import onsets
-from .filtering import as_vectors, check_rate
+from .filtering import as_vectors, check_rate, index_to_time, prominent_peaks
 
 FloatArray = NDArray[np.float64]
 
@@ -101,19 +100,19 @@ def imu_taps(
     a = as_vectors(f"{name} acc", acc, t.size)
     mag = row_norm(a)
     if threshold is None:
-        thr = max(0.4 * float(np.max(mag - np.median(mag))), 1.5 * 9.80665)
+        # max(mag − median) = max(mag) − median exactly (rounding is monotone), without an n-sized temporary
+        thr = max(0.4 * (float(np.max(mag)) - float(np.median(mag))), 1.5 * 9.80665)
     else:
         thr = float(threshold)
-    pk, _ = find_peaks(
+    pk = prominent_peaks(
         mag,
-        prominence=thr,
+        thr,
         distance=max(1, int(round(min_separation * rate))),
         wlen=max(3, int(round(0.15 * rate)) | 1),
     )
     if pk.size < 2 * n_taps:
         raise SyncError(f"{name}: found {pk.size} impacts above {thr:.1f} m/s², need {2 * n_taps} taps")
-    on = onsets(mag, pk.astype(np.int64), rate)
-    times = np.interp(on, np.arange(t.size), t)
+    times = index_to_time(onsets(mag, pk, rate), t)
     return _groups(times, name, n_taps, max_gap)
 
 
