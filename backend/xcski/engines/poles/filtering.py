@@ -8,6 +8,7 @@ by ~16 ms and an impact peak by 5–10 ms, more than the event accuracy being cl
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -20,6 +21,27 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 G = 9.80665  # standard gravity, m/s²
+
+
+@lru_cache(maxsize=64)
+def _butter_sos_cached(order: int, wn: float) -> FloatArray:
+    sos = np.ascontiguousarray(butter(order, wn, output="sos"), dtype=float)
+    sos.setflags(write=False)
+    return sos
+
+
+def butter_sos(order: int, wn: float) -> FloatArray:
+    """``scipy.signal.butter(order, wn, output="sos")``, designed once per (order, wn): the design costs
+    ~1 ms, more than filtering a minute of data, and the engine asks for the same few filters every call.
+    The array is read-only (shared)."""
+    return _butter_sos_cached(int(order), float(wn))
+
+
+@lru_cache(maxsize=64)
+def _sos_zi_cached(key: bytes, shape: tuple[int, int]) -> FloatArray:
+    zi = np.ascontiguousarray(sosfilt_zi(np.frombuffer(key).reshape(shape)), dtype=float)
+    zi.setflags(write=False)
+    return zi
 
 
 def as_vectors(name: str, x: ArrayLike, n: int | None = None) -> FloatArray:
@@ -108,7 +130,8 @@ def filtfilt_sos(
         y = out
     y2 = y[:, None] if one_d else y
     sos_c = np.ascontiguousarray(sos, dtype=float)
-    filtfilt_columns(sos_c, a2, padlen, padtype == "odd", sosfilt_zi(sos_c), y2)
+    zi = _sos_zi_cached(sos_c.tobytes(), (int(sos_c.shape[0]), int(sos_c.shape[1])))
+    filtfilt_columns(sos_c, a2, padlen, padtype == "odd", zi, y2)
     return y
 
 
@@ -126,12 +149,12 @@ def lowpass_slow(
     b = int(max(1, np.floor(rate / max(40.0 * cutoff, 25.0))))
     m = n // b
     if b == 1 or m < 8:
-        sos = butter(order, min(cutoff, 0.45 * rate) / (rate / 2), output="sos")
+        sos = butter_sos(order, min(cutoff, 0.45 * rate) / (rate / 2))
         y = filtfilt_sos(sos, a2, padlen=int(padtime * rate), padtype="even")
     else:
         head = block_mean(np.ascontiguousarray(a2), b)
         r2 = rate / b
-        sos = butter(order, min(cutoff, 0.45 * r2) / (r2 / 2), output="sos")
+        sos = butter_sos(order, min(cutoff, 0.45 * r2) / (r2 / 2))
         yd = filtfilt_sos(sos, head, padlen=int(padtime * r2), padtype="even")
         y = upsample_linear(np.ascontiguousarray(yd), b, n)
     return y[:, 0] if one_d else y
@@ -160,7 +183,7 @@ def lowpass(
         raise ValueError(
             f"lowpass: cutoff {cutoff} Hz must lie between 0 and the Nyquist frequency {rate / 2} Hz"
         )
-    sos = butter(order, cutoff / (rate / 2), output="sos")
+    sos = butter_sos(order, cutoff / (rate / 2))
     if zero_phase:
         padlen = min(a.shape[0] - 1, 3 * (2 * sos.shape[0] + 1) * 10)
         return filtfilt_sos(sos, a, padlen=padlen, out=out)

@@ -34,7 +34,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.signal import butter
 
 from ._kernels import (
     free_contact_mask,
@@ -50,7 +49,7 @@ from ._kernels import (
     row_norm,
     vertical_and_angles,
 )
-from .filtering import G, as_vectors, check_rate, detect_rest, filtfilt_sos, lowpass, runs
+from .filtering import G, as_vectors, butter_sos, check_rate, detect_rest, filtfilt_sos, lowpass, runs
 from .pendulum import as_offset
 
 FloatArray = NDArray[np.float64]
@@ -185,7 +184,7 @@ def _vertical_blocks(
         b = 1
     blocks = inertial_block_means(q, acc, a_pred, comp, rest, float(swing_weight), b)
     r2 = rate / b
-    sos = butter(2, min(cutoff, 0.45 * r2) / (r2 / 2), output="sos")
+    sos = butter_sos(2, min(cutoff, 0.45 * r2) / (r2 / 2))
     # mirror (even) padding over ~3 time constants: a short odd extension would initialise this slow
     # filter from a single noisy edge sample (degrees of error in the first seconds)
     filtfilt_sos(sos, blocks, padlen=int(padtime * r2), padtype="even", out=blocks)
