@@ -33,8 +33,8 @@ def _butter_sos_cached(order: int, wn: float) -> FloatArray:
 def butter_sos(order: int, wn: float) -> FloatArray:
     """``scipy.signal.butter(order, wn, output="sos")``, designed once per (order, wn): the design costs
     ~1 ms, more than filtering a minute of data, and the engine asks for the same few filters every call.
-    The array is read-only (shared)."""
-    return _butter_sos_cached(int(order), float(wn))
+    Each caller gets its own (writable: scipy's sosfilt insists) copy of the cached design."""
+    return _butter_sos_cached(int(order), float(wn)).copy()
 
 
 @lru_cache(maxsize=64)
@@ -130,7 +130,7 @@ def filtfilt_sos(
         y = out
     y2 = y[:, None] if one_d else y
     sos_c = np.ascontiguousarray(sos, dtype=float)
-    zi = _sos_zi_cached(sos_c.tobytes(), (int(sos_c.shape[0]), int(sos_c.shape[1])))
+    zi = _sos_zi_cached(sos_c.tobytes(), (int(sos_c.shape[0]), int(sos_c.shape[1]))).copy()
     filtfilt_columns(sos_c, a2, padlen, padtype == "odd", zi, y2)
     return y
 
