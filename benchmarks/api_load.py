@@ -51,7 +51,7 @@ def _free_port() -> int:
 
 
 class Server:
-    def __init__(self, data_dir: Path, database_url: str | None, workers: int) -> None:
+    def __init__(self, data_dir: Path, database_url: str | None, workers: int, web_workers: int = 1) -> None:
         self.port = _free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         env = {k: v for k, v in os.environ.items() if not k.startswith("XCSKI_")}
@@ -61,6 +61,7 @@ class Server:
             XCSKI_ADMIN_EMAIL=ADMIN_EMAIL,
             XCSKI_ADMIN_PASSWORD=ADMIN_PASSWORD,
             XCSKI_WORKERS=str(workers),
+            XCSKI_WEB_WORKERS=str(web_workers),
             XCSKI_LOG_LEVEL="WARNING",
         )
         if database_url:
@@ -345,7 +346,7 @@ def _report(
             }
         )
     floor = next((r for r in rows if r["task"] == "GET health (peer floor)"), rows[0])
-    print(f"\n{clients} concurrent clients, {think_ms:.0f} ms think time, {elapsed:.1f} s")
+    print(f"\n{clients} concurrent clients, {think_ms:.0f} ms think time, {elapsed:.1f} s ({backend})")
     print(
         f"{'request':26s} {'n':>7s} {'req/s':>8s} {'p50 ms':>8s} {'p99 ms':>8s}"
         f" {'x floor p99':>11s} {'errors':>6s}"
@@ -390,12 +391,19 @@ def main(argv: list[str] | None = None) -> int:
         help="a PostgreSQL database for this run only: its public schema is DROPPED first"
         " (default XCSKI_TEST_DATABASE_URL, as set by scripts/with-postgres.sh; else SQLite in a temp dir)",
     )
+    ap.add_argument(
+        "--web-workers",
+        type=int,
+        default=1,
+        help="web server processes (XCSKI_WEB_WORKERS); one of them dispatches the jobs",
+    )
     ap.add_argument("--json", type=Path, default=None, help="write result rows to this file")
     args = ap.parse_args(argv)
     seconds = args.seconds or (10.0 if args.quick else 60.0)
     if min(args.clients) < 1 or seconds <= 0:
         ap.error("--clients and --seconds must be positive")
     backend = "postgresql" if args.database_url else "sqlite"
+    backend += f", {args.web_workers} web process{'es' if args.web_workers > 1 else ''}"
 
     with tempfile.TemporaryDirectory(prefix="xcski-load.") as tmpdir:
         tmp = Path(tmpdir)
@@ -407,7 +415,7 @@ def main(argv: list[str] | None = None) -> int:
                 conn.execute(text("DROP SCHEMA public CASCADE"))
                 conn.execute(text("CREATE SCHEMA public"))
             engine.dispose()
-        server = Server(tmp / "data", args.database_url, workers=1)
+        server = Server(tmp / "data", args.database_url, workers=1, web_workers=args.web_workers)
         try:
             t0 = time.perf_counter()
             seeded = seed(

@@ -19,6 +19,8 @@ class Settings:
     session_hours: float
     login_max_failures: int
     login_window_s: float
+    web_workers: int = 1
+    request_threads: int = 8
 
     @property
     def uploads_dir(self) -> Path:
@@ -67,4 +69,9 @@ def load_settings() -> Settings:
         session_hours=float(os.environ.get("XCSKI_SESSION_HOURS") or 12),
         login_max_failures=_int("XCSKI_LOGIN_MAX_FAILURES", 5),
         login_window_s=float(os.environ.get("XCSKI_LOGIN_WINDOW_S") or 300),
+        # Web server processes: more than one uses more cores for requests (one of them dispatches
+        # jobs, see jobs.dispatcher.SingleDispatcher); caches and principals are per process.
+        web_workers=max(1, _int("XCSKI_WEB_WORKERS", 1)),
+        # Threads per web process for sync handlers (see api.app for why few).
+        request_threads=max(1, _int("XCSKI_REQUEST_THREADS", 8)),
     )

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import os
 import time
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -20,7 +19,7 @@ from xcski import __version__
 from xcski.api import errors
 from xcski.api.routers import athletes, auth, jobs, trials
 from xcski.api.schemas import Health
-from xcski.jobs.dispatcher import Dispatcher
+from xcski.jobs.dispatcher import SingleDispatcher
 from xcski.jobs.executors import make_executor
 from xcski.settings import Settings, load_settings
 
@@ -65,24 +64,20 @@ class RequestLog:
                 )
 
 
-# Threads that run sync handlers (anyio's default is 40). The handlers are CPU-bound Python under one
-# GIL: 40 runnable threads only take turns at random (the GIL is not fair) and stretch the latency
-# tail, while a few threads keep the CPU busy and let waiting requests queue in order (anyio's
-# limiter is FIFO). More than one so that a handler waiting on a lock or the network does not stall
-# the rest.
-REQUEST_THREADS = 8
-
-
 def create_app(settings: Settings | None = None, start_dispatcher: bool = True) -> FastAPI:
     settings = settings or load_settings()
     settings.ensure_dirs()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        threads = int(os.environ.get("XCSKI_REQUEST_THREADS") or REQUEST_THREADS)
-        anyio.to_thread.current_default_thread_limiter().total_tokens = threads
+        # Threads for sync handlers (XCSKI_REQUEST_THREADS, anyio's default is 40). The handlers are
+        # CPU-bound Python under one GIL: 40 runnable threads take turns at random (the GIL is not
+        # fair), while a few keep the core busy and let waiting requests queue in order (anyio's
+        # limiter is FIFO). More than one, so a handler waiting on a lock does not stall the rest.
+        anyio.to_thread.current_default_thread_limiter().total_tokens = settings.request_threads
         if start_dispatcher:
-            dispatcher = Dispatcher(settings, lambda: make_executor(settings))
+            # One dispatcher per data folder, whichever of the web processes gets the lock.
+            dispatcher = SingleDispatcher(settings, lambda: make_executor(settings))
             dispatcher.start()
             app.state.dispatcher = dispatcher
         try:

@@ -51,7 +51,20 @@ def cmd_serve(args: argparse.Namespace) -> int:
     host = args.host or settings.host
     port = args.port or settings.port
     print(f"XC Ski Lab on http://{host}:{port}  (API docs: http://{host}:{port}/docs)", flush=True)
-    uvicorn.run(create_app(settings), host=host, port=port, log_level="warning", access_log=False)
+    if settings.web_workers > 1:
+        # Each worker process builds the app from the same environment; exactly one of them runs
+        # the job dispatcher (jobs.dispatcher.SingleDispatcher). uvicorn restarts a worker that dies.
+        uvicorn.run(
+            "xcski.api.app:create_app",
+            factory=True,
+            workers=settings.web_workers,
+            host=host,
+            port=port,
+            log_level="warning",
+            access_log=False,
+        )
+    else:
+        uvicorn.run(create_app(settings), host=host, port=port, log_level="warning", access_log=False)
     return 0
 
 

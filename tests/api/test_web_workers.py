@@ -1,0 +1,99 @@
+"""Several web server processes (XCSKI_WEB_WORKERS): one job dispatcher among them, handed over when
+its process dies, and every process answers."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import httpx
+import psutil
+
+from ..support import live_server, login
+
+
+def _web_processes(supervisor: int, n: int, timeout: float = 60) -> list[psutil.Process]:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        children = [
+            p
+            for p in psutil.Process(supervisor).children()
+            if "resource_tracker" not in " ".join(p.cmdline())
+        ]
+        if len(children) == n:
+            return children
+        time.sleep(0.2)
+    raise AssertionError(f"expected {n} web processes under {supervisor}")
+
+
+def _pool_of(process: psutil.Process) -> list[psutil.Process]:
+    return [p for p in process.children() if "resource_tracker" not in " ".join(p.cmdline())]
+
+
+def _job(url: str, headers: dict[str, str], job_id: int) -> dict[str, Any]:
+    # A fresh connection each time: a kept-alive one may belong to the process this test kills.
+    for _ in range(50):
+        try:
+            return httpx.get(f"{url}/api/v1/jobs/{job_id}", headers=headers, timeout=10).json()
+        except httpx.TransportError:
+            time.sleep(0.2)
+    raise AssertionError("the server stopped answering")
+
+
+def _wait(url: str, headers: dict[str, str], job_id: int, until: tuple[str, ...], timeout: float) -> dict:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        job = _job(url, headers, job_id)
+        if job["status"] in until:
+            return job
+        time.sleep(0.1)
+    raise AssertionError(f"job {job_id} still {job['status']}")
+
+
+def test_two_web_processes_run_one_dispatcher_and_hand_it_over(tmp_path) -> None:
+    data = tmp_path / "data"
+    with live_server(data, XCSKI_WEB_WORKERS="2", XCSKI_WORKERS="1") as server:
+        assert server.proc is not None
+        web = _web_processes(server.proc.pid, 2)
+        with httpx.Client(base_url=server.url) as c:
+            h = login(c)
+            quick = c.post("/api/v1/jobs", json={"kind": "selftest", "params": {"steps": 4}}, headers=h)
+        done = _wait(server.url, h, quick.json()["id"], ("succeeded", "failed"), 120)
+        assert done["status"] == "succeeded" and done["attempts"] == 1
+        # Exactly one web process dispatches: it alone has a job pool, and the lock file names it.
+        holders = [p for p in web if _pool_of(p)]
+        assert len(holders) == 1, [(p.pid, _pool_of(p)) for p in web]
+        holder = holders[0]
+        assert (data / "dispatcher.lock").read_text().strip().endswith(f":{holder.pid}")
+        # Both processes answer: hold 20 connections open, each with one answered request, and see
+        # which process owns each accepted socket.
+        clients = [httpx.Client(base_url=server.url) for _ in range(20)]
+        try:
+            for client in clients:
+                assert client.get("/api/v1/auth/me", headers=h).status_code == 200
+            owners = [
+                sum(1 for k in p.net_connections("tcp") if k.laddr.port == server.port and k.raddr)
+                for p in web
+            ]
+        finally:
+            for client in clients:
+                client.close()
+        assert all(n > 0 for n in owners), owners
+
+        # The dispatching process dies mid-job: the other one takes the lock, re-queues the job and
+        # runs it to its end (a second attempt); no job is run by two dispatchers at once.
+        with httpx.Client(base_url=server.url) as c:
+            long = c.post(
+                "/api/v1/jobs", json={"kind": "selftest", "params": {"steps": 20, "seconds": 3}}, headers=h
+            ).json()
+        _wait(server.url, h, long["id"], ("running",), 60)
+        pool = _pool_of(holder)
+        holder.kill()
+        holder.wait(10)
+        finished = _wait(server.url, h, long["id"], ("succeeded", "failed"), 120)
+        assert finished["status"] == "succeeded" and finished["attempts"] == 2, finished
+        new_holder = (data / "dispatcher.lock").read_text().strip()
+        assert not new_holder.endswith(f":{holder.pid}")
+        # The dead process's pool workers did not outlive it.
+        time.sleep(3)
+        assert not [p for p in pool if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
