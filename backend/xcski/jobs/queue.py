@@ -63,6 +63,27 @@ def claim(db: Session, job_id: int, worker: str) -> bool:
     return result.rowcount == 1  # type: ignore[attr-defined]
 
 
+def unclaim(db: Session, job_id: int, worker: str, reason: str) -> str:
+    """Give back a job this worker claimed but could not hand to its executor (pool broken, Dask
+    scheduler unreachable): queued again with the attempt not counted, since nothing ran.
+
+    Only for a submit that failed: a run that may have started keeps its attempt, because runs tell
+    a newer attempt from their own by that number (runner, attempt ownership).
+    """
+    job = db.get(Job, job_id)
+    if job is None or job.status != "running" or job.worker != worker:
+        db.commit()
+        return job.status if job else "missing"
+    if job.cancel_requested:
+        job.status, job.stage, job.finished_at = "cancelled", "cancelled", utcnow()
+    else:
+        job.status, job.worker, job.started_at, job.heartbeat_at = "queued", None, None, None
+        job.attempts = max(0, job.attempts - 1)
+        job.stage = f"waiting: {reason}"[:200]
+    db.commit()
+    return job.status
+
+
 def requeue_or_fail(db: Session, job_id: int, reason: str) -> str:
     """A job whose worker died: back to the queue, or failed after MAX_ATTEMPTS."""
     job = db.get(Job, job_id)
