@@ -6,10 +6,15 @@ from __future__ import annotations
 
 import datetime as dt
 import os
+import subprocess
+import sys
+import threading
 import time
 
+import psutil
 from sqlalchemy import select, update
-from xcski.jobs.executors import JOB_NICENESS, make_local_pool
+from xcski.api.cache import AnswerCache
+from xcski.jobs.executors import JOB_NICENESS, ORPHAN_CHECK_S, make_local_pool
 from xcski.store import accounts
 from xcski.store.db import get_sessionmaker, has_writes, session_scope
 from xcski.store.models import Athlete, Job, Team
@@ -134,3 +139,54 @@ def test_local_pool_workers_run_at_lower_priority() -> None:
     finally:
         pool.shutdown()
     assert worker_nice == min(19, os.nice(0) + JOB_NICENESS)
+
+
+def test_a_pool_worker_exits_when_its_server_dies() -> None:
+    # The parent dies without shutting its pool down (SIGKILL, or a pool rebuilt during shutdown).
+    script = (
+        "import os\n"
+        "from xcski.jobs.executors import make_local_pool\n"
+        "pool = make_local_pool(1)\n"
+        "print(pool.submit(os.getpid).result(timeout=60), flush=True)\n"
+        "os._exit(0)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    worker = int(out.stdout.split()[0])
+
+    def alive() -> bool:
+        try:
+            return psutil.Process(worker).status() != psutil.STATUS_ZOMBIE
+        except psutil.NoSuchProcess:
+            return False
+
+    deadline = time.monotonic() + 10 * ORPHAN_CHECK_S
+    while alive() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    still = alive()
+    if still:
+        psutil.Process(worker).kill()
+    assert not still, "the orphaned pool worker kept running"
+
+
+def test_a_cold_answer_is_built_once_however_many_threads_ask() -> None:
+    cache = AnswerCache(maxsize=4)
+    builds: list[int] = []
+
+    def build() -> bytes:
+        builds.append(1)
+        time.sleep(0.2)
+        return b"answer"
+
+    got: list[bytes] = []
+    threads = [threading.Thread(target=lambda: got.append(cache.get_or_build("k", build))) for _ in range(8)]
+    for t in threads:
+        t.start()
+    t0 = time.monotonic()
+    assert cache.get_or_build("other", lambda: b"fast") == b"fast"  # another key does not wait
+    assert time.monotonic() - t0 < 0.15
+    for t in threads:
+        t.join()
+    assert got == [b"answer"] * 8 and len(builds) == 1
+    for k in range(5):  # bounded: the oldest key is evicted
+        cache.get_or_build(("n", k), lambda: b"")
+    assert cache.get_or_build("k", lambda: b"rebuilt") == b"rebuilt"

@@ -33,6 +33,7 @@ class AnswerCache:
         self.maxsize = maxsize
         self._items: OrderedDict[Hashable, Any] = OrderedDict()
         self._lock = threading.Lock()
+        self._building: dict[Hashable, threading.Lock] = {}
         self.hits = 0
         self.misses = 0
 
@@ -42,16 +43,30 @@ class AnswerCache:
                 self._items.move_to_end(key)
                 self.hits += 1
                 return self._items[key]
-            self.misses += 1
-        # Built outside the lock: two threads may build the same value once each, which is harmless,
-        # while one slow build never blocks readers of other keys.
-        value = build()
-        with self._lock:
-            self._items[key] = value
-            self._items.move_to_end(key)
-            while len(self._items) > self.maxsize:
-                self._items.popitem(last=False)
-        return value
+            building = self._building.setdefault(key, threading.Lock())
+        # One build per key at a time: under load, every request thread that misses a cold key would
+        # otherwise build the same answer at once (measured: 8 threads x 30 ms per athlete). Builds
+        # of other keys and hits never wait for it.
+        with building:
+            with self._lock:
+                if key in self._items:
+                    self._items.move_to_end(key)
+                    self.hits += 1
+                    return self._items[key]
+                self.misses += 1
+            try:
+                value = build()
+            except BaseException:
+                with self._lock:
+                    self._building.pop(key, None)
+                raise
+            with self._lock:  # stored before the build lock is dropped: no second build can start
+                self._items[key] = value
+                self._items.move_to_end(key)
+                while len(self._items) > self.maxsize:
+                    self._items.popitem(last=False)
+                self._building.pop(key, None)
+            return value
 
     def clear(self) -> None:
         with self._lock:

@@ -48,10 +48,27 @@ class DaskJobLost(RuntimeError):
 JOB_NICENESS = 10
 
 
+ORPHAN_CHECK_S = 1.0
+
+
+def _exit_when_orphaned(parent: int) -> None:
+    while True:
+        time.sleep(ORPHAN_CHECK_S)
+        if os.getppid() != parent:
+            os._exit(0)
+
+
 def lower_priority(increment: int = JOB_NICENESS) -> None:
-    """Worker initializer: make this process (a job worker) yield the CPU to the web server."""
+    """Worker initializer: yield the CPU to the web server, and never outlive it.
+
+    A pool worker whose server died (SIGKILL, or a SIGTERM to the process group racing with a pool
+    rebuild that spawned fresh workers) is re-parented and would wait for work forever, holding its
+    memory; the job it ran is re-queued by the next server. So it exits once its parent is gone.
+    """
     with contextlib.suppress(OSError):  # not permitted (some containers): run at normal priority
         os.nice(increment)
+    parent = os.getppid()
+    threading.Thread(target=_exit_when_orphaned, args=(parent,), name="orphan-watch", daemon=True).start()
 
 
 def make_local_pool(workers: int) -> ProcessPoolExecutor:
