@@ -21,7 +21,7 @@ from xcski.api.schemas import (
     SessionPatch,
 )
 from xcski.api.scoping import MAX_ID, athlete_of, session_of
-from xcski.store.ingest import remove_unreferenced
+from xcski.store.ingest import jobs_only_about, remove_unreferenced, result_files
 from xcski.store.models import Athlete, Job, TrainingSession, Trial
 
 router = APIRouter(prefix="/api/v1", tags=["athletes"])
@@ -237,7 +237,7 @@ def update_session(
     "/sessions/{session_id}",
     status_code=204,
     tags=["sessions"],
-    summary="Delete a session and its recordings",
+    summary="Delete a session, its recordings and the jobs that only read them (with their results)",
 )
 def delete_session(
     session_id: int,
@@ -246,8 +246,16 @@ def delete_session(
     db: Session = Depends(get_db, scope="function"),
 ) -> Response:
     session = session_of(db, principal, session_id)
-    keys = list(db.scalars(select(Trial.storage_key).where(Trial.session_id == session.id)))
+    settings = request.app.state.settings
+    trials = db.execute(select(Trial.id, Trial.storage_key).where(Trial.session_id == session.id)).all()
+    # Jobs that only read this session's recordings go with it, with their result files.
+    jobs = jobs_only_about(db, principal.team_id, {t.id for t in trials})
+    files = result_files(settings, jobs)
+    for job in jobs:
+        db.delete(job)
     db.delete(session)
     db.commit()
-    remove_unreferenced(db, request.app.state.settings, keys)
+    for path in files:  # after the commit: a failed delete leaves every result in place
+        path.unlink(missing_ok=True)
+    remove_unreferenced(db, settings, [t.storage_key for t in trials])
     return Response(status_code=204)

@@ -21,7 +21,7 @@ from xcski.api.schemas import TrialOut, TrialPatch
 from xcski.api.scoping import session_of, trial_of
 from xcski.jobs.inputs import IMPORT_OPTIONS_KEY
 from xcski.store.files import UploadTooLarge, commit_upload
-from xcski.store.ingest import remove_unreferenced
+from xcski.store.ingest import jobs_only_about, remove_unreferenced, result_files
 from xcski.store.models import Trial
 
 router = APIRouter(prefix="/api/v1", tags=["recordings"])
@@ -157,7 +157,11 @@ def download_trial(
     return FileResponse(path, filename=trial.original_name, media_type="application/octet-stream")
 
 
-@router.delete("/trials/{trial_id}", status_code=204, summary="Delete a recording")
+@router.delete(
+    "/trials/{trial_id}",
+    status_code=204,
+    summary="Delete a recording and the jobs that only read it (with their results)",
+)
 def delete_trial(
     trial_id: int,
     request: Request,
@@ -166,7 +170,15 @@ def delete_trial(
 ) -> Response:
     trial = trial_of(db, principal, trial_id)
     key = trial.storage_key
+    settings = request.app.state.settings
+    # Jobs that read only this recording go with it, with their result files.
+    jobs = jobs_only_about(db, principal.team_id, {trial.id})
+    files = result_files(settings, jobs)
+    for job in jobs:
+        db.delete(job)
     db.delete(trial)
     db.commit()
-    remove_unreferenced(db, request.app.state.settings, [key])
+    for path in files:  # after the commit: a failed delete leaves every result in place
+        path.unlink(missing_ok=True)
+    remove_unreferenced(db, settings, [key])
     return Response(status_code=204)
