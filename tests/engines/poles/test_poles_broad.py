@@ -49,19 +49,13 @@ def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     )
 
 
-def reference_lag(
-    gyr: np.ndarray, quat: np.ndarray, rate: float, movement: np.ndarray
-) -> float:
+def reference_lag(gyr: np.ndarray, quat: np.ndarray, rate: float, movement: np.ndarray) -> float:
     """Samples by which the optical orientation lags the IMU: argmin of ‖ω_opt(k) − ω_gyro(k + lag)‖."""
     conj = quat * np.array([1.0, -1.0, -1.0, -1.0])
     dq = _qmul(conj[:-2], quat[2:])  # body-frame rotation from k−1 to k+1
     dq = dq * np.sign(dq[:, :1])
     vec = np.linalg.norm(dq[:, 1:], axis=1)
-    w_opt = (
-        dq[:, 1:]
-        / np.maximum(vec, 1e-12)[:, None]
-        * (2 * np.arctan2(vec, dq[:, 0]) * rate / 2)[:, None]
-    )
+    w_opt = dq[:, 1:] / np.maximum(vec, 1e-12)[:, None] * (2 * np.arctan2(vec, dq[:, 0]) * rate / 2)[:, None]
     g = gyr[1:-1]
     ok = np.all(np.isfinite(w_opt), axis=1) & movement[1:-1]
     k = np.arange(g.shape[0], dtype=float)
@@ -74,9 +68,7 @@ def reference_lag(
     return float(lags[int(np.argmin([cost(x) for x in lags]))])
 
 
-def inclination_rmse_deg(
-    up: np.ndarray, quat: np.ndarray, movement: np.ndarray, lag: float
-) -> float:
+def inclination_rmse_deg(up: np.ndarray, quat: np.ndarray, movement: np.ndarray, lag: float) -> float:
     ok = movement & np.all(np.isfinite(quat), axis=1)
     k = np.arange(up.shape[0], dtype=float)
     # estimate read lag samples later = reference instant k
@@ -98,9 +90,7 @@ def test_pole_inclination_within_one_degree(external_dir: Path, trial: str) -> N
     assert ours <= 1.0
     # independent check of the scoring: VQF offline on the same aligned reference is also below 1°
     v = estimate_orientation(d["acc"], d["gyr"], d["rate"], method="vqf")
-    ref = inclination_rmse_deg(
-        v.up, d["quat"], d["movement"], lag - 0.5
-    )  # VQF's rectangle rule leads dt/2
+    ref = inclination_rmse_deg(v.up, d["quat"], d["movement"], lag - 0.5)  # VQF's rectangle rule leads dt/2
     assert ref <= 1.0
 
 
@@ -117,13 +107,9 @@ def test_three_tap_clock_fit_on_real_taps(external_dir: Path) -> None:
     assert ref.size == 6
     alpha, beta = 1.0 + 150e-6, 0.3
     t_local = np.arange(int((t[-1] - beta) / alpha * rate)) / rate
-    t_true = (
-        alpha * t_local + beta
-    )  # when the second logger's samples were really taken
+    t_true = alpha * t_local + beta  # when the second logger's samples were really taken
     acc2 = np.column_stack([np.interp(t_true, t, acc[:, i]) for i in range(3)])
-    fit = fit_clock(
-        imu_taps(t_local, acc2, rate, threshold=30.0, max_gap=10.0, name="second"), ref
-    )
+    fit = fit_clock(imu_taps(t_local, acc2, rate, threshold=30.0, max_gap=10.0, name="second"), ref)
     assert fit.residual_rms <= 1e-3
     assert abs(fit.alpha - alpha) <= 20e-6
     assert abs(fit.beta - beta) <= 3e-3

@@ -45,12 +45,8 @@ def result(session):
 
 
 def test_pendulum_events_against_truth(session, result) -> None:
-    plant = agreement(
-        result.plant_times["pendulum"], session.plant_times, "plant", "pendulum"
-    )
-    lift = agreement(
-        result.lift_times["pendulum"], session.lift_times, "lift", "pendulum"
-    )
+    plant = agreement(result.plant_times["pendulum"], session.plant_times, "plant", "pendulum")
+    lift = agreement(result.lift_times["pendulum"], session.lift_times, "lift", "pendulum")
     assert abs(plant.bias_ms) <= 3.0 and plant.sd_ms <= 5.0
     assert abs(lift.bias_ms) <= 5.0 and lift.sd_ms <= 8.0
     for a in (plant, lift):
@@ -70,9 +66,7 @@ def test_pendulum_events_against_the_button(session, result) -> None:
     assert plant.false_per_100 < 1.0 and lift.false_per_100 < 1.0
     # Bland–Altman limits are bias ± 1.96 SD
     assert plant.loa_upper_ms == pytest.approx(plant.bias_ms + 1.96 * plant.sd_ms)
-    assert plant.sd_ms >= 0.8 * 10.0 / np.sqrt(
-        12.0
-    )  # cannot beat the logger's quantisation
+    assert plant.sd_ms >= 0.8 * 10.0 / np.sqrt(12.0)  # cannot beat the logger's quantisation
 
 
 def test_spurious_body_hits_are_rejected(session, result) -> None:
@@ -83,17 +77,34 @@ def test_spurious_body_hits_are_rejected(session, result) -> None:
         assert np.min(np.abs(result.plant_times["pendulum"] - ts)) > 0.05
 
 
+def test_velocity_ratio_with_the_tip_on_its_own_clock_equals_resampling_first(session, result) -> None:
+    """analyze interpolates the tip accelerometer inside hypothesis 1; resampling it onto the grip samples
+    beforehand (sync.resample, np.interp) must give the same lifts and criterion."""
+    from xcski.engines.poles import resample
+
+    s, clock = session, result.sync["tip"]
+    kw = dict(method="velocity_ratio", orientation=result.orientation, tip_offset=s.tip.offset)
+    args = (s.grip.acc, s.grip.gyro, s.grip.rate, s.pole_length)
+    pre = detect_contacts(*args, tip_acc=resample(s.tip.time, s.tip.acc, clock, s.grip.time), **kw)
+    fly = detect_contacts(
+        *args,
+        tip_acc=s.tip.acc,
+        tip_time=clock.to_reference(s.tip.time),
+        grip_time=s.grip.time,
+        **kw,
+    )
+    assert np.isfinite(pre.lift_times).sum() >= 0.9 * N_CYCLES
+    np.testing.assert_array_equal(np.isfinite(fly.lift_times), np.isfinite(pre.lift_times))
+    np.testing.assert_allclose(fly.lift_times, pre.lift_times, atol=1e-9)
+    np.testing.assert_allclose(fly.criterion, pre.criterion, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(result.contacts["velocity_ratio"].lift_times, fly.lift_times, atol=1e-9)
+
+
 def test_literature_methods_are_worse_and_fasel_lifts_late(session, result) -> None:
     truth_lift = session.lift_times
-    ours = agreement(
-        result.lift_times["pendulum"], truth_lift, "lift", "pendulum", tolerance=0.2
-    )
-    fasel = agreement(
-        result.lift_times["fasel"], truth_lift, "lift", "fasel", tolerance=0.2
-    )
-    myk = agreement(
-        result.lift_times["myklebust"], truth_lift, "lift", "myklebust", tolerance=0.2
-    )
+    ours = agreement(result.lift_times["pendulum"], truth_lift, "lift", "pendulum", tolerance=0.2)
+    fasel = agreement(result.lift_times["fasel"], truth_lift, "lift", "fasel", tolerance=0.2)
+    myk = agreement(result.lift_times["myklebust"], truth_lift, "lift", "myklebust", tolerance=0.2)
     ratio = agreement(
         result.lift_times["velocity_ratio"],
         truth_lift,
@@ -107,12 +118,7 @@ def test_literature_methods_are_worse_and_fasel_lifts_late(session, result) -> N
     for other in (fasel, myk, ratio):
         assert ours.mean_abs_ms < other.mean_abs_ms
     for m in ("fasel", "myklebust", "velocity_ratio"):
-        assert (
-            agreement(
-                result.plant_times[m], session.plant_times, "plant", m
-            ).detection_rate
-            >= 0.99
-        )
+        assert agreement(result.plant_times[m], session.plant_times, "plant", m).detection_rate >= 0.99
 
 
 def test_three_tap_sync_recovers_offset_and_drift(session, result) -> None:
@@ -129,9 +135,7 @@ def test_three_tap_sync_recovers_offset_and_drift(session, result) -> None:
 
 def test_sync_residual_with_a_1khz_button() -> None:
     bounce, period = 0.002, 0.001
-    s = pole_session(
-        n_cycles=6, button_rate=1.0 / period, bounce=bounce, button_stable=3, seed=3
-    )
+    s = pole_session(n_cycles=6, button_rate=1.0 / period, bounce=bounce, button_stable=3, seed=3)
     r = analyze(
         s.grip.acc,
         s.grip.gyro,
@@ -222,9 +226,7 @@ def test_fit_clock_closed_form() -> None:
     ts = np.array([1.0, 1.5, 2.1, 100.0, 100.6, 101.1])
     alpha, beta = 1.0 + 250e-6, -3.25
     c = fit_clock(ts, alpha * ts + beta)
-    assert c.alpha == pytest.approx(alpha, rel=1e-12) and c.beta == pytest.approx(
-        beta, abs=1e-9
-    )
+    assert c.alpha == pytest.approx(alpha, rel=1e-12) and c.beta == pytest.approx(beta, abs=1e-9)
     assert c.residual_rms < 1e-9 and c.drift_ppm == pytest.approx(250.0, rel=1e-6)
     with pytest.raises(SyncError):
         fit_clock(ts, ts[:5])
@@ -253,9 +255,7 @@ def test_lab_calibration_is_applied_before_the_pipeline() -> None:
 
     s = pole_session(n_cycles=8, rate=500.0, seed=12)
     scale, bias = np.array([1.03, 0.97, 1.02]), np.array([0.3, -0.2, 0.4])
-    raw_acc = (
-        s.grip.acc * scale + bias
-    )  # a miscalibrated accelerometer: raw = true·scale + bias
+    raw_acc = s.grip.acc * scale + bias  # a miscalibrated accelerometer: raw = true·scale + bias
     cal = calibrate(
         raw_acc,
         s.grip.gyro,
@@ -268,9 +268,7 @@ def test_lab_calibration_is_applied_before_the_pipeline() -> None:
     good = analyze(s.grip.acc, s.grip.gyro, 500.0, **kw)
     fixed = analyze(raw_acc, s.grip.gyro, 500.0, grip_calibration=cal, **kw)
     broken = analyze(raw_acc, s.grip.gyro, 500.0, **kw)
-    np.testing.assert_allclose(
-        fixed.plant_times["pendulum"], good.plant_times["pendulum"], atol=5e-4
-    )
+    np.testing.assert_allclose(fixed.plant_times["pendulum"], good.plant_times["pendulum"], atol=5e-4)
     # cal also removes the still-period gyro bias; the pipeline then finds ≈ 0 residual bias at each rest
 
     def err(r: PoleAnalysis) -> float:

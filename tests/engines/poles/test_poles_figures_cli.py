@@ -43,11 +43,7 @@ def arrays(small):
 
 def _axis_titles(fig: go.Figure) -> list[str]:
     lay = fig.to_dict()["layout"]
-    return [
-        v["title"]["text"]
-        for k, v in lay.items()
-        if k.startswith(("xaxis", "yaxis")) and "title" in v
-    ]
+    return [v["title"]["text"] for k, v in lay.items() if k.startswith(("xaxis", "yaxis")) and "title" in v]
 
 
 def test_figures_have_titled_axes_with_units(arrays, tmp_path: Path) -> None:
@@ -67,9 +63,7 @@ def test_figures_have_titled_axes_with_units(arrays, tmp_path: Path) -> None:
         json.dumps(fig.to_plotly_json(), default=lambda o: o.tolist())
     hist = timing_error_histogram(loaded)
     names = {tr.name for tr in hist.data}
-    assert (
-        len(names) == 3
-    )  # pendulum, fasel, myklebust (no tip IMU → no velocity ratio)
+    assert len(names) == 3  # pendulum, fasel, myklebust (no tip IMU → no velocity ratio)
     rp = roll_pitch_figure(loaded)
     pitch = next(tr for tr in rp.data if tr.name == "pitch")
     np.testing.assert_allclose(np.asarray(pitch.y), np.degrees(loaded["pitch"]))
@@ -82,9 +76,7 @@ def test_figure_errors(arrays) -> None:
         roll_pitch_figure({"time": arrays["time"]})
 
 
-def test_cli_writes_json_and_cycle_csv(
-    small, tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_cli_writes_json_and_cycle_csv(small, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     s = small
     io.write_imu_csv(tmp_path / "grip.csv", s.grip.time, s.grip.acc, s.grip.gyro)
     io.write_imu_csv(tmp_path / "tip.csv", s.tip.time, s.tip.acc, s.tip.gyro)
@@ -112,23 +104,15 @@ def test_cli_writes_json_and_cycle_csv(
     d = json.loads(out.read_text())
     assert d["sync"]["tip"]["residual_rms_ms"] <= 1.0
     assert len(d["cycle_rows"]) == 11
-    plant = next(
-        r
-        for r in d["validation"]
-        if r["method"] == "pendulum" and r["event"] == "plant"
-    )
+    plant = next(r for r in d["validation"] if r["method"] == "pendulum" and r["event"] == "plant")
     assert plant["detection_rate"] == 1.0 and abs(plant["bias_ms"]) <= 3.0
     rows = list(csv.DictReader(cyc.open()))
     assert len(rows) == 11 and "pitch_plant_deg" in rows[0]
-    np.testing.assert_allclose(
-        [float(r["plant_time_s"]) for r in rows], s.plant_times[:-1], atol=0.003
-    )
+    np.testing.assert_allclose([float(r["plant_time_s"]) for r in rows], s.plant_times[:-1], atol=0.003)
     assert "11 cycles" in capsys.readouterr().out
 
 
-def test_cli_reports_bad_files(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_cli_reports_bad_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     bad = tmp_path / "grip.csv"
     bad.write_text("not,an,imu\n1,2\n")
     assert main(["poles", str(bad), "--json", str(tmp_path / "o.json")]) == 2

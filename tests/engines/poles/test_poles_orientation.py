@@ -10,9 +10,7 @@ from xcski.engines.poles.synthetic import pendulum_swing
 TRAVEL_DEG = 30.24  # thesis §5.4.1: ±15.12° swing
 
 
-def _median_p2p(
-    angle: np.ndarray, t: np.ndarray, t0: float, t1: float, period: float = 1.0
-) -> float:
+def _median_p2p(angle: np.ndarray, t: np.ndarray, t0: float, t1: float, period: float = 1.0) -> float:
     """Median peak-to-peak per swing period over the full-amplitude part of the swing."""
     p2p = []
     for k in range(int(np.ceil(t0 / period)), int(np.floor(t1 / period))):
@@ -27,14 +25,10 @@ def swing100():
 
 
 @pytest.mark.parametrize("rate,rmse_limit", [(100.0, 0.3), (1000.0, 0.1)])
-def test_pole_method_recovers_swing_travel_without_drift(
-    rate: float, rmse_limit: float
-) -> None:
+def test_pole_method_recovers_swing_travel_without_drift(rate: float, rmse_limit: float) -> None:
     # thesis noise floor (0.03 °/s/√Hz, 650 µg/√Hz) and a 0.5 °/s gyro bias are in the synthetic data
     s = pendulum_swing(rate=rate, seed=11)
-    o = estimate_orientation(
-        s.acc, s.gyro, rate, method="pole", grip_offset=s.grip_offset
-    )
+    o = estimate_orientation(s.acc, s.gyro, rate, method="pole", grip_offset=s.grip_offset)
     t = s.time
     start, end = s.still
     travel = _median_p2p(o.pitch, t, start + 3.0, t[-1] - end - 3.0)
@@ -85,9 +79,7 @@ def test_vqf_method_and_heading_free_dcm(swing100) -> None:
 def test_pendulum_compensation_beats_plain_tilt_on_the_swing() -> None:
     s = pendulum_swing(rate=100.0, seed=5, still=2.0, end_still=2.0)
     plain = estimate_orientation(s.acc, s.gyro, 100.0, tau_acc=0.3)
-    comp = estimate_orientation(
-        s.acc, s.gyro, 100.0, grip_offset=s.grip_offset, tau_acc=0.3
-    )
+    comp = estimate_orientation(s.acc, s.gyro, 100.0, grip_offset=s.grip_offset, tau_acc=0.3)
     err_plain = np.sqrt(np.mean((plain.pitch - s.pitch) ** 2))
     err_comp = np.sqrt(np.mean((comp.pitch - s.pitch) ** 2))
     # with a short accelerometer window the pendulum's own acceleration leaks into plain tilt
@@ -155,9 +147,7 @@ def test_compiled_filtfilt_matches_scipy() -> None:
             ("even", 4999),
         ):
             ref = sosfiltfilt(sos, x, axis=0, padtype=padtype, padlen=padlen)
-            np.testing.assert_allclose(
-                filtfilt_sos(sos, x, padlen=padlen, padtype=padtype), ref, atol=1e-9
-            )
+            np.testing.assert_allclose(filtfilt_sos(sos, x, padlen=padlen, padtype=padtype), ref, atol=1e-9)
             # in place (the pipeline filters its own buffers so) and on a strided single column
             y = x.copy()
             filtfilt_sos(sos, y, padlen=padlen, padtype=padtype, out=y)
@@ -185,22 +175,16 @@ def test_compiled_filtfilt_matches_scipy() -> None:
 def test_pendulum_prediction_matches_closed_form_swing() -> None:
     from xcski.engines.poles import pendulum_acceleration, tip_residual
 
-    s = pendulum_swing(
-        rate=1000.0, noise=False, gyro_bias_dps=(0.0, 0.0, 0.0), duration=20.0
-    )
+    s = pendulum_swing(rate=1000.0, noise=False, gyro_bias_dps=(0.0, 0.0, 0.0), duration=20.0)
     a_pred, _ = pendulum_acceleration(s.gyro, 1000.0, s.grip_offset, cutoff=None)
     # eq. 5.3 about the fixed tip: tangential Lθ̈ along x, centripetal −Lθ̇² along z (sensor axes)
     # (Lθ̈ from the closed-form specific force f_x = Lθ̈ − g sinθ; central differences are O(dt²) off)
     L, th1 = 1.5, s.gyro[:, 1]
     mid = slice(5, -5)
-    np.testing.assert_allclose(
-        a_pred[mid, 0], (s.acc[:, 0] + 9.80665 * np.sin(s.pitch))[mid], atol=2e-3
-    )
+    np.testing.assert_allclose(a_pred[mid, 0], (s.acc[:, 0] + 9.80665 * np.sin(s.pitch))[mid], atol=2e-3)
     np.testing.assert_allclose(a_pred[:, 2], -L * th1**2, atol=1e-9)
     up = np.column_stack([-np.sin(s.pitch), np.zeros_like(s.pitch), np.cos(s.pitch)])
-    assert (
-        np.max(tip_residual(s.acc, up, a_pred)[mid]) < 0.01
-    )  # tip planted: nothing left over
+    assert np.max(tip_residual(s.acc, up, a_pred)[mid]) < 0.01  # tip planted: nothing left over
     assert np.max(tip_residual(s.acc, None, a_pred)[mid]) < 0.01
 
 
@@ -213,9 +197,7 @@ def test_prominent_peaks_equal_scipy_find_peaks() -> None:
     x = 9.81 + 0.3 * rng.standard_normal(200_000)
     hits = rng.choice(x.size - 50, 400, replace=False)
     for k, amp in zip(hits, rng.uniform(5.0, 60.0, hits.size), strict=True):
-        x[k : k + 20] += amp * np.exp(
-            -np.arange(20) / 4.0
-        )  # impacts of many sizes, some close together
+        x[k : k + 20] += amp * np.exp(-np.arange(20) / 4.0)  # impacts of many sizes, some close together
     for prom, dist, wlen in (
         (14.7, 50, 151),
         (40.0, 200, 151),
@@ -223,6 +205,4 @@ def test_prominent_peaks_equal_scipy_find_peaks() -> None:
         (3.0, 5, None),
     ):
         ref, _ = find_peaks(x, prominence=prom, distance=dist, wlen=wlen)
-        np.testing.assert_array_equal(
-            prominent_peaks(x, prom, distance=dist, wlen=wlen), ref
-        )
+        np.testing.assert_array_equal(prominent_peaks(x, prom, distance=dist, wlen=wlen), ref)

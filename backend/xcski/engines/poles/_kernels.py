@@ -321,15 +321,6 @@ def rotate_roll_pitch(roll: FloatArray, pitch: FloatArray, v: FloatArray) -> Flo
 
 
 @nb.njit(cache=True)
-def all_finite(x: FloatArray) -> bool:
-    """True when every element is finite (one pass, no n-sized boolean temporary)."""
-    for v in x.reshape(-1):  # noqa: SIM110 — an explicit loop compiles to an early-exit scan in numba
-        if not np.isfinite(v):
-            return False
-    return True
-
-
-@nb.njit(cache=True)
 def _filtfilt_biquad(
     sos: FloatArray,
     x: FloatArray,
@@ -792,10 +783,9 @@ def interp_rows(t_ref: FloatArray, t_stream: FloatArray, v: FloatArray) -> Float
             for j in range(c):
                 out[k, j] = v[m - 1, j]
             continue
-        while t_stream[i + 1] < x:  # both sorted: the segment only moves forward
+        while t_stream[i + 1] <= x:  # both sorted: the segment only moves forward (x < t_stream[m − 1])
             i += 1
-        h = t_stream[i + 1] - t_stream[i]
-        f = (x - t_stream[i]) / h if h > 0 else 0.0
+        f = (x - t_stream[i]) / (t_stream[i + 1] - t_stream[i])
         for j in range(c):
             out[k, j] = v[i, j] + f * (v[i + 1, j] - v[i, j])
     return out
@@ -888,13 +878,19 @@ def velocity_ratio_lifts(
     v1_0: FloatArray,
     v2_0: FloatArray,
     limit: float,
+    grip_time: FloatArray,
+    tip_time: FloatArray,
+    resample_tip: bool,
 ) -> tuple[FloatArray, FloatArray]:
     """Hypothesis 1 (eq. 5.5): from each plant (+ blanking) integrate the lab-frame linear accelerations of
     grip (a_meas) and tip (f_tip − g·up) with the trapezoid rule, starting from the planted-pendulum
     velocities v1_0, v2_0 (ω × r in the lab, per plant), rotating to the heading-free lab with
     R = Ry(pitch)·Rx(roll) rebuilt from the vertical ``up`` (no trigonometry); lift where
     ‖v_grip‖/‖v_tip‖ stays below ``limit`` for ``hold`` samples. Returns (lift times s, the ratio per
-    sample — NaN outside the contact windows)."""
+    sample — NaN outside the contact windows). With ``resample_tip`` the tip samples are at ``tip_time``
+    (grip clock, increasing) and are interpolated linearly at ``grip_time`` on the fly (np.interp, ends
+    held) instead of being resampled onto the grip time base beforehand; else tip_acc row k is grip
+    sample k."""
     m = plants.shape[0]
     lift = np.full(m, np.nan)
     crit = np.full(n, np.nan)
@@ -908,6 +904,10 @@ def velocity_ratio_lifts(
         p1x = p1y = p1z = p2x = p2y = p2z = 0.0
         run = 0
         found = False
+        j = 0
+        mt = tip_time.shape[0]
+        if resample_tip:
+            j = max(0, min(np.searchsorted(tip_time, grip_time[s], "right") - 1, mt - 2))
         for k in range(s, e):
             # R = Ry(pitch)·Rx(roll) from its third row up = [−sin p, cos p·sin r, cos p·cos r]
             h = np.hypot(up[k, 1], up[k, 2])
@@ -918,9 +918,24 @@ def velocity_ratio_lifts(
             yy = cr * b_ - sr * c
             zz = sr * b_ + cr * c
             l1x, l1y, l1z = cp * a + sp * zz, yy, -sp * a + cp * zz
-            a = tip_acc[k, 0] - g * up[k, 0]
-            b_ = tip_acc[k, 1] - g * up[k, 1]
-            c = tip_acc[k, 2] - g * up[k, 2]
+            if resample_tip:
+                x = grip_time[k]
+                if x <= tip_time[0]:
+                    tx, ty, tz = tip_acc[0, 0], tip_acc[0, 1], tip_acc[0, 2]
+                elif x >= tip_time[mt - 1]:
+                    tx, ty, tz = tip_acc[mt - 1, 0], tip_acc[mt - 1, 1], tip_acc[mt - 1, 2]
+                else:
+                    while tip_time[j + 1] <= x:
+                        j += 1
+                    f = (x - tip_time[j]) / (tip_time[j + 1] - tip_time[j])
+                    tx = tip_acc[j, 0] + f * (tip_acc[j + 1, 0] - tip_acc[j, 0])
+                    ty = tip_acc[j, 1] + f * (tip_acc[j + 1, 1] - tip_acc[j, 1])
+                    tz = tip_acc[j, 2] + f * (tip_acc[j + 1, 2] - tip_acc[j, 2])
+            else:
+                tx, ty, tz = tip_acc[k, 0], tip_acc[k, 1], tip_acc[k, 2]
+            a = tx - g * up[k, 0]
+            b_ = ty - g * up[k, 1]
+            c = tz - g * up[k, 2]
             yy = cr * b_ - sr * c
             zz = sr * b_ + cr * c
             l2x, l2y, l2z = cp * a + sp * zz, yy, -sp * a + cp * zz

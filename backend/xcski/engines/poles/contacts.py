@@ -250,6 +250,8 @@ def detect_contacts(
     tip_acc: ArrayLike | None = None,
     tip_gyro: ArrayLike | None = None,
     tip_offset: ArrayLike | None = None,
+    tip_time: ArrayLike | None = None,
+    grip_time: ArrayLike | None = None,
     prominence: float = 1.5 * G,
     min_cycle: float = 0.5,
     min_contact: float = 0.12,
@@ -272,6 +274,8 @@ def detect_contacts(
     the tip → sensor vector in sensor axes (default ``[0, 0, pole_length]``: z along the pole). The tip
     IMU's accelerometer ``tip_acc`` (same time base, same axes) is needed for ``"velocity_ratio"``; the
     start velocities come from the grip gyro (planted pendulum, ω × r), so ``tip_gyro`` is optional.
+    With ``tip_time`` (s, the tip samples on the grip clock, increasing) ``tip_acc`` stays on its own
+    samples and is interpolated at the grip sample times ``grip_time`` (default k/rate) on the fly.
     """
     rate = check_rate(rate)
     if method not in CONTACT_METHODS:
@@ -309,9 +313,26 @@ def detect_contacts(
     elif method == "velocity_ratio":
         if tip_acc is None:
             raise ValueError("velocity_ratio needs tip_acc (the tip accelerometer on the grip time base)")
-        ta = as_vectors("tip_acc", tip_acc, n)
+        resample_tip = tip_time is not None
+        ta = as_vectors("tip_acc", tip_acc, None if resample_tip else n)
         if tip_gyro is not None:  # accepted for a 6-axis tip IMU; eq. 5.5 as implemented needs only f_tip
-            as_vectors("tip_gyro", tip_gyro, n)
+            as_vectors("tip_gyro", tip_gyro, ta.shape[0])
+        if resample_tip:
+            tt = np.ascontiguousarray(tip_time, dtype=float).reshape(-1)
+            tg = (
+                np.arange(n) / rate
+                if grip_time is None
+                else np.ascontiguousarray(grip_time, dtype=float).reshape(-1)
+            )
+            if tt.size != ta.shape[0] or tg.size != n:
+                raise ValueError(
+                    f"tip_time has {tt.size} samples for {ta.shape[0]} tip samples, "
+                    f"grip_time {tg.size} for {n} grip samples"
+                )
+            if tt.size < 2 or np.any(np.diff(tt) <= 0):
+                raise ValueError("tip_time must increase strictly")
+        else:
+            tt = tg = np.zeros(1)
         r2 = as_offset(tip_offset) if tip_offset is not None else np.array([0.0, 0.0, 0.1])
         if w_lp is None:
             raise ValueError("velocity_ratio: the prepared contact inputs were built without omega")
@@ -335,6 +356,9 @@ def detect_contacts(
             v1_0,
             v2_0,
             expected * (1.0 - ratio_tolerance),
+            tg,
+            tt,
+            resample_tip,
         )
     elif method == "fasel":
         mag_lp, _ = _lowpassed_features(prepared, acc, rate)

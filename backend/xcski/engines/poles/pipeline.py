@@ -1,8 +1,9 @@
 """The whole pole pipeline (issue 6): sync → orientation → contact events → validation → per-cycle table.
 
 The grip IMU's clock is the reference time base. Tip IMU and button logger are put on it by the three-tap
-clock fit (or manual offsets); the tip IMU is then resampled onto the grip samples. Events inside the tap
-groups are sync gestures, not poling, and are left out of the events, cycles and validation.
+clock fit (or manual offsets); the tip accelerometer is interpolated at the grip samples where hypothesis 1
+needs it. Events inside the tap groups are sync gestures, not poling, and are left out of the events,
+cycles and validation.
 """
 
 from __future__ import annotations
@@ -14,12 +15,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._kernels import row_norm
 from .button import ButtonEvents, debounce_button
 from .contacts import CONTACT_METHODS, Contacts, contact_inputs, detect_contacts
 from .cycles import CycleTable, cycle_table, propulsive_force
 from .filtering import Calibration, as_vectors, check_rate, index_to_time
 from .orientation import Orientation, estimate_orientation
-from .sync import ClockFit, SyncError, button_taps, fit_clock, imu_taps, manual_clock, resample
+from .sync import ClockFit, SyncError, button_taps, fit_clock, imu_taps, manual_clock
 from .validation import Validation, validate_events
 
 FloatArray = NDArray[np.float64]
@@ -72,8 +74,8 @@ class PoleAnalysis:
             "roll": self.orientation.roll,
             "pitch": self.orientation.pitch,
             "contact": self.contact,
-            "acc_measured": np.linalg.norm(prim.measured, axis=1),
-            "acc_predicted": np.linalg.norm(prim.predicted, axis=1),
+            "acc_measured": row_norm(prim.measured),
+            "acc_predicted": row_norm(prim.predicted),
             "gyro_bias": self.orientation.gyro_bias,
         }
         for m in self.contacts:
@@ -280,8 +282,9 @@ def analyze(
     lifts: dict[str, FloatArray] = {}
     opts = dict(contact_options or {})
     # the pendulum prediction and residual are shared by all methods: compute them once. Hypothesis 1 runs
-    # first: it alone needs the low-passed gyro and the resampled tip accelerometer, which are then
-    # released before the other methods add their criteria (peak memory of an hour at 1 kHz).
+    # first: it alone needs the low-passed gyro, which is then released before the other methods add their
+    # criteria (peak memory of an hour at 1 kHz); it interpolates the tip accelerometer at the grip samples
+    # on the fly instead of a resampled copy.
     prepared = contact_inputs(
         acc,
         gyro,
@@ -295,8 +298,7 @@ def analyze(
     found: dict[str, Contacts] = {}
     for i, m in enumerate(order):
         report(0.4 + 0.4 * i / len(methods), f"contacts: {m}")
-        # only the tip accelerometer enters a contact method (eq. 5.5): resample just that, just for it
-        tip_acc_r = resample(tt, ta, clocks["tip"], t) if m == "velocity_ratio" else None
+        vr = m == "velocity_ratio"
         found[m] = detect_contacts(
             acc,
             gyro,
@@ -305,13 +307,14 @@ def analyze(
             r,
             method=m,
             orientation=orientation,
-            tip_acc=tip_acc_r,
+            tip_acc=ta if vr else None,
             tip_offset=tip_offset,
+            tip_time=clocks["tip"].to_reference(tt) if vr else None,
+            grip_time=t,
             prepared=prepared,
             **opts,
         )
-        del tip_acc_r
-        if m == "velocity_ratio":
+        if vr:
             prepared.omega = None
     for m in methods:
         c = contacts[m] = found[m]
