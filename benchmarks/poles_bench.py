@@ -49,9 +49,7 @@ from xcski.engines.poles.synthetic import pendulum_swing, pole_session  # noqa: 
 Up = np.ndarray
 
 
-HELD_MB: dict[
-    int, float
-] = {}  # traced memory still held by a result after its call, by id(result)
+HELD_MB: dict[int, float] = {}  # traced memory still held by a result after its call, by id(result)
 
 
 def _measure(
@@ -91,9 +89,7 @@ def _debias(gyr: np.ndarray, still: slice) -> np.ndarray:
 
 def ours(method: str, grip_offset: np.ndarray | None = None) -> Callable[..., Up]:
     def run(acc: np.ndarray, gyr: np.ndarray, rate: float, still: slice) -> Up:
-        return estimate_orientation(
-            acc, gyr, rate, method=method, grip_offset=grip_offset
-        ).up
+        return estimate_orientation(acc, gyr, rate, method=method, grip_offset=grip_offset).up
 
     return run
 
@@ -107,9 +103,7 @@ def vqf_realtime(acc: np.ndarray, gyr: np.ndarray, rate: float, still: slice) ->
     return quat_to_dcm(out["quat6D"])[:, 2, :]
 
 
-def imufusion_default(
-    acc: np.ndarray, gyr: np.ndarray, rate: float, still: slice
-) -> Up:
+def imufusion_default(acc: np.ndarray, gyr: np.ndarray, rate: float, still: slice) -> Up:
     import imufusion
 
     a = imufusion.Ahrs()
@@ -165,10 +159,7 @@ def peers(include_slow: bool) -> dict[str, Callable[..., Up]]:
 
 
 def _p2p(pitch: np.ndarray, t: np.ndarray, t0: float, t1: float) -> float:
-    vals = [
-        np.ptp(pitch[(t >= k) & (t < k + 1)])
-        for k in range(int(np.ceil(t0)), int(np.floor(t1)))
-    ]
+    vals = [np.ptp(pitch[(t >= k) & (t < k + 1)]) for k in range(int(np.ceil(t0)), int(np.floor(t1)))]
     return float(np.degrees(np.median(vals)))
 
 
@@ -185,9 +176,7 @@ def swing_rows(rate: float, duration: float, ahrs_limit: int) -> list[dict[str, 
     rows = []
     for name, fn in impls.items():
         fast = not name.startswith("ahrs")
-        up, sec, cpu, mb, first = _measure(
-            fn, s.acc, s.gyro, rate, still, warm=fast, memory=fast
-        )
+        up, sec, cpu, mb, first = _measure(fn, s.acc, s.gyro, rate, still, warm=fast, memory=fast)
         roll, pitch = roll_pitch_from_up(up)
         sw = (s.time > s.still[0]) & (s.time < s.still[0] + duration)
         last = s.time > s.still[0] + duration - 60.0
@@ -202,15 +191,11 @@ def swing_rows(rate: float, duration: float, ahrs_limit: int) -> list[dict[str, 
                 "first_call_s": first,
                 "samples_per_s": n / cpu,
                 "roll_rmse_deg": float(np.degrees(np.sqrt(np.mean(roll[sw] ** 2)))),
-                "pitch_rmse_deg": float(
-                    np.degrees(np.sqrt(np.mean((pitch - s.pitch)[sw] ** 2)))
-                ),
+                "pitch_rmse_deg": float(np.degrees(np.sqrt(np.mean((pitch - s.pitch)[sw] ** 2)))),
                 "pitch_rmse_last_minute_deg": float(
                     np.degrees(np.sqrt(np.mean((pitch - s.pitch)[last & sw] ** 2)))
                 ),
-                "p2p_deg": _p2p(
-                    pitch, s.time, s.still[0] + 3, s.still[0] + duration - 3
-                ),
+                "p2p_deg": _p2p(pitch, s.time, s.still[0] + 3, s.still[0] + duration - 3),
             }
         )
     return rows
@@ -244,9 +229,7 @@ def broad_rows(trials: list[str], include_slow: bool) -> list[dict[str, Any]]:
         impls.update(peers(include_slow))
         for name, fn in impls.items():
             fast = not name.startswith("ahrs")
-            up, sec, cpu, mb, first = _measure(
-                fn, acc, gyr, rate, still, warm=fast, memory=fast
-            )
+            up, sec, cpu, mb, first = _measure(fn, acc, gyr, rate, still, warm=fast, memory=fast)
             # rectangle-rule filters (all peers) lead by dt/2: score them at their own best alignment too
             rect = name not in ("ours_pole", "ours_mcginnis")
             rows.append(
@@ -261,9 +244,7 @@ def broad_rows(trials: list[str], include_slow: bool) -> list[dict[str, Any]]:
                     "samples_per_s": acc.shape[0] / cpu,
                     "camera_lag_samples": lag,
                     "inclination_rmse_raw_deg": _incl(up, quat, mv, 0.0),
-                    "inclination_rmse_deg": _incl(
-                        up, quat, mv, lag - (0.5 if rect else 0.0)
-                    ),
+                    "inclination_rmse_deg": _incl(up, quat, mv, lag - (0.5 if rect else 0.0)),
                 }
             )
     return rows
@@ -330,22 +311,16 @@ def _session_kwargs(s: Any) -> dict[str, Any]:
 
 def session_rows(minutes: float) -> list[dict[str, Any]]:
     """The whole default pipeline on a long session (1 h at 1 kHz, grip + tip, by default)."""
-    n_cycles = max(
-        10, int(round((minutes * 60.0 - 20.0) / 1.2))
-    )  # 1.2-s cycles + ~20 s of still and taps
+    n_cycles = max(10, int(round((minutes * 60.0 - 20.0) / 1.2)))  # 1.2-s cycles + ~20 s of still and taps
     t0 = time.perf_counter()
     s = pole_session(n_cycles=n_cycles, seed=5)
     gen = time.perf_counter() - t0
     dur = float(s.grip.time[-1])
     label = f"session_{dur / 60:.0f}min_1kHz"
     kw = _session_kwargs(s)
-    res, sec, cpu, mb, first = _measure(
-        lambda: analyze(s.grip.acc, s.grip.gyro, s.grip.rate, **kw)
-    )
+    res, sec, cpu, mb, first = _measure(lambda: analyze(s.grip.acc, s.grip.gyro, s.grip.rate, **kw))
     n = s.grip.time.size + s.tip.time.size
-    inputs_mb = (
-        sum(a.nbytes for a in (s.grip.acc, s.grip.gyro, s.tip.acc, s.tip.gyro)) / 2**20
-    )
+    inputs_mb = sum(a.nbytes for a in (s.grip.acc, s.grip.gyro, s.tip.acc, s.tip.gyro)) / 2**20
     plant, lift = (
         res.validation.get("pendulum", "plant"),
         res.validation.get("pendulum", "lift"),
@@ -383,9 +358,7 @@ def session_rows(minutes: float) -> list[dict[str, Any]]:
         "vqf_realtime": vqf_realtime,
     }
     for name, fn in impls.items():
-        up, sec, cpu, mb, first = _measure(
-            fn, s.grip.acc, s.grip.gyro, s.grip.rate, still
-        )
+        up, sec, cpu, mb, first = _measure(fn, s.grip.acc, s.grip.gyro, s.grip.rate, still)
         _, pitch = roll_pitch_from_up(up)
         rows.append(
             {
@@ -397,9 +370,7 @@ def session_rows(minutes: float) -> list[dict[str, Any]]:
                 "peak_mb": mb,
                 "first_call_s": first,
                 "samples_per_s": s.grip.time.size / cpu,
-                "pitch_rmse_deg": float(
-                    np.degrees(np.sqrt(np.mean((pitch - s.pitch)[sk] ** 2)))
-                ),
+                "pitch_rmse_deg": float(np.degrees(np.sqrt(np.mean((pitch - s.pitch)[sk] ** 2)))),
             }
         )
     return rows
@@ -415,8 +386,12 @@ s = pole_session(n_cycles=6, rate=1000.0, seed=3)
 kw = dict(pole_length=s.pole_length, grip_time=s.grip.time, tip_acc=s.tip.acc, tip_gyro=s.tip.gyro,
           tip_time=s.tip.time, tip_offset=s.tip.offset, button_time=s.button_time,
           button_state=s.button_state, force=s.force)
-t0 = time.perf_counter(); analyze(s.grip.acc, s.grip.gyro, s.grip.rate, **kw); first = time.perf_counter() - t0
-t0 = time.perf_counter(); analyze(s.grip.acc, s.grip.gyro, s.grip.rate, **kw); warm = time.perf_counter() - t0
+t0 = time.perf_counter()
+analyze(s.grip.acc, s.grip.gyro, s.grip.rate, **kw)
+first = time.perf_counter() - t0
+t0 = time.perf_counter()
+analyze(s.grip.acc, s.grip.gyro, s.grip.rate, **kw)
+warm = time.perf_counter() - t0
 print(json.dumps({"import": t_import, "first": first, "warm": warm, "n": int(s.grip.time.size)}))
 """
 
@@ -480,9 +455,7 @@ def print_table(rows: list[dict[str, Any]]) -> None:
         for r in rs:
             ratio = ref["cpu_seconds"] / r["cpu_seconds"]
             vals = " ".join(
-                f"{r.get(k, float('nan')):22.3f}"
-                if isinstance(r.get(k), float)
-                else f"{r.get(k)!s:>22s}"
+                f"{r.get(k, float('nan')):22.3f}" if isinstance(r.get(k), float) else f"{r.get(k)!s:>22s}"
                 for k in keys
             )
             print(
@@ -518,21 +491,13 @@ def main() -> int:
         help="measure the numba compile time in a subprocess (default: on, off with --quick)",
     )
     args = ap.parse_args()
-    minutes = (
-        args.session_minutes
-        if args.session_minutes is not None
-        else (10.0 if args.quick else 60.0)
-    )
-    print(
-        f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}"
-    )
+    minutes = args.session_minutes if args.session_minutes is not None else (10.0 if args.quick else 60.0)
+    print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}")
     tasks = {t.strip() for t in args.tasks.split(",") if t.strip()}
     unknown = tasks - {"swing", "broad", "pipeline", "session", "compile"}
     if unknown:
         ap.error(f"unknown task(s) {sorted(unknown)}")
-    do_compile = "compile" in tasks and (
-        args.compile if args.compile is not None else not args.quick
-    )
+    do_compile = "compile" in tasks and (args.compile if args.compile is not None else not args.quick)
     rows: list[dict[str, Any]] = compile_rows() if do_compile else []
     if args.quick:
         if "swing" in tasks:
@@ -560,9 +525,7 @@ def main() -> int:
     if minutes > 0 and "session" in tasks:
         rows += session_rows(minutes)
     print_table(rows)
-    print(
-        f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}"
-    )
+    print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}")
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1), encoding="utf-8")
     return 0
