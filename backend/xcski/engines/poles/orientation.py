@@ -224,6 +224,7 @@ def _pole(
         # filtered in place: the raw debiased rate is not needed after the strapdown integration
         lowpass(w, rate, min(10.0, 0.45 * rate), order=2, out=w)
         a_pred = pendulum_kernel(w, float(rate), r)
+        del w  # before the force filter allocates its buffer
         if contact is None:
             # orientation-free contact test (|‖f − a_pred‖ − g| small) on the low-passed force
             f_lp = lowpass(acc, rate, min(10.0, 0.45 * rate), order=2)
@@ -235,7 +236,8 @@ def _pole(
             if comp.shape != (n,):
                 raise ValueError(f"contact mask must have {n} samples, got shape {comp.shape}")
             comp = np.ascontiguousarray(comp)
-    del w
+    else:
+        del w
     fc = 1.0 / (2.0 * np.pi * tau_acc)
     padtime = 3.0 * tau_acc
     # Normalised convolution: only samples known to be pure gravity (compensated contact, rest) vote —

@@ -316,6 +316,7 @@ def analyze(
         )
         if vr:
             prepared.omega = None
+    del prepared  # the shared inputs the results do not hold (‖f‖, low-passed pole axis) go now
     for m in methods:
         c = contacts[m] = found[m]
         p_ref = index_to_time(c.plant_times * rate, t)
