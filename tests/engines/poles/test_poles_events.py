@@ -98,6 +98,11 @@ def test_velocity_ratio_with_the_tip_on_its_own_clock_equals_resampling_first(se
     np.testing.assert_allclose(fly.lift_times, pre.lift_times, atol=1e-9)
     np.testing.assert_allclose(fly.criterion, pre.criterion, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(result.contacts["velocity_ratio"].lift_times, fly.lift_times, atol=1e-9)
+    # repeated tip time stamps (a real logger's ms rounding) fall back to np.interp instead of failing
+    dup = clock.to_reference(s.tip.time).copy()
+    dup[1000:1003] = dup[1000]
+    rep = detect_contacts(*args, tip_acc=s.tip.acc, tip_time=dup, grip_time=s.grip.time, **kw)
+    assert np.isfinite(rep.lift_times).sum() == np.isfinite(pre.lift_times).sum()
 
 
 def test_literature_methods_are_worse_and_fasel_lifts_late(session, result) -> None:

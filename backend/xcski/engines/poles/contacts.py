@@ -329,9 +329,12 @@ def detect_contacts(
                     f"tip_time has {tt.size} samples for {ta.shape[0]} tip samples, "
                     f"grip_time {tg.size} for {n} grip samples"
                 )
-            if tt.size < 2 or np.any(np.diff(tt) <= 0):
-                raise ValueError("tip_time must increase strictly")
-        else:
+            if tt.size < 2 or not (np.all(tt[1:] > tt[:-1]) and np.all(tg[1:] >= tg[:-1])):
+                # repeated or unordered time stamps (real logs have them): resample up front with np.interp,
+                # as sync.resample does for such streams, instead of the merge pass that needs order
+                ta = np.column_stack([np.interp(tg, tt, ta[:, i]) for i in range(3)])
+                resample_tip = False
+        if not resample_tip:
             tt = tg = np.zeros(1)
         r2 = as_offset(tip_offset) if tip_offset is not None else np.array([0.0, 0.0, 0.1])
         if w_lp is None:
