@@ -28,8 +28,9 @@ Algorithm and memory.  Nothing of size N×M is allocated unless ``return_cost_ma
   storing a one-byte step code per cell, and the path is back-tracked through it.  Cells left of the
   entry read +inf, which can only raise costs off the path, so every comparison on the path, and the
   path itself, is the one a full matrix would give.  Cost: one sweep that also carries the entry
-  columns (measured 1.5x the distance kernel) plus ≈ H·(N + M) recomputed cells (a few % at N = 100k;
-  the previous scheme recomputed half the matrix, 2.1–2.3x the distance).  Memory ≈ (N/H)·W·12 +
+  columns (measured 1.5x the distance kernel) plus ≈ H·(N + M) recomputed cells (a few % at N = 100k).
+  Where the band holds fewer than 3·N·H cells that does not pay, and the strips are recomputed left of
+  the path's exit column without entry columns (about half the band with step codes).  Memory ≈ (N/H)·W·12 +
   H·(H + W) bytes for band width W: ~12 MB at N = M = 10 000, ~180 MB at 100 000, proportional to the
   band with a window.  Small problems (≤ 4 MB of step codes) use one strip and a single sweep.
 """
@@ -267,7 +268,10 @@ def dtw(
             s0 = strip_dirs(xt, yrt, 0, n, m, wk, np.empty(0), last_row, code, wdiag, ob, dirs, 0)
         else:
             checkpoints: list[NDArray[np.float64]] = []
-            entries: list[NDArray[np.int32]] = []
+            # Carrying entry columns makes the sweep 1.5x dearer and saves recomputing about half the
+            # band; that pays once the band holds several N·H cells (measured: 10k with a 10 % band
+            # 28 vs 38 ms without / with, 20k 152 vs 116 ms, full 10k even, full 100k 15 vs 11.7 s).
+            entries: list[NDArray[np.int32]] | None = [] if int(widths.sum()) >= 3 * n * height else None
             sweep(height, checkpoints, entries)
 
     cols = np.arange(lo[-1], hi[-1] + 1)
@@ -291,23 +295,22 @@ def dtw(
         else:
             bnd = np.empty(m)
             scratch = np.empty(m)
-            dirs = np.empty(0, dtype=np.uint8)
+            # Step codes of the tallest, widest strip (a recomputed strip never needs more): allocated
+            # once, so growing it cannot hold two copies at the same time.
+            dirs = np.empty(height * max(_span(height, m, window), 1), dtype=np.uint8)
             for b in range(nblocks - 1, -1, -1):
                 r0, r1 = b * height, min(n, (b + 1) * height)
                 if b > 0:
                     r = r0 - 1
                     bnd.fill(np.inf)
                     bnd[lo[r]:hi[r] + 1] = checkpoints[b - 1]
-                # The path leaves this strip at (r1 - 1, j) and entered it at column `entry` of row r0:
-                # recompute only columns entry - 1 .. j (entry - 1 holds its diagonal predecessor in
-                # row r0 - 1).  Cells left of that are +inf here; that only raises values off the path,
-                # so every comparison made on the path, and hence its step codes, stays the same.
-                entry = int(entries[b][j - lo[r1 - 1]])
-                coff = max(entry - 1, 0)
+                # The path leaves this strip at (r1 - 1, j), so columns > j never matter; with entry
+                # columns it entered at column `entry` of row r0, and only columns entry - 1 .. j are
+                # recomputed (entry - 1 holds its diagonal predecessor in row r0 - 1).  Cells left of
+                # that read +inf; that only raises values off the path, so every comparison made on the
+                # path, and hence its step codes, stays the same.
+                coff = 0 if entries is None else max(int(entries[b][j - lo[r1 - 1]]) - 1, 0)
                 mcols = j + 1 - coff
-                need = (r1 - r0) * max(_span(r1 - r0, mcols, window), 1)
-                if dirs.size < need:
-                    dirs = np.empty(need, dtype=np.uint8)
                 ys_part = np.ascontiguousarray(yrt[:, m - 1 - j:m - coff])
                 s0 = strip_dirs(xt, ys_part, r0, r1, mcols, wk, bnd[coff:], scratch, code, wdiag, ob, dirs,
                                 coff)
