@@ -9,7 +9,7 @@ from typing import Any
 from fastapi import APIRouter, Depends, Query, Request, Response
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
-from sqlalchemy import select
+from sqlalchemy import bindparam, select
 from sqlalchemy.orm import Session
 
 from xcski.api.cache import AnswerCache, conditional, etag_of, json_bytes
@@ -155,21 +155,33 @@ class _Evolution:
     json: bytes
 
 
+# Built once: a statement built per request costs more to construct and to key for SQLAlchemy's
+# compiled cache than to run (measured ~0.7 ms build + cache key vs ~0.2 ms execute on SQLite).
+_LATEST_BASELINE = (
+    select(Baseline.id)
+    .where(Baseline.athlete_id == bindparam("athlete"), Baseline.signal == bindparam("signal"))
+    .order_by(Baseline.id.desc())
+    .limit(1)
+)
+_ONE_BASELINE = _LATEST_BASELINE.where(Baseline.id == bindparam("baseline"))
+_EVOLUTION_ROWS = (
+    select(Comparison.id, Trial.id, TrainingSession.id, TrainingSession.date)
+    .join(Trial, Trial.id == Comparison.trial_id)
+    .join(TrainingSession, TrainingSession.id == Trial.session_id)
+    .where(Comparison.baseline_id == bindparam("baseline"))
+    .order_by(TrainingSession.date, Comparison.id)
+)
+
+
 def _evolution_key(db: Session, athlete_id: int, signal: str, baseline_id: int | None) -> tuple | None:
     """What the answer is computed from, as ids and dates only (no JSON columns parsed)."""
-    q = select(Baseline.id).where(Baseline.athlete_id == athlete_id, Baseline.signal == signal)
-    if baseline_id is not None:
-        q = q.where(Baseline.id == baseline_id)
-    found = db.scalar(q.order_by(Baseline.id.desc()))
+    if baseline_id is None:
+        found = db.scalar(_LATEST_BASELINE, {"athlete": athlete_id, "signal": signal})
+    else:
+        found = db.scalar(_ONE_BASELINE, {"athlete": athlete_id, "signal": signal, "baseline": baseline_id})
     if found is None:
         return None
-    rows = db.execute(
-        select(Comparison.id, Trial.id, TrainingSession.id, TrainingSession.date)
-        .join(Trial, Trial.id == Comparison.trial_id)
-        .join(TrainingSession, TrainingSession.id == Trial.session_id)
-        .where(Comparison.baseline_id == found)
-        .order_by(TrainingSession.date, Comparison.id)
-    ).all()
+    rows = db.execute(_EVOLUTION_ROWS, {"baseline": found}).all()
     return ("evolution", athlete_id, signal, found, tuple(tuple(r) for r in rows))
 
 

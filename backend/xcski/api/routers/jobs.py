@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import asyncio
 import json
+from functools import lru_cache
 from typing import Any
 
 from fastapi import APIRouter, Depends, Query, Request
 from fastapi.responses import FileResponse, PlainTextResponse, Response, StreamingResponse
 from pydantic import ValidationError
-from sqlalchemy import func, select
+from sqlalchemy import Select, bindparam, func, select
 from sqlalchemy.orm import Session, defer
 
 from xcski.api.cache import conditional, etag_of, json_bytes, model_response
@@ -103,6 +104,24 @@ def create_job(
     return job_out(job)
 
 
+@lru_cache(maxsize=4)
+def _job_list_statements(by_status: bool, by_kind: bool) -> tuple[Select, Select, Select]:
+    """(count, all rows, one page) per filter shape, built once with bound values (a statement built
+    per request costs SQLAlchemy more to construct and key than to run).
+
+    The log is never listed (it grows with every run); without a recording filter the page is cut in
+    SQL, so a team with thousands of jobs does not load them all for the first 20.
+    """
+    where = [Job.team_id == bindparam("team")]
+    if by_status:
+        where.append(Job.status == bindparam("status"))
+    if by_kind:
+        where.append(Job.kind == bindparam("kind"))
+    everything = select(Job).options(defer(Job.log)).where(*where).order_by(Job.id.desc())
+    page = everything.limit(bindparam("limit")).offset(bindparam("offset"))
+    return select(func.count()).select_from(Job).where(*where), everything, page
+
+
 @router.get("/jobs", response_model=Page[JobOut], summary="List jobs (filter by status, kind, recording)")
 def list_jobs(
     status: str | None = None,
@@ -113,19 +132,14 @@ def list_jobs(
     principal: Principal = Depends(current_principal),
     db: Session = Depends(get_db, scope="function"),
 ) -> Response:
-    where = [Job.team_id == principal.team_id]
-    if status:
-        where.append(Job.status == status)
-    if kind:
-        where.append(Job.kind == kind)
-    # The log is never listed (it grows with every run); without a recording filter the page is cut in
-    # SQL, so a team with thousands of jobs does not load them all for the first 20.
-    q = select(Job).options(defer(Job.log)).where(*where).order_by(Job.id.desc())
+    params = {"team": principal.team_id, "status": status, "kind": kind, "limit": limit, "offset": offset}
+    count, everything, page = _job_list_statements(bool(status), bool(kind))
     if trial_id is None:
-        total = db.scalar(select(func.count()).select_from(Job).where(*where)) or 0
-        rows = list(db.scalars(q.limit(limit).offset(offset)))
+        total = db.scalar(count, params) or 0
+        rows = list(db.scalars(page, params))
     else:  # trial_ids is a JSON list: filtered here, portably across SQLite and PostgreSQL
-        matching = [j for j in db.scalars(q) if trial_id in [int(t) for t in j.trial_ids or []]]
+        jobs = db.scalars(everything, params)
+        matching = [j for j in jobs if trial_id in [int(t) for t in j.trial_ids or []]]
         total, rows = len(matching), matching[offset : offset + limit]
     page = Page[JobOut](items=[job_out(j) for j in rows], total=total, limit=limit, offset=offset)
     return model_response(page)
@@ -253,6 +267,11 @@ def job_artifact(
     return FileResponse(path, filename=f"job-{job.id}-{job.kind}.npz", media_type="application/octet-stream")
 
 
+_RESULT = select(Job.team_id, Job.status, Job.attempts, Job.finished_at, Job.result_summary).where(
+    Job.id == bindparam("id")
+)  # built once (see baselines._LATEST_BASELINE)
+
+
 @router.get("/jobs/{job_id}/result", summary="The job's result summary (JSON)")
 def job_result(
     job_id: int,
@@ -262,11 +281,7 @@ def job_result(
 ) -> Response:
     if not 0 < job_id <= MAX_ID:
         raise not_found("job")
-    row = db.execute(
-        select(Job.team_id, Job.status, Job.attempts, Job.finished_at, Job.result_summary).where(
-            Job.id == job_id
-        )
-    ).first()
+    row = db.execute(_RESULT, {"id": job_id}).first()
     if row is None or row.team_id != principal.team_id:
         raise not_found("job")
     if row.status != "succeeded":
