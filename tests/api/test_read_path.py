@@ -190,3 +190,19 @@ def test_a_cold_answer_is_built_once_however_many_threads_ask() -> None:
     for k in range(5):  # bounded: the oldest key is evicted
         cache.get_or_build(("n", k), lambda: b"")
     assert cache.get_or_build("k", lambda: b"rebuilt") == b"rebuilt"
+
+
+def test_server_start_up_freezes_its_heap_for_the_collector(settings) -> None:
+    import gc
+
+    from fastapi.testclient import TestClient
+    from xcski.api.app import GC_THRESHOLDS, create_app
+
+    before = gc.get_threshold()
+    try:
+        with TestClient(create_app(settings, start_dispatcher=False)):
+            assert gc.get_freeze_count() > 100_000  # numpy, SQLAlchemy, plotly, ... out of full collections
+            assert gc.get_threshold() == GC_THRESHOLDS
+    finally:
+        gc.unfreeze()
+        gc.set_threshold(*before)

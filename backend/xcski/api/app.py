@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import logging
 import time
 from collections.abc import AsyncIterator
@@ -64,6 +65,29 @@ class RequestLog:
                 )
 
 
+# Fewer, larger young collections: with 50 requests in flight, the default threshold of 700 new
+# objects promoted every request's objects to the old generations while still alive, which then
+# filled up and triggered a full collection every ~3 s.
+GC_THRESHOLDS = (50_000, 20, 20)
+
+
+def _freeze_startup_heap() -> None:
+    """Move everything alive after start-up out of the garbage collector's sight.
+
+    The process holds millions of long-lived objects (numpy, scipy, numba, plotly's validators,
+    SQLAlchemy's mappers) that never become garbage, yet every full collection walks them all:
+    measured under benchmarks/api_load.py, 11 gen-2 collections of up to 145 ms each, during which
+    no request is answered (the p99 tail). The modules handlers import lazily are imported first,
+    so they are frozen too. Objects created later are collected as usual.
+    """
+    import xcski.engines.dtw  # noqa: F401 - imported for the freeze
+    import xcski.figures.dtw  # noqa: F401
+
+    gc.collect()
+    gc.freeze()
+    gc.set_threshold(*GC_THRESHOLDS)
+
+
 def create_app(settings: Settings | None = None, start_dispatcher: bool = True) -> FastAPI:
     settings = settings or load_settings()
     settings.ensure_dirs()
@@ -80,6 +104,7 @@ def create_app(settings: Settings | None = None, start_dispatcher: bool = True) 
             dispatcher = SingleDispatcher(settings, lambda: make_executor(settings))
             dispatcher.start()
             app.state.dispatcher = dispatcher
+        _freeze_startup_heap()
         try:
             yield
         finally:
