@@ -20,7 +20,7 @@ class Settings:
     login_max_failures: int
     login_window_s: float
     web_workers: int = 1
-    request_threads: int = 8
+    request_threads: int = 4
 
     @property
     def uploads_dir(self) -> Path:
@@ -73,5 +73,5 @@ def load_settings() -> Settings:
         # jobs, see jobs.dispatcher.SingleDispatcher); caches and principals are per process.
         web_workers=max(1, _int("XCSKI_WEB_WORKERS", 1)),
         # Threads per web process for sync handlers (see api.app for why few).
-        request_threads=max(1, _int("XCSKI_REQUEST_THREADS", 8)),
+        request_threads=max(1, _int("XCSKI_REQUEST_THREADS", 4)),
     )

@@ -95,9 +95,11 @@ def create_app(settings: Settings | None = None, start_dispatcher: bool = True) 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         # Threads for sync handlers (XCSKI_REQUEST_THREADS, anyio's default is 40). The handlers are
-        # CPU-bound Python under one GIL: 40 runnable threads take turns at random (the GIL is not
-        # fair), while a few keep the core busy and let waiting requests queue in order (anyio's
-        # limiter is FIFO). More than one, so a handler waiting on a lock does not stall the rest.
+        # CPU-bound Python under one GIL: many runnable threads take turns at random (the GIL is not
+        # fair) and slow the event loop's own hand-overs, while a few keep the core busy and let
+        # waiting requests queue in order (anyio's limiter is FIFO). api_load, 50 clients: 2-3
+        # threads 520 req/s p99 160 ms, 4 threads 504/162, 8 threads 498/179. More than one, so a
+        # handler waiting on SQLite's write lock does not stall the rest.
         anyio.to_thread.current_default_thread_limiter().total_tokens = settings.request_threads
         if start_dispatcher:
             # One dispatcher per data folder, whichever of the web processes gets the lock.
