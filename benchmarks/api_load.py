@@ -1,6 +1,7 @@
 """API load: many concurrent clients reading rosters, evolution and results while jobs run (issue 8).
 
-    python benchmarks/api_load.py [--quick] [--clients 50] [--seconds 60] [--json OUT]
+    python benchmarks/api_load.py [--quick] [--clients 50] [--seconds 60] [--web-workers 1]
+                                  [--think-ms 0] [--json OUT]
 
 Starts its own `xcski serve` on a free loopback port with a temporary data folder (SQLite by default,
 or --database-url / XCSKI_TEST_DATABASE_URL for PostgreSQL), seeds it through the API (athletes,
@@ -11,6 +12,9 @@ its own keep-alive connection (threads spread over two processes) that takes the
 round-robin from the mix below, without think time: a closed loop with N requests in flight, so the
 throughput is what the server sustains at that concurrency. The generator shares the machine with the
 server, as a team's own scripts on the same box would.
+
+`--web-workers N` runs N web server processes (XCSKI_WEB_WORKERS; one dispatches the jobs), and
+`--think-ms` adds a pause after each answer, as a coach reading a page would.
 
 Reported per request kind and overall: requests, throughput, p50/p99 latency, errors (any non-2xx or
 transport error). Target (issue 8): p99 < 100 ms, 0 errors. The peer row is `/api/v1/health`, which
