@@ -32,7 +32,7 @@ class Dispatcher:
         executor_factory: Callable[[], Executor],
         slots: int | None = None,
         poll_s: float = 0.2,
-        unavailable_backoff_s: tuple[float, float] = (1.0, 30.0),
+        unavailable_backoff_s: tuple[float, float] = (1.0, 10.0),
     ) -> None:
         self.settings = settings
         self.factory = executor_factory
