@@ -58,16 +58,19 @@ def _exit_when_orphaned(parent: int) -> None:
             os._exit(0)
 
 
-def lower_priority(increment: int = JOB_NICENESS) -> None:
+def lower_priority(parent: int, increment: int = JOB_NICENESS) -> None:
     """Worker initializer: yield the CPU to the web server, and never outlive it.
 
     A pool worker whose server died (SIGKILL, or a SIGTERM to the process group racing with a pool
     rebuild that spawned fresh workers) is re-parented and would wait for work forever, holding its
     memory; the job it ran is re-queued by the next server. So it exits once its parent is gone.
+    `parent` is the pool owner's pid as the owner saw it: a worker whose owner died while it was
+    still starting has already been re-parented when this runs, so its own getppid() would not do.
     """
     with contextlib.suppress(OSError):  # not permitted (some containers): run at normal priority
         os.nice(increment)
-    parent = os.getppid()
+    if os.getppid() != parent:
+        os._exit(0)
     threading.Thread(target=_exit_when_orphaned, args=(parent,), name="orphan-watch", daemon=True).start()
 
 
@@ -78,6 +81,7 @@ def make_local_pool(workers: int) -> ProcessPoolExecutor:
         max_workers=max(1, workers),
         mp_context=multiprocessing.get_context("spawn"),
         initializer=lower_priority,
+        initargs=(os.getpid(),),
     )
 
 
