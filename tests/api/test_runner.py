@@ -17,8 +17,12 @@ def test_a_superseded_run_leaves_the_newer_attempt_alone(settings) -> None:
     url = settings.database_url
     with session_scope(url) as db:
         team = db.scalar(select(Team))
-        job = Job(team_id=team.id, kind="selftest", params={"steps": 20, "seconds": 2.0, "fail": False},
-                  trial_ids=[])
+        job = Job(
+            team_id=team.id,
+            kind="selftest",
+            params={"steps": 20, "seconds": 2.0, "fail": False},
+            trial_ids=[],
+        )
         db.add(job)
         db.flush()
         job_id = job.id
