@@ -106,7 +106,23 @@ class Server:
                 self.proc.wait(20)
             except subprocess.TimeoutExpired:
                 os.killpg(self.proc.pid, signal.SIGKILL)
+        # The job workers of the group may outlive the server by a moment while they finish writing an
+        # artifact; wait for the whole group, so the data folder can be removed (it raised "Directory
+        # not empty" once), then kill what is left.
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline and self._group_alive():
+            time.sleep(0.1)
+        if self._group_alive():
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            time.sleep(0.2)
         self.log.close()
+
+    def _group_alive(self) -> bool:
+        try:
+            os.killpg(self.proc.pid, 0)
+        except ProcessLookupError:
+            return False
+        return True
 
 
 def _wait(c: httpx.Client, job_id: int, timeout: float = 300) -> dict[str, Any]:
