@@ -78,6 +78,10 @@ def test_bad_sweep_grids_are_refused_before_anything_runs(
         ({"mu": [0.02, 2.0]}, "outside"),
         ({"mu": [0.02, 0.02]}, "repeat"),
         (
+            {"slope_deg": [1.0, 2.0]},
+            "needs terrain 'slope'",
+        ),  # the thesis preset's z(t) terrain
+        (
             {
                 "mu": [0.01 * i for i in range(1, 31)],
                 "cd_a": [0.1 * i for i in range(1, 21)],
@@ -92,3 +96,31 @@ def test_bad_sweep_grids_are_refused_before_anything_runs(
         )
         assert r.status_code == 422, (grid, r.text)
         assert words in r.json()["detail"], (grid, r.json())
+
+
+def test_a_slope_sweep_on_the_field_preset_draws_speed_against_the_grade(
+    client, admin_headers
+) -> None:
+    h = admin_headers
+    slopes = [0.0, 1.5, 3.0]
+    r = client.post(
+        "/api/v1/jobs",
+        json={
+            "kind": "simulation",
+            "params": {"preset": "field", "strokes": 2, "sweep": {"slope_deg": slopes}},
+        },
+        headers=h,
+    )
+    assert r.status_code == 202, r.text
+    job = wait_job(client, h, r.json()["id"], timeout=300)
+    assert job["status"] == "succeeded", job
+    rows = np.array(
+        client.get(f"/api/v1/jobs/{job['id']}/tables/sweep", headers=h).json()["rows"],
+        dtype=float,
+    )
+    assert list(rows[:, 0]) == slopes
+    # Uphill, gravity's component m·g·sin(slope) opposes the same propulsion: the skier only slows.
+    assert np.all(np.diff(rows[:, 1]) < 0)
+    fig = client.get(f"/api/v1/jobs/{job['id']}/figures/sweep", headers=h).json()
+    assert fig["data"][0]["type"] == "scatter"
+    assert "slope" in fig["layout"]["xaxis"]["title"]["text"]

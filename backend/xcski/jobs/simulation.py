@@ -7,7 +7,7 @@ import math
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, Field, field_validator
+from pydantic import BaseModel, Field, field_validator, model_validator
 
 from xcski.engines import simulation as sim
 from xcski.jobs.context import JobContext, JobError, JobOutput, TrialInput
@@ -87,6 +87,20 @@ class Params(BaseModel):
         if total > SWEEP_MAX_VARIANTS:
             raise ValueError(f"sweep has {total} combinations; at most {SWEEP_MAX_VARIANTS}")
         return grid
+
+    @model_validator(mode="after")
+    def _slope_needs_sloped_terrain(self) -> Params:
+        # Refused here rather than after the simulation ran: on the thesis's z(t) terrain the slope does
+        # no work on the glide, so the reduced path cannot vary it.
+        from xcski.engines.simulation.presets import PRESETS
+
+        terrain = self.overrides.get("terrain", PRESETS[self.preset][self.model]["terrain"])
+        if "slope_deg" in self.sweep and terrain != "slope":
+            raise ValueError(
+                f"sweep slope_deg needs terrain 'slope' (preset 'field', or overrides terrain), "
+                f"not {terrain!r}"
+            )
+        return self
 
 
 def check_inputs(trial_kinds: list[str]) -> None:
