@@ -243,7 +243,9 @@ def dtw(
                 strip_orig(xt, yrt, r0, r1, m, wk, a, b, code, wdiag, ob, entry)
                 entries.append(entry[lo[r1 - 1]:hi[r1 - 1] + 1].copy())
             if progress is not None:
-                progress(r1 / n * (0.9 if return_path else 1.0), "distance")
+                # Share of the bar: the back-tracking pass is ~half the work without entry columns.
+                share = 1.0 if not return_path else (0.9 if entries is not None else 0.6)
+                progress(r1 / n * share, "distance")
             if save is not None and r1 < n:
                 save.append(b[lo[r1 - 1]:hi[r1 - 1] + 1].copy())  # band of row r1 - 1 only
             a, b = b, a
@@ -316,7 +318,8 @@ def dtw(
                                 coff)
                 i, j, k, done = kern.backtrack_strip(r0, r1 - r0, s0, dirs, i, j, out_i, out_j, k, coff)
                 if progress is not None:
-                    progress(0.9 + 0.1 * (n - r0) / n, "path")
+                    share = 0.9 if entries is not None else 0.6
+                    progress(share + (1.0 - share) * (n - r0) / n, "path")
                 if done:
                     break
         path = np.column_stack((out_i[k + 1:], out_j[k + 1:]))
