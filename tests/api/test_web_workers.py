@@ -3,16 +3,20 @@ its process dies, and every process answers."""
 
 from __future__ import annotations
 
+import socket
+import subprocess
 import time
 from typing import Any
 
 import httpx
 import psutil
 
-from ..support import live_server, login
+from ..support import XCSKI, live_server, login, server_env
 
 
-def _web_processes(supervisor: int, n: int, timeout: float = 60) -> list[psutil.Process]:
+def _web_processes(
+    supervisor: int, n: int, timeout: float = 60
+) -> list[psutil.Process]:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         children = [
@@ -27,20 +31,30 @@ def _web_processes(supervisor: int, n: int, timeout: float = 60) -> list[psutil.
 
 
 def _pool_of(process: psutil.Process) -> list[psutil.Process]:
-    return [p for p in process.children() if "resource_tracker" not in " ".join(p.cmdline())]
+    return [
+        p for p in process.children() if "resource_tracker" not in " ".join(p.cmdline())
+    ]
 
 
 def _job(url: str, headers: dict[str, str], job_id: int) -> dict[str, Any]:
     # A fresh connection each time: a kept-alive one may belong to the process this test kills.
     for _ in range(50):
         try:
-            return httpx.get(f"{url}/api/v1/jobs/{job_id}", headers=headers, timeout=10).json()
+            return httpx.get(
+                f"{url}/api/v1/jobs/{job_id}", headers=headers, timeout=10
+            ).json()
         except httpx.TransportError:
             time.sleep(0.2)
     raise AssertionError("the server stopped answering")
 
 
-def _wait(url: str, headers: dict[str, str], job_id: int, until: tuple[str, ...], timeout: float) -> dict:
+def _wait(
+    url: str,
+    headers: dict[str, str],
+    job_id: int,
+    until: tuple[str, ...],
+    timeout: float,
+) -> dict:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         job = _job(url, headers, job_id)
@@ -57,7 +71,11 @@ def test_two_web_processes_run_one_dispatcher_and_hand_it_over(tmp_path) -> None
         web = _web_processes(server.proc.pid, 2)
         with httpx.Client(base_url=server.url) as c:
             h = login(c)
-            quick = c.post("/api/v1/jobs", json={"kind": "selftest", "params": {"steps": 4}}, headers=h)
+            quick = c.post(
+                "/api/v1/jobs",
+                json={"kind": "selftest", "params": {"steps": 4}},
+                headers=h,
+            )
         done = _wait(server.url, h, quick.json()["id"], ("succeeded", "failed"), 120)
         assert done["status"] == "succeeded" and done["attempts"] == 1
         # Exactly one web process dispatches: it alone has a job pool, and the lock file names it.
@@ -65,26 +83,42 @@ def test_two_web_processes_run_one_dispatcher_and_hand_it_over(tmp_path) -> None
         assert len(holders) == 1, [(p.pid, _pool_of(p)) for p in web]
         holder = holders[0]
         assert (data / "dispatcher.lock").read_text().strip().endswith(f":{holder.pid}")
-        # Both processes answer: hold 20 connections open, each with one answered request, and see
-        # which process owns each accepted socket.
-        clients = [httpx.Client(base_url=server.url) for _ in range(20)]
+        # Both processes answer, and a burst of connections is spread over them: open 20 at once (the
+        # kernel completes the handshakes before any process accepts), answer one request on each,
+        # and see which process owns each accepted socket. Each process listens on its own
+        # SO_REUSEPORT socket and the kernel picks one by a hash of the connection's addresses:
+        # P(a process gets fewer than 3 of 20) ≈ 0.04 %.
+        burst = [
+            socket.create_connection(("127.0.0.1", server.port), timeout=10)
+            for _ in range(20)
+        ]
         try:
-            for client in clients:
-                assert client.get("/api/v1/auth/me", headers=h).status_code == 200
+            for sock in burst:
+                sock.sendall(b"GET /api/v1/health HTTP/1.1\r\nHost: test\r\n\r\n")
+            for sock in burst:
+                assert sock.recv(65536).startswith(b"HTTP/1.1 200"), (
+                    "every connection is answered"
+                )
             owners = [
-                sum(1 for k in p.net_connections("tcp") if k.laddr.port == server.port and k.raddr)
+                sum(
+                    1
+                    for k in p.net_connections("tcp")
+                    if k.laddr.port == server.port and k.raddr
+                )
                 for p in web
             ]
         finally:
-            for client in clients:
-                client.close()
-        assert all(n > 0 for n in owners), owners
+            for sock in burst:
+                sock.close()
+        assert sum(owners) == 20 and min(owners) >= 3, owners
 
         # The dispatching process dies mid-job: the other one takes the lock, re-queues the job and
         # runs it to its end (a second attempt); no job is run by two dispatchers at once.
         with httpx.Client(base_url=server.url) as c:
             long = c.post(
-                "/api/v1/jobs", json={"kind": "selftest", "params": {"steps": 20, "seconds": 3}}, headers=h
+                "/api/v1/jobs",
+                json={"kind": "selftest", "params": {"steps": 20, "seconds": 3}},
+                headers=h,
             ).json()
         _wait(server.url, h, long["id"], ("running",), 60)
         pool = _pool_of(holder)
@@ -96,4 +130,23 @@ def test_two_web_processes_run_one_dispatcher_and_hand_it_over(tmp_path) -> None
         assert not new_holder.endswith(f":{holder.pid}")
         # The dead process's pool workers did not outlive it.
         time.sleep(3)
-        assert not [p for p in pool if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+        assert not [
+            p for p in pool if p.is_running() and p.status() != psutil.STATUS_ZOMBIE
+        ]
+
+
+def test_several_web_processes_stop_with_a_clear_error_when_the_port_is_taken(
+    tmp_path,
+) -> None:
+    # Another program listens on the port without SO_REUSEPORT: every web process fails to bind, and
+    # the supervisor stops with the reason instead of restarting them for ever.
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen(1)
+        port = taken.getsockname()[1]
+        env = server_env(tmp_path / "data", XCSKI_PORT=str(port), XCSKI_WEB_WORKERS="2")
+        done = subprocess.run(
+            [*XCSKI, "serve"], env=env, capture_output=True, text=True, timeout=120
+        )
+    assert done.returncode == 1, done.stderr[-2000:]
+    assert f"cannot listen on 127.0.0.1:{port}" in done.stderr

@@ -52,20 +52,85 @@ def cmd_serve(args: argparse.Namespace) -> int:
     port = args.port or settings.port
     print(f"XC Ski Lab on http://{host}:{port}  (API docs: http://{host}:{port}/docs)", flush=True)
     if settings.web_workers > 1:
-        # Each worker process builds the app from the same environment; exactly one of them runs
-        # the job dispatcher (jobs.dispatcher.SingleDispatcher). uvicorn restarts a worker that dies.
-        uvicorn.run(
-            "xcski.api.app:create_app",
-            factory=True,
-            workers=settings.web_workers,
-            host=host,
-            port=port,
-            log_level="warning",
-            access_log=False,
-        )
+        return _serve_processes(host, port, settings.web_workers)
     else:
         uvicorn.run(create_app(settings), host=host, port=port, log_level="warning", access_log=False)
     return 0
+
+
+def _web_process(host: str, port: int) -> None:
+    """One of several web processes: its own listening socket on the shared port (SO_REUSEPORT).
+
+    uvicorn's ``workers=N`` shares one listening socket, and the processes race to accept from it;
+    with a socket per process the kernel assigns each connection to one of them by a hash of its
+    addresses. Measured with ``benchmarks/api_load.py --clients 50 --seconds 30 --web-workers 2``,
+    alternating runs: 806–811 req/s and p99 96–100 ms against 680–692 req/s and 120–123 ms.
+    The app is built from the environment, as in every process; exactly one process runs the job
+    dispatcher (jobs.dispatcher.SingleDispatcher)."""
+    import socket
+
+    import uvicorn
+
+    _setup_logging()
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+    try:
+        sock.bind((host, port))
+    except OSError as exc:
+        print(f"xcski serve: cannot listen on {host}:{port}: {exc}", file=sys.stderr, flush=True)
+        sys.exit(_BIND_FAILED)
+    sock.listen(2048)
+    config = uvicorn.Config("xcski.api.app:create_app", factory=True, log_level="warning", access_log=False)
+    uvicorn.Server(config).run(sockets=[sock])
+
+
+_BIND_FAILED = 3
+
+
+def _serve_processes(host: str, port: int, n: int) -> int:
+    """Supervise ``n`` web processes: restart one that dies, stop all on SIGTERM/SIGINT."""
+    import multiprocessing
+    import signal
+    import threading
+
+    log = logging.getLogger("xcski.serve")
+    ctx = multiprocessing.get_context("spawn")
+    stopping = threading.Event()
+
+    def start() -> multiprocessing.process.BaseProcess:
+        proc = ctx.Process(target=_web_process, args=(host, port), name="xcski-web")
+        proc.start()
+        return proc
+
+    def on_signal(signum: int, _frame: object) -> None:
+        stopping.set()
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    procs = [start() for _ in range(n)]
+    code = 0
+    while not stopping.wait(0.5):
+        for i, proc in enumerate(procs):
+            if proc.is_alive():
+                continue
+            if proc.exitcode == _BIND_FAILED:
+                log.error("a web process could not listen on %s:%s; stopping", host, port)
+                stopping.set()
+                code = 1
+                break
+            log.warning("web process %s exited (%s); starting another", proc.pid, proc.exitcode)
+            procs[i] = start()
+    for proc in procs:
+        if proc.is_alive():
+            proc.terminate()  # SIGTERM: uvicorn finishes the requests in flight
+    for proc in procs:
+        proc.join(20)
+        if proc.is_alive():
+            proc.kill()
+            proc.join(5)
+    return code
 
 
 def cmd_migrate(args: argparse.Namespace) -> int:
