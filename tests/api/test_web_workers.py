@@ -150,3 +150,34 @@ def test_several_web_processes_stop_with_a_clear_error_when_the_port_is_taken(
         )
     assert done.returncode == 1, done.stderr[-2000:]
     assert f"cannot listen on 127.0.0.1:{port}" in done.stderr
+
+
+def test_connections_accepted_on_a_web_process_socket_have_nagle_off() -> None:
+    # asyncio turns Nagle off on accepted connections only for sockets whose proto is IPPROTO_TCP;
+    # with Nagle on, every keep-alive response waited 40 ms for the client's delayed ACK.
+    import asyncio
+
+    from xcski.commands.server import listening_socket
+
+    sock = listening_socket("127.0.0.1", 0)
+    port = sock.getsockname()[1]
+    nodelay: list[int] = []
+
+    class Probe(asyncio.Protocol):
+        def connection_made(self, transport: asyncio.BaseTransport) -> None:
+            accepted = transport.get_extra_info("socket")
+            nodelay.append(accepted.getsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY))
+            transport.close()
+
+    async def accept_one() -> None:
+        server = await asyncio.get_running_loop().create_server(Probe, sock=sock)
+        async with server:
+            _, writer = await asyncio.open_connection("127.0.0.1", port)
+            for _ in range(100):
+                if nodelay:
+                    break
+                await asyncio.sleep(0.05)
+            writer.close()
+
+    asyncio.run(accept_one())
+    assert nodelay and nodelay[0] != 0, nodelay
