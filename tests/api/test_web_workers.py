@@ -181,3 +181,21 @@ def test_connections_accepted_on_a_web_process_socket_have_nagle_off() -> None:
 
     asyncio.run(accept_one())
     assert nodelay and nodelay[0] != 0, nodelay
+
+
+def test_web_processes_exit_when_their_supervisor_is_killed(tmp_path) -> None:
+    # SIGKILL leaves the supervisor no chance to stop its web processes; they notice and stop
+    # themselves, so nothing keeps answering on the port or holding the dispatcher lock.
+    with live_server(
+        tmp_path / "data", XCSKI_WEB_WORKERS="2", XCSKI_WORKERS="1"
+    ) as server:
+        assert server.proc is not None
+        web = _web_processes(server.proc.pid, 2)
+        server.proc.kill()
+        server.proc.wait(10)
+        gone, alive = psutil.wait_procs(web, timeout=30)
+        assert not alive, [p.pid for p in alive]
+        with socket.socket() as probe:
+            assert probe.connect_ex(("127.0.0.1", server.port)) != 0, (
+                "nothing answers on the port"
+            )

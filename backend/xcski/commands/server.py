@@ -59,7 +59,22 @@ def cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
-def _web_process(host: str, port: int) -> None:
+def _exit_with_supervisor(supervisor: int) -> None:
+    """Stop this web process (gracefully, SIGTERM to itself) once its supervisor is gone, however it
+    died: otherwise a SIGKILLed ``xcski serve`` would leave processes answering on its port, one of
+    them holding the dispatcher lock."""
+    import signal
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == supervisor:
+            time.sleep(1.0)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=watch, name="xcski-supervisor-watch", daemon=True).start()
+
+
+def _web_process(host: str, port: int, supervisor: int) -> None:
     """One of several web processes: its own listening socket on the shared port (SO_REUSEPORT).
 
     uvicorn's ``workers=N`` shares one listening socket, and the processes race to accept from it;
@@ -72,6 +87,7 @@ def _web_process(host: str, port: int) -> None:
     import uvicorn
 
     _setup_logging()
+    _exit_with_supervisor(supervisor)
     try:
         sock = listening_socket(host, port)
     except OSError as exc:
@@ -114,7 +130,7 @@ def _serve_processes(host: str, port: int, n: int) -> int:
     stopping = threading.Event()
 
     def start() -> multiprocessing.process.BaseProcess:
-        proc = ctx.Process(target=_web_process, args=(host, port), name="xcski-web")
+        proc = ctx.Process(target=_web_process, args=(host, port, os.getpid()), name="xcski-web")
         proc.start()
         return proc
 
