@@ -252,17 +252,7 @@ def broad_rows(trials: list[str], include_slow: bool) -> list[dict[str, Any]]:
 
 def pipeline_rows(n_cycles: int) -> list[dict[str, Any]]:
     s = pole_session(n_cycles=n_cycles, seed=5)
-    kw = dict(
-        pole_length=s.pole_length,
-        grip_time=s.grip.time,
-        tip_acc=s.tip.acc,
-        tip_gyro=s.tip.gyro,
-        tip_time=s.tip.time,
-        tip_offset=s.tip.offset,
-        button_time=s.button_time,
-        button_state=s.button_state,
-        force=s.force,
-    )
+    kw = s.analyze_kwargs()
     rows = []
     for label, extra in (
         ("all_methods", {}),
@@ -295,20 +285,6 @@ def pipeline_rows(n_cycles: int) -> list[dict[str, Any]]:
     return rows
 
 
-def _session_kwargs(s: Any) -> dict[str, Any]:
-    return dict(
-        pole_length=s.pole_length,
-        grip_time=s.grip.time,
-        tip_acc=s.tip.acc,
-        tip_gyro=s.tip.gyro,
-        tip_time=s.tip.time,
-        tip_offset=s.tip.offset,
-        button_time=s.button_time,
-        button_state=s.button_state,
-        force=s.force,
-    )
-
-
 def session_rows(minutes: float) -> list[dict[str, Any]]:
     """The whole default pipeline on a long session (1 h at 1 kHz, grip + tip, by default)."""
     n_cycles = max(10, int(round((minutes * 60.0 - 20.0) / 1.2)))  # 1.2-s cycles + ~20 s of still and taps
@@ -317,7 +293,7 @@ def session_rows(minutes: float) -> list[dict[str, Any]]:
     gen = time.perf_counter() - t0
     dur = float(s.grip.time[-1])
     label = f"session_{dur / 60:.0f}min_1kHz"
-    kw = _session_kwargs(s)
+    kw = s.analyze_kwargs()
     res, sec, cpu, mb, first = _measure(lambda: analyze(s.grip.acc, s.grip.gyro, s.grip.rate, **kw))
     n = s.grip.time.size + s.tip.time.size
     inputs_mb = sum(a.nbytes for a in (s.grip.acc, s.grip.gyro, s.tip.acc, s.tip.gyro)) / 2**20
@@ -383,9 +359,7 @@ from xcski.engines.poles import analyze
 from xcski.engines.poles.synthetic import pole_session
 t_import = time.perf_counter() - t0
 s = pole_session(n_cycles=6, rate=1000.0, seed=3)
-kw = dict(pole_length=s.pole_length, grip_time=s.grip.time, tip_acc=s.tip.acc, tip_gyro=s.tip.gyro,
-          tip_time=s.tip.time, tip_offset=s.tip.offset, button_time=s.button_time,
-          button_state=s.button_state, force=s.force)
+kw = s.analyze_kwargs()
 t0 = time.perf_counter()
 analyze(s.grip.acc, s.grip.gyro, s.grip.rate, **kw)
 first = time.perf_counter() - t0

@@ -28,20 +28,7 @@ def session():
 @pytest.fixture(scope="module")
 def result(session):
     s = session
-    return analyze(
-        s.grip.acc,
-        s.grip.gyro,
-        s.grip.rate,
-        pole_length=s.pole_length,
-        grip_time=s.grip.time,
-        tip_acc=s.tip.acc,
-        tip_gyro=s.tip.gyro,
-        tip_time=s.tip.time,
-        tip_offset=s.tip.offset,
-        button_time=s.button_time,
-        button_state=s.button_state,
-        force=s.force,
-    )
+    return analyze(s.grip.acc, s.grip.gyro, s.grip.rate, **s.analyze_kwargs())
 
 
 def test_pendulum_events_against_truth(session, result) -> None:

@@ -168,6 +168,21 @@ class PoleSession:
     pole_length: float
     info: dict[str, Any] = field(default_factory=dict)
 
+    def analyze_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of ``analyze(grip.acc, grip.gyro, grip.rate, **kw)`` for this session:
+        the tip IMU, button and force streams with their own clocks."""
+        return dict(
+            pole_length=self.pole_length,
+            grip_time=self.grip.time,
+            tip_acc=self.tip.acc,
+            tip_gyro=self.tip.gyro,
+            tip_time=self.tip.time,
+            tip_offset=self.tip.offset,
+            button_time=self.button_time,
+            button_state=self.button_state,
+            force=self.force,
+        )
+
 
 @dataclass(frozen=True)
 class _Contact:
