@@ -436,6 +436,19 @@ def _filtfilt_biquad3(
         out[k, 0], out[k, 1], out[k, 2] = oa, ob, oc
 
 
+@nb.njit(cache=True, inline="always")
+def _cascade_step(sos: np.ndarray, z: np.ndarray, v: np.ndarray) -> None:
+    """One sample through the biquad cascade, every column at once (transposed direct form II, as
+    scipy's sosfilt): ``v`` holds the sample in and the output after it; ``z`` the sections' state."""
+    for s in range(sos.shape[0]):
+        b0, b1, b2, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5]
+        for j in range(v.shape[0]):
+            o = b0 * v[j] + z[s, 0, j]
+            z[s, 0, j] = b1 * v[j] - a1 * o + z[s, 1, j]
+            z[s, 1, j] = b2 * v[j] - a2 * o
+            v[j] = o
+
+
 @nb.njit(cache=True)
 def filtfilt_columns(
     sos: FloatArray, x: FloatArray, padlen: int, odd: bool, zi: FloatArray, out: FloatArray
@@ -478,24 +491,12 @@ def filtfilt_columns(
         for j in range(c):
             val = x[p - i, j]
             v[j] = 2.0 * x[0, j] - val if odd else val
-        for s in range(ns):
-            b0, b1, b2, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5]
-            for j in range(c):
-                o = b0 * v[j] + z[s, 0, j]
-                z[s, 0, j] = b1 * v[j] - a1 * o + z[s, 1, j]
-                z[s, 1, j] = b2 * v[j] - a2 * o
-                v[j] = o
+        _cascade_step(sos, z, v)
     # forward over the signal
     for k in range(n):
         for j in range(c):
             v[j] = x[k, j]
-        for s in range(ns):
-            b0, b1, b2, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5]
-            for j in range(c):
-                o = b0 * v[j] + z[s, 0, j]
-                z[s, 0, j] = b1 * v[j] - a1 * o + z[s, 1, j]
-                z[s, 1, j] = b2 * v[j] - a2 * o
-                v[j] = o
+        _cascade_step(sos, z, v)
         for j in range(c):
             out[k, j] = v[j]
     # forward over the right padding ext = (2·x_{n−1} −) x[n − 2 − i]
@@ -503,13 +504,7 @@ def filtfilt_columns(
         for j in range(c):
             val = src[i + 1, j]
             v[j] = 2.0 * src[0, j] - val if odd else val
-        for s in range(ns):
-            b0, b1, b2, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5]
-            for j in range(c):
-                o = b0 * v[j] + z[s, 0, j]
-                z[s, 0, j] = b1 * v[j] - a1 * o + z[s, 1, j]
-                z[s, 1, j] = b2 * v[j] - a2 * o
-                v[j] = o
+        _cascade_step(sos, z, v)
         for j in range(c):
             tail[i, j] = v[j]
     # backward: from the end of the right padding, over it, then over the signal (the left padding is cut)
@@ -521,23 +516,11 @@ def filtfilt_columns(
     for i in range(p - 1, -1, -1):
         for j in range(c):
             v[j] = tail[i, j]
-        for s in range(ns):
-            b0, b1, b2, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5]
-            for j in range(c):
-                o = b0 * v[j] + z[s, 0, j]
-                z[s, 0, j] = b1 * v[j] - a1 * o + z[s, 1, j]
-                z[s, 1, j] = b2 * v[j] - a2 * o
-                v[j] = o
+        _cascade_step(sos, z, v)
     for k in range(n - 1, -1, -1):
         for j in range(c):
             v[j] = out[k, j]
-        for s in range(ns):
-            b0, b1, b2, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5]
-            for j in range(c):
-                o = b0 * v[j] + z[s, 0, j]
-                z[s, 0, j] = b1 * v[j] - a1 * o + z[s, 1, j]
-                z[s, 1, j] = b2 * v[j] - a2 * o
-                v[j] = o
+        _cascade_step(sos, z, v)
         for j in range(c):
             out[k, j] = v[j]
 
