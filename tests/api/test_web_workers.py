@@ -48,6 +48,36 @@ def _job(url: str, headers: dict[str, str], job_id: int) -> dict[str, Any]:
     raise AssertionError("the server stopped answering")
 
 
+_HEALTH = b"GET /api/v1/health HTTP/1.1\r\nHost: test\r\n\r\n"
+
+
+def _answered_by_all(
+    port: int, web: list[psutil.Process], request: bytes, status: int, n: int = 20
+) -> list[int]:
+    """Send ``request`` on ``n`` connections opened at once, check every answer has ``status``, and
+    count the connections each web process accepted.
+
+    The kernel completes the handshakes before any process accepts, and each process listens on its
+    own SO_REUSEPORT socket, so the kernel picks one by a hash of the connection's addresses:
+    P(one of two processes gets fewer than 3 of 20) ≈ 0.04 %."""
+    burst = [socket.create_connection(("127.0.0.1", port), timeout=10) for _ in range(n)]
+    try:
+        for sock in burst:
+            sock.sendall(request)
+        for sock in burst:
+            head = sock.recv(65536)
+            assert head.startswith(f"HTTP/1.1 {status}".encode()), head[:200]
+        owners = [
+            sum(1 for k in p.net_connections("tcp") if k.laddr.port == port and k.raddr)
+            for p in web
+        ]
+    finally:
+        for sock in burst:
+            sock.close()
+    assert sum(owners) == n, owners
+    return owners
+
+
 def _wait(
     url: str,
     headers: dict[str, str],
@@ -88,29 +118,8 @@ def test_two_web_processes_run_one_dispatcher_and_hand_it_over(tmp_path) -> None
         # and see which process owns each accepted socket. Each process listens on its own
         # SO_REUSEPORT socket and the kernel picks one by a hash of the connection's addresses:
         # P(a process gets fewer than 3 of 20) ≈ 0.04 %.
-        burst = [
-            socket.create_connection(("127.0.0.1", server.port), timeout=10)
-            for _ in range(20)
-        ]
-        try:
-            for sock in burst:
-                sock.sendall(b"GET /api/v1/health HTTP/1.1\r\nHost: test\r\n\r\n")
-            for sock in burst:
-                assert sock.recv(65536).startswith(b"HTTP/1.1 200"), (
-                    "every connection is answered"
-                )
-            owners = [
-                sum(
-                    1
-                    for k in p.net_connections("tcp")
-                    if k.laddr.port == server.port and k.raddr
-                )
-                for p in web
-            ]
-        finally:
-            for sock in burst:
-                sock.close()
-        assert sum(owners) == 20 and min(owners) >= 3, owners
+        owners = _answered_by_all(server.port, web, _HEALTH, 200)
+        assert min(owners) >= 3, owners
 
         # The dispatching process dies mid-job: the other one takes the lock, re-queues the job and
         # runs it to its end (a second attempt); no job is run by two dispatchers at once.
@@ -128,6 +137,11 @@ def test_two_web_processes_run_one_dispatcher_and_hand_it_over(tmp_path) -> None
         assert finished["status"] == "succeeded" and finished["attempts"] == 2, finished
         new_holder = (data / "dispatcher.lock").read_text().strip()
         assert not new_holder.endswith(f":{holder.pid}")
+        # The supervisor replaced the dead process: two web processes again, one of them new, and
+        # both answer.
+        replaced = _web_processes(server.proc.pid, 2)
+        assert holder.pid not in {p.pid for p in replaced}
+        _answered_by_all(server.port, replaced, _HEALTH, 200)
         # The dead process's pool workers did not outlive it.
         time.sleep(3)
         assert not [
@@ -199,3 +213,26 @@ def test_web_processes_exit_when_their_supervisor_is_killed(tmp_path) -> None:
             assert probe.connect_ex(("127.0.0.1", server.port)) != 0, (
                 "nothing answers on the port"
             )
+
+
+def test_a_logout_reaches_every_web_process_at_once(tmp_path) -> None:
+    """Each web process caches resolved tokens (store.accounts.PRINCIPAL_TTL_S = 2 s); a logout
+    handled by one process must not leave the token valid in the other until its entry expires."""
+    with live_server(tmp_path / "data", XCSKI_WEB_WORKERS="2", XCSKI_WORKERS="1") as server:
+        assert server.proc is not None
+        web = _web_processes(server.proc.pid, 2)
+        with httpx.Client(base_url=server.url) as c:
+            h = login(c)
+        me = (
+            f"GET /api/v1/auth/me HTTP/1.1\r\nHost: test\r\n"
+            f"Authorization: {h['Authorization']}\r\n\r\n"
+        ).encode()
+        # Both processes have now resolved (and cached) the token.
+        assert min(_answered_by_all(server.port, web, me, 200)) >= 3
+        with httpx.Client(base_url=server.url) as c:
+            assert c.post("/api/v1/auth/logout", headers=h).status_code == 204
+        # At once, well inside the cache's 2 s: both processes refuse it.
+        started = time.monotonic()
+        owners = _answered_by_all(server.port, web, me, 401)
+        assert time.monotonic() - started < 1.5
+        assert min(owners) >= 3, owners

@@ -23,6 +23,7 @@ from xcski.api.schemas import Health
 from xcski.jobs.dispatcher import SingleDispatcher
 from xcski.jobs.executors import make_executor
 from xcski.settings import Settings, load_settings
+from xcski.store import accounts
 
 log = logging.getLogger("xcski.request")
 FRONTEND_DIR = Path(__file__).resolve().parents[3] / "frontend"
@@ -91,6 +92,8 @@ def _freeze_startup_heap() -> None:
 def create_app(settings: Settings | None = None, start_dispatcher: bool = True) -> FastAPI:
     settings = settings or load_settings()
     settings.ensure_dirs()
+    # Logout or revocation in one web process reaches the token caches of the others at once.
+    accounts.share_principal_changes(settings.data_dir / "principals.epoch")
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:

@@ -15,6 +15,7 @@ from xcski.store.accounts import (
     CoachInfo,
     TokenInfo,
     cached_principal,
+    principal_epoch,
     remember_principal,
     resolve_token,
 )
@@ -100,9 +101,10 @@ async def current_principal(request: Request, db: Session = Depends(get_db, scop
     # a threadpool round trip; a miss resolves the token in the threadpool like any database call.
     found = cached_principal(secret)
     if found is None:
+        epoch = principal_epoch()
         found = await run_in_threadpool(resolve_token, db, secret)
         if found is not None:
-            remember_principal(secret, found)
+            remember_principal(secret, found, epoch)
     if found is None:
         raise ApiError(
             401,

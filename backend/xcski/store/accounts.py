@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import datetime as dt
+import fcntl
 import hashlib
+import mmap
+import os
 import secrets
 import threading
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
@@ -156,28 +160,79 @@ def resolve_token(db: Session, secret: str) -> tuple[TokenInfo, CoachInfo] | Non
 # Recently resolved tokens, so most requests authenticate without a query or a threadpool hop.
 # Bounded staleness: an entry is trusted for PRINCIPAL_TTL_S; expiry is checked on every use; and any
 # committed change to a token or coach row (logout, revocation, role or active flag) clears the cache
-# of this process at once. Another server process sees such a change within PRINCIPAL_TTL_S.
+# of this process at once, and of every other process on this host that shares the data folder's
+# epoch file (PrincipalEpoch) at its next request. Processes on another host (PostgreSQL) see such a
+# change within PRINCIPAL_TTL_S.
 PRINCIPAL_TTL_S = 2.0
 _PRINCIPALS_MAX = 10_000
-_principals: dict[str, tuple[float, TokenInfo, CoachInfo]] = {}
+_principals: dict[str, tuple[float, int, TokenInfo, CoachInfo]] = {}
 _principals_lock = threading.Lock()
+
+
+class PrincipalEpoch:
+    """A counter in a small shared file, bumped by every process that commits an auth change.
+
+    Each web process maps the file and reads the 8-byte counter on every cached look-up (no system
+    call); an entry cached under an older counter is a miss. A file's mtime would not do: it ticks in
+    jiffies, so two changes within a few ms could leave it unchanged.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o600)
+        try:
+            if os.fstat(fd).st_size < 8:
+                os.pwrite(fd, b"\0" * 8, 0)
+            self._map = mmap.mmap(fd, 8)
+        finally:
+            os.close(fd)
+
+    def value(self) -> int:
+        return int.from_bytes(self._map[:8], "little")
+
+    def bump(self) -> None:
+        with open(self.path, "r+b") as f:
+            fcntl.flock(f, fcntl.LOCK_EX)  # read-increment-write by one process at a time
+            self._map[:8] = (self.value() + 1).to_bytes(8, "little")
+            self._map.flush()
+
+
+_epoch: PrincipalEpoch | None = None
+
+
+def share_principal_changes(path: Path) -> None:
+    """Make auth changes committed by any process using ``path`` invalidate this process's cache."""
+    global _epoch
+    if _epoch is None or _epoch.path != path:
+        _epoch = PrincipalEpoch(path)
+
+
+def _epoch_value() -> int:
+    return _epoch.value() if _epoch is not None else 0
 
 
 def cached_principal(secret: str) -> tuple[TokenInfo, CoachInfo] | None:
     hit = _principals.get(token_digest(secret))
-    if hit is None or time.monotonic() - hit[0] > PRINCIPAL_TTL_S:
+    if hit is None or time.monotonic() - hit[0] > PRINCIPAL_TTL_S or hit[1] != _epoch_value():
         return None
-    _, token, coach = hit
+    _, _, token, coach = hit
     if token.expires_at is not None and token.expires_at < utcnow():
         return None
     return token, coach
 
 
-def remember_principal(secret: str, found: tuple[TokenInfo, CoachInfo]) -> None:
+def principal_epoch() -> int:
+    """Read before resolving a token, and pass to remember_principal: a change committed meanwhile
+    then makes the entry a miss instead of caching what was read before it."""
+    return _epoch_value()
+
+
+def remember_principal(secret: str, found: tuple[TokenInfo, CoachInfo], epoch: int) -> None:
     with _principals_lock:
         if len(_principals) >= _PRINCIPALS_MAX:
             _principals.clear()
-        _principals[token_digest(secret)] = (time.monotonic(), *found)
+        _principals[token_digest(secret)] = (time.monotonic(), epoch, *found)
 
 
 def forget_principals() -> None:
@@ -196,6 +251,8 @@ def _note_auth_change(session: Session, _ctx: object) -> None:
 def _forget_on_auth_change(session: Session) -> None:
     if session.info.pop("auth_changed", False):
         forget_principals()
+        if _epoch is not None:
+            _epoch.bump()
 
 
 @event.listens_for(Session, "after_rollback")
