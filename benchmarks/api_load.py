@@ -1,6 +1,6 @@
 """API load: many concurrent clients reading rosters, evolution and results while jobs run (issue 8).
 
-    python benchmarks/api_load.py [--quick] [--clients 50] [--seconds 60] [--web-workers 1]
+    python benchmarks/api_load.py [--quick] [--clients 50] [--seconds 60] [--web-workers N]
                                   [--think-ms 0] [--json OUT]
 
 Starts its own `xcski serve` on a free loopback port with a temporary data folder (SQLite by default,
@@ -13,7 +13,8 @@ round-robin from the mix below, without think time: a closed loop with N request
 throughput is what the server sustains at that concurrency. The generator shares the machine with the
 server, as a team's own scripts on the same box would.
 
-`--web-workers N` runs N web server processes (XCSKI_WEB_WORKERS; one dispatches the jobs), and
+`--web-workers N` runs N web server processes (XCSKI_WEB_WORKERS; one dispatches the jobs; default: the
+server's own default, 2 on two or more cores), and
 `--think-ms` adds a pause after each answer, as a coach reading a page would.
 
 Reported per request kind and overall: requests, throughput, p50/p99 latency, errors (any non-2xx or
@@ -414,8 +415,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--web-workers",
         type=int,
-        default=1,
-        help="web server processes (XCSKI_WEB_WORKERS); one of them dispatches the jobs",
+        default=None,
+        help="web server processes (XCSKI_WEB_WORKERS); one of them dispatches the jobs"
+        " (default: the server's, 2 on two or more cores)",
     )
     ap.add_argument("--json", type=Path, default=None, help="write result rows to this file")
     args = ap.parse_args(argv)
@@ -423,7 +425,12 @@ def main(argv: list[str] | None = None) -> int:
     if min(args.clients) < 1 or seconds <= 0:
         ap.error("--clients and --seconds must be positive")
     backend = "postgresql" if args.database_url else "sqlite"
-    backend += f", {args.web_workers} web process{'es' if args.web_workers > 1 else ''}"
+    from xcski.settings import load_settings
+
+    web_workers = args.web_workers
+    if web_workers is None:  # what `xcski serve` would choose here, so the report names it
+        web_workers = load_settings().web_workers
+    backend += f", {web_workers} web process{'es' if web_workers > 1 else ''}"
 
     with tempfile.TemporaryDirectory(prefix="xcski-load.") as tmpdir:
         tmp = Path(tmpdir)
@@ -435,7 +442,7 @@ def main(argv: list[str] | None = None) -> int:
                 conn.execute(text("DROP SCHEMA public CASCADE"))
                 conn.execute(text("CREATE SCHEMA public"))
             engine.dispose()
-        server = Server(tmp / "data", args.database_url, workers=1, web_workers=args.web_workers)
+        server = Server(tmp / "data", args.database_url, workers=1, web_workers=web_workers)
         try:
             t0 = time.perf_counter()
             seeded = seed(

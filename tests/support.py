@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+import psutil
 
 REPO = Path(__file__).resolve().parents[1]
 XCSKI = [sys.executable, "-m", "xcski.cli"]
@@ -122,3 +123,14 @@ def wait_job(
             return job
         time.sleep(0.1)
     raise AssertionError(f"job {job_id} still {job['status']} after {timeout}s: {job}")
+
+
+def job_pool_pids(data_dir: Path) -> list[int]:
+    """Processes of the local job pool: children of the web process that dispatches jobs (the one
+    named in ``dispatcher.lock``; with one web process, the server itself)."""
+    holder = int((data_dir / "dispatcher.lock").read_text().strip().rsplit(":", 1)[1])
+    return [
+        p.pid
+        for p in psutil.Process(holder).children()
+        if "resource_tracker" not in " ".join(p.cmdline())
+    ]

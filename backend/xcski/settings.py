@@ -70,8 +70,10 @@ def load_settings() -> Settings:
         login_max_failures=_int("XCSKI_LOGIN_MAX_FAILURES", 5),
         login_window_s=float(os.environ.get("XCSKI_LOGIN_WINDOW_S") or 300),
         # Web server processes: more than one uses more cores for requests (one of them dispatches
-        # jobs, see jobs.dispatcher.SingleDispatcher); caches and principals are per process.
-        web_workers=max(1, _int("XCSKI_WEB_WORKERS", 1)),
+        # jobs, see jobs.dispatcher.SingleDispatcher); answer caches are per process, auth changes
+        # reach every process at once (store.accounts.PrincipalEpoch). Two by default where there are
+        # two cores: 50 clients on 2 cores, p99 96 ms instead of 160 ms (benchmarks/api_load.py).
+        web_workers=max(1, _int("XCSKI_WEB_WORKERS", min(2, os.cpu_count() or 1))),
         # Threads per web process for sync handlers (see api.app for why few).
         request_threads=max(1, _int("XCSKI_REQUEST_THREADS", 4)),
     )

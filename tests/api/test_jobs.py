@@ -10,9 +10,8 @@ import time
 
 import httpx
 import numpy as np
-import psutil
 
-from ..support import live_server, login, wait_job
+from ..support import job_pool_pids, live_server, login, wait_job
 
 
 def _events(client: httpx.Client, headers: dict[str, str], job_id: int) -> list[dict]:
@@ -81,11 +80,6 @@ def test_cancel_queued_and_running_jobs(tmp_path) -> None:
         assert c.post(f"/api/v1/jobs/{long['id']}/cancel", headers=h).status_code == 409
 
 
-def _worker_pids(server_pid: int) -> list[int]:
-    children = psutil.Process(server_pid).children(recursive=True)
-    return [p.pid for p in children if "resource_tracker" not in " ".join(p.cmdline())]
-
-
 def test_worker_killed_mid_job_is_requeued_and_finishes(tmp_path) -> None:
     with live_server(tmp_path / "data", XCSKI_WORKERS="1") as server, httpx.Client(base_url=server.url) as c:
         h = login(c)
@@ -96,8 +90,9 @@ def test_worker_killed_mid_job_is_requeued_and_finishes(tmp_path) -> None:
         while c.get(f"/api/v1/jobs/{job['id']}", headers=h).json()["progress"] < 0.1:
             assert time.monotonic() < deadline
             time.sleep(0.05)
-        assert server.proc is not None
-        for pid in _worker_pids(server.proc.pid):
+        pool = job_pool_pids(server.data_dir)
+        assert pool, "the dispatching web process has a job pool"
+        for pid in pool:
             os.kill(pid, signal.SIGKILL)
         done = wait_job(c, h, job["id"], timeout=90)
         assert done["status"] == "succeeded" and done["attempts"] == 2

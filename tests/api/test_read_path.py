@@ -52,13 +52,33 @@ def test_a_cached_principal_is_refused_once_its_token_expires(settings) -> None:
     with session_scope(settings.database_url) as db:
         found = accounts.resolve_token(db, secret)
     assert found is not None
-    accounts.remember_principal(secret, found)
+    accounts.remember_principal(secret, found, accounts.principal_epoch())
     assert accounts.cached_principal(secret) == found
     time.sleep(0.8)  # still within PRINCIPAL_TTL_S of the look-up, but past the token's expiry
     assert accounts.PRINCIPAL_TTL_S > 0.8
     assert accounts.cached_principal(secret) is None
     with session_scope(settings.database_url) as db:
         assert accounts.resolve_token(db, secret) is None
+
+
+def test_a_principal_resolved_across_an_auth_change_is_not_trusted(settings, tmp_path) -> None:
+    """Another process commits a logout while this one resolves the token: what this one read may
+    predate the change, so remembering it under the epoch read before the look-up makes it a miss."""
+    epoch_file = tmp_path / "shared" / "principals.epoch"
+    accounts.share_principal_changes(epoch_file)
+    with session_scope(settings.database_url) as db:
+        coach = db.scalar(select(accounts.Coach))
+        _, secret = accounts.issue_token(db, coach, "personal", "racy", None)
+    before = accounts.principal_epoch()
+    with session_scope(settings.database_url) as db:
+        found = accounts.resolve_token(db, secret)
+    assert found is not None
+    accounts.PrincipalEpoch(epoch_file).bump()  # the other process's commit, through its own mapping
+    assert accounts.principal_epoch() == before + 1
+    accounts.remember_principal(secret, found, before)
+    assert accounts.cached_principal(secret) is None
+    accounts.remember_principal(secret, found, accounts.principal_epoch())
+    assert accounts.cached_principal(secret) == found
 
 
 def test_has_writes_tells_a_read_only_unit_of_work(settings) -> None:

@@ -288,5 +288,11 @@ def test_the_containers_commands_run_a_job_end_to_end(stack: dict[str, Any], tmp
         # The worker read the upload from, and wrote the result arrays to, the shared data volume.
         art = c.get(f"/api/v1/jobs/{jobs[1].json()['id']}/artifact", headers=h)
         assert art.status_code == 200 and art.content[:2] == b"PK"  # an .npz is a zip archive
-        # ... and the app ran nothing itself: no local process pool under it.
-        assert psutil.Process(stack["app"].proc.pid).children(recursive=True) == []
+        # ... and the app ran nothing itself: under `xcski serve` are its web processes
+        # (XCSKI_WEB_WORKERS, 2 by default) and no local process pool under any of them.
+        def own(p: psutil.Process) -> list[psutil.Process]:
+            return [q for q in p.children() if "resource_tracker" not in " ".join(q.cmdline())]
+
+        web = own(psutil.Process(stack["app"].proc.pid))
+        assert len(web) == 2, web
+        assert [q for p in web for q in own(p)] == []

@@ -11,13 +11,12 @@ from pathlib import Path
 
 import httpx
 import numpy as np
-import psutil
 import pytest
 from xcski import io
 from xcski.demo.gait import write_knee_c3d
 from xcski.engines.poles import synthetic
 
-from ..support import live_server, login, wait_job
+from ..support import job_pool_pids, live_server, login, wait_job
 from .cluster import DaskCluster
 
 
@@ -136,8 +135,8 @@ def test_jobs_of_every_engine_run_on_the_dask_workers(
             assert job["status"] == "succeeded", (kind, job)
         # Both workers took work: four jobs, two single-threaded workers, two dispatcher slots.
         assert seen_on <= set(cluster.workers) and len(seen_on) == 2, seen_on
-        # The app ran no job itself: no local process pool under the server process.
-        assert psutil.Process(server.proc.pid).children(recursive=True) == []
+        # The app ran no job itself: no local process pool under its dispatching web process.
+        assert job_pool_pids(server.data_dir) == []
 
         # The results are the engines' (checked against physics and the synthetic truth).
         # Velocity Verlet on x'' = -ω²x: global error O((ω dt)²) ≈ 4e-5 for ω dt = 2π·1e-3.
