@@ -1,8 +1,9 @@
 """Moves queued jobs from the database to the executor, and notices workers that died.
 
-Runs as a thread in the server. At start-up every job left `running` by a dead process is re-queued
-(at most MAX_ATTEMPTS attempts in all). A process-pool worker killed mid-job breaks the whole pool
-(BrokenProcessPool): the pool is rebuilt and its jobs go back to the queue.
+Runs as a thread in the server. At start-up every job left `running` by a dead dispatcher of this
+host, or with a silent heartbeat, is re-queued (at most MAX_ATTEMPTS attempts in all). A process-pool
+worker killed mid-job breaks the whole pool (BrokenProcessPool): the pool is rebuilt and its jobs go
+back to the queue.
 """
 
 from __future__ import annotations
@@ -53,7 +54,7 @@ class Dispatcher:
 
     def start(self) -> None:
         with get_sessionmaker(self.settings.database_url)() as db:
-            requeued = queue.requeue_stale(db)
+            requeued = queue.requeue_orphaned(db)
         if requeued:
             log.info("re-queued jobs left running by a previous process: %s", requeued)
         self._thread.start()
@@ -76,7 +77,7 @@ class Dispatcher:
                 ticks += 1
                 if ticks % 100 == 0:  # every ~20 s: jobs whose heartbeat went silent (a Dask worker died)
                     with get_sessionmaker(self.settings.database_url)() as db:
-                        queue.requeue_stale(db, older_than_s=queue.STALE_HEARTBEAT_S)
+                        queue.requeue_stale(db)
             except Exception:  # noqa: BLE001 - the dispatcher must outlive any one bad job or DB hiccup
                 log.exception("dispatcher loop error")
             self._wake.wait(self.poll_s)

@@ -105,15 +105,71 @@ def requeue_or_fail(db: Session, job_id: int, reason: str) -> str:
     return job.status
 
 
-def requeue_stale(db: Session, older_than_s: float | None = None) -> list[int]:
-    """Jobs left `running` by a dead process (all of them at start-up, or silent heartbeats)."""
-    q = select(Job.id).where(Job.status == "running")
-    if older_than_s is not None:
-        q = q.where(Job.heartbeat_at < utcnow() - dt.timedelta(seconds=older_than_s))
+def requeue_stale(db: Session, older_than_s: float = STALE_HEARTBEAT_S) -> list[int]:
+    """Running jobs whose heartbeat went silent (a Dask worker or a whole host died)."""
+    q = select(Job.id).where(
+        Job.status == "running", Job.heartbeat_at < utcnow() - dt.timedelta(seconds=older_than_s)
+    )
     ids = list(db.scalars(q))
     for job_id in ids:
         requeue_or_fail(db, job_id, "the worker process stopped")
     return ids
+
+
+def requeue_orphaned(db: Session) -> list[int]:
+    """At a dispatcher's start: jobs left running by a dispatcher of this host that is gone, and
+    jobs whose heartbeat went silent.
+
+    Not every running job: with several hosts on one PostgreSQL database, another host's dispatcher
+    may be running its jobs right now, and re-queueing them would run each twice (the first run's
+    writes are refused by attempt ownership, so its work is lost). Such jobs are re-queued only once
+    their heartbeat is STALE_HEARTBEAT_S old.
+    """
+    rows = db.execute(select(Job.id, Job.worker, Job.started_at).where(Job.status == "running")).all()
+    orphans = [job_id for job_id, worker, started in rows if _gone_from_this_host(worker, started)]
+    for job_id in orphans:
+        requeue_or_fail(db, job_id, "the worker process stopped")
+    return orphans + [i for i in requeue_stale(db) if i not in orphans]
+
+
+def _gone_from_this_host(worker: str | None, claimed_at: dt.datetime | None) -> bool:
+    """Whether ``worker`` (a worker_name()) was a process of this host that no longer runs.
+
+    A process with that pid which started after the job was claimed is another process (a restarted
+    container hands out the same pids again), so the claimer is gone too.
+    """
+    import os
+
+    host, _, pid_text = (worker or "").rpartition(":")
+    if host != socket.gethostname():
+        return not host  # no owner recorded: nobody can be running it
+    try:
+        pid = int(pid_text)
+        os.kill(pid, 0)  # signal 0 only asks whether the process exists
+    except (ValueError, ProcessLookupError):
+        return True
+    except PermissionError:  # it exists, under another user
+        pass
+    started = _process_start(pid)
+    if started is None or claimed_at is None:
+        return False
+    return started > claimed_at.replace(tzinfo=dt.UTC).timestamp() + 1.0
+
+
+def _process_start(pid: int) -> float | None:
+    """When process ``pid`` started (Unix time), from Linux's /proc; None elsewhere."""
+    import os
+
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as f:
+            # Fields after the parenthesised command name; the start time in clock ticks after boot
+            # is field 22 of proc(5), so the 20th of these.
+            ticks = int(f.read().rsplit(")", 1)[1].split()[19])
+        with open("/proc/stat", encoding="ascii") as f:
+            boot = next(int(line.split()[1]) for line in f if line.startswith("btime "))
+    except (OSError, ValueError, IndexError, StopIteration):
+        return None
+    return boot + ticks / os.sysconf("SC_CLK_TCK")
 
 
 def request_cancel(db: Session, job: Job) -> None:
