@@ -3,8 +3,10 @@ its process dies, and every process answers."""
 
 from __future__ import annotations
 
+import http.client
 import socket
 import subprocess
+import threading
 import time
 from typing import Any
 
@@ -54,28 +56,40 @@ _HEALTH = b"GET /api/v1/health HTTP/1.1\r\nHost: test\r\n\r\n"
 def _answered_by_all(
     port: int, web: list[psutil.Process], request: bytes, status: int, n: int = 20
 ) -> list[int]:
-    """Send ``request`` on ``n`` connections opened at once, check every answer has ``status``, and
-    count the connections each web process accepted.
+    """Open ``n`` connections at once, count the connections each web process accepted, then send
+    ``request`` on each and check every answer has ``status``.
 
     The kernel completes the handshakes before any process accepts, and each process listens on its
     own SO_REUSEPORT socket, so the kernel picks one by a hash of the connection's addresses:
-    P(one of two processes gets fewer than 3 of 20) ≈ 0.04 %."""
+    P(one of two processes gets fewer than 3 of 20) ≈ 0.04 %. The owners are counted before any
+    answer, since an answer may close its connection (api.balance)."""
     burst = [socket.create_connection(("127.0.0.1", port), timeout=10) for _ in range(n)]
     try:
+        owners = [0] * len(web)
+        for sock in burst:
+            pid = _owner(web, port, sock.getsockname()[1])
+            owners[[p.pid for p in web].index(pid)] += 1
         for sock in burst:
             sock.sendall(request)
         for sock in burst:
             head = sock.recv(65536)
             assert head.startswith(f"HTTP/1.1 {status}".encode()), head[:200]
-        owners = [
-            sum(1 for k in p.net_connections("tcp") if k.laddr.port == port and k.raddr)
-            for p in web
-        ]
     finally:
         for sock in burst:
             sock.close()
-    assert sum(owners) == n, owners
     return owners
+
+
+def _owner(web: list[psutil.Process], port: int, client_port: int, timeout: float = 10) -> int:
+    """The web process that accepted the connection from ``client_port`` (waits for the accept)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for p in web:
+            for k in p.net_connections("tcp"):
+                if k.laddr.port == port and k.raddr and k.raddr.port == client_port:
+                    return p.pid
+        time.sleep(0.01)
+    raise AssertionError(f"no web process accepted the connection from port {client_port}")
 
 
 def _wait(
@@ -113,11 +127,7 @@ def test_two_web_processes_run_one_dispatcher_and_hand_it_over(tmp_path) -> None
         assert len(holders) == 1, [(p.pid, _pool_of(p)) for p in web]
         holder = holders[0]
         assert (data / "dispatcher.lock").read_text().strip().endswith(f":{holder.pid}")
-        # Both processes answer, and a burst of connections is spread over them: open 20 at once (the
-        # kernel completes the handshakes before any process accepts), answer one request on each,
-        # and see which process owns each accepted socket. Each process listens on its own
-        # SO_REUSEPORT socket and the kernel picks one by a hash of the connection's addresses:
-        # P(a process gets fewer than 3 of 20) ≈ 0.04 %.
+        # Both processes answer, and a burst of connections is spread over them (_answered_by_all).
         owners = _answered_by_all(server.port, web, _HEALTH, 200)
         assert min(owners) >= 3, owners
 
@@ -236,3 +246,69 @@ def test_a_logout_reaches_every_web_process_at_once(tmp_path) -> None:
         owners = _answered_by_all(server.port, web, me, 401)
         assert time.monotonic() - started < 1.5
         assert min(owners) >= 3, owners
+
+
+
+def test_keep_alive_connections_even_out_over_the_web_processes(tmp_path) -> None:
+    """The kernel's hash may give one process most of the long-lived connections; the busier
+    process then answers with Connection: close until both hold their share (api.balance), and
+    the clients reconnect without an error."""
+    with live_server(tmp_path / "data", XCSKI_WEB_WORKERS="2", XCSKI_WORKERS="1") as server:
+        assert server.proc is not None
+        web = _web_processes(server.proc.pid, 2)
+        busy = web[0].pid
+        # Deliberately uneven: keep 16 connections that landed on one process and 4 on the other.
+        keep: dict[int, list[http.client.HTTPConnection]] = {p.pid: [] for p in web}
+        want = {busy: 16, web[1].pid: 4}
+        spare: list[http.client.HTTPConnection] = []
+        deadline = time.monotonic() + 60
+        while any(len(keep[pid]) < want[pid] for pid in want):
+            assert time.monotonic() < deadline, {pid: len(c) for pid, c in keep.items()}
+            # Connected, no request yet: only an answer can announce a close.
+            conn = http.client.HTTPConnection("127.0.0.1", server.port, timeout=10)
+            conn.connect()
+            assert conn.sock is not None
+            pid = _owner(web, server.port, conn.sock.getsockname()[1])
+            if len(keep[pid]) < want[pid]:
+                keep[pid].append(conn)
+            else:
+                spare.append(conn)
+        for conn in spare:
+            conn.close()
+        conns = [c for cs in keep.values() for c in cs]
+        errors: list[str] = []
+        reconnects = [0] * len(conns)
+        stop = time.monotonic() + 4
+
+        def client(k: int) -> None:
+            conn = conns[k]
+            while time.monotonic() < stop:
+                before = conn.sock
+                try:
+                    conn.request("GET", "/api/v1/health")
+                    r = conn.getresponse()
+                    r.read()
+                    if r.status != 200:
+                        errors.append(f"status {r.status}")
+                except (OSError, http.client.HTTPException) as exc:
+                    errors.append(repr(exc))
+                    return
+                if before is None:  # http.client reopened the connection closed by the last answer
+                    reconnects[k] += 1
+                time.sleep(0.01)
+
+        threads = [threading.Thread(target=client, args=(k,)) for k in range(len(conns))]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        assert errors == []
+        assert sum(reconnects) >= 6, reconnects  # at least (16 - 4) / 2 closes were announced
+        held = {p.pid: 0 for p in web}
+        for conn in conns:
+            if conn.sock is not None:
+                held[_owner(web, server.port, conn.sock.getsockname()[1])] += 1
+        assert sum(held.values()) >= 18, held
+        assert max(held.values()) - min(held.values()) <= 4, held
+        for conn in conns:
+            conn.close()

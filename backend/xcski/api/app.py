@@ -17,7 +17,7 @@ from fastapi.staticfiles import StaticFiles
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from xcski import __version__
-from xcski.api import errors
+from xcski.api import balance, errors
 from xcski.api.routers import athletes, auth, jobs, trials
 from xcski.api.schemas import Health
 from xcski.jobs.dispatcher import SingleDispatcher
@@ -51,6 +51,8 @@ class RequestLog:
             nonlocal status
             if message["type"] == "http.response.start":
                 status = message["status"]
+                if balance.shed_one():  # this process holds more than its share of connections
+                    message = {**message, "headers": [*message.get("headers", []), (b"connection", b"close")]}
             await send(message)
 
         try:

@@ -10,6 +10,7 @@ import os
 import socket
 import sys
 import time
+from pathlib import Path
 
 from xcski.settings import load_settings
 
@@ -74,14 +75,15 @@ def _exit_with_supervisor(supervisor: int) -> None:
     threading.Thread(target=watch, name="xcski-supervisor-watch", daemon=True).start()
 
 
-def _web_process(host: str, port: int, supervisor: int) -> None:
+def _web_process(host: str, port: int, supervisor: int, slots_path: str, index: int, n: int) -> None:
     """One of several web processes: its own listening socket on the shared port (SO_REUSEPORT).
 
     uvicorn's ``workers=N`` shares one listening socket, and the processes race to accept from it;
     with a socket per process the kernel assigns each connection to one of them by a hash of its
     addresses. Measured with ``benchmarks/api_load.py --clients 50 --seconds 30 --web-workers 2``,
     alternating runs: 806–811 req/s and p99 96–100 ms against 680–692 req/s and 120–123 ms; with
-    Nagle also off (see listening_socket), 1026 req/s and p99 96 ms over 60 s.
+    Nagle also off (see listening_socket), 1026 req/s and p99 96 ms over 60 s. The hash can split
+    long-lived connections unevenly (30/21 measured); api.balance evens them out (26/25, p99 80 ms).
     The app is built from the environment, as in every process; exactly one process runs the job
     dispatcher (jobs.dispatcher.SingleDispatcher)."""
     import uvicorn
@@ -93,8 +95,13 @@ def _web_process(host: str, port: int, supervisor: int) -> None:
     except OSError as exc:
         print(f"xcski serve: cannot listen on {host}:{port}: {exc}", file=sys.stderr, flush=True)
         sys.exit(_BIND_FAILED)
+    from xcski.api.balance import ConnectionSlots, balance_connections
+
     config = uvicorn.Config("xcski.api.app:create_app", factory=True, log_level="warning", access_log=False)
-    uvicorn.Server(config).run(sockets=[sock])
+    server = uvicorn.Server(config)
+    slots = ConnectionSlots(Path(slots_path), index, n)
+    balance_connections(slots, lambda: len(server.server_state.connections))
+    server.run(sockets=[sock])
 
 
 _BIND_FAILED = 3
@@ -125,12 +132,19 @@ def _serve_processes(host: str, port: int, n: int) -> int:
     import signal
     import threading
 
+    from xcski.api.balance import create_slots
+
     log = logging.getLogger("xcski.serve")
     ctx = multiprocessing.get_context("spawn")
     stopping = threading.Event()
+    # Connection counts shared by the web processes (api.balance), one file per port.
+    slots = load_settings().tmp_dir / f"web-connections-{port}"
+    create_slots(slots, n)
 
-    def start() -> multiprocessing.process.BaseProcess:
-        proc = ctx.Process(target=_web_process, args=(host, port, os.getpid()), name="xcski-web")
+    def start(index: int) -> multiprocessing.process.BaseProcess:
+        proc = ctx.Process(
+            target=_web_process, args=(host, port, os.getpid(), str(slots), index, n), name="xcski-web"
+        )
         proc.start()
         return proc
 
@@ -139,7 +153,7 @@ def _serve_processes(host: str, port: int, n: int) -> int:
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
-    procs = [start() for _ in range(n)]
+    procs = [start(i) for i in range(n)]
     code = 0
     while not stopping.wait(0.5):
         for i, proc in enumerate(procs):
@@ -151,7 +165,7 @@ def _serve_processes(host: str, port: int, n: int) -> int:
                 code = 1
                 break
             log.warning("web process %s exited (%s); starting another", proc.pid, proc.exitcode)
-            procs[i] = start()
+            procs[i] = start(i)
     for proc in procs:
         if proc.is_alive():
             proc.terminate()  # SIGTERM: uvicorn finishes the requests in flight
