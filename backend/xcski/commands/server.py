@@ -137,8 +137,9 @@ def _serve_processes(host: str, port: int, n: int) -> int:
     log = logging.getLogger("xcski.serve")
     ctx = multiprocessing.get_context("spawn")
     stopping = threading.Event()
-    # Connection counts shared by the web processes (api.balance), one file per port.
-    slots = load_settings().tmp_dir / f"web-connections-{port}"
+    # Connection counts shared by the web processes (api.balance), one file per port, beside
+    # dispatcher.lock (the tmp folder is for uploads in flight and is checked to be left empty).
+    slots = load_settings().data_dir / f"web-connections-{port}"
     create_slots(slots, n)
 
     def start(index: int) -> multiprocessing.process.BaseProcess:
@@ -174,6 +175,7 @@ def _serve_processes(host: str, port: int, n: int) -> int:
         if proc.is_alive():
             proc.kill()
             proc.join(5)
+    slots.unlink(missing_ok=True)
     return code
 
 
