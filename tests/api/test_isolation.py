@@ -116,3 +116,21 @@ def test_ids_that_do_not_exist_look_like_other_teams_ids(client, admin_headers) 
     ):
         r = client.get(url, headers=admin_headers)
         assert r.status_code == 404 and set(r.json()) == {"detail", "code"}
+
+
+def test_the_roster_counts_only_its_own_teams_sessions(client, settings, admin_headers) -> None:
+    b = _team_b(client, settings)
+    mine = client.post("/api/v1/athletes", json={"name": "A athlete"}, headers=admin_headers).json()
+    theirs = client.post("/api/v1/athletes", json={"name": "B athlete"}, headers=b).json()
+    for day in ("2026-03-01", "2026-03-08"):
+        client.post("/api/v1/sessions", json={"athlete_id": mine["id"], "date": day}, headers=admin_headers)
+    for day in ("2026-04-01", "2026-04-02", "2026-04-03"):
+        client.post("/api/v1/sessions", json={"athlete_id": theirs["id"], "date": day}, headers=b)
+    roster = client.get("/api/v1/athletes", headers=admin_headers).json()
+    assert [(a["name"], a["session_count"], a["last_session_date"]) for a in roster["items"]] == [
+        ("A athlete", 2, "2026-03-08")
+    ]
+    other = client.get("/api/v1/athletes", headers=b).json()
+    assert [(a["name"], a["session_count"], a["last_session_date"]) for a in other["items"]] == [
+        ("B athlete", 3, "2026-04-03")
+    ]

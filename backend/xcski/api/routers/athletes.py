@@ -49,13 +49,18 @@ def _roster_statements(by_name: bool) -> tuple[Select, Select]:
     where = [Athlete.team_id == bindparam("team")]
     if by_name:
         where.append(Athlete.name.ilike(bindparam("pattern")))
-    # One grouped query for the page instead of one session count per athlete (N+1).
+    # One grouped query for the page instead of one session count per athlete (N+1), over this
+    # team's sessions only: SQLite does not push the outer team filter into a grouped subquery of an
+    # outer join, so a 3-athlete team's roster grouped every team's sessions (74 ms beside another
+    # team's 100 000 sessions, measured; 0.3 ms with the filter inside).
     stats = (
         select(
             TrainingSession.athlete_id.label("athlete_id"),
             func.max(TrainingSession.date).label("last"),
             func.count(TrainingSession.id).label("n"),
         )
+        .join(Athlete, Athlete.id == TrainingSession.athlete_id)
+        .where(Athlete.team_id == bindparam("team"))
         .group_by(TrainingSession.athlete_id)
         .subquery()
     )
