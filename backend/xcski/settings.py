@@ -71,7 +71,7 @@ def load_settings() -> Settings:
         login_window_s=float(os.environ.get("XCSKI_LOGIN_WINDOW_S") or 300),
         # Web server processes: more than one uses more cores for requests (one of them dispatches
         # jobs, see jobs.dispatcher.SingleDispatcher); answer caches are per process, auth changes
-        # reach every process at once (store.accounts.PrincipalEpoch). Two by default where there are
+        # reach every process at once (store.accounts.share_principal_changes). Two by default where there are
         # two cores: 50 clients on 2 cores, p99 96 ms instead of 160 ms (benchmarks/api_load.py).
         web_workers=max(1, _int("XCSKI_WEB_WORKERS", min(2, os.cpu_count() or 1))),
         # Threads per web process for sync handlers (see api.app for why few).

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import pytest
-from xcski.api.balance import ConnectionSlots, create_slots
+from xcski.api.balance import ConnectionSlots
+from xcski.shared_counters import reset_counters
 
 
 def test_a_process_over_its_share_sheds_the_difference(tmp_path) -> None:
     path = tmp_path / "web-connections-8000"
-    create_slots(path, 3)
+    reset_counters(path, 3)
     a, b, c = (ConnectionSlots(path, k, 3) for k in range(3))
     assert a.excess(16) == 16 - 6  # alone so far: the share is ceil(16 / 3)
     assert b.excess(4) == 0
@@ -25,7 +26,7 @@ def test_a_process_over_its_share_sheds_the_difference(tmp_path) -> None:
 
 def test_slots_refuse_a_wrong_index_or_a_short_file(tmp_path) -> None:
     path = tmp_path / "slots"
-    create_slots(path, 2)
+    reset_counters(path, 2)
     with pytest.raises(ValueError, match="index 2"):
         ConnectionSlots(path, 2, 2)
     with pytest.raises(ValueError, match="fewer than 3"):

@@ -15,6 +15,7 @@ import psutil
 from sqlalchemy import select, update
 from xcski.api.cache import AnswerCache
 from xcski.jobs.executors import JOB_NICENESS, ORPHAN_CHECK_S, make_local_pool
+from xcski.shared_counters import SharedCounters
 from xcski.store import accounts
 from xcski.store.db import get_sessionmaker, has_writes, session_scope
 from xcski.store.models import Athlete, Job, Team
@@ -73,7 +74,7 @@ def test_a_principal_resolved_across_an_auth_change_is_not_trusted(settings, tmp
     with session_scope(settings.database_url) as db:
         found = accounts.resolve_token(db, secret)
     assert found is not None
-    accounts.PrincipalEpoch(epoch_file).bump()  # the other process's commit, through its own mapping
+    SharedCounters(epoch_file, 1).increment(0)  # the other process's commit, through its own mapping
     assert accounts.principal_epoch() == before + 1
     accounts.remember_principal(secret, found, before)
     assert accounts.cached_principal(secret) is None

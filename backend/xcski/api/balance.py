@@ -1,10 +1,9 @@
 """Keep-alive connections spread evenly over the web processes (``XCSKI_WEB_WORKERS`` > 1).
 
 Each web process listens on its own ``SO_REUSEPORT`` socket and the kernel assigns every new
-connection to one of them by a hash of its addresses, so 50 long-lived connections split 30/20 as
-often as 25/25. A client waits for the process holding its connection: with 50 clients on two cores
-the busier process answered at p50 58 ms and the other at 41 ms (benchmarks/api_load.py), and the
-busier one set the p99.
+connection to one of them by a hash of its addresses, so long-lived connections may split unevenly:
+50 clients split 30/21 (measured). A client waits for the process holding its connection, so the
+busier process set the p99 (87-103 ms over four runs of benchmarks/api_load.py; balanced, 80-84 ms).
 
 So each process publishes how many connections it holds in a small shared file, one slot per process.
 A process holding more than its share answers its next requests with ``Connection: close`` (one per
@@ -17,64 +16,47 @@ connection is never dropped, only a response announces the close.
 from __future__ import annotations
 
 import math
-import mmap
-import os
 import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
 
-SLOT = 8  # bytes per process: its connection count, little-endian
+from xcski.shared_counters import SharedCounters
+
 PERIOD_S = 0.2
 
-_shed = 0  # connections this process should still close, one per response (see shed_one)
-_shed_lock = threading.Lock()
+# Connections this process should still close, one per response. Only the event loop decrements it
+# (shed_one, from the request middleware) and the balancer overwrites it every PERIOD_S, so a lost
+# update costs at most one close, one period late: no lock.
+_shed = 0
 
 
 def shed_one() -> bool:
     """Whether the response being sent should announce ``Connection: close``."""
     global _shed
-    if _shed <= 0:  # the common case: no lock taken
+    if _shed <= 0:
         return False
-    with _shed_lock:
-        if _shed <= 0:
-            return False
-        _shed -= 1
-        return True
-
-
-def create_slots(path: Path, n: int) -> None:
-    """The shared file for ``n`` web processes, all counts zero (the supervisor makes it)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_bytes(b"\0" * (SLOT * n))
-    os.replace(tmp, path)
+    _shed -= 1
+    return True
 
 
 class ConnectionSlots:
-    """One web process's view of the shared counts."""
+    """One web process's view of the shared counts (a file the supervisor made with
+    shared_counters.reset_counters)."""
 
     def __init__(self, path: Path, index: int, n: int) -> None:
         if not 0 <= index < n:
             raise ValueError(f"web process index {index} is not in 0..{n - 1}")
         self.index, self.n = index, n
-        fd = os.open(path, os.O_RDWR)
-        try:
-            if os.fstat(fd).st_size < SLOT * n:
-                raise ValueError(f"{path} holds fewer than {n} slots")
-            self._map = mmap.mmap(fd, SLOT * n)
-        finally:
-            os.close(fd)
+        self._counters = SharedCounters(path, n)
 
     def counts(self) -> list[int]:
-        return [int.from_bytes(self._map[k * SLOT : (k + 1) * SLOT], "little") for k in range(self.n)]
+        return self._counters.values()
 
     def excess(self, mine: int) -> int:
         """Publish this process's count; return how many connections it holds over its share."""
-        o = self.index * SLOT
-        self._map[o : o + SLOT] = mine.to_bytes(SLOT, "little")
-        share = math.ceil(sum(self.counts()) / self.n)
-        return max(0, mine - share)
+        self._counters.set(self.index, mine)
+        return max(0, mine - math.ceil(sum(self.counts()) / self.n))
 
 
 def balance_connections(
@@ -85,10 +67,8 @@ def balance_connections(
     def run() -> None:
         global _shed
         while True:
-            excess = slots.excess(count())
-            with _shed_lock:
-                # Replaced, not added to: closes announced last round have not all reconnected yet.
-                _shed = excess
+            # Replaced, not added to: closes announced last round have not all reconnected yet.
+            _shed = slots.excess(count())
             time.sleep(period_s)
 
     thread = threading.Thread(target=run, name="xcski-connection-balance", daemon=True)

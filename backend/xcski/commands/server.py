@@ -54,7 +54,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     port = args.port or settings.port
     print(f"XC Ski Lab on http://{host}:{port}  (API docs: http://{host}:{port}/docs)", flush=True)
     if settings.web_workers > 1:
-        return _serve_processes(host, port, settings.web_workers)
+        return _serve_processes(host, port, settings.web_workers, settings.data_dir)
     else:
         uvicorn.run(create_app(settings), host=host, port=port, log_level="warning", access_log=False)
     return 0
@@ -126,21 +126,21 @@ def listening_socket(host: str, port: int) -> socket.socket:
     return sock
 
 
-def _serve_processes(host: str, port: int, n: int) -> int:
+def _serve_processes(host: str, port: int, n: int, data_dir: Path) -> int:
     """Supervise ``n`` web processes: restart one that dies, stop all on SIGTERM/SIGINT."""
     import multiprocessing
     import signal
     import threading
 
-    from xcski.api.balance import create_slots
+    from xcski.shared_counters import reset_counters
 
     log = logging.getLogger("xcski.serve")
     ctx = multiprocessing.get_context("spawn")
     stopping = threading.Event()
     # Connection counts shared by the web processes (api.balance), one file per port, beside
     # dispatcher.lock (the tmp folder is for uploads in flight and is checked to be left empty).
-    slots = load_settings().data_dir / f"web-connections-{port}"
-    create_slots(slots, n)
+    slots = data_dir / f"web-connections-{port}"
+    reset_counters(slots, n)
 
     def start(index: int) -> multiprocessing.process.BaseProcess:
         proc = ctx.Process(

@@ -8,6 +8,7 @@ SQLite that update is one write transaction, so a second dispatcher sees rowcoun
 from __future__ import annotations
 
 import datetime as dt
+import os
 import socket
 
 from sqlalchemy import select, update
@@ -21,8 +22,6 @@ STALE_HEARTBEAT_S = 90.0
 
 
 def worker_name() -> str:
-    import os
-
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
@@ -129,7 +128,7 @@ def requeue_orphaned(db: Session) -> list[int]:
     orphans = [job_id for job_id, worker, started in rows if _gone_from_this_host(worker, started)]
     for job_id in orphans:
         requeue_or_fail(db, job_id, "the worker process stopped")
-    return orphans + [i for i in requeue_stale(db) if i not in orphans]
+    return orphans + requeue_stale(db)  # the orphans are queued now, so not counted twice
 
 
 def _gone_from_this_host(worker: str | None, claimed_at: dt.datetime | None) -> bool:
@@ -138,8 +137,6 @@ def _gone_from_this_host(worker: str | None, claimed_at: dt.datetime | None) -> 
     A process with that pid which started after the job was claimed is another process (a restarted
     container hands out the same pids again), so the claimer is gone too.
     """
-    import os
-
     host, _, pid_text = (worker or "").rpartition(":")
     if host != socket.gethostname():
         return not host  # no owner recorded: nobody can be running it
@@ -158,8 +155,6 @@ def _gone_from_this_host(worker: str | None, claimed_at: dt.datetime | None) -> 
 
 def _process_start(pid: int) -> float | None:
     """When process ``pid`` started (Unix time), from Linux's /proc; None elsewhere."""
-    import os
-
     try:
         with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as f:
             # Fields after the parenthesised command name; the start time in clock ticks after boot

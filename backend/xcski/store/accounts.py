@@ -3,10 +3,7 @@
 from __future__ import annotations
 
 import datetime as dt
-import fcntl
 import hashlib
-import mmap
-import os
 import secrets
 import threading
 import time
@@ -18,6 +15,7 @@ from argon2.exceptions import InvalidHashError, VerificationError
 from sqlalchemy import bindparam, delete, event, func, or_, select, update
 from sqlalchemy.orm import Session
 
+from xcski.shared_counters import SharedCounters
 from xcski.store.models import ApiToken, Coach, LoginAttempt, Team, utcnow
 
 ROLES = ("admin", "coach", "viewer")
@@ -161,7 +159,7 @@ def resolve_token(db: Session, secret: str) -> tuple[TokenInfo, CoachInfo] | Non
 # Bounded staleness: an entry is trusted for PRINCIPAL_TTL_S; expiry is checked on every use; and any
 # committed change to a token or coach row (logout, revocation, role or active flag) clears the cache
 # of this process at once, and of every other process on this host that shares the data folder's
-# epoch file (PrincipalEpoch) at its next request. Processes on another host (PostgreSQL) see such a
+# epoch file (share_principal_changes) at its next request. Processes on another host (PostgreSQL) see such a
 # change within PRINCIPAL_TTL_S.
 PRINCIPAL_TTL_S = 2.0
 _PRINCIPALS_MAX = 10_000
@@ -169,47 +167,21 @@ _principals: dict[str, tuple[float, int, TokenInfo, CoachInfo]] = {}
 _principals_lock = threading.Lock()
 
 
-class PrincipalEpoch:
-    """A counter in a small shared file, bumped by every process that commits an auth change.
-
-    Each web process maps the file and reads the 8-byte counter on every cached look-up (no system
-    call); an entry cached under an older counter is a miss. A file's mtime would not do: it ticks in
-    jiffies, so two changes within a few ms could leave it unchanged.
-    """
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o600)
-        try:
-            if os.fstat(fd).st_size < 8:
-                os.pwrite(fd, b"\0" * 8, 0)
-            self._map = mmap.mmap(fd, 8)
-        finally:
-            os.close(fd)
-
-    def value(self) -> int:
-        return int.from_bytes(self._map[:8], "little")
-
-    def bump(self) -> None:
-        with open(self.path, "r+b") as f:
-            fcntl.flock(f, fcntl.LOCK_EX)  # read-increment-write by one process at a time
-            self._map[:8] = (self.value() + 1).to_bytes(8, "little")
-            self._map.flush()
-
-
-_epoch: PrincipalEpoch | None = None
+# One counter in the data folder, bumped by every process that commits an auth change; an entry
+# cached under an older value is a miss. (A file's mtime would not do: it ticks in jiffies, so two
+# changes within a few ms could leave it unchanged.)
+_epoch: SharedCounters | None = None
 
 
 def share_principal_changes(path: Path) -> None:
     """Make auth changes committed by any process using ``path`` invalidate this process's cache."""
     global _epoch
     if _epoch is None or _epoch.path != path:
-        _epoch = PrincipalEpoch(path)
+        _epoch = SharedCounters(path, 1, create=True)
 
 
 def _epoch_value() -> int:
-    return _epoch.value() if _epoch is not None else 0
+    return _epoch.get(0) if _epoch is not None else 0
 
 
 def cached_principal(secret: str) -> tuple[TokenInfo, CoachInfo] | None:
@@ -252,7 +224,7 @@ def _forget_on_auth_change(session: Session) -> None:
     if session.info.pop("auth_changed", False):
         forget_principals()
         if _epoch is not None:
-            _epoch.bump()
+            _epoch.increment(0)
 
 
 @event.listens_for(Session, "after_rollback")
