@@ -47,6 +47,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernels as kern
+from . import _register_strips as regs
 
 __all__ = ["DTWResult", "dtw", "dtw_many", "as_series", "METRICS", "STEP_PATTERNS"]
 
@@ -227,6 +228,9 @@ def dtw(
     else:
         strip, strip_dirs, strip_orig = kern.strip_gen, kern.strip_gen_dirs, kern.strip_gen_orig
 
+    registers = regs.supported(c, window)
+    ypad = regs.padded_reference(yrt) if registers else yrt
+
     def sweep(height: int, save: list[NDArray[np.float64]] | None,
               entries: list[NDArray[np.int32]] | None = None) -> None:
         # Strips are chained from Python (a few µs each): compiled into one function, LLVM inlines the
@@ -234,25 +238,41 @@ def dtw(
         a = np.full(m, np.inf)
         b = np.empty(m)
         entry = np.zeros(m, dtype=np.int32)
+        buf = regs.row_buffer(m) if registers and entries is None else a
         for r0 in range(0, n, height):
             r1 = min(n, r0 + height)
-            b.fill(np.inf)
-            if entries is None:
-                strip(xt, yrt, r0, r1, m, wk, a, b, code, wdiag, ob)
-            else:
+            if entries is not None:
+                b.fill(np.inf)
                 strip_orig(xt, yrt, r0, r1, m, wk, a, b, code, wdiag, ob, entry)
                 entries.append(entry[lo[r1 - 1]:hi[r1 - 1] + 1].copy())
+                a, b = b, a
+            elif not registers:
+                b.fill(np.inf)
+                strip(xt, yrt, r0, r1, m, wk, a, b, code, wdiag, ob)
+                a, b = b, a
+            else:
+                # Register strips (``_register_strips``) advance ``buf`` in place.  The head rows (row 0,
+                # the path start, open or closed, and the rows short of whole register strips) take the
+                # anti-diagonal kernel: the same values cell for cell.
+                row = buf[1:m + 1]
+                head = regs.head_end(r0, r1)
+                if head > r0:
+                    b.fill(np.inf)
+                    strip(xt, yrt, r0, head, m, wk, row, b, code, wdiag, ob)
+                    row[:] = b
+                buf[0] = np.inf  # column -1 of the row above: outside the matrix
+                regs.sweep(xt, ypad, head, r1 - head, buf, code, wdiag == 2.0)
+                a = row
             if progress is not None:
                 # Share of the bar: the back-tracking pass is ~half the work without entry columns.
                 share = 1.0 if not return_path else (0.9 if entries is not None else 0.6)
                 progress(r1 / n * share, "distance")
             if save is not None and r1 < n:
-                save.append(b[lo[r1 - 1]:hi[r1 - 1] + 1].copy())  # band of row r1 - 1 only
-            a, b = b, a
+                save.append(a[lo[r1 - 1]:hi[r1 - 1] + 1].copy())  # band of row r1 - 1 only
         last_row[:] = a
 
     if not return_path:
-        sweep(_STRIP_ROWS, None)
+        sweep(regs.whole_strips(_STRIP_ROWS) if registers else _STRIP_ROWS, None)
     else:
         single = n * _span(n, m, window) <= _DIRECT_CELLS
         if single:
@@ -264,6 +284,8 @@ def dtw(
             while height > 16 and height * _span(height, m, window) > 128 * 2**20:
                 height //= 2
             height = max(height, min(n, _PATH_ROWS, int(math.ceil(math.sqrt(8.0 * n)))))
+            if registers:
+                height = regs.whole_strips(height)
         nblocks = -(-n // height)
         if single:
             dirs = np.empty(height * max(_span(height, m, window), 1), dtype=np.uint8)
@@ -273,7 +295,8 @@ def dtw(
             # Carrying entry columns makes the sweep 1.5x dearer and saves recomputing about half the
             # band; that pays once the band holds several N·H cells (measured: 10k with a 10 % band
             # 28 vs 38 ms without / with, 20k 152 vs 116 ms, full 10k even, full 100k 15 vs 11.7 s).
-            entries: list[NDArray[np.int32]] | None = [] if int(widths.sum()) >= 3 * n * height else None
+            carry = int(widths.sum()) >= 3 * n * height and not registers
+            entries: list[NDArray[np.int32]] | None = [] if carry else None
             sweep(height, checkpoints, entries)
 
     cols = np.arange(lo[-1], hi[-1] + 1)

@@ -1,0 +1,252 @@
+"""Register-resident DTW strips: the fast forward sweep for unbanded distances and path checkpoints.
+
+Why a second kernel.  The anti-diagonal kernels of ``_kernels`` keep three diagonals in L1 and read
+every neighbour from memory: five loads and a store per cell, which bounds them at 1.25 cycles/cell
+on this machine's load ports (0.68 ns/cell measured at N = 100 000).  Here a strip of ``R`` rows is
+held in vector registers instead, skewed so that row ``r`` of the strip is at column ``t - r`` at step
+``t``.  Then
+
+* the left neighbour ``g(i, j-1)`` of every row is the row's own value from the previous step,
+* the upper neighbour ``g(i-1, j)`` is the row above's previous value: the register vector shifted by
+  one lane (one ``shufpd`` between neighbouring 2-lane vectors), fed at the top by the row above the
+  strip, read from memory one value per step,
+* the diagonal neighbour ``g(i-1, j-1)`` is the upper-neighbour vector of the previous step, so it
+  costs nothing,
+
+and per cell only the sample of ``y`` is loaded.  The strip's last row is written back into the same
+buffer it read the row above from (a step writes a column the steps after it no longer read), so strips
+chain in place and the buffer holds the checkpoint rows of the path.
+
+Cost per 2-lane vector and step: subtract, absolute value, two minima, add, shift: 6 floating-point
+µops for 2 cells.  Zen 1 issues 4 per cycle, so the floor is 0.75 cycles/cell (0.375 ns at 2 GHz);
+measured at M = 100 000, univariate symmetric1, CPU time: ``R = 6`` 0.47 ns/cell, 8: 0.39, **10: 0.36**,
+12: 0.45, 14: 0.49 (from 12 rows on, the state no longer fits the 16 vector registers and spills).
+Symmetric2 (one more add and a compare) 0.51; 2 channels 0.57, 3 channels 0.80 ns/cell.  Each channel
+adds a subtract, an absolute value and an add, so 3 channels take 12 µops per 2 cells instead of 6:
+with the arithmetic as the bound, 2x the univariate time is the floor for them.
+
+Numba does not vectorise the lane shift (the same unrolled loop compiled at 1.0 ns/cell, scalar), so
+the kernel is written in LLVM IR and compiled by llvmlite, the LLVM binding numba itself is built on
+(no compiler needed at install time; about 30 ms per variant, once per process).
+
+Arithmetic is the same as the numba kernels' cell for cell:
+
+* symmetric1: ``min(a + d, b + d, c + d) == min(a, b, c) + d`` exactly, since rounding is monotone;
+* symmetric2: ``min(g(i-1,j-1) + 2d, min(g(i,j-1), g(i-1,j)) + d)`` with ``2d = d + d`` (exact);
+* the local cost sums the channels in index order, as ``_fill_cost`` (and scipy's cdist) do.
+
+Cells left of column 0 and right of column M-1 are computed too (the skew makes the first and last
+``R - 1`` steps partial).  Left of column 0 every input is +inf, so they stay +inf; right of column M-1
+they are garbage that nothing left of them reads.  ``y`` is padded with zeros so those reads stay in
+bounds.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import threading
+from collections.abc import Callable
+from functools import cache
+
+import numpy as np
+from numpy.typing import NDArray
+
+ROWS = 10  # rows per register strip (5 vectors of 2 lanes; measured best, see the docstring)
+
+METRIC_MANHATTAN = 0
+METRIC_EUCLIDEAN = 1
+METRIC_SQEUCLIDEAN = 2
+MAX_CHANNELS = 4
+
+_INF = "0x7FF0000000000000"
+_V = "<2 x double>"
+_VINF = f"<double {_INF}, double {_INF}>"
+
+# void strip(ptr x, i64 xstride, ptr y, i64 ystride, ptr buf, i64 m, i64 r0, i64 nsub)
+_Signature = Callable[..., None]
+
+
+def _ir(rows: int, channels: int, metric: int, symmetric2: bool) -> str:
+    """LLVM IR of one strip sweep: ``nsub`` register strips of ``rows`` rows from row ``r0``.
+
+    ``x``: channels × N (row stride ``xstride``); ``y``: channels × (M + 2(R-1)), each row the reversed
+    reference padded with R-1 zeros on both sides, so lane ``r`` at step ``t`` reads
+    ``y[c, (M - 1 + R - 1) - t + r]`` = y[t - r, c].  ``buf``: M + R + 1 doubles, ``buf[0]`` the corner
+    cell (row r0 - 1, column -1), ``buf[1 + j]`` row r0 - 1, then R - 1 times +inf (read as the row
+    above beyond column M-1) and one scratch slot for the stores of the first R - 2 steps.
+    """
+    if rows % 2 or rows < 2:
+        raise ValueError("rows must be even")
+    k_vec = rows // 2
+    lines: list[str] = []
+    e = lines.append
+    e("declare <2 x double> @llvm.fabs.v2f64(<2 x double>)")
+    e("declare <2 x double> @llvm.sqrt.v2f64(<2 x double>)")
+    e("define void @strip(ptr noalias %x, i64 %xstride, ptr noalias %y, i64 %ystride, ptr noalias %buf, "
+      "i64 %m, i64 %r0, i64 %nsub) nounwind {")
+    e("entry:")
+    e(f"  %base = add i64 %m, {rows - 2}")
+    e(f"  %tend = add i64 %m, {rows - 1}")
+    e(f"  %scratch = add i64 %m, {rows}")
+    e("  %none = icmp sle i64 %nsub, 0")
+    e("  br i1 %none, label %exit, label %sub")
+    e("sub:")
+    e("  %s = phi i64 [0, %entry], [%s.next, %subend]")
+    e(f"  %srow = mul i64 %s, {rows}")
+    e("  %row = add i64 %r0, %srow")
+    # x vectors (rows 2k, 2k+1 of the strip) for every channel: constant over the strip.
+    for c in range(channels):
+        e(f"  %xo{c} = mul i64 %xstride, {c}")
+        e(f"  %xr{c} = add i64 %xo{c}, %row")
+        for k in range(k_vec):
+            e(f"  %xi{c}_{k} = add i64 %xr{c}, {2 * k}")
+            e(f"  %xp{c}_{k} = getelementptr double, ptr %x, i64 %xi{c}_{k}")
+            e(f"  %X{c}_{k} = load {_V}, ptr %xp{c}_{k}, align 8")
+    e("  %corner = load double, ptr %buf")
+    e(f"  %P0init = insertelement {_V} {_VINF}, double %corner, i32 0")
+    e("  br label %loop")
+    e("loop:")
+    e("  %t = phi i64 [0, %sub], [%t.next, %loop]")
+    for k in range(k_vec):
+        e(f"  %C{k} = phi {_V} [{_VINF}, %sub], [%N{k}, %loop]")  # this row, previous step: left
+        e(f"  %P{k} = phi {_V} [{'%P0init' if k == 0 else _VINF}, %sub], [%U{k}, %loop]")  # diagonal
+    e("  %t1 = add i64 %t, 1")
+    e("  %upp = getelementptr double, ptr %buf, i64 %t1")
+    e("  %up = load double, ptr %upp")
+    e(f"  %upv = insertelement {_V} poison, double %up, i32 0")
+    e(f"  %U0 = shufflevector {_V} %upv, {_V} %C0, <2 x i32> <i32 0, i32 2>")
+    for k in range(1, k_vec):
+        e(f"  %U{k} = shufflevector {_V} %C{k - 1}, {_V} %C{k}, <2 x i32> <i32 1, i32 2>")
+    e("  %q = sub i64 %base, %t")
+    for c in range(channels):
+        e(f"  %yo{c} = mul i64 %ystride, {c}")
+        e(f"  %yq{c} = add i64 %yo{c}, %q")
+    for k in range(k_vec):
+        acc = ""
+        for c in range(channels):
+            e(f"  %yi{c}_{k} = add i64 %yq{c}, {2 * k}")
+            e(f"  %yp{c}_{k} = getelementptr double, ptr %y, i64 %yi{c}_{k}")
+            e(f"  %Y{c}_{k} = load {_V}, ptr %yp{c}_{k}, align 8")
+            e(f"  %df{c}_{k} = fsub {_V} %X{c}_{k}, %Y{c}_{k}")
+            if metric == METRIC_MANHATTAN:
+                e(f"  %t{c}_{k} = call {_V} @llvm.fabs.v2f64({_V} %df{c}_{k})")
+            else:
+                e(f"  %t{c}_{k} = fmul {_V} %df{c}_{k}, %df{c}_{k}")
+            if c == 0:
+                acc = f"%t{c}_{k}"  # 0.0 + t is t exactly
+            else:
+                e(f"  %s{c}_{k} = fadd {_V} {acc}, %t{c}_{k}")
+                acc = f"%s{c}_{k}"
+        if metric == METRIC_EUCLIDEAN:
+            e(f"  %sq{k} = call {_V} @llvm.sqrt.v2f64({_V} {acc})")
+            acc = f"%sq{k}"
+        d = acc
+        if not symmetric2:
+            e(f"  %c1{k} = fcmp olt {_V} %P{k}, %C{k}")
+            e(f"  %m1{k} = select <2 x i1> %c1{k}, {_V} %P{k}, {_V} %C{k}")
+            e(f"  %c2{k} = fcmp olt {_V} %m1{k}, %U{k}")
+            e(f"  %m2{k} = select <2 x i1> %c2{k}, {_V} %m1{k}, {_V} %U{k}")
+            e(f"  %N{k} = fadd {_V} %m2{k}, {d}")
+        else:
+            e(f"  %c1{k} = fcmp olt {_V} %C{k}, %U{k}")
+            e(f"  %m1{k} = select <2 x i1> %c1{k}, {_V} %C{k}, {_V} %U{k}")
+            e(f"  %b{k} = fadd {_V} %m1{k}, {d}")
+            e(f"  %dd{k} = fadd {_V} {d}, {d}")
+            e(f"  %a{k} = fadd {_V} %P{k}, %dd{k}")
+            e(f"  %c2{k} = fcmp olt {_V} %a{k}, %b{k}")
+            e(f"  %N{k} = select <2 x i1> %c2{k}, {_V} %a{k}, {_V} %b{k}")
+    # The strip's last row reached column t - (R - 1): store it at buf[1 + t - (R - 1)].  The first
+    # R - 2 steps have no such column; they store into the scratch slot instead of branching.
+    e(f"  %last = extractelement {_V} %N{k_vec - 1}, i32 1")
+    e(f"  %oi = sub i64 %t, {rows - 2}")
+    e("  %ok = icmp sgt i64 %oi, 0")
+    e("  %oi2 = select i1 %ok, i64 %oi, i64 %scratch")
+    e("  %op = getelementptr double, ptr %buf, i64 %oi2")
+    e("  store double %last, ptr %op")
+    e("  %t.next = add i64 %t, 1")
+    e("  %tdone = icmp eq i64 %t.next, %tend")
+    e("  br i1 %tdone, label %subend, label %loop")
+    e("subend:")
+    e(f"  store double {_INF}, ptr %buf")  # corner of the next strip: column -1 is outside the matrix
+    e("  %s.next = add i64 %s, 1")
+    e("  %sdone = icmp eq i64 %s.next, %nsub")
+    e("  br i1 %sdone, label %exit, label %sub")
+    e("exit:")
+    e("  ret void")
+    e("}")
+    return "\n".join(lines)
+
+
+_lock = threading.Lock()
+_engines: list[object] = []  # compiled code lives as long as its execution engine
+
+
+@cache
+def _compiled(rows: int, channels: int, metric: int, symmetric2: bool) -> _Signature:
+    import llvmlite.binding as llvm
+
+    with _lock:
+        llvm.initialize_native_target()
+        llvm.initialize_native_asmprinter()
+        module = llvm.parse_assembly(_ir(rows, channels, metric, symmetric2))
+        module.verify()
+        machine = llvm.Target.from_default_triple().create_target_machine(
+            cpu=llvm.get_host_cpu_name(), features=llvm.get_host_cpu_features().flatten(), opt=3)
+        passes = llvm.create_pass_builder(machine, llvm.create_pipeline_tuning_options(speed_level=3))
+        passes.getModulePassManager().run(module, passes)
+        engine = llvm.create_mcjit_compiler(module, machine)
+        engine.finalize_object()
+        _engines.append(engine)
+        address = engine.get_function_address("strip")
+    i64 = ctypes.c_int64
+    # ctypes releases the GIL during the call, so dtw_many's threads run strips in parallel.
+    return ctypes.CFUNCTYPE(None, ctypes.c_void_p, i64, ctypes.c_void_p, i64, ctypes.c_void_p, i64, i64,
+                            i64)(address)
+
+
+def supported(channels: int, window: int | None) -> bool:
+    """Whether the register kernel covers this problem (no band; the band kernels are memory-bound
+    anyway and already proportional to the band)."""
+    return window is None and 1 <= channels <= MAX_CHANNELS
+
+
+def head_end(r0: int, r1: int, rows: int = ROWS) -> int:
+    """First row of the register strips in rows ``r0..r1-1``: the rows before it (row 0, which holds the
+    path start, and the remainder of whole strips) are left to the anti-diagonal kernel."""
+    start = r0 + (1 if r0 == 0 else 0)
+    return start + (r1 - start) % rows
+
+
+def whole_strips(height: int, rows: int = ROWS) -> int:
+    """``height`` rounded down to whole register strips (so only the first and last get head rows)."""
+    return max(rows, height - height % rows) if height >= rows else height
+
+
+def padded_reference(yrt: NDArray[np.float64], rows: int = ROWS) -> NDArray[np.float64]:
+    """``yrt`` (channels × M, reversed) with R - 1 zeros on each side, as the kernel reads it."""
+    c, m = yrt.shape
+    out = np.zeros((c, m + 2 * (rows - 1)))
+    out[:, rows - 1:rows - 1 + m] = yrt
+    return out
+
+
+def row_buffer(m: int, rows: int = ROWS) -> NDArray[np.float64]:
+    """A strip buffer for M columns: ``buf[0]`` corner, ``buf[1:M+1]`` the row, +inf padding, scratch."""
+    return np.full(m + rows + 1, np.inf)
+
+
+def sweep(xt: NDArray[np.float64], ypad: NDArray[np.float64], r0: int, nrows: int, buf: NDArray[np.float64],
+          metric: int, symmetric2: bool, rows: int = ROWS) -> int:
+    """Advance ``buf`` from row ``r0 - 1`` to row ``r0 + k - 1`` for the largest multiple ``k`` of
+    ``rows`` not above ``nrows``; returns ``k``.  The caller sets ``buf[0]`` (the corner) before the
+    first strip; afterwards it is +inf.  Arrays must be C-contiguous float64."""
+    nsub = nrows // rows
+    if nsub == 0:
+        return 0
+    c, n = xt.shape
+    m = buf.shape[0] - rows - 1
+    if ypad.shape != (c, m + 2 * (rows - 1)) or r0 + nsub * rows > n:
+        raise ValueError("register strip: inconsistent shapes")
+    fn = _compiled(rows, c, metric, symmetric2)
+    fn(xt.ctypes.data, n, ypad.ctypes.data, ypad.shape[1], buf.ctypes.data, m, r0, nsub)
+    return nsub * rows

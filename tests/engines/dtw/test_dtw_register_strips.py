@@ -1,0 +1,70 @@
+"""The register-strip kernel (LLVM IR) against the anti-diagonal kernel and dtw-python, bit for bit."""
+
+from __future__ import annotations
+
+import dtw as dtwpy
+import numpy as np
+import pytest
+from xcski.engines.dtw import _kernels as kern
+from xcski.engines.dtw import _register_strips as regs
+from xcski.engines.dtw import dtw
+
+
+def _register_rows(x: np.ndarray, y: np.ndarray, metric: int, wdiag: float, open_begin: bool,
+                   rows: int) -> tuple[np.ndarray, int]:
+    """Row 0 by the anti-diagonal kernel, then as many whole register strips as fit."""
+    xt = np.ascontiguousarray(x.T)
+    yrt = np.ascontiguousarray(y[::-1].T)
+    m = y.shape[0]
+    buf = regs.row_buffer(m, rows)
+    row0 = np.full(m, np.inf)
+    kern.strip_gen(xt, yrt, 0, 1, m, -1, np.full(m, np.inf), row0, metric, wdiag, open_begin)
+    buf[1:m + 1] = row0
+    done = regs.sweep(xt, regs.padded_reference(yrt, rows), 1, x.shape[0] - 1, buf, metric, wdiag == 2.0,
+                      rows)
+    return buf[1:m + 1].copy(), 1 + done
+
+
+@pytest.mark.parametrize("rows", [2, 4, 10])
+def test_register_strips_equal_the_anti_diagonal_kernel_bit_for_bit(rows: int) -> None:
+    rng = np.random.default_rng(rows)
+    compared = 0
+    for t in range(120):
+        c = 1 + t % regs.MAX_CHANNELS
+        n, m = int(rng.integers(2, 70)), int(rng.integers(1, 70))
+        x = rng.normal(size=(n, c)).cumsum(0)
+        y = rng.normal(size=(m, c)).cumsum(0)
+        if t % 3 == 0:  # ties everywhere
+            x, y = np.round(x), np.round(y)
+        metric = (kern.METRIC_MANHATTAN, kern.METRIC_EUCLIDEAN, kern.METRIC_SQEUCLIDEAN)[t % 3]
+        wdiag = 2.0 if t % 4 >= 2 else 1.0
+        ob = t % 5 == 0
+        got, last = _register_rows(x, y, metric, wdiag, ob, rows)
+        want = np.full(m, np.inf)
+        xt, yrt = np.ascontiguousarray(x.T), np.ascontiguousarray(y[::-1].T)
+        kern.strip_gen(xt, yrt, 0, last, m, -1, np.full(m, np.inf), want, metric, wdiag, ob)
+        np.testing.assert_array_equal(got, want, err_msg=f"case {t}")
+        compared += last > 1
+    assert compared > 60  # most cases reached the register strips
+
+
+def test_register_strips_keep_inf_left_of_the_band_edge_and_big_values() -> None:
+    # Left of column 0 the skew computes cells that must stay +inf; huge samples must not turn into NaN.
+    x = np.array([1e300, -1e300, 0.0, 1e300] * 6)[:, None]
+    y = np.array([0.0, 1e300, -1e300])[:, None]
+    got, last = _register_rows(x, y, kern.METRIC_MANHATTAN, 1.0, False, 10)
+    ref = dtwpy.dtw(x[:last, 0], y[:, 0], dist_method="cityblock", step_pattern=dtwpy.symmetric1,
+                    distance_only=True).distance
+    assert got[-1] == ref
+
+
+@pytest.mark.parametrize("pattern", ["symmetric1", "symmetric2"])
+@pytest.mark.parametrize("channels", [1, 3])
+def test_distances_through_register_strips_match_dtw_python(pattern: str, channels: int) -> None:
+    rng = np.random.default_rng(channels)
+    x = rng.normal(size=(1234, channels)).cumsum(0)
+    y = rng.normal(size=(987, channels)).cumsum(0)
+    step = dtwpy.symmetric1 if pattern == "symmetric1" else dtwpy.symmetric2
+    ref = dtwpy.dtw(x, y, dist_method="cityblock", step_pattern=step, distance_only=True).distance
+    got = dtw(x, y, step_pattern=pattern, return_path=False).distance
+    assert got == pytest.approx(ref, rel=1e-12, abs=1e-9)
