@@ -62,38 +62,72 @@ _INF = "0x7FF0000000000000"
 _V = "<2 x double>"
 _VINF = f"<double {_INF}, double {_INF}>"
 
-# void strip(ptr x, i64 xstride, ptr y, i64 ystride, ptr buf, i64 m, i64 r0, i64 nsub)
+SAVE_EVERY = 64  # checkpoint mode: register state saved every this many steps (a power of two)
+
+# void strip(ptr x, i64 xstride, ptr y, i64 ystride, ptr buf, i64 m, i64 r0, i64 nsub,
+#            ptr aux, i64 t0, i64 t1)
 _Signature = Callable[..., None]
 
 
-def _ir(rows: int, channels: int, metric: int, symmetric2: bool) -> str:
-    """LLVM IR of one strip sweep: ``nsub`` register strips of ``rows`` rows from row ``r0``.
+def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sweep") -> str:
+    """LLVM IR of ``nsub`` register strips of ``rows`` rows from row ``r0``.
 
     ``x``: channels × N (row stride ``xstride``); ``y``: channels × (M + 2(R-1)), each row the reversed
     reference padded with R-1 zeros on both sides, so lane ``r`` at step ``t`` reads
-    ``y[c, (M - 1 + R - 1) - t + r]`` = y[t - r, c].  ``buf``: M + R + 1 doubles, ``buf[0]`` the corner
-    cell (row r0 - 1, column -1), ``buf[1 + j]`` row r0 - 1, then R - 1 times +inf (read as the row
+    ``y[c, (M - 1 + R - 1) - t + r]`` = y[t - r, c].  A row buffer has ``L = M + R + 1`` doubles:
+    ``[0]`` the corner cell (column -1), ``[1 + j]`` the row, then R - 1 times +inf (read as the row
     above beyond column M-1) and one scratch slot for the stores of the first R - 2 steps.
+
+    Modes:
+
+    * ``sweep``: ``buf`` is one row buffer, advanced in place from row r0 - 1 to the last row swept.
+    * ``checkpoint``: ``buf`` holds nsub + 1 row buffers; strip s reads buffer s and writes its last row
+      into buffer s + 1 (whose corner and padding the caller fills with +inf).  At every step t that is
+      a multiple of ``SAVE_EVERY`` the strip's state (R values of the previous step, then R diagonal
+      neighbours) goes to ``aux[(s * nsave + t / SAVE_EVERY) * 2R ...]``, ``nsave = ceil((M+R-1)/64)``.
+    * ``block``: one strip (nsub = 1) restarted at step ``t0`` from the state at ``aux[0 .. 2R)`` and run
+      to step ``t1 - 1``; every value is stored, ``aux[2R + (t - t0) * R + r]``; nothing else is written.
     """
     if rows % 2 or rows < 2:
         raise ValueError("rows must be even")
+    if mode not in ("sweep", "checkpoint", "block"):
+        raise ValueError(f"unknown mode {mode!r}")
     k_vec = rows // 2
     lines: list[str] = []
     e = lines.append
     e("declare <2 x double> @llvm.fabs.v2f64(<2 x double>)")
     e("declare <2 x double> @llvm.sqrt.v2f64(<2 x double>)")
     e("define void @strip(ptr noalias %x, i64 %xstride, ptr noalias %y, i64 %ystride, ptr noalias %buf, "
-      "i64 %m, i64 %r0, i64 %nsub) nounwind {")
+      "i64 %m, i64 %r0, i64 %nsub, ptr noalias %aux, i64 %t0, i64 %t1) nounwind {")
     e("entry:")
     e(f"  %base = add i64 %m, {rows - 2}")
     e(f"  %tend = add i64 %m, {rows - 1}")
     e(f"  %scratch = add i64 %m, {rows}")
-    e("  %none = icmp sle i64 %nsub, 0")
-    e("  br i1 %none, label %exit, label %sub")
+    e(f"  %len = add i64 %m, {rows + 1}")
+    e(f"  %nsv0 = add i64 %m, {rows - 2}")  # nsave = ceil((M + R - 1) / T) = (M + R - 2) / T + 1
+    e(f"  %nsv1 = udiv i64 %nsv0, {SAVE_EVERY}")
+    e("  %nsv = add i64 %nsv1, 1")
+    if mode == "block":
+        e("  %tstart = add i64 %t0, 0")
+        e("  %tstop = add i64 %t1, 0")
+        e("  %empty = icmp sge i64 %t0, %t1")
+    else:
+        e("  %tstart = add i64 0, 0")
+        e("  %tstop = add i64 %tend, 0")
+        e("  %empty = icmp sle i64 %nsub, 0")
+    e("  br i1 %empty, label %exit, label %sub")
     e("sub:")
     e("  %s = phi i64 [0, %entry], [%s.next, %subend]")
     e(f"  %srow = mul i64 %s, {rows}")
     e("  %row = add i64 %r0, %srow")
+    if mode == "checkpoint":
+        e("  %inoff = mul i64 %s, %len")
+        e("  %inb = getelementptr double, ptr %buf, i64 %inoff")
+        e("  %outb = getelementptr double, ptr %inb, i64 %len")
+        e("  %svs = mul i64 %s, %nsv")
+    else:
+        e("  %inb = getelementptr double, ptr %buf, i64 0")
+        e("  %outb = getelementptr double, ptr %buf, i64 0")
     # x vectors (rows 2k, 2k+1 of the strip) for every channel: constant over the strip.
     for c in range(channels):
         e(f"  %xo{c} = mul i64 %xstride, {c}")
@@ -102,16 +136,43 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool) -> str:
             e(f"  %xi{c}_{k} = add i64 %xr{c}, {2 * k}")
             e(f"  %xp{c}_{k} = getelementptr double, ptr %x, i64 %xi{c}_{k}")
             e(f"  %X{c}_{k} = load {_V}, ptr %xp{c}_{k}, align 8")
-    e("  %corner = load double, ptr %buf")
-    e(f"  %P0init = insertelement {_V} {_VINF}, double %corner, i32 0")
+    if mode == "block":
+        for k in range(k_vec):
+            e(f"  %sc{k} = getelementptr double, ptr %aux, i64 {2 * k}")
+            e(f"  %C{k}init = load {_V}, ptr %sc{k}, align 8")
+            e(f"  %sp{k} = getelementptr double, ptr %aux, i64 {rows + 2 * k}")
+            e(f"  %P{k}init = load {_V}, ptr %sp{k}, align 8")
+    else:
+        e("  %corner = load double, ptr %inb")
+        e(f"  %P0init = insertelement {_V} {_VINF}, double %corner, i32 0")
     e("  br label %loop")
     e("loop:")
-    e("  %t = phi i64 [0, %sub], [%t.next, %loop]")
+    e("  %t = phi i64 [%tstart, %sub], [%t.next, %body]")
     for k in range(k_vec):
-        e(f"  %C{k} = phi {_V} [{_VINF}, %sub], [%N{k}, %loop]")  # this row, previous step: left
-        e(f"  %P{k} = phi {_V} [{'%P0init' if k == 0 else _VINF}, %sub], [%U{k}, %loop]")  # diagonal
-    e("  %t1 = add i64 %t, 1")
-    e("  %upp = getelementptr double, ptr %buf, i64 %t1")
+        cinit = f"%C{k}init" if mode == "block" else _VINF
+        pinit = f"%P{k}init" if mode == "block" else ("%P0init" if k == 0 else _VINF)
+        e(f"  %C{k} = phi {_V} [{cinit}, %sub], [%N{k}, %body]")  # this row, previous step: left
+        e(f"  %P{k} = phi {_V} [{pinit}, %sub], [%U{k}, %body]")  # diagonal neighbour
+    if mode == "checkpoint":
+        e(f"  %tm = and i64 %t, {SAVE_EVERY - 1}")
+        e("  %due = icmp eq i64 %tm, 0")
+        e("  br i1 %due, label %save, label %body")
+        e("save:")
+        e(f"  %slot = udiv i64 %t, {SAVE_EVERY}")
+        e("  %sidx = add i64 %svs, %slot")
+        e(f"  %soff = mul i64 %sidx, {2 * rows}")
+        e("  %sbase = getelementptr double, ptr %aux, i64 %soff")
+        for k in range(k_vec):
+            e(f"  %wc{k} = getelementptr double, ptr %sbase, i64 {2 * k}")
+            e(f"  store {_V} %C{k}, ptr %wc{k}, align 8")
+            e(f"  %wp{k} = getelementptr double, ptr %sbase, i64 {rows + 2 * k}")
+            e(f"  store {_V} %P{k}, ptr %wp{k}, align 8")
+        e("  br label %body")
+    else:
+        e("  br label %body")
+    e("body:")
+    e("  %tn = add i64 %t, 1")
+    e("  %upp = getelementptr double, ptr %inb, i64 %tn")
     e("  %up = load double, ptr %upp")
     e(f"  %upv = insertelement {_V} poison, double %up, i32 0")
     e(f"  %U0 = shufflevector {_V} %upv, {_V} %C0, <2 x i32> <i32 0, i32 2>")
@@ -155,22 +216,34 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool) -> str:
             e(f"  %a{k} = fadd {_V} %P{k}, %dd{k}")
             e(f"  %c2{k} = fcmp olt {_V} %a{k}, %b{k}")
             e(f"  %N{k} = select <2 x i1> %c2{k}, {_V} %a{k}, {_V} %b{k}")
-    # The strip's last row reached column t - (R - 1): store it at buf[1 + t - (R - 1)].  The first
-    # R - 2 steps have no such column; they store into the scratch slot instead of branching.
-    e(f"  %last = extractelement {_V} %N{k_vec - 1}, i32 1")
-    e(f"  %oi = sub i64 %t, {rows - 2}")
-    e("  %ok = icmp sgt i64 %oi, 0")
-    e("  %oi2 = select i1 %ok, i64 %oi, i64 %scratch")
-    e("  %op = getelementptr double, ptr %buf, i64 %oi2")
-    e("  store double %last, ptr %op")
+    if mode == "block":
+        e("  %vt = sub i64 %t, %t0")
+        e(f"  %vo = mul i64 %vt, {rows}")
+        e(f"  %vo2 = add i64 %vo, {2 * rows}")
+        for k in range(k_vec):
+            e(f"  %vi{k} = add i64 %vo2, {2 * k}")
+            e(f"  %vp{k} = getelementptr double, ptr %aux, i64 %vi{k}")
+            e(f"  store {_V} %N{k}, ptr %vp{k}, align 8")
+    else:
+        # The strip's last row reached column t - (R - 1): store it at out[1 + t - (R - 1)].  The first
+        # R - 2 steps have no such column; they store into the scratch slot instead of branching.
+        e(f"  %last = extractelement {_V} %N{k_vec - 1}, i32 1")
+        e(f"  %oi = sub i64 %t, {rows - 2}")
+        e("  %ok = icmp sgt i64 %oi, 0")
+        e("  %oi2 = select i1 %ok, i64 %oi, i64 %scratch")
+        e("  %op = getelementptr double, ptr %outb, i64 %oi2")
+        e("  store double %last, ptr %op")
     e("  %t.next = add i64 %t, 1")
-    e("  %tdone = icmp eq i64 %t.next, %tend")
+    e("  %tdone = icmp eq i64 %t.next, %tstop")
     e("  br i1 %tdone, label %subend, label %loop")
     e("subend:")
-    e(f"  store double {_INF}, ptr %buf")  # corner of the next strip: column -1 is outside the matrix
+    if mode == "sweep":
+        e(f"  store double {_INF}, ptr %buf")  # corner of the next strip: column -1 is outside the matrix
     e("  %s.next = add i64 %s, 1")
-    e("  %sdone = icmp eq i64 %s.next, %nsub")
-    e("  br i1 %sdone, label %exit, label %sub")
+    done = "true" if mode == "block" else "%sdone0"
+    if mode != "block":
+        e("  %sdone0 = icmp eq i64 %s.next, %nsub")
+    e(f"  br i1 {done}, label %exit, label %sub")
     e("exit:")
     e("  ret void")
     e("}")
@@ -182,13 +255,13 @@ _engines: list[object] = []  # compiled code lives as long as its execution engi
 
 
 @cache
-def _compiled(rows: int, channels: int, metric: int, symmetric2: bool) -> _Signature:
+def _compiled(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sweep") -> _Signature:
     import llvmlite.binding as llvm
 
     with _lock:
         llvm.initialize_native_target()
         llvm.initialize_native_asmprinter()
-        module = llvm.parse_assembly(_ir(rows, channels, metric, symmetric2))
+        module = llvm.parse_assembly(_ir(rows, channels, metric, symmetric2, mode))
         module.verify()
         machine = llvm.Target.from_default_triple().create_target_machine(
             cpu=llvm.get_host_cpu_name(), features=llvm.get_host_cpu_features().flatten(), opt=3)
@@ -200,8 +273,8 @@ def _compiled(rows: int, channels: int, metric: int, symmetric2: bool) -> _Signa
         address = engine.get_function_address("strip")
     i64 = ctypes.c_int64
     # ctypes releases the GIL during the call, so dtw_many's threads run strips in parallel.
-    return ctypes.CFUNCTYPE(None, ctypes.c_void_p, i64, ctypes.c_void_p, i64, ctypes.c_void_p, i64, i64,
-                            i64)(address)
+    ptr = ctypes.c_void_p
+    return ctypes.CFUNCTYPE(None, ptr, i64, ptr, i64, ptr, i64, i64, i64, ptr, i64, i64)(address)
 
 
 def supported(channels: int, window: int | None) -> bool:
@@ -248,5 +321,37 @@ def sweep(xt: NDArray[np.float64], ypad: NDArray[np.float64], r0: int, nrows: in
     if ypad.shape != (c, m + 2 * (rows - 1)) or r0 + nsub * rows > n:
         raise ValueError("register strip: inconsistent shapes")
     fn = _compiled(rows, c, metric, symmetric2)
-    fn(xt.ctypes.data, n, ypad.ctypes.data, ypad.shape[1], buf.ctypes.data, m, r0, nsub)
+    fn(xt.ctypes.data, n, ypad.ctypes.data, ypad.shape[1], buf.ctypes.data, m, r0, nsub, None, 0, 0)
     return nsub * rows
+
+
+def saves_per_strip(mcols: int, rows: int = ROWS) -> int:
+    """Register states a checkpoint strip saves over ``mcols`` columns (steps 0, 64, ... < M + R - 1)."""
+    return (mcols + rows - 2) // SAVE_EVERY + 1
+
+
+def checkpoint_sweep(xt: NDArray[np.float64], ypad: NDArray[np.float64], r0: int, nsub: int,
+                     buffers: NDArray[np.float64], states: NDArray[np.float64], mcols: int, metric: int,
+                     symmetric2: bool, y_off: int, rows: int = ROWS) -> None:
+    """Sweep ``nsub`` strips from row ``r0`` over ``mcols`` columns (``checkpoint`` mode).
+
+    The columns are ``coff..coff+mcols-1`` for ``y_off = M - coff - mcols``: the kernel then reads the
+    padded reversed reference from ``ypad[c, y_off:]``, a suffix whose leading padding is columns
+    beyond the last instead of zeros (finite, and read only right of the edge).
+
+    ``buffers``: (nsub + 1) × (mcols + R + 1), row 0 filled by the caller (corner, row r0 - 1, +inf
+    padding); the corners and padding of the others are set here.  ``states``: at least
+    ``nsub * saves_per_strip(mcols) * 2R`` doubles."""
+    c, n = xt.shape
+    width = mcols + rows + 1
+    if (buffers.shape[0] < nsub + 1 or buffers.shape[1] != width or not buffers.flags.c_contiguous
+            or states.size < nsub * saves_per_strip(mcols, rows) * 2 * rows or r0 + nsub * rows > n):
+        raise ValueError("register checkpoint strip: inconsistent shapes")
+    buffers[1:nsub + 1, 0] = np.inf
+    buffers[1:nsub + 1, mcols + 1:mcols + rows] = np.inf
+    m = ypad.shape[1] - 2 * (rows - 1)
+    if not 1 <= mcols <= m - y_off or y_off < 0:
+        raise ValueError("register checkpoint strip: columns out of range")
+    fn = _compiled(rows, c, metric, symmetric2, "checkpoint")
+    fn(xt.ctypes.data, n, ypad.ctypes.data + 8 * y_off, ypad.shape[1], buffers.ctypes.data, mcols, r0, nsub,
+       states.ctypes.data, 0, 0)

@@ -48,6 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _kernels as kern
 from . import _register_strips as regs
+from ._register_path import RegisterBacktrack
 
 __all__ = ["DTWResult", "dtw", "dtw_many", "as_series", "METRICS", "STEP_PATTERNS"]
 
@@ -277,6 +278,12 @@ def dtw(
         single = n * _span(n, m, window) <= _DIRECT_CELLS
         if single:
             height = n
+        elif registers:
+            # Memory: N/H checkpoint rows plus H/10 strip input rows (and a quarter of that in register
+            # states) for the strip being followed, each of M doubles: least for H ≈ √(10 N) (≈ 5 MB
+            # at N = M = 10 000, 160 MB at 100 000).  The recomputed cells, ≈ (N + H)·M/2, hardly
+            # depend on H.
+            height = regs.whole_strips(min(n, _PATH_ROWS, int(math.ceil(math.sqrt(10.0 * n)))))
         else:
             # Tall strips vectorise better (fewer, longer anti-diagonals); √(8N) minimises memory.  Take
             # 1024 rows unless their step codes would exceed 128 MB.
@@ -284,8 +291,6 @@ def dtw(
             while height > 16 and height * _span(height, m, window) > 128 * 2**20:
                 height //= 2
             height = max(height, min(n, _PATH_ROWS, int(math.ceil(math.sqrt(8.0 * n)))))
-            if registers:
-                height = regs.whole_strips(height)
         nblocks = -(-n // height)
         if single:
             dirs = np.empty(height * max(_span(height, m, window), 1), dtype=np.uint8)
@@ -322,24 +327,48 @@ def dtw(
             scratch = np.empty(m)
             # Step codes of the tallest, widest strip (a recomputed strip never needs more): allocated
             # once, so growing it cannot hold two copies at the same time.
-            dirs = np.empty(height * max(_span(height, m, window), 1), dtype=np.uint8)
+            if registers:
+                # Register strips: no step codes; see ``_register_path``.  Step codes only for the head
+                # rows of a strip (row 0 and the remainder, fewer than 10 + 1 rows).
+                back = RegisterBacktrack(xs, xt, ypad, ys, height, m, code, wdiag)
+                dirs = np.empty(2 * regs.ROWS * (2 * regs.ROWS + m), dtype=np.uint8)
+            else:
+                dirs = np.empty(height * max(_span(height, m, window), 1), dtype=np.uint8)
             for b in range(nblocks - 1, -1, -1):
                 r0, r1 = b * height, min(n, (b + 1) * height)
                 if b > 0:
                     r = r0 - 1
                     bnd.fill(np.inf)
                     bnd[lo[r]:hi[r] + 1] = checkpoints[b - 1]
-                # The path leaves this strip at (r1 - 1, j), so columns > j never matter; with entry
-                # columns it entered at column `entry` of row r0, and only columns entry - 1 .. j are
-                # recomputed (entry - 1 holds its diagonal predecessor in row r0 - 1).  Cells left of
-                # that read +inf; that only raises values off the path, so every comparison made on the
-                # path, and hence its step codes, stays the same.
-                coff = 0 if entries is None else max(int(entries[b][j - lo[r1 - 1]]) - 1, 0)
-                mcols = j + 1 - coff
-                ys_part = np.ascontiguousarray(yrt[:, m - 1 - j:m - coff])
-                s0 = strip_dirs(xt, ys_part, r0, r1, mcols, wk, bnd[coff:], scratch, code, wdiag, ob, dirs,
-                                coff)
-                i, j, k, done = kern.backtrack_strip(r0, r1 - r0, s0, dirs, i, j, out_i, out_j, k, coff)
+                if registers:
+                    head = regs.head_end(r0, r1)
+                    if head < r1:
+                        above = bnd
+                        if head > r0:  # the head rows' last row, over the columns the path can reach
+                            scratch.fill(np.inf)
+                            strip(xt, yrt, r0, head, j + 1, wk, bnd, scratch, code, wdiag, ob)
+                            above = scratch
+                        exit_cost = last_row[j] if r1 == n else checkpoints[b][j]
+                        i, j, k = back.strips(head, r1, above, exit_cost, i, j, out_i, out_j, k)
+                    done = False
+                    if head > r0:
+                        ys_part = np.ascontiguousarray(yrt[:, m - 1 - j:m])
+                        s0 = strip_dirs(xt, ys_part, r0, head, j + 1, wk, bnd, scratch, code, wdiag, ob,
+                                        dirs, 0)
+                        i, j, k, done = kern.backtrack_strip(r0, head - r0, s0, dirs, i, j, out_i, out_j, k,
+                                                             0)
+                else:
+                    # The path leaves this strip at (r1 - 1, j), so columns > j never matter; with entry
+                    # columns it entered at column `entry` of row r0, and only columns entry - 1 .. j are
+                    # recomputed (entry - 1 holds its diagonal predecessor in row r0 - 1).  Cells left of
+                    # that read +inf; that only raises values off the path, so every comparison made on
+                    # the path, and hence its step codes, stays the same.
+                    coff = 0 if entries is None else max(int(entries[b][j - lo[r1 - 1]]) - 1, 0)
+                    mcols = j + 1 - coff
+                    ys_part = np.ascontiguousarray(yrt[:, m - 1 - j:m - coff])
+                    s0 = strip_dirs(xt, ys_part, r0, r1, mcols, wk, bnd[coff:], scratch, code, wdiag, ob,
+                                    dirs, coff)
+                    i, j, k, done = kern.backtrack_strip(r0, r1 - r0, s0, dirs, i, j, out_i, out_j, k, coff)
                 if progress is not None:
                     share = 0.9 if entries is not None else 0.6
                     progress(share + (1.0 - share) * (n - r0) / n, "path")

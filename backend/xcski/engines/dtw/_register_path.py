@@ -1,0 +1,147 @@
+"""Exact warping path through register strips, without step codes.
+
+The forward sweep keeps one row every ``H`` rows (``core``).  Going back, each ``H``-row strip is
+recomputed from its checkpoint by the register kernel in ``checkpoint`` mode, over the columns left of
+the path's exit only (≈ half the band, at the distance kernel's 0.36 ns/cell).  That pass keeps, per
+10-row register strip, its input row and its register state every 64 steps.  The path is then followed
+back strip by strip: the steps just before the current cell are re-run from the nearest saved state
+(``block`` mode, at most 66 steps × 10 rows), and the step taken at each path cell is decided from the
+accumulated costs of its three predecessors with the first-minimum rule of the step-code kernels
+(diagonal, then (i, j-1), then (i-1, j)).  Since the recomputed values are the forward values bit for
+bit, so is every comparison, and the path equals the one a full matrix of step codes gives.
+
+This replaces storing one step-code byte per recomputed cell, whose kernel (a compare, two selects
+and a byte store more per cell) ran at about 1.7 ns/cell.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from . import _kernels as kern
+from . import _register_strips as regs
+
+
+@njit(cache=True, nogil=True)
+def _follow(vals: np.ndarray, rows: int, tb: int, i_base: int, above: np.ndarray, coff: int,
+            xs: np.ndarray, ys: np.ndarray, metric: int, wdiag: float, i: int, j: int, out_i: np.ndarray,
+            out_j: np.ndarray, k: int) -> tuple[int, int, int, bool]:
+    """Follow the path back from cell (i, j) of the register strip starting at row ``i_base``, whose
+    columns start at ``coff``, using the values of steps ``tb..`` in ``vals[2R + (t - tb) * R + r]``
+    and the row above in ``above[1 + j - coff]``.  Stops before a cell whose predecessors lie before
+    step ``tb`` (returns False) or once the path has left the strip upwards (returns True)."""
+    off = 2 * rows
+    while i >= i_base:
+        r = i - i_base
+        jr = j - coff
+        t = jr + r
+        lowest = t
+        if jr >= 1:
+            lowest = t - 1
+        if r >= 1:
+            lowest = t - 2 if jr >= 1 else t - 1
+        if lowest < tb:
+            return i, j, k, False
+        left = vals[off + (t - 1 - tb) * rows + r] if jr >= 1 else np.inf
+        if r >= 1:
+            up = vals[off + (t - 1 - tb) * rows + r - 1]
+            diag = vals[off + (t - 2 - tb) * rows + r - 1] if jr >= 1 else np.inf
+        else:
+            up = above[1 + jr]
+            diag = above[jr]  # above[0] is column coff - 1: +inf
+        d = kern._local_cost(xs, ys, i, j, metric)
+        best = diag + wdiag * d
+        step = kern.STEP_DIAG
+        c = left + d
+        if c < best:
+            best = c
+            step = kern.STEP_LEFT
+        c = up + d
+        if c < best:
+            step = kern.STEP_UP
+        out_i[k] = i
+        out_j[k] = j
+        k -= 1
+        if step == kern.STEP_DIAG:
+            i -= 1
+            j -= 1
+        elif step == kern.STEP_LEFT:
+            j -= 1
+        else:
+            i -= 1
+    return i, j, k, True
+
+
+@njit(cache=True, nogil=True)
+def _follow_strips(block_fn, xt: np.ndarray, ypad: np.ndarray, y_off: int, bufs: np.ndarray,
+                   states: np.ndarray, nsave: int, aux: np.ndarray, head: int, nsub: int, rows: int,
+                   save_every: int, mcols: int, coff: int, xs: np.ndarray, ys: np.ndarray, metric: int,
+                   wdiag: float,
+                   i: int, j: int, out_i: np.ndarray, out_j: np.ndarray, k: int) -> tuple[int, int, int]:
+    # The whole walk in one compiled loop: called from Python, each block re-run cost ~17 µs of ctypes
+    # and numpy overhead for ~0.3 µs of work (measured 1356 blocks at N = 10 000).
+    n = xt.shape[1]
+    yp = ypad.ctypes.data + 8 * y_off
+    ystride = ypad.shape[1]
+    for s in range(nsub - 1, -1, -1):
+        i_base = head + s * rows
+        above = bufs[s]
+        left_strip = False
+        while not left_strip:
+            t = j - coff + (i - i_base)
+            tb = save_every * (max(t - 2, 0) // save_every)
+            slot = (s * nsave + tb // save_every) * 2 * rows
+            aux[:2 * rows] = states[slot:slot + 2 * rows]
+            block_fn(xt.ctypes.data, n, yp, ystride, above.ctypes.data, mcols, i_base, 1, aux.ctypes.data,
+                     tb, t)
+            i, j, k, left_strip = _follow(aux, rows, tb, i_base, above, coff, xs, ys, metric, wdiag, i, j,
+                                          out_i, out_j, k)
+    return i, j, k
+
+
+class RegisterBacktrack:
+    """Buffers for following the path back through strips of at most ``height`` rows over M columns
+    (allocated once: ≈ 8·(H/10 + 1)·M bytes of strip input rows plus 1/4 of that in states)."""
+
+    def __init__(self, xs: NDArray[np.float64], xt: NDArray[np.float64], ypad: NDArray[np.float64],
+                 ys: NDArray[np.float64], height: int, m: int, metric: int, wdiag: float) -> None:
+        self.xs, self.xt, self.ypad, self.ys = xs, xt, ypad, ys
+        self.metric, self.wdiag, self.m = metric, wdiag, m
+        self.rows = regs.ROWS
+        nsub = height // self.rows + 1
+        self.rowbufs = np.empty(nsub * (m + self.rows + 1))
+        self.states = np.empty(nsub * regs.saves_per_strip(m) * 2 * self.rows)
+        self.aux = np.empty(2 * self.rows + (regs.SAVE_EVERY + 2) * self.rows)
+
+    def strips(self, head: int, r1: int, above: NDArray[np.float64], exit_cost: float, i: int, j: int,
+               out_i: NDArray[np.int64], out_j: NDArray[np.int64], k: int) -> tuple[int, int, int]:
+        """Follow the path from its exit cell (i = r1 - 1, j) through the register strips of rows
+        ``head..r1-1`` (a whole number of them); ``above``: row ``head - 1`` over columns 0..j;
+        ``exit_cost``: the forward sweep's ``g(i, j)``.
+        Returns the first cell above ``head`` and the next free position of ``out``.
+
+        Only columns from the first one where ``above`` is at most the exit cell's cost ``g(i, j)``
+        are recomputed.  Costs never decrease along a path (``fl(g + d) >= g`` for ``d >= 0``), so the
+        path crosses row ``head - 1`` at such a column, and every cell left of the first one is reached
+        only through row ``head - 1`` cells dearer than ``g(i, j)``: it is not on the path, and treating
+        it as +inf changes no comparison the path makes (PrunedDTW's argument, Silva & Batista 2016)."""
+        rows = self.rows
+        nsub = (r1 - head) // rows
+        cheap = np.flatnonzero(above[:j + 1] <= exit_cost)
+        coff = int(cheap[0]) if cheap.size else 0
+        mcols = j + 1 - coff
+        width = mcols + rows + 1
+        bufs = self.rowbufs[:(nsub + 1) * width].reshape(nsub + 1, width)
+        bufs[0, 0] = np.inf
+        bufs[0, 1:mcols + 1] = above[coff:j + 1]
+        bufs[0, mcols + 1:] = np.inf
+        y_off = self.m - coff - mcols
+        regs.checkpoint_sweep(self.xt, self.ypad, head, nsub, bufs, self.states, mcols, self.metric,
+                              self.wdiag == 2.0, y_off=y_off)
+        c = self.xt.shape[0]
+        block_fn = regs._compiled(rows, c, self.metric, self.wdiag == 2.0, "block")
+        return _follow_strips(block_fn, self.xt, self.ypad, y_off, bufs, self.states,
+                              regs.saves_per_strip(mcols), self.aux, head, nsub, rows, regs.SAVE_EVERY, mcols,
+                              coff, self.xs, self.ys, self.metric, self.wdiag, i, j, out_i, out_j, k)
