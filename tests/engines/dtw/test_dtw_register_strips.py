@@ -20,8 +20,8 @@ def _register_rows(x: np.ndarray, y: np.ndarray, metric: int, wdiag: float, open
     row0 = np.full(m, np.inf)
     kern.strip_gen(xt, yrt, 0, 1, m, -1, np.full(m, np.inf), row0, metric, wdiag, open_begin)
     buf[1:m + 1] = row0
-    done = regs.sweep(xt, regs.padded_reference(yrt, rows), 1, x.shape[0] - 1, buf, metric, wdiag == 2.0,
-                      rows)
+    ypad = regs.padded_reference(np.ascontiguousarray(y.T), rows)
+    done = regs.sweep(xt, ypad, 1, x.shape[0] - 1, buf, metric, wdiag == 2.0, rows)
     return buf[1:m + 1].copy(), 1 + done
 
 

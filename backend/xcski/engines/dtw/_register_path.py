@@ -137,11 +137,10 @@ class RegisterBacktrack:
         bufs[0, 0] = np.inf
         bufs[0, 1:mcols + 1] = above[coff:j + 1]
         bufs[0, mcols + 1:] = np.inf
-        y_off = self.m - coff - mcols
         regs.checkpoint_sweep(self.xt, self.ypad, head, nsub, bufs, self.states, mcols, self.metric,
-                              self.wdiag == 2.0, y_off=y_off)
+                              self.wdiag == 2.0, coff)
         c = self.xt.shape[0]
         block_fn = regs._compiled(rows, c, self.metric, self.wdiag == 2.0, "block")
-        return _follow_strips(block_fn, self.xt, self.ypad, y_off, bufs, self.states,
+        return _follow_strips(block_fn, self.xt, self.ypad, 2 * coff, bufs, self.states,
                               regs.saves_per_strip(mcols), self.aux, head, nsub, rows, regs.SAVE_EVERY, mcols,
                               coff, self.xs, self.ys, self.metric, self.wdiag, i, j, out_i, out_j, k)

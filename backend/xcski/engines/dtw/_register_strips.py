@@ -7,25 +7,28 @@ held in vector registers instead, skewed so that row ``r`` of the strip is at co
 ``t``.  Then
 
 * the left neighbour ``g(i, j-1)`` of every row is the row's own value from the previous step,
-* the upper neighbour ``g(i-1, j)`` is the row above's previous value: the register vector shifted by
-  one lane (one ``shufpd`` between neighbouring 2-lane vectors), fed at the top by the row above the
-  strip, read from memory one value per step,
-* the diagonal neighbour ``g(i-1, j-1)`` is the upper-neighbour vector of the previous step, so it
-  costs nothing,
+* the upper neighbour ``g(i-1, j)`` is the row above's previous value.  A 2-lane vector ``k`` holds
+  rows ``k`` and ``k + R/2``, so the row above each lane is the same lane of vector ``k - 1``: no
+  shuffle, except for vector 0, whose lanes take the row above the strip (read from memory, one value
+  per step) and row ``R/2 - 1``;
+* the diagonal neighbour ``g(i-1, j-1)`` is the upper neighbour of the previous step, so it costs
+  nothing,
 
-and per cell only the sample of ``y`` is loaded.  The strip's last row is written back into the same
+and per cell only the sample of ``y`` is loaded (``padded_reference`` interleaves ``y[q]`` with
+``y[q - R/2]``, so one load fills both lanes).  The strip's last row is written back into the same
 buffer it read the row above from (a step writes a column the steps after it no longer read), so strips
-chain in place and the buffer holds the checkpoint rows of the path.
+chain in place.
 
-Cost per 2-lane vector and step: subtract, absolute value, two minima, add, shift: 6 floating-point
-µops for 2 cells.  Zen 1 issues 4 per cycle, so the floor is 0.75 cycles/cell (0.375 ns at 2 GHz);
-measured at M = 100 000, univariate symmetric1, CPU time: ``R = 6`` 0.47 ns/cell, 8: 0.39, **10: 0.36**,
-12: 0.45, 14: 0.49 (from 12 rows on, the state no longer fits the 16 vector registers and spills).
-Symmetric2 (one more add and a compare) 0.51; 2 channels 0.57, 3 channels 0.80 ns/cell.  Each channel
-adds a subtract, an absolute value and an add, so 3 channels take 12 µops per 2 cells instead of 6:
-with the arithmetic as the bound, 2x the univariate time is the floor for them.
+Cost per vector and step: subtract, absolute value, two minima, add: 5 floating-point µops for 2
+cells, plus one shuffle per step.  Zen 1 issues 4 per cycle, so the floor is 0.65 cycles/cell
+(0.325 ns at 2 GHz), and the kernel is there: measured at M = 100 000, univariate symmetric1, CPU time,
+``R = 8`` 0.35 ns/cell, **10: 0.33**, 12: 0.33, 14: 0.34, 16: 0.41 (the state spills from the 16
+vector registers).  With neighbouring rows in a vector (rows 2k, 2k+1; a shuffle per vector) it was
+0.36.  Symmetric2 (one more add and a compare) 0.49; 2 channels 0.55, 3 channels 0.78 ns/cell.  Each
+channel adds a subtract, an absolute value and an add, so 3 channels take 11.2 µops per 2 cells
+instead of 5.2: with the arithmetic as the bound, 2.15x the univariate time is the floor for them.
 
-Numba does not vectorise the lane shift (the same unrolled loop compiled at 1.0 ns/cell, scalar), so
+Numba does not vectorise this (the same strip as an unrolled loop of scalars ran at 1.0 ns/cell), so
 the kernel is written in LLVM IR and compiled by llvmlite, the LLVM binding numba itself is built on
 (no compiler needed at install time; about 30 ms per variant, once per process).
 
@@ -93,6 +96,9 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
     if mode not in ("sweep", "checkpoint", "block"):
         raise ValueError(f"unknown mode {mode!r}")
     k_vec = rows // 2
+    # Vector k holds rows k (lane 0) and k + R/2 (lane 1).  The upper neighbours of vector k >= 1 are
+    # then vector k - 1 itself; only vector 0 needs a shuffle (see %U0).
+    up = ["%U0"] + [f"%C{k - 1}" for k in range(1, k_vec)]
     lines: list[str] = []
     e = lines.append
     e("declare <2 x double> @llvm.fabs.v2f64(<2 x double>)")
@@ -133,9 +139,15 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
         e(f"  %xo{c} = mul i64 %xstride, {c}")
         e(f"  %xr{c} = add i64 %xo{c}, %row")
         for k in range(k_vec):
-            e(f"  %xi{c}_{k} = add i64 %xr{c}, {2 * k}")
-            e(f"  %xp{c}_{k} = getelementptr double, ptr %x, i64 %xi{c}_{k}")
-            e(f"  %X{c}_{k} = load {_V}, ptr %xp{c}_{k}, align 8")
+            # lane 0: row k, lane 1: row k + R/2
+            e(f"  %xa{c}_{k} = add i64 %xr{c}, {k}")
+            e(f"  %xpa{c}_{k} = getelementptr double, ptr %x, i64 %xa{c}_{k}")
+            e(f"  %xva{c}_{k} = load double, ptr %xpa{c}_{k}")
+            e(f"  %xb{c}_{k} = add i64 %xr{c}, {k + k_vec}")
+            e(f"  %xpb{c}_{k} = getelementptr double, ptr %x, i64 %xb{c}_{k}")
+            e(f"  %xvb{c}_{k} = load double, ptr %xpb{c}_{k}")
+            e(f"  %xh{c}_{k} = insertelement {_V} poison, double %xva{c}_{k}, i32 0")
+            e(f"  %X{c}_{k} = insertelement {_V} %xh{c}_{k}, double %xvb{c}_{k}, i32 1")
     if mode == "block":
         for k in range(k_vec):
             e(f"  %sc{k} = getelementptr double, ptr %aux, i64 {2 * k}")
@@ -152,7 +164,7 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
         cinit = f"%C{k}init" if mode == "block" else _VINF
         pinit = f"%P{k}init" if mode == "block" else ("%P0init" if k == 0 else _VINF)
         e(f"  %C{k} = phi {_V} [{cinit}, %sub], [%N{k}, %body]")  # this row, previous step: left
-        e(f"  %P{k} = phi {_V} [{pinit}, %sub], [%U{k}, %body]")  # diagonal neighbour
+        e(f"  %P{k} = phi {_V} [{pinit}, %sub], [{up[k]}, %body]")  # diagonal: last step's upper one
     if mode == "checkpoint":
         e(f"  %tm = and i64 %t, {SAVE_EVERY - 1}")
         e("  %due = icmp eq i64 %tm, 0")
@@ -175,17 +187,18 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
     e("  %upp = getelementptr double, ptr %inb, i64 %tn")
     e("  %up = load double, ptr %upp")
     e(f"  %upv = insertelement {_V} poison, double %up, i32 0")
-    e(f"  %U0 = shufflevector {_V} %upv, {_V} %C0, <2 x i32> <i32 0, i32 2>")
-    for k in range(1, k_vec):
-        e(f"  %U{k} = shufflevector {_V} %C{k - 1}, {_V} %C{k}, <2 x i32> <i32 1, i32 2>")
-    e("  %q = sub i64 %base, %t")
+    # Upper neighbours: row k - 1 is the same lane of the previous vector, except for row 0 (the row
+    # above the strip) and row R/2, the upper lane's first row, whose neighbour is row R/2 - 1.
+    e(f"  %U0 = shufflevector {_V} %upv, {_V} %C{k_vec - 1}, <2 x i32> <i32 0, i32 2>")
+    e(f"  %q = add i64 %t, {rows - 1}")
+    e("  %q2 = shl i64 %q, 1")
     for c in range(channels):
         e(f"  %yo{c} = mul i64 %ystride, {c}")
-        e(f"  %yq{c} = add i64 %yo{c}, %q")
+        e(f"  %yq{c} = add i64 %yo{c}, %q2")
     for k in range(k_vec):
         acc = ""
         for c in range(channels):
-            e(f"  %yi{c}_{k} = add i64 %yq{c}, {2 * k}")
+            e(f"  %yi{c}_{k} = sub i64 %yq{c}, {2 * k}")
             e(f"  %yp{c}_{k} = getelementptr double, ptr %y, i64 %yi{c}_{k}")
             e(f"  %Y{c}_{k} = load {_V}, ptr %yp{c}_{k}, align 8")
             e(f"  %df{c}_{k} = fsub {_V} %X{c}_{k}, %Y{c}_{k}")
@@ -205,12 +218,12 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
         if not symmetric2:
             e(f"  %c1{k} = fcmp olt {_V} %P{k}, %C{k}")
             e(f"  %m1{k} = select <2 x i1> %c1{k}, {_V} %P{k}, {_V} %C{k}")
-            e(f"  %c2{k} = fcmp olt {_V} %m1{k}, %U{k}")
-            e(f"  %m2{k} = select <2 x i1> %c2{k}, {_V} %m1{k}, {_V} %U{k}")
+            e(f"  %c2{k} = fcmp olt {_V} %m1{k}, {up[k]}")
+            e(f"  %m2{k} = select <2 x i1> %c2{k}, {_V} %m1{k}, {_V} {up[k]}")
             e(f"  %N{k} = fadd {_V} %m2{k}, {d}")
         else:
-            e(f"  %c1{k} = fcmp olt {_V} %C{k}, %U{k}")
-            e(f"  %m1{k} = select <2 x i1> %c1{k}, {_V} %C{k}, {_V} %U{k}")
+            e(f"  %c1{k} = fcmp olt {_V} %C{k}, {up[k]}")
+            e(f"  %m1{k} = select <2 x i1> %c1{k}, {_V} %C{k}, {_V} {up[k]}")
             e(f"  %b{k} = fadd {_V} %m1{k}, {d}")
             e(f"  %dd{k} = fadd {_V} {d}, {d}")
             e(f"  %a{k} = fadd {_V} %P{k}, %dd{k}")
@@ -221,9 +234,11 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
         e(f"  %vo = mul i64 %vt, {rows}")
         e(f"  %vo2 = add i64 %vo, {2 * rows}")
         for k in range(k_vec):
-            e(f"  %vi{k} = add i64 %vo2, {2 * k}")
-            e(f"  %vp{k} = getelementptr double, ptr %aux, i64 %vi{k}")
-            e(f"  store {_V} %N{k}, ptr %vp{k}, align 8")
+            for lane, r in ((0, k), (1, k + k_vec)):
+                e(f"  %ve{k}_{lane} = extractelement {_V} %N{k}, i32 {lane}")
+                e(f"  %vi{k}_{lane} = add i64 %vo2, {r}")
+                e(f"  %vp{k}_{lane} = getelementptr double, ptr %aux, i64 %vi{k}_{lane}")
+                e(f"  store double %ve{k}_{lane}, ptr %vp{k}_{lane}")
     else:
         # The strip's last row reached column t - (R - 1): store it at out[1 + t - (R - 1)].  The first
         # R - 2 steps have no such column; they store into the scratch slot instead of branching.
@@ -295,11 +310,17 @@ def whole_strips(height: int, rows: int = ROWS) -> int:
     return max(rows, height - height % rows) if height >= rows else height
 
 
-def padded_reference(yrt: NDArray[np.float64], rows: int = ROWS) -> NDArray[np.float64]:
-    """``yrt`` (channels × M, reversed) with R - 1 zeros on each side, as the kernel reads it."""
-    c, m = yrt.shape
-    out = np.zeros((c, m + 2 * (rows - 1)))
-    out[:, rows - 1:rows - 1 + m] = yrt
+def padded_reference(yt: NDArray[np.float64], rows: int = ROWS) -> NDArray[np.float64]:
+    """The reference as the kernel reads it: channels × 2(M + 2(R-1)), for each sample position
+    ``q`` (from -(R-1)) the pair ``(y[q], y[q - R/2])`` (zero outside 0..M-1), so that one aligned
+    load gives both lanes of a vector (rows k and k + R/2 lag R/2 columns behind each other)."""
+    c, m = yt.shape
+    pad = rows - 1
+    ext = np.zeros((c, m + 2 * pad))
+    ext[:, pad:pad + m] = yt
+    out = np.zeros((c, 2 * ext.shape[1]))
+    out[:, 0::2] = ext
+    out[:, 2 * (rows // 2) + 1::2] = ext[:, :ext.shape[1] - rows // 2]
     return out
 
 
@@ -318,7 +339,7 @@ def sweep(xt: NDArray[np.float64], ypad: NDArray[np.float64], r0: int, nrows: in
         return 0
     c, n = xt.shape
     m = buf.shape[0] - rows - 1
-    if ypad.shape != (c, m + 2 * (rows - 1)) or r0 + nsub * rows > n:
+    if ypad.shape != (c, 2 * (m + 2 * (rows - 1))) or r0 + nsub * rows > n:
         raise ValueError("register strip: inconsistent shapes")
     fn = _compiled(rows, c, metric, symmetric2)
     fn(xt.ctypes.data, n, ypad.ctypes.data, ypad.shape[1], buf.ctypes.data, m, r0, nsub, None, 0, 0)
@@ -332,12 +353,11 @@ def saves_per_strip(mcols: int, rows: int = ROWS) -> int:
 
 def checkpoint_sweep(xt: NDArray[np.float64], ypad: NDArray[np.float64], r0: int, nsub: int,
                      buffers: NDArray[np.float64], states: NDArray[np.float64], mcols: int, metric: int,
-                     symmetric2: bool, y_off: int, rows: int = ROWS) -> None:
-    """Sweep ``nsub`` strips from row ``r0`` over ``mcols`` columns (``checkpoint`` mode).
-
-    The columns are ``coff..coff+mcols-1`` for ``y_off = M - coff - mcols``: the kernel then reads the
-    padded reversed reference from ``ypad[c, y_off:]``, a suffix whose leading padding is columns
-    beyond the last instead of zeros (finite, and read only right of the edge).
+                     symmetric2: bool, coff: int, rows: int = ROWS) -> None:
+    """Sweep ``nsub`` strips from row ``r0`` over columns ``coff..coff+mcols-1`` (``checkpoint`` mode;
+    the kernel reads the reference from ``ypad[c, 2*coff:]``, whose padding left of column ``coff``
+    is then real samples instead of zeros: finite, and read only left of the edge, where cells are
+    +inf whatever they read).
 
     ``buffers``: (nsub + 1) × (mcols + R + 1), row 0 filled by the caller (corner, row r0 - 1, +inf
     padding); the corners and padding of the others are set here.  ``states``: at least
@@ -349,9 +369,9 @@ def checkpoint_sweep(xt: NDArray[np.float64], ypad: NDArray[np.float64], r0: int
         raise ValueError("register checkpoint strip: inconsistent shapes")
     buffers[1:nsub + 1, 0] = np.inf
     buffers[1:nsub + 1, mcols + 1:mcols + rows] = np.inf
-    m = ypad.shape[1] - 2 * (rows - 1)
-    if not 1 <= mcols <= m - y_off or y_off < 0:
+    m = ypad.shape[1] // 2 - 2 * (rows - 1)
+    if not 1 <= mcols <= m - coff or coff < 0:
         raise ValueError("register checkpoint strip: columns out of range")
     fn = _compiled(rows, c, metric, symmetric2, "checkpoint")
-    fn(xt.ctypes.data, n, ypad.ctypes.data + 8 * y_off, ypad.shape[1], buffers.ctypes.data, mcols, r0, nsub,
+    fn(xt.ctypes.data, n, ypad.ctypes.data + 16 * coff, ypad.shape[1], buffers.ctypes.data, mcols, r0, nsub,
        states.ctypes.data, 0, 0)

@@ -230,7 +230,9 @@ def dtw(
         strip, strip_dirs, strip_orig = kern.strip_gen, kern.strip_gen_dirs, kern.strip_gen_orig
 
     registers = regs.supported(c, window)
-    ypad = regs.padded_reference(yrt) if registers else yrt
+    # The register kernels take the channels as they are (no zero channel) and y forwards.
+    xreg = np.ascontiguousarray(xs.T)
+    ypad = regs.padded_reference(np.ascontiguousarray(ys.T)) if registers else yrt
 
     def sweep(height: int, save: list[NDArray[np.float64]] | None,
               entries: list[NDArray[np.int32]] | None = None) -> None:
@@ -262,7 +264,7 @@ def dtw(
                     strip(xt, yrt, r0, head, m, wk, row, b, code, wdiag, ob)
                     row[:] = b
                 buf[0] = np.inf  # column -1 of the row above: outside the matrix
-                regs.sweep(xt, ypad, head, r1 - head, buf, code, wdiag == 2.0)
+                regs.sweep(xreg, ypad, head, r1 - head, buf, code, wdiag == 2.0)
                 a = row
             if progress is not None:
                 # Share of the bar: the back-tracking pass is ~half the work without entry columns.
@@ -330,7 +332,7 @@ def dtw(
             if registers:
                 # Register strips: no step codes; see ``_register_path``.  Step codes only for the head
                 # rows of a strip (row 0 and the remainder, fewer than 10 + 1 rows).
-                back = RegisterBacktrack(xs, xt, ypad, ys, height, m, code, wdiag)
+                back = RegisterBacktrack(xs, xreg, ypad, ys, height, m, code, wdiag)
                 dirs = np.empty(2 * regs.ROWS * (2 * regs.ROWS + m), dtype=np.uint8)
             else:
                 dirs = np.empty(height * max(_span(height, m, window), 1), dtype=np.uint8)
