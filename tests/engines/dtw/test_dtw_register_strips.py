@@ -25,7 +25,7 @@ def _register_rows(x: np.ndarray, y: np.ndarray, metric: int, wdiag: float, open
     return buf[1:m + 1].copy(), 1 + done
 
 
-@pytest.mark.parametrize("rows", [2, 4, 10])
+@pytest.mark.parametrize("rows", [1, 2, 3, 4, 7, 10])
 def test_register_strips_equal_the_anti_diagonal_kernel_bit_for_bit(rows: int) -> None:
     rng = np.random.default_rng(rows)
     compared = 0

@@ -16,6 +16,8 @@ and a byte store more per cell) ran at about 1.7 ns/cell.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
@@ -75,11 +77,11 @@ def _follow(vals: np.ndarray, rows: int, tb: int, i_base: int, above: np.ndarray
 
 
 @njit(cache=True, nogil=True)
-def _follow_strips(block_fn, xt: np.ndarray, ypad: np.ndarray, y_off: int, bufs: np.ndarray,
-                   states: np.ndarray, nsave: int, aux: np.ndarray, head: int, nsub: int, rows: int,
-                   save_every: int, mcols: int, coff: int, xs: np.ndarray, ys: np.ndarray, metric: int,
-                   wdiag: float,
-                   i: int, j: int, out_i: np.ndarray, out_j: np.ndarray, k: int) -> tuple[int, int, int]:
+def _follow_strips(block_fn: Callable[..., None], xt: np.ndarray, ypad: np.ndarray, y_off: int,
+                   bufs: np.ndarray, states: np.ndarray, nsave: int, aux: np.ndarray, head: int, nsub: int,
+                   rows: int, save_every: int, mcols: int, coff: int, xs: np.ndarray, ys: np.ndarray,
+                   metric: int, wdiag: float, i: int, j: int, out_i: np.ndarray, out_j: np.ndarray,
+                   k: int) -> tuple[int, int, int]:
     # The whole walk in one compiled loop: called from Python, each block re-run cost ~17 µs of ctypes
     # and numpy overhead for ~0.3 µs of work (measured 1356 blocks at N = 10 000).
     n = xt.shape[1]

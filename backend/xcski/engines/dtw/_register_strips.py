@@ -8,14 +8,14 @@ held in vector registers instead, skewed so that row ``r`` of the strip is at co
 
 * the left neighbour ``g(i, j-1)`` of every row is the row's own value from the previous step,
 * the upper neighbour ``g(i-1, j)`` is the row above's previous value.  A 2-lane vector ``k`` holds
-  rows ``k`` and ``k + R/2``, so the row above each lane is the same lane of vector ``k - 1``: no
-  shuffle, except for vector 0, whose lanes take the row above the strip (read from memory, one value
-  per step) and row ``R/2 - 1``;
+  rows ``k`` and ``k + K`` (``K = ceil(R/2)``; an odd strip's last lane is a dummy row), so the row
+  above each lane is the same lane of vector ``k - 1``: no shuffle, except for vector 0, whose lanes
+  take the row above the strip (read from memory, one value per step) and row ``K - 1``;
 * the diagonal neighbour ``g(i-1, j-1)`` is the upper neighbour of the previous step, so it costs
   nothing,
 
 and per cell only the sample of ``y`` is loaded (``padded_reference`` interleaves ``y[q]`` with
-``y[q - R/2]``, so one load fills both lanes).  The strip's last row is written back into the same
+``y[q - K]``, so one load fills both lanes).  The strip's last row is written back into the same
 buffer it read the row above from (a step writes a column the steps after it no longer read), so strips
 chain in place.
 
@@ -91,13 +91,13 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
     * ``block``: one strip (nsub = 1) restarted at step ``t0`` from the state at ``aux[0 .. 2R)`` and run
       to step ``t1 - 1``; every value is stored, ``aux[2R + (t - t0) * R + r]``; nothing else is written.
     """
-    if rows % 2 or rows < 2:
-        raise ValueError("rows must be even")
+    if rows < 1:
+        raise ValueError("rows must be positive")
     if mode not in ("sweep", "checkpoint", "block"):
         raise ValueError(f"unknown mode {mode!r}")
-    k_vec = rows // 2
-    # Vector k holds rows k (lane 0) and k + R/2 (lane 1).  The upper neighbours of vector k >= 1 are
-    # then vector k - 1 itself; only vector 0 needs a shuffle (see %U0).
+    k_vec = (rows + 1) // 2  # an odd strip's last lane is a dummy row (a copy of the last row's x)
+    # Vector k holds rows k (lane 0) and k + K (lane 1), K = ceil(R/2).  The upper neighbours of vector
+    # k >= 1 are then vector k - 1 itself; only vector 0 needs a shuffle (see %U0).
     up = ["%U0"] + [f"%C{k - 1}" for k in range(1, k_vec)]
     lines: list[str] = []
     e = lines.append
@@ -106,7 +106,6 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
     e("define void @strip(ptr noalias %x, i64 %xstride, ptr noalias %y, i64 %ystride, ptr noalias %buf, "
       "i64 %m, i64 %r0, i64 %nsub, ptr noalias %aux, i64 %t0, i64 %t1) nounwind {")
     e("entry:")
-    e(f"  %base = add i64 %m, {rows - 2}")
     e(f"  %tend = add i64 %m, {rows - 1}")
     e(f"  %scratch = add i64 %m, {rows}")
     e(f"  %len = add i64 %m, {rows + 1}")
@@ -139,11 +138,11 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
         e(f"  %xo{c} = mul i64 %xstride, {c}")
         e(f"  %xr{c} = add i64 %xo{c}, %row")
         for k in range(k_vec):
-            # lane 0: row k, lane 1: row k + R/2
+            # lane 0: row k, lane 1: row k + K
             e(f"  %xa{c}_{k} = add i64 %xr{c}, {k}")
             e(f"  %xpa{c}_{k} = getelementptr double, ptr %x, i64 %xa{c}_{k}")
             e(f"  %xva{c}_{k} = load double, ptr %xpa{c}_{k}")
-            e(f"  %xb{c}_{k} = add i64 %xr{c}, {k + k_vec}")
+            e(f"  %xb{c}_{k} = add i64 %xr{c}, {min(k + k_vec, rows - 1)}")
             e(f"  %xpb{c}_{k} = getelementptr double, ptr %x, i64 %xb{c}_{k}")
             e(f"  %xvb{c}_{k} = load double, ptr %xpb{c}_{k}")
             e(f"  %xh{c}_{k} = insertelement {_V} poison, double %xva{c}_{k}, i32 0")
@@ -188,7 +187,7 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
     e("  %up = load double, ptr %upp")
     e(f"  %upv = insertelement {_V} poison, double %up, i32 0")
     # Upper neighbours: row k - 1 is the same lane of the previous vector, except for row 0 (the row
-    # above the strip) and row R/2, the upper lane's first row, whose neighbour is row R/2 - 1.
+    # above the strip) and row K, the upper lane's first row, whose neighbour is row K - 1.
     e(f"  %U0 = shufflevector {_V} %upv, {_V} %C{k_vec - 1}, <2 x i32> <i32 0, i32 2>")
     e(f"  %q = add i64 %t, {rows - 1}")
     e("  %q2 = shl i64 %q, 1")
@@ -235,6 +234,8 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
         e(f"  %vo2 = add i64 %vo, {2 * rows}")
         for k in range(k_vec):
             for lane, r in ((0, k), (1, k + k_vec)):
+                if r >= rows:
+                    continue
                 e(f"  %ve{k}_{lane} = extractelement {_V} %N{k}, i32 {lane}")
                 e(f"  %vi{k}_{lane} = add i64 %vo2, {r}")
                 e(f"  %vp{k}_{lane} = getelementptr double, ptr %aux, i64 %vi{k}_{lane}")
@@ -242,7 +243,9 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
     else:
         # The strip's last row reached column t - (R - 1): store it at out[1 + t - (R - 1)].  The first
         # R - 2 steps have no such column; they store into the scratch slot instead of branching.
-        e(f"  %last = extractelement {_V} %N{k_vec - 1}, i32 1")
+        r_last = rows - 1
+        v_last, lane_last = (r_last - k_vec, 1) if r_last >= k_vec else (r_last, 0)
+        e(f"  %last = extractelement {_V} %N{v_last}, i32 {lane_last}")
         e(f"  %oi = sub i64 %t, {rows - 2}")
         e("  %ok = icmp sgt i64 %oi, 0")
         e("  %oi2 = select i1 %ok, i64 %oi, i64 %scratch")
@@ -312,15 +315,16 @@ def whole_strips(height: int, rows: int = ROWS) -> int:
 
 def padded_reference(yt: NDArray[np.float64], rows: int = ROWS) -> NDArray[np.float64]:
     """The reference as the kernel reads it: channels × 2(M + 2(R-1)), for each sample position
-    ``q`` (from -(R-1)) the pair ``(y[q], y[q - R/2])`` (zero outside 0..M-1), so that one aligned
-    load gives both lanes of a vector (rows k and k + R/2 lag R/2 columns behind each other)."""
+    ``q`` (from -(R-1)) the pair ``(y[q], y[q - K])``, K = ceil(R/2) (zero outside 0..M-1), so that
+    one aligned load gives both lanes of a vector (rows k and k + K lag K columns behind each other)."""
     c, m = yt.shape
     pad = rows - 1
     ext = np.zeros((c, m + 2 * pad))
     ext[:, pad:pad + m] = yt
     out = np.zeros((c, 2 * ext.shape[1]))
     out[:, 0::2] = ext
-    out[:, 2 * (rows // 2) + 1::2] = ext[:, :ext.shape[1] - rows // 2]
+    lag = (rows + 1) // 2
+    out[:, 2 * lag + 1::2] = ext[:, :ext.shape[1] - lag]
     return out
 
 
@@ -331,18 +335,20 @@ def row_buffer(m: int, rows: int = ROWS) -> NDArray[np.float64]:
 
 def sweep(xt: NDArray[np.float64], ypad: NDArray[np.float64], r0: int, nrows: int, buf: NDArray[np.float64],
           metric: int, symmetric2: bool, rows: int = ROWS) -> int:
-    """Advance ``buf`` from row ``r0 - 1`` to row ``r0 + k - 1`` for the largest multiple ``k`` of
-    ``rows`` not above ``nrows``; returns ``k``.  The caller sets ``buf[0]`` (the corner) before the
+    """Advance ``buf`` (a row buffer for at least ``rows``-row strips) from row ``r0 - 1`` to row
+    ``r0 + k - 1`` for the largest multiple ``k`` of ``rows`` not above ``nrows``; returns ``k``.
+    ``ypad`` is ``padded_reference(y, rows)``.  The caller sets ``buf[0]`` (the corner) before the
     first strip; afterwards it is +inf.  Arrays must be C-contiguous float64."""
     nsub = nrows // rows
     if nsub == 0:
         return 0
     c, n = xt.shape
-    m = buf.shape[0] - rows - 1
-    if ypad.shape != (c, 2 * (m + 2 * (rows - 1))) or r0 + nsub * rows > n:
+    m = ypad.shape[1] // 2 - 2 * (rows - 1)
+    if ypad.shape[0] != c or buf.shape[0] < m + rows + 1 or r0 + nsub * rows > n:
         raise ValueError("register strip: inconsistent shapes")
     fn = _compiled(rows, c, metric, symmetric2)
     fn(xt.ctypes.data, n, ypad.ctypes.data, ypad.shape[1], buf.ctypes.data, m, r0, nsub, None, 0, 0)
+    buf[m + 1:] = np.inf  # padding again (a buffer made for taller strips has the scratch slot inside it)
     return nsub * rows
 
 

@@ -17,22 +17,33 @@ Local costs (thesis §4.4: Manhattan "worked in 100 % of the cases"): ``manhatta
 
 Algorithm and memory.  Nothing of size N×M is allocated unless ``return_cost_matrix=True``.
 
-* Distance: the rows are cut into strips of 2048; inside a strip the cells are swept by anti-diagonals,
-  whose cells are independent, so the compiled inner loop vectorises and its three diagonal buffers stay
-  in L2 cache at any N.  Memory O(N + M).
-* Path (exact, linear-ish memory): checkpointed strips.  A forward sweep in strips of ``H`` rows
-  (1024, fewer if their step codes would pass 128 MB) keeps the accumulated-cost band of each strip's
-  last row and, for each cell of that row, the column where its optimal path entered the strip (carried
-  cell by cell with the same first-minimum rule as the step codes).  Then, from the last strip back,
-  each strip is recomputed from its checkpoint on the columns between the path's entry and exit only,
-  storing a one-byte step code per cell, and the path is back-tracked through it.  Cells left of the
-  entry read +inf, which can only raise costs off the path, so every comparison on the path, and the
-  path itself, is the one a full matrix would give.  Cost: one sweep that also carries the entry
-  columns (measured 1.5x the distance kernel) plus ≈ H·(N + M) recomputed cells (a few % at N = 100k).
-  Where the band holds fewer than 3·N·H cells that does not pay, and the strips are recomputed left of
-  the path's exit column without entry columns (about half the band with step codes).  Memory ≈ (N/H)·W·12 +
-  H·(H + W) bytes for band width W: ~12 MB at N = M = 10 000, ~180 MB at 100 000, proportional to the
-  band with a window.  Small problems (≤ 4 MB of step codes) use one strip and a single sweep.
+* Distance without a window (any metric, 1–4 channels): register strips (``_register_strips``), 10
+  rows held in vector registers and swept column by column, 0.33 ns/cell univariate L1 (the floating-
+  point issue rate of this core is the bound).  Memory O(M).
+* Distance with a Sakoe–Chiba window, or more than 4 channels: the rows are cut into strips of 2048;
+  inside a strip the cells are swept by anti-diagonals, whose cells are independent, so the compiled
+  inner loop vectorises and its three diagonal buffers stay in L2 cache at any N.  Cost proportional
+  to the band, memory O(N + M).
+* Path (exact, linear-ish memory): checkpointed strips.  A forward sweep in strips of ``H`` rows keeps
+  each strip's last row.  Then, from the last strip back, each strip is recomputed from its checkpoint
+  and the path is followed back through it:
+
+  - without a window (``_register_path``): the register kernel recomputes the strip, keeping the input
+    row of each 10-row register strip and its register state every 64 steps; the path is followed by
+    re-running the few steps before each path cell from a saved state and comparing its three
+    predecessors.  Only columns right of the first cell of the strip's top row that is not dearer than
+    the path's exit are recomputed (costs never decrease along a path).  ``H ≈ √(10 N)``, which
+    minimises memory: 5.7 MB at N = M = 10 000 and 160 MB at 100 000 (measured peaks);
+  - with a window: the forward sweep also carries, for each cell of a strip's last row, the column
+    where its optimal path entered the strip (cell by cell, with the same first-minimum rule as the
+    step codes); the recomputation then stores a one-byte step code per cell, only between the path's
+    entry and exit columns (≈ H·(N + M) cells), and the path is back-tracked through the codes.  Where
+    the band holds fewer than 3·N·H cells that does not pay, and the strips are recomputed left of the
+    path's exit column without entry columns.  Memory ≈ (N/H)·W·12 + H·(H + W) bytes for band width W.
+
+  Cells left of the recomputed columns read +inf, which can only raise costs off the path, so every
+  comparison on the path, and the path itself, is the one a full matrix would give.  Small problems
+  (≤ 4 MB of step codes) use one strip of step codes and a single sweep.
 """
 
 from __future__ import annotations
@@ -167,6 +178,34 @@ def _check_options(
     return METRICS[metric], STEP_PATTERNS[step_pattern], window
 
 
+def _register_start(buf: NDArray[np.float64], xs: NDArray[np.float64], ys: NDArray[np.float64], code: int,
+                    wdiag: float, open_begin: bool) -> bool:
+    """Fill ``buf`` with a virtual row -1 from which the register recurrence gives row 0 exactly.
+
+    Open begin: all zeros, so ``g(0, j) = d + min(0, ...) = d`` (symmetric2: ``min(0 + 2d, 0 + d)``).
+    Closed, symmetric1: +inf with a zero corner, so ``g(0, 0) = d`` and ``g(0, j) = g(0, j-1) + d``.
+    Closed, symmetric2: the corner ``-d(0, 0)``, since ``-d + (d + d) = d`` exactly, unless ``2d``
+    overflows; then (False) row 0 is left to the anti-diagonal kernel."""
+    m = ys.shape[0]
+    buf[:] = np.inf
+    if open_begin:
+        buf[:m + 1] = 0.0
+        return True
+    if wdiag == 1.0:
+        buf[0] = 0.0
+        return True
+    d = 0.0
+    for c in range(xs.shape[1]):  # the kernel's local cost, in the same order
+        t = float(xs[0, c]) - float(ys[0, c])
+        d = d + (abs(t) if code == kern.METRIC_MANHATTAN else t * t)
+    if code == kern.METRIC_EUCLIDEAN:
+        d = math.sqrt(d)
+    if not math.isfinite(d + d):
+        return False
+    buf[0] = -d
+    return True
+
+
 def dtw(
     x: ArrayLike,
     y: ArrayLike,
@@ -232,7 +271,9 @@ def dtw(
     registers = regs.supported(c, window)
     # The register kernels take the channels as they are (no zero channel) and y forwards.
     xreg = np.ascontiguousarray(xs.T)
-    ypad = regs.padded_reference(np.ascontiguousarray(ys.T)) if registers else yrt
+    yfwd = np.ascontiguousarray(ys.T)
+    ypad = regs.padded_reference(yfwd) if registers else yrt
+    ypads: dict[int, NDArray[np.float64]] = {}  # for the last rows short of a whole register strip
 
     def sweep(height: int, save: list[NDArray[np.float64]] | None,
               entries: list[NDArray[np.int32]] | None = None) -> None:
@@ -254,17 +295,23 @@ def dtw(
                 strip(xt, yrt, r0, r1, m, wk, a, b, code, wdiag, ob)
                 a, b = b, a
             else:
-                # Register strips (``_register_strips``) advance ``buf`` in place.  The head rows (row 0,
-                # the path start, open or closed, and the rows short of whole register strips) take the
-                # anti-diagonal kernel: the same values cell for cell.
+                # Register strips (``_register_strips``) advance ``buf`` in place, the rows short of a
+                # whole strip with a strip of their own height.  Row 0 too, from a virtual row above
+                # (see _register_start), else by the anti-diagonal kernel: the same values either way.
                 row = buf[1:m + 1]
-                head = regs.head_end(r0, r1)
-                if head > r0:
+                ra = r0
+                if r0 == 0 and not _register_start(buf, xs, ys, code, wdiag, ob):
                     b.fill(np.inf)
-                    strip(xt, yrt, r0, head, m, wk, row, b, code, wdiag, ob)
+                    strip(xt, yrt, 0, 1, m, wk, row, b, code, wdiag, ob)
                     row[:] = b
-                buf[0] = np.inf  # column -1 of the row above: outside the matrix
-                regs.sweep(xreg, ypad, head, r1 - head, buf, code, wdiag == 2.0)
+                    buf[0] = np.inf
+                    ra = 1
+                ra += regs.sweep(xreg, ypad, ra, r1 - ra, buf, code, wdiag == 2.0)
+                if ra < r1:
+                    rest = r1 - ra
+                    if rest not in ypads:
+                        ypads[rest] = regs.padded_reference(yfwd, rest)
+                    regs.sweep(xreg, ypads[rest], ra, rest, buf, code, wdiag == 2.0, rest)
                 a = row
             if progress is not None:
                 # Share of the bar: the back-tracking pass is ~half the work without entry columns.
