@@ -199,14 +199,16 @@ def test_checkpointed_path_with_entry_columns_equals_single_block_for_every_kern
 
 
 def test_long_series_path_without_full_matrix() -> None:
-    # 3e7 cells: above the one-block limit, so the checkpointed path runs.  Its end cost must equal the
-    # anti-diagonal distance sweep (an independent kernel) and the summed local costs along the path.
+    # 3e7 cells: above the one-block limit, so the checkpointed path runs (register strips).  Its end
+    # cost must equal the anti-diagonal kernel's (an independent kernel: a window as wide as the matrix
+    # takes it) and the summed local costs along the path.
     rng = np.random.default_rng(0)
     x = np.cumsum(rng.normal(size=6000))
     y = np.cumsum(rng.normal(size=5000))
     r = dtw(x, y)
-    d = dtw(x, y, return_path=False).distance
+    d = dtw(x, y, window=6000, return_path=False).distance
     assert r.distance == d
+    assert dtw(x, y, return_path=False).distance == d
     cost = np.abs(x[r.path[:, 0]] - y[r.path[:, 1]]).sum()
     assert cost == pytest.approx(r.distance, rel=1e-9)
     seen: list[tuple[float, str]] = []
@@ -214,6 +216,22 @@ def test_long_series_path_without_full_matrix() -> None:
     fractions = [f for f, _ in seen]
     assert fractions == sorted(fractions) and fractions[-1] == pytest.approx(1.0)
     assert {stage for _, stage in seen} == {"distance", "path"}
+
+
+@pytest.mark.parametrize("pattern", ["symmetric1", "symmetric2"])
+@pytest.mark.parametrize("ties", [False, True])
+def test_checkpointed_register_path_matches_dtw_python(pattern: str, ties: bool) -> None:
+    # 2500 x 2300: checkpointed strips of 150 rows, each followed back through register strips with the
+    # pruned columns; dtw-python's full matrix must give the same path.
+    rng = np.random.default_rng(3 + ties)
+    if ties:
+        x, y = rng.integers(0, 3, 2500).astype(float), rng.integers(0, 3, 2300).astype(float)
+    else:
+        x, y = np.cumsum(rng.normal(size=2500)), np.cumsum(rng.normal(size=2300))
+    ref = dtwpy.dtw(x, y, dist_method="cityblock", step_pattern=PATTERN[pattern])
+    ours = dtw(x, y, step_pattern=pattern)
+    assert ours.distance == pytest.approx(ref.distance, rel=1e-12)
+    np.testing.assert_array_equal(ours.path, np.column_stack((ref.index1, ref.index2)))
 
 
 def test_bad_input_is_rejected_with_clear_errors() -> None:

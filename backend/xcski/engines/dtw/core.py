@@ -378,7 +378,7 @@ def dtw(
             # once, so growing it cannot hold two copies at the same time.
             if registers:
                 # Register strips: no step codes; see ``_register_path``.  Step codes only for the head
-                # rows of a strip (row 0 and the remainder, fewer than 10 + 1 rows).
+                # rows of a strip (row 0 and the rows short of whole register strips: at most 10).
                 back = RegisterBacktrack(xs, xreg, ypad, ys, height, m, code, wdiag)
                 dirs = np.empty(2 * regs.ROWS * (2 * regs.ROWS + m), dtype=np.uint8)
             else:
