@@ -75,9 +75,10 @@ _Signature = Callable[..., None]
 def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sweep") -> str:
     """LLVM IR of ``nsub`` register strips of ``rows`` rows from row ``r0``.
 
-    ``x``: channels × N (row stride ``xstride``); ``y``: channels × (M + 2(R-1)), each row the reversed
-    reference padded with R-1 zeros on both sides, so lane ``r`` at step ``t`` reads
-    ``y[c, (M - 1 + R - 1) - t + r]`` = y[t - r, c].  A row buffer has ``L = M + R + 1`` doubles:
+    ``x``: channels × N (row stride ``xstride``); ``y``: channels × 2(M + 2(R-1)) (row stride
+    ``ystride``) as ``padded_reference`` builds it, so vector ``k`` at step ``t`` loads the pair at
+    ``2(t - k + R - 1)``: ``(y[t - k], y[t - k - K])``, its rows' columns.  A row buffer has
+    ``L = M + R + 1`` doubles:
     ``[0]`` the corner cell (column -1), ``[1 + j]`` the row, then R - 1 times +inf (read as the row
     above beyond column M-1) and one scratch slot for the stores of the first R - 2 steps.
 
