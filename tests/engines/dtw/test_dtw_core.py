@@ -234,6 +234,16 @@ def test_checkpointed_register_path_matches_dtw_python(pattern: str, ties: bool)
     np.testing.assert_array_equal(ours.path, np.column_stack((ref.index1, ref.index2)))
 
 
+@pytest.mark.parametrize("n", [300, 2500])  # one strip of step codes, and checkpointed register strips
+def test_cost_overflow_is_a_clear_error_not_a_hang(n: int) -> None:
+    rng = np.random.default_rng(n)
+    x = rng.choice([1e307, -1e307, 0.0], size=n)
+    y = rng.choice([1e307, -1e307, 2.0], size=n - 100)
+    for return_path in (False, True):
+        with pytest.raises(ValueError, match="overflows float64"):
+            dtw(x, y, return_path=return_path)
+
+
 def test_bad_input_is_rejected_with_clear_errors() -> None:
     with pytest.raises(ValueError, match="NaN at sample 2"):
         dtw([1.0, 2.0, np.nan], [1.0, 2.0])

@@ -361,6 +361,12 @@ def dtw(
     else:
         jend = m - 1
     distance = float(last_row[jend])
+    if not math.isfinite(distance):
+        # Finite samples, and a window that leaves a path (checked above): only float64 overflow of the
+        # summed costs gets here, and then no path is better than another.
+        span = max(float(np.abs(xs).max()), float(np.abs(ys).max()))
+        raise ValueError(f"the accumulated DTW cost overflows float64 (samples up to {span:.3g} in "
+                         "magnitude): rescale the series, e.g. to SI units or z-scores")
 
     path: NDArray[np.int64] | None = None
     if progress is not None and (single or not return_path):
