@@ -21,7 +21,8 @@ def _register_rows(x: np.ndarray, y: np.ndarray, metric: int, wdiag: float, open
     kern.strip_gen(xt, yrt, 0, 1, m, -1, np.full(m, np.inf), row0, metric, wdiag, open_begin)
     buf[1:m + 1] = row0
     ypad = regs.padded_reference(np.ascontiguousarray(y.T), rows)
-    done = regs.sweep(xt, ypad, 1, x.shape[0] - 1, buf, metric, wdiag == 2.0, rows)
+    lo, hi = np.zeros(x.shape[0], dtype=np.int64), np.full(x.shape[0], m - 1, dtype=np.int64)
+    done = regs.sweep(xt, ypad, 1, x.shape[0] - 1, buf, metric, wdiag == 2.0, lo, hi, rows)
     return buf[1:m + 1].copy(), 1 + done
 
 
@@ -68,3 +69,37 @@ def test_distances_through_register_strips_match_dtw_python(pattern: str, channe
     ref = dtwpy.dtw(x, y, dist_method="cityblock", step_pattern=step, distance_only=True).distance
     got = dtw(x, y, step_pattern=pattern, return_path=False).distance
     assert got == pytest.approx(ref, rel=1e-12, abs=1e-9)
+
+
+@pytest.mark.parametrize("rows", [1, 2, 3, 10])
+def test_banded_register_strips_equal_the_anti_diagonal_kernel_inside_the_band(rows: int) -> None:
+    # The masked kernel: cells outside each row's Sakoe–Chiba columns must act as +inf.
+    rng = np.random.default_rng(100 + rows)
+    compared = 0
+    for t in range(150):
+        n = int(rng.integers(2, 70))
+        m = int(rng.integers(max(1, n - 25), n + 25))
+        w = abs(n - m) + int(rng.integers(0, 20))
+        c = 1 + t % 3
+        x = rng.normal(size=(n, c)).cumsum(0)
+        y = rng.normal(size=(m, c)).cumsum(0)
+        if t % 3 == 0:
+            x, y = np.round(x), np.round(y)
+        wdiag = 2.0 if t % 2 else 1.0
+        i = np.arange(n)
+        lo, hi = np.maximum(0, i - w), np.minimum(m - 1, i + w)
+        xt, yrt = np.ascontiguousarray(x.T), np.ascontiguousarray(y[::-1].T)
+        buf = regs.row_buffer(m, rows)
+        row0 = np.full(m, np.inf)
+        kern.strip_gen(xt, yrt, 0, 1, m, w, np.full(m, np.inf), row0, kern.METRIC_MANHATTAN, wdiag, False)
+        buf[1:m + 1] = row0
+        buf[0] = np.inf
+        ypad = regs.padded_reference(np.ascontiguousarray(y.T), rows)
+        done = regs.sweep(xt, ypad, 1, n - 1, buf, kern.METRIC_MANHATTAN, wdiag == 2.0, lo, hi, rows)
+        want = np.full(m, np.inf)
+        kern.strip_gen(xt, yrt, 0, 1 + done, m, w, np.full(m, np.inf), want, kern.METRIC_MANHATTAN, wdiag,
+                       False)
+        band = slice(lo[done], hi[done] + 1)  # outside it the buffer may hold older rows
+        np.testing.assert_array_equal(buf[1:m + 1][band], want[band], err_msg=f"case {t}")
+        compared += done > 0
+    assert compared > 100

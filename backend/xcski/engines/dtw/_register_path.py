@@ -27,29 +27,30 @@ from . import _register_strips as regs
 
 
 @njit(cache=True, nogil=True)
-def _follow(vals: np.ndarray, rows: int, tb: int, i_base: int, above: np.ndarray, coff: int,
+def _follow(vals: np.ndarray, rows: int, tb: int, i_base: int, above: np.ndarray, coff: int, c0: int,
             xs: np.ndarray, ys: np.ndarray, metric: int, wdiag: float, i: int, j: int, out_i: np.ndarray,
             out_j: np.ndarray, k: int) -> tuple[int, int, int, bool]:
-    """Follow the path back from cell (i, j) of the register strip starting at row ``i_base``, whose
-    columns start at ``coff``, using the values of steps ``tb..`` in ``vals[2R + (t - tb) * R + r]``
-    and the row above in ``above[1 + j - coff]``.  Stops before a cell whose predecessors lie before
-    step ``tb`` (returns False) or once the path has left the strip upwards (returns True)."""
+    """Follow the path back from cell (i, j) of the register strip starting at row ``i_base`` and at
+    buffer column ``c0`` (matrix column ``coff + c0``), using the values of steps ``tb..`` in
+    ``vals[2R + (t - tb) * R + r]`` (+inf outside each row's columns) and the row above in
+    ``above[1 + j - coff]``.  Stops before a cell whose predecessors lie before step ``tb`` (returns
+    False) or once the path has left the strip upwards (returns True)."""
     off = 2 * rows
     while i >= i_base:
         r = i - i_base
         jr = j - coff
-        t = jr + r
+        t = jr - c0 + r  # >= r: a path cell is inside its row's columns, which start at c0 or later
         lowest = t
-        if jr >= 1:
+        if t >= 1:
             lowest = t - 1
-        if r >= 1:
-            lowest = t - 2 if jr >= 1 else t - 1
+        if r >= 1 and t >= 2:
+            lowest = t - 2
         if lowest < tb:
             return i, j, k, False
-        left = vals[off + (t - 1 - tb) * rows + r] if jr >= 1 else np.inf
+        left = vals[off + (t - 1 - tb) * rows + r] if t >= 1 else np.inf
         if r >= 1:
             up = vals[off + (t - 1 - tb) * rows + r - 1]
-            diag = vals[off + (t - 2 - tb) * rows + r - 1] if jr >= 1 else np.inf
+            diag = vals[off + (t - 2 - tb) * rows + r - 1] if t >= 2 else np.inf
         else:
             up = above[1 + jr]
             diag = above[jr]  # above[0] is column coff - 1: +inf
@@ -78,10 +79,10 @@ def _follow(vals: np.ndarray, rows: int, tb: int, i_base: int, above: np.ndarray
 
 @njit(cache=True, nogil=True)
 def _follow_strips(block_fn: Callable[..., None], xt: np.ndarray, ypad: np.ndarray, y_off: int,
-                   bufs: np.ndarray, states: np.ndarray, nsave: int, aux: np.ndarray, head: int, nsub: int,
-                   rows: int, save_every: int, mcols: int, coff: int, xs: np.ndarray, ys: np.ndarray,
-                   metric: int, wdiag: float, i: int, j: int, out_i: np.ndarray, out_j: np.ndarray,
-                   k: int) -> tuple[int, int, int]:
+                   bufs: np.ndarray, states: np.ndarray, nsave: int, aux: np.ndarray, bounds: np.ndarray,
+                   head: int, nsub: int, rows: int, save_every: int, mcols: int, coff: int, xs: np.ndarray,
+                   ys: np.ndarray, metric: int, wdiag: float, i: int, j: int, out_i: np.ndarray,
+                   out_j: np.ndarray, k: int) -> tuple[int, int, int]:
     # The whole walk in one compiled loop: called from Python, each block re-run cost ~17 µs of ctypes
     # and numpy overhead for ~0.3 µs of work (measured 1356 blocks at N = 10 000).
     n = xt.shape[1]
@@ -90,16 +91,17 @@ def _follow_strips(block_fn: Callable[..., None], xt: np.ndarray, ypad: np.ndarr
     for s in range(nsub - 1, -1, -1):
         i_base = head + s * rows
         above = bufs[s]
+        c0 = bounds[s, 0, 0]
         left_strip = False
         while not left_strip:
-            t = j - coff + (i - i_base)
+            t = j - coff - c0 + (i - i_base)
             tb = save_every * (max(t - 2, 0) // save_every)
             slot = (s * nsave + tb // save_every) * 2 * rows
             aux[:2 * rows] = states[slot:slot + 2 * rows]
             block_fn(xt.ctypes.data, n, yp, ystride, above.ctypes.data, mcols, i_base, 1, aux.ctypes.data,
-                     tb, t)
-            i, j, k, left_strip = _follow(aux, rows, tb, i_base, above, coff, xs, ys, metric, wdiag, i, j,
-                                          out_i, out_j, k)
+                     tb, t, bounds[s].ctypes.data)
+            i, j, k, left_strip = _follow(aux, rows, tb, i_base, above, coff, c0, xs, ys, metric, wdiag, i,
+                                          j, out_i, out_j, k)
     return i, j, k
 
 
@@ -108,13 +110,15 @@ class RegisterBacktrack:
     (allocated once: ≈ 8·(H/10 + 1)·M bytes of strip input rows plus 1/4 of that in states)."""
 
     def __init__(self, xs: NDArray[np.float64], xt: NDArray[np.float64], ypad: NDArray[np.float64],
-                 ys: NDArray[np.float64], height: int, m: int, metric: int, wdiag: float) -> None:
+                 ys: NDArray[np.float64], height: int, width: int, lo: NDArray[np.int64],
+                 hi: NDArray[np.int64], metric: int, wdiag: float, banded: bool) -> None:
         self.xs, self.xt, self.ypad, self.ys = xs, xt, ypad, ys
-        self.metric, self.wdiag, self.m = metric, wdiag, m
+        self.banded = banded
+        self.metric, self.wdiag, self.lo, self.hi = metric, wdiag, lo, hi
         self.rows = regs.ROWS
         nsub = height // self.rows + 1
-        self.rowbufs = np.empty(nsub * (m + self.rows + 1))
-        self.states = np.empty(nsub * regs.saves_per_strip(m) * 2 * self.rows)
+        self.rowbufs = np.empty(nsub * (width + self.rows + 1))  # width: most columns a strip recomputes
+        self.states = np.empty(nsub * regs.saves_per_strip(width) * 2 * self.rows)
         self.aux = np.empty(2 * self.rows + (regs.SAVE_EVERY + 2) * self.rows)
 
     def strips(self, head: int, r1: int, above: NDArray[np.float64], exit_cost: float, i: int, j: int,
@@ -132,17 +136,25 @@ class RegisterBacktrack:
         rows = self.rows
         nsub = (r1 - head) // rows
         cheap = np.flatnonzero(above[:j + 1] <= exit_cost)
-        coff = int(cheap[0]) if cheap.size else 0
+        if not cheap.size:  # the path crosses row head - 1 at a cell no dearer than its exit
+            raise RuntimeError(f"DTW back-tracking: no cell of row {head - 1} reaches the exit cost")
+        coff = int(cheap[0])
         mcols = j + 1 - coff
         width = mcols + rows + 1
+        # Each row's columns: its band, cut to coff..j.
+        band_rows = slice(head, head + nsub * rows)
+        lo_rel = np.maximum(self.lo[band_rows] - coff, 0)
+        hi_rel = np.minimum(self.hi[band_rows], j) - coff
+        bounds = np.ascontiguousarray(np.stack((lo_rel, hi_rel), axis=1).reshape(nsub, rows, 2))
         bufs = self.rowbufs[:(nsub + 1) * width].reshape(nsub + 1, width)
         bufs[0, 0] = np.inf
         bufs[0, 1:mcols + 1] = above[coff:j + 1]
         bufs[0, mcols + 1:] = np.inf
         regs.checkpoint_sweep(self.xt, self.ypad, head, nsub, bufs, self.states, mcols, self.metric,
-                              self.wdiag == 2.0, coff)
+                              self.wdiag == 2.0, coff, bounds, self.banded)
         c = self.xt.shape[0]
-        block_fn = regs._compiled(rows, c, self.metric, self.wdiag == 2.0, "block")
+        block_fn = regs._compiled(rows, c, self.metric, self.wdiag == 2.0, "block", self.banded)
         return _follow_strips(block_fn, self.xt, self.ypad, 2 * coff, bufs, self.states,
-                              regs.saves_per_strip(mcols), self.aux, head, nsub, rows, regs.SAVE_EVERY, mcols,
-                              coff, self.xs, self.ys, self.metric, self.wdiag, i, j, out_i, out_j, k)
+                              regs.saves_per_strip(mcols), self.aux, bounds, head, nsub, rows,
+                              regs.SAVE_EVERY, mcols, coff, self.xs, self.ys, self.metric, self.wdiag, i, j,
+                              out_i, out_j, k)

@@ -1,4 +1,4 @@
-"""Register-resident DTW strips: the fast forward sweep for unbanded distances and path checkpoints.
+"""Register-resident DTW strips: the forward sweeps of distances and paths, with or without a band.
 
 Why a second kernel.  The anti-diagonal kernels of ``_kernels`` keep three diagonals in L1 and read
 every neighbour from memory: five loads and a store per cell, which bounds them at 1.25 cycles/cell
@@ -68,27 +68,38 @@ _VINF = f"<double {_INF}, double {_INF}>"
 SAVE_EVERY = 64  # checkpoint mode: register state saved every this many steps (a power of two)
 
 # void strip(ptr x, i64 xstride, ptr y, i64 ystride, ptr buf, i64 m, i64 r0, i64 nsub,
-#            ptr aux, i64 t0, i64 t1)
+#            ptr aux, i64 t0, i64 t1, ptr bounds)
 _Signature = Callable[..., None]
 
 
-def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sweep") -> str:
+def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sweep",
+        banded: bool = True) -> str:
     """LLVM IR of ``nsub`` register strips of ``rows`` rows from row ``r0``.
 
     ``x``: channels × N (row stride ``xstride``); ``y``: channels × 2(M + 2(R-1)) (row stride
-    ``ystride``) as ``padded_reference`` builds it, so vector ``k`` at step ``t`` loads the pair at
-    ``2(t - k + R - 1)``: ``(y[t - k], y[t - k - K])``, its rows' columns.  A row buffer has
-    ``L = M + R + 1`` doubles:
-    ``[0]`` the corner cell (column -1), ``[1 + j]`` the row, then R - 1 times +inf (read as the row
-    above beyond column M-1) and one scratch slot for the stores of the first R - 2 steps.
+    ``ystride``) as ``padded_reference`` builds it, starting at the buffer's column 0, so vector ``k``
+    at step ``t`` of a strip starting at column ``c0`` loads the pair at ``2(c0 + t - k + R - 1)``:
+    ``(y[c0 + t - k], y[c0 + t - k - K])``, its rows' columns.  A row buffer has ``L = M + R + 1``
+    doubles: ``[0]`` column -1, ``[1 + j]`` column j, then R - 1 times +inf (read as the row above
+    beyond column M-1) and one scratch slot for stores left of column -1.
+
+    ``bounds`` (int64, nsub × R × 2; read only if ``banded``): the first and last column of every row
+    of every strip (the band, or the columns a back-tracking pass recomputes; buffer columns).  Strip s
+    starts at the first row's first column ``c0`` and runs ``cend - c0 + R`` steps, ``cend`` the last
+    row's last column; row r is at column ``c0 + t - r`` at step t, and cells outside the row's columns
+    are set to +inf.  That mask costs a compare and a select per vector, so it runs only over the first
+    and last steps, where some row is outside its columns; the steps between run unmasked, in a
+    function of their own.  After a strip the 2R - 1 buffer entries right of ``cend`` are set to +inf:
+    the next strip reads up to R columns further.  Without ``banded`` every row covers columns
+    0..M-1 and one unmasked loop runs ``M + R - 1`` steps.
 
     Modes:
 
     * ``sweep``: ``buf`` is one row buffer, advanced in place from row r0 - 1 to the last row swept.
     * ``checkpoint``: ``buf`` holds nsub + 1 row buffers; strip s reads buffer s and writes its last row
-      into buffer s + 1 (whose corner and padding the caller fills with +inf).  At every step t that is
-      a multiple of ``SAVE_EVERY`` the strip's state (R values of the previous step, then R diagonal
-      neighbours) goes to ``aux[(s * nsave + t / SAVE_EVERY) * 2R ...]``, ``nsave = ceil((M+R-1)/64)``.
+      into buffer s + 1.  At every step t that is a multiple of ``SAVE_EVERY`` the strip's state (R
+      values of the previous step, then R diagonal neighbours) goes to
+      ``aux[(s * nsave + t / SAVE_EVERY) * 2R ...]``, ``nsave = (M + R - 2) / SAVE_EVERY + 1``.
     * ``block``: one strip (nsub = 1) restarted at step ``t0`` from the state at ``aux[0 .. 2R)`` and run
       to step ``t1 - 1``; every value is stored, ``aux[2R + (t - t0) * R + r]``; nothing else is written.
     """
@@ -96,36 +107,69 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
         raise ValueError("rows must be positive")
     if mode not in ("sweep", "checkpoint", "block"):
         raise ValueError(f"unknown mode {mode!r}")
+    if mode != "sweep" and rows % 2:
+        raise ValueError("saved register states (2R values) need an even strip height")
     k_vec = (rows + 1) // 2  # an odd strip's last lane is a dummy row (a copy of the last row's x)
     # Vector k holds rows k (lane 0) and k + K (lane 1), K = ceil(R/2).  The upper neighbours of vector
     # k >= 1 are then vector k - 1 itself; only vector 0 needs a shuffle (see %U0).
-    up = ["%U0"] + [f"%C{k - 1}" for k in range(1, k_vec)]
+    lane_rows = [(k, min(k + k_vec, rows - 1)) for k in range(k_vec)]  # the dummy copies row R - 1
     lines: list[str] = []
-    e = lines.append
+    fast_lines: list[str] = []
+    target = [lines]
+
+    def e(line: str) -> None:
+        target[0].append(line)
+
     e("declare <2 x double> @llvm.fabs.v2f64(<2 x double>)")
     e("declare <2 x double> @llvm.sqrt.v2f64(<2 x double>)")
     e("define void @strip(ptr noalias %x, i64 %xstride, ptr noalias %y, i64 %ystride, ptr noalias %buf, "
-      "i64 %m, i64 %r0, i64 %nsub, ptr noalias %aux, i64 %t0, i64 %t1) nounwind {")
+      "i64 %m, i64 %r0, i64 %nsub, ptr noalias %aux, i64 %t0, i64 %t1, ptr noalias %bounds) nounwind {")
     e("entry:")
-    e(f"  %tend = add i64 %m, {rows - 1}")
+    e(f"  %st = alloca [{4 * k_vec} x double], align 16")  # C then P vectors (odd R: a dummy lane)
     e(f"  %scratch = add i64 %m, {rows}")
     e(f"  %len = add i64 %m, {rows + 1}")
-    e(f"  %nsv0 = add i64 %m, {rows - 2}")  # nsave = ceil((M + R - 1) / T) = (M + R - 2) / T + 1
+    e(f"  %nsv0 = add i64 %m, {rows - 2}")
     e(f"  %nsv1 = udiv i64 %nsv0, {SAVE_EVERY}")
     e("  %nsv = add i64 %nsv1, 1")
-    if mode == "block":
-        e("  %tstart = add i64 %t0, 0")
-        e("  %tstop = add i64 %t1, 0")
-        e("  %empty = icmp sge i64 %t0, %t1")
-    else:
-        e("  %tstart = add i64 0, 0")
-        e("  %tstop = add i64 %tend, 0")
-        e("  %empty = icmp sle i64 %nsub, 0")
+    e("  %empty = icmp sle i64 %nsub, 0")
     e("  br i1 %empty, label %exit, label %sub")
     e("sub:")
     e("  %s = phi i64 [0, %entry], [%s.next, %subend]")
     e(f"  %srow = mul i64 %s, {rows}")
     e("  %row = add i64 %r0, %srow")
+    if not banded:
+        # Whole rows: every row covers columns 0..M-1; cells left of column 0 are +inf from their
+        # inputs, and those right of M-1 are never read, so no mask loops (they cost 15 % here).
+        e("  %c0 = add i64 0, 0")
+        e(f"  %nsteps = add i64 %m, {rows - 1}")
+    e(f"  %boff = mul i64 %s, {2 * rows}")
+    for r in range(rows if banded else 0):
+        e(f"  %lop{r} = getelementptr i64, ptr %bounds, i64 %boff")
+        e(f"  %lopr{r} = getelementptr i64, ptr %lop{r}, i64 {2 * r}")
+        e(f"  %lo{r} = load i64, ptr %lopr{r}")
+        e(f"  %hipr{r} = getelementptr i64, ptr %lop{r}, i64 {2 * r + 1}")
+        e(f"  %hi{r} = load i64, ptr %hipr{r}")
+    if banded:
+        e("  %c0 = add i64 %lo0, 0")
+        e(f"  %cend = add i64 %hi{rows - 1}, 0")
+        e("  %span = sub i64 %cend, %c0")
+        e(f"  %nsteps = add i64 %span, {rows}")
+    # Row r is inside its columns at step t iff A_r <= t <= B_r.
+    for r in range(rows if banded else 0):
+        e(f"  %A{r}0 = sub i64 %lo{r}, %c0")
+        e(f"  %A{r} = add i64 %A{r}0, {r}")
+        e(f"  %B{r}0 = sub i64 %hi{r}, %c0")
+        e(f"  %B{r} = add i64 %B{r}0, {r}")
+    prev_a, prev_b = "%A0", "%B0"
+    for r in range(1, rows if banded else 0):
+        e(f"  %ma{r} = icmp sgt i64 %A{r}, {prev_a}")
+        e(f"  %tA{r} = select i1 %ma{r}, i64 %A{r}, i64 {prev_a}")
+        e(f"  %mb{r} = icmp slt i64 %B{r}, {prev_b}")
+        e(f"  %tB{r} = select i1 %mb{r}, i64 %B{r}, i64 {prev_b}")
+        prev_a, prev_b = f"%tA{r}", f"%tB{r}"
+    if banded:
+        e(f"  %tA = add i64 {prev_a}, 0")  # first step with every row right of its first column
+        e(f"  %tB = add i64 {prev_b}, 1")  # first step with some row right of its last column
     if mode == "checkpoint":
         e("  %inoff = mul i64 %s, %len")
         e("  %inb = getelementptr double, ptr %buf, i64 %inoff")
@@ -134,139 +178,266 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
     else:
         e("  %inb = getelementptr double, ptr %buf, i64 0")
         e("  %outb = getelementptr double, ptr %buf, i64 0")
-    # x vectors (rows 2k, 2k+1 of the strip) for every channel: constant over the strip.
-    for c in range(channels):
+    e("  %inc = getelementptr double, ptr %inb, i64 %c0")
+    e("  %c02 = shl i64 %c0, 1")
+    e("  %yc = getelementptr double, ptr %y, i64 %c02")
+    def load_x() -> None:
+      for c in range(channels):
         e(f"  %xo{c} = mul i64 %xstride, {c}")
         e(f"  %xr{c} = add i64 %xo{c}, %row")
-        for k in range(k_vec):
-            # lane 0: row k, lane 1: row k + K
-            e(f"  %xa{c}_{k} = add i64 %xr{c}, {k}")
+        for k, (ra, rb) in enumerate(lane_rows):
+            e(f"  %xa{c}_{k} = add i64 %xr{c}, {ra}")
             e(f"  %xpa{c}_{k} = getelementptr double, ptr %x, i64 %xa{c}_{k}")
             e(f"  %xva{c}_{k} = load double, ptr %xpa{c}_{k}")
-            e(f"  %xb{c}_{k} = add i64 %xr{c}, {min(k + k_vec, rows - 1)}")
+            e(f"  %xb{c}_{k} = add i64 %xr{c}, {rb}")
             e(f"  %xpb{c}_{k} = getelementptr double, ptr %x, i64 %xb{c}_{k}")
             e(f"  %xvb{c}_{k} = load double, ptr %xpb{c}_{k}")
             e(f"  %xh{c}_{k} = insertelement {_V} poison, double %xva{c}_{k}, i32 0")
             e(f"  %X{c}_{k} = insertelement {_V} %xh{c}_{k}, double %xvb{c}_{k}, i32 1")
+      for c in range(channels):
+        e(f"  %yo{c} = mul i64 %ystride, {c}")
+
+    load_x()
     if mode == "block":
+        cin, pin = [], []
         for k in range(k_vec):
             e(f"  %sc{k} = getelementptr double, ptr %aux, i64 {2 * k}")
-            e(f"  %C{k}init = load {_V}, ptr %sc{k}, align 8")
+            e(f"  %Cin{k} = load {_V}, ptr %sc{k}, align 8")
             e(f"  %sp{k} = getelementptr double, ptr %aux, i64 {rows + 2 * k}")
-            e(f"  %P{k}init = load {_V}, ptr %sp{k}, align 8")
+            e(f"  %Pin{k} = load {_V}, ptr %sp{k}, align 8")
+            cin.append(f"%Cin{k}")
+            pin.append(f"%Pin{k}")
     else:
-        e("  %corner = load double, ptr %inb")
+        e("  %corner = load double, ptr %inc")  # column c0 - 1 of the row above
         e(f"  %P0init = insertelement {_V} {_VINF}, double %corner, i32 0")
-    e("  br label %loop")
-    e("loop:")
-    e("  %t = phi i64 [%tstart, %sub], [%t.next, %body]")
-    for k in range(k_vec):
-        cinit = f"%C{k}init" if mode == "block" else _VINF
-        pinit = f"%P{k}init" if mode == "block" else ("%P0init" if k == 0 else _VINF)
-        e(f"  %C{k} = phi {_V} [{cinit}, %sub], [%N{k}, %body]")  # this row, previous step: left
-        e(f"  %P{k} = phi {_V} [{pinit}, %sub], [{up[k]}, %body]")  # diagonal: last step's upper one
-    if mode == "checkpoint":
-        e(f"  %tm = and i64 %t, {SAVE_EVERY - 1}")
-        e("  %due = icmp eq i64 %tm, 0")
-        e("  br i1 %due, label %save, label %body")
-        e("save:")
-        e(f"  %slot = udiv i64 %t, {SAVE_EVERY}")
-        e("  %sidx = add i64 %svs, %slot")
-        e(f"  %soff = mul i64 %sidx, {2 * rows}")
-        e("  %sbase = getelementptr double, ptr %aux, i64 %soff")
+        cin = [_VINF] * k_vec
+        pin = ["%P0init"] + [_VINF] * (k_vec - 1)
+
+    cur = ["sub"]
+
+    def step(name: str, masked: bool) -> None:
+        # One step t of the strip (SSA names suffixed with the loop's name).
+        sfx = f".{name}"
+        t = f"%t{sfx}"
+        up = [f"%U0{sfx}"] + [f"%C{k - 1}{sfx}" for k in range(1, k_vec)]
+        e(f"  %tn{sfx} = add i64 {t}, 1")
+        e(f"  %upp{sfx} = getelementptr double, ptr %inc, i64 %tn{sfx}")
+        e(f"  %up{sfx} = load double, ptr %upp{sfx}")
+        e(f"  %upv{sfx} = insertelement {_V} poison, double %up{sfx}, i32 0")
+        # Upper neighbours: row k - 1 is the same lane of the previous vector, except for row 0 (the row
+        # above the strip) and row K, the upper lane's first row, whose neighbour is row K - 1.
+        e(f"  %U0{sfx} = shufflevector {_V} %upv{sfx}, {_V} %C{k_vec - 1}{sfx}, <2 x i32> <i32 0, i32 2>")
+        e(f"  %q{sfx} = add i64 {t}, {rows - 1}")
+        e(f"  %q2{sfx} = shl i64 %q{sfx}, 1")
+        if masked:
+            e(f"  %tv0{sfx} = insertelement <2 x i64> poison, i64 {t}, i32 0")
+            e(f"  %tv{sfx} = shufflevector <2 x i64> %tv0{sfx}, <2 x i64> poison, <2 x i32> zeroinitializer")
         for k in range(k_vec):
-            e(f"  %wc{k} = getelementptr double, ptr %sbase, i64 {2 * k}")
-            e(f"  store {_V} %C{k}, ptr %wc{k}, align 8")
-            e(f"  %wp{k} = getelementptr double, ptr %sbase, i64 {rows + 2 * k}")
-            e(f"  store {_V} %P{k}, ptr %wp{k}, align 8")
-        e("  br label %body")
-    else:
-        e("  br label %body")
-    e("body:")
-    e("  %tn = add i64 %t, 1")
-    e("  %upp = getelementptr double, ptr %inb, i64 %tn")
-    e("  %up = load double, ptr %upp")
-    e(f"  %upv = insertelement {_V} poison, double %up, i32 0")
-    # Upper neighbours: row k - 1 is the same lane of the previous vector, except for row 0 (the row
-    # above the strip) and row K, the upper lane's first row, whose neighbour is row K - 1.
-    e(f"  %U0 = shufflevector {_V} %upv, {_V} %C{k_vec - 1}, <2 x i32> <i32 0, i32 2>")
-    e(f"  %q = add i64 %t, {rows - 1}")
-    e("  %q2 = shl i64 %q, 1")
-    for c in range(channels):
-        e(f"  %yo{c} = mul i64 %ystride, {c}")
-        e(f"  %yq{c} = add i64 %yo{c}, %q2")
-    for k in range(k_vec):
-        acc = ""
-        for c in range(channels):
-            e(f"  %yi{c}_{k} = sub i64 %yq{c}, {2 * k}")
-            e(f"  %yp{c}_{k} = getelementptr double, ptr %y, i64 %yi{c}_{k}")
-            e(f"  %Y{c}_{k} = load {_V}, ptr %yp{c}_{k}, align 8")
-            e(f"  %df{c}_{k} = fsub {_V} %X{c}_{k}, %Y{c}_{k}")
-            if metric == METRIC_MANHATTAN:
-                e(f"  %t{c}_{k} = call {_V} @llvm.fabs.v2f64({_V} %df{c}_{k})")
+            acc = ""
+            for c in range(channels):
+                e(f"  %yq{c}_{k}{sfx} = add i64 %yo{c}, %q2{sfx}")
+                e(f"  %yi{c}_{k}{sfx} = sub i64 %yq{c}_{k}{sfx}, {2 * k}")
+                e(f"  %yp{c}_{k}{sfx} = getelementptr double, ptr %yc, i64 %yi{c}_{k}{sfx}")
+                e(f"  %Y{c}_{k}{sfx} = load {_V}, ptr %yp{c}_{k}{sfx}, align 8")
+                e(f"  %df{c}_{k}{sfx} = fsub {_V} %X{c}_{k}, %Y{c}_{k}{sfx}")
+                if metric == METRIC_MANHATTAN:
+                    e(f"  %ab{c}_{k}{sfx} = call {_V} @llvm.fabs.v2f64({_V} %df{c}_{k}{sfx})")
+                else:
+                    e(f"  %ab{c}_{k}{sfx} = fmul {_V} %df{c}_{k}{sfx}, %df{c}_{k}{sfx}")
+                if c == 0:
+                    acc = f"%ab{c}_{k}{sfx}"  # 0.0 + t is t exactly
+                else:
+                    e(f"  %sm{c}_{k}{sfx} = fadd {_V} {acc}, %ab{c}_{k}{sfx}")
+                    acc = f"%sm{c}_{k}{sfx}"
+            if metric == METRIC_EUCLIDEAN:
+                e(f"  %sq{k}{sfx} = call {_V} @llvm.sqrt.v2f64({_V} {acc})")
+                acc = f"%sq{k}{sfx}"
+            d = acc
+            out = f"%R{k}{sfx}" if masked else f"%N{k}{sfx}"
+            p, c_, u = f"%P{k}{sfx}", f"%C{k}{sfx}", up[k]
+            if not symmetric2:
+                e(f"  %c1{k}{sfx} = fcmp olt {_V} {p}, {c_}")
+                e(f"  %m1{k}{sfx} = select <2 x i1> %c1{k}{sfx}, {_V} {p}, {_V} {c_}")
+                e(f"  %c2{k}{sfx} = fcmp olt {_V} %m1{k}{sfx}, {u}")
+                e(f"  %m2{k}{sfx} = select <2 x i1> %c2{k}{sfx}, {_V} %m1{k}{sfx}, {_V} {u}")
+                e(f"  {out} = fadd {_V} %m2{k}{sfx}, {d}")
             else:
-                e(f"  %t{c}_{k} = fmul {_V} %df{c}_{k}, %df{c}_{k}")
-            if c == 0:
-                acc = f"%t{c}_{k}"  # 0.0 + t is t exactly
-            else:
-                e(f"  %s{c}_{k} = fadd {_V} {acc}, %t{c}_{k}")
-                acc = f"%s{c}_{k}"
-        if metric == METRIC_EUCLIDEAN:
-            e(f"  %sq{k} = call {_V} @llvm.sqrt.v2f64({_V} {acc})")
-            acc = f"%sq{k}"
-        d = acc
-        if not symmetric2:
-            e(f"  %c1{k} = fcmp olt {_V} %P{k}, %C{k}")
-            e(f"  %m1{k} = select <2 x i1> %c1{k}, {_V} %P{k}, {_V} %C{k}")
-            e(f"  %c2{k} = fcmp olt {_V} %m1{k}, {up[k]}")
-            e(f"  %m2{k} = select <2 x i1> %c2{k}, {_V} %m1{k}, {_V} {up[k]}")
-            e(f"  %N{k} = fadd {_V} %m2{k}, {d}")
+                e(f"  %c1{k}{sfx} = fcmp olt {_V} {c_}, {u}")
+                e(f"  %m1{k}{sfx} = select <2 x i1> %c1{k}{sfx}, {_V} {c_}, {_V} {u}")
+                e(f"  %b{k}{sfx} = fadd {_V} %m1{k}{sfx}, {d}")
+                e(f"  %dd{k}{sfx} = fadd {_V} {d}, {d}")
+                e(f"  %a{k}{sfx} = fadd {_V} {p}, %dd{k}{sfx}")
+                e(f"  %c2{k}{sfx} = fcmp olt {_V} %a{k}{sfx}, %b{k}{sfx}")
+                e(f"  {out} = select <2 x i1> %c2{k}{sfx}, {_V} %a{k}{sfx}, {_V} %b{k}{sfx}")
+            if masked:
+                e(f"  %ge{k}{sfx} = icmp sge <2 x i64> %tv{sfx}, %AV{k}{sfx}")
+                e(f"  %le{k}{sfx} = icmp sle <2 x i64> %tv{sfx}, %BV{k}{sfx}")
+                e(f"  %in{k}{sfx} = and <2 x i1> %ge{k}{sfx}, %le{k}{sfx}")
+                e(f"  %N{k}{sfx} = select <2 x i1> %in{k}{sfx}, {_V} {out}, {_V} {_VINF}")
+        if mode == "block":
+            e(f"  %vt{sfx} = sub i64 {t}, %t0")
+            e(f"  %vo{sfx} = mul i64 %vt{sfx}, {rows}")
+            e(f"  %vo2{sfx} = add i64 %vo{sfx}, {2 * rows}")
+            for k in range(k_vec):
+                for lane, r in ((0, k), (1, k + k_vec)):
+                    if r >= rows:
+                        continue
+                    e(f"  %ve{k}_{lane}{sfx} = extractelement {_V} %N{k}{sfx}, i32 {lane}")
+                    e(f"  %vi{k}_{lane}{sfx} = add i64 %vo2{sfx}, {r}")
+                    e(f"  %vp{k}_{lane}{sfx} = getelementptr double, ptr %aux, i64 %vi{k}_{lane}{sfx}")
+                    e(f"  store double %ve{k}_{lane}{sfx}, ptr %vp{k}_{lane}{sfx}")
         else:
-            e(f"  %c1{k} = fcmp olt {_V} %C{k}, {up[k]}")
-            e(f"  %m1{k} = select <2 x i1> %c1{k}, {_V} %C{k}, {_V} {up[k]}")
-            e(f"  %b{k} = fadd {_V} %m1{k}, {d}")
-            e(f"  %dd{k} = fadd {_V} {d}, {d}")
-            e(f"  %a{k} = fadd {_V} %P{k}, %dd{k}")
-            e(f"  %c2{k} = fcmp olt {_V} %a{k}, %b{k}")
-            e(f"  %N{k} = select <2 x i1> %c2{k}, {_V} %a{k}, {_V} %b{k}")
-    if mode == "block":
-        e("  %vt = sub i64 %t, %t0")
-        e(f"  %vo = mul i64 %vt, {rows}")
-        e(f"  %vo2 = add i64 %vo, {2 * rows}")
+            # The strip's last row reached column c0 + t - (R - 1): store it at out[1 + that].  Left of
+            # column -1 (the first steps of a strip at column 0) the store goes to the scratch slot.
+            r_last = rows - 1
+            v_last, lane_last = (r_last - k_vec, 1) if r_last >= k_vec else (r_last, 0)
+            e(f"  %last{sfx} = extractelement {_V} %N{v_last}{sfx}, i32 {lane_last}")
+            e(f"  %oi0{sfx} = add i64 %c0, {t}")
+            e(f"  %oi{sfx} = sub i64 %oi0{sfx}, {rows - 2}")
+            e(f"  %ok{sfx} = icmp sge i64 %oi{sfx}, 0")
+            e(f"  %oi2{sfx} = select i1 %ok{sfx}, i64 %oi{sfx}, i64 %scratch")
+            e(f"  %op{sfx} = getelementptr double, ptr %outb, i64 %oi2{sfx}")
+            e(f"  store double %last{sfx}, ptr %op{sfx}")
+
+    def masks(sfx: str) -> None:
+        # Each row's step range as lane vectors, loaded afresh (volatile, so LLVM does not keep them
+        # from the first masked loop through the unmasked one, where 16 vector registers are all
+        # taken: measured 0.41 instead of 0.33 ns/cell).
+        for r in range(rows):
+            e(f"  %vlo{r}{sfx} = load volatile i64, ptr %lopr{r}")
+            e(f"  %vhi{r}{sfx} = load volatile i64, ptr %hipr{r}")
+            e(f"  %vA0{r}{sfx} = sub i64 %vlo{r}{sfx}, %c0")
+            e(f"  %vA{r}{sfx} = add i64 %vA0{r}{sfx}, {r}")
+            e(f"  %vB0{r}{sfx} = sub i64 %vhi{r}{sfx}, %c0")
+            e(f"  %vB{r}{sfx} = add i64 %vB0{r}{sfx}, {r}")
+        for k, (ra, rb) in enumerate(lane_rows):
+            e(f"  %AVa{k}{sfx} = insertelement <2 x i64> poison, i64 %vA{ra}{sfx}, i32 0")
+            e(f"  %AV{k}{sfx} = insertelement <2 x i64> %AVa{k}{sfx}, i64 %vA{rb}{sfx}, i32 1")
+            e(f"  %BVa{k}{sfx} = insertelement <2 x i64> poison, i64 %vB{ra}{sfx}, i32 0")
+            e(f"  %BV{k}{sfx} = insertelement <2 x i64> %BVa{k}{sfx}, i64 %vB{rb}{sfx}, i32 1")
+
+    def loop(name: str, start: str, end: str, masked: bool, cin: list[str], pin: list[str]
+             ) -> tuple[list[str], list[str]]:
+        pred = cur[0]
+        sfx = f".{name}"
+        if masked:
+            masks(sfx)
+        e(f"  %go{sfx} = icmp slt i64 {start}, {end}")
+        e(f"  br i1 %go{sfx}, label %head{sfx}, label %exit{sfx}")
+        e(f"head{sfx}:")
+        e(f"  %t{sfx} = phi i64 [{start}, %{pred}], [%tn{sfx}, %body{sfx}]")
         for k in range(k_vec):
-            for lane, r in ((0, k), (1, k + k_vec)):
-                if r >= rows:
-                    continue
-                e(f"  %ve{k}_{lane} = extractelement {_V} %N{k}, i32 {lane}")
-                e(f"  %vi{k}_{lane} = add i64 %vo2, {r}")
-                e(f"  %vp{k}_{lane} = getelementptr double, ptr %aux, i64 %vi{k}_{lane}")
-                e(f"  store double %ve{k}_{lane}, ptr %vp{k}_{lane}")
+            e(f"  %C{k}{sfx} = phi {_V} [{cin[k]}, %{pred}], [%N{k}{sfx}, %body{sfx}]")
+            nxt = f"%U0{sfx}" if k == 0 else f"%C{k - 1}{sfx}"
+            e(f"  %P{k}{sfx} = phi {_V} [{pin[k]}, %{pred}], [{nxt}, %body{sfx}]")
+        if mode == "checkpoint":
+            e(f"  %tm{sfx} = and i64 %t{sfx}, {SAVE_EVERY - 1}")
+            e(f"  %due{sfx} = icmp eq i64 %tm{sfx}, 0")
+            e(f"  br i1 %due{sfx}, label %save{sfx}, label %body{sfx}")
+            e(f"save{sfx}:")
+            e(f"  %slot{sfx} = udiv i64 %t{sfx}, {SAVE_EVERY}")
+            e(f"  %sidx{sfx} = add i64 %svs, %slot{sfx}")
+            e(f"  %soff{sfx} = mul i64 %sidx{sfx}, {2 * rows}")
+            e(f"  %sbase{sfx} = getelementptr double, ptr %aux, i64 %soff{sfx}")
+            for k in range(k_vec):
+                e(f"  %wc{k}{sfx} = getelementptr double, ptr %sbase{sfx}, i64 {2 * k}")
+                e(f"  store {_V} %C{k}{sfx}, ptr %wc{k}{sfx}, align 8")
+                e(f"  %wp{k}{sfx} = getelementptr double, ptr %sbase{sfx}, i64 {rows + 2 * k}")
+                e(f"  store {_V} %P{k}{sfx}, ptr %wp{k}{sfx}, align 8")
+        e(f"  br label %body{sfx}")
+        e(f"body{sfx}:")
+        step(name, masked)
+        e(f"  %fin{sfx} = icmp eq i64 %tn{sfx}, {end}")
+        e(f"  br i1 %fin{sfx}, label %exit{sfx}, label %head{sfx}")
+        e(f"exit{sfx}:")
+        cout, pout = [], []
+        for k in range(k_vec):
+            nxt = f"%U0{sfx}" if k == 0 else f"%C{k - 1}{sfx}"
+            e(f"  %Ce{k}{sfx} = phi {_V} [{cin[k]}, %{pred}], [%N{k}{sfx}, %body{sfx}]")
+            e(f"  %Pe{k}{sfx} = phi {_V} [{pin[k]}, %{pred}], [{nxt}, %body{sfx}]")
+            cout.append(f"%Ce{k}{sfx}")
+            pout.append(f"%Pe{k}{sfx}")
+        cur[0] = f"exit{sfx}"
+        return cout, pout
+
+    def store_state(ptr: str, cs: list[str], ps: list[str], tag: str) -> None:
+        for k in range(k_vec):
+            e(f"  %ssc{k}{tag} = getelementptr double, ptr {ptr}, i64 {2 * k}")
+            e(f"  store {_V} {cs[k]}, ptr %ssc{k}{tag}, align 8")
+            e(f"  %ssp{k}{tag} = getelementptr double, ptr {ptr}, i64 {2 * k_vec + 2 * k}")
+            e(f"  store {_V} {ps[k]}, ptr %ssp{k}{tag}, align 8")
+
+    def load_state(ptr: str, tag: str) -> tuple[list[str], list[str]]:
+        cs, ps = [], []
+        for k in range(k_vec):
+            e(f"  %lsc{k}{tag} = getelementptr double, ptr {ptr}, i64 {2 * k}")
+            e(f"  %lc{k}{tag} = load {_V}, ptr %lsc{k}{tag}, align 8")
+            e(f"  %lsp{k}{tag} = getelementptr double, ptr {ptr}, i64 {2 * k_vec + 2 * k}")
+            e(f"  %lp{k}{tag} = load {_V}, ptr %lsp{k}{tag}, align 8")
+            cs.append(f"%lc{k}{tag}")
+            ps.append(f"%lp{k}{tag}")
+        return cs, ps
+
+    if mode != "block" and banded:
+        # void @fast(...): steps ts..te-1 without masks, from and back to the state at %st.
+        target[0] = fast_lines
+        saved = cur[0]
+        e("define internal void @fast(ptr noalias %x, i64 %xstride, ptr noalias %yc, i64 %ystride, "
+          "ptr %inc, ptr %outb, i64 %c0, i64 %scratch, ptr noalias %aux, i64 %svs, i64 %row, "
+          "ptr noalias %st, i64 %ts, i64 %te) noinline nounwind {")
+        e("fentry:")
+        load_x()
+        fc, fp = load_state("%st", "f")
+        cur[0] = "fentry"
+        fc, fp = loop("mid", "%ts", "%te", False, fc, fp)
+        store_state("%st", fc, fp, "f")
+        e("  ret void")
+        e("}")
+        target[0] = lines
+        cur[0] = saved
+
+    if mode == "block":
+        loop("blk", "%t0", "%t1", banded, cin, pin)
+        e("  br label %subend")
+    elif not banded:
+        loop("all", "0", "%nsteps", False, cin, pin)
+        e("  br label %subend")
     else:
-        # The strip's last row reached column t - (R - 1): store it at out[1 + t - (R - 1)].  The first
-        # R - 2 steps have no such column; they store into the scratch slot instead of branching.
-        r_last = rows - 1
-        v_last, lane_last = (r_last - k_vec, 1) if r_last >= k_vec else (r_last, 0)
-        e(f"  %last = extractelement {_V} %N{v_last}, i32 {lane_last}")
-        e(f"  %oi = sub i64 %t, {rows - 2}")
-        e("  %ok = icmp sgt i64 %oi, 0")
-        e("  %oi2 = select i1 %ok, i64 %oi, i64 %scratch")
-        e("  %op = getelementptr double, ptr %outb, i64 %oi2")
-        e("  store double %last, ptr %op")
-    e("  %t.next = add i64 %t, 1")
-    e("  %tdone = icmp eq i64 %t.next, %tstop")
-    e("  br i1 %tdone, label %subend, label %loop")
+        # Masked [0, e1), unmasked [e1, e2), masked [e2, nsteps).
+        e("  %lt1 = icmp slt i64 %tA, %nsteps")
+        e("  %e1 = select i1 %lt1, i64 %tA, i64 %nsteps")
+        e("  %lt2 = icmp slt i64 %tB, %nsteps")
+        e("  %e2a = select i1 %lt2, i64 %tB, i64 %nsteps")
+        e("  %lt3 = icmp slt i64 %e2a, %e1")
+        e("  %e2 = select i1 %lt3, i64 %e1, i64 %e2a")
+        cs, ps = loop("pre", "0", "%e1", True, cin, pin)
+        # The unmasked steps run in a function of their own (its state passed through %st): inlined,
+        # LLVM allocated the registers of all three loops together and spilled the loop-carried state
+        # of the hot one (measured 0.41-0.45 instead of 0.33 ns/cell).
+        store_state("%st", cs, ps, "m")
+        svs = "%svs" if mode == "checkpoint" else "0"
+        e("  call void @fast(ptr %x, i64 %xstride, ptr %yc, i64 %ystride, ptr %inc, ptr %outb, i64 %c0, "
+          f"i64 %scratch, ptr %aux, i64 {svs}, i64 %row, ptr %st, i64 %e1, i64 %e2)")
+        cs, ps = load_state("%st", "m")
+        loop("post", "%e2", "%nsteps", True, cs, ps)
+        # The next strip reads up to 2R - 1 columns right of this one's last: +inf there.
+        for i in range(2 * rows - 1):
+            e(f"  %rc{i} = add i64 %cend, {i + 2}")
+            e(f"  %rcl{i} = icmp slt i64 %rc{i}, %scratch")
+            e(f"  %rci{i} = select i1 %rcl{i}, i64 %rc{i}, i64 %scratch")
+            e(f"  %rcp{i} = getelementptr double, ptr %outb, i64 %rci{i}")
+            e(f"  store double {_INF}, ptr %rcp{i}")
+        e("  br label %subend")
     e("subend:")
     if mode == "sweep":
-        e(f"  store double {_INF}, ptr %buf")  # corner of the next strip: column -1 is outside the matrix
+        e(f"  store double {_INF}, ptr %buf")  # column -1 of the next strip's row above
     e("  %s.next = add i64 %s, 1")
-    done = "true" if mode == "block" else "%sdone0"
-    if mode != "block":
-        e("  %sdone0 = icmp eq i64 %s.next, %nsub")
-    e(f"  br i1 {done}, label %exit, label %sub")
+    e("  %sdone = icmp eq i64 %s.next, %nsub")
+    e("  br i1 %sdone, label %exit, label %sub")
     e("exit:")
     e("  ret void")
     e("}")
-    return "\n".join(lines)
+    return "\n".join(lines + fast_lines)
 
 
 _lock = threading.Lock()
@@ -274,13 +445,14 @@ _engines: list[object] = []  # compiled code lives as long as its execution engi
 
 
 @cache
-def _compiled(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sweep") -> _Signature:
+def _compiled(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sweep",
+              banded: bool = False) -> _Signature:
     import llvmlite.binding as llvm
 
     with _lock:
         llvm.initialize_native_target()
         llvm.initialize_native_asmprinter()
-        module = llvm.parse_assembly(_ir(rows, channels, metric, symmetric2, mode))
+        module = llvm.parse_assembly(_ir(rows, channels, metric, symmetric2, mode, banded))
         module.verify()
         machine = llvm.Target.from_default_triple().create_target_machine(
             cpu=llvm.get_host_cpu_name(), features=llvm.get_host_cpu_features().flatten(), opt=3)
@@ -293,13 +465,12 @@ def _compiled(rows: int, channels: int, metric: int, symmetric2: bool, mode: str
     i64 = ctypes.c_int64
     # ctypes releases the GIL during the call, so dtw_many's threads run strips in parallel.
     ptr = ctypes.c_void_p
-    return ctypes.CFUNCTYPE(None, ptr, i64, ptr, i64, ptr, i64, i64, i64, ptr, i64, i64)(address)
+    return ctypes.CFUNCTYPE(None, ptr, i64, ptr, i64, ptr, i64, i64, i64, ptr, i64, i64, ptr)(address)
 
 
-def supported(channels: int, window: int | None) -> bool:
-    """Whether the register kernel covers this problem (no band; the band kernels are memory-bound
-    anyway and already proportional to the band)."""
-    return window is None and 1 <= channels <= MAX_CHANNELS
+def supported(channels: int) -> bool:
+    """Whether the register kernel covers this problem (1 to 4 channels, with or without a band)."""
+    return 1 <= channels <= MAX_CHANNELS
 
 
 def head_end(r0: int, r1: int, rows: int = ROWS) -> int:
@@ -334,12 +505,22 @@ def row_buffer(m: int, rows: int = ROWS) -> NDArray[np.float64]:
     return np.full(m + rows + 1, np.inf)
 
 
+def _bounds(lo: NDArray[np.int64], hi: NDArray[np.int64], nsub: int, rows: int) -> NDArray[np.int64]:
+    out = np.empty((nsub, rows, 2), dtype=np.int64)
+    out[:, :, 0] = lo[:nsub * rows].reshape(nsub, rows)
+    out[:, :, 1] = hi[:nsub * rows].reshape(nsub, rows)
+    return out
+
+
 def sweep(xt: NDArray[np.float64], ypad: NDArray[np.float64], r0: int, nrows: int, buf: NDArray[np.float64],
-          metric: int, symmetric2: bool, rows: int = ROWS) -> int:
+          metric: int, symmetric2: bool, lo: NDArray[np.int64] | None = None,
+          hi: NDArray[np.int64] | None = None, rows: int = ROWS) -> int:
     """Advance ``buf`` (a row buffer for at least ``rows``-row strips) from row ``r0 - 1`` to row
     ``r0 + k - 1`` for the largest multiple ``k`` of ``rows`` not above ``nrows``; returns ``k``.
-    ``ypad`` is ``padded_reference(y, rows)``.  The caller sets ``buf[0]`` (the corner) before the
-    first strip; afterwards it is +inf.  Arrays must be C-contiguous float64."""
+    ``ypad`` is ``padded_reference(y, rows)``; with a band, row ``i`` covers columns ``lo[i]..hi[i]``
+    and ``buf`` must hold +inf outside row ``r0 - 1``'s columns (None: whole rows).  The
+    caller sets ``buf[0]`` (the corner) before the first strip; afterwards it is +inf.  Arrays must be
+    C-contiguous float64."""
     nsub = nrows // rows
     if nsub == 0:
         return 0
@@ -347,8 +528,11 @@ def sweep(xt: NDArray[np.float64], ypad: NDArray[np.float64], r0: int, nrows: in
     m = ypad.shape[1] // 2 - 2 * (rows - 1)
     if ypad.shape[0] != c or buf.shape[0] < m + rows + 1 or r0 + nsub * rows > n:
         raise ValueError("register strip: inconsistent shapes")
-    fn = _compiled(rows, c, metric, symmetric2)
-    fn(xt.ctypes.data, n, ypad.ctypes.data, ypad.shape[1], buf.ctypes.data, m, r0, nsub, None, 0, 0)
+    banded = lo is not None and hi is not None
+    bounds = _bounds(lo[r0:], hi[r0:], nsub, rows) if banded else np.zeros((nsub, rows, 2), dtype=np.int64)
+    fn = _compiled(rows, c, metric, symmetric2, "sweep", banded)
+    fn(xt.ctypes.data, n, ypad.ctypes.data, ypad.shape[1], buf.ctypes.data, m, r0, nsub, None, 0, 0,
+       bounds.ctypes.data)
     buf[m + 1:] = np.inf  # padding again (a buffer made for taller strips has the scratch slot inside it)
     return nsub * rows
 
@@ -360,25 +544,30 @@ def saves_per_strip(mcols: int, rows: int = ROWS) -> int:
 
 def checkpoint_sweep(xt: NDArray[np.float64], ypad: NDArray[np.float64], r0: int, nsub: int,
                      buffers: NDArray[np.float64], states: NDArray[np.float64], mcols: int, metric: int,
-                     symmetric2: bool, coff: int, rows: int = ROWS) -> None:
-    """Sweep ``nsub`` strips from row ``r0`` over columns ``coff..coff+mcols-1`` (``checkpoint`` mode;
-    the kernel reads the reference from ``ypad[c, 2*coff:]``, whose padding left of column ``coff``
-    is then real samples instead of zeros: finite, and read only left of the edge, where cells are
-    +inf whatever they read).
+                     symmetric2: bool, coff: int, bounds: NDArray[np.int64], banded: bool,
+                     rows: int = ROWS) -> None:
+    """Sweep ``nsub`` strips from row ``r0`` over buffer columns ``0..mcols-1``, matrix columns
+    ``coff..coff+mcols-1`` (``checkpoint`` mode; the kernel reads the reference from
+    ``ypad[c, 2*coff:]``).  ``bounds`` (nsub × R × 2): each row's first and last buffer column (read
+    with ``banded`` only; without, every row covers all ``mcols`` columns).
 
     ``buffers``: (nsub + 1) × (mcols + R + 1), row 0 filled by the caller (corner, row r0 - 1, +inf
-    padding); the corners and padding of the others are set here.  ``states``: at least
+    elsewhere); the corners and padding of the others are set here.  ``states``: at least
     ``nsub * saves_per_strip(mcols) * 2R`` doubles."""
     c, n = xt.shape
     width = mcols + rows + 1
     if (buffers.shape[0] < nsub + 1 or buffers.shape[1] != width or not buffers.flags.c_contiguous
-            or states.size < nsub * saves_per_strip(mcols, rows) * 2 * rows or r0 + nsub * rows > n):
+            or states.size < nsub * saves_per_strip(mcols, rows) * 2 * rows or r0 + nsub * rows > n
+            or bounds.shape != (nsub, rows, 2) or not bounds.flags.c_contiguous):
         raise ValueError("register checkpoint strip: inconsistent shapes")
+    if bounds.size and (bounds.min() < 0 or bounds.max() >= mcols
+                        or (bounds[:, :, 0] > bounds[:, :, 1]).any()):
+        raise ValueError("register checkpoint strip: columns out of range")
     buffers[1:nsub + 1, 0] = np.inf
     buffers[1:nsub + 1, mcols + 1:mcols + rows] = np.inf
     m = ypad.shape[1] // 2 - 2 * (rows - 1)
     if not 1 <= mcols <= m - coff or coff < 0:
         raise ValueError("register checkpoint strip: columns out of range")
-    fn = _compiled(rows, c, metric, symmetric2, "checkpoint")
+    fn = _compiled(rows, c, metric, symmetric2, "checkpoint", banded)
     fn(xt.ctypes.data, n, ypad.ctypes.data + 16 * coff, ypad.shape[1], buffers.ctypes.data, mcols, r0, nsub,
-       states.ctypes.data, 0, 0)
+       states.ctypes.data, 0, 0, bounds.ctypes.data)

@@ -17,24 +17,25 @@ Local costs (thesis §4.4: Manhattan "worked in 100 % of the cases"): ``manhatta
 
 Algorithm and memory.  Nothing of size N×M is allocated unless ``return_cost_matrix=True``.
 
-* Distance without a window (any metric, 1–4 channels): register strips (``_register_strips``), 10
-  rows held in vector registers and swept column by column, 0.33 ns/cell univariate L1 (the floating-
-  point issue rate of this core is the bound).  Memory O(M).
-* Distance with a Sakoe–Chiba window, or more than 4 channels: the rows are cut into strips of 2048;
-  inside a strip the cells are swept by anti-diagonals, whose cells are independent, so the compiled
-  inner loop vectorises and its three diagonal buffers stay in L2 cache at any N.  Cost proportional
-  to the band, memory O(N + M).
+* Distance (any metric, 1–4 channels): register strips (``_register_strips``), 10 rows held in vector
+  registers and swept column by column: 0.33 ns/cell univariate L1 without a window (the floating-
+  point issue rate of this core is the bound), 0.38 ns/cell with a ±10 % Sakoe–Chiba band, whose
+  edges cost a masked loop over each strip's first and last steps.  Memory O(M).
+* More than 4 channels: the rows are cut into strips of 2048; inside a strip the cells are swept by
+  anti-diagonals, whose cells are independent, so the compiled inner loop vectorises and its three
+  diagonal buffers stay in L2 cache at any N.  Cost proportional to the band, memory O(N + M).
 * Path (exact, linear-ish memory): checkpointed strips.  A forward sweep in strips of ``H`` rows keeps
-  each strip's last row.  Then, from the last strip back, each strip is recomputed from its checkpoint
-  and the path is followed back through it:
+  each strip's last row (its band).  Then, from the last strip back, each strip is recomputed from
+  its checkpoint and the path is followed back through it:
 
-  - without a window (``_register_path``): the register kernel recomputes the strip, keeping the input
+  - 1–4 channels (``_register_path``): the register kernel recomputes the strip, keeping the input
     row of each 10-row register strip and its register state every 64 steps; the path is followed by
     re-running the few steps before each path cell from a saved state and comparing its three
     predecessors.  Only columns right of the first cell of the strip's top row that is not dearer than
     the path's exit are recomputed (costs never decrease along a path).  ``H ≈ √(10 N)``, which
-    minimises memory: 5.7 MB at N = M = 10 000 and 160 MB at 100 000 (measured peaks);
-  - with a window: the forward sweep also carries, for each cell of a strip's last row, the column
+    minimises memory: measured peaks 7 MB at N = M = 10 000, 160 MB at 100 000, 47 MB at 100 000
+    with a ±10 % band;
+  - more channels: the forward sweep also carries, for each cell of a strip's last row, the column
     where its optimal path entered the strip (cell by cell, with the same first-minimum rule as the
     step codes); the recomputation then stores a one-byte step code per cell, only between the path's
     entry and exit columns (≈ H·(N + M) cells), and the path is back-tracked through the codes.  Where
@@ -179,17 +180,17 @@ def _check_options(
 
 
 def _register_start(buf: NDArray[np.float64], xs: NDArray[np.float64], ys: NDArray[np.float64], code: int,
-                    wdiag: float, open_begin: bool) -> bool:
-    """Fill ``buf`` with a virtual row -1 from which the register recurrence gives row 0 exactly.
+                    wdiag: float, open_begin: bool, last: int) -> bool:
+    """Fill ``buf`` with a virtual row -1 from which the register recurrence gives row 0 (columns
+    0..``last``) exactly.
 
-    Open begin: all zeros, so ``g(0, j) = d + min(0, ...) = d`` (symmetric2: ``min(0 + 2d, 0 + d)``).
+    Open begin: zeros, so ``g(0, j) = d + min(0, ...) = d`` (symmetric2: ``min(0 + 2d, 0 + d)``).
     Closed, symmetric1: +inf with a zero corner, so ``g(0, 0) = d`` and ``g(0, j) = g(0, j-1) + d``.
     Closed, symmetric2: the corner ``-d(0, 0)``, since ``-d + (d + d) = d`` exactly, unless ``2d``
     overflows; then (False) row 0 is left to the anti-diagonal kernel."""
-    m = ys.shape[0]
     buf[:] = np.inf
     if open_begin:
-        buf[:m + 1] = 0.0
+        buf[:last + 2] = 0.0  # columns -1..last; the strips read +inf right of row -1's columns
         return True
     if wdiag == 1.0:
         buf[0] = 0.0
@@ -268,12 +269,15 @@ def dtw(
     else:
         strip, strip_dirs, strip_orig = kern.strip_gen, kern.strip_gen_dirs, kern.strip_gen_orig
 
-    registers = regs.supported(c, window)
+    registers = regs.supported(c)
     # The register kernels take the channels as they are (no zero channel) and y forwards.
     xreg = np.ascontiguousarray(xs.T)
     yfwd = np.ascontiguousarray(ys.T)
     ypad = regs.padded_reference(yfwd) if registers else yrt
     ypads: dict[int, NDArray[np.float64]] = {}  # for the last rows short of a whole register strip
+    # Bands take the masked register kernel; whole rows the plain one (no mask loops: 0.33 ns/cell).
+    BandRows = tuple[NDArray[np.int64] | None, NDArray[np.int64] | None]
+    band: BandRows = (None, None) if window is None else (lo, hi)
 
     def sweep(height: int, save: list[NDArray[np.float64]] | None,
               entries: list[NDArray[np.int32]] | None = None) -> None:
@@ -300,18 +304,18 @@ def dtw(
                 # (see _register_start), else by the anti-diagonal kernel: the same values either way.
                 row = buf[1:m + 1]
                 ra = r0
-                if r0 == 0 and not _register_start(buf, xs, ys, code, wdiag, ob):
+                if r0 == 0 and not _register_start(buf, xs, ys, code, wdiag, ob, int(hi[0])):
                     b.fill(np.inf)
                     strip(xt, yrt, 0, 1, m, wk, row, b, code, wdiag, ob)
                     row[:] = b
                     buf[0] = np.inf
                     ra = 1
-                ra += regs.sweep(xreg, ypad, ra, r1 - ra, buf, code, wdiag == 2.0)
+                ra += regs.sweep(xreg, ypad, ra, r1 - ra, buf, code, wdiag == 2.0, *band)
                 if ra < r1:
                     rest = r1 - ra
                     if rest not in ypads:
                         ypads[rest] = regs.padded_reference(yfwd, rest)
-                    regs.sweep(xreg, ypads[rest], ra, rest, buf, code, wdiag == 2.0, rest)
+                    regs.sweep(xreg, ypads[rest], ra, rest, buf, code, wdiag == 2.0, *band, rest)
                 a = row
             if progress is not None:
                 # Share of the bar: the back-tracking pass is ~half the work without entry columns.
@@ -385,7 +389,9 @@ def dtw(
             if registers:
                 # Register strips: no step codes; see ``_register_path``.  Step codes only for the head
                 # rows of a strip (row 0 and the rows short of whole register strips: at most 10).
-                back = RegisterBacktrack(xs, xreg, ypad, ys, height, m, code, wdiag)
+                width = m if window is None else min(m, height + 2 * window + 1)
+                back = RegisterBacktrack(xs, xreg, ypad, ys, height, width, lo, hi, code, wdiag,
+                                         window is not None)
                 dirs = np.empty(2 * regs.ROWS * (2 * regs.ROWS + m), dtype=np.uint8)
             else:
                 dirs = np.empty(height * max(_span(height, m, window), 1), dtype=np.uint8)
@@ -403,7 +409,7 @@ def dtw(
                             scratch.fill(np.inf)
                             strip(xt, yrt, r0, head, j + 1, wk, bnd, scratch, code, wdiag, ob)
                             above = scratch
-                        exit_cost = last_row[j] if r1 == n else checkpoints[b][j]
+                        exit_cost = last_row[j] if r1 == n else checkpoints[b][j - lo[r1 - 1]]
                         i, j, k = back.strips(head, r1, above, exit_cost, i, j, out_i, out_j, k)
                     done = False
                     if head > r0:
