@@ -67,6 +67,7 @@ __all__ = ["DTWResult", "dtw", "dtw_many", "as_series", "METRICS", "STEP_PATTERN
 Metric = Literal["manhattan", "euclidean", "sqeuclidean"]
 StepPattern = Literal["symmetric1", "symmetric2"]
 Progress = Callable[[float, str], None]
+_BandRows = tuple[NDArray[np.int64] | None, NDArray[np.int64] | None]
 
 METRICS: dict[str, int] = {
     "manhattan": kern.METRIC_MANHATTAN,
@@ -276,8 +277,7 @@ def dtw(
     ypad = regs.padded_reference(yfwd) if registers else yrt
     ypads: dict[int, NDArray[np.float64]] = {}  # for the last rows short of a whole register strip
     # Bands take the masked register kernel; whole rows the plain one (no mask loops: 0.33 ns/cell).
-    BandRows = tuple[NDArray[np.int64] | None, NDArray[np.int64] | None]
-    band: BandRows = (None, None) if window is None else (lo, hi)
+    band: _BandRows = (None, None) if window is None else (lo, hi)
 
     def sweep(height: int, save: list[NDArray[np.float64]] | None,
               entries: list[NDArray[np.int32]] | None = None) -> None:
