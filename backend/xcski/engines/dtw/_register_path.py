@@ -1,8 +1,9 @@
 """Exact warping path through register strips, without step codes.
 
 The forward sweep keeps one row every ``H`` rows (``core``).  Going back, each ``H``-row strip is
-recomputed from its checkpoint by the register kernel in ``checkpoint`` mode, over the columns left of
-the path's exit only (≈ half the band, at the distance kernel's 0.36 ns/cell).  That pass keeps, per
+recomputed from its checkpoint by the register kernel in ``checkpoint`` mode (masked to the band if
+there is one), at the distance kernel's speed, over the columns between the path's exit and the first
+cell of the row above the strip that is not dearer than the exit (see ``strips``).  That pass keeps, per
 10-row register strip, its input row and its register state every 64 steps.  The path is then followed
 back strip by strip: the steps just before the current cell are re-run from the nearest saved state
 (``block`` mode, at most 66 steps × 10 rows), and the step taken at each path cell is decided from the
@@ -106,8 +107,9 @@ def _follow_strips(block_fn: Callable[..., None], xt: np.ndarray, ypad: np.ndarr
 
 
 class RegisterBacktrack:
-    """Buffers for following the path back through strips of at most ``height`` rows over M columns
-    (allocated once: ≈ 8·(H/10 + 1)·M bytes of strip input rows plus 1/4 of that in states)."""
+    """Buffers for following the path back through strips of at most ``height`` rows and ``width``
+    recomputed columns (M, or the band plus H; allocated once: ≈ 8·(H/10 + 1)·width bytes of strip
+    input rows plus a quarter of that in register states)."""
 
     def __init__(self, xs: NDArray[np.float64], xt: NDArray[np.float64], ypad: NDArray[np.float64],
                  ys: NDArray[np.float64], height: int, width: int, lo: NDArray[np.int64],

@@ -181,21 +181,22 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
     e("  %inc = getelementptr double, ptr %inb, i64 %c0")
     e("  %c02 = shl i64 %c0, 1")
     e("  %yc = getelementptr double, ptr %y, i64 %c02")
+
     def load_x() -> None:
-      for c in range(channels):
-        e(f"  %xo{c} = mul i64 %xstride, {c}")
-        e(f"  %xr{c} = add i64 %xo{c}, %row")
-        for k, (ra, rb) in enumerate(lane_rows):
-            e(f"  %xa{c}_{k} = add i64 %xr{c}, {ra}")
-            e(f"  %xpa{c}_{k} = getelementptr double, ptr %x, i64 %xa{c}_{k}")
-            e(f"  %xva{c}_{k} = load double, ptr %xpa{c}_{k}")
-            e(f"  %xb{c}_{k} = add i64 %xr{c}, {rb}")
-            e(f"  %xpb{c}_{k} = getelementptr double, ptr %x, i64 %xb{c}_{k}")
-            e(f"  %xvb{c}_{k} = load double, ptr %xpb{c}_{k}")
-            e(f"  %xh{c}_{k} = insertelement {_V} poison, double %xva{c}_{k}, i32 0")
-            e(f"  %X{c}_{k} = insertelement {_V} %xh{c}_{k}, double %xvb{c}_{k}, i32 1")
-      for c in range(channels):
-        e(f"  %yo{c} = mul i64 %ystride, {c}")
+        for c in range(channels):
+            e(f"  %xo{c} = mul i64 %xstride, {c}")
+            e(f"  %xr{c} = add i64 %xo{c}, %row")
+            for k, (ra, rb) in enumerate(lane_rows):
+                e(f"  %xa{c}_{k} = add i64 %xr{c}, {ra}")
+                e(f"  %xpa{c}_{k} = getelementptr double, ptr %x, i64 %xa{c}_{k}")
+                e(f"  %xva{c}_{k} = load double, ptr %xpa{c}_{k}")
+                e(f"  %xb{c}_{k} = add i64 %xr{c}, {rb}")
+                e(f"  %xpb{c}_{k} = getelementptr double, ptr %x, i64 %xb{c}_{k}")
+                e(f"  %xvb{c}_{k} = load double, ptr %xpb{c}_{k}")
+                e(f"  %xh{c}_{k} = insertelement {_V} poison, double %xva{c}_{k}, i32 0")
+                e(f"  %X{c}_{k} = insertelement {_V} %xh{c}_{k}, double %xvb{c}_{k}, i32 1")
+        for c in range(channels):
+            e(f"  %yo{c} = mul i64 %ystride, {c}")
 
     load_x()
     if mode == "block":
