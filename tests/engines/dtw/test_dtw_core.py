@@ -283,4 +283,9 @@ def test_batch_on_all_cores_matches_sequential() -> None:
     with ThreadPoolExecutor(max_workers=2) as ex:
         par2 = dtw_many(query, refs, executor=ex, return_path=False)
     assert [p.distance for p in par2] == [s.distance for s in seq]
+    # Short distances run in the caller's thread by default: same results, same progress.
+    seen.clear()
+    inline = dtw_many(query, refs, return_path=False, progress=lambda f, stage: seen.append(f))
+    assert [p.distance for p in inline] == [s.distance for s in seq]
+    assert len(seen) == len(refs) and seen[-1] == 1.0
     assert dtw_many(query, []) == []

@@ -50,6 +50,7 @@ Algorithm and memory.  Nothing of size N×M is allocated unless ``return_cost_ma
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass
@@ -86,6 +87,8 @@ _DIRECT_CELLS = 4_000_000
 _STRIP_ROWS = 2048
 # Paths: rows per checkpointed strip (see the module docstring).
 _PATH_ROWS = 1024
+# dtw_many: distances of fewer cells per reference on average run in the caller's thread.
+_THREADED_CELLS = 250_000
 
 
 @dataclass(frozen=True)
@@ -465,9 +468,11 @@ def dtw_many(
     """Align one ``query`` against many ``references`` (e.g. a session's cycles against a template).
 
     Runs on all cores: the compiled kernels release the GIL, so by default a thread pool of
-    ``os.cpu_count()`` workers is used; any ``concurrent.futures.Executor`` may be passed instead
-    (a process pool, a Dask client's executor).  Results come back in input order.  ``window`` may be
-    one value or one per reference (cycles of different lengths need ``window >= |N - M|`` each).
+    ``os.cpu_count()`` workers is used (except for distances of short series, which the per-call
+    Python work bounds: they run in the caller's thread); any ``concurrent.futures.Executor`` may
+    be passed instead (a process pool, a Dask client's executor).  Results come back in input order.
+    ``window`` may be one value or one per reference (cycles of different lengths need
+    ``window >= |N - M|`` each).
     """
     q = as_series("query", query)
     refs = [as_series(f"references[{k}]", r) for k, r in enumerate(references)]
@@ -484,16 +489,39 @@ def dtw_many(
     # Fail early (and in the caller's thread) on bad options.
     for w in windows:
         _check_options(str(metric), str(step_pattern), w)
-    own = executor is None
-    ex = executor if executor is not None else ThreadPoolExecutor(max_workers=max_workers)
-    try:
-        futures = [ex.submit(dtw, q, r, window=w, **kw) for r, w in zip(refs, windows, strict=True)]
-        results: list[DTWResult] = []
-        for k, f in enumerate(futures):
-            results.append(f.result())
+    small = sum(q.shape[0] * r.shape[0] for r in refs) < _THREADED_CELLS * len(refs)
+    if executor is None and max_workers is None and not return_path and small:
+        # Short distances (stroke cycles) are bound by per-call Python work, which holds the GIL:
+        # threads only add contention (200 cycles of 300 samples: 48 ms on 2 threads, 45 ms on one;
+        # benchmarks/dtw_batch_bench.py).
+        results = []
+        for k, (r, w) in enumerate(zip(refs, windows, strict=True)):
+            results.append(dtw(q, r, window=w, **kw))
             if progress is not None:
-                progress((k + 1) / len(futures), "dtw")
+                progress((k + 1) / len(refs), "dtw")
+        return results
+    own = executor is None
+    workers = max_workers or os.cpu_count() or 1  # not the pool's default, min(32, cores + 4) threads
+    ex = executor if executor is not None else ThreadPoolExecutor(max_workers=workers)
+    # A few contiguous chunks per worker, not one task per reference: a pool task costs tens of µs,
+    # as much as a short alignment (200 cycles of 300 samples: 67 -> 54 ms with paths on one worker).
+    n_chunks = min(len(refs), 4 * workers)
+    bounds = np.linspace(0, len(refs), n_chunks + 1).round().astype(int)
+    try:
+        futures = [ex.submit(_align_chunk, q, refs[a:b], windows[a:b], kw)
+                   for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+        results: list[DTWResult] = []
+        for f in futures:
+            results.extend(f.result())
+            if progress is not None:
+                progress(len(results) / len(refs), "dtw")
         return results
     finally:
         if own:
             ex.shutdown(wait=True)
+
+
+def _align_chunk(q: NDArray[np.float64], refs: Sequence[NDArray[np.float64]], windows: Sequence[int | None],
+                 kw: dict[str, object]) -> list[DTWResult]:
+    # Module level, so that process pools and Dask can pickle it.
+    return [dtw(q, r, window=w, **kw) for r, w in zip(refs, windows, strict=True)]  # type: ignore[arg-type]
