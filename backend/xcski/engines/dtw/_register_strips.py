@@ -42,6 +42,11 @@ Cells left of column 0 and right of column M-1 are computed too (the skew makes 
 ``R - 1`` steps partial).  Left of column 0 every input is +inf, so they stay +inf; right of column M-1
 they are garbage that nothing left of them reads.  ``y`` is padded with zeros so those reads stay in
 bounds.
+
+Bands (and the pruned columns of a path's back-tracking) take a second variant of the same kernel:
+each row's first and last column come in an array, cells outside them are set to +inf during the
+first and last steps of a strip (where some row is outside its columns), and the steps between run
+unmasked.  Measured 0.38 ns/cell with a ±10 % band at N = 100 000.
 """
 
 from __future__ import annotations

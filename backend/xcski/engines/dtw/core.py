@@ -336,8 +336,8 @@ def dtw(
             height = n
         elif registers:
             # Memory: N/H checkpoint rows plus H/10 strip input rows (and a quarter of that in register
-            # states) for the strip being followed, each of M doubles: least for H ≈ √(10 N) (≈ 5 MB
-            # at N = M = 10 000, 160 MB at 100 000).  The recomputed cells, ≈ (N + H)·M/2, hardly
+            # states) for the strip being followed, each of M doubles: least for H ≈ √(10 N) (peaks
+            # measured 7 MB at N = M = 10 000, 158 MB at 100 000).  The recomputed cells hardly
             # depend on H.
             height = regs.whole_strips(min(n, _PATH_ROWS, int(math.ceil(math.sqrt(10.0 * n)))))
         else:
@@ -492,7 +492,7 @@ def dtw_many(
     small = sum(q.shape[0] * r.shape[0] for r in refs) < _THREADED_CELLS * len(refs)
     if executor is None and max_workers is None and not return_path and small:
         # Short distances (stroke cycles) are bound by per-call Python work, which holds the GIL:
-        # threads only add contention (200 cycles of 300 samples: 48 ms on 2 threads, 45 ms on one;
+        # threads only add contention (200 cycles of 300 samples: 37 ms on 2 threads, 30 ms here;
         # benchmarks/dtw_batch_bench.py).
         results = []
         for k, (r, w) in enumerate(zip(refs, windows, strict=True)):
