@@ -11,8 +11,9 @@ from xcski.engines.dtw import dtw
 
 
 def _register_rows(x: np.ndarray, y: np.ndarray, metric: int, wdiag: float, open_begin: bool,
-                   rows: int) -> tuple[np.ndarray, int]:
-    """Row 0 by the anti-diagonal kernel, then as many whole register strips as fit."""
+                   rows: int, banded: bool = False) -> tuple[np.ndarray, int]:
+    """Row 0 by the anti-diagonal kernel, then as many whole register strips as fit (``banded``: the
+    masked kernel, given whole rows as the band)."""
     xt = np.ascontiguousarray(x.T)
     yrt = np.ascontiguousarray(y[::-1].T)
     m = y.shape[0]
@@ -22,12 +23,14 @@ def _register_rows(x: np.ndarray, y: np.ndarray, metric: int, wdiag: float, open
     buf[1:m + 1] = row0
     ypad = regs.padded_reference(np.ascontiguousarray(y.T), rows)
     lo, hi = np.zeros(x.shape[0], dtype=np.int64), np.full(x.shape[0], m - 1, dtype=np.int64)
-    done = regs.sweep(xt, ypad, 1, x.shape[0] - 1, buf, metric, wdiag == 2.0, lo, hi, rows)
+    band = (lo, hi) if banded else (None, None)
+    done = regs.sweep(xt, ypad, 1, x.shape[0] - 1, buf, metric, wdiag == 2.0, *band, rows)
     return buf[1:m + 1].copy(), 1 + done
 
 
+@pytest.mark.parametrize("banded", [False, True])
 @pytest.mark.parametrize("rows", [1, 2, 3, 4, 7, 10])
-def test_register_strips_equal_the_anti_diagonal_kernel_bit_for_bit(rows: int) -> None:
+def test_register_strips_equal_the_anti_diagonal_kernel_bit_for_bit(rows: int, banded: bool) -> None:
     rng = np.random.default_rng(rows)
     compared = 0
     for t in range(120):
@@ -40,7 +43,7 @@ def test_register_strips_equal_the_anti_diagonal_kernel_bit_for_bit(rows: int) -
         metric = (kern.METRIC_MANHATTAN, kern.METRIC_EUCLIDEAN, kern.METRIC_SQEUCLIDEAN)[t % 3]
         wdiag = 2.0 if t % 4 >= 2 else 1.0
         ob = t % 5 == 0
-        got, last = _register_rows(x, y, metric, wdiag, ob, rows)
+        got, last = _register_rows(x, y, metric, wdiag, ob, rows, banded)
         want = np.full(m, np.inf)
         xt, yrt = np.ascontiguousarray(x.T), np.ascontiguousarray(y[::-1].T)
         kern.strip_gen(xt, yrt, 0, last, m, -1, np.full(m, np.inf), want, metric, wdiag, ob)
