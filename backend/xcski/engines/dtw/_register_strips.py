@@ -306,9 +306,8 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
             e(f"  store double %last{sfx}, ptr %op{sfx}")
 
     def masks(sfx: str) -> None:
-        # Each row's step range as lane vectors, loaded afresh (volatile, so LLVM does not keep them
-        # from the first masked loop through the unmasked one, where 16 vector registers are all
-        # taken: measured 0.41 instead of 0.33 ns/cell).
+        # Each row's step range as lane vectors, loaded afresh before each masked loop (volatile, so
+        # that LLVM does not keep them live across the unmasked steps; a few loads per strip).
         for r in range(rows):
             e(f"  %vlo{r}{sfx} = load volatile i64, ptr %lopr{r}")
             e(f"  %vhi{r}{sfx} = load volatile i64, ptr %hipr{r}")
