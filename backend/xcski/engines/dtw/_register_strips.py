@@ -30,7 +30,8 @@ instead of 5.2: with the arithmetic as the bound, 2.15x the univariate time is t
 
 Numba does not vectorise this (the same strip as an unrolled loop of scalars ran at 1.0 ns/cell), so
 the kernel is written in LLVM IR and compiled by llvmlite, the LLVM binding numba itself is built on
-(no compiler needed at install time; about 30 ms per variant, once per process).
+(no compiler needed at install time; 30 ms per variant, 120-180 ms for the banded ones, once per
+process).
 
 Arithmetic is the same as the numba kernels' cell for cell:
 
