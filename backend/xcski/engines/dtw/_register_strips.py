@@ -126,6 +126,25 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
     def e(line: str) -> None:
         target[0].append(line)
 
+    # A strip's state: the K vectors of the previous step, then the K diagonal vectors (4K doubles).
+    def store_state(ptr: str, cs: list[str], ps: list[str], tag: str) -> None:
+        for k in range(k_vec):
+            e(f"  %ssc{k}{tag} = getelementptr double, ptr {ptr}, i64 {2 * k}")
+            e(f"  store {_V} {cs[k]}, ptr %ssc{k}{tag}, align 8")
+            e(f"  %ssp{k}{tag} = getelementptr double, ptr {ptr}, i64 {2 * k_vec + 2 * k}")
+            e(f"  store {_V} {ps[k]}, ptr %ssp{k}{tag}, align 8")
+
+    def load_state(ptr: str, tag: str) -> tuple[list[str], list[str]]:
+        cs, ps = [], []
+        for k in range(k_vec):
+            e(f"  %lsc{k}{tag} = getelementptr double, ptr {ptr}, i64 {2 * k}")
+            e(f"  %lc{k}{tag} = load {_V}, ptr %lsc{k}{tag}, align 8")
+            e(f"  %lsp{k}{tag} = getelementptr double, ptr {ptr}, i64 {2 * k_vec + 2 * k}")
+            e(f"  %lp{k}{tag} = load {_V}, ptr %lsp{k}{tag}, align 8")
+            cs.append(f"%lc{k}{tag}")
+            ps.append(f"%lp{k}{tag}")
+        return cs, ps
+
     e("declare <2 x double> @llvm.fabs.v2f64(<2 x double>)")
     e("declare <2 x double> @llvm.sqrt.v2f64(<2 x double>)")
     e("define void @strip(ptr noalias %x, i64 %xstride, ptr noalias %y, i64 %ystride, ptr noalias %buf, "
@@ -206,14 +225,7 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
 
     load_x()
     if mode == "block":
-        cin, pin = [], []
-        for k in range(k_vec):
-            e(f"  %sc{k} = getelementptr double, ptr %aux, i64 {2 * k}")
-            e(f"  %Cin{k} = load {_V}, ptr %sc{k}, align 8")
-            e(f"  %sp{k} = getelementptr double, ptr %aux, i64 {rows + 2 * k}")
-            e(f"  %Pin{k} = load {_V}, ptr %sp{k}, align 8")
-            cin.append(f"%Cin{k}")
-            pin.append(f"%Pin{k}")
+        cin, pin = load_state("%aux", "in")
     else:
         e("  %corner = load double, ptr %inc")  # column c0 - 1 of the row above
         e(f"  %P0init = insertelement {_V} {_VINF}, double %corner, i32 0")
@@ -284,7 +296,7 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
         if mode == "block":
             e(f"  %vt{sfx} = sub i64 {t}, %t0")
             e(f"  %vo{sfx} = mul i64 %vt{sfx}, {rows}")
-            e(f"  %vo2{sfx} = add i64 %vo{sfx}, {2 * rows}")
+            e(f"  %vo2{sfx} = add i64 %vo{sfx}, {4 * k_vec}")  # after the state
             for k in range(k_vec):
                 for lane, r in ((0, k), (1, k + k_vec)):
                     if r >= rows:
@@ -343,13 +355,10 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
             e(f"save{sfx}:")
             e(f"  %slot{sfx} = udiv i64 %t{sfx}, {SAVE_EVERY}")
             e(f"  %sidx{sfx} = add i64 %svs, %slot{sfx}")
-            e(f"  %soff{sfx} = mul i64 %sidx{sfx}, {2 * rows}")
+            e(f"  %soff{sfx} = mul i64 %sidx{sfx}, {4 * k_vec}")
             e(f"  %sbase{sfx} = getelementptr double, ptr %aux, i64 %soff{sfx}")
-            for k in range(k_vec):
-                e(f"  %wc{k}{sfx} = getelementptr double, ptr %sbase{sfx}, i64 {2 * k}")
-                e(f"  store {_V} %C{k}{sfx}, ptr %wc{k}{sfx}, align 8")
-                e(f"  %wp{k}{sfx} = getelementptr double, ptr %sbase{sfx}, i64 {rows + 2 * k}")
-                e(f"  store {_V} %P{k}{sfx}, ptr %wp{k}{sfx}, align 8")
+            store_state(f"%sbase{sfx}", [f"%C{k}{sfx}" for k in range(k_vec)],
+                        [f"%P{k}{sfx}" for k in range(k_vec)], f"w{sfx}")
         e(f"  br label %body{sfx}")
         e(f"body{sfx}:")
         step(name, masked)
@@ -365,24 +374,6 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
             pout.append(f"%Pe{k}{sfx}")
         cur[0] = f"exit{sfx}"
         return cout, pout
-
-    def store_state(ptr: str, cs: list[str], ps: list[str], tag: str) -> None:
-        for k in range(k_vec):
-            e(f"  %ssc{k}{tag} = getelementptr double, ptr {ptr}, i64 {2 * k}")
-            e(f"  store {_V} {cs[k]}, ptr %ssc{k}{tag}, align 8")
-            e(f"  %ssp{k}{tag} = getelementptr double, ptr {ptr}, i64 {2 * k_vec + 2 * k}")
-            e(f"  store {_V} {ps[k]}, ptr %ssp{k}{tag}, align 8")
-
-    def load_state(ptr: str, tag: str) -> tuple[list[str], list[str]]:
-        cs, ps = [], []
-        for k in range(k_vec):
-            e(f"  %lsc{k}{tag} = getelementptr double, ptr {ptr}, i64 {2 * k}")
-            e(f"  %lc{k}{tag} = load {_V}, ptr %lsc{k}{tag}, align 8")
-            e(f"  %lsp{k}{tag} = getelementptr double, ptr {ptr}, i64 {2 * k_vec + 2 * k}")
-            e(f"  %lp{k}{tag} = load {_V}, ptr %lsp{k}{tag}, align 8")
-            cs.append(f"%lc{k}{tag}")
-            ps.append(f"%lp{k}{tag}")
-        return cs, ps
 
     if mode != "block" and banded:
         # void @fast(...): steps ts..te-1 without masks, from and back to the state at %st.
