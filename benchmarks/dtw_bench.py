@@ -194,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
     xdtw(wx, wy)
     xdtw(wx, wy, window=30)
     xdtw(np.column_stack((wx, wx)), np.column_stack((wy, wy)), return_path=False)
-    # ... and the checkpointed-path kernels (entry-column sweep, offset recompute), which only run above
+    # ... and the checkpointed-path kernels (register checkpoints and re-runs), which only run above
     # 4 M cells: 2400 x 2400 with and without a band, one and three channels.
     lx, ly = _series(2400)
     xdtw(lx, ly)

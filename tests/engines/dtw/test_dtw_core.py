@@ -168,18 +168,18 @@ def test_checkpointed_path_equals_single_block(monkeypatch: pytest.MonkeyPatch) 
         assert dtw(x, y, window=w, return_path=False).distance == dtw(x, y, window=w).distance
 
 
-def test_checkpointed_path_with_entry_columns_equals_single_block_for_every_kernel(
+def test_pruned_checkpointed_path_equals_single_block_for_every_kernel(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    # The back-tracking pass recomputes only the columns each strip's path can touch (from the entry
-    # column carried by the forward sweep).  Ties (small integers), open ends, windows, both step
-    # patterns and the three kernels (univariate L1, fused 2-3 channel L1, generic cost) must give the
-    # same path as one strip holding every step code.
+    # The back-tracking pass recomputes only the columns each strip's path can touch (right of the
+    # first cell of the row above that is no dearer than the exit).  Ties (small integers), open ends,
+    # windows, both step patterns and the kernels (register strips for 1-4 channels, the anti-diagonal
+    # generic cost for 5) must give the same path as one strip holding every step code.
     rng = np.random.default_rng(21)
     cases = []
-    for t in range(60):
+    for t in range(75):
         n, m = int(rng.integers(2, 160)), int(rng.integers(2, 160))
-        ch = (1, 2, 3, 4)[t % 4]
+        ch = (1, 2, 3, 4, 5)[(t // 2) % 5]
         x = rng.integers(0, 3, (n, ch)).astype(float) if t % 3 else rng.normal(size=(n, ch)).cumsum(0)
         y = rng.integers(0, 3, (m, ch)).astype(float) if t % 3 else rng.normal(size=(m, ch)).cumsum(0)
         ob, oe = bool(t % 5 == 1), bool(t % 7 == 2)

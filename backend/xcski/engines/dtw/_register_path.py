@@ -106,6 +106,19 @@ def _follow_strips(block_fn: Callable[..., None], xt: np.ndarray, ypad: np.ndarr
     return i, j, k
 
 
+def first_cheap_column(above: NDArray[np.float64], j: int, exit_cost: float) -> int:
+    """The first of columns 0..j where the row above a strip costs at most the path's exit cost.
+
+    Costs never decrease along a path (``fl(g + d) >= g`` for ``d >= 0``), so the path crosses that
+    row at such a column, and every cell of the strip left of the first one is reached only through
+    cells dearer than the exit: it is not on the path, and treating it as +inf changes no comparison
+    the path makes (PrunedDTW's argument, Silva & Batista 2016)."""
+    cheap = np.flatnonzero(above[:j + 1] <= exit_cost)
+    if not cheap.size:
+        raise RuntimeError("DTW back-tracking: no cell of the row above a strip reaches the exit cost")
+    return int(cheap[0])
+
+
 class RegisterBacktrack:
     """Buffers for following the path back through strips of at most ``height`` rows and ``width``
     recomputed columns (M, or the band plus H; allocated once: ≈ 8·(H/10 + 1)·width bytes of strip
@@ -130,17 +143,10 @@ class RegisterBacktrack:
         ``exit_cost``: the forward sweep's ``g(i, j)``.
         Returns the first cell above ``head`` and the next free position of ``out``.
 
-        Only columns from the first one where ``above`` is at most the exit cell's cost ``g(i, j)``
-        are recomputed.  Costs never decrease along a path (``fl(g + d) >= g`` for ``d >= 0``), so the
-        path crosses row ``head - 1`` at such a column, and every cell left of the first one is reached
-        only through row ``head - 1`` cells dearer than ``g(i, j)``: it is not on the path, and treating
-        it as +inf changes no comparison the path makes (PrunedDTW's argument, Silva & Batista 2016)."""
+        Only columns from ``first_cheap_column(above, j, exit_cost)`` on are recomputed."""
         rows = self.rows
         nsub = (r1 - head) // rows
-        cheap = np.flatnonzero(above[:j + 1] <= exit_cost)
-        if not cheap.size:  # the path crosses row head - 1 at a cell no dearer than its exit
-            raise RuntimeError(f"DTW back-tracking: no cell of row {head - 1} reaches the exit cost")
-        coff = int(cheap[0])
+        coff = first_cheap_column(above, j, exit_cost)
         mcols = j + 1 - coff
         width = mcols + rows + 1
         # Each row's columns: its band, cut to coff..j.

@@ -35,12 +35,9 @@ Algorithm and memory.  Nothing of size N×M is allocated unless ``return_cost_ma
     the path's exit are recomputed (costs never decrease along a path).  ``H ≈ √(10 N)``, which
     minimises memory: measured peaks 7 MB at N = M = 10 000, 160 MB at 100 000, 47 MB at 100 000
     with a ±10 % band;
-  - more channels: the forward sweep also carries, for each cell of a strip's last row, the column
-    where its optimal path entered the strip (cell by cell, with the same first-minimum rule as the
-    step codes); the recomputation then stores a one-byte step code per cell, only between the path's
-    entry and exit columns (≈ H·(N + M) cells), and the path is back-tracked through the codes.  Where
-    the band holds fewer than 3·N·H cells that does not pay, and the strips are recomputed left of the
-    path's exit column without entry columns.  Memory ≈ (N/H)·W·12 + H·(H + W) bytes for band width W.
+  - more channels: the anti-diagonal kernel recomputes the same columns (the same pruning), storing
+    a one-byte step code per cell, and the path is back-tracked through the codes.  Memory ≈
+    (N/H)·W·8 + H·(H + W) bytes for band width W.
 
   Cells left of the recomputed columns read +inf, which can only raise costs off the path, so every
   comparison on the path, and the path itself, is the one a full matrix would give.  Small problems
@@ -61,7 +58,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _kernels as kern
 from . import _register_strips as regs
-from ._register_path import RegisterBacktrack
+from ._register_path import RegisterBacktrack, first_cheap_column
 
 __all__ = ["DTWResult", "dtw", "dtw_many", "as_series", "METRICS", "STEP_PATTERNS"]
 
@@ -264,14 +261,14 @@ def dtw(
     last_row = np.full(m, np.inf)
     c = xs.shape[1]
     if code == kern.METRIC_MANHATTAN and c == 1:
-        strip, strip_dirs, strip_orig = kern.strip_uni, kern.strip_uni_dirs, kern.strip_uni_orig
+        strip, strip_dirs = kern.strip_uni, kern.strip_uni_dirs
     elif code == kern.METRIC_MANHATTAN and c in (2, 3):
-        strip, strip_dirs, strip_orig = kern.strip_c3, kern.strip_c3_dirs, kern.strip_c3_orig
+        strip, strip_dirs = kern.strip_c3, kern.strip_c3_dirs
         if c == 2:
             xt = np.vstack((xt, np.zeros((1, n))))
             yrt = np.vstack((yrt, np.zeros((1, m))))
     else:
-        strip, strip_dirs, strip_orig = kern.strip_gen, kern.strip_gen_dirs, kern.strip_gen_orig
+        strip, strip_dirs = kern.strip_gen, kern.strip_gen_dirs
 
     registers = regs.supported(c)
     # The register kernels take the channels as they are (no zero channel) and y forwards.
@@ -282,22 +279,15 @@ def dtw(
     # Bands take the masked register kernel; whole rows the plain one (no mask loops: 0.33 ns/cell).
     band: _BandRows = (None, None) if window is None else (lo, hi)
 
-    def sweep(height: int, save: list[NDArray[np.float64]] | None,
-              entries: list[NDArray[np.int32]] | None = None) -> None:
+    def sweep(height: int, save: list[NDArray[np.float64]] | None) -> None:
         # Strips are chained from Python (a few µs each): compiled into one function, LLVM inlines the
         # strip into the loop over strips and stops vectorising it.
         a = np.full(m, np.inf)
         b = np.empty(m)
-        entry = np.zeros(m, dtype=np.int32)
-        buf = regs.row_buffer(m) if registers and entries is None else a
+        buf = regs.row_buffer(m) if registers else a
         for r0 in range(0, n, height):
             r1 = min(n, r0 + height)
-            if entries is not None:
-                b.fill(np.inf)
-                strip_orig(xt, yrt, r0, r1, m, wk, a, b, code, wdiag, ob, entry)
-                entries.append(entry[lo[r1 - 1]:hi[r1 - 1] + 1].copy())
-                a, b = b, a
-            elif not registers:
+            if not registers:
                 b.fill(np.inf)
                 strip(xt, yrt, r0, r1, m, wk, a, b, code, wdiag, ob)
                 a, b = b, a
@@ -321,9 +311,8 @@ def dtw(
                     regs.sweep(xreg, ypads[rest], ra, rest, buf, code, wdiag == 2.0, *band, rest)
                 a = row
             if progress is not None:
-                # Share of the bar: the back-tracking pass is ~half the work without entry columns.
-                share = 1.0 if not return_path else (0.9 if entries is not None else 0.6)
-                progress(r1 / n * share, "distance")
+                # Share of the bar: the back-tracking pass is up to about half the work.
+                progress(r1 / n * (0.6 if return_path else 1.0), "distance")
             if save is not None and r1 < n:
                 save.append(a[lo[r1 - 1]:hi[r1 - 1] + 1].copy())  # band of row r1 - 1 only
         last_row[:] = a
@@ -353,12 +342,7 @@ def dtw(
             s0 = strip_dirs(xt, yrt, 0, n, m, wk, np.empty(0), last_row, code, wdiag, ob, dirs, 0)
         else:
             checkpoints: list[NDArray[np.float64]] = []
-            # Carrying entry columns makes the sweep 1.5x dearer and saves recomputing about half the
-            # band; that pays once the band holds several N·H cells (measured: 10k with a 10 % band
-            # 28 vs 38 ms without / with, 20k 152 vs 116 ms, full 10k even, full 100k 15 vs 11.7 s).
-            carry = int(widths.sum()) >= 3 * n * height and not registers
-            entries: list[NDArray[np.int32]] | None = [] if carry else None
-            sweep(height, checkpoints, entries)
+            sweep(height, checkpoints)
 
     cols = np.arange(lo[-1], hi[-1] + 1)
     if open_end:
@@ -398,6 +382,11 @@ def dtw(
                 dirs = np.empty(2 * regs.ROWS * (2 * regs.ROWS + m), dtype=np.uint8)
             else:
                 dirs = np.empty(height * max(_span(height, m, window), 1), dtype=np.uint8)
+
+            def exit_cost(b: int, r1: int, j: int) -> float:
+                # The forward sweep's cost of the cell where the path leaves strip b.
+                return float(last_row[j] if r1 == n else checkpoints[b][j - lo[r1 - 1]])
+
             for b in range(nblocks - 1, -1, -1):
                 r0, r1 = b * height, min(n, (b + 1) * height)
                 if b > 0:
@@ -412,8 +401,7 @@ def dtw(
                             scratch.fill(np.inf)
                             strip(xt, yrt, r0, head, j + 1, wk, bnd, scratch, code, wdiag, ob)
                             above = scratch
-                        exit_cost = last_row[j] if r1 == n else checkpoints[b][j - lo[r1 - 1]]
-                        i, j, k = back.strips(head, r1, above, exit_cost, i, j, out_i, out_j, k)
+                        i, j, k = back.strips(head, r1, above, exit_cost(b, r1, j), i, j, out_i, out_j, k)
                     done = False
                     if head > r0:
                         ys_part = np.ascontiguousarray(yrt[:, m - 1 - j:m])
@@ -422,20 +410,17 @@ def dtw(
                         i, j, k, done = kern.backtrack_strip(r0, head - r0, s0, dirs, i, j, out_i, out_j, k,
                                                              0)
                 else:
-                    # The path leaves this strip at (r1 - 1, j), so columns > j never matter; with entry
-                    # columns it entered at column `entry` of row r0, and only columns entry - 1 .. j are
-                    # recomputed (entry - 1 holds its diagonal predecessor in row r0 - 1).  Cells left of
-                    # that read +inf; that only raises values off the path, so every comparison made on
-                    # the path, and hence its step codes, stays the same.
-                    coff = 0 if entries is None else max(int(entries[b][j - lo[r1 - 1]]) - 1, 0)
+                    # The path leaves this strip at (r1 - 1, j), so columns > j never matter, and it
+                    # enters it right of the first cell of row r0 - 1 no dearer than its exit: only
+                    # those columns are recomputed (the pruning of _register_path.first_cheap_column).
+                    coff = first_cheap_column(bnd, j, exit_cost(b, r1, j)) if b > 0 else 0
                     mcols = j + 1 - coff
                     ys_part = np.ascontiguousarray(yrt[:, m - 1 - j:m - coff])
                     s0 = strip_dirs(xt, ys_part, r0, r1, mcols, wk, bnd[coff:], scratch, code, wdiag, ob,
                                     dirs, coff)
                     i, j, k, done = kern.backtrack_strip(r0, r1 - r0, s0, dirs, i, j, out_i, out_j, k, coff)
                 if progress is not None:
-                    share = 0.9 if entries is not None else 0.6
-                    progress(share + (1.0 - share) * (n - r0) / n, "path")
+                    progress(0.6 + 0.4 * (n - r0) / n, "path")
                 if done:
                     break
         path = np.column_stack((out_i[k + 1:], out_j[k + 1:]))
