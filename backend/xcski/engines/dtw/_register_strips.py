@@ -20,13 +20,23 @@ buffer it read the row above from (a step writes a column the steps after it no 
 chain in place.
 
 Cost per vector and step: subtract, absolute value, two minima, add: 5 floating-point µops for 2
-cells, plus one shuffle per step.  Zen 1 issues 4 per cycle, so the floor is 0.65 cycles/cell
-(0.325 ns at 2 GHz), and the kernel is there: measured at M = 100 000, univariate symmetric1, CPU time,
-``R = 8`` 0.35 ns/cell, **10: 0.33**, 12: 0.33, 14: 0.34, 16: 0.41 (the state spills from the 16
-vector registers).  With neighbouring rows in a vector (rows 2k, 2k+1; a shuffle per vector) it was
-0.36.  Symmetric2 (one more add and a compare) 0.49; 2 channels 0.55, 3 channels 0.78 ns/cell.  Each
-channel adds a subtract, an absolute value and an add, so 3 channels take 11.2 µops per 2 cells
-instead of 5.2: with the arithmetic as the bound, 2.15x the univariate time is the floor for them.
+cells, plus a shuffle, a load and a store per step (10 cells).  Measured on this machine (EPYC, Zen 1;
+``benchmarks/dtw_floor_bench.py`` and the latency loops quoted there): the core runs at 2.96 GHz under
+load (not the 2.0 GHz /proc/cpuinfo reports), ``minpd`` issues on two pipes, ``addpd``/``subpd`` on the
+two others, so the 5-µop mix peaks at 4 per cycle, 0.21 ns/cell; with the strip's dependencies and
+loads, independent chains of the same mix reach 3.3-3.6 µops per cycle, 0.25 ns/cell.  That
+floating-point issue rate is the bound: register moves and spill reloads count against it too.
+
+Whole-row symmetric1 sweeps (distances) keep per vector its last value and the minimum of the two
+values above it (``_pair_loop``), unrolled by two steps, so no value moves between registers.  Measured
+at N = M = 10 000, univariate, CPU time: ``R = 8`` 0.336 ns/cell (no spills, but the per-step load,
+shuffle and store over fewer cells), **10: 0.316**, 12: 0.323, 14: 0.330 (spills).  The previous form
+(the previous value and the diagonal per vector, which move one vector down each step: a register
+move per vector and step) ran at 0.324 for ``R = 10``, and is still used where the state must be saved
+or masked (bands, paths, symmetric2, whose minimum has another shape).  Symmetric2 0.49; 2 channels
+0.55, 3 channels 0.76 ns/cell.  Each channel adds a subtract, an absolute value and an add, so 3
+channels take 11.2 µops per 2 cells instead of 5.2: with the arithmetic as the bound, 2.15x the
+univariate time is the floor for them (``dtw_floor_bench.py`` measures 2.3x for the bare arithmetic).
 
 Numba does not vectorise this (the same strip as an unrolled loop of scalars ran at 1.0 ns/cell), so
 the kernel is written in LLVM IR and compiled by llvmlite, the LLVM binding numba itself is built on
@@ -234,6 +244,29 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
 
     cur = ["sub"]
 
+    def local_cost(k: int, sfx: str) -> str:
+        # The local cost d of vector k at the step with suffix sfx (%q2 set): channels summed in order.
+        acc = ""
+        for c in range(channels):
+            e(f"  %yq{c}_{k}{sfx} = add i64 %yo{c}, %q2{sfx}")
+            e(f"  %yi{c}_{k}{sfx} = sub i64 %yq{c}_{k}{sfx}, {2 * k}")
+            e(f"  %yp{c}_{k}{sfx} = getelementptr double, ptr %yc, i64 %yi{c}_{k}{sfx}")
+            e(f"  %Y{c}_{k}{sfx} = load {_V}, ptr %yp{c}_{k}{sfx}, align 8")
+            e(f"  %df{c}_{k}{sfx} = fsub {_V} %X{c}_{k}, %Y{c}_{k}{sfx}")
+            if metric == METRIC_MANHATTAN:
+                e(f"  %ab{c}_{k}{sfx} = call {_V} @llvm.fabs.v2f64({_V} %df{c}_{k}{sfx})")
+            else:
+                e(f"  %ab{c}_{k}{sfx} = fmul {_V} %df{c}_{k}{sfx}, %df{c}_{k}{sfx}")
+            if c == 0:
+                acc = f"%ab{c}_{k}{sfx}"  # 0.0 + t is t exactly
+            else:
+                e(f"  %sm{c}_{k}{sfx} = fadd {_V} {acc}, %ab{c}_{k}{sfx}")
+                acc = f"%sm{c}_{k}{sfx}"
+        if metric == METRIC_EUCLIDEAN:
+            e(f"  %sq{k}{sfx} = call {_V} @llvm.sqrt.v2f64({_V} {acc})")
+            acc = f"%sq{k}{sfx}"
+        return acc
+
     def step(name: str, masked: bool) -> None:
         # One step t of the strip (SSA names suffixed with the loop's name).
         sfx = f".{name}"
@@ -252,26 +285,7 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
             e(f"  %tv0{sfx} = insertelement <2 x i64> poison, i64 {t}, i32 0")
             e(f"  %tv{sfx} = shufflevector <2 x i64> %tv0{sfx}, <2 x i64> poison, <2 x i32> zeroinitializer")
         for k in range(k_vec):
-            acc = ""
-            for c in range(channels):
-                e(f"  %yq{c}_{k}{sfx} = add i64 %yo{c}, %q2{sfx}")
-                e(f"  %yi{c}_{k}{sfx} = sub i64 %yq{c}_{k}{sfx}, {2 * k}")
-                e(f"  %yp{c}_{k}{sfx} = getelementptr double, ptr %yc, i64 %yi{c}_{k}{sfx}")
-                e(f"  %Y{c}_{k}{sfx} = load {_V}, ptr %yp{c}_{k}{sfx}, align 8")
-                e(f"  %df{c}_{k}{sfx} = fsub {_V} %X{c}_{k}, %Y{c}_{k}{sfx}")
-                if metric == METRIC_MANHATTAN:
-                    e(f"  %ab{c}_{k}{sfx} = call {_V} @llvm.fabs.v2f64({_V} %df{c}_{k}{sfx})")
-                else:
-                    e(f"  %ab{c}_{k}{sfx} = fmul {_V} %df{c}_{k}{sfx}, %df{c}_{k}{sfx}")
-                if c == 0:
-                    acc = f"%ab{c}_{k}{sfx}"  # 0.0 + t is t exactly
-                else:
-                    e(f"  %sm{c}_{k}{sfx} = fadd {_V} {acc}, %ab{c}_{k}{sfx}")
-                    acc = f"%sm{c}_{k}{sfx}"
-            if metric == METRIC_EUCLIDEAN:
-                e(f"  %sq{k}{sfx} = call {_V} @llvm.sqrt.v2f64({_V} {acc})")
-                acc = f"%sq{k}{sfx}"
-            d = acc
+            d = local_cost(k, sfx)
             out = f"%R{k}{sfx}" if masked else f"%N{k}{sfx}"
             p, c_, u = f"%P{k}{sfx}", f"%C{k}{sfx}", up[k]
             if not symmetric2:
@@ -306,17 +320,20 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
                     e(f"  %vp{k}_{lane}{sfx} = getelementptr double, ptr %aux, i64 %vi{k}_{lane}{sfx}")
                     e(f"  store double %ve{k}_{lane}{sfx}, ptr %vp{k}_{lane}{sfx}")
         else:
-            # The strip's last row reached column c0 + t - (R - 1): store it at out[1 + that].  Left of
-            # column -1 (the first steps of a strip at column 0) the store goes to the scratch slot.
-            r_last = rows - 1
-            v_last, lane_last = (r_last - k_vec, 1) if r_last >= k_vec else (r_last, 0)
-            e(f"  %last{sfx} = extractelement {_V} %N{v_last}{sfx}, i32 {lane_last}")
-            e(f"  %oi0{sfx} = add i64 %c0, {t}")
-            e(f"  %oi{sfx} = sub i64 %oi0{sfx}, {rows - 2}")
-            e(f"  %ok{sfx} = icmp sge i64 %oi{sfx}, 0")
-            e(f"  %oi2{sfx} = select i1 %ok{sfx}, i64 %oi{sfx}, i64 %scratch")
-            e(f"  %op{sfx} = getelementptr double, ptr %outb, i64 %oi2{sfx}")
-            e(f"  store double %last{sfx}, ptr %op{sfx}")
+            store_last(sfx, t, [f"%N{k}{sfx}" for k in range(k_vec)])
+
+    def store_last(sfx: str, t: str, ns: list[str]) -> None:
+        # The strip's last row reached column c0 + t - (R - 1): store it at out[1 + that].  Left of
+        # column -1 (the first steps of a strip at column 0) the store goes to the scratch slot.
+        r_last = rows - 1
+        v_last, lane_last = (r_last - k_vec, 1) if r_last >= k_vec else (r_last, 0)
+        e(f"  %last{sfx} = extractelement {_V} {ns[v_last]}, i32 {lane_last}")
+        e(f"  %oi0{sfx} = add i64 %c0, {t}")
+        e(f"  %oi{sfx} = sub i64 %oi0{sfx}, {rows - 2}")
+        e(f"  %ok{sfx} = icmp sge i64 %oi{sfx}, 0")
+        e(f"  %oi2{sfx} = select i1 %ok{sfx}, i64 %oi{sfx}, i64 %scratch")
+        e(f"  %op{sfx} = getelementptr double, ptr %outb, i64 %oi2{sfx}")
+        e(f"  store double %last{sfx}, ptr %op{sfx}")
 
     def masks(sfx: str) -> None:
         # Each row's step range as lane vectors, loaded afresh before each masked loop (volatile, so
@@ -375,6 +392,84 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
         cur[0] = f"exit{sfx}"
         return cout, pout
 
+    def pair_step(sfx: str, t: str, ns: list[str], ws: list[str], u0p: str
+                  ) -> tuple[list[str], list[str], str]:
+        # One step of the symmetric1 distance sweep in the pair-minimum form (see ``_pair_loop``):
+        # ns[k] = N_k(t-1); ws[k] = min(N_{k-1}(t-1), N_{k-1}(t-2)) for k >= 1; u0p = vector 0's upper
+        # neighbours of step t - 1.  Vectors go from the last to the first, so that each W is read
+        # before the vector above overwrites it: the register allocator can update them in place.
+        e(f"  %tn{sfx} = add i64 {t}, 1")
+        e(f"  %upp{sfx} = getelementptr double, ptr %inc, i64 %tn{sfx}")
+        e(f"  %up{sfx} = load double, ptr %upp{sfx}")
+        e(f"  %upv{sfx} = insertelement {_V} poison, double %up{sfx}, i32 0")
+        e(f"  %U0{sfx} = shufflevector {_V} %upv{sfx}, {_V} {ns[k_vec - 1]}, <2 x i32> <i32 0, i32 2>")
+        e(f"  %q{sfx} = add i64 {t}, {rows - 1}")
+        e(f"  %q2{sfx} = shl i64 %q{sfx}, 1")
+        out_n = [f"%N{k}{sfx}" for k in range(k_vec)]
+        out_w = [""] + [f"%W{k}{sfx}" for k in range(1, k_vec)]
+        for k in reversed(range(k_vec)):
+            d = local_cost(k, sfx)
+            if k == 0:
+                # min(min(diagonal, left), upper): the fresh upper value passes one minimum only.
+                e(f"  %c1{k}{sfx} = fcmp olt {_V} {u0p}, {ns[0]}")
+                e(f"  %m1{k}{sfx} = select <2 x i1> %c1{k}{sfx}, {_V} {u0p}, {_V} {ns[0]}")
+                e(f"  %c2{k}{sfx} = fcmp olt {_V} %m1{k}{sfx}, %U0{sfx}")
+                e(f"  %m2{k}{sfx} = select <2 x i1> %c2{k}{sfx}, {_V} %m1{k}{sfx}, {_V} %U0{sfx}")
+            else:
+                e(f"  %c2{k}{sfx} = fcmp olt {_V} {ws[k]}, {ns[k]}")
+                e(f"  %m2{k}{sfx} = select <2 x i1> %c2{k}{sfx}, {_V} {ws[k]}, {_V} {ns[k]}")
+            e(f"  {out_n[k]} = fadd {_V} %m2{k}{sfx}, {d}")
+            if k + 1 < k_vec:
+                # the pair minimum the vector below reads at the next step
+                e(f"  %cw{k}{sfx} = fcmp olt {_V} {out_n[k]}, {ns[k]}")
+                e(f"  {out_w[k + 1]} = select <2 x i1> %cw{k}{sfx}, {_V} {out_n[k]}, {_V} {ns[k]}")
+        store_last(sfx, t, out_n)
+        return out_n, out_w, f"%U0{sfx}"
+
+    def _pair_loop(cin: list[str], pin: list[str]) -> None:
+        # Whole-row symmetric1 sweeps, unrolled by two steps.  The loop above keeps, per vector, its
+        # previous value C and its diagonal P, which at the next step become the diagonal of the vector
+        # below: the values move down one register per step, and LLVM emits a register move per vector
+        # and step (4 of the step's 41 instructions, all in the floating-point unit, whose 4-wide
+        # dispatch is the bound here).  Kept instead: N_k and the pair minimum W_k of the vector above
+        # (min of its last two values, the diagonal and upper neighbours of vector k), so
+        # g = d + min(W_k, N_k): the same minimum of the same three values, so the same bits.  Each
+        # vector then updates its own two registers, which swap roles every step, hence the unrolling.
+        pred = cur[0]
+        e("  %npair = and i64 %nsteps, -2")
+        e("  %gop = icmp slt i64 0, %npair")
+        e("  br i1 %gop, label %headp, label %exitp")
+        e("headp:")
+        e("  %tp = phi i64 [0, %" + pred + "], [%tp.next, %headp]")
+        ws0 = [_VINF] + [f"%w0{k}" for k in range(1, k_vec)]
+        ns = [f"%n{k}" for k in range(k_vec)]
+        for k in range(k_vec):
+            e(f"  %n{k} = phi {_V} [{cin[k]}, %{pred}], [%N{k}.pb, %headp]")
+        for k in range(1, k_vec):
+            e(f"  %w0{k} = phi {_V} [{_VINF}, %{pred}], [%W{k}.pb, %headp]")
+        e(f"  %u0 = phi {_V} [{pin[0]}, %{pred}], [%U0.pb, %headp]")
+        na, wa, ua = pair_step(".pa", "%tp", ns, ws0, "%u0")
+        # An opaque copy of t + 1: vector k + 1 at step t + 1 reads the y pair vector k read at step t;
+        # if LLVM sees that, it loads each pair once for both steps and spills what it keeps.
+        e("  %tp1a = add i64 %tp, 1")
+        e('  %tp1 = call i64 asm "", "=r,0"(i64 %tp1a)')
+        pair_step(".pb", "%tp1", na, wa, ua)
+        e("  %tp.next = add i64 %tp, 2")
+        e("  %more = icmp slt i64 %tp.next, %npair")
+        e("  br i1 %more, label %headp, label %exitp")
+        e("exitp:")
+        for k in range(k_vec):
+            e(f"  %ne{k} = phi {_V} [{cin[k]}, %{pred}], [%N{k}.pb, %headp]")
+        for k in range(1, k_vec):
+            e(f"  %we{k} = phi {_V} [{_VINF}, %{pred}], [%W{k}.pb, %headp]")
+        e(f"  %ue = phi {_V} [{pin[0]}, %{pred}], [%U0.pb, %headp]")
+        e("  %odd = icmp ne i64 %npair, %nsteps")
+        e("  br i1 %odd, label %lastp, label %subend")
+        e("lastp:")
+        pair_step(".pl", "%npair", [f"%ne{k}" for k in range(k_vec)],
+                  [_VINF] + [f"%we{k}" for k in range(1, k_vec)], "%ue")
+        e("  br label %subend")
+
     if mode != "block" and banded:
         # void @fast(...): steps ts..te-1 without masks, from and back to the state at %st.
         target[0] = fast_lines
@@ -396,6 +491,8 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
     if mode == "block":
         loop("blk", "%t0", "%t1", banded, cin, pin)
         e("  br label %subend")
+    elif not banded and mode == "sweep" and not symmetric2:
+        _pair_loop(cin, pin)
     elif not banded:
         loop("all", "0", "%nsteps", False, cin, pin)
         e("  br label %subend")

@@ -18,9 +18,9 @@ Local costs (thesis §4.4: Manhattan "worked in 100 % of the cases"): ``manhatta
 Algorithm and memory.  Nothing of size N×M is allocated unless ``return_cost_matrix=True``.
 
 * Distance (any metric, 1–4 channels): register strips (``_register_strips``), 10 rows held in vector
-  registers and swept column by column: 0.33 ns/cell univariate L1 without a window (the floating-
-  point issue rate of this core is the bound), 0.38 ns/cell with a ±10 % Sakoe–Chiba band, whose
-  edges cost a masked loop over each strip's first and last steps.  Memory O(M).
+  registers and swept column by column: 0.32 ns/cell univariate L1 without a window (the floating-
+  point issue rate of this core is the bound; see ``_register_strips``), 0.38 ns/cell with a ±10 %
+  Sakoe–Chiba band, whose edges cost a masked loop over each strip's first and last steps.  Memory O(M).
 * More than 4 channels: the rows are cut into strips of 2048; inside a strip the cells are swept by
   anti-diagonals, whose cells are independent, so the compiled inner loop vectorises and its three
   diagonal buffers stay in L2 cache at any N.  Cost proportional to the band, memory O(N + M).
@@ -276,7 +276,7 @@ def dtw(
     yfwd = np.ascontiguousarray(ys.T)
     ypad = regs.padded_reference(yfwd) if registers else yrt
     ypads: dict[int, NDArray[np.float64]] = {}  # for the last rows short of a whole register strip
-    # Bands take the masked register kernel; whole rows the plain one (no mask loops: 0.33 ns/cell).
+    # Bands take the masked register kernel; whole rows the plain one (no mask loops: 0.32 ns/cell).
     band: _BandRows = (None, None) if window is None else (lo, hi)
 
     def sweep(height: int, save: list[NDArray[np.float64]] | None) -> None:
