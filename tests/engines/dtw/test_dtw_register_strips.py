@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from xcski.engines.dtw import _kernels as kern
 from xcski.engines.dtw import _register_strips as regs
+from xcski.engines.dtw import _register_wide as wide
 from xcski.engines.dtw import dtw
 
 
@@ -106,3 +107,47 @@ def test_banded_register_strips_equal_the_anti_diagonal_kernel_inside_the_band(r
         np.testing.assert_array_equal(buf[1:m + 1][band], want[band], err_msg=f"case {t}")
         compared += done > 0
     assert compared > 100
+
+
+@pytest.mark.parametrize("vectors", [1, 2, 3, 4])
+def test_wide_register_strips_equal_the_anti_diagonal_kernel_bit_for_bit(vectors: int) -> None:
+    # 4-lane strips of 4 * vectors rows (symmetric1, whole rows): every channel count, metric, odd and
+    # even step counts (M + R - 1), tie-heavy integers; row 0 from the anti-diagonal kernel.
+    rows = wide.LANES * vectors
+    rng = np.random.default_rng(200 + vectors)
+    compared = 0
+    for t in range(80):
+        c = 1 + t % regs.MAX_CHANNELS
+        n, m = int(rng.integers(2, 4 * rows)), int(rng.integers(1, 70))
+        x = rng.normal(size=(n, c)).cumsum(0)
+        y = rng.normal(size=(m, c)).cumsum(0)
+        if t % 3 == 0:
+            x, y = np.round(x), np.round(y)
+        metric = (kern.METRIC_MANHATTAN, kern.METRIC_EUCLIDEAN, kern.METRIC_SQEUCLIDEAN)[t % 3]
+        ob = t % 5 == 0
+        xt, yrt = np.ascontiguousarray(x.T), np.ascontiguousarray(y[::-1].T)
+        buf = wide.row_buffer(m, rows)
+        row0 = np.full(m, np.inf)
+        kern.strip_gen(xt, yrt, 0, 1, m, -1, np.full(m, np.inf), row0, metric, 1.0, ob)
+        buf[1:m + 1] = row0  # buf[0], column -1 of row 0, stays +inf (open begin too: only row 0 is open)
+        done = wide.sweep(xt, wide.wide_reference(np.ascontiguousarray(y.T), rows), 1, n - 1, buf, metric,
+                          rows)
+        assert done == (n - 1) // rows * rows
+        want = np.full(m, np.inf)
+        kern.strip_gen(xt, yrt, 0, 1 + done, m, -1, np.full(m, np.inf), want, metric, 1.0, ob)
+        np.testing.assert_array_equal(buf[1:m + 1], want, err_msg=f"case {t}")
+        assert np.isinf(buf[m + 1:]).all()
+        compared += done > 0
+    assert compared > 40
+
+
+def test_dtw_distances_take_the_wide_strips_and_keep_their_bits() -> None:
+    # Through dtw(): 16-row wide strips, then 10-row and remainder strips for the rows left over.
+    rng = np.random.default_rng(7)
+    for n, m, c in ((16 * 5 + 1, 90, 1), (16 * 3 + 10 + 3, 57, 3), (333, 301, 2)):
+        x = rng.normal(size=(n, c)).cumsum(0)
+        y = rng.normal(size=(m, c)).cumsum(0)
+        want = np.full(m, np.inf)
+        kern.strip_gen(np.ascontiguousarray(x.T), np.ascontiguousarray(y[::-1].T), 0, n, m, -1,
+                       np.full(m, np.inf), want, kern.METRIC_MANHATTAN, 1.0, False)
+        assert dtw(x, y, return_path=False).distance == want[-1]

@@ -538,15 +538,14 @@ _lock = threading.Lock()
 _engines: list[object] = []  # compiled code lives as long as its execution engine
 
 
-@cache
-def _compiled(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sweep",
-              banded: bool = False) -> _Signature:
+def _jit(ir: str) -> _Signature:
+    """Compile IR whose ``@strip`` has the kernels' signature; the code lives as long as the process."""
     import llvmlite.binding as llvm
 
     with _lock:
         llvm.initialize_native_target()
         llvm.initialize_native_asmprinter()
-        module = llvm.parse_assembly(_ir(rows, channels, metric, symmetric2, mode, banded))
+        module = llvm.parse_assembly(ir)
         module.verify()
         machine = llvm.Target.from_default_triple().create_target_machine(
             cpu=llvm.get_host_cpu_name(), features=llvm.get_host_cpu_features().flatten(), opt=3)
@@ -560,6 +559,12 @@ def _compiled(rows: int, channels: int, metric: int, symmetric2: bool, mode: str
     # ctypes releases the GIL during the call, so dtw_many's threads run strips in parallel.
     ptr = ctypes.c_void_p
     return ctypes.CFUNCTYPE(None, ptr, i64, ptr, i64, ptr, i64, i64, i64, ptr, i64, i64, ptr)(address)
+
+
+@cache
+def _compiled(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sweep",
+              banded: bool = False) -> _Signature:
+    return _jit(_ir(rows, channels, metric, symmetric2, mode, banded))
 
 
 def supported(channels: int) -> bool:

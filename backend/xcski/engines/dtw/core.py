@@ -18,9 +18,10 @@ Local costs (thesis §4.4: Manhattan "worked in 100 % of the cases"): ``manhatta
 Algorithm and memory.  Nothing of size N×M is allocated unless ``return_cost_matrix=True``.
 
 * Distance (any metric, 1–4 channels): register strips (``_register_strips``), 10 rows held in vector
-  registers and swept column by column: 0.32 ns/cell univariate L1 without a window (the floating-
-  point issue rate of this core is the bound; see ``_register_strips``), 0.38 ns/cell with a ±10 %
-  Sakoe–Chiba band, whose edges cost a masked loop over each strip's first and last steps.  Memory O(M).
+  registers and swept column by column; symmetric1 without a window takes 16-row strips of 4-lane
+  vectors first (``_register_wide``): 0.30 ns/cell univariate L1 (the floating-point µop rate of this
+  core is the bound; see both modules), 0.38 ns/cell with a ±10 % Sakoe–Chiba band, whose edges cost
+  a masked loop over each strip's first and last steps.  Memory O(M).
 * More than 4 channels: the rows are cut into strips of 2048; inside a strip the cells are swept by
   anti-diagonals, whose cells are independent, so the compiled inner loop vectorises and its three
   diagonal buffers stay in L2 cache at any N.  Cost proportional to the band, memory O(N + M).
@@ -58,6 +59,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _kernels as kern
 from . import _register_strips as regs
+from . import _register_wide as wide_strips
 from ._register_path import RegisterBacktrack, first_cheap_column
 
 __all__ = ["DTWResult", "dtw", "dtw_many", "as_series", "METRICS", "STEP_PATTERNS"]
@@ -278,13 +280,18 @@ def dtw(
     ypads: dict[int, NDArray[np.float64]] = {}  # for the last rows short of a whole register strip
     # Bands take the masked register kernel; whole rows the plain one (no mask loops: 0.32 ns/cell).
     band: _BandRows = (None, None) if window is None else (lo, hi)
+    # Whole-row symmetric1 distances: 16-row strips of 4-lane vectors first (``_register_wide``: 0.30
+    # instead of 0.32 ns/cell), the rows left over in 10-row strips.
+    wide = (registers and window is None and not return_path
+            and wide_strips.supported(c, wdiag == 2.0) and n > wide_strips.ROWS)
+    ywide = wide_strips.wide_reference(yfwd) if wide else None
 
     def sweep(height: int, save: list[NDArray[np.float64]] | None) -> None:
         # Strips are chained from Python (a few µs each): compiled into one function, LLVM inlines the
         # strip into the loop over strips and stops vectorising it.
         a = np.full(m, np.inf)
         b = np.empty(m)
-        buf = regs.row_buffer(m) if registers else a
+        buf = (wide_strips.row_buffer(m) if wide else regs.row_buffer(m)) if registers else a
         for r0 in range(0, n, height):
             r1 = min(n, r0 + height)
             if not registers:
@@ -303,6 +310,8 @@ def dtw(
                     row[:] = b
                     buf[0] = np.inf
                     ra = 1
+                if ywide is not None:
+                    ra += wide_strips.sweep(xreg, ywide, ra, r1 - ra, buf, code)
                 ra += regs.sweep(xreg, ypad, ra, r1 - ra, buf, code, wdiag == 2.0, *band)
                 if ra < r1:
                     rest = r1 - ra
@@ -318,7 +327,7 @@ def dtw(
         last_row[:] = a
 
     if not return_path:
-        sweep(regs.whole_strips(_STRIP_ROWS) if registers else _STRIP_ROWS, None)
+        sweep(_STRIP_ROWS if wide else regs.whole_strips(_STRIP_ROWS) if registers else _STRIP_ROWS, None)
     else:
         single = n * _span(n, m, window) <= _DIRECT_CELLS
         if single:

@@ -1,0 +1,257 @@
+"""Wide register strips: whole-row symmetric1 distance sweeps with 4-lane (256-bit) vectors.
+
+Why.  The 2-lane strips of ``_register_strips`` hold 10 rows in 5 vectors; each step's five vectors
+depend on the step before through a minimum, a minimum and an add, and five such chains are too few
+for this core's floating-point pipes (independent chains of exactly a cell's arithmetic: 0.29 ns/cell
+with 5 chains of 2 lanes, 0.27 with 4 chains of 4 lanes; ``benchmarks/dtw_floor_bench.py`` measures
+the arithmetic's floors).  More 2-lane vectors do not fit the 16 vector registers.  A 256-bit vector
+holds 4 rows in one register, and Zen 1 executes it as two independent 128-bit halves: 4 vectors give
+16 rows in 12 registers (no spills), and the per-step load, shuffle and store are shared by 16 cells
+instead of 10.  Measured, N = M = 10 000, univariate, CPU time, in one run: 0.300 ns/cell against 0.316
+for the 2-lane strips; 12 rows 0.320, 20 rows 0.307 (spills).  The bound is the floating-point µop rate
+(about 3.25 per cycle sustained; 2.5 µops per cell of arithmetic plus 0.375 of shuffles, loads and
+stores at 16 rows).
+
+Layout (as ``_register_strips``, with 4 lanes): vector ``k`` holds rows ``k + BLOCK[l] K`` in lane
+``l`` (``K`` vectors, ``R = 4K`` rows: lane ``l`` sweeps block ``BLOCK[l]`` of K rows); row ``r`` is at
+column ``t - r`` at step ``t``.  The upper neighbour of a lane of vector ``k >= 1`` is the same lane of
+vector ``k - 1``; vector 0's are the row above the strip (block 0, from the buffer) and the last rows of
+blocks 0-2 in the last vector.  With the blocks in lane order 0, 2 | 1, 3 those are (above, lane 2 |
+lanes 0, 1): one unpack and one 128-bit insert, where the natural order needs a rotation across the
+halves (vpermpd and a blend, which LLVM picks even for this order unless the high half is made opaque).
+The reference is read as ``wide_reference`` interleaves it: for each position ``q`` the four samples
+``y[q - BLOCK[l] K]``, so one aligned load fills a vector.  The state is in the pair-minimum form of
+``_register_strips._pair_loop`` (each vector's last value and the minimum of the two values above it),
+unrolled by two steps.  Same minimum of the same three values and the same local cost as the other
+kernels, so the same bits (checked bit for bit against the anti-diagonal kernel).
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._register_strips import MAX_CHANNELS, METRIC_EUCLIDEAN, METRIC_MANHATTAN, _jit, _Signature
+
+LANES = 4
+VECTORS = 4
+ROWS = LANES * VECTORS  # rows per wide strip
+# Lane l holds rows k + BLOCK[l] K: blocks 0, 2 | 1, 3, so that vector 0's upper neighbours (the row
+# above, then the last rows of blocks 0, 1, 2) are (above, lane 2 | lanes 0, 1): one 128-bit half of the
+# last vector as it is and one unpack, instead of a lane rotation across the halves (vpermpd and a
+# blend: 5 µops on Zen 1 instead of 2-3).
+BLOCK = (0, 2, 1, 3)  # the halves in step() are built for this order
+LANE_OF_BLOCK = tuple(BLOCK.index(b) for b in range(LANES))
+_INF = "0x7FF0000000000000"
+_V = f"<{LANES} x double>"
+_VINF = "<" + ", ".join([f"double {_INF}"] * LANES) + ">"
+
+
+def _ir(k_vec: int, channels: int, metric: int) -> str:
+    """LLVM IR of ``nsub`` wide strips of ``4 k_vec`` rows from row ``r0`` (signature of
+    ``_register_strips``' kernels; ``aux``, ``t0``, ``t1`` and ``bounds`` unused).  ``buf`` is one row
+    buffer (``[0]`` column -1, ``[1 + j]`` column j, R - 1 times +inf, a scratch slot), advanced in place."""
+    rows = LANES * k_vec
+    lines: list[str] = []
+    e = lines.append
+    e(f"declare {_V} @llvm.fabs.v{LANES}f64({_V})")
+    e(f"declare {_V} @llvm.sqrt.v{LANES}f64({_V})")
+    e("define void @strip(ptr noalias %x, i64 %xstride, ptr noalias %y, i64 %ystride, ptr noalias %buf, "
+      "i64 %m, i64 %r0, i64 %nsub, ptr noalias %aux, i64 %t0, i64 %t1, ptr noalias %bounds) nounwind {")
+    e("entry:")
+    e(f"  %scratch = add i64 %m, {rows}")
+    e(f"  %nsteps = add i64 %m, {rows - 1}")
+    e("  %npair = and i64 %nsteps, -2")
+    e("  %empty = icmp sle i64 %nsub, 0")
+    e("  br i1 %empty, label %exit, label %sub")
+    e("sub:")
+    e("  %s = phi i64 [0, %entry], [%s.next, %subend]")
+    e(f"  %srow = mul i64 %s, {rows}")
+    e("  %row = add i64 %r0, %srow")
+    for c in range(channels):
+        e(f"  %xr{c}0 = mul i64 %xstride, {c}")
+        e(f"  %xr{c} = add i64 %xr{c}0, %row")
+        e(f"  %yo{c} = mul i64 %ystride, {c}")
+        for k in range(k_vec):
+            prev = "poison"
+            for lane in range(LANES):
+                e(f"  %xi{c}_{k}_{lane} = add i64 %xr{c}, {k + BLOCK[lane] * k_vec}")
+                e(f"  %xp{c}_{k}_{lane} = getelementptr double, ptr %x, i64 %xi{c}_{k}_{lane}")
+                e(f"  %xv{c}_{k}_{lane} = load double, ptr %xp{c}_{k}_{lane}")
+                e(f"  %X{c}_{k}_{lane} = insertelement {_V} {prev}, double %xv{c}_{k}_{lane}, i32 {lane}")
+                prev = f"%X{c}_{k}_{lane}"
+    e("  %corner = load double, ptr %buf")  # column -1 of the row above
+    e(f"  %U0init = insertelement {_V} {_VINF}, double %corner, i32 0")
+    e("  %gop = icmp slt i64 0, %npair")
+    e("  br i1 %gop, label %head, label %tail")
+
+    def x_of(c: int, k: int) -> str:
+        return f"%X{c}_{k}_{LANES - 1}"
+
+    def local_cost(k: int, sfx: str) -> str:
+        acc = ""
+        for c in range(channels):
+            e(f"  %yi{c}_{k}{sfx} = sub i64 %q4{c}{sfx}, {LANES * k}")
+            e(f"  %yp{c}_{k}{sfx} = getelementptr double, ptr %y, i64 %yi{c}_{k}{sfx}")
+            e(f"  %Y{c}_{k}{sfx} = load {_V}, ptr %yp{c}_{k}{sfx}, align 32")
+            e(f"  %df{c}_{k}{sfx} = fsub {_V} {x_of(c, k)}, %Y{c}_{k}{sfx}")
+            if metric == METRIC_MANHATTAN:
+                e(f"  %ab{c}_{k}{sfx} = call {_V} @llvm.fabs.v{LANES}f64({_V} %df{c}_{k}{sfx})")
+            else:
+                e(f"  %ab{c}_{k}{sfx} = fmul {_V} %df{c}_{k}{sfx}, %df{c}_{k}{sfx}")
+            if c == 0:
+                acc = f"%ab{c}_{k}{sfx}"
+            else:
+                e(f"  %sm{c}_{k}{sfx} = fadd {_V} {acc}, %ab{c}_{k}{sfx}")
+                acc = f"%sm{c}_{k}{sfx}"
+        if metric == METRIC_EUCLIDEAN:
+            e(f"  %sq{k}{sfx} = call {_V} @llvm.sqrt.v{LANES}f64({_V} {acc})")
+            acc = f"%sq{k}{sfx}"
+        return acc
+
+    def vmin(out: str, a: str, b: str) -> None:
+        e(f"  {out}.c = fcmp olt {_V} {a}, {b}")
+        e(f"  {out} = select <{LANES} x i1> {out}.c, {_V} {a}, {_V} {b}")
+
+    def step(sfx: str, t: str, ns: list[str], ws: list[str], u0p: str) -> tuple[list[str], list[str], str]:
+        # ns[k] = N_k(t-1); ws[k] (k >= 1) = min(N_{k-1}(t-1), N_{k-1}(t-2)); u0p = vector 0's upper
+        # neighbours at step t - 1 (its diagonal now).  Vectors from the last to the first.
+        e(f"  %tn{sfx} = add i64 {t}, 1")
+        e(f"  %upp{sfx} = getelementptr double, ptr %buf, i64 %tn{sfx}")
+        e(f"  %up{sfx} = load double, ptr %upp{sfx}")
+        # Vector 0's upper neighbours: (above, last rows of blocks 0, 1, 2) = (above, lane 2 | lanes 0,
+        # 1) of the last vector, built from its halves (the high one through an opaque copy: otherwise
+        # LLVM folds the pieces back into one 4-lane shuffle and lowers it as vpermpd and a blend).
+        last = ns[k_vec - 1]
+        e(f"  %nlo{sfx} = shufflevector {_V} {last}, {_V} poison, <2 x i32> <i32 0, i32 1>")
+        e(f"  %nhi0{sfx} = shufflevector {_V} {last}, {_V} poison, <2 x i32> <i32 2, i32 3>")
+        e(f'  %nhi{sfx} = call <2 x double> asm "", "=x,0"(<2 x double> %nhi0{sfx})')
+        e(f"  %up2{sfx} = insertelement <2 x double> poison, double %up{sfx}, i32 0")
+        e(f"  %ulo{sfx} = shufflevector <2 x double> %up2{sfx}, <2 x double> %nhi{sfx}, "
+          "<2 x i32> <i32 0, i32 2>")
+        e(f"  %U0{sfx} = shufflevector <2 x double> %ulo{sfx}, <2 x double> %nlo{sfx}, "
+          "<4 x i32> <i32 0, i32 1, i32 2, i32 3>")
+        e(f"  %q{sfx} = add i64 {t}, {rows - 1}")
+        for c in range(channels):
+            e(f"  %q4a{c}{sfx} = shl i64 %q{sfx}, 2")
+            e(f"  %q4{c}{sfx} = add i64 %q4a{c}{sfx}, %yo{c}")
+        out_n = [f"%N{k}{sfx}" for k in range(k_vec)]
+        out_w = [""] + [f"%W{k}{sfx}" for k in range(1, k_vec)]
+        for k in reversed(range(k_vec)):
+            d = local_cost(k, sfx)
+            if k == 0:
+                vmin(f"%m1{k}{sfx}", u0p, ns[0])
+                vmin(f"%m2{k}{sfx}", f"%m1{k}{sfx}", f"%U0{sfx}")
+            else:
+                vmin(f"%m2{k}{sfx}", ws[k], ns[k])
+            e(f"  {out_n[k]} = fadd {_V} %m2{k}{sfx}, {d}")
+            if k + 1 < k_vec:
+                vmin(out_w[k + 1], out_n[k], ns[k])
+        # The strip's last row (block 3: lane 1 of the high half) reached column t - 1 - (R - 1) at the
+        # previous step: buf[1 + that] (the half is at hand; the last step's value is stored after the
+        # loop).  Left of column -1 the store goes to the scratch slot.
+        e(f"  %last{sfx} = extractelement <2 x double> %nhi{sfx}, i32 {LANE_OF_BLOCK[LANES - 1] - 2}")
+        e(f"  %oi{sfx} = sub i64 {t}, {rows - 1}")
+        e(f"  %ok{sfx} = icmp sge i64 %oi{sfx}, 0")
+        e(f"  %oi2{sfx} = select i1 %ok{sfx}, i64 %oi{sfx}, i64 %scratch")
+        e(f"  %op{sfx} = getelementptr double, ptr %buf, i64 %oi2{sfx}")
+        e(f"  store double %last{sfx}, ptr %op{sfx}")
+        return out_n, out_w, f"%U0{sfx}"
+
+    e("head:")
+    e("  %t = phi i64 [0, %sub], [%t.next, %head]")
+    for k in range(k_vec):
+        e(f"  %n{k} = phi {_V} [{_VINF}, %sub], [%N{k}.b, %head]")
+    for k in range(1, k_vec):
+        e(f"  %w{k} = phi {_V} [{_VINF}, %sub], [%W{k}.b, %head]")
+    e(f"  %u = phi {_V} [%U0init, %sub], [%U0.b, %head]")
+    na, wa, ua = step(".a", "%t", [f"%n{k}" for k in range(k_vec)],
+                      [_VINF] + [f"%w{k}" for k in range(1, k_vec)], "%u")
+    # An opaque t + 1: vector k + 1 at step t + 1 reads the y vector that vector k read at step t; seen,
+    # LLVM would load it once for both steps and spill what it keeps.
+    e("  %tba = add i64 %t, 1")
+    e('  %tb = call i64 asm "", "=r,0"(i64 %tba)')
+    step(".b", "%tb", na, wa, ua)
+    e("  %t.next = add i64 %t, 2")
+    e("  %more = icmp slt i64 %t.next, %npair")
+    e("  br i1 %more, label %head, label %tail")
+    e("tail:")
+    for k in range(k_vec):
+        e(f"  %ne{k} = phi {_V} [{_VINF}, %sub], [%N{k}.b, %head]")
+    for k in range(1, k_vec):
+        e(f"  %we{k} = phi {_V} [{_VINF}, %sub], [%W{k}.b, %head]")
+    e(f"  %ue = phi {_V} [%U0init, %sub], [%U0.b, %head]")
+    e("  %odd = icmp ne i64 %npair, %nsteps")
+    e("  br i1 %odd, label %last, label %subend")
+    e("last:")
+    step(".l", "%npair", [f"%ne{k}" for k in range(k_vec)], [_VINF] + [f"%we{k}" for k in range(1, k_vec)],
+         "%ue")
+    e("  br label %subend")
+    e("subend:")
+    # the last step's last row: column M - 1, buf[M]
+    e(f"  %fin = phi {_V} [%ne{k_vec - 1}, %tail], [%N{k_vec - 1}.l, %last]")
+    e(f"  %finv = extractelement {_V} %fin, i32 {LANE_OF_BLOCK[LANES - 1]}")
+    e("  %finp = getelementptr double, ptr %buf, i64 %m")
+    e("  store double %finv, ptr %finp")
+    e(f"  store double {_INF}, ptr %buf")  # column -1 of the next strip's row above
+    e("  %s.next = add i64 %s, 1")
+    e("  %sdone = icmp eq i64 %s.next, %nsub")
+    e("  br i1 %sdone, label %exit, label %sub")
+    e("exit:")
+    e("  ret void")
+    e("}")
+    return "\n".join(lines)
+
+
+@cache
+def _compiled(k_vec: int, channels: int, metric: int) -> _Signature:
+    return _jit(_ir(k_vec, channels, metric))
+
+
+def supported(channels: int, symmetric2: bool) -> bool:
+    """Whether wide strips cover this distance sweep (symmetric1, whole rows, 1 to 4 channels)."""
+    return not symmetric2 and 1 <= channels <= MAX_CHANNELS
+
+
+def wide_reference(yt: NDArray[np.float64], rows: int = ROWS) -> NDArray[np.float64]:
+    """The reference as the wide kernel reads it: channels × 4(M + 2(R-1)), for each sample position
+    ``q`` (from -(R-1)) the four samples ``y[q - l K]``, ``K = R / 4`` (zero outside 0..M-1)."""
+    c, m = yt.shape
+    pad = rows - 1
+    k_vec = rows // LANES
+    ext = np.zeros((c, m + 2 * pad))
+    ext[:, pad:pad + m] = yt
+    # 64-byte aligned, so that no 32-byte load splits a cache line
+    raw = np.zeros(c * ext.shape[1] * LANES + 8)
+    start = (-raw.ctypes.data % 64) // 8
+    out = raw[start:start + c * ext.shape[1] * LANES].reshape(c, ext.shape[1], LANES)
+    for lane in range(LANES):
+        lag = BLOCK[lane] * k_vec
+        out[:, lag:, lane] = ext[:, :ext.shape[1] - lag]
+    return out.reshape(c, -1)
+
+
+def row_buffer(m: int, rows: int = ROWS) -> NDArray[np.float64]:
+    """A buffer for wide strips of ``rows`` rows (and for every shorter strip)."""
+    return np.full(m + rows + 1, np.inf)
+
+
+def sweep(xt: NDArray[np.float64], ywide: NDArray[np.float64], r0: int, nrows: int, buf: NDArray[np.float64],
+          metric: int, rows: int = ROWS) -> int:
+    """Advance ``buf`` from row ``r0 - 1`` by as many whole wide strips as fit in ``nrows`` rows;
+    returns the rows swept.  ``ywide`` is ``wide_reference(y, rows)``; ``buf`` a ``row_buffer`` (the
+    caller sets ``buf[0]``, the corner, before the first strip; afterwards it is +inf)."""
+    nsub = nrows // rows
+    if nsub == 0:
+        return 0
+    c, n = xt.shape
+    m = ywide.shape[1] // LANES - 2 * (rows - 1)
+    if (rows % LANES or ywide.shape[0] != c or buf.shape[0] < m + rows + 1 or r0 + nsub * rows > n
+            or not (xt.flags.c_contiguous and ywide.flags.c_contiguous)):
+        raise ValueError("wide register strip: inconsistent shapes")
+    fn = _compiled(rows // LANES, c, metric)
+    fn(xt.ctypes.data, n, ywide.ctypes.data, ywide.shape[1], buf.ctypes.data, m, r0, nsub, None, 0, 0, None)
+    buf[m + 1:] = np.inf
+    return nsub * rows
