@@ -142,12 +142,16 @@ def test_wide_register_strips_equal_the_anti_diagonal_kernel_bit_for_bit(vectors
 
 
 def test_dtw_distances_take_the_wide_strips_and_keep_their_bits() -> None:
-    # Through dtw(): 16-row wide strips, then 10-row and remainder strips for the rows left over.
+    # Through dtw() (at least 4 M cells): 16-row wide strips, then 10-row and remainder strips for the
+    # rows left over (2093 = 130 * 16 + 13; 2029 = 126 * 16 + 10 + 3).
     rng = np.random.default_rng(7)
-    for n, m, c in ((16 * 5 + 1, 90, 1), (16 * 3 + 10 + 3, 57, 3), (333, 301, 2)):
+    for n, m, c in ((2093, 1950, 1), (2029, 1990, 3)):
         x = rng.normal(size=(n, c)).cumsum(0)
         y = rng.normal(size=(m, c)).cumsum(0)
         want = np.full(m, np.inf)
         kern.strip_gen(np.ascontiguousarray(x.T), np.ascontiguousarray(y[::-1].T), 0, n, m, -1,
                        np.full(m, np.inf), want, kern.METRIC_MANHATTAN, 1.0, False)
+        calls = wide._compiled.cache_info()
         assert dtw(x, y, return_path=False).distance == want[-1]
+        after = wide._compiled.cache_info()
+        assert after.hits + after.misses > calls.hits + calls.misses  # the wide kernel ran

@@ -68,6 +68,7 @@ from collections.abc import Callable
 from functools import cache
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 ROWS = 10  # rows per register strip (5 vectors of 2 lanes; measured best, see the docstring)
@@ -567,6 +568,21 @@ def _compiled(rows: int, channels: int, metric: int, symmetric2: bool, mode: str
     return _jit(_ir(rows, channels, metric, symmetric2, mode, banded))
 
 
+_NO_AUX = np.zeros(1)
+_NO_BOUNDS = np.zeros(1, dtype=np.int64)
+
+
+@njit(cache=True, nogil=True)
+def invoke(fn: _Signature, xt: np.ndarray, y: np.ndarray, y_off: int, buf: np.ndarray, m: int, r0: int,
+           nsub: int, aux: np.ndarray, t0: int, t1: int, bounds: np.ndarray) -> None:
+    """Call a kernel with the arrays' addresses (``y`` from double ``y_off`` on).  Compiled: from Python,
+    the four ``.ctypes.data`` lookups and the ctypes call cost 15-25 µs, which a short series' strips
+    (30 µs at 300 × 300) felt; numba passes the pointers for about 2 µs and, like ctypes, without the
+    GIL."""
+    fn(xt.ctypes.data, xt.shape[1], y.ctypes.data + 8 * y_off, y.shape[1], buf.ctypes.data, m, r0, nsub,
+       aux.ctypes.data, t0, t1, bounds.ctypes.data)
+
+
 def supported(channels: int) -> bool:
     """Whether the register kernel covers this problem (1 to 4 channels, with or without a band)."""
     return 1 <= channels <= MAX_CHANNELS
@@ -628,10 +644,9 @@ def sweep(xt: NDArray[np.float64], ypad: NDArray[np.float64], r0: int, nrows: in
     if ypad.shape[0] != c or buf.shape[0] < m + rows + 1 or r0 + nsub * rows > n:
         raise ValueError("register strip: inconsistent shapes")
     banded = lo is not None and hi is not None
-    bounds = _bounds(lo[r0:], hi[r0:], nsub, rows) if banded else np.zeros((nsub, rows, 2), dtype=np.int64)
-    fn = _compiled(rows, c, metric, symmetric2, "sweep", banded)
-    fn(xt.ctypes.data, n, ypad.ctypes.data, ypad.shape[1], buf.ctypes.data, m, r0, nsub, None, 0, 0,
-       bounds.ctypes.data)
+    bounds = _bounds(lo[r0:], hi[r0:], nsub, rows) if banded else _NO_BOUNDS
+    invoke(_compiled(rows, c, metric, symmetric2, "sweep", banded), xt, ypad, 0, buf, m, r0, nsub, _NO_AUX,
+           0, 0, bounds)
     buf[m + 1:] = np.inf  # padding again (a buffer made for taller strips has the scratch slot inside it)
     return nsub * rows
 
@@ -667,6 +682,5 @@ def checkpoint_sweep(xt: NDArray[np.float64], ypad: NDArray[np.float64], r0: int
     m = ypad.shape[1] // 2 - 2 * (rows - 1)
     if not 1 <= mcols <= m - coff or coff < 0:
         raise ValueError("register checkpoint strip: columns out of range")
-    fn = _compiled(rows, c, metric, symmetric2, "checkpoint", banded)
-    fn(xt.ctypes.data, n, ypad.ctypes.data + 16 * coff, ypad.shape[1], buffers.ctypes.data, mcols, r0, nsub,
-       states.ctypes.data, 0, 0, bounds.ctypes.data)
+    invoke(_compiled(rows, c, metric, symmetric2, "checkpoint", banded), xt, ypad, 2 * coff, buffers, mcols,
+           r0, nsub, states, 0, 0, bounds)

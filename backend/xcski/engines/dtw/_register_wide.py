@@ -33,7 +33,16 @@ from functools import cache
 import numpy as np
 from numpy.typing import NDArray
 
-from ._register_strips import MAX_CHANNELS, METRIC_EUCLIDEAN, METRIC_MANHATTAN, _jit, _Signature
+from ._register_strips import (
+    _NO_AUX,
+    _NO_BOUNDS,
+    MAX_CHANNELS,
+    METRIC_EUCLIDEAN,
+    METRIC_MANHATTAN,
+    _jit,
+    _Signature,
+    invoke,
+)
 
 LANES = 4
 VECTORS = 4
@@ -251,7 +260,6 @@ def sweep(xt: NDArray[np.float64], ywide: NDArray[np.float64], r0: int, nrows: i
     if (rows % LANES or ywide.shape[0] != c or buf.shape[0] < m + rows + 1 or r0 + nsub * rows > n
             or not (xt.flags.c_contiguous and ywide.flags.c_contiguous)):
         raise ValueError("wide register strip: inconsistent shapes")
-    fn = _compiled(rows // LANES, c, metric)
-    fn(xt.ctypes.data, n, ywide.ctypes.data, ywide.shape[1], buf.ctypes.data, m, r0, nsub, None, 0, 0, None)
+    invoke(_compiled(rows // LANES, c, metric), xt, ywide, 0, buf, m, r0, nsub, _NO_AUX, 0, 0, _NO_BOUNDS)
     buf[m + 1:] = np.inf
     return nsub * rows

@@ -84,6 +84,8 @@ _DIRECT_CELLS = 4_000_000
 # Distances: strip height; its three diagonal buffers (48 KB) and x slice stay in L2 at any N
 # (measured: 256 rows 1.0, 1024 rows 0.75, 2048 rows 0.70 ns/cell at N = 8000).
 _STRIP_ROWS = 2048
+# Distances of at least this many cells take the wide (4-lane) strips.
+_WIDE_CELLS = 4_000_000
 # Paths: rows per checkpointed strip (see the module docstring).
 _PATH_ROWS = 1024
 # dtw_many: distances of fewer cells per reference on average run in the caller's thread.
@@ -281,8 +283,9 @@ def dtw(
     # Bands take the masked register kernel; whole rows the plain one (no mask loops: 0.32 ns/cell).
     band: _BandRows = (None, None) if window is None else (lo, hi)
     # Whole-row symmetric1 distances: 16-row strips of 4-lane vectors first (``_register_wide``: 0.30
-    # instead of 0.32 ns/cell), the rows left over in 10-row strips.
-    wide = (registers and window is None and not return_path
+    # instead of 0.32 ns/cell), the rows left over in 10-row strips.  Not for short series: there the
+    # 5 % saved is less than the reference layout and the extra strips cost (about 45 µs).
+    wide = (registers and window is None and not return_path and n * m >= _WIDE_CELLS
             and wide_strips.supported(c, wdiag == 2.0) and n > wide_strips.ROWS)
     ywide = wide_strips.wide_reference(yfwd) if wide else None
 
