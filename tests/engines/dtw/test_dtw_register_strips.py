@@ -155,3 +155,9 @@ def test_dtw_distances_take_the_wide_strips_and_keep_their_bits() -> None:
         assert dtw(x, y, return_path=False).distance == want[-1]
         after = wide._compiled.cache_info()
         assert after.hits + after.misses > calls.hits + calls.misses  # the wide kernel ran
+        # open begin: row 0 (and the corner) of zeros above the first wide strip; open end: last row's min
+        open_rows = np.full(m, np.inf)
+        kern.strip_gen(np.ascontiguousarray(x.T), np.ascontiguousarray(y[::-1].T), 0, n, m, -1,
+                       np.full(m, np.inf), open_rows, kern.METRIC_MANHATTAN, 1.0, True)
+        got = dtw(x, y, open_begin=True, open_end=True, return_path=False).distance
+        assert got == open_rows.min()

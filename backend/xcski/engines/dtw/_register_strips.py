@@ -23,9 +23,10 @@ Cost per vector and step: subtract, absolute value, two minima, add: 5 floating-
 cells, plus a shuffle, a load and a store per step (10 cells).  Measured on this machine (EPYC, Zen 1;
 ``benchmarks/dtw_floor_bench.py`` and the latency loops quoted there): the core runs at 2.96 GHz under
 load (not the 2.0 GHz /proc/cpuinfo reports), ``minpd`` issues on two pipes, ``addpd``/``subpd`` on the
-two others, so the 5-µop mix peaks at 4 per cycle, 0.21 ns/cell; with the strip's dependencies and
-loads, independent chains of the same mix reach 3.3-3.6 µops per cycle, 0.25 ns/cell.  That
-floating-point issue rate is the bound: register moves and spill reloads count against it too.
+two others, so the 5-µop mix peaks at 4 per cycle, 0.21 ns/cell; independent chains of exactly that
+mix, ``y`` loaded from memory, sustain 3.2-3.3 µops per cycle: 0.27 ns/cell with 8-10 chains, 0.29
+with 5 (a 10-row strip has 5).  That µop rate is the bound: register moves, spill reloads, the
+shuffle, load and store of each step count against it too (``_register_wide`` goes further).
 
 Whole-row symmetric1 sweeps (distances) keep per vector its last value and the minimum of the two
 values above it (``_pair_loop``), unrolled by two steps, so no value moves between registers.  Measured
@@ -431,9 +432,9 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
         # Whole-row symmetric1 sweeps, unrolled by two steps.  The loop above keeps, per vector, its
         # previous value C and its diagonal P, which at the next step become the diagonal of the vector
         # below: the values move down one register per step, and LLVM emits a register move per vector
-        # and step (4 of the step's 41 instructions, all in the floating-point unit, whose 4-wide
-        # dispatch is the bound here).  Kept instead: N_k and the pair minimum W_k of the vector above
-        # (min of its last two values, the diagonal and upper neighbours of vector k), so
+        # and step (4 of the step's 41 instructions, all floating-point µops, whose rate is the bound).
+        # Kept instead: N_k and the pair minimum W_k of the vector above (min of its last two values,
+        # the diagonal and upper neighbours of vector k), so
         # g = d + min(W_k, N_k): the same minimum of the same three values, so the same bits.  Each
         # vector then updates its own two registers, which swap roles every step, hence the unrolling.
         pred = cur[0]
@@ -576,9 +577,9 @@ _NO_BOUNDS = np.zeros(1, dtype=np.int64)
 def invoke(fn: _Signature, xt: np.ndarray, y: np.ndarray, y_off: int, buf: np.ndarray, m: int, r0: int,
            nsub: int, aux: np.ndarray, t0: int, t1: int, bounds: np.ndarray) -> None:
     """Call a kernel with the arrays' addresses (``y`` from double ``y_off`` on).  Compiled: from Python,
-    the four ``.ctypes.data`` lookups and the ctypes call cost 15-25 µs, which a short series' strips
-    (30 µs at 300 × 300) felt; numba passes the pointers for about 2 µs and, like ctypes, without the
-    GIL."""
+    the four ``.ctypes.data`` lookups (3 µs each) and the ctypes call cost 15-25 µs, which a short
+    series' strips (30 µs at 300 × 300) felt; through numba a call costs about 5 µs, and runs without
+    the GIL like ctypes."""
     fn(xt.ctypes.data, xt.shape[1], y.ctypes.data + 8 * y_off, y.shape[1], buf.ctypes.data, m, r0, nsub,
        aux.ctypes.data, t0, t1, bounds.ctypes.data)
 
