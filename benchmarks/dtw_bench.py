@@ -195,12 +195,15 @@ def main(argv: list[str] | None = None) -> int:
     xdtw(wx, wy, window=30)
     xdtw(np.column_stack((wx, wx)), np.column_stack((wy, wy)), return_path=False)
     # ... and the checkpointed-path kernels (register checkpoints and re-runs), which only run above
-    # 4 M cells: 2400 x 2400 with and without a band, one and three channels.
+    # 4 M cells: 2400 x 2400 with and without a band, one and three channels ...
     lx, ly = _series(2400)
     xdtw(lx, ly)
     xdtw(lx, ly, window=240)
     xdtw(np.column_stack((lx, lx, lx)), np.column_stack((ly, ly, ly)))
     xdtw(np.column_stack((lx, lx, lx)), np.column_stack((ly, ly, ly)), window=240)
+    # ... and the wide distance strips (from 4 M cells), one and three channels.
+    xdtw(lx, ly, return_path=False)
+    xdtw(np.column_stack((lx, lx, lx)), np.column_stack((ly, ly, ly)), return_path=False)
     rows: list[Row] = []
     for n in ns:
         w10 = max(1, n // 10)
