@@ -7,18 +7,21 @@ with 5 chains of 2 lanes, 0.27 with 4 chains of 4 lanes; ``benchmarks/dtw_floor_
 the arithmetic's floors).  More 2-lane vectors do not fit the 16 vector registers.  A 256-bit vector
 holds 4 rows in one register, and Zen 1 executes it as two independent 128-bit halves: 4 vectors give
 16 rows in 12 registers (no spills), and the per-step load, shuffle and store are shared by 16 cells
-instead of 10.  Measured, N = M = 10 000, univariate, CPU time, in one run: 0.300 ns/cell against 0.316
-for the 2-lane strips; 12 rows 0.320, 20 rows 0.307 (spills).  The bound is the floating-point µop rate
-(about 3.25 per cycle sustained; 2.5 µops per cell of arithmetic plus 0.375 of shuffles, loads and
-stores at 16 rows).
+instead of 10.  Measured, N = M = 10 000, univariate, CPU time, in one run: 0.291 ns/cell against 0.315
+for the 2-lane strips; 12 rows 0.308, 20 rows 0.296 (spills).  The bound is the floating-point µop rate
+(about 3.25 per cycle sustained; 2.5 µops per cell of arithmetic plus about 0.3 for each step's
+extract, unpack, insert and store at 16 rows).
 
 Layout (as ``_register_strips``, with 4 lanes): vector ``k`` holds rows ``k + BLOCK[l] K`` in lane
 ``l`` (``K`` vectors, ``R = 4K`` rows: lane ``l`` sweeps block ``BLOCK[l]`` of K rows); row ``r`` is at
 column ``t - r`` at step ``t``.  The upper neighbour of a lane of vector ``k >= 1`` is the same lane of
 vector ``k - 1``; vector 0's are the row above the strip (block 0, from the buffer) and the last rows of
-blocks 0-2 in the last vector.  With the blocks in lane order 0, 2 | 1, 3 those are (above, lane 2 |
-lanes 0, 1): one unpack and one 128-bit insert, where the natural order needs a rotation across the
-halves (vpermpd and a blend, which LLVM picks even for this order unless the high half is made opaque).
+blocks 0-2 in the last vector.  With the blocks in lane order 2, 0 | 3, 1 those are (lane 3, above |
+lanes 0, 1): one unpack-high of the last vector's high half with the buffer (a folded load) and one
+128-bit insert of its low half.  The natural order needs a rotation across the halves, vpermpd and a
+blend, which LLVM picks for any order unless the high half is made opaque; the order 0, 2 | 1, 3
+(above, lane 2 | lanes 0, 1) needs a separate load of the row above (0.300 instead of 0.291 ns/cell).
+The strip's last row (block 3, lane 2) is stored one step late from the high half already extracted.
 The reference is read as ``wide_reference`` interleaves it: for each position ``q`` the four samples
 ``y[q - BLOCK[l] K]``, so one aligned load fills a vector.  The state is in the pair-minimum form of
 ``_register_strips._pair_loop`` (each vector's last value and the minimum of the two values above it),
@@ -47,11 +50,8 @@ from ._register_strips import (
 LANES = 4
 VECTORS = 4
 ROWS = LANES * VECTORS  # rows per wide strip
-# Lane l holds rows k + BLOCK[l] K: blocks 0, 2 | 1, 3, so that vector 0's upper neighbours (the row
-# above, then the last rows of blocks 0, 1, 2) are (above, lane 2 | lanes 0, 1): one 128-bit half of the
-# last vector as it is and one unpack, instead of a lane rotation across the halves (vpermpd and a
-# blend: 5 µops on Zen 1 instead of 2-3).
-BLOCK = (0, 2, 1, 3)  # the halves in step() are built for this order
+# Lane l holds rows k + BLOCK[l] K (see the module docstring and step()).
+BLOCK = (2, 0, 3, 1)  # the halves in step() are built for this order
 LANE_OF_BLOCK = tuple(BLOCK.index(b) for b in range(LANES))
 _INF = "0x7FF0000000000000"
 _V = f"<{LANES} x double>"
@@ -92,7 +92,7 @@ def _ir(k_vec: int, channels: int, metric: int) -> str:
                 e(f"  %X{c}_{k}_{lane} = insertelement {_V} {prev}, double %xv{c}_{k}_{lane}, i32 {lane}")
                 prev = f"%X{c}_{k}_{lane}"
     e("  %corner = load double, ptr %buf")  # column -1 of the row above
-    e(f"  %U0init = insertelement {_V} {_VINF}, double %corner, i32 0")
+    e(f"  %U0init = insertelement {_V} {_VINF}, double %corner, i32 {LANE_OF_BLOCK[0]}")
     e("  %gop = icmp slt i64 0, %npair")
     e("  br i1 %gop, label %head, label %tail")
 
@@ -127,19 +127,20 @@ def _ir(k_vec: int, channels: int, metric: int) -> str:
     def step(sfx: str, t: str, ns: list[str], ws: list[str], u0p: str) -> tuple[list[str], list[str], str]:
         # ns[k] = N_k(t-1); ws[k] (k >= 1) = min(N_{k-1}(t-1), N_{k-1}(t-2)); u0p = vector 0's upper
         # neighbours at step t - 1 (its diagonal now).  Vectors from the last to the first.
-        e(f"  %tn{sfx} = add i64 {t}, 1")
-        e(f"  %upp{sfx} = getelementptr double, ptr %buf, i64 %tn{sfx}")
-        e(f"  %up{sfx} = load double, ptr %upp{sfx}")
-        # Vector 0's upper neighbours: (above, last rows of blocks 0, 1, 2) = (above, lane 2 | lanes 0,
-        # 1) of the last vector, built from its halves (the high one through an opaque copy: otherwise
-        # LLVM folds the pieces back into one 4-lane shuffle and lowers it as vpermpd and a blend).
+        # Vector 0's upper neighbours: lane l (block BLOCK[l]) takes the row above (block 0) or the last
+        # row of the block before, in the last vector: with BLOCK = (2, 0 | 3, 1) that is (lane 3, the
+        # row above | lanes 0, 1) = (unpack-high of the last vector's high half with buf[t..t+1], whose
+        # second value is the row above at column t | the low half as it is).  The high half goes
+        # through an opaque copy: otherwise LLVM folds the pieces back into one 4-lane shuffle and
+        # lowers it as vpermpd and a blend (5 µops on Zen 1 instead of 2).
+        e(f"  %upp{sfx} = getelementptr double, ptr %buf, i64 {t}")
+        e(f"  %upm{sfx} = load <2 x double>, ptr %upp{sfx}, align 8")
         last = ns[k_vec - 1]
         e(f"  %nlo{sfx} = shufflevector {_V} {last}, {_V} poison, <2 x i32> <i32 0, i32 1>")
         e(f"  %nhi0{sfx} = shufflevector {_V} {last}, {_V} poison, <2 x i32> <i32 2, i32 3>")
         e(f'  %nhi{sfx} = call <2 x double> asm "", "=x,0"(<2 x double> %nhi0{sfx})')
-        e(f"  %up2{sfx} = insertelement <2 x double> poison, double %up{sfx}, i32 0")
-        e(f"  %ulo{sfx} = shufflevector <2 x double> %up2{sfx}, <2 x double> %nhi{sfx}, "
-          "<2 x i32> <i32 0, i32 2>")
+        e(f"  %ulo{sfx} = shufflevector <2 x double> %nhi{sfx}, <2 x double> %upm{sfx}, "
+          "<2 x i32> <i32 1, i32 3>")
         e(f"  %U0{sfx} = shufflevector <2 x double> %ulo{sfx}, <2 x double> %nlo{sfx}, "
           "<4 x i32> <i32 0, i32 1, i32 2, i32 3>")
         e(f"  %q{sfx} = add i64 {t}, {rows - 1}")

@@ -19,7 +19,7 @@ Algorithm and memory.  Nothing of size N×M is allocated unless ``return_cost_ma
 
 * Distance (any metric, 1–4 channels): register strips (``_register_strips``), 10 rows held in vector
   registers and swept column by column; symmetric1 without a window takes 16-row strips of 4-lane
-  vectors first (``_register_wide``): 0.30 ns/cell univariate L1 (the floating-point µop rate of this
+  vectors first (``_register_wide``): 0.29 ns/cell univariate L1 (the floating-point µop rate of this
   core is the bound; see both modules), 0.38 ns/cell with a ±10 % Sakoe–Chiba band, whose edges cost
   a masked loop over each strip's first and last steps.  Memory O(M).
 * More than 4 channels: the rows are cut into strips of 2048; inside a strip the cells are swept by
@@ -282,7 +282,7 @@ def dtw(
     ypads: dict[int, NDArray[np.float64]] = {}  # for the last rows short of a whole register strip
     # Bands take the masked register kernel; whole rows the plain one (no mask loops: 0.32 ns/cell).
     band: _BandRows = (None, None) if window is None else (lo, hi)
-    # Whole-row symmetric1 distances: 16-row strips of 4-lane vectors first (``_register_wide``: 0.30
+    # Whole-row symmetric1 distances: 16-row strips of 4-lane vectors first (``_register_wide``: 0.29
     # instead of 0.32 ns/cell), the rows left over in 10-row strips.  Not for short series: there the
     # 5 % saved is less than the reference layout and the extra strips cost (about 45 µs).
     wide = (registers and window is None and not return_path and n * m >= _WIDE_CELLS
