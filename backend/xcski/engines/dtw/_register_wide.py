@@ -104,7 +104,8 @@ def _ir(k_vec: int, channels: int, metric: int) -> str:
         for c in range(channels):
             e(f"  %yi{c}_{k}{sfx} = sub i64 %q4{c}{sfx}, {LANES * k}")
             e(f"  %yp{c}_{k}{sfx} = getelementptr double, ptr %y, i64 %yi{c}_{k}{sfx}")
-            e(f"  %Y{c}_{k}{sfx} = load {_V}, ptr %yp{c}_{k}{sfx}, align 32")
+            # align 8: any array works (wide_reference makes it 32, so no load splits a cache line)
+            e(f"  %Y{c}_{k}{sfx} = load {_V}, ptr %yp{c}_{k}{sfx}, align 8")
             e(f"  %df{c}_{k}{sfx} = fsub {_V} {x_of(c, k)}, %Y{c}_{k}{sfx}")
             if metric == METRIC_MANHATTAN:
                 e(f"  %ab{c}_{k}{sfx} = call {_V} @llvm.fabs.v{LANES}f64({_V} %df{c}_{k}{sfx})")
