@@ -142,10 +142,11 @@ def test_wide_register_strips_equal_the_anti_diagonal_kernel_bit_for_bit(vectors
 
 
 def test_dtw_distances_take_the_wide_strips_and_keep_their_bits() -> None:
-    # Through dtw() (at least 4 M cells): 16-row wide strips, then 10-row and remainder strips for the
-    # rows left over (2093 = 130 * 16 + 13; 2029 = 126 * 16 + 10 + 3).
+    # Through dtw() (at least 4 M cells): wide strips (16 rows for 1 channel, 12 for 3, 8 for 4), then
+    # 10-row and remainder strips for the rows left over (2093 = 130 * 16 + 10 + 3; 2029 = 169 * 12 + 1;
+    # 2103 = 262 * 8 + 7).
     rng = np.random.default_rng(7)
-    for n, m, c in ((2093, 1950, 1), (2029, 1990, 3)):
+    for n, m, c in ((2093, 1950, 1), (2029, 1990, 3), (2103, 1960, 4)):
         x = rng.normal(size=(n, c)).cumsum(0)
         y = rng.normal(size=(m, c)).cumsum(0)
         want = np.full(m, np.inf)

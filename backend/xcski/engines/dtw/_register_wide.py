@@ -221,6 +221,18 @@ def _compiled(k_vec: int, channels: int, metric: int) -> _Signature:
     return _jit(_ir(k_vec, channels, metric))
 
 
+# Rows per wide strip by channel count: more channels need more x vectors, which spill at 16 rows.
+# Measured at N = M = 6000, CPU time, ns/cell (8 / 12 / 16 rows; the 10-row 2-lane strips):
+# 2 channels 0.544 / 0.494 / 0.519 (0.545); 3 channels 0.731 / 0.723 / 0.730 (0.755);
+# 4 channels 0.912 / 0.940 / 0.954 (0.971).
+_ROWS_FOR_CHANNELS = {1: ROWS, 2: 12, 3: 12, 4: 8}
+
+
+def rows_for(channels: int) -> int:
+    """Rows per wide strip for this many channels (1 to 4)."""
+    return _ROWS_FOR_CHANNELS[channels]
+
+
 def supported(channels: int, symmetric2: bool) -> bool:
     """Whether wide strips cover this distance sweep (symmetric1, whole rows, 1 to 4 channels)."""
     return not symmetric2 and 1 <= channels <= MAX_CHANNELS

@@ -287,14 +287,16 @@ def dtw(
     # 5 % saved is less than the reference layout and the extra strips cost (about 45 µs).
     wide = (registers and window is None and not return_path and n * m >= _WIDE_CELLS
             and wide_strips.supported(c, wdiag == 2.0) and n > wide_strips.ROWS)
-    ywide = wide_strips.wide_reference(yfwd) if wide else None
+    wide_rows = wide_strips.rows_for(c) if wide else 0
+    ywide = wide_strips.wide_reference(yfwd, wide_rows) if wide else None
 
     def sweep(height: int, save: list[NDArray[np.float64]] | None) -> None:
         # Strips are chained from Python (a few µs each): compiled into one function, LLVM inlines the
         # strip into the loop over strips and stops vectorising it.
         a = np.full(m, np.inf)
         b = np.empty(m)
-        buf = (wide_strips.row_buffer(m) if wide else regs.row_buffer(m)) if registers else a
+        buf = (wide_strips.row_buffer(m, max(wide_rows, regs.ROWS)) if wide else regs.row_buffer(m)
+               ) if registers else a
         for r0 in range(0, n, height):
             r1 = min(n, r0 + height)
             if not registers:
@@ -314,7 +316,7 @@ def dtw(
                     buf[0] = np.inf
                     ra = 1
                 if ywide is not None:
-                    ra += wide_strips.sweep(xreg, ywide, ra, r1 - ra, buf, code)
+                    ra += wide_strips.sweep(xreg, ywide, ra, r1 - ra, buf, code, wide_rows)
                 ra += regs.sweep(xreg, ypad, ra, r1 - ra, buf, code, wdiag == 2.0, *band)
                 if ra < r1:
                     rest = r1 - ra
@@ -330,7 +332,10 @@ def dtw(
         last_row[:] = a
 
     if not return_path:
-        sweep(_STRIP_ROWS if wide else regs.whole_strips(_STRIP_ROWS) if registers else _STRIP_ROWS, None)
+        if wide:
+            sweep(_STRIP_ROWS - _STRIP_ROWS % wide_rows, None)  # whole wide strips per progress step
+        else:
+            sweep(regs.whole_strips(_STRIP_ROWS) if registers else _STRIP_ROWS, None)
     else:
         single = n * _span(n, m, window) <= _DIRECT_CELLS
         if single:
