@@ -607,12 +607,12 @@ def padded_reference(yt: NDArray[np.float64], rows: int = ROWS) -> NDArray[np.fl
     one aligned load gives both lanes of a vector (rows k and k + K lag K columns behind each other)."""
     c, m = yt.shape
     pad = rows - 1
-    ext = np.zeros((c, m + 2 * pad))
-    ext[:, pad:pad + m] = yt
-    out = np.zeros((c, 2 * ext.shape[1]))
-    out[:, 0::2] = ext
+    length = m + 2 * pad  # positions -(R-1) .. M+R-2
     lag = (rows + 1) // 2
-    out[:, 2 * lag + 1::2] = ext[:, :ext.shape[1] - lag]
+    out = np.zeros((c, 2 * length))
+    out[:, 2 * pad:2 * (pad + m):2] = yt  # lane 0: y[q] at position q
+    count = min(m, length - pad - lag)  # lane 1: y[q - K], as far as the positions go
+    out[:, 2 * (pad + lag) + 1:2 * (pad + lag + count):2] = yt[:, :count]
     return out
 
 

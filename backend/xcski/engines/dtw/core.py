@@ -145,6 +145,8 @@ def as_series(name: str, a: ArrayLike) -> NDArray[np.float64]:
         raise ValueError(f"{name}: the series is empty")
     if arr.shape[1] < 1:
         raise ValueError(f"{name}: the series has no channels")
+    if np.isfinite(arr).all():  # the common case, without building the mask twice
+        return np.ascontiguousarray(arr)
     bad = ~np.isfinite(arr)
     if bad.any():
         i, k = np.argwhere(bad)[0]
@@ -155,9 +157,9 @@ def as_series(name: str, a: ArrayLike) -> NDArray[np.float64]:
 
 
 def _band(n: int, m: int, window: int | None) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    i = np.arange(n, dtype=np.int64)
     if window is None:
         return np.zeros(n, dtype=np.int64), np.full(n, m - 1, dtype=np.int64)
+    i = np.arange(n, dtype=np.int64)
     lo = np.maximum(0, i - window)
     hi = np.minimum(m - 1, i + window)
     return lo, hi
@@ -255,13 +257,12 @@ def dtw(
     yrt = np.ascontiguousarray(ys[::-1].T)  # channels × M, reversed: read forwards along anti-diagonals
     wk = -1 if window is None else window
     ob = bool(open_begin)
-    widths = hi - lo + 1
     cm: NDArray[np.float64] | None = None
     if return_cost_matrix:
         # Asked for explicitly: the plain row sweep fills the N×M matrix (+inf outside the band).
         cm = np.full((n, m), np.inf)
         kern.forward(xs, ys, lo, hi, code, wdiag, ob, n, np.empty(0), np.zeros(1, dtype=np.int64),
-                     np.empty(int(widths[-1])), cm, True)
+                     np.empty(int(hi[-1] - lo[-1] + 1)), cm, True)
     last_row = np.full(m, np.inf)
     c = xs.shape[1]
     if code == kern.METRIC_MANHATTAN and c == 1:
@@ -361,8 +362,8 @@ def dtw(
             checkpoints: list[NDArray[np.float64]] = []
             sweep(height, checkpoints)
 
-    cols = np.arange(lo[-1], hi[-1] + 1)
     if open_end:
+        cols = np.arange(lo[-1], hi[-1] + 1)
         vals = last_row[cols]
         score = vals / (n + cols + 1.0) if wdiag == 2.0 else vals
         jend = int(cols[int(np.argmin(score))])
