@@ -18,10 +18,11 @@ Local costs (thesis §4.4: Manhattan "worked in 100 % of the cases"): ``manhatta
 Algorithm and memory.  Nothing of size N×M is allocated unless ``return_cost_matrix=True``.
 
 * Distance (any metric, 1–4 channels): register strips (``_register_strips``), 10 rows held in vector
-  registers and swept column by column; symmetric1 without a window takes 16-row strips of 4-lane
-  vectors first (``_register_wide``): 0.29 ns/cell univariate L1 (the floating-point µop rate of this
-  core is the bound; see both modules), 0.38 ns/cell with a ±10 % Sakoe–Chiba band, whose edges cost
-  a masked loop over each strip's first and last steps.  Memory O(M).
+  registers and swept column by column; symmetric1 without a window takes strips of 4-lane vectors
+  first (``_register_wide``; 16 rows, 12 or 8 with more channels): 0.29 ns/cell univariate L1 (the
+  floating-point µop rate of this core is the bound; see both modules), 0.38 ns/cell with a ±10 %
+  Sakoe–Chiba band, whose edges cost a masked loop over each strip's first and last steps.  Memory
+  O(M).
 * More than 4 channels: the rows are cut into strips of 2048; inside a strip the cells are swept by
   anti-diagonals, whose cells are independent, so the compiled inner loop vectorises and its three
   diagonal buffers stay in L2 cache at any N.  Cost proportional to the band, memory O(N + M).
@@ -283,9 +284,9 @@ def dtw(
     ypads: dict[int, NDArray[np.float64]] = {}  # for the last rows short of a whole register strip
     # Bands take the masked register kernel; whole rows the plain one (no mask loops: 0.32 ns/cell).
     band: _BandRows = (None, None) if window is None else (lo, hi)
-    # Whole-row symmetric1 distances: 16-row strips of 4-lane vectors first (``_register_wide``: 0.29
-    # instead of 0.32 ns/cell), the rows left over in 10-row strips.  Not for short series: there the
-    # 5 % saved is less than the reference layout and the extra strips cost (about 45 µs).
+    # Whole-row symmetric1 distances: strips of 4-lane vectors first (``_register_wide``; 16 rows
+    # univariate, 0.29 instead of 0.32 ns/cell), the rows left over in 10-row strips.  Not for short
+    # series: there the 5-8 % saved is less than the reference layout and the extra strips cost.
     wide = (registers and window is None and not return_path and n * m >= _WIDE_CELLS
             and wide_strips.supported(c, wdiag == 2.0) and n > wide_strips.ROWS)
     wide_rows = wide_strips.rows_for(c) if wide else 0
