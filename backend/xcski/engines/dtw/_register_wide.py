@@ -160,9 +160,9 @@ def _ir(k_vec: int, channels: int, metric: int) -> str:
             e(f"  {out_n[k]} = fadd {_V} %m2{k}{sfx}, {d}")
             if k + 1 < k_vec:
                 vmin(out_w[k + 1], out_n[k], ns[k])
-        # The strip's last row (block 3: lane 1 of the high half) reached column t - 1 - (R - 1) at the
-        # previous step: buf[1 + that] (the half is at hand; the last step's value is stored after the
-        # loop).  Left of column -1 the store goes to the scratch slot.
+        # The strip's last row (block 3: lane 2, the high half's first) reached column t - 1 - (R - 1)
+        # at the previous step: buf[1 + that] (the half is at hand; the last step's value is stored
+        # after the loop).  Left of column -1 the store goes to the scratch slot.
         e(f"  %last{sfx} = extractelement <2 x double> %nhi{sfx}, i32 {LANE_OF_BLOCK[LANES - 1] - 2}")
         e(f"  %oi{sfx} = sub i64 {t}, {rows - 1}")
         e(f"  %ok{sfx} = icmp sge i64 %oi{sfx}, 0")
