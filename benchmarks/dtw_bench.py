@@ -201,9 +201,12 @@ def main(argv: list[str] | None = None) -> int:
     xdtw(lx, ly, window=240)
     xdtw(np.column_stack((lx, lx, lx)), np.column_stack((ly, ly, ly)))
     xdtw(np.column_stack((lx, lx, lx)), np.column_stack((ly, ly, ly)), window=240)
-    # ... and the wide distance strips (from 4 M cells), one and three channels.
-    xdtw(lx, ly, return_path=False)
-    xdtw(np.column_stack((lx, lx, lx)), np.column_stack((ly, ly, ly)), return_path=False)
+    # ... and the wide distance strips (from 4 M cells), one and three channels, with the same rows left
+    # over as each N (each height left over compiles a kernel of its own: 30 ms and ~60 MB of LLVM).
+    for n in ns:
+        wx3, wy3 = _series(2400 + n % 48, channels=3)
+        xdtw(wx3[:, 0].copy(), wy3[:, 0].copy(), return_path=False)
+        xdtw(wx3, wy3, return_path=False)
     rows: list[Row] = []
     for n in ns:
         w10 = max(1, n // 10)
