@@ -5,8 +5,9 @@ operations per lane: a subtract, an absolute value, two minima and an add (each 
 adds a subtract, an absolute value and an add: eleven for three channels).  This script compiles small
 loops with llvmlite (the same pipeline as ``xcski.engines.dtw._register_strips``) and times them:
 
-* ``clock``: a chain of dependent ``addpd`` (3 cycles each on Zen 1/2/3 and recent Intel cores), which
-  gives the clock the core actually runs at; a chain of dependent ``minpd`` gives its latency;
+* ``clock``: a chain of dependent ``addpd``, assumed 3 cycles each (Zen 1-3; Skylake-era Intel cores
+  take 4, so there the printed clock is 3/4 of the real one), gives the clock the core actually runs
+  at; a chain of dependent ``minpd`` gives its latency;
 * ``throughput``: independent ``addpd``, ``minpd``, ``andpd`` (how many per cycle, i.e. how many pipes);
 * ``cell mix``: independent chains doing exactly one cell vector's operations in the kernel's order
   (``y`` loaded from L1, the "upper" value taken from another chain), for 1 and 3 channels: the best a
