@@ -33,28 +33,15 @@ from typing import Any
 
 import numpy as np
 from xcski.engines.dtw import dtw
+from xcski.engines.dtw._register_strips import _jit, emit_min
 
 _V = "<2 x double>"
-_engines: list[object] = []  # compiled code lives as long as its execution engine
+_FLOOR = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_int64, ctypes.c_double, ctypes.c_void_p)
 
 
 def _compile(ir: str) -> Callable[[int, float, int], float]:
-    """``double f(i64 iters, double a, ptr y)`` from IR."""
-    import llvmlite.binding as llvm
-
-    llvm.initialize_native_target()
-    llvm.initialize_native_asmprinter()
-    module = llvm.parse_assembly(ir)
-    module.verify()
-    machine = llvm.Target.from_default_triple().create_target_machine(
-        cpu=llvm.get_host_cpu_name(), features=llvm.get_host_cpu_features().flatten(), opt=3)
-    passes = llvm.create_pass_builder(machine, llvm.create_pipeline_tuning_options(speed_level=3))
-    passes.getModulePassManager().run(module, passes)
-    engine = llvm.create_mcjit_compiler(module, machine)
-    engine.finalize_object()
-    _engines.append(engine)
-    sig = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_int64, ctypes.c_double, ctypes.c_void_p)
-    return sig(engine.get_function_address("f"))
+    """``double f(i64 iters, double a, ptr y)`` from IR, through the kernels' own compile step."""
+    return _jit(ir, "f", _FLOOR)
 
 
 def _loop(chains: int, body: Callable[[int, str, str], list[str]]) -> str:
@@ -82,7 +69,9 @@ def _loop(chains: int, body: Callable[[int, str, str], list[str]]) -> str:
 
 
 def _min(out: str, a: str, b: str) -> list[str]:
-    return [f"  {out}.c = fcmp olt {_V} {a}, {b}", f"  {out} = select <2 x i1> {out}.c, {_V} {a}, {_V} {b}"]
+    lines: list[str] = []
+    emit_min(lines.append, _V, out, a, b)  # the kernels' own minimum
+    return lines
 
 
 def _time(fn: Callable[[int, float, int], float], iters: int, reps: int, y: np.ndarray) -> float:

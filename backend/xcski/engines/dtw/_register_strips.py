@@ -29,7 +29,7 @@ with 5 (a 10-row strip has 5).  That µop rate is the bound: register moves, spi
 shuffle, load and store of each step count against it too (``_register_wide`` goes further).
 
 Whole-row symmetric1 sweeps (distances) keep per vector its last value and the minimum of the two
-values above it (``_pair_loop``), unrolled by two steps, so no value moves between registers.  Measured
+values above it (``emit_pair_loop``), unrolled by two steps, so no value moves between registers.  Measured
 at N = M = 10 000, univariate, CPU time: ``R = 8`` 0.336 ns/cell (no spills, but the per-step load,
 shuffle and store over fewer cells), **10: 0.316**, 12: 0.323, 14: 0.330 (spills).  The previous form
 (the previous value and the diagonal per vector, which move one vector down each step: a register
@@ -67,6 +67,7 @@ import ctypes
 import threading
 from collections.abc import Callable
 from functools import cache
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -88,6 +89,121 @@ SAVE_EVERY = 64  # checkpoint mode: register state saved every this many steps (
 # void strip(ptr x, i64 xstride, ptr y, i64 ystride, ptr buf, i64 m, i64 r0, i64 nsub,
 #            ptr aux, i64 t0, i64 t1, ptr bounds)
 _Signature = Callable[..., None]
+_P, _I = ctypes.c_void_p, ctypes.c_int64
+_KERNEL = ctypes.CFUNCTYPE(None, _P, _I, _P, _I, _P, _I, _I, _I, _P, _I, _I, _P)
+
+
+Emit = Callable[[str], None]
+PairStep = Callable[[str, str, list[str], list[str], str], tuple[list[str], list[str], str]]
+
+
+def emit_min(e: Emit, vtype: str, out: str, a: str, b: str) -> None:
+    """``out = min(a, b)`` as compare and select (``minpd``): with a tie or NaN it takes ``b``."""
+    lanes = vtype[1:vtype.index(" ")]
+    e(f"  {out}.c = fcmp olt {vtype} {a}, {b}")
+    e(f"  {out} = select <{lanes} x i1> {out}.c, {vtype} {a}, {vtype} {b}")
+
+
+def emit_cell_cost(e: Emit, vtype: str, channels: int, metric: int, xs: list[str], yptrs: list[str],
+                   tag: str) -> str:
+    """The local cost of one vector of cells (every kernel's, so that all give the same bits): per
+    channel ``x - y`` from the vector at ``yptrs[c]``, its absolute value (or square), summed in channel
+    order as ``_fill_cost`` and scipy's cdist do (the first term as it is: ``0 + t`` is ``t``); the
+    square root for euclidean.  Returns the value's name."""
+    lanes = vtype[1:vtype.index(" ")]
+    acc = ""
+    for c in range(channels):
+        e(f"  %Y{c}_{tag} = load {vtype}, ptr {yptrs[c]}, align 8")
+        e(f"  %df{c}_{tag} = fsub {vtype} {xs[c]}, %Y{c}_{tag}")
+        if metric == METRIC_MANHATTAN:
+            e(f"  %ab{c}_{tag} = call {vtype} @llvm.fabs.v{lanes}f64({vtype} %df{c}_{tag})")
+        else:
+            e(f"  %ab{c}_{tag} = fmul {vtype} %df{c}_{tag}, %df{c}_{tag}")
+        if c == 0:
+            acc = f"%ab{c}_{tag}"
+        else:
+            e(f"  %sm{c}_{tag} = fadd {vtype} {acc}, %ab{c}_{tag}")
+            acc = f"%sm{c}_{tag}"
+    if metric == METRIC_EUCLIDEAN:
+        e(f"  %sq{tag} = call {vtype} @llvm.sqrt.v{lanes}f64({vtype} {acc})")
+        acc = f"%sq{tag}"
+    return acc
+
+
+def emit_pair_cells(e: Emit, vtype: str, k_vec: int, sfx: str, ns: list[str], ws: list[str], u0p: str,
+                    u0: str, cost: Callable[[int], str]) -> tuple[list[str], list[str]]:
+    """One step of a symmetric1 sweep in the pair-minimum form (``emit_pair_loop``), for 2- and 4-lane
+    strips alike: ``ns[k]`` = N_k(t-1); ``ws[k]`` (k >= 1) = min(N_{k-1}(t-1), N_{k-1}(t-2)); ``u0p``
+    and ``u0``: vector 0's upper neighbours at steps t - 1 and t; ``cost(k)`` emits vector k's local
+    cost.  Vectors go from the last to the first, so that each W is read before the vector above
+    overwrites it: the register allocator can update them in place.  Returns N(t) and W(t + 1)."""
+    out_n = [f"%N{k}{sfx}" for k in range(k_vec)]
+    out_w = [""] + [f"%W{k}{sfx}" for k in range(1, k_vec)]
+    for k in reversed(range(k_vec)):
+        d = cost(k)
+        if k == 0:
+            # min(min(diagonal, left), upper): the fresh upper value passes one minimum only.
+            emit_min(e, vtype, f"%m1{k}{sfx}", u0p, ns[0])
+            emit_min(e, vtype, f"%m2{k}{sfx}", f"%m1{k}{sfx}", u0)
+        else:
+            emit_min(e, vtype, f"%m2{k}{sfx}", ws[k], ns[k])
+        e(f"  {out_n[k]} = fadd {vtype} %m2{k}{sfx}, {d}")
+        if k + 1 < k_vec:
+            emit_min(e, vtype, out_w[k + 1], out_n[k], ns[k])  # what the vector below reads next step
+    return out_n, out_w
+
+
+def emit_pair_loop(e: Emit, vtype: str, vinf: str, k_vec: int, pred: str, cin: list[str], u0init: str,
+                   step: PairStep) -> list[str]:
+    """Steps 0..%nsteps-1 of a whole-row symmetric1 strip in the pair-minimum form, unrolled by two.
+
+    The plain loop (``_ir``'s ``loop``) keeps, per vector, its previous value C and its diagonal P,
+    which at the next step become the diagonal of the vector below: the values move down one register
+    per step, and LLVM emits a register move per vector and step (4 of the step's 41 instructions,
+    all floating-point µops, whose rate is the bound).  Kept instead: N_k and the pair minimum W_k of
+    the vector above (the min of its last two values, the diagonal and upper neighbours of vector k),
+    so g = d + min(W_k, N_k): the same minimum of the same three values, so the same bits.  Each
+    vector then updates its own two registers, which swap roles every step, hence the unrolling.
+
+    ``step(sfx, t, ns, ws, u0p)`` emits one step (see ``emit_pair_cells``) and returns N, W and vector
+    0's upper neighbours.  Emitted after block ``pred``; ends in block ``joinp``, whose names for the
+    last step's N are returned."""
+    e("  %npair = and i64 %nsteps, -2")
+    e("  %gop = icmp slt i64 0, %npair")
+    e("  br i1 %gop, label %headp, label %exitp")
+    e("headp:")
+    e(f"  %tp = phi i64 [0, %{pred}], [%tp.next, %headp]")
+    for k in range(k_vec):
+        e(f"  %n{k} = phi {vtype} [{cin[k]}, %{pred}], [%N{k}.pb, %headp]")
+    for k in range(1, k_vec):
+        e(f"  %w{k} = phi {vtype} [{vinf}, %{pred}], [%W{k}.pb, %headp]")
+    e(f"  %u0 = phi {vtype} [{u0init}, %{pred}], [%U0.pb, %headp]")
+    na, wa, ua = step(".pa", "%tp", [f"%n{k}" for k in range(k_vec)],
+                      [vinf] + [f"%w{k}" for k in range(1, k_vec)], "%u0")
+    # An opaque copy of t + 1: vector k + 1 at step t + 1 reads the y vector that vector k read at step t;
+    # if LLVM sees that, it loads each once for both steps and spills what it keeps.
+    e("  %tp1a = add i64 %tp, 1")
+    e('  %tp1 = call i64 asm "", "=r,0"(i64 %tp1a)')
+    step(".pb", "%tp1", na, wa, ua)
+    e("  %tp.next = add i64 %tp, 2")
+    e("  %more = icmp slt i64 %tp.next, %npair")
+    e("  br i1 %more, label %headp, label %exitp")
+    e("exitp:")
+    for k in range(k_vec):
+        e(f"  %ne{k} = phi {vtype} [{cin[k]}, %{pred}], [%N{k}.pb, %headp]")
+    for k in range(1, k_vec):
+        e(f"  %we{k} = phi {vtype} [{vinf}, %{pred}], [%W{k}.pb, %headp]")
+    e(f"  %ue = phi {vtype} [{u0init}, %{pred}], [%U0.pb, %headp]")
+    e("  %odd = icmp ne i64 %npair, %nsteps")
+    e("  br i1 %odd, label %lastp, label %joinp")
+    e("lastp:")
+    nl, _, _ = step(".pl", "%npair", [f"%ne{k}" for k in range(k_vec)],
+                    [vinf] + [f"%we{k}" for k in range(1, k_vec)], "%ue")
+    e("  br label %joinp")
+    e("joinp:")
+    for k in range(k_vec):
+        e(f"  %nf{k} = phi {vtype} [%ne{k}, %exitp], [{nl[k]}, %lastp]")
+    return [f"%nf{k}" for k in range(k_vec)]
 
 
 def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sweep",
@@ -247,27 +363,15 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
     cur = ["sub"]
 
     def local_cost(k: int, sfx: str) -> str:
-        # The local cost d of vector k at the step with suffix sfx (%q2 set): channels summed in order.
-        acc = ""
+        # Vector k's local cost at the step with suffix sfx (%q2 set).
+        yptrs = []
         for c in range(channels):
             e(f"  %yq{c}_{k}{sfx} = add i64 %yo{c}, %q2{sfx}")
             e(f"  %yi{c}_{k}{sfx} = sub i64 %yq{c}_{k}{sfx}, {2 * k}")
             e(f"  %yp{c}_{k}{sfx} = getelementptr double, ptr %yc, i64 %yi{c}_{k}{sfx}")
-            e(f"  %Y{c}_{k}{sfx} = load {_V}, ptr %yp{c}_{k}{sfx}, align 8")
-            e(f"  %df{c}_{k}{sfx} = fsub {_V} %X{c}_{k}, %Y{c}_{k}{sfx}")
-            if metric == METRIC_MANHATTAN:
-                e(f"  %ab{c}_{k}{sfx} = call {_V} @llvm.fabs.v2f64({_V} %df{c}_{k}{sfx})")
-            else:
-                e(f"  %ab{c}_{k}{sfx} = fmul {_V} %df{c}_{k}{sfx}, %df{c}_{k}{sfx}")
-            if c == 0:
-                acc = f"%ab{c}_{k}{sfx}"  # 0.0 + t is t exactly
-            else:
-                e(f"  %sm{c}_{k}{sfx} = fadd {_V} {acc}, %ab{c}_{k}{sfx}")
-                acc = f"%sm{c}_{k}{sfx}"
-        if metric == METRIC_EUCLIDEAN:
-            e(f"  %sq{k}{sfx} = call {_V} @llvm.sqrt.v2f64({_V} {acc})")
-            acc = f"%sq{k}{sfx}"
-        return acc
+            yptrs.append(f"%yp{c}_{k}{sfx}")
+        return emit_cell_cost(e, _V, channels, metric, [f"%X{c}_{k}" for c in range(channels)], yptrs,
+                              f"{k}{sfx}")
 
     def step(name: str, masked: bool) -> None:
         # One step t of the strip (SSA names suffixed with the loop's name).
@@ -396,10 +500,8 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
 
     def pair_step(sfx: str, t: str, ns: list[str], ws: list[str], u0p: str
                   ) -> tuple[list[str], list[str], str]:
-        # One step of the symmetric1 distance sweep in the pair-minimum form (see ``_pair_loop``):
-        # ns[k] = N_k(t-1); ws[k] = min(N_{k-1}(t-1), N_{k-1}(t-2)) for k >= 1; u0p = vector 0's upper
-        # neighbours of step t - 1.  Vectors go from the last to the first, so that each W is read
-        # before the vector above overwrites it: the register allocator can update them in place.
+        # One step of the whole-row symmetric1 distance sweep (emit_pair_loop): vector 0's upper
+        # neighbours from the row above and the last vector, the cells, the last row's store.
         e(f"  %tn{sfx} = add i64 {t}, 1")
         e(f"  %upp{sfx} = getelementptr double, ptr %inc, i64 %tn{sfx}")
         e(f"  %up{sfx} = load double, ptr %upp{sfx}")
@@ -407,70 +509,10 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
         e(f"  %U0{sfx} = shufflevector {_V} %upv{sfx}, {_V} {ns[k_vec - 1]}, <2 x i32> <i32 0, i32 2>")
         e(f"  %q{sfx} = add i64 {t}, {rows - 1}")
         e(f"  %q2{sfx} = shl i64 %q{sfx}, 1")
-        out_n = [f"%N{k}{sfx}" for k in range(k_vec)]
-        out_w = [""] + [f"%W{k}{sfx}" for k in range(1, k_vec)]
-        for k in reversed(range(k_vec)):
-            d = local_cost(k, sfx)
-            if k == 0:
-                # min(min(diagonal, left), upper): the fresh upper value passes one minimum only.
-                e(f"  %c1{k}{sfx} = fcmp olt {_V} {u0p}, {ns[0]}")
-                e(f"  %m1{k}{sfx} = select <2 x i1> %c1{k}{sfx}, {_V} {u0p}, {_V} {ns[0]}")
-                e(f"  %c2{k}{sfx} = fcmp olt {_V} %m1{k}{sfx}, %U0{sfx}")
-                e(f"  %m2{k}{sfx} = select <2 x i1> %c2{k}{sfx}, {_V} %m1{k}{sfx}, {_V} %U0{sfx}")
-            else:
-                e(f"  %c2{k}{sfx} = fcmp olt {_V} {ws[k]}, {ns[k]}")
-                e(f"  %m2{k}{sfx} = select <2 x i1> %c2{k}{sfx}, {_V} {ws[k]}, {_V} {ns[k]}")
-            e(f"  {out_n[k]} = fadd {_V} %m2{k}{sfx}, {d}")
-            if k + 1 < k_vec:
-                # the pair minimum the vector below reads at the next step
-                e(f"  %cw{k}{sfx} = fcmp olt {_V} {out_n[k]}, {ns[k]}")
-                e(f"  {out_w[k + 1]} = select <2 x i1> %cw{k}{sfx}, {_V} {out_n[k]}, {_V} {ns[k]}")
+        out_n, out_w = emit_pair_cells(e, _V, k_vec, sfx, ns, ws, u0p, f"%U0{sfx}",
+                                       lambda k: local_cost(k, sfx))
         store_last(sfx, t, out_n)
         return out_n, out_w, f"%U0{sfx}"
-
-    def _pair_loop(cin: list[str], pin: list[str]) -> None:
-        # Whole-row symmetric1 sweeps, unrolled by two steps.  The loop above keeps, per vector, its
-        # previous value C and its diagonal P, which at the next step become the diagonal of the vector
-        # below: the values move down one register per step, and LLVM emits a register move per vector
-        # and step (4 of the step's 41 instructions, all floating-point µops, whose rate is the bound).
-        # Kept instead: N_k and the pair minimum W_k of the vector above (min of its last two values,
-        # the diagonal and upper neighbours of vector k), so
-        # g = d + min(W_k, N_k): the same minimum of the same three values, so the same bits.  Each
-        # vector then updates its own two registers, which swap roles every step, hence the unrolling.
-        pred = cur[0]
-        e("  %npair = and i64 %nsteps, -2")
-        e("  %gop = icmp slt i64 0, %npair")
-        e("  br i1 %gop, label %headp, label %exitp")
-        e("headp:")
-        e("  %tp = phi i64 [0, %" + pred + "], [%tp.next, %headp]")
-        ws0 = [_VINF] + [f"%w0{k}" for k in range(1, k_vec)]
-        ns = [f"%n{k}" for k in range(k_vec)]
-        for k in range(k_vec):
-            e(f"  %n{k} = phi {_V} [{cin[k]}, %{pred}], [%N{k}.pb, %headp]")
-        for k in range(1, k_vec):
-            e(f"  %w0{k} = phi {_V} [{_VINF}, %{pred}], [%W{k}.pb, %headp]")
-        e(f"  %u0 = phi {_V} [{pin[0]}, %{pred}], [%U0.pb, %headp]")
-        na, wa, ua = pair_step(".pa", "%tp", ns, ws0, "%u0")
-        # An opaque copy of t + 1: vector k + 1 at step t + 1 reads the y pair vector k read at step t;
-        # if LLVM sees that, it loads each pair once for both steps and spills what it keeps.
-        e("  %tp1a = add i64 %tp, 1")
-        e('  %tp1 = call i64 asm "", "=r,0"(i64 %tp1a)')
-        pair_step(".pb", "%tp1", na, wa, ua)
-        e("  %tp.next = add i64 %tp, 2")
-        e("  %more = icmp slt i64 %tp.next, %npair")
-        e("  br i1 %more, label %headp, label %exitp")
-        e("exitp:")
-        for k in range(k_vec):
-            e(f"  %ne{k} = phi {_V} [{cin[k]}, %{pred}], [%N{k}.pb, %headp]")
-        for k in range(1, k_vec):
-            e(f"  %we{k} = phi {_V} [{_VINF}, %{pred}], [%W{k}.pb, %headp]")
-        e(f"  %ue = phi {_V} [{pin[0]}, %{pred}], [%U0.pb, %headp]")
-        e("  %odd = icmp ne i64 %npair, %nsteps")
-        e("  br i1 %odd, label %lastp, label %subend")
-        e("lastp:")
-        pair_step(".pl", "%npair", [f"%ne{k}" for k in range(k_vec)],
-                  [_VINF] + [f"%we{k}" for k in range(1, k_vec)], "%ue")
-        e("  br label %subend")
 
     if mode != "block" and banded:
         # void @fast(...): steps ts..te-1 without masks, from and back to the state at %st.
@@ -494,7 +536,8 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
         loop("blk", "%t0", "%t1", banded, cin, pin)
         e("  br label %subend")
     elif not banded and mode == "sweep" and not symmetric2:
-        _pair_loop(cin, pin)
+        emit_pair_loop(e, _V, _VINF, k_vec, cur[0], cin, pin[0], pair_step)
+        e("  br label %subend")
     elif not banded:
         loop("all", "0", "%nsteps", False, cin, pin)
         e("  br label %subend")
@@ -540,8 +583,12 @@ _lock = threading.Lock()
 _engines: list[object] = []  # compiled code lives as long as its execution engine
 
 
-def _jit(ir: str) -> _Signature:
-    """Compile IR whose ``@strip`` has the kernels' signature; the code lives as long as the process."""
+
+
+def _jit(ir: str, name: str = "strip", signature: type = _KERNEL) -> Callable[..., Any]:
+    """Compile IR at -O3 for this CPU and return function ``name`` as a ctypes ``signature`` (by default
+    the kernels' ``@strip``); the code lives as long as the process.  ctypes releases the GIL during a
+    call, so dtw_many's threads run strips in parallel."""
     import llvmlite.binding as llvm
 
     with _lock:
@@ -556,11 +603,8 @@ def _jit(ir: str) -> _Signature:
         engine = llvm.create_mcjit_compiler(module, machine)
         engine.finalize_object()
         _engines.append(engine)
-        address = engine.get_function_address("strip")
-    i64 = ctypes.c_int64
-    # ctypes releases the GIL during the call, so dtw_many's threads run strips in parallel.
-    ptr = ctypes.c_void_p
-    return ctypes.CFUNCTYPE(None, ptr, i64, ptr, i64, ptr, i64, i64, i64, ptr, i64, i64, ptr)(address)
+        address = engine.get_function_address(name)
+    return signature(address)
 
 
 @cache

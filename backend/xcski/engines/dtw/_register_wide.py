@@ -24,7 +24,7 @@ blend, which LLVM picks for any order unless the high half is made opaque; the o
 The strip's last row (block 3, lane 2) is stored one step late from the high half already extracted.
 The reference is read as ``wide_reference`` interleaves it: for each position ``q`` the four samples
 ``y[q - BLOCK[l] K]``, so one aligned load fills a vector.  The state is in the pair-minimum form of
-``_register_strips._pair_loop`` (each vector's last value and the minimum of the two values above it),
+``_register_strips.emit_pair_loop`` (each vector's last value and the minimum of the two values above it),
 unrolled by two steps.  Same minimum of the same three values and the same local cost as the other
 kernels, so the same bits (checked bit for bit against the anti-diagonal kernel).
 """
@@ -40,10 +40,11 @@ from ._register_strips import (
     _NO_AUX,
     _NO_BOUNDS,
     MAX_CHANNELS,
-    METRIC_EUCLIDEAN,
-    METRIC_MANHATTAN,
     _jit,
     _Signature,
+    emit_cell_cost,
+    emit_pair_cells,
+    emit_pair_loop,
     invoke,
 )
 
@@ -72,7 +73,6 @@ def _ir(k_vec: int, channels: int, metric: int) -> str:
     e("entry:")
     e(f"  %scratch = add i64 %m, {rows}")
     e(f"  %nsteps = add i64 %m, {rows - 1}")
-    e("  %npair = and i64 %nsteps, -2")
     e("  %empty = icmp sle i64 %nsub, 0")
     e("  br i1 %empty, label %exit, label %sub")
     e("sub:")
@@ -93,47 +93,28 @@ def _ir(k_vec: int, channels: int, metric: int) -> str:
                 prev = f"%X{c}_{k}_{lane}"
     e("  %corner = load double, ptr %buf")  # column -1 of the row above
     e(f"  %U0init = insertelement {_V} {_VINF}, double %corner, i32 {LANE_OF_BLOCK[0]}")
-    e("  %gop = icmp slt i64 0, %npair")
-    e("  br i1 %gop, label %head, label %tail")
 
     def x_of(c: int, k: int) -> str:
         return f"%X{c}_{k}_{LANES - 1}"
 
     def local_cost(k: int, sfx: str) -> str:
-        acc = ""
+        # align 8 (emit_cell_cost): any array works; wide_reference makes it 32, so no load splits a line
+        yptrs = []
         for c in range(channels):
             e(f"  %yi{c}_{k}{sfx} = sub i64 %q4{c}{sfx}, {LANES * k}")
             e(f"  %yp{c}_{k}{sfx} = getelementptr double, ptr %y, i64 %yi{c}_{k}{sfx}")
-            # align 8: any array works (wide_reference makes it 32, so no load splits a cache line)
-            e(f"  %Y{c}_{k}{sfx} = load {_V}, ptr %yp{c}_{k}{sfx}, align 8")
-            e(f"  %df{c}_{k}{sfx} = fsub {_V} {x_of(c, k)}, %Y{c}_{k}{sfx}")
-            if metric == METRIC_MANHATTAN:
-                e(f"  %ab{c}_{k}{sfx} = call {_V} @llvm.fabs.v{LANES}f64({_V} %df{c}_{k}{sfx})")
-            else:
-                e(f"  %ab{c}_{k}{sfx} = fmul {_V} %df{c}_{k}{sfx}, %df{c}_{k}{sfx}")
-            if c == 0:
-                acc = f"%ab{c}_{k}{sfx}"
-            else:
-                e(f"  %sm{c}_{k}{sfx} = fadd {_V} {acc}, %ab{c}_{k}{sfx}")
-                acc = f"%sm{c}_{k}{sfx}"
-        if metric == METRIC_EUCLIDEAN:
-            e(f"  %sq{k}{sfx} = call {_V} @llvm.sqrt.v{LANES}f64({_V} {acc})")
-            acc = f"%sq{k}{sfx}"
-        return acc
-
-    def vmin(out: str, a: str, b: str) -> None:
-        e(f"  {out}.c = fcmp olt {_V} {a}, {b}")
-        e(f"  {out} = select <{LANES} x i1> {out}.c, {_V} {a}, {_V} {b}")
+            yptrs.append(f"%yp{c}_{k}{sfx}")
+        return emit_cell_cost(e, _V, channels, metric, [x_of(c, k) for c in range(channels)], yptrs,
+                              f"{k}{sfx}")
 
     def step(sfx: str, t: str, ns: list[str], ws: list[str], u0p: str) -> tuple[list[str], list[str], str]:
-        # ns[k] = N_k(t-1); ws[k] (k >= 1) = min(N_{k-1}(t-1), N_{k-1}(t-2)); u0p = vector 0's upper
-        # neighbours at step t - 1 (its diagonal now).  Vectors from the last to the first.
-        # Vector 0's upper neighbours: lane l (block BLOCK[l]) takes the row above (block 0) or the last
-        # row of the block before, in the last vector: with BLOCK = (2, 0 | 3, 1) that is (lane 3, the
-        # row above | lanes 0, 1) = (unpack-high of the last vector's high half with buf[t..t+1], whose
-        # second value is the row above at column t | the low half as it is).  The high half goes
-        # through an opaque copy: otherwise LLVM folds the pieces back into one 4-lane shuffle and
-        # lowers it as vpermpd and a blend (5 µops on Zen 1 instead of 2).
+        # One step (emit_pair_cells has the arguments).  Vector 0's upper neighbours: lane l (block
+        # BLOCK[l]) takes the row above (block 0) or the last row of the block before, in the last
+        # vector: with BLOCK = (2, 0 | 3, 1) that is (lane 3, the row above | lanes 0, 1) = (unpack-high
+        # of the last vector's high half with buf[t..t+1], whose second value is the row above at
+        # column t | the low half as it is).  The high half goes through an opaque copy: otherwise LLVM
+        # folds the pieces back into one 4-lane shuffle and lowers it as vpermpd and a blend (5 µops on
+        # Zen 1 instead of 2).
         e(f"  %upp{sfx} = getelementptr double, ptr %buf, i64 {t}")
         e(f"  %upm{sfx} = load <2 x double>, ptr %upp{sfx}, align 8")
         last = ns[k_vec - 1]
@@ -148,18 +129,8 @@ def _ir(k_vec: int, channels: int, metric: int) -> str:
         for c in range(channels):
             e(f"  %q4a{c}{sfx} = shl i64 %q{sfx}, 2")
             e(f"  %q4{c}{sfx} = add i64 %q4a{c}{sfx}, %yo{c}")
-        out_n = [f"%N{k}{sfx}" for k in range(k_vec)]
-        out_w = [""] + [f"%W{k}{sfx}" for k in range(1, k_vec)]
-        for k in reversed(range(k_vec)):
-            d = local_cost(k, sfx)
-            if k == 0:
-                vmin(f"%m1{k}{sfx}", u0p, ns[0])
-                vmin(f"%m2{k}{sfx}", f"%m1{k}{sfx}", f"%U0{sfx}")
-            else:
-                vmin(f"%m2{k}{sfx}", ws[k], ns[k])
-            e(f"  {out_n[k]} = fadd {_V} %m2{k}{sfx}, {d}")
-            if k + 1 < k_vec:
-                vmin(out_w[k + 1], out_n[k], ns[k])
+        out_n, out_w = emit_pair_cells(e, _V, k_vec, sfx, ns, ws, u0p, f"%U0{sfx}",
+                                       lambda k: local_cost(k, sfx))
         # The strip's last row (block 3: lane 2, the high half's first) reached column t - 1 - (R - 1)
         # at the previous step: buf[1 + that] (the half is at hand; the last step's value is stored
         # after the loop).  Left of column -1 the store goes to the scratch slot.
@@ -171,41 +142,13 @@ def _ir(k_vec: int, channels: int, metric: int) -> str:
         e(f"  store double %last{sfx}, ptr %op{sfx}")
         return out_n, out_w, f"%U0{sfx}"
 
-    e("head:")
-    e("  %t = phi i64 [0, %sub], [%t.next, %head]")
-    for k in range(k_vec):
-        e(f"  %n{k} = phi {_V} [{_VINF}, %sub], [%N{k}.b, %head]")
-    for k in range(1, k_vec):
-        e(f"  %w{k} = phi {_V} [{_VINF}, %sub], [%W{k}.b, %head]")
-    e(f"  %u = phi {_V} [%U0init, %sub], [%U0.b, %head]")
-    na, wa, ua = step(".a", "%t", [f"%n{k}" for k in range(k_vec)],
-                      [_VINF] + [f"%w{k}" for k in range(1, k_vec)], "%u")
-    # An opaque t + 1: vector k + 1 at step t + 1 reads the y vector that vector k read at step t; seen,
-    # LLVM would load it once for both steps and spill what it keeps.
-    e("  %tba = add i64 %t, 1")
-    e('  %tb = call i64 asm "", "=r,0"(i64 %tba)')
-    step(".b", "%tb", na, wa, ua)
-    e("  %t.next = add i64 %t, 2")
-    e("  %more = icmp slt i64 %t.next, %npair")
-    e("  br i1 %more, label %head, label %tail")
-    e("tail:")
-    for k in range(k_vec):
-        e(f"  %ne{k} = phi {_V} [{_VINF}, %sub], [%N{k}.b, %head]")
-    for k in range(1, k_vec):
-        e(f"  %we{k} = phi {_V} [{_VINF}, %sub], [%W{k}.b, %head]")
-    e(f"  %ue = phi {_V} [%U0init, %sub], [%U0.b, %head]")
-    e("  %odd = icmp ne i64 %npair, %nsteps")
-    e("  br i1 %odd, label %last, label %subend")
-    e("last:")
-    step(".l", "%npair", [f"%ne{k}" for k in range(k_vec)], [_VINF] + [f"%we{k}" for k in range(1, k_vec)],
-         "%ue")
-    e("  br label %subend")
-    e("subend:")
+    nf = emit_pair_loop(e, _V, _VINF, k_vec, "sub", [_VINF] * k_vec, "%U0init", step)
     # the last step's last row: column M - 1, buf[M]
-    e(f"  %fin = phi {_V} [%ne{k_vec - 1}, %tail], [%N{k_vec - 1}.l, %last]")
-    e(f"  %finv = extractelement {_V} %fin, i32 {LANE_OF_BLOCK[LANES - 1]}")
+    e(f"  %finv = extractelement {_V} {nf[k_vec - 1]}, i32 {LANE_OF_BLOCK[LANES - 1]}")
     e("  %finp = getelementptr double, ptr %buf, i64 %m")
     e("  store double %finv, ptr %finp")
+    e("  br label %subend")
+    e("subend:")
     e(f"  store double {_INF}, ptr %buf")  # column -1 of the next strip's row above
     e("  %s.next = add i64 %s, 1")
     e("  %sdone = icmp eq i64 %s.next, %nsub")
