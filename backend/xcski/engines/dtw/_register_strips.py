@@ -94,6 +94,26 @@ _KERNEL = ctypes.CFUNCTYPE(None, _P, _I, _P, _I, _P, _I, _I, _I, _P, _I, _I, _P)
 
 
 Emit = Callable[[str], None]
+
+
+def emit_kernel_open(e: Emit, vtype: str) -> None:
+    """The intrinsics a kernel of ``vtype`` vectors uses and the ``@strip`` definition line, whose
+    arguments are ``_KERNEL``'s."""
+    lanes = vtype[1:vtype.index(" ")]
+    e(f"declare {vtype} @llvm.fabs.v{lanes}f64({vtype})")
+    e(f"declare {vtype} @llvm.sqrt.v{lanes}f64({vtype})")
+    e("define void @strip(ptr noalias %x, i64 %xstride, ptr noalias %y, i64 %ystride, ptr noalias %buf, "
+      "i64 %m, i64 %r0, i64 %nsub, ptr noalias %aux, i64 %t0, i64 %t1, ptr noalias %bounds) nounwind {")
+
+
+def emit_kernel_close(e: Emit) -> None:
+    """The end of the loop over strips (``%s`` in block ``sub``, from block ``subend``) and of ``@strip``."""
+    e("  %s.next = add i64 %s, 1")
+    e("  %sdone = icmp eq i64 %s.next, %nsub")
+    e("  br i1 %sdone, label %exit, label %sub")
+    e("exit:")
+    e("  ret void")
+    e("}")
 PairStep = Callable[[str, str, list[str], list[str], str], tuple[list[str], list[str], str]]
 
 
@@ -273,10 +293,7 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
             ps.append(f"%lp{k}{tag}")
         return cs, ps
 
-    e("declare <2 x double> @llvm.fabs.v2f64(<2 x double>)")
-    e("declare <2 x double> @llvm.sqrt.v2f64(<2 x double>)")
-    e("define void @strip(ptr noalias %x, i64 %xstride, ptr noalias %y, i64 %ystride, ptr noalias %buf, "
-      "i64 %m, i64 %r0, i64 %nsub, ptr noalias %aux, i64 %t0, i64 %t1, ptr noalias %bounds) nounwind {")
+    emit_kernel_open(e, _V)
     e("entry:")
     e(f"  %st = alloca [{4 * k_vec} x double], align 16")  # C then P vectors (odd R: a dummy lane)
     e(f"  %scratch = add i64 %m, {rows}")
@@ -570,12 +587,7 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
     e("subend:")
     if mode == "sweep":
         e(f"  store double {_INF}, ptr %buf")  # column -1 of the next strip's row above
-    e("  %s.next = add i64 %s, 1")
-    e("  %sdone = icmp eq i64 %s.next, %nsub")
-    e("  br i1 %sdone, label %exit, label %sub")
-    e("exit:")
-    e("  ret void")
-    e("}")
+    emit_kernel_close(e)
     return "\n".join(lines + fast_lines)
 
 

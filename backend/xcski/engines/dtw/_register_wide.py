@@ -43,6 +43,8 @@ from ._register_strips import (
     _jit,
     _Signature,
     emit_cell_cost,
+    emit_kernel_close,
+    emit_kernel_open,
     emit_pair_cells,
     emit_pair_loop,
     invoke,
@@ -66,10 +68,7 @@ def _ir(k_vec: int, channels: int, metric: int) -> str:
     rows = LANES * k_vec
     lines: list[str] = []
     e = lines.append
-    e(f"declare {_V} @llvm.fabs.v{LANES}f64({_V})")
-    e(f"declare {_V} @llvm.sqrt.v{LANES}f64({_V})")
-    e("define void @strip(ptr noalias %x, i64 %xstride, ptr noalias %y, i64 %ystride, ptr noalias %buf, "
-      "i64 %m, i64 %r0, i64 %nsub, ptr noalias %aux, i64 %t0, i64 %t1, ptr noalias %bounds) nounwind {")
+    emit_kernel_open(e, _V)
     e("entry:")
     e(f"  %scratch = add i64 %m, {rows}")
     e(f"  %nsteps = add i64 %m, {rows - 1}")
@@ -150,12 +149,7 @@ def _ir(k_vec: int, channels: int, metric: int) -> str:
     e("  br label %subend")
     e("subend:")
     e(f"  store double {_INF}, ptr %buf")  # column -1 of the next strip's row above
-    e("  %s.next = add i64 %s, 1")
-    e("  %sdone = icmp eq i64 %s.next, %nsub")
-    e("  br i1 %sdone, label %exit, label %sub")
-    e("exit:")
-    e("  ret void")
-    e("}")
+    emit_kernel_close(e)
     return "\n".join(lines)
 
 
