@@ -106,6 +106,16 @@ def emit_kernel_open(e: Emit, vtype: str) -> None:
       "i64 %m, i64 %r0, i64 %nsub, ptr noalias %aux, i64 %t0, i64 %t1, ptr noalias %bounds) nounwind {")
 
 
+def emit_strips_head(e: Emit, rows: int) -> None:
+    """The head of the loop over the ``%nsub`` strips: block ``sub``, strip ``%s``, first row ``%row``."""
+    e("  %empty = icmp sle i64 %nsub, 0")
+    e("  br i1 %empty, label %exit, label %sub")
+    e("sub:")
+    e("  %s = phi i64 [0, %entry], [%s.next, %subend]")
+    e(f"  %srow = mul i64 %s, {rows}")
+    e("  %row = add i64 %r0, %srow")
+
+
 def emit_kernel_close(e: Emit) -> None:
     """The end of the loop over strips (``%s`` in block ``sub``, from block ``subend``) and of ``@strip``."""
     e("  %s.next = add i64 %s, 1")
@@ -301,12 +311,7 @@ def _ir(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sw
     e(f"  %nsv0 = add i64 %m, {rows - 2}")
     e(f"  %nsv1 = udiv i64 %nsv0, {SAVE_EVERY}")
     e("  %nsv = add i64 %nsv1, 1")
-    e("  %empty = icmp sle i64 %nsub, 0")
-    e("  br i1 %empty, label %exit, label %sub")
-    e("sub:")
-    e("  %s = phi i64 [0, %entry], [%s.next, %subend]")
-    e(f"  %srow = mul i64 %s, {rows}")
-    e("  %row = add i64 %r0, %srow")
+    emit_strips_head(e, rows)
     if not banded:
         # Whole rows: every row covers columns 0..M-1; cells left of column 0 are +inf from their
         # inputs, and those right of M-1 are never read, so no mask loops (they cost 15 % here).

@@ -47,6 +47,7 @@ from ._register_strips import (
     emit_kernel_open,
     emit_pair_cells,
     emit_pair_loop,
+    emit_strips_head,
     invoke,
 )
 
@@ -72,12 +73,7 @@ def _ir(k_vec: int, channels: int, metric: int) -> str:
     e("entry:")
     e(f"  %scratch = add i64 %m, {rows}")
     e(f"  %nsteps = add i64 %m, {rows - 1}")
-    e("  %empty = icmp sle i64 %nsub, 0")
-    e("  br i1 %empty, label %exit, label %sub")
-    e("sub:")
-    e("  %s = phi i64 [0, %entry], [%s.next, %subend]")
-    e(f"  %srow = mul i64 %s, {rows}")
-    e("  %row = add i64 %r0, %srow")
+    emit_strips_head(e, rows)
     for c in range(channels):
         e(f"  %xr{c}0 = mul i64 %xstride, {c}")
         e(f"  %xr{c} = add i64 %xr{c}0, %row")
