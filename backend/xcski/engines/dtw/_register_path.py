@@ -17,8 +17,6 @@ and a byte store more per cell) ran at about 1.7 ns/cell.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
@@ -79,7 +77,7 @@ def _follow(vals: np.ndarray, rows: int, tb: int, i_base: int, above: np.ndarray
 
 
 @njit(cache=True, nogil=True)
-def _follow_strips(block_fn: Callable[..., None], xt: np.ndarray, ypad: np.ndarray, y_off: int,
+def _follow_strips(block: regs.Kernel, xt: np.ndarray, ypad: np.ndarray, y_off: int,
                    bufs: np.ndarray, states: np.ndarray, nsave: int, aux: np.ndarray, bounds: np.ndarray,
                    head: int, nsub: int, rows: int, save_every: int, mcols: int, coff: int, xs: np.ndarray,
                    ys: np.ndarray, metric: int, wdiag: float, i: int, j: int, out_i: np.ndarray,
@@ -99,8 +97,8 @@ def _follow_strips(block_fn: Callable[..., None], xt: np.ndarray, ypad: np.ndarr
             tb = save_every * (max(t - 2, 0) // save_every)
             slot = (s * nsave + tb // save_every) * 2 * rows
             aux[:2 * rows] = states[slot:slot + 2 * rows]
-            block_fn(xt.ctypes.data, n, yp, ystride, above.ctypes.data, mcols, i_base, 1, aux.ctypes.data,
-                     tb, t, bounds[s].ctypes.data)
+            regs.call_strip(block, xt.ctypes.data, n, yp, ystride, above.ctypes.data, mcols, i_base, 1,
+                            aux.ctypes.data, tb, t, bounds[s].ctypes.data)
             i, j, k, left_strip = _follow(aux, rows, tb, i_base, above, coff, c0, xs, ys, metric, wdiag, i,
                                           j, out_i, out_j, k)
     return i, j, k
@@ -161,8 +159,8 @@ class RegisterBacktrack:
         regs.checkpoint_sweep(self.xt, self.ypad, head, nsub, bufs, self.states, mcols, self.metric,
                               self.wdiag == 2.0, coff, bounds, self.banded)
         c = self.xt.shape[0]
-        block_fn = regs._compiled(rows, c, self.metric, self.wdiag == 2.0, "block", self.banded)
-        return _follow_strips(block_fn, self.xt, self.ypad, 2 * coff, bufs, self.states,
+        block = regs._compiled(rows, c, self.metric, self.wdiag == 2.0, "block", self.banded)
+        return _follow_strips(block, self.xt, self.ypad, 2 * coff, bufs, self.states,
                               regs.saves_per_strip(mcols), self.aux, bounds, head, nsub, rows,
                               regs.SAVE_EVERY, mcols, coff, self.xs, self.ys, self.metric, self.wdiag, i, j,
                               out_i, out_j, k)

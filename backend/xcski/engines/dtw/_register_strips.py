@@ -70,7 +70,9 @@ from functools import cache
 from typing import Any
 
 import numpy as np
-from numba import njit
+from llvmlite import ir as llir
+from numba import njit, types
+from numba.extending import intrinsic
 from numpy.typing import NDArray
 
 ROWS = 10  # rows per register strip (5 vectors of 2 lanes; measured best, see the docstring)
@@ -88,7 +90,7 @@ SAVE_EVERY = 64  # checkpoint mode: register state saved every this many steps (
 
 # void strip(ptr x, i64 xstride, ptr y, i64 ystride, ptr buf, i64 m, i64 r0, i64 nsub,
 #            ptr aux, i64 t0, i64 t1, ptr bounds)
-_Signature = Callable[..., None]
+Kernel = int  # the address of a compiled @strip (see call_strip)
 _P, _I = ctypes.c_void_p, ctypes.c_int64
 _KERNEL = ctypes.CFUNCTYPE(None, _P, _I, _P, _I, _P, _I, _I, _I, _P, _I, _I, _P)
 
@@ -600,12 +602,9 @@ _lock = threading.Lock()
 _engines: list[object] = []  # compiled code lives as long as its execution engine
 
 
-
-
-def _jit(ir: str, name: str = "strip", signature: type = _KERNEL) -> Callable[..., Any]:
-    """Compile IR at -O3 for this CPU and return function ``name`` as a ctypes ``signature`` (by default
-    the kernels' ``@strip``); the code lives as long as the process.  ctypes releases the GIL during a
-    call, so dtw_many's threads run strips in parallel."""
+def _jit_address(ir: str, name: str = "strip") -> int:
+    """Compile IR at -O3 for this CPU and return the address of function ``name``; the code lives as
+    long as the process."""
     import llvmlite.binding as llvm
 
     with _lock:
@@ -620,29 +619,53 @@ def _jit(ir: str, name: str = "strip", signature: type = _KERNEL) -> Callable[..
         engine = llvm.create_mcjit_compiler(module, machine)
         engine.finalize_object()
         _engines.append(engine)
-        address = engine.get_function_address(name)
-    return signature(address)
+        return int(engine.get_function_address(name))
+
+
+def _jit(ir: str, name: str, signature: type) -> Callable[..., Any]:
+    """``_jit_address`` as a ctypes function of ``signature``, for callers outside compiled code
+    (ctypes releases the GIL during a call)."""
+    return signature(_jit_address(ir, name))
 
 
 @cache
 def _compiled(rows: int, channels: int, metric: int, symmetric2: bool, mode: str = "sweep",
-              banded: bool = False) -> _Signature:
-    return _jit(_ir(rows, channels, metric, symmetric2, mode, banded))
+              banded: bool = False) -> Kernel:
+    return _jit_address(_ir(rows, channels, metric, symmetric2, mode, banded))
 
 
 _NO_AUX = np.zeros(1)
 _NO_BOUNDS = np.zeros(1, dtype=np.int64)
 
 
+@intrinsic
+def call_strip(typingctx: Any, kernel: Any, x: Any, xstride: Any, y: Any, ystride: Any, buf: Any, m: Any,
+               r0: Any, nsub: Any, aux: Any, t0: Any, t1: Any, bounds: Any) -> Any:
+    """Call the kernel at address ``kernel`` with ``_KERNEL``'s arguments (pointers as integers) from
+    compiled code: a direct call through the address.  A ctypes function passed to numba instead
+    costs a pointer lookup of about 3 µs at every dispatch."""
+    sig = types.void(*([types.int64] * 13))
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        i64, ptr = llir.IntType(64), llir.IntType(8).as_pointer()
+        kinds = [ptr, i64, ptr, i64, ptr, i64, i64, i64, ptr, i64, i64, ptr]
+        fn = builder.inttoptr(args[0], llir.FunctionType(llir.VoidType(), kinds).as_pointer())
+        vals = [builder.inttoptr(a, k) if k is ptr else a for a, k in zip(args[1:], kinds, strict=True)]
+        builder.call(fn, vals)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 @njit(cache=True, nogil=True)
-def invoke(fn: _Signature, xt: np.ndarray, y: np.ndarray, y_off: int, buf: np.ndarray, m: int, r0: int,
+def invoke(kernel: Kernel, xt: np.ndarray, y: np.ndarray, y_off: int, buf: np.ndarray, m: int, r0: int,
            nsub: int, aux: np.ndarray, t0: int, t1: int, bounds: np.ndarray) -> None:
     """Call a kernel with the arrays' addresses (``y`` from double ``y_off`` on).  Compiled: from Python,
     the four ``.ctypes.data`` lookups (3 µs each) and the ctypes call cost 15-25 µs, which a short
-    series' strips (30 µs at 300 × 300) felt; through numba a call costs about 5 µs, and runs without
-    the GIL like ctypes."""
-    fn(xt.ctypes.data, xt.shape[1], y.ctypes.data + 8 * y_off, y.shape[1], buf.ctypes.data, m, r0, nsub,
-       aux.ctypes.data, t0, t1, bounds.ctypes.data)
+    series' strips (30 µs at 300 × 300) felt; through numba and ``call_strip`` a call costs about
+    1 µs, and runs without the GIL, as ctypes does."""
+    call_strip(kernel, xt.ctypes.data, xt.shape[1], y.ctypes.data + 8 * y_off, y.shape[1], buf.ctypes.data,
+               m, r0, nsub, aux.ctypes.data, t0, t1, bounds.ctypes.data)
 
 
 def supported(channels: int) -> bool:

@@ -40,8 +40,8 @@ from ._register_strips import (
     _NO_AUX,
     _NO_BOUNDS,
     MAX_CHANNELS,
-    _jit,
-    _Signature,
+    Kernel,
+    _jit_address,
     emit_cell_cost,
     emit_kernel_close,
     emit_kernel_open,
@@ -150,8 +150,8 @@ def _ir(k_vec: int, channels: int, metric: int) -> str:
 
 
 @cache
-def _compiled(k_vec: int, channels: int, metric: int) -> _Signature:
-    return _jit(_ir(k_vec, channels, metric))
+def _compiled(k_vec: int, channels: int, metric: int) -> Kernel:
+    return _jit_address(_ir(k_vec, channels, metric))
 
 
 # Rows per wide strip by channel count: more channels need more x vectors, which spill at 16 rows.
