@@ -685,18 +685,24 @@ def whole_strips(height: int, rows: int = ROWS) -> int:
     return max(rows, height - height % rows) if height >= rows else height
 
 
+@njit(cache=True, nogil=True)
 def padded_reference(yt: NDArray[np.float64], rows: int = ROWS) -> NDArray[np.float64]:
     """The reference as the kernel reads it: channels × 2(M + 2(R-1)), for each sample position
     ``q`` (from -(R-1)) the pair ``(y[q], y[q - K])``, K = ceil(R/2) (zero outside 0..M-1), so that
-    one aligned load gives both lanes of a vector (rows k and k + K lag K columns behind each other)."""
+    one aligned load gives both lanes of a vector (rows k and k + K lag K columns behind each other).
+    ``yt`` is channels × M (any layout).  Compiled, so that ``_whole_rows`` builds it in its own
+    compiled call (and Python callers save the 4 µs numpy took)."""
     c, m = yt.shape
     pad = rows - 1
     length = m + 2 * pad  # positions -(R-1) .. M+R-2
     lag = (rows + 1) // 2
     out = np.zeros((c, 2 * length))
-    out[:, 2 * pad:2 * (pad + m):2] = yt  # lane 0: y[q] at position q
     count = min(m, length - pad - lag)  # lane 1: y[q - K], as far as the positions go
-    out[:, 2 * (pad + lag) + 1:2 * (pad + lag + count):2] = yt[:, :count]
+    for ch in range(c):
+        for q in range(m):
+            out[ch, 2 * (pad + q)] = yt[ch, q]  # lane 0: y[q] at position q
+        for q in range(count):
+            out[ch, 2 * (pad + lag + q) + 1] = yt[ch, q]
     return out
 
 

@@ -34,6 +34,7 @@ from __future__ import annotations
 from functools import cache
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from ._register_strips import (
@@ -171,22 +172,27 @@ def supported(channels: int, symmetric2: bool) -> bool:
     return not symmetric2 and 1 <= channels <= MAX_CHANNELS
 
 
+@njit(cache=True, nogil=True)
 def wide_reference(yt: NDArray[np.float64], rows: int = ROWS) -> NDArray[np.float64]:
     """The reference as the wide kernel reads it: channels × 4(M + 2(R-1)), for each sample position
-    ``q`` (from -(R-1)) the four samples ``y[q - l K]``, ``K = R / 4`` (zero outside 0..M-1)."""
+    ``q`` (from -(R-1)) the four samples ``y[q - BLOCK[l] K]``, ``K = R / 4`` (zero outside 0..M-1).
+    ``yt`` is channels × M (any layout).  Compiled (numpy took 20 µs at M = 1000, a tenth of a
+    1000 × 1000 sweep's 4 % gain)."""
     c, m = yt.shape
     pad = rows - 1
     k_vec = rows // LANES
-    ext = np.zeros((c, m + 2 * pad))
-    ext[:, pad:pad + m] = yt
+    width = m + 2 * pad  # positions -(R-1) .. M+R-2
+    size = c * width * LANES
     # 64-byte aligned, so that no 32-byte load splits a cache line
-    raw = np.zeros(c * ext.shape[1] * LANES + 8)
-    start = (-raw.ctypes.data % 64) // 8
-    out = raw[start:start + c * ext.shape[1] * LANES].reshape(c, ext.shape[1], LANES)
-    for lane in range(LANES):
-        lag = BLOCK[lane] * k_vec
-        out[:, lag:, lane] = ext[:, :ext.shape[1] - lag]
-    return out.reshape(c, -1)
+    raw = np.zeros(size + 8)
+    start = (64 - raw.ctypes.data % 64) % 64 // 8
+    out = raw[start:start + size].reshape((c, width * LANES))
+    for ch in range(c):
+        for lane in range(LANES):
+            lag = BLOCK[lane] * k_vec
+            for q in range(min(m, width - pad - lag)):
+                out[ch, LANES * (q + pad + lag) + lane] = yt[ch, q]
+    return out
 
 
 def row_buffer(m: int, rows: int = ROWS) -> NDArray[np.float64]:

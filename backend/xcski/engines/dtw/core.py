@@ -22,7 +22,8 @@ Algorithm and memory.  Nothing of size N×M is allocated unless ``return_cost_ma
   first (``_register_wide``; 16 rows, 12 or 8 with more channels): 0.29 ns/cell univariate L1 (the
   floating-point µop rate of this core is the bound; see both modules), 0.38 ns/cell with a ±10 %
   Sakoe–Chiba band, whose edges cost a masked loop over each strip's first and last steps.  Memory
-  O(M).
+  O(M).  Below 4 M cells without a window the whole sweep is one compiled call (``_whole_rows``;
+  wide strips from 0.4 M cells): per call 17 µs at 10 × 10, 49 µs at 300 × 300 (was 108).
 * More than 4 channels: the rows are cut into strips of 2048; inside a strip the cells are swept by
   anti-diagonals, whose cells are independent, so the compiled inner loop vectorises and its three
   diagonal buffers stay in L2 cache at any N.  Cost proportional to the band, memory O(N + M).
@@ -61,6 +62,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import _kernels as kern
 from . import _register_strips as regs
 from . import _register_wide as wide_strips
+from . import _whole_rows as whole_rows
 from ._register_path import RegisterBacktrack, first_cheap_column
 
 __all__ = ["DTWResult", "dtw", "dtw_many", "as_series", "METRICS", "STEP_PATTERNS"]
@@ -134,8 +136,10 @@ class DTWResult:
         return self.path[:, 1]
 
 
-def as_series(name: str, a: ArrayLike) -> NDArray[np.float64]:
-    """Validate a series and return it as a C-contiguous (samples × channels) float64 array."""
+def as_series(name: str, a: ArrayLike, check_finite: bool = True) -> NDArray[np.float64]:
+    """Validate a series and return it as a C-contiguous (samples × channels) float64 array.
+    ``check_finite=False`` leaves NaN and infinite values to the caller (``_whole_rows`` checks them
+    in its compiled sweep; ``require_finite`` names the first one)."""
     arr = np.asarray(a, dtype=np.float64)
     if arr.ndim == 1:
         arr = arr[:, None]
@@ -146,15 +150,19 @@ def as_series(name: str, a: ArrayLike) -> NDArray[np.float64]:
         raise ValueError(f"{name}: the series is empty")
     if arr.shape[1] < 1:
         raise ValueError(f"{name}: the series has no channels")
-    if np.isfinite(arr).all():  # the common case, without building the mask twice
-        return np.ascontiguousarray(arr)
-    bad = ~np.isfinite(arr)
-    if bad.any():
-        i, k = np.argwhere(bad)[0]
-        what = "NaN" if np.isnan(arr[i, k]) else "an infinite value"
-        raise ValueError(f"{name}: {what} at sample {i}, channel {k} (DTW needs finite values; "
-                         "interpolate or trim gaps first)")
+    if check_finite:
+        require_finite(name, arr)
     return np.ascontiguousarray(arr)
+
+
+def require_finite(name: str, arr: NDArray[np.float64]) -> None:
+    """Raise ``ValueError`` naming the first NaN or infinite sample of a (samples × channels) series."""
+    if np.isfinite(arr).all():  # the common case, without building the mask twice
+        return
+    i, k = np.argwhere(~np.isfinite(arr))[0]
+    what = "NaN" if np.isnan(arr[i, k]) else "an infinite value"
+    raise ValueError(f"{name}: {what} at sample {i}, channel {k} (DTW needs finite values; "
+                     "interpolate or trim gaps first)")
 
 
 def _band(n: int, m: int, window: int | None) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -187,32 +195,57 @@ def _check_options(
     return METRICS[metric], STEP_PATTERNS[step_pattern], window
 
 
-def _register_start(buf: NDArray[np.float64], xs: NDArray[np.float64], ys: NDArray[np.float64], code: int,
-                    wdiag: float, open_begin: bool, last: int) -> bool:
-    """Fill ``buf`` with a virtual row -1 from which the register recurrence gives row 0 (columns
-    0..``last``) exactly.
-
-    Open begin: zeros, so ``g(0, j) = d + min(0, ...) = d`` (symmetric2: ``min(0 + 2d, 0 + d)``).
-    Closed, symmetric1: +inf with a zero corner, so ``g(0, 0) = d`` and ``g(0, j) = g(0, j-1) + d``.
-    Closed, symmetric2: the corner ``-d(0, 0)``, since ``-d + (d + d) = d`` exactly, unless ``2d``
-    overflows; then (False) row 0 is left to the anti-diagonal kernel."""
-    buf[:] = np.inf
-    if open_begin:
-        buf[:last + 2] = 0.0  # columns -1..last; the strips read +inf right of row -1's columns
-        return True
+def _start_corner(xs: NDArray[np.float64], ys: NDArray[np.float64], code: int, wdiag: float) -> float | None:
+    """Column -1 of a virtual row -1 (+inf elsewhere) from which the register recurrence gives a closed
+    alignment's row 0 exactly.  Symmetric1: 0, so ``g(0, 0) = d`` and ``g(0, j) = g(0, j-1) + d``.
+    Symmetric2: ``-d(0, 0)``, since ``-d + (d + d) = d`` exactly, unless ``2d`` overflows; then None
+    (row 0 is left to the anti-diagonal kernel)."""
     if wdiag == 1.0:
-        buf[0] = 0.0
-        return True
+        return 0.0
     d = 0.0
     for c in range(xs.shape[1]):  # the kernel's local cost, in the same order
         t = float(xs[0, c]) - float(ys[0, c])
         d = d + (abs(t) if code == kern.METRIC_MANHATTAN else t * t)
     if code == kern.METRIC_EUCLIDEAN:
         d = math.sqrt(d)
-    if not math.isfinite(d + d):
+    return -d if math.isfinite(d + d) else None
+
+
+def _register_start(buf: NDArray[np.float64], xs: NDArray[np.float64], ys: NDArray[np.float64], code: int,
+                    wdiag: float, open_begin: bool, last: int) -> bool:
+    """Fill ``buf`` with a virtual row -1 from which the register recurrence gives row 0 (columns
+    0..``last``) exactly: zeros for an open begin, so ``g(0, j) = d + min(0, ...) = d`` (symmetric2:
+    ``min(0 + 2d, 0 + d)``); else ``_start_corner``.  False if row 0 must be left to the anti-diagonal
+    kernel."""
+    buf[:] = np.inf
+    if open_begin:
+        buf[:last + 2] = 0.0  # columns -1..last; the strips read +inf right of row -1's columns
+        return True
+    corner = _start_corner(xs, ys, code, wdiag)
+    if corner is None:
         return False
-    buf[0] = -d
+    buf[0] = corner
     return True
+
+
+def _end_cell(last_row: NDArray[np.float64], lo: int, hi: int, n: int, wdiag: float, open_end: bool,
+              xs: NDArray[np.float64], ys: NDArray[np.float64]) -> tuple[int, float]:
+    """The path's last column and the distance there, from row N-1's accumulated costs (columns
+    ``lo..hi``)."""
+    if open_end:
+        vals = last_row[lo:hi + 1]
+        score = vals / (n + np.arange(lo, hi + 1) + 1.0) if wdiag == 2.0 else vals
+        jend = lo + int(np.argmin(score))
+    else:
+        jend = last_row.shape[0] - 1
+    distance = float(last_row[jend])
+    if not math.isfinite(distance):
+        # Finite samples, and a window that leaves a path (checked by dtw): only float64 overflow of the
+        # summed costs gets here, and then no path is better than another.
+        span = max(float(np.abs(xs).max()), float(np.abs(ys).max()))
+        raise ValueError(f"the accumulated DTW cost overflows float64 (samples up to {span:.3g} in "
+                         "magnitude): rescale the series, e.g. to SI units or z-scores")
+    return jend, distance
 
 
 def dtw(
@@ -236,11 +269,35 @@ def dtw(
     strip of rows (stages ``"distance"`` and ``"path"``), useful for 100 000-sample series.
     """
     code, wdiag, window = _check_options(str(metric), str(step_pattern), window)
-    xs = as_series("x", x)
-    ys = as_series("y", y)
+    xs = as_series("x", x, check_finite=False)
+    ys = as_series("y", y, check_finite=False)
     if xs.shape[1] != ys.shape[1]:
         raise ValueError(f"x has {xs.shape[1]} channels but y has {ys.shape[1]}")
     n, m = xs.shape[0], ys.shape[0]
+    c = xs.shape[1]
+    name = "manhattan" if code == kern.METRIC_MANHATTAN else ("euclidean" if code == kern.METRIC_EUCLIDEAN
+                                                            else "sqeuclidean")
+    common = dict(n=n, m=m, metric=name, step_pattern=str(step_pattern), window=window,
+                  open_begin=bool(open_begin), open_end=bool(open_end))
+    if (not return_path and not return_cost_matrix and window is None and n * m < _WIDE_CELLS
+            and regs.supported(c)):
+        # Short distances (stroke cycles): one compiled call (``_whole_rows``), which also checks the
+        # samples are finite.
+        corner = 0.0 if open_begin else _start_corner(xs, ys, code, wdiag)
+        if corner is not None:
+            last_row = np.empty(m)
+            bad = whole_rows.sweep(*whole_rows.plan(n, m, c, code, wdiag == 2.0), xs, ys, bool(open_begin),
+                                   corner, last_row)
+            if bad >= 0:  # a NaN or an infinite value: named here
+                require_finite("x", xs)
+                require_finite("y", ys)
+            jend, distance = _end_cell(last_row, 0, m - 1, n, wdiag, bool(open_end), xs, ys)
+            if progress is not None:
+                progress(1.0, "distance")
+            norm = distance / (n + jend + 1) if wdiag == 2.0 and not open_begin else math.nan
+            return DTWResult(distance=distance, normalized_distance=norm, path=None, end_index=jend, **common)
+    require_finite("x", xs)
+    require_finite("y", ys)
     lo, hi = _band(n, m, window)
     if window is not None:
         if n - 1 - window > m - 1:
@@ -249,10 +306,6 @@ def dtw(
         if not open_end and abs(n - m) > window:
             raise ValueError(f"window={window} excludes the end cell (N-1, M-1): N={n}, M={m} need "
                              f"window >= |N - M| = {abs(n - m)} (or open_end=True)")
-    name = "manhattan" if code == kern.METRIC_MANHATTAN else ("euclidean" if code == kern.METRIC_EUCLIDEAN
-                                                            else "sqeuclidean")
-    common = dict(n=n, m=m, metric=name, step_pattern=str(step_pattern), window=window,
-                  open_begin=bool(open_begin), open_end=bool(open_end))
 
     xt = np.ascontiguousarray(xs.T)  # channels × N
     yrt = np.ascontiguousarray(ys[::-1].T)  # channels × M, reversed: read forwards along anti-diagonals
@@ -265,7 +318,6 @@ def dtw(
         kern.forward(xs, ys, lo, hi, code, wdiag, ob, n, np.empty(0), np.zeros(1, dtype=np.int64),
                      np.empty(int(hi[-1] - lo[-1] + 1)), cm, True)
     last_row = np.full(m, np.inf)
-    c = xs.shape[1]
     if code == kern.METRIC_MANHATTAN and c == 1:
         strip, strip_dirs = kern.strip_uni, kern.strip_uni_dirs
     elif code == kern.METRIC_MANHATTAN and c in (2, 3):
@@ -363,20 +415,7 @@ def dtw(
             checkpoints: list[NDArray[np.float64]] = []
             sweep(height, checkpoints)
 
-    if open_end:
-        cols = np.arange(lo[-1], hi[-1] + 1)
-        vals = last_row[cols]
-        score = vals / (n + cols + 1.0) if wdiag == 2.0 else vals
-        jend = int(cols[int(np.argmin(score))])
-    else:
-        jend = m - 1
-    distance = float(last_row[jend])
-    if not math.isfinite(distance):
-        # Finite samples, and a window that leaves a path (checked above): only float64 overflow of the
-        # summed costs gets here, and then no path is better than another.
-        span = max(float(np.abs(xs).max()), float(np.abs(ys).max()))
-        raise ValueError(f"the accumulated DTW cost overflows float64 (samples up to {span:.3g} in "
-                         "magnitude): rescale the series, e.g. to SI units or z-scores")
+    jend, distance = _end_cell(last_row, int(lo[-1]), int(hi[-1]), n, wdiag, bool(open_end), xs, ys)
 
     path: NDArray[np.int64] | None = None
     if progress is not None and (single or not return_path):

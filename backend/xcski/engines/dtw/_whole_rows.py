@@ -1,0 +1,105 @@
+"""Short distances in one compiled call: the register strips over whole rows (no band, no path).
+
+Why.  At 300 × 300 the strips themselves take about 30 µs, and the Python around them in ``core.dtw``
+took 70 µs more: validating both series, laying out the reference for the 10-row strips and again for
+the rows left over, the row buffer, the unused band arrays, two kernel calls, the result.  A baseline
+comparison or a DBA iteration runs hundreds of such alignments, and since that Python holds the GIL,
+``dtw_many`` could not spread them over the cores.  Here the finiteness check, both references, the
+buffer and its virtual row -1 (``core._start_corner``) and both kernel calls run in one compiled
+function that releases the GIL; ``core.dtw`` keeps only the argument checks and the result.
+
+The arithmetic is the kernels' own (``_register_strips``, ``sweep`` mode, whole rows), so the
+distances are the same bits as those of the general path of ``core.dtw`` (tests compare them).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from . import _register_strips as regs
+from . import _register_wide as wide_strips
+
+ROWS = regs.ROWS
+# Wide strips from this many cells on: measured per dtw() call, univariate, narrow against wide: 300²
+# 49 against 52 µs, 500² 101 against 100, 1000² 344 against 327 (3 channels: the same crossover).
+WIDE_CELLS = 400_000
+
+
+def plan(n: int, m: int, channels: int, metric: int, symmetric2: bool, wide_cells: int = WIDE_CELLS
+         ) -> tuple[regs.Kernel, int, regs.Kernel, regs.Kernel]:
+    """The kernels of ``sweep`` for N rows: ``(wide, wide_rows, main, rest)``, the wide strips'
+    kernel and height (0, 0 unless symmetric1 with at least ``wide_cells`` cells and a whole wide strip
+    of rows), the 10-row strips' kernel and the kernel of the rows left over (0 if none are)."""
+    wide, wide_rows = 0, 0
+    if not symmetric2 and n * m >= wide_cells and wide_strips.supported(channels, symmetric2):
+        wide_rows = wide_strips.rows_for(channels)
+        if n >= wide_rows:
+            wide = wide_strips._compiled(wide_rows // wide_strips.LANES, channels, metric)
+        else:
+            wide_rows = 0
+    left = n - (n // wide_rows * wide_rows if wide_rows else 0)
+    main = regs._compiled(ROWS, channels, metric, symmetric2, "sweep", False)
+    rest = left % ROWS
+    return wide, wide_rows, main, (regs._compiled(rest, channels, metric, symmetric2, "sweep", False)
+                                   if rest else 0)
+
+
+@njit(cache=True, nogil=True)
+def first_non_finite(a: NDArray[np.float64]) -> int:
+    """Flat index of the first NaN or infinite value of ``a`` (C order), or -1."""
+    flat = a.ravel()
+    for k in range(flat.size):
+        if not np.isfinite(flat[k]):
+            return k
+    return -1
+
+
+@njit(cache=True, nogil=True)
+def sweep(wide: regs.Kernel, wide_rows: int, main: regs.Kernel, rest: regs.Kernel, xs: NDArray[np.float64],
+          ys: NDArray[np.float64], open_begin: bool, corner: float, last_row: NDArray[np.float64]) -> int:
+    """Accumulated costs of row N-1 into ``last_row`` (M values) for ``xs`` (N × C) against ``ys``
+    (M × C), both C-contiguous float64, with the kernels of ``plan``: wide strips first (if any), then
+    10-row strips, then one strip of the rows left over.
+
+    Row -1 is virtual (see ``core._start_corner``): zeros for an open begin, else +inf with ``corner``
+    at column -1.  Returns -1, or, if some sample is not finite, nothing is computed and the flat
+    index of the first such sample is returned (``N·C`` added for ``ys``)."""
+    n, c = xs.shape
+    m = ys.shape[0]
+    bad = first_non_finite(xs)
+    if bad >= 0:
+        return bad
+    bad = first_non_finite(ys)
+    if bad >= 0:
+        return n * c + bad
+    xt = np.empty((c, n))  # the kernels read channels × N
+    for i in range(n):
+        for ch in range(c):
+            xt[ch, i] = xs[i, ch]
+    yt = ys.T
+    buf = np.full(m + max(ROWS, wide_rows) + 1, np.inf)  # a row_buffer: [0] column -1, [1 + j] column j
+    if open_begin:
+        buf[:m + 1] = 0.0
+    else:
+        buf[0] = corner
+    # No strip resets the padding right of column M-1 that the one before wrote its scratch slot into
+    # (regs.sweep does): over whole rows, what a strip reads there only feeds cells right of column
+    # M-1, which nothing reads.
+    row = 0
+    if wide_rows:
+        nsub = n // wide_rows
+        regs.invoke(wide, xt, wide_strips.wide_reference(yt, wide_rows), 0, buf, m, 0, nsub, regs._NO_AUX, 0,
+                    0, regs._NO_BOUNDS)
+        row = nsub * wide_rows
+    nsub = (n - row) // ROWS
+    if nsub:
+        regs.invoke(main, xt, regs.padded_reference(yt, ROWS), 0, buf, m, row, nsub, regs._NO_AUX, 0, 0,
+                    regs._NO_BOUNDS)
+        row += nsub * ROWS
+    if row < n:
+        regs.invoke(rest, xt, regs.padded_reference(yt, n - row), 0, buf, m, row, 1, regs._NO_AUX, 0, 0,
+                    regs._NO_BOUNDS)
+    last_row[:] = buf[1:m + 1]
+    return -1

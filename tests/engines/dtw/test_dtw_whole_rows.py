@@ -1,0 +1,89 @@
+"""Short distances in one compiled call (``_whole_rows``) against the general sweep of ``dtw``, bit for bit.
+
+The general sweep is reached with a window as wide as the series (every cell is inside it, so the
+alignment is the same, but ``dtw`` takes the banded register strips), and with ``return_path=True``
+(the anti-diagonal kernel of step codes); dtw-python gives the reference values on top.
+"""
+
+from __future__ import annotations
+
+import dtw as dtwpy
+import numpy as np
+import pytest
+from xcski.engines.dtw import _register_strips as regs
+from xcski.engines.dtw import _whole_rows as whole_rows
+from xcski.engines.dtw import dtw
+
+METRICS = ["manhattan", "euclidean", "sqeuclidean"]
+PATTERNS = ["symmetric1", "symmetric2"]
+
+
+def _series(rng: np.random.Generator, n: int, c: int, ties: bool) -> np.ndarray:
+    a = rng.integers(0, 3, size=(n, c)).astype(float) if ties else rng.normal(size=(n, c)).cumsum(0)
+    return a[:, 0].copy() if c == 1 and rng.random() < 0.5 else a
+
+
+@pytest.mark.parametrize("pattern", PATTERNS)
+def test_short_distances_equal_the_general_sweep_bit_for_bit(pattern: str) -> None:
+    rng = np.random.default_rng(7 if pattern == "symmetric1" else 8)
+    for t in range(160):
+        c = 1 + t % regs.MAX_CHANNELS
+        # Lengths across the strip heights: below one strip, whole strips, whole strips and a rest.
+        n, m = int(rng.integers(1, 48)), int(rng.integers(1, 48))
+        x, y = _series(rng, n, c, t % 3 == 0), _series(rng, m, c, t % 3 == 0)
+        metric = METRICS[t % 3]
+        ob, oe = bool(t & 4), bool(t & 8)
+        fast = dtw(x, y, metric=metric, step_pattern=pattern, open_begin=ob, open_end=oe, return_path=False)
+        banded = dtw(x, y, metric=metric, step_pattern=pattern, window=max(n, m), open_begin=ob, open_end=oe,
+                     return_path=False)
+        path = dtw(x, y, metric=metric, step_pattern=pattern, open_begin=ob, open_end=oe)
+        assert fast.distance == banded.distance == path.distance, (t, n, m, c, metric, ob, oe)
+        assert fast.end_index == banded.end_index == path.end_index
+        assert fast.path is None and fast.window is None
+        if pattern == "symmetric2" and not ob:
+            assert fast.normalized_distance == path.normalized_distance
+        else:  # needs the path's length (symmetric1) or start (open begin)
+            assert np.isnan(fast.normalized_distance)
+
+
+@pytest.mark.parametrize("c", [1, 2, 3, 4])
+def test_wide_strips_inside_the_compiled_call_equal_dtw_python(c: int) -> None:
+    # From WIDE_CELLS on the call sweeps wide strips first, then 10-row strips, then the rest: 700 rows
+    # are 43 wide strips of 16 (or 58 of 12, 87 of 8) and the rows left over.
+    n, m = 703, 640
+    assert n * m >= whole_rows.WIDE_CELLS
+    wide, wide_rows, _, rest = whole_rows.plan(n, m, c, regs.METRIC_MANHATTAN, False)
+    assert wide and wide_rows and (n % wide_rows) % regs.ROWS and rest
+    rng = np.random.default_rng(c)
+    x, y = rng.normal(size=(n, c)).cumsum(0), rng.normal(size=(m, c)).cumsum(0)
+    ref = dtwpy.dtw(x, y, dist_method="cityblock", step_pattern="symmetric1", distance_only=True)
+    assert dtw(x, y, return_path=False).distance == pytest.approx(ref.distance, rel=1e-12)
+    for ob, oe in [(False, False), (True, False), (False, True), (True, True)]:
+        ours = dtw(x, y, open_begin=ob, open_end=oe, return_path=False)
+        assert ours.distance == dtw(x, y, window=n, open_begin=ob, open_end=oe, return_path=False).distance
+
+
+def test_symmetric2_start_that_overflows_takes_the_general_sweep() -> None:
+    # 2 d(0, 0) overflows, so no virtual row -1 gives row 0 exactly: dtw falls back to the anti-diagonal
+    # kernel for row 0 and reports the overflow of the accumulated cost as a clear error.
+    x, y = np.array([1e308, 0.0, 1.0]), np.array([-1e308, 0.0])
+    with pytest.raises(ValueError, match="overflows float64"):
+        dtw(x, y, step_pattern="symmetric2", return_path=False)
+
+
+@pytest.mark.parametrize("where", ["x", "y"])
+def test_non_finite_samples_are_named_by_the_compiled_check(where: str) -> None:
+    x, y = np.zeros((30, 3)), np.ones((25, 3))
+    (x if where == "x" else y)[17, 2] = np.nan
+    with pytest.raises(ValueError, match=f"{where}: NaN at sample 17, channel 2"):
+        dtw(x, y, return_path=False)
+    (x if where == "x" else y)[17, 2] = -np.inf
+    with pytest.raises(ValueError, match=f"{where}: an infinite value at sample 17, channel 2"):
+        dtw(x, y, return_path=False)
+
+
+def test_first_non_finite_is_the_first_in_c_order() -> None:
+    a = np.zeros((4, 3))
+    assert whole_rows.first_non_finite(a) == -1
+    a[2, 1], a[3, 0] = np.inf, np.nan
+    assert whole_rows.first_non_finite(a) == 2 * 3 + 1
