@@ -276,14 +276,14 @@ def test_batch_on_all_cores_matches_sequential() -> None:
             for n in rng.integers(80, 160, 25)]
     seq = [dtw(query, r) for r in refs]
     seen: list[float] = []
-    par = dtw_many(query, refs, progress=lambda f, stage: seen.append(f))
+    par = dtw_many(query, refs, max_workers=2, progress=lambda f, stage: seen.append(f))  # threads
     assert [p.distance for p in par] == [s.distance for s in seq]
     assert all(np.array_equal(p.path, s.path) for p, s in zip(par, seq, strict=True))
     assert seen[-1] == 1.0
     with ThreadPoolExecutor(max_workers=2) as ex:
         par2 = dtw_many(query, refs, executor=ex, return_path=False)
     assert [p.distance for p in par2] == [s.distance for s in seq]
-    # Short distances run in the caller's thread by default: same results, same progress.
+    # Small batches run in the caller's thread by default: same results, same progress.
     seen.clear()
     inline = dtw_many(query, refs, return_path=False, progress=lambda f, stage: seen.append(f))
     assert [p.distance for p in inline] == [s.distance for s in seq]

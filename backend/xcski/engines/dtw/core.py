@@ -91,8 +91,10 @@ _STRIP_ROWS = 2048
 _WIDE_CELLS = 4_000_000
 # Paths: rows per checkpointed strip (see the module docstring).
 _PATH_ROWS = 1024
-# dtw_many: distances of fewer cells per reference on average run in the caller's thread.
-_THREADED_CELLS = 250_000
+# dtw_many: batches of fewer cells in all run in the caller's thread, by return_path.  Measured, a 300-sample
+# query against cycles of 250-350: 50 distances (4.4 M cells) 2.8 ms inline, 3.2 ms on 2 threads; 200
+# distances 11.3 against 9.4 ms.  Paths do 5 times the work per cell, mostly without the GIL.
+_THREADED_CELLS = {False: 8_000_000, True: 1_000_000}
 
 
 @dataclass(frozen=True)
@@ -511,8 +513,8 @@ def dtw_many(
     """Align one ``query`` against many ``references`` (e.g. a session's cycles against a template).
 
     Runs on all cores: the compiled kernels release the GIL, so by default a thread pool of
-    ``os.cpu_count()`` workers is used (except for distances of short series, which the per-call
-    Python work bounds: they run in the caller's thread); any ``concurrent.futures.Executor`` may
+    ``os.cpu_count()`` workers is used (except for batches too small to gain from it, under 8 M cells
+    of distances or 1 M of paths: they run in the caller's thread); any ``concurrent.futures.Executor`` may
     be passed instead (a process pool, a Dask client's executor).  Results come back in input order.
     ``window`` may be one value or one per reference (cycles of different lengths need
     ``window >= |N - M|`` each).
@@ -532,11 +534,9 @@ def dtw_many(
     # Fail early (and in the caller's thread) on bad options.
     for w in windows:
         _check_options(str(metric), str(step_pattern), w)
-    small = sum(q.shape[0] * r.shape[0] for r in refs) < _THREADED_CELLS * len(refs)
-    if executor is None and max_workers is None and not return_path and small:
-        # Short distances (stroke cycles) are bound by per-call Python work, which holds the GIL:
-        # threads only add contention (200 cycles of 300 samples: 37 ms on 2 threads, 30 ms here;
-        # benchmarks/dtw_batch_bench.py).
+    cells = sum(q.shape[0] * r.shape[0] for r in refs)
+    if executor is None and max_workers is None and cells < _THREADED_CELLS[bool(return_path)]:
+        # Less than starting a pool of threads gains (it costs about 0.8 ms): in the caller's thread.
         results = []
         for k, (r, w) in enumerate(zip(refs, windows, strict=True)):
             results.append(dtw(q, r, window=w, **kw))
