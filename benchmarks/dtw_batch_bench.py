@@ -3,9 +3,9 @@
 Two batch shapes: a session's stroke cycles against a template (one 300-sample query, 200 references
 of 250-350 samples) and long trials (one 10 000-sample query, 8 references of 10 000).  Exact L1
 (Manhattan) cost, symmetric1, univariate random walks.  For each implementation the wall time on one
-worker, on a thread per core and with ``dtw_many``'s default (threads, or the caller's thread for batches
-too small to gain from threads) is the minimum of ``--reps`` runs in this process; speed-ups are against one worker
-(this machine has 2 cores, shared: compare minima).  dtaidistance runs
+worker, on a thread per core and with ``dtw_many``'s default (threads, or the caller's thread for
+batches too small to gain from threads) is the minimum of ``--reps`` runs in this process; speed-ups
+are against one worker (this machine has 2 cores, shared: compare minima).  dtaidistance runs
 ``distance_matrix_fast`` on the query's row only (``block``), with OpenMP on (``parallel=True``) and
 off; it has no batch paths.
 

@@ -1,8 +1,8 @@
-"""Short distances in one compiled call (``_whole_rows``) against the general sweep of ``dtw``, bit for bit.
+"""Short alignments in compiled calls (``_whole_rows``) against the general sweeps of ``dtw``, bit for bit.
 
-The general sweep is reached with a window as wide as the series (every cell is inside it, so the
-alignment is the same, but ``dtw`` takes the banded register strips), and with ``return_path=True``
-(the anti-diagonal kernel of step codes); dtw-python gives the reference values on top.
+The general sweeps are reached with a window as wide as the series: every cell is inside it, so the
+alignment is the same, but ``dtw`` takes the banded register strips for distances and, for paths, the
+anti-diagonal kernel of step codes.  dtw-python gives reference values and paths on top.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ def test_short_distances_equal_the_general_sweep_bit_for_bit(pattern: str) -> No
         fast = dtw(x, y, metric=metric, step_pattern=pattern, open_begin=ob, open_end=oe, return_path=False)
         banded = dtw(x, y, metric=metric, step_pattern=pattern, window=max(n, m), open_begin=ob, open_end=oe,
                      return_path=False)
-        path = dtw(x, y, metric=metric, step_pattern=pattern, open_begin=ob, open_end=oe)
+        path = dtw(x, y, metric=metric, step_pattern=pattern, window=max(n, m), open_begin=ob, open_end=oe)
         assert fast.distance == banded.distance == path.distance, (t, n, m, c, metric, ob, oe)
         assert fast.end_index == banded.end_index == path.end_index
         assert fast.path is None and fast.window is None
@@ -87,3 +87,34 @@ def test_first_non_finite_is_the_first_in_c_order() -> None:
     assert whole_rows.first_non_finite(a) == -1
     a[2, 1], a[3, 0] = np.inf, np.nan
     assert whole_rows.first_non_finite(a) == 2 * 3 + 1
+
+
+@pytest.mark.parametrize("pattern", PATTERNS)
+def test_short_paths_equal_the_step_code_kernel_bit_for_bit(pattern: str) -> None:
+    # Strips of 10 rows keeping every value, the last one overlapping the one before when N is not a
+    # multiple of 10; N < 10 takes the step codes.
+    rng = np.random.default_rng(17 if pattern == "symmetric1" else 18)
+    for t in range(200):
+        c = 1 + t % regs.MAX_CHANNELS
+        n, m = int(rng.integers(1, 64)), int(rng.integers(1, 64))
+        x, y = _series(rng, n, c, t % 3 == 0), _series(rng, m, c, t % 3 == 0)
+        kw = dict(metric=METRICS[t % 3], step_pattern=pattern, open_begin=bool(t & 4), open_end=bool(t & 8))
+        fast = dtw(x, y, **kw)
+        codes = dtw(x, y, window=max(n, m), **kw)
+        assert fast.distance == codes.distance, (t, n, m, kw)
+        np.testing.assert_array_equal(fast.path, codes.path)
+        assert fast.end_index == codes.end_index
+        assert fast.normalized_distance == codes.normalized_distance
+
+
+def test_short_path_ties_match_dtw_python() -> None:
+    # Integer series with many equal costs: the tie rule (diagonal, then (i, j-1), then (i-1, j)) decides
+    # the path; dtw-python's must come out, for lengths on and off the 10-row strips.
+    rng = np.random.default_rng(5)
+    for n, m in [(10, 10), (20, 13), (37, 41), (300, 271), (999, 1000)]:
+        x, y = rng.integers(0, 3, n).astype(float), rng.integers(0, 3, m).astype(float)
+        for pattern in PATTERNS:
+            ref = dtwpy.dtw(x, y, dist_method="cityblock", step_pattern=pattern)
+            ours = dtw(x, y, step_pattern=pattern)
+            assert ours.distance == pytest.approx(ref.distance, rel=1e-12)
+            np.testing.assert_array_equal(ours.path, np.column_stack((ref.index1, ref.index2)))

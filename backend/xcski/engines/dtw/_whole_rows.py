@@ -1,15 +1,22 @@
-"""Short distances in one compiled call: the register strips over whole rows (no band, no path).
+"""Short alignments in compiled calls: the register strips over whole rows (no band).
 
-Why.  At 300 × 300 the strips themselves take about 30 µs, and the Python around them in ``core.dtw``
-took 70 µs more: validating both series, laying out the reference for the 10-row strips and again for
-the rows left over, the row buffer, the unused band arrays, two kernel calls, the result.  A baseline
-comparison or a DBA iteration runs hundreds of such alignments, and since that Python holds the GIL,
-``dtw_many`` could not spread them over the cores.  Here the finiteness check, both references, the
-buffer and its virtual row -1 (``core._start_corner``) and both kernel calls run in one compiled
-function that releases the GIL; ``core.dtw`` keeps only the argument checks and the result.
+Distances (``sweep``).  At 300 × 300 the strips themselves take about 30 µs, and the Python around them
+in ``core.dtw`` took 70 µs more: validating both series, laying out the reference for the 10-row
+strips and again for the rows left over, the row buffer, the unused band arrays, two kernel calls, the
+result.  A baseline comparison or a DBA iteration runs hundreds of such alignments, and since that
+Python holds the GIL, ``dtw_many`` could not spread them over the cores.  Here the finiteness check,
+the references, the buffer and its virtual row -1 (``core._start_corner``) and the kernel calls run in
+one compiled function that releases the GIL; ``core.dtw`` keeps only the argument checks and the
+result.
 
-The arithmetic is the kernels' own (``_register_strips``, ``sweep`` mode, whole rows), so the
-distances are the same bits as those of the general path of ``core.dtw`` (tests compare them).
+Paths (``path_forward``, ``path_follow``).  Up to ``core._VALUES_CELLS`` cells the register kernel
+keeps every value (``block`` mode run over whole strips: 0.44 ns/cell at 300 × 300, 8 bytes per cell),
+and the path is followed back through them with ``_register_path._follow``'s step rule.  It replaces
+the kernel of step codes there (one byte per cell, but 1.8 ns/cell): a 300 × 300 path took 235 µs,
+now about 110.
+
+The arithmetic is the kernels' own (``_register_strips``), so the distances and paths are the bits of
+the general sweeps of ``core.dtw`` (tests compare them).
 """
 
 from __future__ import annotations
@@ -20,6 +27,7 @@ from numpy.typing import NDArray
 
 from . import _register_strips as regs
 from . import _register_wide as wide_strips
+from ._register_path import _follow
 
 ROWS = regs.ROWS
 # Wide strips from this many cells on: measured per dtw() call, univariate, narrow against wide: 300²
@@ -103,3 +111,68 @@ def sweep(wide: regs.Kernel, wide_rows: int, main: regs.Kernel, rest: regs.Kerne
                     regs._NO_BOUNDS)
     last_row[:] = buf[1:m + 1]
     return -1
+
+
+@njit(cache=True, nogil=True)
+def _strip_first_row(s: int, n: int) -> int:
+    # Strips of 10 rows from row 0; if N is not a multiple of 10, one more ends at row N-1, overlapping
+    # the one before: its rows are computed again from the same row above, so they are the same bits.
+    return s * ROWS if s < n // ROWS else n - ROWS
+
+
+@njit(cache=True, nogil=True)
+def path_forward(block: regs.Kernel, xs: NDArray[np.float64], ys: NDArray[np.float64],
+                 start: NDArray[np.float64], last_row: NDArray[np.float64]
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The forward sweep of a short path over whole rows (N >= 10), every value kept (8 bytes per
+    cell): 10-row register strips in ``block`` mode run over all their steps, the first from the
+    virtual row -1 ``start`` (a row buffer; see ``core._register_start``), the last ending at row N-1.
+
+    ``xs``/``ys``: N × C and M × C, C-contiguous float64.  Returns ``(values, aboves)``: strip s's values
+    ``values[s, 2R + t R + r]`` (row r at step t, column t - r, as ``_register_path._follow`` reads
+    them) and the row above it as a row buffer ``aboves[s]``.  Row N-1 goes into ``last_row``."""
+    n, c = xs.shape
+    m = ys.shape[0]
+    xt = np.empty((c, n))  # the kernel reads channels × N
+    for i in range(n):
+        for ch in range(c):
+            xt[ch, i] = xs[i, ch]
+    ypad = regs.padded_reference(ys.T, ROWS)
+    nstrips = -(-n // ROWS)
+    nsteps = m + ROWS - 1
+    off = 2 * ROWS
+    values = np.empty((nstrips, off + nsteps * ROWS))
+    aboves = np.full((nstrips, m + ROWS + 1), np.inf)  # [0] column -1 (+inf below row -1), [1 + j] column j
+    aboves[0, :] = start
+    for s in range(nstrips):
+        first = _strip_first_row(s, n)
+        if s:
+            r = first - 1 - _strip_first_row(s - 1, n)  # the row above, in the strip before
+            for j in range(m):
+                aboves[s, 1 + j] = values[s - 1, off + (j + r) * ROWS + r]
+        # The register state before step 0 (the C then the P vectors): all +inf, except the diagonal
+        # of row 0 at column 0, the corner of the row above.
+        values[s, :off] = np.inf
+        values[s, ROWS] = aboves[s, 0]
+        regs.call_strip(block, xt.ctypes.data, n, ypad.ctypes.data, ypad.shape[1], aboves[s].ctypes.data, m,
+                        first, 1, values[s].ctypes.data, 0, nsteps, regs._NO_BOUNDS.ctypes.data)
+    r = ROWS - 1
+    for j in range(m):
+        last_row[j] = values[nstrips - 1, off + (j + r) * ROWS + r]
+    return values, aboves
+
+
+@njit(cache=True, nogil=True)
+def path_follow(values: NDArray[np.float64], aboves: NDArray[np.float64], xs: NDArray[np.float64],
+                ys: NDArray[np.float64], metric: int, wdiag: float, j: int, out: NDArray[np.int64]) -> int:
+    """Follow the path back from its end (N-1, j) through ``path_forward``'s strips to row 0 (the
+    step rule of ``_register_path._follow``: diagonal, then (i, j-1), then (i-1, j)); in row 0 the
+    virtual row -1 decides where the path begins.  Writes the cells into ``out`` (N + M - 1 rows of
+    (i, j)) from its end backwards and returns the row before the first."""
+    n = xs.shape[0]
+    i, k = n - 1, out.shape[0] - 1
+    out_i, out_j = out[:, 0], out[:, 1]
+    for s in range(values.shape[0] - 1, -1, -1):
+        i, j, k, _ = _follow(values[s], ROWS, 0, _strip_first_row(s, n), aboves[s], 0, 0, xs, ys, metric,
+                             wdiag, i, j, out_i, out_j, k)
+    return k

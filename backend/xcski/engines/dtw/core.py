@@ -44,7 +44,9 @@ Algorithm and memory.  Nothing of size N×M is allocated unless ``return_cost_ma
 
   Cells left of the recomputed columns read +inf, which can only raise costs off the path, so every
   comparison on the path, and the path itself, is the one a full matrix would give.  Small problems
-  (≤ 4 MB of step codes) use one strip of step codes and a single sweep.
+  (≤ 4 MB of step codes) use one strip of step codes and a single sweep; without a window, up to 1 M
+  cells and 1-4 channels, the register strips keep every value instead (``_whole_rows``; 8 bytes per
+  cell, 4 times faster).
 """
 
 from __future__ import annotations
@@ -84,6 +86,9 @@ STEP_PATTERNS: dict[str, float] = {"symmetric1": 1.0, "symmetric2": 2.0}  # diag
 
 # Paths: one strip (no checkpoints) while its step codes take at most this many bytes.
 _DIRECT_CELLS = 4_000_000
+# Paths over whole rows (1-4 channels): every value of the register strips kept up to this many cells
+# (8 bytes each).
+_VALUES_CELLS = 1_000_000
 # Distances: strip height; its three diagonal buffers (48 KB) and x slice stay in L2 at any N
 # (measured: 256 rows 1.0, 1024 rows 0.75, 2048 rows 0.70 ns/cell at N = 8000).
 _STRIP_ROWS = 2048
@@ -230,6 +235,17 @@ def _register_start(buf: NDArray[np.float64], xs: NDArray[np.float64], ys: NDArr
     return True
 
 
+def _normalized(distance: float, path: NDArray[np.int64] | None, n: int, jend: int, wdiag: float,
+                open_begin: bool) -> float:
+    """dtw-python's ``normalizedDistance`` for symmetric2, ``distance / len(path)`` for symmetric1 (see
+    ``DTWResult``); NaN where it needs a path that was not computed."""
+    if wdiag == 2.0:
+        if open_begin:
+            return distance / (n + jend - int(path[0, 1]) + 1) if path is not None else math.nan
+        return distance / (n + jend + 1)
+    return distance / len(path) if path is not None else math.nan
+
+
 def _end_cell(last_row: NDArray[np.float64], lo: int, hi: int, n: int, wdiag: float, open_end: bool,
               xs: NDArray[np.float64], ys: NDArray[np.float64]) -> tuple[int, float]:
     """The path's last column and the distance there, from row N-1's accumulated costs (columns
@@ -296,10 +312,27 @@ def dtw(
             jend, distance = _end_cell(last_row, 0, m - 1, n, wdiag, bool(open_end), xs, ys)
             if progress is not None:
                 progress(1.0, "distance")
-            norm = distance / (n + jend + 1) if wdiag == 2.0 and not open_begin else math.nan
+            norm = _normalized(distance, None, n, jend, wdiag, bool(open_begin))
             return DTWResult(distance=distance, normalized_distance=norm, path=None, end_index=jend, **common)
     require_finite("x", xs)
     require_finite("y", ys)
+    if (return_path and not return_cost_matrix and window is None and n >= regs.ROWS
+            and n * m <= _VALUES_CELLS and regs.supported(c)):
+        # Short paths (stroke cycles): register strips that keep every value (``_whole_rows``, 8 bytes
+        # per cell; 0.44 ns/cell against 1.8 for the kernel of step codes), then the path through them.
+        start = regs.row_buffer(m)
+        if _register_start(start, xs, ys, code, wdiag, bool(open_begin), m - 1):
+            last_row = np.empty(m)
+            values, aboves = whole_rows.path_forward(
+                regs._compiled(regs.ROWS, c, code, wdiag == 2.0, "block", False), xs, ys, start, last_row)
+            jend, distance = _end_cell(last_row, 0, m - 1, n, wdiag, bool(open_end), xs, ys)
+            out = np.empty((n + m - 1, 2), dtype=np.int64)
+            k = whole_rows.path_follow(values, aboves, xs, ys, code, wdiag, jend, out)
+            path = out[k + 1:].copy()
+            if progress is not None:
+                progress(1.0, "path")
+            norm = _normalized(distance, path, n, jend, wdiag, bool(open_begin))
+            return DTWResult(distance=distance, normalized_distance=norm, path=path, end_index=jend, **common)
     lo, hi = _band(n, m, window)
     if window is not None:
         if n - 1 - window > m - 1:
@@ -485,13 +518,7 @@ def dtw(
                     break
         path = np.column_stack((out_i[k + 1:], out_j[k + 1:]))
 
-    if wdiag == 2.0:
-        if open_begin:
-            norm = distance / (n + jend - int(path[0, 1]) + 1) if path is not None else math.nan
-        else:
-            norm = distance / (n + jend + 1)
-    else:
-        norm = distance / len(path) if path is not None else math.nan
+    norm = _normalized(distance, path, n, jend, wdiag, bool(open_begin))
     return DTWResult(distance=distance, normalized_distance=norm, path=path, end_index=jend,
                      cost_matrix=cm, **common)
 
