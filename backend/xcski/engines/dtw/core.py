@@ -266,6 +266,50 @@ def _end_cell(last_row: NDArray[np.float64], lo: int, hi: int, n: int, wdiag: fl
     return jend, distance
 
 
+def _short_distance(xs: NDArray[np.float64], ys: NDArray[np.float64], code: int, wdiag: float,
+                    open_begin: bool, open_end: bool, common: dict[str, object],
+                    progress: Progress | None) -> DTWResult | None:
+    """A short distance over whole rows (stroke cycles) in one compiled call (``_whole_rows.sweep``),
+    which also checks that the samples are finite; None if row 0 cannot start from a virtual row -1."""
+    n, m, c = xs.shape[0], ys.shape[0], xs.shape[1]
+    corner = 0.0 if open_begin else _start_corner(xs, ys, code, wdiag)
+    if corner is None:
+        return None
+    last_row = np.empty(m)
+    bad = whole_rows.sweep(*whole_rows.plan(n, m, c, code, wdiag == 2.0), xs, ys, open_begin, corner,
+                           last_row)
+    if bad >= 0:  # a NaN or an infinite value: named here
+        require_finite("x", xs)
+        require_finite("y", ys)
+    jend, distance = _end_cell(last_row, 0, m - 1, n, wdiag, open_end, xs, ys)
+    if progress is not None:
+        progress(1.0, "distance")
+    norm = _normalized(distance, None, n, jend, wdiag, open_begin)
+    return DTWResult(distance=distance, normalized_distance=norm, path=None, end_index=jend, **common)
+
+
+def _short_path(xs: NDArray[np.float64], ys: NDArray[np.float64], code: int, wdiag: float, open_begin: bool,
+                open_end: bool, common: dict[str, object], progress: Progress | None) -> DTWResult | None:
+    """A short path over whole rows (stroke cycles, N >= 10): register strips that keep every value
+    (``_whole_rows.path_forward``; 8 bytes per cell, 0.44 ns/cell against 1.8 for the kernel of step
+    codes), then the path back through them; None if row 0 cannot start from a virtual row -1."""
+    n, m, c = xs.shape[0], ys.shape[0], xs.shape[1]
+    start = regs.row_buffer(m)
+    if not _register_start(start, xs, ys, code, wdiag, open_begin, m - 1):
+        return None
+    last_row = np.empty(m)
+    block = regs._compiled(regs.ROWS, c, code, wdiag == 2.0, "block", False)
+    values, aboves = whole_rows.path_forward(block, xs, ys, start, last_row)
+    jend, distance = _end_cell(last_row, 0, m - 1, n, wdiag, open_end, xs, ys)
+    out = np.empty((n + m - 1, 2), dtype=np.int64)
+    k = whole_rows.path_follow(values, aboves, xs, ys, code, wdiag, jend, out)
+    path = out[k + 1:].copy()
+    if progress is not None:
+        progress(1.0, "path")
+    norm = _normalized(distance, path, n, jend, wdiag, open_begin)
+    return DTWResult(distance=distance, normalized_distance=norm, path=path, end_index=jend, **common)
+
+
 def dtw(
     x: ArrayLike,
     y: ArrayLike,
@@ -297,42 +341,17 @@ def dtw(
                                                             else "sqeuclidean")
     common = dict(n=n, m=m, metric=name, step_pattern=str(step_pattern), window=window,
                   open_begin=bool(open_begin), open_end=bool(open_end))
-    if (not return_path and not return_cost_matrix and window is None and n * m < _WIDE_CELLS
-            and regs.supported(c)):
-        # Short distances (stroke cycles): one compiled call (``_whole_rows``), which also checks the
-        # samples are finite.
-        corner = 0.0 if open_begin else _start_corner(xs, ys, code, wdiag)
-        if corner is not None:
-            last_row = np.empty(m)
-            bad = whole_rows.sweep(*whole_rows.plan(n, m, c, code, wdiag == 2.0), xs, ys, bool(open_begin),
-                                   corner, last_row)
-            if bad >= 0:  # a NaN or an infinite value: named here
-                require_finite("x", xs)
-                require_finite("y", ys)
-            jend, distance = _end_cell(last_row, 0, m - 1, n, wdiag, bool(open_end), xs, ys)
-            if progress is not None:
-                progress(1.0, "distance")
-            norm = _normalized(distance, None, n, jend, wdiag, bool(open_begin))
-            return DTWResult(distance=distance, normalized_distance=norm, path=None, end_index=jend, **common)
+    short = not return_cost_matrix and window is None and regs.supported(c)
+    if short and not return_path and n * m < _WIDE_CELLS:
+        result = _short_distance(xs, ys, code, wdiag, bool(open_begin), bool(open_end), common, progress)
+        if result is not None:
+            return result
     require_finite("x", xs)
     require_finite("y", ys)
-    if (return_path and not return_cost_matrix and window is None and n >= regs.ROWS
-            and n * m <= _VALUES_CELLS and regs.supported(c)):
-        # Short paths (stroke cycles): register strips that keep every value (``_whole_rows``, 8 bytes
-        # per cell; 0.44 ns/cell against 1.8 for the kernel of step codes), then the path through them.
-        start = regs.row_buffer(m)
-        if _register_start(start, xs, ys, code, wdiag, bool(open_begin), m - 1):
-            last_row = np.empty(m)
-            values, aboves = whole_rows.path_forward(
-                regs._compiled(regs.ROWS, c, code, wdiag == 2.0, "block", False), xs, ys, start, last_row)
-            jend, distance = _end_cell(last_row, 0, m - 1, n, wdiag, bool(open_end), xs, ys)
-            out = np.empty((n + m - 1, 2), dtype=np.int64)
-            k = whole_rows.path_follow(values, aboves, xs, ys, code, wdiag, jend, out)
-            path = out[k + 1:].copy()
-            if progress is not None:
-                progress(1.0, "path")
-            norm = _normalized(distance, path, n, jend, wdiag, bool(open_begin))
-            return DTWResult(distance=distance, normalized_distance=norm, path=path, end_index=jend, **common)
+    if short and return_path and n >= regs.ROWS and n * m <= _VALUES_CELLS:
+        result = _short_path(xs, ys, code, wdiag, bool(open_begin), bool(open_end), common, progress)
+        if result is not None:
+            return result
     lo, hi = _band(n, m, window)
     if window is not None:
         if n - 1 - window > m - 1:
