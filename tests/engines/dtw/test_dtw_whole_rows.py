@@ -46,6 +46,33 @@ def test_short_distances_equal_the_general_sweep_bit_for_bit(pattern: str) -> No
             assert np.isnan(fast.normalized_distance)
 
 
+@pytest.mark.parametrize("pattern", PATTERNS)
+def test_short_banded_distances_equal_the_step_code_kernel_bit_for_bit(pattern: str) -> None:
+    # Sakoe-Chiba bands from |N - M| (the narrowest a closed alignment allows) to wider than the series.
+    rng = np.random.default_rng(27 if pattern == "symmetric1" else 28)
+    for t in range(200):
+        c = 1 + t % regs.MAX_CHANNELS
+        n, m = int(rng.integers(1, 64)), int(rng.integers(1, 64))
+        oe = bool(t & 8)
+        narrowest = max(0, n - m) if oe else abs(n - m)
+        w = int(rng.integers(narrowest, max(n, m) + 2))
+        x, y = _series(rng, n, c, t % 3 == 0), _series(rng, m, c, t % 3 == 0)
+        kw = dict(metric=METRICS[t % 3], step_pattern=pattern, window=w, open_begin=bool(t & 4), open_end=oe)
+        fast = dtw(x, y, return_path=False, **kw)
+        codes = dtw(x, y, **kw)
+        assert fast.distance == codes.distance, (t, n, m, kw)
+        assert fast.end_index == codes.end_index and fast.window == w
+
+
+def test_short_banded_distance_matches_dtw_python() -> None:
+    rng = np.random.default_rng(9)
+    x, y = rng.normal(size=900).cumsum(), rng.normal(size=870).cumsum()
+    for w in (30, 90, 400):
+        ref = dtwpy.dtw(x, y, dist_method="cityblock", step_pattern="symmetric1", window_type="sakoechiba",
+                        window_args={"window_size": w}, distance_only=True)
+        assert dtw(x, y, window=w, return_path=False).distance == pytest.approx(ref.distance, rel=1e-12)
+
+
 @pytest.mark.parametrize("c", [1, 2, 3, 4])
 def test_wide_strips_inside_the_compiled_call_equal_dtw_python(c: int) -> None:
     # From WIDE_CELLS on the call sweeps wide strips first, then 10-row strips, then the rest: 700 rows

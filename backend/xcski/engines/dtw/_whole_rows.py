@@ -35,23 +35,36 @@ ROWS = regs.ROWS
 WIDE_CELLS = 400_000
 
 
-def plan(n: int, m: int, channels: int, metric: int, symmetric2: bool, wide_cells: int = WIDE_CELLS
-         ) -> tuple[regs.Kernel, int, regs.Kernel, regs.Kernel]:
+def plan(n: int, m: int, channels: int, metric: int, symmetric2: bool, banded: bool = False,
+         wide_cells: int = WIDE_CELLS) -> tuple[regs.Kernel, int, regs.Kernel, regs.Kernel]:
     """The kernels of ``sweep`` for N rows: ``(wide, wide_rows, main, rest)``, the wide strips'
-    kernel and height (0, 0 unless symmetric1 with at least ``wide_cells`` cells and a whole wide strip
-    of rows), the 10-row strips' kernel and the kernel of the rows left over (0 if none are)."""
+    kernel and height (0, 0 unless symmetric1 over whole rows with at least ``wide_cells`` cells and a
+    whole wide strip of rows), the 10-row strips' kernel and the kernel of the rows left over (0 if
+    none are); ``banded``: the kernels that mask each row to its columns."""
     wide, wide_rows = 0, 0
-    if not symmetric2 and n * m >= wide_cells and wide_strips.supported(channels, symmetric2):
+    if (not symmetric2 and not banded and n * m >= wide_cells and wide_strips.supported(channels, symmetric2)
+            and n >= wide_strips.rows_for(channels)):
         wide_rows = wide_strips.rows_for(channels)
-        if n >= wide_rows:
-            wide = wide_strips._compiled(wide_rows // wide_strips.LANES, channels, metric)
-        else:
-            wide_rows = 0
+        wide = wide_strips._compiled(wide_rows // wide_strips.LANES, channels, metric)
     left = n - (n // wide_rows * wide_rows if wide_rows else 0)
-    main = regs._compiled(ROWS, channels, metric, symmetric2, "sweep", False)
+    main = regs._compiled(ROWS, channels, metric, symmetric2, "sweep", banded)
     rest = left % ROWS
-    return wide, wide_rows, main, (regs._compiled(rest, channels, metric, symmetric2, "sweep", False)
+    return wide, wide_rows, main, (regs._compiled(rest, channels, metric, symmetric2, "sweep", banded)
                                    if rest else 0)
+
+
+@njit(cache=True, nogil=True)
+def _band_bounds(r0: int, nsub: int, rows: int, window: int, m: int) -> NDArray[np.int64]:
+    """The first and last column of each row of ``nsub`` strips from row ``r0`` (``regs.sweep``'s
+    ``bounds``) for a Sakoe–Chiba band of ``window`` (-1: whole rows, which the kernels do not read)."""
+    out = np.empty((nsub, rows, 2), dtype=np.int64)
+    if window >= 0:
+        for s in range(nsub):
+            for r in range(rows):
+                i = r0 + s * rows + r
+                out[s, r, 0] = max(0, i - window)
+                out[s, r, 1] = min(m - 1, i + window)
+    return out
 
 
 @njit(cache=True, nogil=True)
@@ -66,14 +79,16 @@ def first_non_finite(a: NDArray[np.float64]) -> int:
 
 @njit(cache=True, nogil=True)
 def sweep(wide: regs.Kernel, wide_rows: int, main: regs.Kernel, rest: regs.Kernel, xs: NDArray[np.float64],
-          ys: NDArray[np.float64], open_begin: bool, corner: float, last_row: NDArray[np.float64]) -> int:
-    """Accumulated costs of row N-1 into ``last_row`` (M values) for ``xs`` (N × C) against ``ys``
-    (M × C), both C-contiguous float64, with the kernels of ``plan``: wide strips first (if any), then
-    10-row strips, then one strip of the rows left over.
+          ys: NDArray[np.float64], open_begin: bool, corner: float, window: int,
+          last_row: NDArray[np.float64]) -> int:
+    """Accumulated costs of row N-1 into ``last_row`` (M values; +inf outside the band) for ``xs``
+    (N × C) against ``ys`` (M × C), both C-contiguous float64, with the kernels of ``plan``: wide strips
+    first (if any), then 10-row strips, then one strip of the rows left over.  ``window``: the
+    Sakoe–Chiba band (``plan(..., banded=True)``'s kernels), or -1 for whole rows.
 
-    Row -1 is virtual (see ``core._start_corner``): zeros for an open begin, else +inf with ``corner``
-    at column -1.  Returns -1, or, if some sample is not finite, nothing is computed and the flat
-    index of the first such sample is returned (``N·C`` added for ``ys``)."""
+    Row -1 is virtual (see ``core._register_start``): zeros over row 0's columns for an open begin,
+    else +inf with ``corner`` at column -1.  Returns -1, or, if some sample is not finite, nothing is
+    computed and the flat index of the first such sample is returned (``N·C`` added for ``ys``)."""
     n, c = xs.shape
     m = ys.shape[0]
     bad = first_non_finite(xs)
@@ -89,12 +104,12 @@ def sweep(wide: regs.Kernel, wide_rows: int, main: regs.Kernel, rest: regs.Kerne
     yt = ys.T
     buf = np.full(m + max(ROWS, wide_rows) + 1, np.inf)  # a row_buffer: [0] column -1, [1 + j] column j
     if open_begin:
-        buf[:m + 1] = 0.0
+        buf[:(m if window < 0 else min(m, window + 1)) + 1] = 0.0  # columns -1 .. row 0's last
     else:
         buf[0] = corner
     # No strip resets the padding right of column M-1 that the one before wrote its scratch slot into
-    # (regs.sweep does): over whole rows, what a strip reads there only feeds cells right of column
-    # M-1, which nothing reads.
+    # (regs.sweep does): what a strip reads there only feeds cells right of column M-1, which nothing
+    # reads (and a band masks).
     row = 0
     if wide_rows:
         nsub = n // wide_rows
@@ -104,11 +119,11 @@ def sweep(wide: regs.Kernel, wide_rows: int, main: regs.Kernel, rest: regs.Kerne
     nsub = (n - row) // ROWS
     if nsub:
         regs.invoke(main, xt, regs.padded_reference(yt, ROWS), 0, buf, m, row, nsub, regs._NO_AUX, 0, 0,
-                    regs._NO_BOUNDS)
+                    _band_bounds(row, nsub, ROWS, window, m))
         row += nsub * ROWS
     if row < n:
         regs.invoke(rest, xt, regs.padded_reference(yt, n - row), 0, buf, m, row, 1, regs._NO_AUX, 0, 0,
-                    regs._NO_BOUNDS)
+                    _band_bounds(row, 1, n - row, window, m))
     last_row[:] = buf[1:m + 1]
     return -1
 

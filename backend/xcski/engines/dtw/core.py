@@ -22,8 +22,9 @@ Algorithm and memory.  Nothing of size N×M is allocated unless ``return_cost_ma
   first (``_register_wide``; 16 rows, 12 or 8 with more channels): 0.29 ns/cell univariate L1 (the
   floating-point µop rate of this core is the bound; see both modules), 0.38 ns/cell with a ±10 %
   Sakoe–Chiba band, whose edges cost a masked loop over each strip's first and last steps.  Memory
-  O(M).  Below 4 M cells without a window the whole sweep is one compiled call (``_whole_rows``;
-  wide strips from 0.4 M cells): per call 17 µs at 10 × 10, 49 µs at 300 × 300 (was 108).
+  O(M).  Below 4 M cells the whole sweep is one compiled call (``_whole_rows``; wide strips from
+  0.4 M cells without a window): per call 17 µs at 10 × 10, 49 µs at 300 × 300 (was 108); with a
+  ±10 % band 40-60 µs at 300 × 300 (was 104).
 * More than 4 channels: the rows are cut into strips of 2048; inside a strip the cells are swept by
   anti-diagonals, whose cells are independent, so the compiled inner loop vectorises and its three
   diagonal buffers stay in L2 cache at any N.  Cost proportional to the band, memory O(N + M).
@@ -267,21 +268,22 @@ def _end_cell(last_row: NDArray[np.float64], lo: int, hi: int, n: int, wdiag: fl
 
 
 def _short_distance(xs: NDArray[np.float64], ys: NDArray[np.float64], code: int, wdiag: float,
-                    open_begin: bool, open_end: bool, common: dict[str, object],
+                    window: int | None, open_begin: bool, open_end: bool, common: dict[str, object],
                     progress: Progress | None) -> DTWResult | None:
-    """A short distance over whole rows (stroke cycles) in one compiled call (``_whole_rows.sweep``),
-    which also checks that the samples are finite; None if row 0 cannot start from a virtual row -1."""
+    """A short distance (stroke cycles) in one compiled call (``_whole_rows.sweep``), which also checks
+    that the samples are finite; None if row 0 cannot start from a virtual row -1."""
     n, m, c = xs.shape[0], ys.shape[0], xs.shape[1]
     corner = 0.0 if open_begin else _start_corner(xs, ys, code, wdiag)
     if corner is None:
         return None
     last_row = np.empty(m)
-    bad = whole_rows.sweep(*whole_rows.plan(n, m, c, code, wdiag == 2.0), xs, ys, open_begin, corner,
-                           last_row)
+    kernels = whole_rows.plan(n, m, c, code, wdiag == 2.0, window is not None)
+    bad = whole_rows.sweep(*kernels, xs, ys, open_begin, corner, -1 if window is None else window, last_row)
     if bad >= 0:  # a NaN or an infinite value: named here
         require_finite("x", xs)
         require_finite("y", ys)
-    jend, distance = _end_cell(last_row, 0, m - 1, n, wdiag, open_end, xs, ys)
+    lo, hi = (0, m - 1) if window is None else (max(0, n - 1 - window), min(m - 1, n - 1 + window))
+    jend, distance = _end_cell(last_row, lo, hi, n, wdiag, open_end, xs, ys)
     if progress is not None:
         progress(1.0, "distance")
     norm = _normalized(distance, None, n, jend, wdiag, open_begin)
@@ -341,18 +343,6 @@ def dtw(
                                                             else "sqeuclidean")
     common = dict(n=n, m=m, metric=name, step_pattern=str(step_pattern), window=window,
                   open_begin=bool(open_begin), open_end=bool(open_end))
-    short = not return_cost_matrix and window is None and regs.supported(c)
-    if short and not return_path and n * m < _WIDE_CELLS:
-        result = _short_distance(xs, ys, code, wdiag, bool(open_begin), bool(open_end), common, progress)
-        if result is not None:
-            return result
-    require_finite("x", xs)
-    require_finite("y", ys)
-    if short and return_path and n >= regs.ROWS and n * m <= _VALUES_CELLS:
-        result = _short_path(xs, ys, code, wdiag, bool(open_begin), bool(open_end), common, progress)
-        if result is not None:
-            return result
-    lo, hi = _band(n, m, window)
     if window is not None:
         if n - 1 - window > m - 1:
             raise ValueError(f"window={window} leaves rows without any cell: N={n}, M={m} "
@@ -360,6 +350,19 @@ def dtw(
         if not open_end and abs(n - m) > window:
             raise ValueError(f"window={window} excludes the end cell (N-1, M-1): N={n}, M={m} need "
                              f"window >= |N - M| = {abs(n - m)} (or open_end=True)")
+    short = not return_cost_matrix and regs.supported(c)
+    if short and not return_path and n * m < _WIDE_CELLS:
+        result = _short_distance(xs, ys, code, wdiag, window, bool(open_begin), bool(open_end), common,
+                                 progress)
+        if result is not None:
+            return result
+    require_finite("x", xs)
+    require_finite("y", ys)
+    if short and window is None and return_path and n >= regs.ROWS and n * m <= _VALUES_CELLS:
+        result = _short_path(xs, ys, code, wdiag, bool(open_begin), bool(open_end), common, progress)
+        if result is not None:
+            return result
+    lo, hi = _band(n, m, window)
 
     xt = np.ascontiguousarray(xs.T)  # channels × N
     yrt = np.ascontiguousarray(ys[::-1].T)  # channels × M, reversed: read forwards along anti-diagonals
