@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import datetime as dt
 import os
+import signal
 import socket
 import subprocess
 import sys
+import time
 
 from sqlalchemy import select
 from xcski.jobs import queue
@@ -25,8 +27,21 @@ def _dead_pid() -> int:
     return child.pid
 
 
+def _zombie() -> subprocess.Popen[bytes]:
+    """A child killed and not yet reaped, as a SIGKILLed web process is until its supervisor's next
+    look (the process taking over the dispatcher lock may start in between)."""
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    os.kill(child.pid, signal.SIGKILL)
+    deadline = time.monotonic() + 10
+    while (queue._process_stat(child.pid) or ("?", 0.0))[0] != "Z":  # the kernel has not ended it yet
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    return child
+
+
 def test_a_dispatcher_start_requeues_only_the_jobs_nobody_runs(settings) -> None:
     here = socket.gethostname()
+    zombie = _zombie()
     now = utcnow()
     started_here = dt.datetime.fromtimestamp(queue._process_start(os.getpid()) or 0, dt.UTC).replace(
         tzinfo=None
@@ -34,6 +49,7 @@ def test_a_dispatcher_start_requeues_only_the_jobs_nobody_runs(settings) -> None
     rows = {
         # worker, claimed at, last heartbeat, expected status after the start
         "dead dispatcher of this host": (f"{here}:{_dead_pid()}", now, now, "queued"),
+        "killed dispatcher, not reaped yet": (f"{here}:{zombie.pid}", now, now, "queued"),
         "this very process": (f"{here}:{os.getpid()}", now, now, "running"),
         "pid reused since the claim": (
             f"{here}:{os.getpid()}",
@@ -64,6 +80,7 @@ def test_a_dispatcher_start_requeues_only_the_jobs_nobody_runs(settings) -> None
         db.commit()
     with maker() as db:
         requeued = queue.requeue_orphaned(db)
+    zombie.wait()
     with maker() as db:
         status = {name: db.get(Job, job_id).status for name, job_id in ids.items()}  # type: ignore[union-attr]
     assert status == {name: row[3] for name, row in rows.items()}

@@ -135,7 +135,10 @@ def _gone_from_this_host(worker: str | None, claimed_at: dt.datetime | None) -> 
     """Whether ``worker`` (a worker_name()) was a process of this host that no longer runs.
 
     A process with that pid which started after the job was claimed is another process (a restarted
-    container hands out the same pids again), so the claimer is gone too.
+    container hands out the same pids again), so the claimer is gone too. So is a zombie: a web
+    process killed a moment ago stays one until its supervisor reaps it (within 0.5 s), and the
+    process taking over its dispatcher lock may look in between, since the kernel drops the lock at
+    the death itself. Taken for alive, its jobs waited for their heartbeat to go stale (90 s and more).
     """
     host, _, pid_text = (worker or "").rpartition(":")
     if host != socket.gethostname():
@@ -147,24 +150,36 @@ def _gone_from_this_host(worker: str | None, claimed_at: dt.datetime | None) -> 
         return True
     except PermissionError:  # it exists, under another user
         pass
-    started = _process_start(pid)
-    if started is None or claimed_at is None:
+    stat = _process_stat(pid)
+    if stat is None:
+        return False
+    state, started = stat
+    if state in ("Z", "X"):  # dead, not yet reaped by its parent
+        return True
+    if claimed_at is None:
         return False
     return started > claimed_at.replace(tzinfo=dt.UTC).timestamp() + 1.0
 
 
-def _process_start(pid: int) -> float | None:
-    """When process ``pid`` started (Unix time), from Linux's /proc; None elsewhere."""
+def _process_stat(pid: int) -> tuple[str, float] | None:
+    """Process ``pid``'s state letter and start time (Unix time), from Linux's /proc; None elsewhere."""
     try:
         with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as f:
-            # Fields after the parenthesised command name; the start time in clock ticks after boot
-            # is field 22 of proc(5), so the 20th of these.
-            ticks = int(f.read().rsplit(")", 1)[1].split()[19])
+            # Fields after the parenthesised command name: the state is field 3 of proc(5), so the
+            # 1st of these; the start time in clock ticks after boot is field 22, the 20th.
+            fields = f.read().rsplit(")", 1)[1].split()
+        state, ticks = fields[0], int(fields[19])
         with open("/proc/stat", encoding="ascii") as f:
             boot = next(int(line.split()[1]) for line in f if line.startswith("btime "))
     except (OSError, ValueError, IndexError, StopIteration):
         return None
-    return boot + ticks / os.sysconf("SC_CLK_TCK")
+    return state, boot + ticks / os.sysconf("SC_CLK_TCK")
+
+
+def _process_start(pid: int) -> float | None:
+    """When process ``pid`` started (Unix time), from Linux's /proc; None elsewhere."""
+    stat = _process_stat(pid)
+    return None if stat is None else stat[1]
 
 
 def request_cancel(db: Session, job: Job) -> None:
