@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import subprocess
 
+from xcski.store import migrate
+
 from ..support import XCSKI, server_env
 
 
@@ -15,7 +17,8 @@ def _run(args: list[str], env: dict[str, str], timeout: float = 180) -> subproce
 def test_migrate_create_coach_and_selftest(tmp_path) -> None:
     env = server_env(tmp_path / "data", XCSKI_WORKERS="1")
     r = _run(["migrate"], env)
-    assert r.returncode == 0 and "0002" in r.stdout, r.stderr
+    head = migrate.head_revision(f"sqlite:///{tmp_path / 'data' / 'xcski.db'}")
+    assert r.returncode == 0 and f"database at revision {head}" in r.stdout, r.stderr
     assert (tmp_path / "data" / "xcski.db").is_file()
     r = _run(["create-coach", "new@example.org", "--role", "viewer", "--password", "long enough"], env)
     assert r.returncode == 0 and "viewer new@example.org" in r.stdout, r.stderr

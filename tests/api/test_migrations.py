@@ -1,10 +1,15 @@
-"""Alembic migrations on a real SQLite file: upgrade from empty, downgrade one step, upgrade again."""
+"""Alembic migrations on a real SQLite file (and, for the data migrations, on PostgreSQL under
+scripts/with-postgres.sh): upgrade from empty, downgrade step by step, upgrade again."""
 
 from __future__ import annotations
 
+import os
+
+import pytest
 from sqlalchemy import inspect, text
+from xcski.jobs import queue
 from xcski.store import migrate
-from xcski.store.db import get_engine
+from xcski.store.db import get_engine, get_sessionmaker
 from xcski.store.models import Base
 
 
@@ -21,6 +26,10 @@ def test_upgrade_downgrade_upgrade(tmp_path) -> None:
 
     migrate.downgrade(url, "-1")
     inspector = inspect(engine)
+    assert "run_number" not in {c["name"] for c in inspector.get_columns("jobs")}
+    assert migrate.current_revision(url) == "0002"
+
+    migrate.downgrade(url, "-1")
     inspector.clear_cache()
     assert "login_attempts" not in inspector.get_table_names()
     assert "jobs" in inspector.get_table_names()
@@ -39,6 +48,82 @@ def test_models_and_migrations_agree(tmp_path) -> None:
     from alembic.runtime.migration import MigrationContext
 
     url = f"sqlite:///{tmp_path / 'n.db'}"
+    migrate.upgrade(url)
+    with get_engine(url).connect() as conn:
+        diff = compare_metadata(MigrationContext.configure(conn), Base.metadata)
+    assert diff == []
+
+
+def _empty_database(tmp_path) -> str:  # type: ignore[no-untyped-def]
+    url = os.environ.get("XCSKI_TEST_DATABASE_URL")
+    if not url:
+        return f"sqlite:///{tmp_path / 'jobs.db'}"
+    with get_engine(url).begin() as conn:  # a clean schema on the shared server database
+        conn.execute(text("DROP SCHEMA public CASCADE"))
+        conn.execute(text("CREATE SCHEMA public"))
+    return url
+
+
+def test_0003_numbers_the_runs_of_existing_jobs(tmp_path) -> None:
+    """A database made at 0002 with jobs in it: each job's run number continues from its attempts
+    (its result files so far are {job}-{attempt}.npz), so the next claim names a new file."""
+    url = _empty_database(tmp_path)
+    migrate.upgrade(url, "0002")
+    engine = get_engine(url)
+    # (status, attempts) as the code before 0003 left them
+    rows = {
+        "queued, never run": ("queued", 0),
+        "re-queued after a crash": ("queued", 1),
+        "running its second attempt": ("running", 2),
+        "succeeded at the third": ("succeeded", 3),
+    }
+    with engine.begin() as conn:
+        now = "2026-12-13 08:00:00"
+        conn.execute(text("INSERT INTO teams (id, name, created_at) VALUES (1, 'T', :now)"), {"now": now})
+        for job_id, (status, attempts) in enumerate(rows.values(), start=1):
+            artifact = f"{job_id}-{attempts}.npz" if status == "succeeded" else None
+            conn.execute(
+                text(
+                    "INSERT INTO jobs (id, team_id, kind, params, trial_ids, status, cancel_requested,"
+                    " progress, stage, log, attempts, created_at, result_artifact) VALUES (:id, 1,"
+                    " 'selftest', '{}', '[]', :status, false, 0, :status, '', :attempts, :now, :artifact)"
+                ),
+                {"id": job_id, "status": status, "attempts": attempts, "now": now, "artifact": artifact},
+            )
+    migrate.upgrade(url)
+    with engine.connect() as conn:
+        got = conn.execute(text("SELECT id, status, attempts, run_number FROM jobs ORDER BY id")).all()
+    assert [tuple(r) for r in got] == [
+        (job_id, status, attempts, attempts) for job_id, (status, attempts) in enumerate(rows.values(), 1)
+    ]
+    with get_sessionmaker(url)() as db:
+        assert queue.claim(db, 2, "after-upgrade") == 2  # the re-queued job's second run
+    # A row inserted without the column (code from before 0003 on another host) gets 0.
+    with engine.begin() as conn:
+        conn.execute(
+            text(
+                "INSERT INTO jobs (id, team_id, kind, params, trial_ids, status, cancel_requested,"
+                " progress, stage, log, attempts, created_at) VALUES (9, 1, 'selftest', '{}', '[]',"
+                " 'queued', false, 0, 'queued', '', 0, '2026-12-13 09:00:00')"
+            )
+        )
+        assert conn.execute(text("SELECT run_number FROM jobs WHERE id = 9")).scalar() == 0
+
+    migrate.downgrade(url, "0002")
+    inspector = inspect(engine)
+    assert "run_number" not in {c["name"] for c in inspector.get_columns("jobs")}
+    with engine.connect() as conn:
+        assert conn.execute(text("SELECT count(*) FROM jobs")).scalar() == len(rows) + 1
+    migrate.upgrade(url)
+    assert migrate.current_revision(url) == migrate.head_revision(url)
+
+
+@pytest.mark.skipif(not os.environ.get("XCSKI_TEST_DATABASE_URL"), reason="PostgreSQL pass only")
+def test_models_and_migrations_agree_on_postgresql(tmp_path) -> None:
+    from alembic.autogenerate import compare_metadata
+    from alembic.runtime.migration import MigrationContext
+
+    url = _empty_database(tmp_path)
     migrate.upgrade(url)
     with get_engine(url).connect() as conn:
         diff = compare_metadata(MigrationContext.configure(conn), Base.metadata)

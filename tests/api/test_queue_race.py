@@ -39,12 +39,14 @@ def _drain(url: str, worker: str, start: float = 0.0) -> list[int]:
     maker = get_sessionmaker(url)
     while True:
         with maker() as db:
-            job_id = queue.claim_next(db, worker)
-            if job_id is None:
+            got = queue.claim_next(db, worker)
+            if got is None:
                 left = db.scalar(select(func.count()).select_from(Job).where(Job.status == "queued"))
                 if not left:
                     return claimed
                 continue
+        job_id, run = got
+        assert run == 1, (job_id, run)  # the claim's own run number, read while it held the row
         claimed.append(job_id)
 
 
@@ -54,11 +56,11 @@ def _check_each_claimed_once(url: str, expected: list[int], claims: dict[str, li
     assert not duplicates, f"jobs taken twice: {duplicates}"
     assert sorted(everything) == sorted(expected)
     with get_sessionmaker(url)() as db:
-        rows = db.execute(select(Job.id, Job.status, Job.attempts, Job.worker)).all()
+        rows = db.execute(select(Job.id, Job.status, Job.attempts, Job.run_number, Job.worker)).all()
     owner = {j: w for w, ids in claims.items() for j in ids}
-    for job_id, status, attempts, worker in rows:
-        # One claim flips one queued row: attempts 1 and the worker that got it recorded on the row.
-        assert (status, attempts, worker) == ("running", 1, owner[job_id]), job_id
+    for job_id, status, attempts, run, worker in rows:
+        # One claim flips one queued row: attempt 1, run 1 and the worker that got it on the row.
+        assert (status, attempts, run, worker) == ("running", 1, 1, owner[job_id]), job_id
 
 
 def test_threads_racing_on_claim_next_never_share_a_job(settings) -> None:
@@ -100,7 +102,8 @@ def _claim_in_thread(url: str, worker: str, wait_s: float) -> list[int | None]:
 
     def claim() -> None:
         with get_sessionmaker(url)() as db:
-            result.append(queue.claim_next(db, worker))
+            got = queue.claim_next(db, worker)
+            result.append(None if got is None else got[0])
 
     t = threading.Thread(target=claim, daemon=True)
     t.start()

@@ -89,11 +89,12 @@ class Dispatcher:
             return
         while len(self.running) < self.slots and not self._stop.is_set():
             with get_sessionmaker(url)() as db:
-                job_id = queue.claim_next(db, self.worker)
-            if job_id is None:
+                claimed = queue.claim_next(db, self.worker)
+            if claimed is None:
                 return
+            job_id, run = claimed
             try:
-                self.running[job_id] = self.executor.submit(run_job, job_id, url, data_dir)
+                self.running[job_id] = self.executor.submit(run_job, job_id, url, data_dir, run)
             except (BrokenProcessPool, RuntimeError) as exc:
                 # Nothing ran: the job goes back to the queue as it was, and claiming pauses.
                 with get_sessionmaker(url)() as db:
@@ -149,7 +150,7 @@ class SingleDispatcher:
     lock every ``retry_s``. Two dispatchers would both re-queue "stale" running jobs at start-up and
     each fill its own pool (twice the configured workers). The kernel drops the lock when its holder
     dies, however it dies, so another process takes over; its start-up re-queues the jobs the dead
-    one was running (a run that outlives its parent cannot write: see runner, attempt ownership).
+    one was running (a run that outlives its parent cannot write: see runner, run ownership).
     Processes spawned by the pool do not inherit the lock (spawn closes inherited descriptors).
     """
 

@@ -3,6 +3,17 @@
 Claiming selects the oldest queued job ``FOR UPDATE SKIP LOCKED`` (PostgreSQL: two dispatchers never
 wait for or take the same row) and flips its status with ``UPDATE ... WHERE status='queued'`` — on
 SQLite that update is one write transaction, so a second dispatcher sees rowcount 0 and moves on.
+
+Two numbers on a job row, for two purposes:
+
+* ``run_number`` goes up by one at every claim and is never given back. A run owns the row while the
+  row carries its number (runner, run ownership); a run that outlived its dispatcher, or that its
+  server gave back while stopping, finds a newer number, or the job no longer running, and writes nothing.
+* ``attempts`` counts the runs held against the job: one more at every claim, one less when a run is
+  given back unfinished through no fault of the job (the executor refused the submit: ``unclaim``;
+  the server was stopped: ``requeue_interrupted``). So it is the present run plus every earlier run that
+  died (worker killed, out of memory, heartbeat silent), and ``requeue_or_fail`` fails the job once
+  MAX_ATTEMPTS runs have died, however often the server was restarted in between.
 """
 
 from __future__ import annotations
@@ -25,7 +36,8 @@ def worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
-def claim_next(db: Session, worker: str) -> int | None:
+def claim_next(db: Session, worker: str) -> tuple[int, int] | None:
+    """Claim the oldest queued job: its id and the number of the run this claim starts."""
     for _ in range(5):
         job_id = db.scalar(
             select(Job.id)
@@ -37,13 +49,18 @@ def claim_next(db: Session, worker: str) -> int | None:
         if job_id is None:
             db.commit()
             return None
-        if claim(db, job_id, worker):
-            return job_id
+        run = claim(db, job_id, worker)
+        if run is not None:
+            return job_id, run
     return None
 
 
-def claim(db: Session, job_id: int, worker: str) -> bool:
-    """Claim one given job (the demo loader runs its own jobs, not whatever else is queued)."""
+def claim(db: Session, job_id: int, worker: str) -> int | None:
+    """Claim one given job (the demo loader runs its own jobs, not whatever else is queued).
+
+    Returns the number of the run this claim starts (pass it to runner.run_job), or None when the
+    job was not queued any more (another dispatcher got it first).
+    """
     now = utcnow()
     result = db.execute(
         update(Job)
@@ -51,6 +68,7 @@ def claim(db: Session, job_id: int, worker: str) -> bool:
         .values(
             status="running",
             attempts=Job.attempts + 1,
+            run_number=Job.run_number + 1,
             worker=worker,
             started_at=now,
             heartbeat_at=now,
@@ -58,34 +76,54 @@ def claim(db: Session, job_id: int, worker: str) -> bool:
             progress=0.0,
         )
     )
+    if result.rowcount != 1:  # type: ignore[attr-defined]
+        db.commit()
+        return None
+    # Read inside the claiming transaction, which holds the row (PostgreSQL's row lock, SQLite's
+    # write lock): the number is this claim's, whatever happens to the row afterwards.
+    run = db.scalar(select(Job.run_number).where(Job.id == job_id))
     db.commit()
-    return result.rowcount == 1  # type: ignore[attr-defined]
+    return run
 
 
 def unclaim(db: Session, job_id: int, worker: str, reason: str) -> str:
     """Give back a job this worker claimed but could not hand to its executor (pool broken, Dask
-    scheduler unreachable): queued again with the attempt not counted, since nothing ran.
+    scheduler unreachable): queued again with the attempt not counted, since nothing ran."""
+    return _give_back(db, job_id, worker, f"waiting: {reason}", None)
 
-    Only for a submit that failed: a run that may have started keeps its attempt, because runs tell
-    a newer attempt from their own by that number (runner, attempt ownership).
-    """
-    job = db.get(Job, job_id)
+
+def requeue_interrupted(db: Session, job_id: int, worker: str, reason: str) -> str:
+    """Give back a job whose run this worker's own server is ending (a graceful stop: SIGTERM or
+    Ctrl-C of ``xcski serve``): queued again, the attempt not counted, since the job did nothing
+    wrong. The run number stays, so the interrupted run cannot write once the job is claimed again."""
+    return _give_back(
+        db, job_id, worker, f"re-queued: {reason}", f"re-queued: {reason} (not counted as an attempt)"
+    )
+
+
+def _give_back(db: Session, job_id: int, worker: str, stage: str, log_line: str | None) -> str:
+    # FOR UPDATE (PostgreSQL): a run finishing at this moment either commits before this reads the
+    # row (the job stays succeeded) or waits and then finds it queued (and writes nothing).
+    job = db.get(Job, job_id, with_for_update=True)
     if job is None or job.status != "running" or job.worker != worker:
-        db.commit()
+        db.commit()  # finished, or re-queued and claimed by another dispatcher meanwhile: not ours
         return job.status if job else "missing"
     if job.cancel_requested:
         job.status, job.stage, job.finished_at = "cancelled", "cancelled", utcnow()
     else:
         job.status, job.worker, job.started_at, job.heartbeat_at = "queued", None, None, None
         job.attempts = max(0, job.attempts - 1)
-        job.stage = f"waiting: {reason}"[:200]
+        job.stage = stage[:200]
+        if log_line:
+            job.log = (job.log or "") + f"\n{log_line}"
     db.commit()
     return job.status
 
 
 def requeue_or_fail(db: Session, job_id: int, reason: str) -> str:
-    """A job whose worker died: back to the queue, or failed after MAX_ATTEMPTS."""
-    job = db.get(Job, job_id)
+    """A job whose worker died: back to the queue, or failed after MAX_ATTEMPTS (the run that died
+    was counted when it was claimed)."""
+    job = db.get(Job, job_id, with_for_update=True)
     if job is None or job.status != "running":
         return job.status if job else "missing"
     if job.cancel_requested:
@@ -121,8 +159,12 @@ def requeue_orphaned(db: Session) -> list[int]:
 
     Not every running job: with several hosts on one PostgreSQL database, another host's dispatcher
     may be running its jobs right now, and re-queueing them would run each twice (the first run's
-    writes are refused by attempt ownership, so its work is lost). Such jobs are re-queued only once
+    writes are refused by run ownership, so its work is lost). Such jobs are re-queued only once
     their heartbeat is STALE_HEARTBEAT_S old.
+
+    Each of them counts as a run that died: a server that stopped gracefully gave its running jobs
+    back first (``requeue_interrupted``), so a job still running under a dead process of this host
+    was left by a crash (SIGKILL, out of memory, power cut).
     """
     rows = db.execute(select(Job.id, Job.worker, Job.started_at).where(Job.status == "running")).all()
     orphans = [job_id for job_id, worker, started in rows if _gone_from_this_host(worker, started)]

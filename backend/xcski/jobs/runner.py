@@ -4,6 +4,13 @@ It reads its inputs from the database, reports progress to it, and writes the re
 artifact file first (temp + rename), then one transaction that stores the summary, any result rows and
 the `succeeded` status. A process that dies half-way leaves the row `running`, which the dispatcher
 re-queues.
+
+Run ownership: a run reads the job's ``run_number`` when it starts and writes (progress, heartbeat,
+result, failure) only while the row is still ``running`` with that number. A job given back while its
+run was still going (the server stopped, a Dask worker lost its scheduler, a heartbeat went silent)
+is claimed again under a new number, so the older run cannot overwrite the newer one's row or result
+file (``{job_id}-{run_number}.npz``). The attempt count plays no part in this: it goes down again when
+a run is given back without counting, and would then name an older run and a newer one alike.
 """
 
 from __future__ import annotations
@@ -12,6 +19,7 @@ import threading
 import time
 import traceback
 from pathlib import Path
+from typing import TypeGuard
 
 from sqlalchemy import select
 
@@ -65,14 +73,14 @@ def _load_context(database_url: str, data_dir: Path, job_id: int, reporter) -> J
 
 
 class _Superseded(Exception):
-    """This run's attempt no longer owns the job (re-queued and claimed again, or deleted)."""
+    """This run no longer owns the job (given back, claimed again, or deleted)."""
 
 
 class _Reporter:
     """Writes progress to the job row (throttled) and turns a cancel request into JobCancelled."""
 
-    def __init__(self, database_url: str, job_id: int, attempt: int) -> None:
-        self.database_url, self.job_id, self.attempt = database_url, job_id, attempt
+    def __init__(self, database_url: str, job_id: int, run: int) -> None:
+        self.database_url, self.job_id, self.run = database_url, job_id, run
         self._last = 0.0
         self._last_stage = ""
 
@@ -82,45 +90,61 @@ class _Reporter:
             return
         self._last, self._last_stage = now, stage
         with session_scope(self.database_url) as db:
-            job = db.get(Job, self.job_id)
-            if job is None or job.status != "running" or job.attempts != self.attempt:
+            job = db.get(Job, self.job_id, with_for_update=True)
+            if not _owns(job, self.run):
                 raise _Superseded()
             if job.cancel_requested:
                 raise JobCancelled()
             job.progress, job.stage, job.heartbeat_at = fraction, stage[:200], utcnow()
 
 
-def _heartbeat(database_url: str, job_id: int, stop: threading.Event) -> None:
+def _owns(job: Job | None, run: int) -> TypeGuard[Job]:
+    """Whether run number ``run`` still owns the job row (run ownership, module docstring)."""
+    return job is not None and job.status == "running" and job.run_number == run
+
+
+def _heartbeat(database_url: str, job_id: int, run: int, stop: threading.Event) -> None:
     while not stop.wait(HEARTBEAT_S):
         try:
             with session_scope(database_url) as db:
-                job = db.get(Job, job_id)
-                if job is None or job.status != "running":
+                job = db.get(Job, job_id, with_for_update=True)
+                if not _owns(job, run):
+                    # Given back or claimed again: beating on would keep a newer run that died
+                    # looking alive to requeue_stale.
                     return
                 job.heartbeat_at = utcnow()
         except Exception:  # noqa: BLE001 - a missed heartbeat is retried at the next tick
             continue
 
 
-def run_job(job_id: int, database_url: str, data_dir: str) -> str:
-    """Run one claimed job to its end; returns the final status."""
+def run_job(job_id: int, database_url: str, data_dir: str, run: int | None = None) -> str:
+    """Run one claimed job to its end; returns the final status (or "superseded").
+
+    ``run`` is the run number the claim returned (queue.claim). A task may start long after it was
+    submitted (waiting in a Dask cluster's queue), when the job has been given back and claimed again
+    meanwhile: it must not adopt the newer claim's number. None (the demo loader, which claims and
+    runs in one place): the number the row carries now.
+    """
     data_path = Path(data_dir)
     with session_scope(database_url) as db:
-        job = db.get(Job, job_id)
+        job = db.get(Job, job_id, with_for_update=True)
         if job is None or job.status != "running":
             return job.status if job else "missing"
+        if run is not None and job.run_number != run:
+            return "superseded"
         if job.cancel_requested:
             job.status, job.stage, job.finished_at = "cancelled", "cancelled", utcnow()
             return "cancelled"
         job.stage = "starting"
         kind_name = job.kind
-        # A run that lost its scheduler may still be going when the job was re-queued and claimed
-        # again; every write below checks that this run's attempt still owns the row.
-        attempt = job.attempts
+        # This run may still be going when the job has been given back and claimed again (a Dask
+        # worker that lost its scheduler, a server stop); every write below checks that the row
+        # still carries this run's number (run ownership, module docstring).
+        run = job.run_number  # the number passed in, when one was (checked above)
     stop = threading.Event()
-    beat = threading.Thread(target=_heartbeat, args=(database_url, job_id, stop), daemon=True)
+    beat = threading.Thread(target=_heartbeat, args=(database_url, job_id, run, stop), daemon=True)
     beat.start()
-    reporter = _Reporter(database_url, job_id, attempt)
+    reporter = _Reporter(database_url, job_id, run)
     ctx: JobContext | None = None
     try:
         kind = get_kind(kind_name)
@@ -130,13 +154,13 @@ def run_job(job_id: int, database_url: str, data_dir: str) -> str:
         output = kind.module().run(ctx)
         artifact = None
         if output.arrays:
-            artifact = f"{job_id}-{attempt}.npz"  # a superseded run cannot overwrite the newer one
+            artifact = f"{job_id}-{run}.npz"  # a superseded run cannot overwrite the newer one's
             write_npz_atomic(data_path / "results" / artifact, output.arrays)
         session = get_sessionmaker(database_url)()
         try:
-            job = session.get(Job, job_id)
-            if job is None or job.status != "running" or job.attempts != attempt:
-                return job.status if job else "missing"  # superseded: a newer attempt owns the job
+            job = session.get(Job, job_id, with_for_update=True)
+            if not _owns(job, run):
+                return "superseded"  # given back, or a newer run owns the job
             if job.cancel_requested:
                 raise JobCancelled()
             if output.store is not None:
@@ -155,13 +179,13 @@ def run_job(job_id: int, database_url: str, data_dir: str) -> str:
     except _Superseded:
         return "superseded"
     except JobCancelled:
-        return _finish(database_url, job_id, attempt, "cancelled", None, "", ctx)
+        return _finish(database_url, job_id, run, "cancelled", None, "", ctx)
     except JobError as exc:
-        return _finish(database_url, job_id, attempt, "failed", exc.message, exc.detail, ctx)
+        return _finish(database_url, job_id, run, "failed", exc.message, exc.detail, ctx)
     except Exception as exc:  # noqa: BLE001 - any engine error becomes a failed job, never a dead worker
         stage = reporter._last_stage or "start-up"
         message = f"The analysis failed while '{stage}': {exc}"
-        return _finish(database_url, job_id, attempt, "failed", message, traceback.format_exc(), ctx)
+        return _finish(database_url, job_id, run, "failed", message, traceback.format_exc(), ctx)
     finally:
         stop.set()
 
@@ -169,18 +193,18 @@ def run_job(job_id: int, database_url: str, data_dir: str) -> str:
 def _finish(
     database_url: str,
     job_id: int,
-    attempt: int,
+    run: int,
     status: str,
     error: str | None,
     detail: str,
     ctx: JobContext | None,
 ) -> str:
     with session_scope(database_url) as db:
-        job = db.get(Job, job_id)
+        job = db.get(Job, job_id, with_for_update=True)
         if job is None:
             return "missing"
-        if job.status != "running" or job.attempts != attempt:
-            return job.status  # superseded by a newer attempt, or already finished
+        if not _owns(job, run):
+            return "superseded"  # given back, or a newer run owns the job
         job.status, job.finished_at = status, utcnow()
         job.stage = "cancelled" if status == "cancelled" else job.stage
         job.error = error

@@ -141,7 +141,14 @@ class Job(Base):
     stage: Mapped[str] = mapped_column(String(200), default="queued")
     error: Mapped[str | None] = mapped_column(Text, nullable=True)
     log: Mapped[str] = mapped_column(Text, default="")
+    # Runs that count against jobs.queue.MAX_ATTEMPTS: the present or last run plus every earlier
+    # one that died (worker killed, out of memory, heartbeat silent). A run given back unfinished
+    # (the server was stopped, the executor refused the submit) does not count.
     attempts: Mapped[int] = mapped_column(Integer, default=0)
+    # Number of the latest run, one more at every claim and never given back: a run writes only
+    # while the row still carries its number (jobs.runner, run ownership) and names its result file
+    # after it, so a run that outlived its dispatcher cannot overwrite a newer one.
+    run_number: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
     worker: Mapped[str | None] = mapped_column(String(200), nullable=True)
     retry_of: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
     created_at: Mapped[dt.datetime] = mapped_column(DateTime, default=utcnow)

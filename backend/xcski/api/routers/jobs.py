@@ -267,7 +267,7 @@ def job_artifact(
     return FileResponse(path, filename=f"job-{job.id}-{job.kind}.npz", media_type="application/octet-stream")
 
 
-_RESULT = select(Job.team_id, Job.status, Job.attempts, Job.finished_at, Job.result_summary).where(
+_RESULT = select(Job.team_id, Job.status, Job.run_number, Job.finished_at, Job.result_summary).where(
     Job.id == bindparam("id")
 )  # built once (see baselines._LATEST_BASELINE)
 
@@ -286,6 +286,6 @@ def job_result(
         raise not_found("job")
     if row.status != "succeeded":
         raise ApiError(404, f"the job has no result: it is {row.status}")
-    # A succeeded attempt's result never changes (a re-run is a new job): the ETag names the attempt.
-    etag = etag_of(("result", job_id, row.attempts, row.finished_at))
+    # A succeeded run's result never changes (a re-run is a new job): the ETag names the run.
+    etag = etag_of(("result", job_id, row.run_number, row.finished_at))
     return conditional(request, etag, lambda: json_bytes(row.result_summary or {}), "application/json")
