@@ -20,7 +20,7 @@ from xcski import __version__
 from xcski.api import balance, errors
 from xcski.api.routers import athletes, auth, jobs, trials
 from xcski.api.schemas import Health
-from xcski.jobs.dispatcher import SingleDispatcher
+from xcski.jobs.dispatcher import SingleDispatcher, StopFlag
 from xcski.jobs.executors import make_executor
 from xcski.settings import Settings, load_settings
 from xcski.store import accounts
@@ -96,6 +96,10 @@ def create_app(settings: Settings | None = None, start_dispatcher: bool = True) 
     settings.ensure_dirs()
     # Logout or revocation in one web process reaches the token caches of the others at once.
     accounts.share_principal_changes(settings.data_dir / "principals.epoch")
+    # Set when the server is told to stop (commands.server sets it from its signal handler; the
+    # lifespan's end sets it under any other ASGI server): the dispatcher gives its running jobs
+    # back uncounted at once, and event streams end, so the shutdown does not wait for them.
+    stopping = StopFlag()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -108,13 +112,14 @@ def create_app(settings: Settings | None = None, start_dispatcher: bool = True) 
         anyio.to_thread.current_default_thread_limiter().total_tokens = settings.request_threads
         if start_dispatcher:
             # One dispatcher per data folder, whichever of the web processes gets the lock.
-            dispatcher = SingleDispatcher(settings, lambda: make_executor(settings))
+            dispatcher = SingleDispatcher(settings, lambda: make_executor(settings), stopping=stopping)
             dispatcher.start()
             app.state.dispatcher = dispatcher
         _freeze_startup_heap()
         try:
             yield
         finally:
+            stopping.set()
             if start_dispatcher:
                 app.state.dispatcher.stop()
 
@@ -129,6 +134,7 @@ def create_app(settings: Settings | None = None, start_dispatcher: bool = True) 
         lifespan=lifespan,
     )
     app.state.settings = settings
+    app.state.stopping = stopping
     errors.install(app)
 
     app.add_middleware(RequestLog)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import getpass
 import json
 import logging
@@ -11,8 +12,14 @@ import socket
 import sys
 import time
 from pathlib import Path
+from types import FrameType
+from typing import TYPE_CHECKING, Any
 
 from xcski.settings import load_settings
+
+if TYPE_CHECKING:
+    import uvicorn
+    from fastapi import FastAPI
 
 
 def _setup_logging() -> None:
@@ -24,8 +31,6 @@ def _setup_logging() -> None:
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
-    import uvicorn
-
     from xcski.api.app import create_app
     from xcski.store.bootstrap import ensure_database, ensure_first_admin
 
@@ -55,9 +60,35 @@ def cmd_serve(args: argparse.Namespace) -> int:
     print(f"XC Ski Lab on http://{host}:{port}  (API docs: http://{host}:{port}/docs)", flush=True)
     if settings.web_workers > 1:
         return _serve_processes(host, port, settings.web_workers, settings.data_dir)
-    else:
-        uvicorn.run(create_app(settings), host=host, port=port, log_level="warning", access_log=False)
-    return 0
+    app = create_app(settings)
+    server = _stop_aware_server(app, host=host, port=port)
+    with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C: uvicorn re-raises it after its shutdown
+        server.run()
+    return 0 if server.started else _STARTUP_FAILURE
+
+
+_STARTUP_FAILURE = 3  # what uvicorn.run exits with when the app or its socket did not start
+
+
+def _stop_aware_server(app: FastAPI, **config: Any) -> uvicorn.Server:
+    """A uvicorn server that tells the app at once when it is told to stop (SIGTERM, Ctrl-C).
+
+    uvicorn runs the app's shutdown only after its open connections are done, which can take long
+    (an upload in flight) or be cut short by a supervisor's SIGKILL. The app's StopFlag, set here
+    in the signal handler, lets the job dispatcher give its running jobs back uncounted right away
+    and ends the job event streams, which would otherwise hold the shutdown until their jobs end
+    (jobs.dispatcher).
+    """
+    import uvicorn
+
+    stopping = app.state.stopping
+
+    class StopAwareServer(uvicorn.Server):
+        def handle_exit(self, sig: int, frame: FrameType | None) -> None:
+            stopping.set()
+            super().handle_exit(sig, frame)
+
+    return StopAwareServer(uvicorn.Config(app, log_level="warning", access_log=False, **config))
 
 
 def _exit_with_supervisor(supervisor: int) -> None:
@@ -86,7 +117,7 @@ def _web_process(host: str, port: int, supervisor: int, slots_path: str, index: 
     long-lived connections unevenly (30/21 measured); api.balance evens them out (26/25, p99 80 ms).
     The app is built from the environment, as in every process; exactly one process runs the job
     dispatcher (jobs.dispatcher.SingleDispatcher)."""
-    import uvicorn
+    from xcski.api.app import create_app
 
     _setup_logging()
     _exit_with_supervisor(supervisor)
@@ -97,8 +128,7 @@ def _web_process(host: str, port: int, supervisor: int, slots_path: str, index: 
         sys.exit(_BIND_FAILED)
     from xcski.api.balance import ConnectionSlots, balance_connections
 
-    config = uvicorn.Config("xcski.api.app:create_app", factory=True, log_level="warning", access_log=False)
-    server = uvicorn.Server(config)
+    server = _stop_aware_server(create_app())
     slots = ConnectionSlots(Path(slots_path), index, n)
     balance_connections(slots, lambda: len(server.server_state.connections))
     server.run(sockets=[sock])

@@ -1,9 +1,15 @@
 """Moves queued jobs from the database to the executor, and notices workers that died.
 
-Runs as a thread in the server. At start-up every job left `running` by a dead dispatcher of this
-host, or with a silent heartbeat, is re-queued (at most MAX_ATTEMPTS attempts in all). A process-pool
-worker killed mid-job breaks the whole pool (BrokenProcessPool): the pool is rebuilt and its jobs go
-back to the queue.
+Runs as a thread in the server. A process-pool worker killed mid-job breaks the whole pool
+(BrokenProcessPool): the pool is rebuilt and its jobs go back to the queue, each counting one attempt
+(at most MAX_ATTEMPTS in all). At start-up every job left `running` by a dead dispatcher of this host,
+or with a silent heartbeat, is re-queued the same way.
+
+A server that is told to stop (SIGTERM, Ctrl-C) is no fault of its jobs: as soon as the signal arrives
+(``StopFlag``, set by commands.server) the dispatcher stops claiming, gives its running jobs back to
+the queue without counting an attempt (queue.requeue_interrupted, stage "re-queued: the server was
+stopped") and then ends their runs; a run still going somewhere cannot write once the job is claimed
+again (runner, run ownership). So whatever is still `running` at the next start was left by a crash.
 """
 
 from __future__ import annotations
@@ -19,11 +25,32 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 from xcski.jobs import queue
+from xcski.jobs.executors import end_executor
 from xcski.jobs.runner import run_job
 from xcski.settings import Settings
 from xcski.store.db import get_sessionmaker
 
 log = logging.getLogger("xcski.jobs")
+
+STOP_REASON = "the server was stopped"
+
+
+class StopFlag:
+    """Set once when the server is told to stop; read by the dispatcher and the event streams.
+
+    It is set from uvicorn's signal handler (commands.server), hence a plain attribute rather than a
+    threading.Event: Event.set takes a lock, and a second Ctrl-C arriving inside that set() would run
+    the handler again in the same thread, which would then wait for that lock forever.
+    """
+
+    def __init__(self) -> None:
+        self._set = False
+
+    def set(self) -> None:
+        self._set = True
+
+    def is_set(self) -> bool:
+        return self._set
 
 
 class Dispatcher:
@@ -34,6 +61,7 @@ class Dispatcher:
         slots: int | None = None,
         poll_s: float = 0.2,
         unavailable_backoff_s: tuple[float, float] = (1.0, 10.0),
+        stopping: StopFlag | None = None,
     ) -> None:
         self.settings = settings
         self.factory = executor_factory
@@ -50,6 +78,12 @@ class Dispatcher:
         self.running: dict[int, Future[str]] = {}
         self._wake = threading.Event()
         self._stop = threading.Event()
+        # The server's stop signal (set by commands.server); without a server, only stop() stops.
+        self.stopping = stopping if stopping is not None else StopFlag()
+        # Held by each round of the loop and by the wind-down, so the wind-down sees every claim the
+        # loop made and the loop claims nothing after it.
+        self._lock = threading.Lock()
+        self._wound_down = False
         self._thread = threading.Thread(target=self._loop, name="xcski-dispatcher", daemon=True)
 
     def start(self) -> None:
@@ -63,17 +97,31 @@ class Dispatcher:
         self._wake.set()
 
     def stop(self) -> None:
+        """Stop dispatching: the running jobs go back to the queue uncounted, their runs end."""
         self._stop.set()
         self._wake.set()
-        self._thread.join(timeout=10)
-        self.executor.shutdown(wait=False, cancel_futures=True)
+        if self._thread.is_alive():
+            self._thread.join(timeout=10)
+        self._wind_down()
+
+    def _stopping(self) -> bool:
+        return self._stop.is_set() or self.stopping.is_set()
 
     def _loop(self) -> None:
         ticks = 0
         while not self._stop.is_set():
+            if self.stopping.is_set():
+                # At once, not when the app's shutdown calls stop(): uvicorn first drains its
+                # connections (an upload in flight, a slow client), and a supervisor that loses
+                # patience SIGKILLs the server, which would leave the jobs to count as crashed.
+                self._wind_down()
+                return
             try:
-                self._reap()
-                self._fill()
+                with self._lock:
+                    if self._wound_down:
+                        return
+                    self._reap()
+                    self._fill()
                 ticks += 1
                 if ticks % 100 == 0:  # every ~20 s: jobs whose heartbeat went silent (a Dask worker died)
                     with get_sessionmaker(self.settings.database_url)() as db:
@@ -87,7 +135,7 @@ class Dispatcher:
         url, data_dir = self.settings.database_url, str(self.settings.data_dir)
         if time.monotonic() < self._paused_until:
             return
-        while len(self.running) < self.slots and not self._stop.is_set():
+        while len(self.running) < self.slots and not self._stopping():
             with get_sessionmaker(url)() as db:
                 claimed = queue.claim_next(db, self.worker)
             if claimed is None:
@@ -115,17 +163,23 @@ class Dispatcher:
             exc = future.exception()
             if exc is None:
                 continue
+            broken = broken or isinstance(exc, BrokenProcessPool)
+            if self._stopping():
+                # Told to stop: a worker that was still starting (or, without sigwaitinfo, any
+                # worker) may have died of the same Ctrl-C or SIGTERM as the server. No blame.
+                with get_sessionmaker(self.settings.database_url)() as db:
+                    queue.requeue_interrupted(db, job_id, self.worker, STOP_REASON)
+                continue
             # The worker died (killed, out of memory) or the cluster lost it: back to the queue.
             reason = "the worker process stopped" if isinstance(exc, BrokenProcessPool) else repr(exc)
             log.warning("job %s: %s", job_id, reason)
             with get_sessionmaker(self.settings.database_url)() as db:
                 queue.requeue_or_fail(db, job_id, reason)
-            broken = broken or isinstance(exc, BrokenProcessPool)
         if broken:
             self._rebuild("a worker process died")
 
     def _rebuild(self, reason: str) -> None:
-        if self._stop.is_set():
+        if self._stopping():
             # Shutting down (a SIGTERM to the process group also killed the pool): a new pool would
             # spawn workers that outlive the server.
             return
@@ -140,6 +194,33 @@ class Dispatcher:
         except Exception:  # noqa: BLE001
             log.exception("shutting down the broken executor")
         self.executor = self.factory()
+
+    def _wind_down(self) -> None:
+        """Give this dispatcher's running jobs back to the queue without counting an attempt, then
+        end their runs (first the database, so no run ends while its job still looks running)."""
+        with self._lock:
+            if self._wound_down:
+                return
+            self._wound_down = True
+            running, self.running = self.running, {}
+            given_back = []
+            for job_id, future in running.items():
+                if future.done() and not future.cancelled() and future.exception() is None:
+                    continue  # the run wrote its own end (succeeded, failed, cancelled, superseded)
+                try:
+                    with get_sessionmaker(self.settings.database_url)() as db:
+                        status = queue.requeue_interrupted(db, job_id, self.worker, STOP_REASON)
+                except Exception:  # noqa: BLE001 - the others still go back; this one counts at the next start
+                    log.exception("job %s: giving it back at the server's stop", job_id)
+                    continue
+                if status == "queued":
+                    given_back.append(job_id)
+            try:
+                end_executor(self.executor)
+            except Exception:  # noqa: BLE001 - the server is stopping either way
+                log.exception("ending the job executor")
+        if given_back:
+            log.info("%s: re-queued jobs %s without counting an attempt", STOP_REASON, given_back)
 
 
 class SingleDispatcher:
@@ -159,10 +240,12 @@ class SingleDispatcher:
         settings: Settings,
         executor_factory: Callable[[], Executor],
         retry_s: float = 1.0,
+        stopping: StopFlag | None = None,
     ) -> None:
         self.settings = settings
         self.factory = executor_factory
         self.retry_s = retry_s
+        self.stopping = stopping if stopping is not None else StopFlag()
         self.dispatcher: Dispatcher | None = None
         self._fd: int | None = None
         self._stop = threading.Event()
@@ -189,10 +272,12 @@ class SingleDispatcher:
         with self._lock:
             if self.dispatcher is not None:
                 return True
-            if self._stop.is_set() or not self._try_acquire():
+            # A stopping server takes no lock: the holder, stopping too, has just given its jobs
+            # back, and a new dispatcher here would claim them only to give them back again.
+            if self._stop.is_set() or self.stopping.is_set() or not self._try_acquire():
                 return False
             try:
-                dispatcher = Dispatcher(self.settings, self.factory)
+                dispatcher = Dispatcher(self.settings, self.factory, stopping=self.stopping)
                 dispatcher.start()
             except BaseException:
                 assert self._fd is not None

@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import signal
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -58,7 +59,7 @@ def _exit_when_orphaned(parent: int) -> None:
             os._exit(0)
 
 
-def lower_priority(parent: int, increment: int = JOB_NICENESS) -> None:
+def lower_priority(parent: int, increment: int = JOB_NICENESS, stopped_by_owner: bool = False) -> None:
     """Worker initializer: yield the CPU to the web server, and never outlive it.
 
     A pool worker whose server died (SIGKILL, or a SIGTERM to the process group racing with a pool
@@ -66,23 +67,89 @@ def lower_priority(parent: int, increment: int = JOB_NICENESS) -> None:
     memory; the job it ran is re-queued by the next server. So it exits once its parent is gone.
     `parent` is the pool owner's pid as the owner saw it: a worker whose owner died while it was
     still starting has already been re-parented when this runs, so its own getppid() would not do.
+    With `stopped_by_owner` the worker also leaves its stopping to the owner (_leave_stop_to_owner).
     """
     with contextlib.suppress(OSError):  # not permitted (some containers): run at normal priority
         os.nice(increment)
     if os.getppid() != parent:
         os._exit(0)
+    if stopped_by_owner:
+        _leave_stop_to_owner(parent)  # before starting any thread: threads inherit the signal mask
     threading.Thread(target=_exit_when_orphaned, args=(parent,), name="orphan-watch", daemon=True).start()
 
 
-def make_local_pool(workers: int) -> ProcessPoolExecutor:
+def _leave_stop_to_owner(owner: int) -> None:
+    """A stop signal meant for the server does not end a job in one of its workers.
+
+    Ctrl-C in the terminal of ``make run`` sends SIGINT to the whole foreground process group, and
+    systemd (KillMode=control-group) or ``kill -- -PGID`` send SIGTERM to every process in it: the
+    workers would die at the moment the server is told to stop, and its dispatcher could see a broken
+    pool, which counts an attempt against the job, before the server has run its own signal handler.
+    So a worker ignores SIGINT and takes SIGTERM only from its owner, whose concurrent.futures ends
+    the workers of a broken pool with SIGTERM. The server, once told to stop, gives their jobs back
+    uncounted and then ends them (Dispatcher, stop path). Python's own multiprocessing resource
+    tracker ignores both signals for the same reason. A worker whose server is gone still exits by
+    itself (_exit_when_orphaned), and SIGKILL ends it as ever.
+
+    Where sigwaitinfo is missing (macOS) SIGTERM keeps its default: a group SIGTERM may then count
+    an attempt now and then, a Ctrl-C does not.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if not hasattr(signal, "sigwaitinfo"):
+        return
+    # Blocked in this (the only) thread, so in every thread started later: SIGTERM then waits for
+    # the thread below instead of killing the process, and that thread can see who sent it.
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+    threading.Thread(target=_take_sigterm_from, args=(owner,), name="sigterm-watch", daemon=True).start()
+
+
+def _take_sigterm_from(owner: int) -> None:
+    while True:
+        info = signal.sigwaitinfo({signal.SIGTERM})
+        if info.si_pid == owner:
+            os._exit(128 + signal.SIGTERM)  # as a shell reports death by SIGTERM
+
+
+def make_local_pool(workers: int, stopped_by_owner: bool = False) -> ProcessPoolExecutor:
+    """A local process pool (spawn, workers at lower priority that never outlive their owner).
+
+    ``stopped_by_owner``: for the server's pool, whose dispatcher ends the workers itself when the
+    server stops (_leave_stop_to_owner); the demo loader's pool dies with a Ctrl-C as processes do.
+    """
     # spawn, not fork: the server has threads (dispatcher, SQLAlchemy pools) that fork would copy
     # in an undefined state.
     return ProcessPoolExecutor(
         max_workers=max(1, workers),
         mp_context=multiprocessing.get_context("spawn"),
         initializer=lower_priority,
-        initargs=(os.getpid(),),
+        initargs=(os.getpid(), JOB_NICENESS, stopped_by_owner),
     )
+
+
+def end_executor(executor: Executor) -> None:
+    """Stop an executor's work now, not once its running jobs end (the server is stopping, and
+    their jobs have been given back already).
+
+    A local pool's workers are killed: ``shutdown`` alone lets running jobs go on, and the
+    interpreter's exit would wait for them (concurrent.futures joins its pool threads at exit), so a
+    stopping server would hang until its longest job ended. A Dask client cancels its tasks; a task
+    already running on a worker goes on there, and its writes are refused (runner, run ownership).
+    """
+    if not isinstance(executor, ProcessPoolExecutor):
+        executor.shutdown(wait=False, cancel_futures=True)
+        return
+    # The pool's process table and manager thread are private (Python 3.14 adds kill_workers());
+    # shutdown drops both, so they are taken first.
+    processes = list((getattr(executor, "_processes", None) or {}).values())
+    manager: threading.Thread | None = getattr(executor, "_executor_manager_thread", None)
+    executor.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        with contextlib.suppress(OSError, ValueError):  # already gone, or closed
+            process.kill()
+    # The manager thread sees its workers gone, fails their futures and ends; joined (bounded), so
+    # the interpreter's exit has nothing left to wait for.
+    if manager is not None:
+        manager.join(10)
 
 
 class DaskExecutor(Executor):
@@ -209,4 +276,4 @@ def fan_out_executor() -> Iterator[Executor | None]:
 def make_executor(settings: Settings) -> Executor:
     if settings.dask_scheduler:
         return DaskExecutor(settings.dask_scheduler)
-    return make_local_pool(settings.workers)
+    return make_local_pool(settings.workers, stopped_by_owner=True)

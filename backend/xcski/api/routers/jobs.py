@@ -181,6 +181,7 @@ async def job_events(
     job_of(db, principal, job_id)
     db.close()
     url = request.app.state.settings.database_url
+    stopping = request.app.state.stopping
 
     def snapshot() -> dict[str, Any] | None:
         with get_sessionmaker(url)() as s:
@@ -191,7 +192,10 @@ async def job_events(
         last = None
         idle = 0
         while True:
-            if await request.is_disconnected():
+            # A stopping server ends its streams: uvicorn waits for every open response before the
+            # app's shutdown, and this one would last until the job ended. Clients reconnect
+            # (api.js followJob) to the next server.
+            if stopping.is_set() or await request.is_disconnected():
                 return
             state = await asyncio.to_thread(snapshot)
             if state is None:

@@ -1,0 +1,217 @@
+"""A server stopped on purpose (SIGTERM, Ctrl-C) gives its running jobs back without counting an
+attempt; a run that died (its worker killed) still counts, and MAX_ATTEMPTS of those fail the job.
+
+Before, both went through the same counter: a coach who stopped `make run` while a long job ran saw it
+fail with "The analysis stopped 3 times" after a few restarts (one group SIGTERM could even cost two
+attempts: the pool worker died first, and the dispatcher re-queued and re-claimed the job before the
+server noticed its own signal). Runs on SQLite and, under scripts/with-postgres.sh, on PostgreSQL.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable
+
+import httpx
+import psutil
+from sqlalchemy import select
+from xcski.jobs.dispatcher import Dispatcher
+from xcski.jobs.executors import make_executor
+from xcski.jobs.queue import MAX_ATTEMPTS
+from xcski.store.db import session_scope
+from xcski.store.models import Job, Team
+
+from ..support import LiveServer, job_pool_pids, live_server, login, wait_job
+
+STOPPED = "re-queued: the server was stopped"
+
+
+def _row(url: str, job_id: int) -> Job:
+    with session_scope(url) as db:
+        job = db.get(Job, job_id)
+        assert job is not None
+        db.expunge(job)
+        return job
+
+
+def _until(what: Callable[[], bool], timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not what():
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.05)
+
+
+def _running_in_a_worker(url: str, job_id: int, run: int) -> Callable[[], bool]:
+    """The given run reported progress: its worker really runs the job (not only claimed)."""
+
+    def check() -> bool:
+        job = _row(url, job_id)
+        assert job.status in ("queued", "running"), (job.status, job.error)
+        return job.status == "running" and job.run_number == run and job.progress > 0
+
+    return check
+
+
+def _gone(pids: list[int]) -> bool:
+    alive = []
+    for pid in pids:
+        try:
+            alive.append(psutil.Process(pid).status() != psutil.STATUS_ZOMBIE)
+        except psutil.NoSuchProcess:
+            alive.append(False)
+    return not any(alive)
+
+
+def _follow_events(server: LiveServer, headers: dict[str, str], job_id: int) -> threading.Thread:
+    """A browser watching the job page: an open event stream, which held uvicorn's shutdown until
+    the job ended."""
+
+    def follow() -> None:
+        try:
+            with httpx.stream(
+                "GET", f"{server.url}/api/v1/jobs/{job_id}/events", headers=headers, timeout=60
+            ) as r:
+                for _ in r.iter_lines():
+                    pass
+        except httpx.HTTPError:
+            pass
+
+    thread = threading.Thread(target=follow, daemon=True)
+    thread.start()
+    return thread
+
+
+def _group_sigterm(server: LiveServer) -> None:  # systemd (KillMode=control-group), kill -- -PGID
+    assert server.proc is not None
+    os.killpg(server.proc.pid, signal.SIGTERM)
+
+
+def _ctrl_c(server: LiveServer) -> None:  # the terminal sends SIGINT to the whole foreground group
+    assert server.proc is not None
+    os.killpg(server.proc.pid, signal.SIGINT)
+
+
+def _sigterm_to_serve_only(server: LiveServer) -> None:  # docker stop, kill PID: the workers hear nothing
+    assert server.proc is not None
+    os.kill(server.proc.pid, signal.SIGTERM)
+
+
+def test_server_stops_requeue_the_running_job_without_counting_an_attempt(settings) -> None:
+    """Stopped MAX_ATTEMPTS times mid-run, three ways, then started once more: the job finishes
+    with one attempt. About 30 s: four real server starts, each with a pool worker to spawn."""
+    url, data = settings.database_url, settings.data_dir
+    job_id = 0
+    stops = [
+        # (how, web processes): one web process starts in 3 s; two (the supervisor path, what
+        # `make run` uses on a multi-core laptop) take three times as long, so only Ctrl-C uses it.
+        (_group_sigterm, "1"),
+        (_ctrl_c, "2"),
+        (_sigterm_to_serve_only, "1"),
+    ]
+    assert len(stops) >= MAX_ATTEMPTS
+    for run, (stop, web) in enumerate(stops, start=1):
+        env = {"XCSKI_WORKERS": "1", "XCSKI_WEB_WORKERS": web}
+        with live_server(data, **env) as server, httpx.Client(base_url=server.url) as c:
+            h = login(c)
+            if not job_id:
+                body = {"kind": "selftest", "params": {"steps": 20, "seconds": 3}}
+                job_id = c.post("/api/v1/jobs", json=body, headers=h).json()["id"]
+            _until(_running_in_a_worker(url, job_id, run))
+            pool = job_pool_pids(data)
+            assert pool
+            stream = _follow_events(server, h, job_id) if stop is _group_sigterm else None
+            time.sleep(0.3)  # the stream is open
+            started = time.monotonic()
+            stop(server)
+            assert server.proc is not None
+            server.proc.wait(12)  # LiveServer.stop would SIGKILL after 15 s: a crash, counted
+            took = time.monotonic() - started
+        assert took < 5, f"{stop.__name__}: the server took {took:.1f} s to stop"
+        if stream is not None:
+            stream.join(5)
+            assert not stream.is_alive(), "the event stream outlived the server"
+        # Given back before the server exited: nothing is left for the next start to count.
+        job = _row(url, job_id)
+        assert (job.status, job.attempts, job.run_number, job.stage) == ("queued", 0, run, STOPPED), (
+            stop.__name__
+        )
+        # ... and the server ended its worker itself, though the worker ignored the signal.
+        _until(lambda pool=pool: _gone(pool), timeout=5)
+    env = {"XCSKI_WORKERS": "1", "XCSKI_WEB_WORKERS": "1"}
+    with live_server(data, **env) as server, httpx.Client(base_url=server.url) as c:
+        h = login(c)
+        done = wait_job(c, h, job_id, timeout=60)
+        log = c.get(f"/api/v1/jobs/{job_id}/log", headers=h).text
+    assert done["status"] == "succeeded" and done["attempts"] == 1, done
+    assert log.count(f"{STOPPED} (not counted as an attempt)") == len(stops)
+    finished = _row(url, job_id)
+    assert finished.run_number == len(stops) + 1
+    assert finished.result_artifact == f"{job_id}-{len(stops) + 1}.npz"
+
+
+def _pool_workers() -> list[psutil.Process]:
+    """This test process's live pool workers (not multiprocessing's resource tracker, nor a killed
+    worker its pool has not reaped yet)."""
+    workers = []
+    for p in psutil.Process().children():
+        try:
+            if p.status() != psutil.STATUS_ZOMBIE and "spawn_main" in " ".join(p.cmdline()):
+                workers.append(p)
+        except psutil.Error:  # gone, or a zombie, since children() listed it
+            continue
+    return workers
+
+
+def _kill_the_worker() -> None:
+    workers = _pool_workers()
+    assert len(workers) == 1, workers
+    workers[0].kill()  # SIGKILL, as the kernel's OOM killer sends
+
+
+def test_worker_deaths_count_and_stops_in_between_do_not(settings) -> None:
+    """Crash, crash, graceful stop, crash: failed after MAX_ATTEMPTS deaths with the clear message;
+    the stop neither counted nor wiped the deaths before it."""
+    assert MAX_ATTEMPTS == 3
+    url = settings.database_url
+    with session_scope(url) as db:
+        team = db.scalar(select(Team))
+        assert team is not None
+        job = Job(team_id=team.id, kind="selftest", params={"steps": 100, "seconds": 60}, trial_ids=[])
+        db.add(job)
+        db.flush()
+        job_id = job.id
+
+    def dispatcher() -> Dispatcher:
+        d = Dispatcher(settings, lambda: make_executor(settings), slots=1, poll_s=0.05)
+        d.start()
+        return d
+
+    first = dispatcher()
+    try:
+        for run in (1, 2):
+            _until(_running_in_a_worker(url, job_id, run))
+            _kill_the_worker()
+        _until(_running_in_a_worker(url, job_id, 3))
+    finally:
+        first.stop()
+    job = _row(url, job_id)
+    assert (job.status, job.attempts, job.run_number, job.stage) == ("queued", 2, 3, STOPPED)
+    _until(lambda: not _pool_workers(), timeout=5)  # the stop ended the worker
+
+    second = dispatcher()
+    try:
+        _until(_running_in_a_worker(url, job_id, 4))
+        _kill_the_worker()
+        _until(lambda: _row(url, job_id).status == "failed")
+    finally:
+        second.stop()
+    job = _row(url, job_id)
+    assert (job.attempts, job.run_number) == (3, 4)
+    assert job.error is not None and job.error.startswith(
+        "The analysis stopped 3 times without finishing (the worker process stopped)"
+    )
+    assert job.log.count("re-queued after attempt") == 2
+    assert job.log.count(STOPPED) == 1 and "gave up after 3 attempts" in job.log
