@@ -283,9 +283,10 @@ def test_batch_on_all_cores_matches_sequential() -> None:
     with ThreadPoolExecutor(max_workers=2) as ex:
         par2 = dtw_many(query, refs, executor=ex, return_path=False)
     assert [p.distance for p in par2] == [s.distance for s in seq]
-    # Small batches run in the caller's thread by default: same results, same progress.
+    # Small batches run in the caller's thread by default, distances in one compiled call: same
+    # results, and the progress reaches 1.
     seen.clear()
     inline = dtw_many(query, refs, return_path=False, progress=lambda f, stage: seen.append(f))
     assert [p.distance for p in inline] == [s.distance for s in seq]
-    assert len(seen) == len(refs) and seen[-1] == 1.0
+    assert seen == [1.0]
     assert dtw_many(query, []) == []

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from xcski.engines.dtw import _register_strips as regs
 from xcski.engines.dtw import _whole_rows as whole_rows
-from xcski.engines.dtw import dtw
+from xcski.engines.dtw import dtw, dtw_many
 
 METRICS = ["manhattan", "euclidean", "sqeuclidean"]
 PATTERNS = ["symmetric1", "symmetric2"]
@@ -145,3 +145,46 @@ def test_short_path_ties_match_dtw_python() -> None:
             ours = dtw(x, y, step_pattern=pattern)
             assert ours.distance == pytest.approx(ref.distance, rel=1e-12)
             np.testing.assert_array_equal(ours.path, np.column_stack((ref.index1, ref.index2)))
+
+
+def _same(a: object, b: object) -> bool:
+    return a == b or (isinstance(a, float) and isinstance(b, float) and np.isnan(a) and np.isnan(b))
+
+
+@pytest.mark.parametrize("pattern", PATTERNS)
+@pytest.mark.parametrize("banded", [False, True])
+def test_batches_of_short_distances_equal_dtw_per_reference(pattern: str, banded: bool) -> None:
+    # dtw_many runs them as one compiled loop per chunk (_whole_rows.sweep_many).
+    rng = np.random.default_rng(40 + banded + 2 * (pattern == "symmetric2"))
+    for t in range(16):
+        c = 1 + t % regs.MAX_CHANNELS
+        n = int(rng.integers(1, 90))
+        ties = t % 2 == 0  # small integers: equal costs, and equal candidates for an open end
+        q = _series(rng, n, c, ties)
+        lengths = rng.integers(1, 90, size=int(rng.integers(1, 9)))
+        refs = [_series(rng, int(k), c, ties) for k in lengths]
+        kw = dict(metric=METRICS[t % 3], step_pattern=pattern, open_begin=bool(t & 4), open_end=bool(t & 8))
+        narrowest = [max(0, n - k) if kw["open_end"] else abs(n - k) for k in lengths]
+        windows = [w + int(rng.integers(0, 9)) for w in narrowest] if banded else [None] * len(refs)
+        for workers in (None, 2):
+            batch = dtw_many(q, refs, window=windows, return_path=False, max_workers=workers, **kw)
+            for r, w, got in zip(refs, windows, batch, strict=True):
+                one = dtw(q, r, window=w, return_path=False, **kw)
+                for field in ("distance", "normalized_distance", "end_index", "n", "m", "metric",
+                              "step_pattern", "window", "open_begin", "open_end"):
+                    assert _same(getattr(got, field), getattr(one, field)), (t, field, w)
+                assert got.path is None
+
+
+def test_batch_references_the_compiled_loop_cannot_finish_go_through_dtw() -> None:
+    q = np.array([1e308, 0.0, 1.0, 2.0])
+    fine, start_overflows = np.array([0.0, 1.0, 2.0]), np.array([-1e308, 0.0, 1.0])
+    # symmetric2: 2 d(0, 0) overflows for the second reference, so dtw takes its general route, whose
+    # accumulated cost overflows: the same clear error as for a single alignment.
+    with pytest.raises(ValueError, match="overflows float64"):
+        dtw_many(q, [fine, start_overflows], step_pattern="symmetric2", return_path=False)
+    # Mixed windows (some None) are aligned one by one; the results are the same.
+    refs = [np.arange(5.0), np.arange(7.0) * 0.5]
+    mixed = dtw_many(np.arange(6.0), refs, window=[None, 3], return_path=False)
+    assert [r.distance for r in mixed] == [dtw(np.arange(6.0), refs[0], return_path=False).distance,
+                                           dtw(np.arange(6.0), refs[1], window=3, return_path=False).distance]

@@ -15,6 +15,11 @@ and the path is followed back through them with ``_register_path._follow``'s ste
 the kernel of step codes there (one byte per cell, but 1.8 ns/cell): a 300 × 300 path took 235 µs,
 now about 110.
 
+Batches (``sweep_many``).  ``dtw_many``'s distances of one query against many short references run as
+one compiled loop per chunk of references: no Python per reference but its result, and no GIL, so
+each thread runs its chunk alone.  200 cycles of 250-350 samples against a 300-sample template: 12.0
+ms on one thread before, 7.9 now (6.2 of them the strips).
+
 The arithmetic is the kernels' own (``_register_strips``), so the distances and paths are the bits of
 the general sweeps of ``core.dtw`` (tests compare them).
 """
@@ -27,6 +32,7 @@ from numpy.typing import NDArray
 
 from . import _register_strips as regs
 from . import _register_wide as wide_strips
+from ._kernels import _local_cost
 from ._register_path import _follow
 
 ROWS = regs.ROWS
@@ -90,17 +96,34 @@ def sweep(wide: regs.Kernel, wide_rows: int, main: regs.Kernel, rest: regs.Kerne
     else +inf with ``corner`` at column -1.  Returns -1, or, if some sample is not finite, nothing is
     computed and the flat index of the first such sample is returned (``N·C`` added for ``ys``)."""
     n, c = xs.shape
-    m = ys.shape[0]
     bad = first_non_finite(xs)
     if bad >= 0:
         return bad
     bad = first_non_finite(ys)
     if bad >= 0:
         return n * c + bad
-    xt = np.empty((c, n))  # the kernels read channels × N
+    _sweep_rows(wide, wide_rows, main, rest, _channels_first(xs), ys, open_begin, corner, window, last_row)
+    return -1
+
+
+@njit(cache=True, nogil=True)
+def _channels_first(xs: NDArray[np.float64]) -> NDArray[np.float64]:
+    """N × C as the kernels read it: C × N, C-contiguous."""
+    n, c = xs.shape
+    xt = np.empty((c, n))
     for i in range(n):
         for ch in range(c):
             xt[ch, i] = xs[i, ch]
+    return xt
+
+
+@njit(cache=True, nogil=True)
+def _sweep_rows(wide: regs.Kernel, wide_rows: int, main: regs.Kernel, rest: regs.Kernel,
+                xt: NDArray[np.float64], ys: NDArray[np.float64], open_begin: bool, corner: float,
+                window: int, last_row: NDArray[np.float64]) -> None:
+    # sweep without the checks, for the query laid out as the kernels read it (xt: C × N).
+    n = xt.shape[1]
+    m = ys.shape[0]
     yt = ys.T
     buf = np.full(m + max(ROWS, wide_rows) + 1, np.inf)  # a row_buffer: [0] column -1, [1 + j] column j
     if open_begin:
@@ -125,7 +148,6 @@ def sweep(wide: regs.Kernel, wide_rows: int, main: regs.Kernel, rest: regs.Kerne
         regs.invoke(rest, xt, regs.padded_reference(yt, n - row), 0, buf, m, row, 1, regs._NO_AUX, 0, 0,
                     _band_bounds(row, 1, n - row, window, m))
     last_row[:] = buf[1:m + 1]
-    return -1
 
 
 @njit(cache=True, nogil=True)
@@ -191,3 +213,53 @@ def path_follow(values: NDArray[np.float64], aboves: NDArray[np.float64], xs: ND
         i, j, k, _ = _follow(values[s], ROWS, 0, _strip_first_row(s, n), aboves[s], 0, 0, xs, ys, metric,
                              wdiag, i, j, out_i, out_j, k)
     return k
+
+
+@njit(cache=True, nogil=True)
+def sweep_many(wides: NDArray[np.int64], wide_rows: NDArray[np.int64], main: regs.Kernel, rest: regs.Kernel,
+               xs: NDArray[np.float64], ys_all: NDArray[np.float64], offsets: NDArray[np.int64],
+               windows: NDArray[np.int64], metric: int, wdiag: float, open_begin: bool, open_end: bool,
+               distances: NDArray[np.float64], ends: NDArray[np.int64]) -> NDArray[np.int64]:
+    """``sweep`` for one query ``xs`` against references ``ys_all[offsets[r]:offsets[r + 1]]`` (window
+    ``windows[r]``, -1 for none; ``wides[r]``, ``wide_rows[r]``: ``plan``'s wide kernel for that length)
+    in one compiled call without the GIL, so that a thread runs a whole chunk of a batch.
+
+    Fills ``distances[r]`` and ``ends[r]`` (the path's last column: ``core._end_cell``'s choice) and
+    returns a status per reference: 0 done; 1 a sample is not finite; 2 row 0 cannot start from a
+    virtual row -1 (symmetric2, ``2 d(0, 0)`` overflows); 3 the accumulated cost overflows.  Not 0:
+    the caller aligns that reference through ``core.dtw``, which reports it or takes another route."""
+    n = xs.shape[0]
+    count = offsets.shape[0] - 1
+    status = np.zeros(count, dtype=np.int64)
+    if first_non_finite(xs) >= 0:
+        status[:] = 1
+        return status
+    xt = _channels_first(xs)
+    for r in range(count):
+        ys = ys_all[offsets[r]:offsets[r + 1]]
+        m = ys.shape[0]
+        corner = 0.0
+        if not open_begin and wdiag == 2.0:
+            d = _local_cost(xs, ys, 0, 0, metric)  # core._start_corner, the same sum
+            if not np.isfinite(d + d):
+                status[r] = 2
+                continue
+            corner = -d
+        if first_non_finite(ys) >= 0:
+            status[r] = 1
+            continue
+        last_row = np.empty(m)
+        _sweep_rows(wides[r], wide_rows[r], main, rest, xt, ys, open_begin, corner, windows[r], last_row)
+        w = windows[r]
+        lo, hi = (0, m - 1) if w < 0 else (max(0, n - 1 - w), min(m - 1, n - 1 + w))
+        jend = m - 1
+        if open_end:  # the first minimum, as np.argmin in core._end_cell
+            best = np.inf
+            for j in range(lo, hi + 1):
+                score = last_row[j] / (n + j + 1.0) if wdiag == 2.0 else last_row[j]
+                if score < best or j == lo:
+                    best, jend = score, j
+        distances[r], ends[r] = last_row[jend], jend
+        if not np.isfinite(last_row[jend]):
+            status[r] = 3
+    return status

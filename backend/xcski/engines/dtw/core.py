@@ -267,6 +267,21 @@ def _end_cell(last_row: NDArray[np.float64], lo: int, hi: int, n: int, wdiag: fl
     return jend, distance
 
 
+def _check_window(n: int, m: int, window: int | None, open_end: bool) -> None:
+    if window is None:
+        return
+    if n - 1 - window > m - 1:
+        raise ValueError(f"window={window} leaves rows without any cell: N={n}, M={m} need window >= {n - m}")
+    if not open_end and abs(n - m) > window:
+        raise ValueError(f"window={window} excludes the end cell (N-1, M-1): N={n}, M={m} need "
+                         f"window >= |N - M| = {abs(n - m)} (or open_end=True)")
+
+
+def _metric_name(code: int) -> str:
+    return "manhattan" if code == kern.METRIC_MANHATTAN else (
+        "euclidean" if code == kern.METRIC_EUCLIDEAN else "sqeuclidean")
+
+
 def _short_distance(xs: NDArray[np.float64], ys: NDArray[np.float64], code: int, wdiag: float,
                     window: int | None, open_begin: bool, open_end: bool, common: dict[str, object],
                     progress: Progress | None) -> DTWResult | None:
@@ -339,17 +354,9 @@ def dtw(
         raise ValueError(f"x has {xs.shape[1]} channels but y has {ys.shape[1]}")
     n, m = xs.shape[0], ys.shape[0]
     c = xs.shape[1]
-    name = "manhattan" if code == kern.METRIC_MANHATTAN else ("euclidean" if code == kern.METRIC_EUCLIDEAN
-                                                            else "sqeuclidean")
-    common = dict(n=n, m=m, metric=name, step_pattern=str(step_pattern), window=window,
+    common = dict(n=n, m=m, metric=_metric_name(code), step_pattern=str(step_pattern), window=window,
                   open_begin=bool(open_begin), open_end=bool(open_end))
-    if window is not None:
-        if n - 1 - window > m - 1:
-            raise ValueError(f"window={window} leaves rows without any cell: N={n}, M={m} "
-                             f"need window >= {n - m}")
-        if not open_end and abs(n - m) > window:
-            raise ValueError(f"window={window} excludes the end cell (N-1, M-1): N={n}, M={m} need "
-                             f"window >= |N - M| = {abs(n - m)} (or open_end=True)")
+    _check_window(n, m, window, bool(open_end))
     short = not return_cost_matrix and regs.supported(c)
     if short and not return_path and n * m < _WIDE_CELLS:
         result = _short_distance(xs, ys, code, wdiag, window, bool(open_begin), bool(open_end), common,
@@ -586,6 +593,11 @@ def dtw_many(
     cells = sum(q.shape[0] * r.shape[0] for r in refs)
     if executor is None and max_workers is None and cells < _THREADED_CELLS[bool(return_path)]:
         # Less than starting a pool of threads gains (it costs about 0.8 ms): in the caller's thread.
+        short = _short_distances(q, refs, windows, kw)
+        if short is not None:
+            if progress is not None:
+                progress(1.0, "dtw")
+            return short
         results = []
         for k, (r, w) in enumerate(zip(refs, windows, strict=True)):
             results.append(dtw(q, r, window=w, **kw))
@@ -616,4 +628,50 @@ def dtw_many(
 def _align_chunk(q: NDArray[np.float64], refs: Sequence[NDArray[np.float64]], windows: Sequence[int | None],
                  kw: dict[str, object]) -> list[DTWResult]:
     # Module level, so that process pools and Dask can pickle it.
+    short = _short_distances(q, refs, windows, kw)
+    if short is not None:
+        return short
     return [dtw(q, r, window=w, **kw) for r, w in zip(refs, windows, strict=True)]  # type: ignore[arg-type]
+
+
+def _short_distances(q: NDArray[np.float64], refs: Sequence[NDArray[np.float64]],
+                     windows: Sequence[int | None], kw: dict[str, object]) -> list[DTWResult] | None:
+    """Distances of ``q`` to short references (each under 4 M cells; all with a window or none) in one
+    compiled call (``_whole_rows.sweep_many``): no Python per reference but the result, and no GIL, so
+    a thread runs a whole chunk.  None where that does not apply (``dtw`` then aligns each).  A
+    reference the compiled call cannot finish (a NaN, an overflow) goes through ``dtw``, which says
+    what is wrong or takes its general route."""
+    code, wdiag, _ = _check_options(str(kw["metric"]), str(kw["step_pattern"]), None)
+    n, c = q.shape
+    banded = windows[0] is not None if windows else False
+    if (kw["return_path"] or not refs or not regs.supported(c) or any(r.shape[1] != c for r in refs)
+            or any((w is not None) != banded for w in windows)
+            or any(n * r.shape[0] >= _WIDE_CELLS for r in refs)):
+        return None
+    open_begin, open_end = bool(kw["open_begin"]), bool(kw["open_end"])
+    for r, w in zip(refs, windows, strict=True):
+        _check_options(str(kw["metric"]), str(kw["step_pattern"]), w)
+        _check_window(n, r.shape[0], w, open_end)
+    plans = [whole_rows.plan(n, r.shape[0], c, code, wdiag == 2.0, banded) for r in refs]
+    lengths = np.array([r.shape[0] for r in refs], dtype=np.int64)
+    offsets = np.concatenate(([0], np.cumsum(lengths)))
+    distances = np.empty(len(refs))
+    ends = np.empty(len(refs), dtype=np.int64)
+    wides = np.array([p[0] for p in plans], dtype=np.int64)
+    wide_rows = np.array([p[1] for p in plans], dtype=np.int64)
+    bands = np.array([-1 if w is None else int(w) for w in windows], dtype=np.int64)
+    status = whole_rows.sweep_many(wides, wide_rows, plans[0][2], plans[0][3], np.ascontiguousarray(q),
+                                   np.ascontiguousarray(np.concatenate(refs)), offsets, bands, code, wdiag,
+                                   open_begin, open_end, distances, ends)
+    name, pattern = _metric_name(code), str(kw["step_pattern"])
+    out: list[DTWResult] = []
+    for k, (r, w) in enumerate(zip(refs, windows, strict=True)):
+        if status[k]:
+            out.append(dtw(q, r, window=w, **kw))  # type: ignore[arg-type]
+            continue
+        d, jend = float(distances[k]), int(ends[k])
+        out.append(DTWResult(distance=d, normalized_distance=_normalized(d, None, n, jend, wdiag, open_begin),
+                             path=None, n=n, m=int(r.shape[0]), metric=name, step_pattern=pattern,
+                             window=None if w is None else int(w), open_begin=open_begin, open_end=open_end,
+                             end_index=jend))
+    return out
