@@ -35,7 +35,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .core import DTWResult, dtw, dtw_many
+from .core import DTWResult, dtw_many
 
 __all__ = [
     "FEATURES",
@@ -163,11 +163,14 @@ def dba(
     if init is None:
         k = len(members)
         dmat = np.zeros((k, k))
-        for a in range(k):
-            for b in range(a + 1, k):
-                w = _window(members[a].size, members[b].size, window_fraction)
-                dmat[a, b] = dmat[b, a] = dtw(members[a], members[b], metric=metric,
-                                              step_pattern=step_pattern, window=w, return_path=False).distance
+        for a in range(k - 1):
+            # Each member against the ones after it as one batch (dtw_many: a compiled loop over them).
+            rest = members[a + 1:]
+            windows = [_window(members[a].size, b.size, window_fraction) for b in rest]
+            dmat[a, a + 1:] = [r.distance for r in dtw_many(members[a], rest, metric=metric,
+                                                            step_pattern=step_pattern, window=windows,
+                                                            return_path=False)]
+        dmat = dmat + dmat.T
         template = members[int(np.argmin(dmat.sum(axis=1)))].copy()
     else:
         template = _cycle("init", init).copy()
