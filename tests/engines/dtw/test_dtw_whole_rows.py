@@ -188,3 +188,25 @@ def test_batch_references_the_compiled_loop_cannot_finish_go_through_dtw() -> No
     mixed = dtw_many(np.arange(6.0), refs, window=[None, 3], return_path=False)
     assert [r.distance for r in mixed] == [dtw(np.arange(6.0), refs[0], return_path=False).distance,
                                            dtw(np.arange(6.0), refs[1], window=3, return_path=False).distance]
+
+
+@pytest.mark.parametrize("pattern", PATTERNS)
+def test_batches_of_short_paths_equal_dtw_per_reference(pattern: str) -> None:
+    # dtw_many's paths of a chunk as one compiled loop (_whole_rows.path_many); references of 1..9 samples
+    # are fine, a query under 10 samples is aligned one by one.
+    rng = np.random.default_rng(60 + (pattern == "symmetric2"))
+    for t in range(16):
+        c = 1 + t % regs.MAX_CHANNELS
+        ties = t % 2 == 0
+        n = int(rng.integers(1, 90))
+        q = _series(rng, n, c, ties)
+        refs = [_series(rng, int(k), c, ties) for k in rng.integers(1, 90, size=int(rng.integers(1, 9)))]
+        kw = dict(metric=METRICS[t % 3], step_pattern=pattern, open_begin=bool(t & 4), open_end=bool(t & 8))
+        for workers in (None, 2):
+            batch = dtw_many(q, refs, max_workers=workers, **kw)
+            for r, got in zip(refs, batch, strict=True):
+                one = dtw(q, r, **kw)
+                np.testing.assert_array_equal(got.path, one.path)
+                for field in ("distance", "normalized_distance", "end_index", "n", "m", "metric",
+                              "step_pattern", "window", "open_begin", "open_end"):
+                    assert _same(getattr(got, field), getattr(one, field)), (t, field)

@@ -15,10 +15,11 @@ and the path is followed back through them with ``_register_path._follow``'s ste
 the kernel of step codes there (one byte per cell, but 1.8 ns/cell): a 300 × 300 path took 235 µs,
 now about 110.
 
-Batches (``sweep_many``).  ``dtw_many``'s distances of one query against many short references run as
-one compiled loop per chunk of references: no Python per reference but its result, and no GIL, so
-each thread runs its chunk alone.  200 cycles of 250-350 samples against a 300-sample template: 12.0
-ms on one thread before, 7.9 now (6.2 of them the strips).
+Batches (``sweep_many``, ``path_many``).  ``dtw_many``'s alignments of one query against many short
+references run as one compiled loop per chunk of references: no Python per reference but its
+result, and no GIL, so each thread runs its chunk alone.  200 cycles of 250-350 samples against a
+300-sample template, distances: 12.0 ms on one thread before, 7.9 now (6.2 of them the strips);
+paths 24 -> 17 ms on one thread, 20 -> 10 on two (``benchmarks/dtw_batch_bench.py``).
 
 The arithmetic is the kernels' own (``_register_strips``), so the distances and paths are the bits of
 the general sweeps of ``core.dtw`` (tests compare them).
@@ -216,6 +217,22 @@ def path_follow(values: NDArray[np.float64], aboves: NDArray[np.float64], xs: ND
 
 
 @njit(cache=True, nogil=True)
+def _end_column(last_row: NDArray[np.float64], n: int, window: int, wdiag: float, open_end: bool) -> int:
+    # core._end_cell's choice: column M-1, or for an open end the first minimum (as np.argmin) of the
+    # last row over its columns, normalised by N + j + 1 for symmetric2.
+    m = last_row.shape[0]
+    if not open_end:
+        return m - 1
+    lo, hi = (0, m - 1) if window < 0 else (max(0, n - 1 - window), min(m - 1, n - 1 + window))
+    best, jend = np.inf, lo
+    for j in range(lo, hi + 1):
+        score = last_row[j] / (n + j + 1.0) if wdiag == 2.0 else last_row[j]
+        if score < best or j == lo:
+            best, jend = score, j
+    return jend
+
+
+@njit(cache=True, nogil=True)
 def sweep_many(wides: NDArray[np.int64], wide_rows: NDArray[np.int64], main: regs.Kernel, rest: regs.Kernel,
                xs: NDArray[np.float64], ys_all: NDArray[np.float64], offsets: NDArray[np.int64],
                windows: NDArray[np.int64], metric: int, wdiag: float, open_begin: bool, open_end: bool,
@@ -250,16 +267,53 @@ def sweep_many(wides: NDArray[np.int64], wide_rows: NDArray[np.int64], main: reg
             continue
         last_row = np.empty(m)
         _sweep_rows(wides[r], wide_rows[r], main, rest, xt, ys, open_begin, corner, windows[r], last_row)
-        w = windows[r]
-        lo, hi = (0, m - 1) if w < 0 else (max(0, n - 1 - w), min(m - 1, n - 1 + w))
-        jend = m - 1
-        if open_end:  # the first minimum, as np.argmin in core._end_cell
-            best = np.inf
-            for j in range(lo, hi + 1):
-                score = last_row[j] / (n + j + 1.0) if wdiag == 2.0 else last_row[j]
-                if score < best or j == lo:
-                    best, jend = score, j
+        jend = _end_column(last_row, n, windows[r], wdiag, open_end)
         distances[r], ends[r] = last_row[jend], jend
         if not np.isfinite(last_row[jend]):
             status[r] = 3
+    return status
+
+
+@njit(cache=True, nogil=True)
+def path_many(block: regs.Kernel, xs: NDArray[np.float64], ys_all: NDArray[np.float64],
+              offsets: NDArray[np.int64], metric: int, wdiag: float, open_begin: bool, open_end: bool,
+              distances: NDArray[np.float64], ends: NDArray[np.int64], out: NDArray[np.int64],
+              out_offsets: NDArray[np.int64], firsts: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Paths of one query ``xs`` (N >= 10 rows) to references ``ys_all[offsets[r]:offsets[r + 1]]``
+    (whole rows, each N·M within ``core._VALUES_CELLS``) through ``path_forward`` and ``path_follow``,
+    in one compiled call without the GIL.  Reference r's path is written into
+    ``out[out_offsets[r]:out_offsets[r + 1]]`` (N + M - 1 rows) from the end; ``firsts[r]`` is the row of
+    its first cell.  Fills ``distances`` and ``ends`` and returns ``sweep_many``'s statuses."""
+    n = xs.shape[0]
+    count = offsets.shape[0] - 1
+    status = np.zeros(count, dtype=np.int64)
+    if first_non_finite(xs) >= 0:
+        status[:] = 1
+        return status
+    for r in range(count):
+        ys = ys_all[offsets[r]:offsets[r + 1]]
+        m = ys.shape[0]
+        if first_non_finite(ys) >= 0:
+            status[r] = 1
+            continue
+        start = np.full(m + ROWS + 1, np.inf)  # the virtual row -1 (core._register_start)
+        if open_begin:
+            start[:m + 1] = 0.0
+        elif wdiag == 2.0:
+            d = _local_cost(xs, ys, 0, 0, metric)
+            if not np.isfinite(d + d):
+                status[r] = 2
+                continue
+            start[0] = -d
+        else:
+            start[0] = 0.0
+        last_row = np.empty(m)
+        values, aboves = path_forward(block, xs, ys, start, last_row)
+        jend = _end_column(last_row, n, -1, wdiag, open_end)
+        distances[r], ends[r] = last_row[jend], jend
+        if not np.isfinite(last_row[jend]):
+            status[r] = 3
+            continue
+        k = path_follow(values, aboves, xs, ys, metric, wdiag, jend, out[out_offsets[r]:out_offsets[r + 1]])
+        firsts[r] = out_offsets[r] + k + 1
     return status

@@ -593,7 +593,7 @@ def dtw_many(
     cells = sum(q.shape[0] * r.shape[0] for r in refs)
     if executor is None and max_workers is None and cells < _THREADED_CELLS[bool(return_path)]:
         # Less than starting a pool of threads gains (it costs about 0.8 ms): in the caller's thread.
-        short = _short_distances(q, refs, windows, kw)
+        short = (_short_paths if return_path else _short_distances)(q, refs, windows, kw)
         if short is not None:
             if progress is not None:
                 progress(1.0, "dtw")
@@ -628,10 +628,45 @@ def dtw_many(
 def _align_chunk(q: NDArray[np.float64], refs: Sequence[NDArray[np.float64]], windows: Sequence[int | None],
                  kw: dict[str, object]) -> list[DTWResult]:
     # Module level, so that process pools and Dask can pickle it.
-    short = _short_distances(q, refs, windows, kw)
+    short = (_short_paths if kw["return_path"] else _short_distances)(q, refs, windows, kw)
     if short is not None:
         return short
     return [dtw(q, r, window=w, **kw) for r, w in zip(refs, windows, strict=True)]  # type: ignore[arg-type]
+
+
+def _short_paths(q: NDArray[np.float64], refs: Sequence[NDArray[np.float64]],
+                 windows: Sequence[int | None], kw: dict[str, object]) -> list[DTWResult] | None:
+    """Paths of ``q`` (at least 10 samples) to short references (N·M within ``_VALUES_CELLS``, no
+    window) in one compiled call (``_whole_rows.path_many``); None where that does not apply.  As
+    ``_short_distances``, a reference the call cannot finish goes through ``dtw``."""
+    code, wdiag, _ = _check_options(str(kw["metric"]), str(kw["step_pattern"]), None)
+    n, c = q.shape
+    if (not refs or n < regs.ROWS or not regs.supported(c) or any(w is not None for w in windows)
+            or any(r.shape[1] != c or n * r.shape[0] > _VALUES_CELLS for r in refs)):
+        return None
+    open_begin, open_end = bool(kw["open_begin"]), bool(kw["open_end"])
+    lengths = np.array([r.shape[0] for r in refs], dtype=np.int64)
+    offsets = np.concatenate(([0], np.cumsum(lengths)))
+    out_offsets = np.concatenate(([0], np.cumsum(n + lengths - 1)))
+    out = np.empty((int(out_offsets[-1]), 2), dtype=np.int64)
+    distances, ends = np.empty(len(refs)), np.empty(len(refs), dtype=np.int64)
+    firsts = np.empty(len(refs), dtype=np.int64)
+    block = regs._compiled(regs.ROWS, c, code, wdiag == 2.0, "block", False)
+    status = whole_rows.path_many(block, np.ascontiguousarray(q), np.ascontiguousarray(np.concatenate(refs)),
+                                  offsets, code, wdiag, open_begin, open_end, distances, ends, out,
+                                  out_offsets, firsts)
+    name, pattern = _metric_name(code), str(kw["step_pattern"])
+    results: list[DTWResult] = []
+    for k, r in enumerate(refs):
+        if status[k]:
+            results.append(dtw(q, r, **kw))  # type: ignore[arg-type]
+            continue
+        d, jend, path = float(distances[k]), int(ends[k]), out[firsts[k]:out_offsets[k + 1]]
+        norm = _normalized(d, path, n, jend, wdiag, open_begin)
+        results.append(DTWResult(distance=d, normalized_distance=norm, path=path, n=n, m=int(r.shape[0]),
+                                 metric=name, step_pattern=pattern, window=None, open_begin=open_begin,
+                                 open_end=open_end, end_index=jend))
+    return results
 
 
 def _short_distances(q: NDArray[np.float64], refs: Sequence[NDArray[np.float64]],
