@@ -233,6 +233,20 @@ def _end_column(last_row: NDArray[np.float64], n: int, window: int, wdiag: float
 
 
 @njit(cache=True, nogil=True)
+def _reference_start(xs: NDArray[np.float64], ys: NDArray[np.float64], metric: int, wdiag: float,
+                     open_begin: bool) -> tuple[int, float]:
+    # A batch reference's status before its sweep (1: a sample is not finite; 2: symmetric2's 2 d(0, 0)
+    # overflows, so no virtual row -1 gives row 0) and the corner of the virtual row -1
+    # (core._start_corner, the same sum).
+    if first_non_finite(ys) >= 0:
+        return 1, 0.0
+    if open_begin or wdiag != 2.0:
+        return 0, 0.0
+    d = _local_cost(xs, ys, 0, 0, metric)
+    return (0, -d) if np.isfinite(d + d) else (2, 0.0)
+
+
+@njit(cache=True, nogil=True)
 def sweep_many(wides: NDArray[np.int64], wide_rows: NDArray[np.int64], main: regs.Kernel, rest: regs.Kernel,
                xs: NDArray[np.float64], ys_all: NDArray[np.float64], offsets: NDArray[np.int64],
                windows: NDArray[np.int64], metric: int, wdiag: float, open_begin: bool, open_end: bool,
@@ -255,15 +269,8 @@ def sweep_many(wides: NDArray[np.int64], wide_rows: NDArray[np.int64], main: reg
     for r in range(count):
         ys = ys_all[offsets[r]:offsets[r + 1]]
         m = ys.shape[0]
-        corner = 0.0
-        if not open_begin and wdiag == 2.0:
-            d = _local_cost(xs, ys, 0, 0, metric)  # core._start_corner, the same sum
-            if not np.isfinite(d + d):
-                status[r] = 2
-                continue
-            corner = -d
-        if first_non_finite(ys) >= 0:
-            status[r] = 1
+        status[r], corner = _reference_start(xs, ys, metric, wdiag, open_begin)
+        if status[r]:
             continue
         last_row = np.empty(m)
         _sweep_rows(wides[r], wide_rows[r], main, rest, xt, ys, open_begin, corner, windows[r], last_row)
@@ -293,20 +300,14 @@ def path_many(block: regs.Kernel, xs: NDArray[np.float64], ys_all: NDArray[np.fl
     for r in range(count):
         ys = ys_all[offsets[r]:offsets[r + 1]]
         m = ys.shape[0]
-        if first_non_finite(ys) >= 0:
-            status[r] = 1
+        status[r], corner = _reference_start(xs, ys, metric, wdiag, open_begin)
+        if status[r]:
             continue
         start = np.full(m + ROWS + 1, np.inf)  # the virtual row -1 (core._register_start)
         if open_begin:
             start[:m + 1] = 0.0
-        elif wdiag == 2.0:
-            d = _local_cost(xs, ys, 0, 0, metric)
-            if not np.isfinite(d + d):
-                status[r] = 2
-                continue
-            start[0] = -d
         else:
-            start[0] = 0.0
+            start[0] = corner
         last_row = np.empty(m)
         values, aboves = path_forward(block, xs, ys, start, last_row)
         jend = _end_column(last_row, n, -1, wdiag, open_end)
