@@ -210,3 +210,14 @@ def test_batches_of_short_paths_equal_dtw_per_reference(pattern: str) -> None:
                 for field in ("distance", "normalized_distance", "end_index", "n", "m", "metric",
                               "step_pattern", "window", "open_begin", "open_end"):
                     assert _same(getattr(got, field), getattr(one, field)), (t, field)
+
+
+def test_a_batch_mixing_lengths_below_and_above_the_wide_strips_threshold() -> None:
+    # N = 700: references of 500 (0.35 M cells: 10-row strips, no rows left over) and 600 (0.42 M:
+    # 43 wide strips, one 10-row strip and 2 rows left over) need different kernels for the rest.
+    rng = np.random.default_rng(3)
+    q = rng.normal(size=700).cumsum()
+    refs = [rng.normal(size=k).cumsum() for k in (500, 600, 500, 650)]
+    assert 700 * 500 < whole_rows.WIDE_CELLS <= 700 * 600
+    batch = dtw_many(q, refs, return_path=False)
+    assert [r.distance for r in batch] == [dtw(q, r, return_path=False).distance for r in refs]

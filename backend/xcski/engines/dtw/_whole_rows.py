@@ -1,13 +1,13 @@
-"""Short alignments in compiled calls: the register strips over whole rows (no band).
+"""Short alignments in compiled calls: the register strips over whole rows or a Sakoe–Chiba band.
 
-Distances (``sweep``).  At 300 × 300 the strips themselves take about 30 µs, and the Python around them
-in ``core.dtw`` took 70 µs more: validating both series, laying out the reference for the 10-row
-strips and again for the rows left over, the row buffer, the unused band arrays, two kernel calls, the
-result.  A baseline comparison or a DBA iteration runs hundreds of such alignments, and since that
-Python holds the GIL, ``dtw_many`` could not spread them over the cores.  Here the finiteness check,
-the references, the buffer and its virtual row -1 (``core._start_corner``) and the kernel calls run in
-one compiled function that releases the GIL; ``core.dtw`` keeps only the argument checks and the
-result.
+Distances (``sweep``, with or without a band).  At 300 × 300 the strips themselves take about 30 µs,
+and the Python around them in ``core.dtw`` took 70 µs more: validating both series, laying out the
+reference for the 10-row strips and again for the rows left over, the row buffer, the unused band
+arrays, two kernel calls, the result.  A baseline comparison or a DBA iteration runs hundreds of such
+alignments, and since that Python holds the GIL, ``dtw_many`` could not spread them over the cores.
+Here the finiteness check, the references, the buffer and its virtual row -1
+(``core._start_corner``) and the kernel calls run in one compiled function that releases the GIL;
+``core.dtw`` keeps only the argument checks and the result.
 
 Paths (``path_forward``, ``path_follow``).  Up to ``core._VALUES_CELLS`` cells the register kernel
 keeps every value (``block`` mode run over whole strips: 0.44 ns/cell at 300 × 300, 8 bytes per cell),
@@ -136,6 +136,8 @@ def _sweep_rows(wide: regs.Kernel, wide_rows: int, main: regs.Kernel, rest: regs
     # reads (and a band masks).
     row = 0
     if wide_rows:
+        if wide == 0:
+            raise ValueError("dtw: no wide kernel for wide strips")
         nsub = n // wide_rows
         regs.invoke(wide, xt, wide_strips.wide_reference(yt, wide_rows), 0, buf, m, 0, nsub, regs._NO_AUX, 0,
                     0, regs._NO_BOUNDS)
@@ -146,6 +148,8 @@ def _sweep_rows(wide: regs.Kernel, wide_rows: int, main: regs.Kernel, rest: regs
                     _band_bounds(row, nsub, ROWS, window, m))
         row += nsub * ROWS
     if row < n:
+        if rest == 0:  # a plan for another N: calling address 0 would take the process down
+            raise ValueError("dtw: no kernel for the rows left over (plan made for another length)")
         regs.invoke(rest, xt, regs.padded_reference(yt, n - row), 0, buf, m, row, 1, regs._NO_AUX, 0, 0,
                     _band_bounds(row, 1, n - row, window, m))
     last_row[:] = buf[1:m + 1]
@@ -247,12 +251,14 @@ def _reference_start(xs: NDArray[np.float64], ys: NDArray[np.float64], metric: i
 
 
 @njit(cache=True, nogil=True)
-def sweep_many(wides: NDArray[np.int64], wide_rows: NDArray[np.int64], main: regs.Kernel, rest: regs.Kernel,
-               xs: NDArray[np.float64], ys_all: NDArray[np.float64], offsets: NDArray[np.int64],
-               windows: NDArray[np.int64], metric: int, wdiag: float, open_begin: bool, open_end: bool,
-               distances: NDArray[np.float64], ends: NDArray[np.int64]) -> NDArray[np.int64]:
+def sweep_many(wides: NDArray[np.int64], wide_rows: NDArray[np.int64], main: regs.Kernel,
+               rests: NDArray[np.int64], xs: NDArray[np.float64], ys_all: NDArray[np.float64],
+               offsets: NDArray[np.int64], windows: NDArray[np.int64], metric: int, wdiag: float,
+               open_begin: bool, open_end: bool, distances: NDArray[np.float64], ends: NDArray[np.int64]
+               ) -> NDArray[np.int64]:
     """``sweep`` for one query ``xs`` against references ``ys_all[offsets[r]:offsets[r + 1]]`` (window
-    ``windows[r]``, -1 for none; ``wides[r]``, ``wide_rows[r]``: ``plan``'s wide kernel for that length)
+    ``windows[r]``, -1 for none; ``wides[r]``, ``wide_rows[r]``, ``rests[r]``: ``plan``'s wide kernel and
+    kernel of the rows left over for that length, which differ with and without wide strips)
     in one compiled call without the GIL, so that a thread runs a whole chunk of a batch.
 
     Fills ``distances[r]`` and ``ends[r]`` (the path's last column: ``core._end_cell``'s choice) and
@@ -273,7 +279,7 @@ def sweep_many(wides: NDArray[np.int64], wide_rows: NDArray[np.int64], main: reg
         if status[r]:
             continue
         last_row = np.empty(m)
-        _sweep_rows(wides[r], wide_rows[r], main, rest, xt, ys, open_begin, corner, windows[r], last_row)
+        _sweep_rows(wides[r], wide_rows[r], main, rests[r], xt, ys, open_begin, corner, windows[r], last_row)
         jend = _end_column(last_row, n, windows[r], wdiag, open_end)
         distances[r], ends[r] = last_row[jend], jend
         if not np.isfinite(last_row[jend]):

@@ -692,10 +692,9 @@ def _short_distances(q: NDArray[np.float64], refs: Sequence[NDArray[np.float64]]
     offsets = np.concatenate(([0], np.cumsum(lengths)))
     distances = np.empty(len(refs))
     ends = np.empty(len(refs), dtype=np.int64)
-    wides = np.array([p[0] for p in plans], dtype=np.int64)
-    wide_rows = np.array([p[1] for p in plans], dtype=np.int64)
+    wides, wide_rows, _, rests = (np.array(column, dtype=np.int64) for column in zip(*plans, strict=True))
     bands = np.array([-1 if w is None else int(w) for w in windows], dtype=np.int64)
-    status = whole_rows.sweep_many(wides, wide_rows, plans[0][2], plans[0][3], np.ascontiguousarray(q),
+    status = whole_rows.sweep_many(wides, wide_rows, plans[0][2], rests, np.ascontiguousarray(q),
                                    np.ascontiguousarray(np.concatenate(refs)), offsets, bands, code, wdiag,
                                    open_begin, open_end, distances, ends)
     name, pattern = _metric_name(code), str(kw["step_pattern"])
