@@ -117,7 +117,11 @@ def test_browser_coach_flow(new_page: Any, api: Any, tmp_path: Any) -> None:
 
     # --- uploads: a real Vicon file chosen, a truncated one dropped -----------------------------
     rate, frames, first_label = _c3d_facts(VICON)
-    # "Choose files…" works from the keyboard: Enter on it opens the file chooser.
+    # "Choose files…" works from the keyboard: Enter on it opens the file chooser.  Playwright turns on
+    # the interception of file choosers when a listener is added; a listener added only by
+    # expect_file_chooser races the key press (seen once in a full run: the chooser opened natively
+    # and the wait timed out; puppeteer#6040 describes the same race), so one is in place first.
+    page.on("filechooser", lambda _chooser: None)
     page.locator('label[for="upload-input"]').focus()
     with page.expect_file_chooser() as chooser:
         page.keyboard.press("Enter")
