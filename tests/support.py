@@ -134,3 +134,15 @@ def job_pool_pids(data_dir: Path) -> list[int]:
         for p in psutil.Process(holder).children()
         if "resource_tracker" not in " ".join(p.cmdline())
     ]
+
+
+def job_row(database_url: str, job_id: int) -> Any:
+    """The job's row as it is now in the database, detached from its session (read it after)."""
+    from xcski.store.db import session_scope
+    from xcski.store.models import Job
+
+    with session_scope(database_url) as db:
+        job = db.get(Job, job_id)
+        assert job is not None
+        db.expunge(job)
+        return job

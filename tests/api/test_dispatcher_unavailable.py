@@ -14,6 +14,8 @@ from xcski.jobs.queue import MAX_ATTEMPTS
 from xcski.store.db import session_scope
 from xcski.store.models import Job, Team
 
+from ..support import job_row
+
 
 class FlakyExecutor(Executor):
     """Refuses work like a DaskExecutor whose scheduler is unreachable, until `up` is set."""
@@ -34,14 +36,6 @@ class FlakyExecutor(Executor):
         self.pool.shutdown(wait=wait, cancel_futures=cancel_futures)
 
 
-def _job(url: str, job_id: int) -> Job:
-    with session_scope(url) as db:
-        job = db.get(Job, job_id)
-        assert job is not None
-        db.expunge(job)
-        return job
-
-
 def test_an_unavailable_executor_costs_no_attempt(settings) -> None:
     url = settings.database_url
     with session_scope(url) as db:
@@ -56,16 +50,16 @@ def test_an_unavailable_executor_costs_no_attempt(settings) -> None:
     dispatcher.start()
     try:
         time.sleep(2.0)  # at 0.02 s polls, ~100 claims without the back-off; with it 0.1+0.2+0.4+0.4+...
-        down = _job(url, job_id)
+        down = job_row(url, job_id)
         assert down.status == "queued" and down.attempts == 0, (down.status, down.attempts)
         assert "executor is unavailable" in down.stage and "cannot be reached" in down.stage
         assert 3 <= FlakyExecutor.refused <= 8, FlakyExecutor.refused
         assert FlakyExecutor.refused > MAX_ATTEMPTS  # it used to fail the job after MAX_ATTEMPTS refusals
         FlakyExecutor.up.set()
         deadline = time.monotonic() + 60
-        while _job(url, job_id).status != "succeeded":
-            assert time.monotonic() < deadline, _job(url, job_id).status
+        while job_row(url, job_id).status != "succeeded":
+            assert time.monotonic() < deadline, job_row(url, job_id).status
             time.sleep(0.05)
-        assert _job(url, job_id).attempts == 1
+        assert job_row(url, job_id).attempts == 1
     finally:
         dispatcher.stop()

@@ -24,17 +24,9 @@ from xcski.jobs.queue import MAX_ATTEMPTS
 from xcski.store.db import session_scope
 from xcski.store.models import Job, Team
 
-from ..support import LiveServer, job_pool_pids, live_server, login, wait_job
+from ..support import LiveServer, job_pool_pids, job_row, live_server, login, wait_job
 
 STOPPED = "re-queued: the server was stopped"
-
-
-def _row(url: str, job_id: int) -> Job:
-    with session_scope(url) as db:
-        job = db.get(Job, job_id)
-        assert job is not None
-        db.expunge(job)
-        return job
 
 
 def _until(what: Callable[[], bool], timeout: float = 60.0) -> None:
@@ -48,7 +40,7 @@ def _running_in_a_worker(url: str, job_id: int, run: int) -> Callable[[], bool]:
     """The given run reported progress: its worker really runs the job (not only claimed)."""
 
     def check() -> bool:
-        job = _row(url, job_id)
+        job = job_row(url, job_id)
         assert job.status in ("queued", "running"), (job.status, job.error)
         return job.status == "running" and job.run_number == run and job.progress > 0
 
@@ -134,7 +126,7 @@ def test_server_stops_requeue_the_running_job_without_counting_an_attempt(settin
             stream.join(5)
             assert not stream.is_alive(), "the event stream outlived the server"
         # Given back before the server exited: nothing is left for the next start to count.
-        job = _row(url, job_id)
+        job = job_row(url, job_id)
         assert (job.status, job.attempts, job.run_number, job.stage) == ("queued", 0, run, STOPPED), (
             stop.__name__
         )
@@ -147,7 +139,7 @@ def test_server_stops_requeue_the_running_job_without_counting_an_attempt(settin
         log = c.get(f"/api/v1/jobs/{job_id}/log", headers=h).text
     assert done["status"] == "succeeded" and done["attempts"] == 1, done
     assert log.count(f"{STOPPED} (not counted as an attempt)") == len(stops)
-    finished = _row(url, job_id)
+    finished = job_row(url, job_id)
     assert finished.run_number == len(stops) + 1
     assert finished.result_artifact == f"{job_id}-{len(stops) + 1}.npz"
 
@@ -197,7 +189,7 @@ def test_worker_deaths_count_and_stops_in_between_do_not(settings) -> None:
         _until(_running_in_a_worker(url, job_id, 3))
     finally:
         first.stop()
-    job = _row(url, job_id)
+    job = job_row(url, job_id)
     assert (job.status, job.attempts, job.run_number, job.stage) == ("queued", 2, 3, STOPPED)
     _until(lambda: not _pool_workers(), timeout=5)  # the stop ended the worker
 
@@ -205,10 +197,10 @@ def test_worker_deaths_count_and_stops_in_between_do_not(settings) -> None:
     try:
         _until(_running_in_a_worker(url, job_id, 4))
         _kill_the_worker()
-        _until(lambda: _row(url, job_id).status == "failed")
+        _until(lambda: job_row(url, job_id).status == "failed")
     finally:
         second.stop()
-    job = _row(url, job_id)
+    job = job_row(url, job_id)
     assert (job.attempts, job.run_number) == (3, 4)
     assert job.error is not None and job.error.startswith(
         "The analysis stopped 3 times without finishing (the worker process stopped)"

@@ -16,6 +16,8 @@ from xcski.jobs.runner import run_job
 from xcski.store.db import session_scope
 from xcski.store.models import Job, Team
 
+from ..support import job_row
+
 
 def _job(url: str, params: dict) -> int:
     with session_scope(url) as db:
@@ -37,14 +39,6 @@ def _hand_over(url: str, job_id: int) -> int:
     return run
 
 
-def _row(url: str, job_id: int) -> Job:
-    with session_scope(url) as db:
-        job = db.get(Job, job_id)
-        assert job is not None
-        db.expunge(job)
-        return job
-
-
 def test_a_superseded_run_leaves_the_newer_run_alone(settings) -> None:
     url = settings.database_url
     job_id = _job(url, {"steps": 20, "seconds": 2.0, "fail": False})
@@ -55,12 +49,12 @@ def test_a_superseded_run_leaves_the_newer_run_alone(settings) -> None:
     old.start()
     time.sleep(0.5)
     assert _hand_over(url, job_id) == 2
-    handed = _row(url, job_id)
+    handed = job_row(url, job_id)
     # The same attempt count the old run started with: only the run number tells the runs apart.
     assert (handed.attempts, handed.run_number) == (1, 2)
     old.join(30)
     assert result == ["superseded"]
-    job = _row(url, job_id)
+    job = job_row(url, job_id)
     assert (job.status, job.worker, job.stage) == ("running", "new-worker", "waiting for a worker")
     assert job.progress == 0
     assert job.result_summary is None and job.result_artifact is None
@@ -84,7 +78,7 @@ def test_a_superseded_run_stops_beating_for_the_newer_one(settings, monkeypatch:
     with session_scope(url) as db:
         db.get(Job, job_id).heartbeat_at = silent  # type: ignore[union-attr]
     time.sleep(0.5)  # ten heartbeat periods of the old run
-    assert _row(url, job_id).heartbeat_at == silent
+    assert job_row(url, job_id).heartbeat_at == silent
     old.join(30)
     assert result == ["superseded"]
 
@@ -98,8 +92,8 @@ def test_a_run_that_starts_after_its_job_was_claimed_again_does_nothing(settings
         assert queue.claim(db, job_id, "old-worker") == 1
     _hand_over(url, job_id)
     assert run_job(job_id, url, str(settings.data_dir), 1) == "superseded"
-    job = _row(url, job_id)
+    job = job_row(url, job_id)
     assert (job.status, job.stage, job.run_number) == ("running", "waiting for a worker", 2)
     # The new claim's own run is the one that finishes it.
     assert run_job(job_id, url, str(settings.data_dir), 2) == "succeeded"
-    assert _row(url, job_id).result_artifact == f"{job_id}-2.npz"
+    assert job_row(url, job_id).result_artifact == f"{job_id}-2.npz"
