@@ -684,8 +684,7 @@ def _short_distances(q: NDArray[np.float64], refs: Sequence[NDArray[np.float64]]
             or any(n * r.shape[0] >= _WIDE_CELLS for r in refs)):
         return None
     open_begin, open_end = bool(kw["open_begin"]), bool(kw["open_end"])
-    for r, w in zip(refs, windows, strict=True):
-        _check_options(str(kw["metric"]), str(kw["step_pattern"]), w)
+    for r, w in zip(refs, windows, strict=True):  # the options were checked by dtw_many
         _check_window(n, r.shape[0], w, open_end)
     plans = [whole_rows.plan(n, r.shape[0], c, code, wdiag == 2.0, banded) for r in refs]
     lengths = np.array([r.shape[0] for r in refs], dtype=np.int64)
