@@ -17,6 +17,13 @@ server, as a team's own scripts on the same box would.
 server's own default, 2 on two or more cores), and
 `--think-ms` adds a pause after each answer, as a coach reading a page would.
 
+`--writers W` adds W writer clients beside the readers (issue 16): each loops over the writes a coach
+makes (add an athlete, edit it, add a session, edit the session, delete the athlete with its session),
+as fast as the server answers. Writes are reported apart from reads; the target with 20 writers and
+50 readers for 60 s on 2 cores is 0 errors, write p99 <= 300 ms, read p99 <= 150 ms:
+
+    python benchmarks/api_load.py --clients 50 --writers 20 --seconds 60
+
 Reported per request kind and overall: requests, throughput, p50/p99 latency, errors (any non-2xx or
 transport error). Target (issue 8): p99 < 100 ms, 0 errors. The peer row is `/api/v1/health`, which
 touches neither the database nor the figure code: the ratio column shows what the real reads cost
@@ -216,6 +223,48 @@ def request_mix(seeded: dict[str, Any]) -> list[tuple[str, str]]:
     return mix
 
 
+def _writer_loop(
+    conn_factory: Any, headers: dict[str, str], k: int, stop_at: float, out: list[tuple[str, float, bool]]
+) -> None:
+    """One writer client: the writes of a coach's edit, one after another, each timed on its own."""
+    conn = conn_factory()
+    json_headers = {**headers, "Content-Type": "application/json"}
+    n = 0
+
+    def call(kind: str, method: str, path: str, body: dict[str, Any] | None = None) -> Any:
+        nonlocal conn
+        t0 = time.perf_counter()
+        payload = None
+        try:
+            conn.request(
+                method, path, body=json.dumps(body) if body is not None else None, headers=json_headers
+            )
+            r = conn.getresponse()
+            raw = r.read()
+            ok = 200 <= r.status < 300
+            if ok and raw:
+                payload = json.loads(raw)
+        except (OSError, http.client.HTTPException, ValueError):
+            ok = False
+            conn.close()
+            conn = conn_factory()
+        out.append((f"write {kind}", time.perf_counter() - t0, ok))
+        return payload
+
+    while time.time() < stop_at:
+        n += 1
+        athlete = call("add athlete", "POST", "/api/v1/athletes", {"name": f"writer {k} #{n}"})
+        if not athlete:
+            continue
+        aid = athlete["id"]
+        call("edit athlete", "PATCH", f"/api/v1/athletes/{aid}", {"notes": f"edit {n}"})
+        session = call("add session", "POST", "/api/v1/sessions", {"athlete_id": aid, "date": "2026-01-05"})
+        if session:
+            call("edit session", "PATCH", f"/api/v1/sessions/{session['id']}", {"place": "Lahti"})
+        call("delete athlete", "DELETE", f"/api/v1/athletes/{aid}")
+    conn.close()
+
+
 def _client_threads(
     port: int,
     token: str,
@@ -224,6 +273,7 @@ def _client_threads(
     start_at: float,
     stop_at: float,
     think_s: float = 0.0,
+    writers: range = range(0),
 ) -> list[tuple[str, float, bool]]:
     """Closed-loop clients as threads of one process, each on its own keep-alive connection.
 
@@ -256,7 +306,15 @@ def _client_threads(
                 time.sleep(think_s)
         conn.close()
 
+    def write(k: int) -> None:
+        while time.time() < start_at:
+            time.sleep(0.001)
+        _writer_loop(
+            lambda: http.client.HTTPConnection("127.0.0.1", port, timeout=60), headers, k, stop_at, out
+        )
+
     threads = [threading.Thread(target=run, args=(k,)) for k in clients]
+    threads += [threading.Thread(target=write, args=(k,)) for k in writers]
     for t in threads:
         t.start()
     for t in threads:
@@ -265,7 +323,13 @@ def _client_threads(
 
 
 def _load(
-    port: int, token: str, mix: list[tuple[str, str]], clients: int, seconds: float, think_s: float = 0.0
+    port: int,
+    token: str,
+    mix: list[tuple[str, str]],
+    clients: int,
+    seconds: float,
+    think_s: float = 0.0,
+    writers: int = 0,
 ) -> list:
     """Clients spread over two processes, so the generator's own GIL is not the bottleneck."""
     n_proc = min(2, clients)
@@ -275,7 +339,15 @@ def _load(
     with ProcessPoolExecutor(max_workers=n_proc, mp_context=ctx) as pool:
         futures = [
             pool.submit(
-                _client_threads, port, token, mix, range(p, clients, n_proc), start_at, stop_at, think_s
+                _client_threads,
+                port,
+                token,
+                mix,
+                range(p, clients, n_proc),
+                start_at,
+                stop_at,
+                think_s,
+                range(p, writers, n_proc),
             )
             for p in range(n_proc)
         ]
@@ -308,6 +380,7 @@ def _measure(
     clients: int,
     seconds: float,
     think_s: float = 0.0,
+    writers: int = 0,
 ) -> tuple[list[tuple[str, float, bool]], float, float, int]:
     """One load level: (per-request results, elapsed s, server peak RSS MB, jobs started meanwhile)."""
     stop = threading.Event()
@@ -325,7 +398,7 @@ def _measure(
 
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
-    results = _load(server.port, seeded["token"], mix, clients, seconds, think_s)
+    results = _load(server.port, seeded["token"], mix, clients, seconds, think_s, writers)
     elapsed = seconds
     stop.set()
     feeder.join(30)
@@ -342,17 +415,33 @@ def _report(
     peak_mb: float,
     jobs_started: int,
     think_ms: float = 0.0,
+    writers: int = 0,
 ) -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
-    for kind in ["all", *dict.fromkeys(k for k, _ in mix)]:
-        sel = [(d, ok) for k, d, ok in results if kind == "all" or k == kind]
+    write_kinds = list(dict.fromkeys(k for k, _, _ in results if k.startswith("write ")))
+    groups = ["all", *dict.fromkeys(k for k, _ in mix)]
+    if write_kinds:
+        groups = ["all", "reads", "writes", *dict.fromkeys(k for k, _ in mix), *write_kinds]
+
+    def member(kind: str, k: str) -> bool:
+        if kind == "all":
+            return True
+        if kind == "reads":
+            return not k.startswith("write ")
+        if kind == "writes":
+            return k.startswith("write ")
+        return k == kind
+
+    for kind in groups:
+        sel = [(d, ok) for k, d, ok in results if member(kind, k)]
         if not sel:
             continue
         lat = np.array([d for d, _ in sel]) * 1000.0
         rows.append(
             {
                 "impl": f"xcski-api ({backend})",
-                "task": f"GET {kind}",
+                "task": kind if kind.startswith("write") else f"GET {kind}",
+                "writers": writers,
                 "n": len(sel),
                 "seconds": elapsed,
                 "peak_mb": round(peak_mb, 1),
@@ -367,7 +456,10 @@ def _report(
             }
         )
     floor = next((r for r in rows if r["task"] == "GET health (peer floor)"), rows[0])
-    print(f"\n{clients} concurrent clients, {think_ms:.0f} ms think time, {elapsed:.1f} s ({backend})")
+    print(
+        f"\n{clients} concurrent clients + {writers} writers, {think_ms:.0f} ms think time,"
+        f" {elapsed:.1f} s ({backend})"
+    )
     print(
         f"{'request':26s} {'n':>7s} {'req/s':>8s} {'p50 ms':>8s} {'p99 ms':>8s}"
         f" {'x floor p99':>11s} {'errors':>6s}"
@@ -375,10 +467,19 @@ def _report(
     for r in rows:
         ratio = r["p99_ms"] / floor["p99_ms"] if floor["p99_ms"] else float("nan")
         print(
-            f"{r['task'][4:]:26s} {r['n']:7d} {r['throughput_rps']:8.1f} {r['p50_ms']:8.1f}"
+            f"{r['task'].removeprefix('GET '):26s} {r['n']:7d} {r['throughput_rps']:8.1f} {r['p50_ms']:8.1f}"
             f" {r['p99_ms']:8.1f} {ratio:11.2f} {r['errors']:6d}"
         )
     overall = rows[0]
+    if writers:
+        reads = next(r for r in rows if r["task"] == "GET reads")
+        writes = next(r for r in rows if r["task"] == "writes")
+        ok = overall["errors"] == 0 and writes["p99_ms"] <= 300 and reads["p99_ms"] <= 150
+        print(
+            f"with {writers} writers: read p99 {reads['p99_ms']:.1f} ms, write p99 {writes['p99_ms']:.1f} ms,"
+            f" {overall['errors']} errors: {'meets' if ok else 'MISSES'} the target"
+            " (read p99 <= 150 ms, write p99 <= 300 ms, 0 errors)"
+        )
     verdict = "meets" if overall["p99_ms"] < 100 and overall["errors"] == 0 else "MISSES"
     print(
         f"overall p99 {overall['p99_ms']:.1f} ms, {overall['errors']} errors: {verdict} the target"
@@ -399,6 +500,12 @@ def main(argv: list[str] | None = None) -> int:
         help="concurrent clients; several values run one after another",
     )
     ap.add_argument("--seconds", type=float, default=None)
+    ap.add_argument(
+        "--writers",
+        type=int,
+        default=0,
+        help="writer clients beside the readers (add/edit/delete athletes and sessions; issue 16)",
+    )
     ap.add_argument(
         "--think-ms",
         type=float,
@@ -452,13 +559,20 @@ def main(argv: list[str] | None = None) -> int:
             mix = request_mix(seeded)
             runs = []
             for clients in args.clients:
-                runs.append((clients, *_measure(server, seeded, mix, clients, seconds, args.think_ms / 1000)))
+                runs.append(
+                    (
+                        clients,
+                        *_measure(server, seeded, mix, clients, seconds, args.think_ms / 1000, args.writers),
+                    )
+                )
         finally:
             server.stop()
 
     rows: list[dict[str, Any]] = []
     for clients, results, elapsed, peak_mb, jobs_started in runs:
-        rows += _report(results, mix, backend, clients, elapsed, peak_mb, jobs_started, args.think_ms)
+        rows += _report(
+            results, mix, backend, clients, elapsed, peak_mb, jobs_started, args.think_ms, args.writers
+        )
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(rows, indent=2))

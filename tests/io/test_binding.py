@@ -15,6 +15,7 @@ from xcski.io import (
     UnitError,
     load,
     read_binding_force,
+    read_calibration,
     write_binding_force,
 )
 from xcski.io.binding import CHANNELS
@@ -80,7 +81,7 @@ def test_raw_volts_calibrated(tmp_path: Path, fmt: str) -> None:
         cal_path.write_text(
             "".join(f"{c}:\n  gain: {v['gain']}\n  offset: {v['offset']}\n" for c, v in cal.items())
         )
-    rec = read_binding_force(path, calibration=cal_path)
+    rec = read_binding_force(path, calibration=read_calibration(cal_path))
     np.testing.assert_allclose(rec.left(), left, atol=1e-4)  # F = gain·(raw − offset)
     np.testing.assert_allclose(rec.right(), right, atol=1e-4)
     assert rec.summary()["calibrated"] is True
@@ -100,8 +101,9 @@ def test_bad_calibration_files(tmp_path: Path) -> None:
     write_binding_force(path, t, left, right)
     bad = tmp_path / "cal.json"
     bad.write_text("{not json")
-    with pytest.raises(ReadError, match="not valid JSON"):
-        read_binding_force(path, calibration=bad)
+    with pytest.raises(ReadError, match="not valid JSON") as info:
+        read_binding_force(path, calibration=read_calibration(bad))
+    assert "line 1, column 2" in str(info.value) and "not json" not in str(info.value)
     with pytest.raises(ReadError, match="unknown channel 'knee'"):
         read_binding_force(path, calibration={"knee": {"gain": 1}})
     with pytest.raises(ReadError, match="non-zero"):

@@ -22,6 +22,7 @@ from xcski.io import (
     read_binding_force,
     read_button_log,
     read_c3d,
+    read_calibration,
     read_imu_csv,
     read_mvnx,
 )
@@ -124,7 +125,7 @@ def test_fuzz_binding_force(blob: bytes) -> None:
         ".txt",
         unit="N",
         rate=1000.0,
-        calibration=EXAMPLES / "binding_calibration.yaml",
+        calibration=read_calibration(EXAMPLES / "binding_calibration.yaml"),
     )
 
 

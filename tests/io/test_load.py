@@ -17,6 +17,7 @@ from xcski.io import (
     detect_kind,
     export_csv,
     load,
+    read_calibration,
 )
 
 from ..conftest import REPO
@@ -32,7 +33,9 @@ EXPECTED_KIND = {
     "walk.mvnx": "mvnx",
     "markers.c3d": "c3d",
 }
-OPTIONS = {"binding_force_raw_volts.txt": {"calibration": EXAMPLES / "binding_calibration.yaml"}}
+OPTIONS = {
+    "binding_force_raw_volts.txt": {"calibration": read_calibration(EXAMPLES / "binding_calibration.yaml")}
+}
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED_KIND))
@@ -50,7 +53,7 @@ def test_every_documented_example_loads(name: str) -> None:
 
 def test_raw_and_calibrated_examples_agree() -> None:
     cal = EXAMPLES / "binding_calibration.json"
-    calibrated = load(EXAMPLES / "binding_force_raw_volts.txt", calibration=cal)
+    calibrated = load(EXAMPLES / "binding_force_raw_volts.txt", calibration=read_calibration(cal))
     reference = load(EXAMPLES / "binding_force.txt")
     np.testing.assert_allclose(calibrated.data, reference.data[: calibrated.n_frames], atol=1e-3)
 

@@ -17,6 +17,10 @@ from xcski.api.errors import ApiError
 from xcski.store.files import IncomingFile
 
 MAX_FIELD_BYTES = 64 * 1024
+# python-multipart buffers part headers without a limit: one chunked request with a 300 MB header
+# grew a web process by 320 MB (issue #16). A browser's part headers are a few hundred bytes.
+MAX_PART_HEADER_BYTES = 16 * 1024
+MAX_PARTS = 16  # file, kind, label, options, calibration … with room to spare
 
 
 @dataclass
@@ -24,6 +28,8 @@ class ParsedForm:
     fields: dict[str, str] = field(default_factory=dict)
     file: IncomingFile | None = None
     filename: str | None = None
+    # filenames of the small parts sent as files (a calibration document, say), by field name
+    part_filenames: dict[str, str] = field(default_factory=dict)
 
     def discard(self) -> None:
         if self.file is not None:
@@ -49,16 +55,28 @@ async def read_upload(
         "buf": bytearray(),
     }
     header_field, header_value = bytearray(), bytearray()
+    counts = {"parts": 0, "header_bytes": 0}
 
     def on_part_begin() -> None:
         state["headers"] = {}
         state["name"] = state["filename"] = None
         state["buf"] = bytearray()
+        counts["parts"] += 1
+        counts["header_bytes"] = 0
+        if counts["parts"] > MAX_PARTS:
+            raise ApiError(413, f"the upload has more than {MAX_PARTS} form parts")
+
+    def _count_header(n: int) -> None:
+        counts["header_bytes"] += n
+        if counts["header_bytes"] > MAX_PART_HEADER_BYTES:
+            raise ApiError(431, f"a form part's headers are longer than {MAX_PART_HEADER_BYTES // 1024} KB")
 
     def on_header_field(data: bytes, start: int, end: int) -> None:
+        _count_header(end - start)
         header_field.extend(data[start:end])
 
     def on_header_value(data: bytes, start: int, end: int) -> None:
+        _count_header(end - start)
         header_value.extend(data[start:end])
 
     def on_header_end() -> None:
@@ -80,6 +98,9 @@ async def read_upload(
                 Path(filename.decode("utf-8", "replace").replace("\\", "/")).name[:500] or "upload"
             )
             state["filename"] = form.filename
+        elif filename is not None and name:
+            part_name = Path(filename.decode("utf-8", "replace").replace("\\", "/")).name
+            form.part_filenames[name] = part_name[:200]
 
     def on_part_data(data: bytes, start: int, end: int) -> None:
         if state["filename"] is not None and form.file is not None:

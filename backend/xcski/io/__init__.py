@@ -5,7 +5,7 @@ every failure is a :class:`ReadError` naming the file and where it broke. Writer
 formats (and MVNX) make realistic test and demo files. Formats: ``docs/formats.md``.
 """
 
-from xcski.io.binding import read_binding_force, write_binding_force
+from xcski.io.binding import parse_calibration_text, read_binding_force, read_calibration, write_binding_force
 from xcski.io.button import debounce, read_button_log, write_button_log
 from xcski.io.c3d import read_c3d
 from xcski.io.detect import ACCEPTED, OPTIONS, detect_kind, load
@@ -56,9 +56,11 @@ __all__ = [
     "detect_kind",
     "export_csv",
     "load",
+    "parse_calibration_text",
     "read_binding_force",
     "read_button_log",
     "read_c3d",
+    "read_calibration",
     "read_imu_csv",
     "read_mvnx",
     "write_binding_force",

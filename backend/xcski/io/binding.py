@@ -5,8 +5,9 @@ The thesis rig (two force-plate pairs under the bindings, an eight-channel ampli
 y lateral, z normal to the ski. Files are tab, semicolon or comma delimited, may start with header
 lines (LabVIEW's ``Delta_X``, ``Sample rate (Hz): 1000`` …), may use a decimal comma (Excel in a
 Finnish locale), and have either a time column or a rate (header or parameter). Calibration turns raw
-amplifier output into newtons per channel, ``F = gain · (raw − offset)``, from a JSON/YAML file or a
-dict. Column conventions: ``docs/formats.md``.
+amplifier output into newtons per channel, ``F = gain · (raw − offset)``, from a mapping (an inline
+JSON object, or a JSON/YAML file read by :func:`read_calibration` or sent as the upload's
+``calibration`` part). Column conventions: ``docs/formats.md``.
 """
 
 from __future__ import annotations
@@ -77,52 +78,100 @@ def _channel_name(cell: str) -> tuple[str | None, str | None]:
     return None, unit
 
 
-def load_calibration(
-    path: Path, calibration: str | Path | Mapping[str, Any] | None
-) -> dict[str, tuple[float, float]]:
-    """Per-channel (gain, offset) from a JSON/YAML file or a mapping ``{channel: {gain:, offset:}}``."""
+def parse_calibration_text(text: str, source: str, suffix: str = "") -> Any:
+    """A calibration document (JSON, or YAML unless ``suffix`` is ``.json``) → its raw mapping.
+
+    ``source`` names the document in errors (the uploaded part's filename, or a local path). The
+    document's own text is never quoted back: a parse error says where it broke, not what it read.
+    """
+    if len(text.encode("utf-8")) > MAX_CALIBRATION_BYTES:
+        raise ReadError(Path(source), f"calibration larger than {MAX_CALIBRATION_BYTES} bytes")
+    try:
+        if suffix.lower() == ".json" or text.lstrip().startswith("{"):
+            return json.loads(text)
+        import yaml  # only for YAML calibrations (a rare, slow import)
+
+        return yaml.safe_load(text)  # safe_load: no object construction from tags
+    except json.JSONDecodeError as exc:
+        raise ReadError(
+            Path(source), "calibration is not valid JSON", f"line {exc.lineno}, column {exc.colno}"
+        ) from None
+    except Exception as exc:  # noqa: BLE001 - yaml's errors have several types
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark is not None else "calibration"
+        raise ReadError(Path(source), "calibration is not valid JSON/YAML", where) from None
+
+
+def read_calibration(path: str | Path) -> Any:
+    """A local calibration file (JSON/YAML) → the mapping that ``calibration=`` takes.
+
+    For the Python API and command-line tools on the user's own machine. Readers themselves never
+    open a path given as an option: upload options come from the network, and a path there would let
+    a client make the server read its own files (issue #16).
+    """
+    cal_path = Path(path)
+    try:
+        if cal_path.stat().st_size > MAX_CALIBRATION_BYTES:
+            raise ReadError(cal_path, f"calibration file larger than {MAX_CALIBRATION_BYTES} bytes")
+        text = cal_path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ReadError(cal_path, f"cannot read calibration file: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise ReadError(cal_path, "calibration file is not UTF-8 text") from None
+    return parse_calibration_text(text, str(cal_path), cal_path.suffix)
+
+
+def _quoted(name: object) -> str:
+    """A channel name from the calibration, shortened: errors name it without echoing a document."""
+    text = repr(str(name))
+    return text if len(text) <= 40 else text[:37] + "…'"
+
+
+def load_calibration(path: Path, calibration: Mapping[str, Any] | None) -> dict[str, tuple[float, float]]:
+    """Per-channel (gain, offset) from a mapping ``{channel: {gain:, offset:}}`` (or ``{channels: …}``).
+
+    Schema: keys are channel names of :data:`CHANNELS`; values are objects with optional numeric
+    ``gain`` (default 1, finite, non-zero) and ``offset`` (default 0, finite) and nothing else.
+    """
     if calibration is None:
         return {}
     where = "option calibration"
-    if isinstance(calibration, str | Path):
-        cal_path = Path(calibration)
-        where = str(cal_path)
-        try:
-            if cal_path.stat().st_size > MAX_CALIBRATION_BYTES:
-                raise ReadError(cal_path, f"calibration file larger than {MAX_CALIBRATION_BYTES} bytes")
-            text = cal_path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ReadError(cal_path, f"cannot read calibration file: {exc.strerror or exc}") from None
-        except UnicodeDecodeError:
-            raise ReadError(cal_path, "calibration file is not UTF-8 text") from None
-        try:
-            if cal_path.suffix.lower() == ".json":
-                raw: Any = json.loads(text)
-            else:
-                import yaml
-
-                raw = yaml.safe_load(text)  # safe_load: no object construction from tags
-        except Exception as exc:  # noqa: BLE001 - json/yaml parse errors have several types
-            raise ReadError(cal_path, f"calibration file is not valid JSON/YAML: {exc}") from None
-    else:
-        raw = calibration
+    raw: Any = calibration
+    if isinstance(raw, str | Path):
+        raise ReadError(
+            path,
+            "calibration must be an object {channel: {gain, offset}}, not a file name; "
+            "send the calibration file itself (read_calibration(), or the upload's 'calibration' part)",
+            where,
+        )
     if isinstance(raw, Mapping) and "channels" in raw and isinstance(raw["channels"], Mapping):
         raw = raw["channels"]
     if not isinstance(raw, Mapping):
         raise ReadError(path, "calibration must map channel names to {gain, offset}", where)
+    if len(raw) > len(CHANNELS):
+        raise ReadError(
+            path, f"calibration has {len(raw)} entries; channels are {', '.join(CHANNELS)}", where
+        )
     out: dict[str, tuple[float, float]] = {}
     for name, spec in raw.items():
         if name not in CHANNELS:
             raise ReadError(
-                path, f"calibration names unknown channel {name!r}; channels are {', '.join(CHANNELS)}", where
+                path,
+                f"calibration names unknown channel {_quoted(name)}; channels are {', '.join(CHANNELS)}",
+                where,
             )
         if not isinstance(spec, Mapping):
             raise ReadError(path, f"calibration for {name} must be {{gain, offset}}", where)
+        extra = set(spec) - {"gain", "offset"}
+        if extra:
+            raise ReadError(path, f"calibration for {name} takes only gain and offset", where)
         try:
             gain = float(spec.get("gain", 1.0))
             offset = float(spec.get("offset", 0.0))
         except (TypeError, ValueError):
             raise ReadError(path, f"calibration gain/offset for {name} is not a number", where) from None
+        if isinstance(spec.get("gain"), bool) or isinstance(spec.get("offset"), bool):
+            raise ReadError(path, f"calibration gain/offset for {name} is not a number", where)
         if not (np.isfinite(gain) and np.isfinite(offset)) or gain == 0:
             raise ReadError(path, f"calibration for {name}: gain must be finite and non-zero", where)
         out[str(name)] = (gain, offset)
@@ -150,7 +199,7 @@ def read_binding_force(
     *,
     rate: float | None = None,
     unit: str | None = None,
-    calibration: str | Path | Mapping[str, Any] | None = None,
+    calibration: Mapping[str, Any] | None = None,
     columns: Mapping[str, int] | None = None,
     time_unit: str | None = None,
     max_bytes: int | None = None,

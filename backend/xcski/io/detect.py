@@ -123,8 +123,8 @@ def _coerce(path: Path, kind: str, options: dict[str, Any]) -> dict[str, Any]:
                 raise ReadError(path, f"{name}={value!r} must be text", where)
             out[name] = value
         elif want == "calibration":
-            if not isinstance(value, str | Path | dict):
-                raise ReadError(path, "calibration must be a file path or a mapping", where)
+            if not isinstance(value, dict):  # never a path: options come from the network
+                raise ReadError(path, "calibration must be an object {channel: {gain, offset}}", where)
             out[name] = value
         elif want == "columns":
             if not isinstance(value, dict) or not all(isinstance(v, int) for v in value.values()):

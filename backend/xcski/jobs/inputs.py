@@ -6,8 +6,7 @@ from typing import Any
 
 from xcski import io as readers
 from xcski.jobs.context import JobError, TrialInput
-
-IMPORT_OPTIONS_KEY = "import_options"
+from xcski.store.recordings import IMPORT_OPTIONS_KEY
 
 
 def load_recording(trial: TrialInput) -> Any:

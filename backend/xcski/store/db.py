@@ -1,13 +1,69 @@
-"""Engine and session factory; SQLite gets WAL and foreign keys (DESIGN.md, data model)."""
+"""Engine and session factory; SQLite gets WAL and foreign keys (DESIGN.md, data model).
+
+SQLite lets one connection write at a time. Left to SQLite's busy handler, writers of one process
+queued inside ``flush()`` polling for the lock (sleeps of up to 100 ms each) while the connection
+holding it waited for its own commit to be scheduled, and 20 concurrent writers answered "database
+is locked" after the 30 s busy timeout (issue #16). So each process lets one connection write at a
+time: the first write statement of a transaction takes this process's writer lock (a plain
+``threading.Lock``, fair enough and without polling) and the connection's return to the pool, after its
+commit or rollback, gives it back. Across processes (the second web process, job workers) the busy
+handler still decides, but it then waits for at most one short transaction per process.
+"""
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from functools import lru_cache
+from typing import Any
 
 from sqlalchemy import Engine, create_engine, event
+from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import ORMExecuteState, Session, sessionmaker
+
+# How long a statement waits for this process's other writer before giving up with an error.
+WRITE_LOCK_TIMEOUT_S = 30.0
+_HOLDS = "xcski_holds_write_lock"
+# Statements that start or are part of a write transaction in SQLite (pysqlite opens the transaction
+# itself before INSERT/UPDATE/DELETE/REPLACE; reads outside one run in autocommit mode).
+_WRITE_VERBS = ("INSERT", "UPDATE", "DELETE", "REPLACE", "CREATE", "DROP", "ALTER", "SAVEPOINT", "BEGIN")
+
+
+class WriterBusy(OperationalError):
+    """The process's writer lock was not free within WRITE_LOCK_TIMEOUT_S (the API answers 503)."""
+
+    def __init__(self) -> None:
+        super().__init__(
+            "another write of this server process did not finish in time", None, Exception("writer busy")
+        )
+
+
+def _is_write(statement: str) -> bool:
+    return statement.lstrip()[:9].upper().startswith(_WRITE_VERBS)
+
+
+def _install_sqlite_writer_lock(engine: Engine) -> threading.Lock:
+    lock = threading.Lock()
+
+    @event.listens_for(engine, "before_cursor_execute")
+    def _take(conn: Any, _cursor: Any, statement: str, *_args: Any) -> None:
+        if conn.info.get(_HOLDS) or not _is_write(statement):
+            return
+        if not lock.acquire(timeout=WRITE_LOCK_TIMEOUT_S):
+            raise WriterBusy()
+        conn.info[_HOLDS] = True
+
+    def _give_back(_dbapi_conn: Any, record: Any, *_args: Any) -> None:
+        # The pool's checkin comes after the commit or rollback (and resets an unfinished transaction
+        # first), so the lock is free again only once the write is on disk or undone.
+        if record is not None and record.info.pop(_HOLDS, False):
+            lock.release()
+
+    event.listen(engine, "checkin", _give_back)
+    event.listen(engine, "close", _give_back)
+    event.listen(engine, "invalidate", _give_back)
+    return lock
 
 
 def _sqlite_pragmas(dbapi_connection, _record) -> None:  # type: ignore[no-untyped-def]
@@ -28,6 +84,7 @@ def get_engine(url: str) -> Engine:
             url, connect_args={"check_same_thread": False, "timeout": 30}, pool_size=20, max_overflow=30
         )
         event.listen(engine, "connect", _sqlite_pragmas)
+        _install_sqlite_writer_lock(engine)
     else:
         engine = create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=20)
     return engine

@@ -7,13 +7,16 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import func, select
+from sqlalchemy import select
 from sqlalchemy.orm import Session, defer
 
 from xcski import io as readers
 from xcski.settings import Settings
-from xcski.store.files import IncomingFile, commit_upload, remove_upload
+from xcski.store.files import IncomingFile
 from xcski.store.models import Job, TrainingSession, Trial
+from xcski.store.recordings import IMPORT_OPTIONS_KEY, add_recording, remove_unreferenced
+
+__all__ = ["copy_tree", "ingest_file", "jobs_only_about", "remove_unreferenced", "result_files"]
 
 
 def ingest_file(
@@ -29,35 +32,27 @@ def ingest_file(
 ) -> Trial:
     """Raises ``xcski.io.ReadError`` (nothing stored) when the importer rejects the file."""
     recording = readers.load(path, kind=kind, **(options or {}))
+    meta = recording.summary()
+    if options:
+        meta[IMPORT_OPTIONS_KEY] = options  # jobs re-read the file with them
     incoming = IncomingFile(settings.tmp_dir, limit_bytes=1 << 62)
     try:
         with open(path, "rb") as src:
             for chunk in iter(lambda: src.read(1 << 20), b""):
                 incoming.write(chunk)
-        existing = db.scalar(
-            select(Trial).where(Trial.session_id == session.id, Trial.sha256 == incoming.sha256)
+        added = add_recording(
+            db,
+            settings,
+            session.id,
+            incoming,
+            kind=recording.kind,
+            meta=meta,
+            original_name=original_name or path.name,
+            label=label,
         )
-        if existing is not None:
-            return existing
-        key = commit_upload(incoming, settings.uploads_dir)
     finally:
         incoming.discard()
-    meta = recording.summary()
-    if options:
-        meta["import_options"] = options  # xcski.jobs.inputs.IMPORT_OPTIONS_KEY: jobs re-read with them
-    trial = Trial(
-        session_id=session.id,
-        kind=recording.kind,
-        original_name=original_name or path.name,
-        sha256=incoming.sha256,
-        size_bytes=incoming.size,
-        meta=meta,
-        storage_key=key,
-        label=label,
-    )
-    db.add(trial)
-    db.flush()
-    return trial
+    return added.trial
 
 
 def copy_tree(src: Path, dst: Path) -> None:
@@ -65,13 +60,6 @@ def copy_tree(src: Path, dst: Path) -> None:
     for item in src.iterdir():
         if item.is_file():
             shutil.copy2(item, dst / item.name)
-
-
-def remove_unreferenced(db: Session, settings: Settings, keys: set[str] | list[str]) -> None:
-    """Delete stored files no trial references any more (after the rows went; files are shared by hash)."""
-    for key in set(keys):
-        if db.scalar(select(func.count()).select_from(Trial).where(Trial.storage_key == key)) == 0:
-            remove_upload(settings.uploads_dir, key)
 
 
 def jobs_only_about(db: Session, team_id: int, trial_ids: set[int]) -> list[Job]:

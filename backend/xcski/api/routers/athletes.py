@@ -22,8 +22,9 @@ from xcski.api.schemas import (
     SessionPatch,
 )
 from xcski.api.scoping import MAX_ID, athlete_of, session_of
-from xcski.store.ingest import jobs_only_about, remove_unreferenced, result_files
+from xcski.store.ingest import jobs_only_about, result_files
 from xcski.store.models import Athlete, Job, TrainingSession, Trial
+from xcski.store.recordings import remove_unreferenced
 
 router = APIRouter(prefix="/api/v1", tags=["athletes"])
 

@@ -16,13 +16,14 @@ from starlette.requests import ClientDisconnect
 from xcski import io as readers
 from xcski.api.deps import Principal, current_principal, get_db, writer
 from xcski.api.errors import ApiError
-from xcski.api.multipart import read_upload
+from xcski.api.multipart import ParsedForm, read_upload
 from xcski.api.schemas import TrialOut, TrialPatch
 from xcski.api.scoping import session_of, trial_of
-from xcski.jobs.inputs import IMPORT_OPTIONS_KEY
-from xcski.store.files import UploadTooLarge, commit_upload
-from xcski.store.ingest import jobs_only_about, remove_unreferenced, result_files
+from xcski.settings import Settings
+from xcski.store.files import IncomingFile, UploadTooLarge
+from xcski.store.ingest import jobs_only_about, result_files
 from xcski.store.models import Trial
+from xcski.store.recordings import IMPORT_OPTIONS_KEY, add_recording, remove_unreferenced
 
 router = APIRouter(prefix="/api/v1", tags=["recordings"])
 
@@ -42,15 +43,67 @@ def _parse(path: str, kind: str | None, options: dict[str, Any], filename: str) 
     return recording.kind, meta
 
 
+def _options(form: ParsedForm, filename: str) -> dict[str, Any]:
+    """The importer options of an upload: the ``options`` JSON object, and a calibration document sent
+    as its own part (``calibration``, a JSON/YAML file of at most 64 KB) rather than named by path.
+
+    No option can name a file on the server: readers never open a path they are given as an option
+    (issue #16), and a calibration must be an object, inline or uploaded.
+    """
+    try:
+        options = json.loads(form.fields.get("options") or "{}")
+    except json.JSONDecodeError as exc:
+        raise ApiError(422, f"'options' must be a JSON object: {exc}", code="invalid_option") from exc
+    if not isinstance(options, dict):
+        raise ApiError(422, "'options' must be a JSON object", code="invalid_option")
+    document = form.fields.get("calibration")
+    if document is not None:
+        if "calibration" in options:
+            raise ApiError(
+                422,
+                "send the calibration once: as the 'calibration' part or in options",
+                code="invalid_option",
+            )
+        source = form.part_filenames.get("calibration", "calibration")
+        suffix = "." + source.rsplit(".", 1)[-1] if "." in source else ""
+        try:
+            options["calibration"] = readers.parse_calibration_text(document, source, suffix)
+        except readers.ReadError as exc:
+            raise ApiError(422, f"{filename}: {exc}", code="invalid_option") from exc
+    return options
+
+
+def _session_id(db: Session, principal: Principal, session_id: int) -> int:
+    """The session's id if the principal's team owns it (404 otherwise); ends the read at once."""
+    found = session_of(db, principal, session_id).id
+    db.commit()  # no read transaction stays open while bytes stream in
+    return found
+
+
+def _store(
+    db: Session, settings: Settings, session_id: int, incoming: IncomingFile, **row: Any
+) -> tuple[dict[str, Any], int]:
+    added = add_recording(db, settings, session_id, incoming, **row)
+    db.commit()
+    return TrialOut.model_validate(added.trial).model_dump(mode="json"), 201 if added.created else 200
+
+
+def _existing_trial(db: Session, session_id: int, sha256: str) -> dict[str, Any] | None:
+    trial = db.scalar(select(Trial).where(Trial.session_id == session_id, Trial.sha256 == sha256))
+    db.commit()  # nothing stays open while the importer reads the file
+    return None if trial is None else TrialOut.model_validate(trial).model_dump(mode="json")
+
+
 @router.post(
     "/sessions/{session_id}/trials",
     response_model=TrialOut,
     status_code=201,
-    summary="Upload one recording (multipart field 'file'; optional 'kind', 'label', 'options')",
+    summary="Upload one recording (multipart 'file'; optional 'kind', 'label', 'options', 'calibration')",
     responses={
         200: {"description": "the same file was already in this session"},
-        413: {"description": "over XCSKI_MAX_UPLOAD_MB"},
-        422: {"description": "the importer rejected the file"},
+        413: {"description": "over XCSKI_MAX_UPLOAD_MB, or more than 16 form parts"},
+        422: {"description": "the importer rejected the file, or an option is invalid"},
+        431: {"description": "a form part's headers are longer than 16 KB"},
     },
 )
 async def upload_trial(
@@ -59,9 +112,10 @@ async def upload_trial(
     principal: Principal = Depends(writer),
     db: Session = Depends(get_db, scope="function"),
 ) -> Response:
-    session = session_of(db, principal, session_id)
+    # Every database call runs in the threadpool: a commit on the event loop that waits for the
+    # write lock freezes every request of the process (issue #16).
+    session_id = await run_in_threadpool(_session_id, db, principal, session_id)
     settings = request.app.state.settings
-    db.commit()  # release the read transaction while bytes stream in (SQLite readers block writers)
     try:
         form = await read_upload(request, settings.tmp_dir, settings.max_upload_bytes)
     except UploadTooLarge as exc:
@@ -75,39 +129,24 @@ async def upload_trial(
     incoming, filename = form.file, form.filename or "upload"
     assert incoming is not None
     try:
-        existing = db.scalar(
-            select(Trial).where(Trial.session_id == session.id, Trial.sha256 == incoming.sha256)
-        )
+        existing = await run_in_threadpool(_existing_trial, db, session_id, incoming.sha256)
         if existing is not None:
-            incoming.discard()
-            return JSONResponse(TrialOut.model_validate(existing).model_dump(mode="json"), status_code=200)
-        try:
-            options = json.loads(form.fields.get("options") or "{}")
-        except json.JSONDecodeError as exc:
-            raise ApiError(422, f"'options' must be a JSON object: {exc}") from exc
-        if not isinstance(options, dict):
-            raise ApiError(422, "'options' must be a JSON object")
+            return JSONResponse(existing, status_code=200)
+        options = _options(form, filename)
         kind_hint = form.fields.get("kind") or None
         kind, meta = await run_in_threadpool(_parse, str(incoming.path), kind_hint, options, filename)
-        key = commit_upload(incoming, settings.uploads_dir)
-        trial = Trial(
-            session_id=session.id,
+        body, status = await run_in_threadpool(
+            _store,
+            db,
+            settings,
+            session_id,
+            incoming,
             kind=kind,
-            original_name=filename,
-            sha256=incoming.sha256,
-            size_bytes=incoming.size,
             meta=meta,
-            storage_key=key,
-            label=(form.fields.get("label") or "")[:200],
+            original_name=filename,
+            label=form.fields.get("label") or "",
         )
-        db.add(trial)
-        try:
-            db.commit()
-        except Exception:
-            db.rollback()
-            remove_unreferenced(db, settings, [key])
-            raise
-        return JSONResponse(TrialOut.model_validate(trial).model_dump(mode="json"), status_code=201)
+        return JSONResponse(body, status_code=status)
     finally:
         incoming.discard()  # no-op once committed (the temp file was renamed away)
 
