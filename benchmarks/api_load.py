@@ -261,7 +261,7 @@ def _writer_loop(
         session = call("add session", "POST", "/api/v1/sessions", {"athlete_id": aid, "date": "2026-01-05"})
         if session:
             call("edit session", "PATCH", f"/api/v1/sessions/{session['id']}", {"place": "Lahti"})
-        call("delete athlete", "DELETE", f"/api/v1/athletes/{aid}")
+        call("delete athlete", "DELETE", f"/api/v1/athletes/{aid}?confirm=true")
     conn.close()
 
 

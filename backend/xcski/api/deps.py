@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
-from collections.abc import AsyncIterator
+import asyncio
+import functools
+import inspect
+from collections.abc import AsyncIterator, Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Any
 
 from fastapi import Depends, Request
 from fastapi.concurrency import run_in_threadpool
+from fastapi.routing import APIRoute
 from sqlalchemy.orm import Session
 
 from xcski.api.errors import ApiError
@@ -36,26 +42,37 @@ def _commit_close(db: Session) -> None:
         db.close()
 
 
+# Commits and rollbacks of request sessions run on threads of their own, not on the request threadpool.
+# On SQLite a session that wrote holds its process's writer lock (store.db) until it commits; when the
+# commit had to queue behind request threads that were themselves waiting for that lock, every thread
+# of the pool waited for ever (measured: 20 writers, all four threads in flush()).
+_ENDINGS = ThreadPoolExecutor(max_workers=4, thread_name_prefix="xcski-commit")
+
+
+async def _end(finish: Callable[[Session], None], db: Session) -> None:
+    await asyncio.get_running_loop().run_in_executor(_ENDINGS, finish, db)
+
+
 async def get_db(request: Request) -> AsyncIterator[Session]:
     """The request's unit of work, committed before the response is sent (``scope="function"``).
 
     An async dependency so that a read costs no extra threadpool round trips (each ~0.2 ms of
     event-loop and thread hand-over, measured): creating the session does no I/O, and a session
     that wrote nothing is closed on the loop (returning its connection ends a read transaction,
-    which never waits for a lock). A session with writes commits in the threadpool, because a commit
-    may wait for SQLite's write lock or PostgreSQL's fsync.
+    which never waits for a lock). A session with writes commits on a commit thread (``_ENDINGS``),
+    because a commit may wait for another process's write lock or PostgreSQL's fsync.
     """
     db = get_sessionmaker(request.app.state.settings.database_url)()
     try:
         yield db
     except BaseException:
         if has_writes(db):
-            await run_in_threadpool(_rollback_close, db)
+            await _end(_rollback_close, db)
         else:
             db.close()
         raise
     if has_writes(db):
-        await run_in_threadpool(_commit_close, db)
+        await _end(_commit_close, db)
     else:
         db.close()
 
@@ -65,6 +82,47 @@ def _rollback_close(db: Session) -> None:
         db.rollback()
     finally:
         db.close()
+
+
+def _ends_its_writes(endpoint: Callable[..., Any]) -> Callable[..., Any]:
+    """A sync handler that commits (or rolls back) its sessions' writes in its own thread."""
+
+    @functools.wraps(endpoint)
+    def handler(*args: Any, **kwargs: Any) -> Any:
+        sessions = [v for v in (*args, *kwargs.values()) if isinstance(v, Session)]
+        try:
+            result = endpoint(*args, **kwargs)
+        except BaseException:
+            for db in sessions:
+                if has_writes(db):
+                    db.rollback()
+            raise
+        for db in sessions:
+            if has_writes(db):
+                db.commit()
+        return result
+
+    # FastAPI reads the handler's signature for its parameters and response model; resolve the
+    # string annotations here, against the handler's own module (the wrapper lives in this one).
+    handler.__signature__ = inspect.signature(endpoint, eval_str=True)  # type: ignore[attr-defined]
+    return handler
+
+
+class UnitOfWorkRoute(APIRoute):
+    """Routes whose sync handlers end their transaction before the handler's thread is given back.
+
+    FastAPI validates a sync handler's response on another threadpool hop, and the dependency's commit
+    comes after that. On SQLite a session that has written holds its process's writer lock
+    (store.db) until it commits; with every request thread waiting for that lock, the hop never got a
+    thread and 20 concurrent writers stalled for the 30 s busy timeout (issue #16). Committing at the
+    end of the handler keeps a write transaction within one thread's run, so a waiting thread always
+    waits for a thread that is running.
+    """
+
+    def __init__(self, path: str, endpoint: Callable[..., Any], **kwargs: Any) -> None:
+        if not inspect.iscoroutinefunction(endpoint):
+            endpoint = _ends_its_writes(endpoint)
+        super().__init__(path, endpoint, **kwargs)
 
 
 @dataclass(frozen=True)

@@ -45,6 +45,7 @@ def _is_write(statement: str) -> bool:
 
 def _install_sqlite_writer_lock(engine: Engine) -> threading.Lock:
     lock = threading.Lock()
+    engine.xcski_writer_lock = lock  # type: ignore[attr-defined]  # for tests and diagnostics
 
     @event.listens_for(engine, "before_cursor_execute")
     def _take(conn: Any, _cursor: Any, statement: str, *_args: Any) -> None:

@@ -10,7 +10,7 @@ from sqlalchemy import Select, bindparam, func, or_, select
 from sqlalchemy.orm import Session
 
 from xcski.api.cache import model_response
-from xcski.api.deps import Principal, current_principal, get_db, writer
+from xcski.api.deps import Principal, UnitOfWorkRoute, current_principal, get_db, writer
 from xcski.api.errors import ApiError
 from xcski.api.schemas import (
     AthleteIn,
@@ -26,7 +26,7 @@ from xcski.store.ingest import jobs_only_about, result_files
 from xcski.store.models import Athlete, Job, TrainingSession, Trial
 from xcski.store.recordings import remove_unreferenced
 
-router = APIRouter(prefix="/api/v1", tags=["athletes"])
+router = APIRouter(prefix="/api/v1", tags=["athletes"], route_class=UnitOfWorkRoute)
 
 
 def _athlete_out(db: Session, athlete: Athlete) -> AthleteOut:

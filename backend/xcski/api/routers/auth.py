@@ -8,7 +8,7 @@ from fastapi import APIRouter, Depends, Request, Response
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from xcski.api.deps import Principal, admin, current_principal, get_db, get_settings
+from xcski.api.deps import Principal, UnitOfWorkRoute, admin, current_principal, get_db, get_settings
 from xcski.api.errors import ApiError, not_found
 from xcski.api.schemas import (
     CoachIn,
@@ -27,7 +27,7 @@ from xcski.settings import Settings
 from xcski.store import accounts
 from xcski.store.models import ApiToken, Coach, Team
 
-router = APIRouter(prefix="/api/v1", tags=["auth"])
+router = APIRouter(prefix="/api/v1", tags=["auth"], route_class=UnitOfWorkRoute)
 
 
 def _client_address(request: Request) -> str:

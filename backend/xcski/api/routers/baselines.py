@@ -13,7 +13,7 @@ from sqlalchemy import bindparam, select
 from sqlalchemy.orm import Session
 
 from xcski.api.cache import AnswerCache, conditional, etag_of, json_bytes
-from xcski.api.deps import Principal, current_principal, get_db, writer
+from xcski.api.deps import Principal, UnitOfWorkRoute, current_principal, get_db, writer
 from xcski.api.errors import ApiError
 from xcski.api.routers.jobs import _make_job, _wake, job_out
 from xcski.api.routers.results import figure_json, rows_to_csv
@@ -22,7 +22,7 @@ from xcski.api.scoping import athlete_of, baseline_of
 from xcski.jsonsafe import jsonsafe
 from xcski.store.models import Baseline, Comparison, TrainingSession, Trial
 
-router = APIRouter(prefix="/api/v1", tags=["baselines"])
+router = APIRouter(prefix="/api/v1", tags=["baselines"], route_class=UnitOfWorkRoute)
 
 
 class BaselineIn(BaseModel):

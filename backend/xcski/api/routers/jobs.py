@@ -14,7 +14,7 @@ from sqlalchemy import Select, bindparam, func, select
 from sqlalchemy.orm import Session, defer
 
 from xcski.api.cache import conditional, etag_of, json_bytes, model_response
-from xcski.api.deps import Principal, current_principal, get_db, writer
+from xcski.api.deps import Principal, UnitOfWorkRoute, current_principal, get_db, writer
 from xcski.api.errors import ApiError, not_found
 from xcski.api.schemas import JobIn, JobOut, Page, RetryIn
 from xcski.api.scoping import MAX_ID, job_of, trial_of
@@ -23,7 +23,7 @@ from xcski.jobs.registry import available_kinds, get_kind
 from xcski.store.db import get_sessionmaker
 from xcski.store.models import Job
 
-router = APIRouter(prefix="/api/v1", tags=["jobs"])
+router = APIRouter(prefix="/api/v1", tags=["jobs"], route_class=UnitOfWorkRoute)
 
 
 def job_out(job: Job) -> JobOut:

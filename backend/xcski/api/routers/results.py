@@ -16,13 +16,13 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, Response
 from sqlalchemy.orm import Session
 
-from xcski.api.deps import Principal, current_principal, get_db
+from xcski.api.deps import Principal, UnitOfWorkRoute, current_principal, get_db
 from xcski.api.errors import ApiError
 from xcski.api.scoping import job_of
 from xcski.jobs.registry import get_kind
 from xcski.store.models import Job
 
-router = APIRouter(prefix="/api/v1", tags=["results"])
+router = APIRouter(prefix="/api/v1", tags=["results"], route_class=UnitOfWorkRoute)
 
 
 @lru_cache(maxsize=8)  # artifacts can be large (an hour of 1 kHz pole data)

@@ -14,7 +14,7 @@ from sqlalchemy.orm import Session
 from starlette.requests import ClientDisconnect
 
 from xcski import io as readers
-from xcski.api.deps import Principal, current_principal, get_db, writer
+from xcski.api.deps import Principal, UnitOfWorkRoute, current_principal, get_db, writer
 from xcski.api.errors import ApiError
 from xcski.api.multipart import ParsedForm, read_upload
 from xcski.api.schemas import TrialOut, TrialPatch
@@ -25,7 +25,7 @@ from xcski.store.ingest import jobs_only_about, result_files
 from xcski.store.models import Trial
 from xcski.store.recordings import IMPORT_OPTIONS_KEY, add_recording, remove_unreferenced
 
-router = APIRouter(prefix="/api/v1", tags=["recordings"])
+router = APIRouter(prefix="/api/v1", tags=["recordings"], route_class=UnitOfWorkRoute)
 
 
 def _parse(path: str, kind: str | None, options: dict[str, Any], filename: str) -> tuple[str, dict[str, Any]]:
