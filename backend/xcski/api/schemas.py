@@ -71,6 +71,11 @@ class CoachPatch(BaseModel):
     password: str | None = Field(None, min_length=8, max_length=1000)
 
 
+class PasswordChange(BaseModel):
+    current_password: str = Field(..., max_length=1000)
+    new_password: str = Field(..., min_length=8, max_length=1000)
+
+
 class TokenIn(BaseModel):
     name: str = Field(..., min_length=1, max_length=200)
     expires_days: int | None = Field(None, ge=1, le=3650)

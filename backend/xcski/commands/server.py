@@ -30,12 +30,58 @@ def _setup_logging() -> None:
     )
 
 
+class PortInUse(RuntimeError):
+    pass
+
+
+def refuse_if_port_in_use(host: str, port: int) -> None:
+    """Stop with a sentence when anything listens on ``host:port`` already.
+
+    Our web processes share their port with SO_REUSEPORT, and the kernel lets any later process of the
+    same user that also sets it join: a second ``xcski serve`` (of any data folder) then took half the
+    connections, and logins to one server were answered by the other (issue #16). A bind without
+    SO_REUSEPORT conflicts with every socket on the port, so it is the check.
+    """
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    probe = socket.socket(family, socket.SOCK_STREAM)
+    try:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # a port in TIME_WAIT is free
+        probe.bind((host, port))
+    except OSError as exc:
+        raise PortInUse(
+            f"port {port} on {host} is in use ({exc.strerror or exc}): another XC Ski Lab server or another"
+            " program listens there. Stop it, or choose another port with XCSKI_PORT or --port."
+        ) from None
+    finally:
+        probe.close()
+
+
+def hold_port(host: str, port: int) -> socket.socket:
+    """A bound, never-listening SO_REUSEPORT socket that keeps the port ours while web processes
+    (re)start: a second server's check then finds the port taken even between two web processes."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    guard = socket.socket(family, socket.SOCK_STREAM, socket.IPPROTO_TCP)
+    # SO_REUSEPORT lets our web processes join it; no SO_REUSEADDR, or the check's probe (which sets it
+    # so that a port in TIME_WAIT counts as free) could bind beside it.
+    guard.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+    guard.bind((host, port))
+    return guard
+
+
 def cmd_serve(args: argparse.Namespace) -> int:
     from xcski.api.app import create_app
     from xcski.store.bootstrap import ensure_database, ensure_first_admin
 
     _setup_logging()
     settings = load_settings()
+    host = args.host or settings.host
+    port = args.port or settings.port
+    try:
+        refuse_if_port_in_use(host, port)
+    except PortInUse as exc:
+        print(f"xcski serve: {exc}", file=sys.stderr, flush=True)
+        return _PORT_IN_USE
+    guard = hold_port(host, port) if settings.web_workers > 1 else None
     ensure_database(settings)
     admin = ensure_first_admin(settings)
     if admin is not None:
@@ -55,11 +101,12 @@ def cmd_serve(args: argparse.Namespace) -> int:
             )
         else:
             load_demo_if_empty(settings)
-    host = args.host or settings.host
-    port = args.port or settings.port
     print(f"XC Ski Lab on http://{host}:{port}  (API docs: http://{host}:{port}/docs)", flush=True)
-    if settings.web_workers > 1:
-        return _serve_processes(host, port, settings.web_workers, settings.data_dir)
+    if guard is not None:
+        try:
+            return _serve_processes(host, port, settings.web_workers, settings.data_dir)
+        finally:
+            guard.close()
     app = create_app(settings)
     server = _stop_aware_server(app, host=host, port=port)
     with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C: uvicorn re-raises it after its shutdown
@@ -68,6 +115,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
 
 _STARTUP_FAILURE = 3  # what uvicorn.run exits with when the app or its socket did not start
+_PORT_IN_USE = 4
 
 
 def _stop_aware_server(app: FastAPI, **config: Any) -> uvicorn.Server:

@@ -16,6 +16,7 @@ from sqlalchemy import bindparam, delete, event, func, or_, select, update
 from sqlalchemy.orm import Session
 
 from xcski.shared_counters import SharedCounters
+from xcski.store.db import write_lock
 from xcski.store.models import ApiToken, Coach, LoginAttempt, Team, utcnow
 
 ROLES = ("admin", "coach", "viewer")
@@ -240,24 +241,88 @@ def authenticate(db: Session, email: str, password: str) -> Coach | None:
     return coach if verify_password(coach.password_hash, password) else None
 
 
-def recent_failures(db: Session, email: str, address: str, window_s: float) -> tuple[int, int]:
-    since = utcnow() - dt.timedelta(seconds=window_s)
-    by_email = db.scalar(
-        select(func.count())
-        .select_from(LoginAttempt)
-        .where(LoginAttempt.email == email.strip().lower(), LoginAttempt.at >= since)
-    )
+class TooManyAttempts(Exception):
+    def __init__(self, retry_after_s: float) -> None:
+        super().__init__(f"retry after {retry_after_s:.0f} s")
+        self.retry_after_s = retry_after_s
+
+
+def _login_lock_key(email: str) -> int:
+    # One advisory lock per account on PostgreSQL (SQLite serialises every writer anyway).
+    return int.from_bytes(hashlib.sha256(b"login:" + email.encode()).digest()[:8], "big") >> 1
+
+
+def login_backoff_s(failures: int, max_failures: int, window_s: float) -> float:
+    """How long a (account, address) pair waits after its last failure: nothing below
+    ``max_failures``, then window/10 doubling with each further failure, never above the window."""
+    if failures < max_failures:
+        return 0.0
+    return min(window_s, window_s / 10 * 2 ** (failures - max_failures))
+
+
+def begin_login_attempt(
+    db: Session, email: str, address: str, max_failures: int, window_s: float
+) -> int:
+    """Check the sign-in throttle and record this attempt as one step; commits. Returns its id.
+
+    The attempt is recorded as a failure before the password is checked and taken back on success:
+    counted only after the check, 30 wrong passwords sent at once were all checked against a limit
+    of 5, because each counted before any had been recorded (issue #16). The throttle is per
+    (account, address) with backoff, so wrong guesses from elsewhere do not lock the real user
+    out; one address guessing many accounts is capped at 4 × max_failures per window.
+    """
+    email = email.strip().lower()
+    now = utcnow()
+    since = now - dt.timedelta(seconds=window_s)
+    write_lock(db, _login_lock_key(email))
+    pair = db.execute(
+        select(func.count(), func.max(LoginAttempt.at)).where(
+            LoginAttempt.email == email, LoginAttempt.address == address, LoginAttempt.at >= since
+        )
+    ).one()
     by_address = db.scalar(
         select(func.count())
         .select_from(LoginAttempt)
         .where(LoginAttempt.address == address, LoginAttempt.at >= since)
     )
-    return int(by_email or 0), int(by_address or 0)
+    wait = login_backoff_s(int(pair[0] or 0), max_failures, window_s)
+    if wait and pair[1] is not None:
+        wait -= (now - pair[1]).total_seconds()
+    if int(by_address or 0) >= 4 * max_failures:
+        oldest = db.scalar(
+            select(func.min(LoginAttempt.at)).where(LoginAttempt.address == address, LoginAttempt.at >= since)
+        )
+        wait = max(wait, window_s - (now - oldest).total_seconds() if oldest is not None else window_s)
+    if wait > 0:
+        db.rollback()
+        raise TooManyAttempts(wait)
+    attempt = LoginAttempt(email=email, address=address, at=now)
+    db.add(attempt)
+    db.commit()
+    return attempt.id
 
 
-def record_failure(db: Session, email: str, address: str) -> None:
-    db.add(LoginAttempt(email=email.strip().lower(), address=address))
+def login_succeeded(db: Session, email: str, address: str) -> None:
+    """A right password from this address: its failures (and this attempt) are forgiven."""
+    db.execute(
+        delete(LoginAttempt).where(
+            LoginAttempt.email == email.strip().lower(), LoginAttempt.address == address
+        )
+    )
 
 
-def clear_failures(db: Session, email: str) -> None:
-    db.execute(delete(LoginAttempt).where(LoginAttempt.email == email.strip().lower()))
+def set_password(db: Session, coach: Coach, password: str, keep_token_id: int | None) -> int:
+    """Change a password and end every sign-in and API token of that coach except ``keep_token_id``
+    (the one that made the change, when it is the coach's own). Returns how many tokens were ended."""
+    coach.password_hash = hash_password(password)
+    query = delete(ApiToken).where(ApiToken.coach_id == coach.id)
+    if keep_token_id is not None:
+        query = query.where(ApiToken.id != keep_token_id)
+    ended = db.execute(query).rowcount or 0
+    session_info_auth_changed(db)
+    return int(ended)
+
+
+def session_info_auth_changed(db: Session) -> None:
+    """Bulk token deletes bypass the flush hook; mark the change so every process forgets them."""
+    db.info["auth_changed"] = True

@@ -18,7 +18,7 @@ from contextlib import contextmanager
 from functools import lru_cache
 from typing import Any
 
-from sqlalchemy import Engine, create_engine, event
+from sqlalchemy import Engine, create_engine, event, text
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import ORMExecuteState, Session, sessionmaker
 
@@ -113,6 +113,22 @@ def _executed(state: ORMExecuteState) -> None:
 
 def _ended(session: Session) -> None:
     session.info["wrote"] = False
+
+
+def write_lock(session: Session, key: int) -> None:
+    """Serialise this transaction with every other one that takes the same lock, until it ends.
+
+    SQLite: the database's write lock itself, taken before the transaction reads (``BEGIN
+    IMMEDIATE``), so a check and the write it decides are one step for every process; a transaction
+    that has already written holds it anyway. PostgreSQL: a transaction-scoped advisory lock on
+    ``key`` (other keys do not wait).
+    """
+    bind = session.connection()
+    if bind.dialect.name == "sqlite":
+        if not bind.connection.dbapi_connection.in_transaction:  # type: ignore[union-attr]
+            session.execute(text("BEGIN IMMEDIATE"))
+    else:
+        session.execute(text("SELECT pg_advisory_xact_lock(:key)"), {"key": key})
 
 
 def has_writes(session: Session) -> bool:

@@ -19,11 +19,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import select, text
+from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from xcski.settings import Settings
+from xcski.store.db import write_lock
 from xcski.store.files import IncomingFile, commit_upload, remove_upload, storage_key_for
 from xcski.store.models import Trial
 
@@ -34,18 +35,9 @@ STORAGE_LOCK_KEY = 0x7863_736B_6920_7570 & 0x7FFF_FFFF_FFFF_FFFF
 
 
 def storage_lock(db: Session) -> None:
-    """Take the storage lock for the rest of this transaction (released by its commit or rollback).
-
-    On SQLite this must open the transaction (``BEGIN IMMEDIATE`` takes the write lock before any
-    read, so what the transaction reads cannot change under it); a transaction that has already
-    written holds that lock anyway.
-    """
-    bind = db.connection()
-    if bind.dialect.name == "sqlite":
-        if not bind.connection.dbapi_connection.in_transaction:  # type: ignore[union-attr]
-            db.execute(text("BEGIN IMMEDIATE"))
-    else:
-        db.execute(text("SELECT pg_advisory_xact_lock(:key)"), {"key": STORAGE_LOCK_KEY})
+    """Take the storage lock for the rest of this transaction (released by its commit or rollback);
+    on SQLite it must be the transaction's first step or follow a write (store.db.write_lock)."""
+    write_lock(db, STORAGE_LOCK_KEY)
 
 
 @dataclass(frozen=True)

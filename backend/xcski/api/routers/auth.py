@@ -17,6 +17,7 @@ from xcski.api.schemas import (
     LoginIn,
     LoginOut,
     MeOut,
+    PasswordChange,
     TeamOut,
     TokenCreated,
     TokenIn,
@@ -42,19 +43,20 @@ def login(
     settings: Settings = Depends(get_settings),
 ) -> LoginOut:
     address = _client_address(request)
-    by_email, by_address = accounts.recent_failures(db, body.email, address, settings.login_window_s)
-    if by_email >= settings.login_max_failures or by_address >= 4 * settings.login_max_failures:
+    try:
+        accounts.begin_login_attempt(
+            db, body.email, address, settings.login_max_failures, settings.login_window_s
+        )
+    except accounts.TooManyAttempts as exc:
         raise ApiError(
             429,
-            "too many failed sign-ins; wait a few minutes and try again",
-            headers={"Retry-After": str(int(settings.login_window_s))},
-        )
+            f"too many failed sign-ins from here; wait {exc.retry_after_s:.0f} s and try again",
+            headers={"Retry-After": str(max(1, int(exc.retry_after_s + 0.999)))},
+        ) from None
     coach = accounts.authenticate(db, body.email, body.password)
     if coach is None:
-        accounts.record_failure(db, body.email, address)
-        db.commit()
-        raise ApiError(401, "wrong email or password")
-    accounts.clear_failures(db, body.email)
+        raise ApiError(401, "wrong email or password")  # the attempt stays recorded as a failure
+    accounts.login_succeeded(db, body.email, address)
     token, secret = accounts.issue_token(
         db, coach, "session", "browser sign-in", lifetime=dt.timedelta(hours=settings.session_hours)
     )
@@ -178,5 +180,26 @@ def update_coach(
     if body.active is not None:
         coach.active = body.active
     if body.password is not None:
-        coach.password_hash = accounts.hash_password(body.password)
+        # Every other sign-in and token of that coach ends (an admin's own token stays if it is theirs).
+        keep = principal.token.id if coach.id == principal.coach.id else None
+        accounts.set_password(db, coach, body.password, keep_token_id=keep)
     return coach
+
+
+@router.post(
+    "/auth/password",
+    status_code=204,
+    summary="Change my password (ends my other sign-ins and API tokens)",
+    responses={403: {"description": "the current password is wrong"}},
+)
+def change_password(
+    body: PasswordChange,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db, scope="function"),
+) -> Response:
+    coach = db.get(Coach, principal.coach.id)
+    assert coach is not None
+    if not accounts.verify_password(coach.password_hash, body.current_password):
+        raise ApiError(403, "the current password is wrong")
+    accounts.set_password(db, coach, body.new_password, keep_token_id=principal.token.id)
+    return Response(status_code=204)
