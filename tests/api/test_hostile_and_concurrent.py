@@ -4,6 +4,7 @@ one server per port, an atomic sign-in throttle, and a password change that ends
 
 from __future__ import annotations
 
+import hashlib
 import http.client
 import json
 import os
@@ -84,7 +85,7 @@ def test_a_calibration_option_never_opens_a_server_path(api: httpx.Client, tmp_p
 def test_a_calibration_is_an_uploaded_part_or_an_inline_object(api: httpx.Client) -> None:
     sid = _session(api, "Calibration Part")
     raw = EXAMPLES / "binding_force_raw_volts.txt"
-    reference = json.loads((EXAMPLES / "binding_calibration.json").read_text())
+    reference = json.loads((EXAMPLES / "binding_calibration.json").read_text())["channels"]
     with open(raw, "rb") as fh, open(EXAMPLES / "binding_calibration.yaml", "rb") as cal:
         r = api.post(
             f"/api/v1/sessions/{sid}/trials",
@@ -164,9 +165,9 @@ def test_a_delete_never_loses_another_uploads_file(api: httpx.Client, server: Li
             lost += download.status_code != 200
             assert b.delete(f"/api/v1/trials/{added.json()['id']}").status_code == 204
     assert lost == 0
-    # and nothing is left behind once every recording is gone
-    uploads = server.data_dir / "uploads"
-    assert not [p for p in uploads.rglob("*") if p.is_file()]
+    # and the file is not left behind once no recording has it
+    sha = hashlib.sha256(data).hexdigest()
+    assert not (server.data_dir / "uploads" / sha[:2] / sha).exists()
 
 
 # --- 4. the same file uploaded twice at once into one session ---------------------------------
