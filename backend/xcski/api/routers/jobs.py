@@ -8,6 +8,7 @@ from functools import lru_cache
 from typing import Any
 
 from fastapi import APIRouter, Depends, Query, Request
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, PlainTextResponse, Response, StreamingResponse
 from pydantic import ValidationError
 from sqlalchemy import Select, bindparam, func, select
@@ -178,7 +179,7 @@ async def job_events(
     principal: Principal = Depends(current_principal),
     db: Session = Depends(get_db, scope="function"),
 ) -> StreamingResponse:
-    job_of(db, principal, job_id)
+    await run_in_threadpool(job_of, db, principal, job_id)  # 404 before the stream starts
     db.close()
     url = request.app.state.settings.database_url
     stopping = request.app.state.stopping

@@ -89,12 +89,17 @@ async def get_figure(
     principal: Principal = Depends(current_principal),
     db: Session = Depends(get_db, scope="function"),
 ) -> JSONResponse:
-    job = _succeeded(db, principal, job_id)
-    specs = figure_specs(job, job_arrays(request.app.state.settings.results_dir, job))
-    if name not in specs:
-        raise ApiError(404, f"no figure '{name}' for this job; one of: {', '.join(specs)}")
-    fig = await run_in_threadpool(specs[name][1])
-    return JSONResponse(figure_json(fig))
+    results_dir = request.app.state.settings.results_dir
+
+    def build() -> dict[str, Any]:
+        # In the threadpool, database read and file load included: nothing waits on the event loop.
+        job = _succeeded(db, principal, job_id)
+        specs = figure_specs(job, job_arrays(results_dir, job))
+        if name not in specs:
+            raise ApiError(404, f"no figure '{name}' for this job; one of: {', '.join(specs)}")
+        return figure_json(specs[name][1]())
+
+    return JSONResponse(await run_in_threadpool(build))
 
 
 @router.get("/jobs/{job_id}/tables", summary="Tables of a job's result")
