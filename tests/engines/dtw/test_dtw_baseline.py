@@ -101,9 +101,13 @@ def test_envelope_and_comparison_z_scores() -> None:
     cmp = compare_to_baseline(trial, b)
     peaks = np.array([m.max() for m in members])
     assert cmp.feature_delta["peak"] == pytest.approx(trial.max() - peaks.mean())
-    assert cmp.feature_z["peak"] == pytest.approx((trial.max() - peaks.mean()) / peaks.std(ddof=1))
+    # Effect size: delta in SDs of a single member cycle (Glass's Δ).
+    assert cmp.feature_effect["peak"] == pytest.approx((trial.max() - peaks.mean()) / peaks.std(ddof=1))
     times = np.array([m.size for m in members]) / 100.0
-    assert cmp.feature_z["cycle_time"] == pytest.approx((1.3 - times.mean()) / times.std(ddof=1))
+    assert cmp.feature_effect["cycle_time"] == pytest.approx((1.3 - times.mean()) / times.std(ddof=1))
+    # Session-level score of one new cycle: a prediction t, delta / (s·√(1 + 1/n)).
+    assert cmp.feature_z["peak"] == pytest.approx((trial.max() - peaks.mean())
+                                                  / (peaks.std(ddof=1) * np.sqrt(1 + 1 / 8)))
     # The deviation is largest around the swing peak (70 % of the template), about -10°.
     k = int(np.argmin(cmp.local_deviation[0]))
     assert abs(k / b.template.size - 0.7) < 0.05

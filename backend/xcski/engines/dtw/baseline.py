@@ -22,6 +22,18 @@ Envelope — every member is aligned to the final template and, per template sam
 mapped to it are averaged (a warped member on the template's time axis); mean ± SD (ddof = 1) across
 members is the baseline's spread.  Features per cycle: peak value (maximum or minimum, see ``peak``) and
 its relative timing (fraction of the cycle), range of motion, cycle time.
+
+Held-out member distances — a member's distance to a template that was built *with* it is smaller than a
+new cycle's distance (the template was pulled towards it: on real strides 51.6 in-sample against 58.9 for
+unchanged held-out strides).  The spread a new trial is judged against therefore uses leave-one-out
+distances: each member against the DBA template of the other members (for more than 30 members, 10
+interleaved folds: cross-fitting).  ``member_distances`` keeps the in-sample values of the envelope.
+
+Session-level scores — a trial's mean over m cycles is judged by the spread of *means*, not of single
+cycles: ``feature_z`` and ``distance_z`` are the t statistics of :func:`~.stats.session_test` (with G ≥ 2
+reference sessions: δ / √(σ̂_b² + σ̂_w²/m + s²(x̄_g)/G); with one: Welch's δ / √(s_x²/n + s_y²/m)), the same
+formula for every feature and for the distance; ``feature_effect`` / ``distance_effect`` are the effect
+sizes δ / SD of a single reference cycle (Glass's Δ), and ``tests`` holds the p-values and the verdict.
 """
 
 from __future__ import annotations
@@ -36,6 +48,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .core import DTWResult, dtw_many
+from .stats import SessionTest, session_test
 
 __all__ = [
     "FEATURES",
@@ -47,6 +60,8 @@ __all__ = [
     "cycle_features",
     "dba",
     "evolution",
+    "held_out_distances",
+    "pool_comparisons",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -143,6 +158,57 @@ def _align_all(template: FloatArray, members: Sequence[FloatArray], metric: str,
     return dtw_many(template, members, metric=metric, step_pattern=step_pattern, window=windows)
 
 
+def _pairwise(members: Sequence[FloatArray], metric: str, step_pattern: str,
+              window_fraction: float | None) -> FloatArray:
+    k = len(members)
+    dmat = np.zeros((k, k))
+    for a in range(k - 1):
+        # Each member against the ones after it as one batch (dtw_many: a compiled loop over them).
+        rest = members[a + 1:]
+        windows = [_window(members[a].size, b.size, window_fraction) for b in rest]
+        dmat[a, a + 1:] = [r.distance for r in dtw_many(members[a], rest, metric=metric,
+                                                        step_pattern=step_pattern, window=windows,
+                                                        return_path=False)]
+    return dmat + dmat.T
+
+
+def held_out_distances(
+    members: Sequence[FloatArray],
+    *,
+    metric: str = "manhattan",
+    step_pattern: str = "symmetric1",
+    window_fraction: float | None = None,
+    max_iter: int = 20,
+    max_folds: int = 30,
+    progress: Progress | None = None,
+) -> FloatArray:
+    """Each member's DTW distance to the DBA template of the *other* members (leave-one-out; with more than
+    ``max_folds`` members, 10 interleaved folds).  These are distributed like the distances of new,
+    unchanged cycles, unlike in-sample distances (see the module docstring)."""
+    ms = [_cycle(f"members[{k}]", c) for k, c in enumerate(members)]
+    n = len(ms)
+    if n < 2:
+        raise ValueError(f"held_out_distances: need at least 2 members, got {n}")
+    folds = n if n <= max_folds else 10
+    fold = np.arange(n) % folds  # interleaved: members come in recording order
+    dmat = _pairwise(ms, metric, step_pattern, window_fraction)
+    out = np.empty(n)
+    for f in range(folds):
+        test = np.nonzero(fold == f)[0]
+        train = np.nonzero(fold != f)[0]
+        sub = dmat[np.ix_(train, train)]
+        init = ms[int(train[np.argmin(sub.sum(axis=1))])]
+        tpl, _ = dba([ms[i] for i in train], metric=metric, step_pattern=step_pattern,
+                     window_fraction=window_fraction, max_iter=max_iter, init=init)
+        held = [ms[i] for i in test]
+        windows = [_window(tpl.size, c.size, window_fraction) for c in held]
+        out[test] = [r.distance for r in dtw_many(tpl, held, metric=metric, step_pattern=step_pattern,
+                                                  window=windows, return_path=False)]
+        if progress is not None:
+            progress((f + 1) / folds, "held-out distances")
+    return out
+
+
 def dba(
     cycles: Sequence[ArrayLike],
     *,
@@ -161,16 +227,7 @@ def dba(
     if not members:
         raise ValueError("dba: no cycles given")
     if init is None:
-        k = len(members)
-        dmat = np.zeros((k, k))
-        for a in range(k - 1):
-            # Each member against the ones after it as one batch (dtw_many: a compiled loop over them).
-            rest = members[a + 1:]
-            windows = [_window(members[a].size, b.size, window_fraction) for b in rest]
-            dmat[a, a + 1:] = [r.distance for r in dtw_many(members[a], rest, metric=metric,
-                                                            step_pattern=step_pattern, window=windows,
-                                                            return_path=False)]
-        dmat = dmat + dmat.T
+        dmat = _pairwise(members, metric, step_pattern, window_fraction)
         template = members[int(np.argmin(dmat.sum(axis=1)))].copy()
     else:
         template = _cycle("init", init).copy()
@@ -231,21 +288,45 @@ class Baseline:
     member_ids: list[str] = field(default_factory=list)
     signal: str = ""
     unit: str = ""
+    # Leave-one-out distances (empty for a baseline stored before they existed: then the in-sample ones
+    # are used and ``distance_reference`` says so).
+    held_out_distances: FloatArray = field(default_factory=lambda: np.zeros(0))
+    # The session (e.g. training-session id or date) each member cycle comes from; empty: one session.
+    member_sessions: list[str] = field(default_factory=list)
 
     @property
     def n_members(self) -> int:
         return int(self.members_aligned.shape[0])
 
+    @property
+    def distance_reference(self) -> str:
+        return "held-out (leave-one-out)" if self.held_out_distances.size == self.n_members else "in-sample"
+
+    @property
+    def reference_distances(self) -> FloatArray:
+        """The member distances new cycles are judged against (held-out when available)."""
+        return self.held_out_distances if self.held_out_distances.size == self.n_members \
+            else self.member_distances
+
+    def sessions_of(self, values: FloatArray) -> list[FloatArray]:
+        """Member values split by member session, in order of first appearance."""
+        if len(self.member_sessions) != values.size:
+            return [values]
+        keys = list(dict.fromkeys(self.member_sessions))
+        labels = np.array([keys.index(k) for k in self.member_sessions])
+        return [values[labels == g] for g in range(len(keys))]
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable (NaN → null); inverse of :meth:`from_dict`."""
         return _jsonable({
-            "kind": "xcski.dtw.Baseline", "version": 1,
+            "kind": "xcski.dtw.Baseline", "version": 2,
             "template": self.template, "envelope_mean": self.envelope_mean, "envelope_sd": self.envelope_sd,
             "members_aligned": self.members_aligned, "member_distances": self.member_distances,
             "member_features": {k: v for k, v in self.member_features.items()},
             "fs": self.fs, "metric": self.metric, "step_pattern": self.step_pattern,
             "window_fraction": self.window_fraction, "peak": self.peak, "dba_cost": self.dba_cost,
             "member_ids": list(self.member_ids), "signal": self.signal, "unit": self.unit,
+            "held_out_distances": self.held_out_distances, "member_sessions": list(self.member_sessions),
         })
 
     @classmethod
@@ -263,6 +344,8 @@ class Baseline:
                 peak=str(d["peak"]), dba_cost=_floats(d["dba_cost"]),
                 member_ids=[str(x) for x in d.get("member_ids", [])], signal=str(d.get("signal", "")),
                 unit=str(d.get("unit", "")),
+                held_out_distances=_floats(d.get("held_out_distances", [])).reshape(-1),
+                member_sessions=[str(x) for x in d.get("member_sessions", [])],
             )
         except KeyError as exc:
             raise ValueError(f"serialised Baseline lacks the field {exc.args[0]!r}") from None
@@ -278,30 +361,46 @@ def build_baseline(
     peak: Literal["max", "min"] = "max",
     max_iter: int = 20,
     member_ids: Sequence[str] | None = None,
+    member_sessions: Sequence[str] | None = None,
     signal: str = "",
     unit: str = "",
+    held_out: bool = True,
     progress: Progress | None = None,
 ) -> Baseline:
     """Baseline from reference cycles (e.g. right-knee flexion of chosen trials, one array per cycle at
-    sampling rate ``fs``); see the module docstring for the template and the envelope."""
+    sampling rate ``fs``); see the module docstring for the template, the envelope and the held-out
+    distances (``held_out=False`` skips them: comparisons then fall back to the in-sample spread).
+    ``member_sessions`` names the session of each cycle, so that later sessions are judged against the
+    spread of session means."""
     members = [_cycle(f"cycles[{k}]", c) for k, c in enumerate(cycles)]
     if len(members) < 2:
         raise ValueError(f"build_baseline: need at least 2 reference cycles, got {len(members)}")
     if member_ids is not None and len(member_ids) != len(members):
         raise ValueError(f"build_baseline: {len(member_ids)} member ids for {len(members)} cycles")
+    if member_sessions is not None and len(member_sessions) != len(members):
+        raise ValueError(f"build_baseline: {len(member_sessions)} member sessions for {len(members)} cycles")
     if window_fraction is not None and not (0 <= window_fraction <= 1):
         raise ValueError(f"window_fraction must be in [0, 1] or None, got {window_fraction}")
     feats = cycle_features(members, fs, peak)
 
+    share = 0.5 if held_out else 0.9
+
     def dba_progress(f: float, stage: str) -> None:
         if progress is not None:
-            progress(0.9 * f, stage)
+            progress(share * f, stage)
+
+    def held_progress(f: float, stage: str) -> None:
+        if progress is not None:
+            progress(0.5 + 0.45 * f, stage)
 
     template, history = dba(members, metric=metric, step_pattern=step_pattern,
                             window_fraction=window_fraction, max_iter=max_iter, progress=dba_progress)
     results = _align_all(template, members, metric, step_pattern, window_fraction)
     aligned = np.vstack([_aligned_on_template(r.path, m, template.size)  # type: ignore[arg-type]
                          for r, m in zip(results, members, strict=True)])
+    held = (held_out_distances(members, metric=metric, step_pattern=step_pattern,
+                               window_fraction=window_fraction, max_iter=max_iter, progress=held_progress)
+            if held_out else np.zeros(0))
     if progress is not None:
         progress(1.0, "envelope")
     return Baseline(
@@ -310,7 +409,8 @@ def build_baseline(
         member_features=feats, fs=float(fs), metric=metric, step_pattern=step_pattern,
         window_fraction=window_fraction, peak=peak, dba_cost=history,
         member_ids=[str(m) for m in member_ids] if member_ids is not None else [],
-        signal=signal, unit=unit,
+        signal=signal, unit=unit, held_out_distances=held,
+        member_sessions=[str(m) for m in member_sessions] if member_sessions is not None else [],
     )
 
 
@@ -328,8 +428,13 @@ class Comparison:
 
     ``aligned`` — each cycle on the template's axis; ``local_deviation`` — aligned − template (where in
     the cycle the trial differs, signal units); ``local_z`` — (aligned − envelope mean) / envelope SD.
-    ``feature_delta[f]`` = mean over the trial's cycles − mean over the members; ``feature_z[f]`` = that
-    delta / the members' SD; ``distance_z`` compares the mean distance with the members' own distances.
+    ``feature_delta[f]`` = mean over the trial's cycles − mean of the reference (members; the mean of the
+    member sessions' means when there are several); ``feature_effect[f]`` = that delta / the SD of a single
+    reference cycle (Glass's Δ); ``feature_z[f]`` = the session-level score delta / SE of
+    :func:`~.stats.session_test` (the spread of session means, or the standard error with one reference
+    session).  ``distance_*`` are the same for the DTW distance, against the members' held-out distances
+    (one-sided: only a larger distance is a change).  ``tests[f]`` holds each test's p-value, method and
+    verdict ("changed (p = …)"); ``reference_values[f]`` the reference values per session (for pooling).
     """
 
     distances: FloatArray
@@ -344,6 +449,11 @@ class Comparison:
     distance_mean: float
     distance_z: float
     paths: list[NDArray[np.int64]]
+    feature_effect: dict[str, float] = field(default_factory=dict)
+    distance_effect: float = math.nan
+    tests: dict[str, dict[str, Any]] = field(default_factory=dict)
+    reference_values: dict[str, list[FloatArray]] = field(default_factory=dict)
+    distance_reference: str = ""
 
     @property
     def n_cycles(self) -> int:
@@ -352,12 +462,16 @@ class Comparison:
     def to_dict(self, include_paths: bool = False) -> dict[str, Any]:
         """JSON-serialisable (NaN → null).  Paths are long (k×2 per cycle) and optional."""
         d: dict[str, Any] = {
-            "kind": "xcski.dtw.Comparison", "version": 1,
+            "kind": "xcski.dtw.Comparison", "version": 2,
             "distances": self.distances, "normalized_distances": self.normalized_distances,
             "aligned": self.aligned, "local_deviation": self.local_deviation, "local_z": self.local_z,
             "features": dict(self.features), "feature_mean": dict(self.feature_mean),
             "feature_delta": dict(self.feature_delta), "feature_z": dict(self.feature_z),
             "distance_mean": self.distance_mean, "distance_z": self.distance_z,
+            "feature_effect": dict(self.feature_effect), "distance_effect": self.distance_effect,
+            "tests": {k: dict(v) for k, v in self.tests.items()},
+            "reference_values": {k: list(v) for k, v in self.reference_values.items()},
+            "distance_reference": self.distance_reference,
         }
         if include_paths:
             d["paths"] = [p.tolist() for p in self.paths]
@@ -381,9 +495,40 @@ class Comparison:
                 feature_z={k: f(v) for k, v in d["feature_z"].items()},
                 distance_mean=f(d["distance_mean"]), distance_z=f(d["distance_z"]),
                 paths=[np.asarray(p, dtype=np.int64).reshape(-1, 2) for p in d.get("paths", [])],
+                feature_effect={k: f(v) for k, v in d.get("feature_effect", {}).items()},
+                distance_effect=f(d.get("distance_effect")),
+                tests={k: dict(v) for k, v in d.get("tests", {}).items()},
+                reference_values={k: [_floats(g).reshape(-1) for g in v]
+                                  for k, v in d.get("reference_values", {}).items()},
+                distance_reference=str(d.get("distance_reference", "")),
             )
         except KeyError as exc:
             raise ValueError(f"serialised Comparison lacks the field {exc.args[0]!r}") from None
+
+
+def _scores(features: Mapping[str, FloatArray], distances: FloatArray,
+            reference: Mapping[str, list[FloatArray]]) -> dict[str, SessionTest]:
+    """One :func:`~.stats.session_test` per feature and for the distance (one-sided: larger = changed)."""
+    out = {k: session_test(reference[k], v) for k, v in features.items()}
+    out["distance"] = session_test(reference["distance"], distances, alternative="greater")
+    return out
+
+
+def _comparison_fields(features: dict[str, FloatArray], distances: FloatArray,
+                       reference: dict[str, list[FloatArray]]) -> dict[str, Any]:
+    tests = _scores(features, distances, reference)
+    return {
+        "features": features,
+        "feature_mean": {k: float(v.mean()) for k, v in features.items()},
+        "feature_delta": {k: tests[k].delta for k in features},
+        "feature_z": {k: tests[k].statistic for k in features},
+        "feature_effect": {k: tests[k].effect_size for k in features},
+        "distance_mean": float(distances.mean()),
+        "distance_z": tests["distance"].statistic,
+        "distance_effect": tests["distance"].effect_size,
+        "tests": {k: t.to_dict() for k, t in tests.items()},
+        "reference_values": reference,
+    }
 
 
 def compare_to_baseline(
@@ -392,8 +537,9 @@ def compare_to_baseline(
     *,
     progress: Progress | None = None,
 ) -> Comparison:
-    """Compare one cycle (1-D array) or several (a sequence of 1-D arrays) with ``baseline``, using the
-    baseline's own metric, step pattern and window so distances are comparable with its members'."""
+    """Compare one cycle (1-D array) or several (a sequence of 1-D arrays, e.g. one session) with
+    ``baseline``, using the baseline's own metric, step pattern and window so distances are comparable
+    with its members'.  Scores and tests: see :class:`Comparison` and the module docstring."""
     single = (isinstance(cycles, np.ndarray) and cycles.ndim == 1) or (
         isinstance(cycles, Sequence) and len(cycles) > 0 and np.ndim(cycles[0]) == 0)
     cs = ([_cycle("cycle", cycles)] if single
@@ -407,26 +553,24 @@ def compare_to_baseline(
     aligned = np.vstack([_aligned_on_template(r.path, c, tpl.size)  # type: ignore[arg-type]
                          for r, c in zip(res, cs, strict=True)])
     feats = cycle_features(cs, baseline.fs, baseline.peak)  # type: ignore[arg-type]
-    fmean = {k: float(v.mean()) for k, v in feats.items()}
-    mf = baseline.member_features
-    delta = {k: fmean[k] - float(mf[k].mean()) for k in feats}
-    zs = {k: float(_z(delta[k], float(mf[k].std(ddof=1)))) for k in feats}
     dist = np.array([r.distance for r in res])
-    dmean = float(dist.mean())
-    md = baseline.member_distances
-    dz = float(_z(dmean - float(md.mean()), float(md.std(ddof=1))))
+    reference = {k: baseline.sessions_of(np.asarray(v, dtype=np.float64))
+                 for k, v in baseline.member_features.items()}
+    reference["distance"] = baseline.sessions_of(baseline.reference_distances)
     return Comparison(
         distances=dist, normalized_distances=np.array([r.normalized_distance for r in res]),
         aligned=aligned, local_deviation=aligned - tpl,
         local_z=_z(aligned - baseline.envelope_mean, baseline.envelope_sd),
-        features=feats, feature_mean=fmean, feature_delta=delta, feature_z=zs,
-        distance_mean=dmean, distance_z=dz, paths=[r.path for r in res],  # type: ignore[misc]
+        paths=[r.path for r in res],  # type: ignore[misc]
+        distance_reference=baseline.distance_reference,
+        **_comparison_fields(feats, dist, reference),
     )
 
 
 def pool_comparisons(comparisons: Sequence[Comparison]) -> Comparison:
-    """One comparison from several against the same baseline (e.g. all recordings of one session):
-    cycles are pooled; deltas and z-scores are averaged with the cycle counts as weights."""
+    """One comparison from several against the same baseline (e.g. all recordings of one session): cycles
+    are pooled and the session-level scores and tests recomputed on the pooled cycles (comparisons stored
+    before the tests existed: deltas and z-scores averaged with the cycle counts as weights)."""
     if not comparisons:
         raise ValueError("pool_comparisons: no comparisons given")
     if len(comparisons) == 1:
@@ -434,21 +578,27 @@ def pool_comparisons(comparisons: Sequence[Comparison]) -> Comparison:
     cs = list(comparisons)
     feats = {k: np.concatenate([c.features[k] for c in cs]) for k in cs[0].features}
     dist = np.concatenate([c.distances for c in cs])
+    arrays = {
+        "distances": dist, "normalized_distances": np.concatenate([c.normalized_distances for c in cs]),
+        "aligned": np.vstack([c.aligned for c in cs]),
+        "local_deviation": np.vstack([c.local_deviation for c in cs]),
+        "local_z": np.vstack([c.local_z for c in cs]), "paths": [p for c in cs for p in c.paths],
+        "distance_reference": cs[0].distance_reference,
+    }
+    reference = cs[0].reference_values
+    if reference and set(reference) >= set(feats) | {"distance"}:
+        return Comparison(**arrays, **_comparison_fields(feats, dist, reference))
     weights = np.array([c.n_cycles for c in cs], dtype=np.float64)
 
     def wmean(values: Sequence[float]) -> float:
         return float(np.average(np.asarray(values, dtype=np.float64), weights=weights))
 
     return Comparison(
-        distances=dist, normalized_distances=np.concatenate([c.normalized_distances for c in cs]),
-        aligned=np.vstack([c.aligned for c in cs]),
-        local_deviation=np.vstack([c.local_deviation for c in cs]),
-        local_z=np.vstack([c.local_z for c in cs]), features=feats,
+        **arrays, features=feats,
         feature_mean={k: float(v.mean()) for k, v in feats.items()},
         feature_delta={k: wmean([c.feature_delta[k] for c in cs]) for k in feats},
         feature_z={k: wmean([c.feature_z[k] for c in cs]) for k in feats},
         distance_mean=float(dist.mean()), distance_z=wmean([c.distance_z for c in cs]),
-        paths=[p for c in cs for p in c.paths],
     )
 
 
