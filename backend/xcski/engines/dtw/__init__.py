@@ -13,6 +13,7 @@ from .baseline import (
     cycle_features,
     dba,
     evolution,
+    held_out_distances,
     pool_comparisons,
 )
 from .core import METRICS, STEP_PATTERNS, DTWResult, as_series, dtw, dtw_many
@@ -32,22 +33,30 @@ from .stats import (
     Anova,
     BlandAltman,
     MeanSD,
+    RepeatedMeasuresAnova,
+    SessionTest,
     SystemComparison,
+    VarianceComponents,
     anova_table,
     bland_altman,
     compare_systems,
     group_mean_sd,
     mean_sd,
     one_way_anova,
+    repeated_measures_anova,
+    session_test,
+    thesis_anova,
+    variance_components,
 )
 
 __all__ = [
     "FEATURES", "METRICS", "STEP_PATTERNS",
     "Anova", "Baseline", "BlandAltman", "Comparison", "DTWResult", "Evolution", "MeanSD", "OffsetCorrection",
-    "SystemComparison",
+    "RepeatedMeasuresAnova", "SessionTest", "SystemComparison", "VarianceComponents",
     "anova_table", "as_series", "bland_altman", "build_baseline", "compare_systems", "compare_to_baseline",
     "cycle_features", "dba", "dtw", "dtw_many", "events_from_times", "evolution", "find_cycle_events",
-    "group_mean_sd", "lowpass", "map_axes", "mean_sd", "offset_correction", "one_way_anova",
-    "pool_comparisons", "resample",
-    "split_cycles", "standing_value", "trim_standstill",
+    "group_mean_sd", "held_out_distances", "lowpass", "map_axes", "mean_sd", "offset_correction",
+    "one_way_anova", "pool_comparisons", "resample",
+    "repeated_measures_anova", "session_test", "split_cycles", "standing_value", "thesis_anova",
+    "trim_standstill", "variance_components",
 ]
