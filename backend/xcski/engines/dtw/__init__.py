@@ -29,6 +29,15 @@ from .preprocess import (
     standing_value,
     trim_standstill,
 )
+from .registration import (
+    REGISTRATIONS,
+    AmplitudeTiming,
+    Registration,
+    amplitude_timing,
+    register,
+    registration_baseline,
+    time_normalise,
+)
 from .stats import (
     Anova,
     BlandAltman,
@@ -50,7 +59,9 @@ from .stats import (
 )
 
 __all__ = [
-    "FEATURES", "METRICS", "STEP_PATTERNS",
+    "FEATURES", "METRICS", "REGISTRATIONS", "STEP_PATTERNS",
+    "AmplitudeTiming", "Registration", "amplitude_timing", "register", "registration_baseline",
+    "time_normalise",
     "Anova", "Baseline", "BlandAltman", "Comparison", "DTWResult", "Evolution", "MeanSD", "OffsetCorrection",
     "RepeatedMeasuresAnova", "SessionTest", "SystemComparison", "VarianceComponents",
     "anova_table", "as_series", "bland_altman", "build_baseline", "compare_systems", "compare_to_baseline",

@@ -48,6 +48,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .core import DTWResult, dtw_many
+from .registration import Registration, amplitude_timing, registration_baseline
+from .registration import pool as pool_amplitude_timing
 from .stats import SessionTest, session_test
 
 __all__ = [
@@ -293,6 +295,8 @@ class Baseline:
     held_out_distances: FloatArray = field(default_factory=lambda: np.zeros(0))
     # The session (e.g. training-session id or date) each member cycle comes from; empty: one session.
     member_sessions: list[str] = field(default_factory=list)
+    # Amplitude/timing registration of the members (see .registration); None for an old baseline.
+    registration: Registration | None = None
 
     @property
     def n_members(self) -> int:
@@ -327,6 +331,7 @@ class Baseline:
             "window_fraction": self.window_fraction, "peak": self.peak, "dba_cost": self.dba_cost,
             "member_ids": list(self.member_ids), "signal": self.signal, "unit": self.unit,
             "held_out_distances": self.held_out_distances, "member_sessions": list(self.member_sessions),
+            "registration": None if self.registration is None else self.registration.to_dict(),
         })
 
     @classmethod
@@ -346,6 +351,8 @@ class Baseline:
                 unit=str(d.get("unit", "")),
                 held_out_distances=_floats(d.get("held_out_distances", [])).reshape(-1),
                 member_sessions=[str(x) for x in d.get("member_sessions", [])],
+                registration=(Registration.from_dict(d["registration"]) if d.get("registration") is not None
+                              else None),
             )
         except KeyError as exc:
             raise ValueError(f"serialised Baseline lacks the field {exc.args[0]!r}") from None
@@ -365,13 +372,15 @@ def build_baseline(
     signal: str = "",
     unit: str = "",
     held_out: bool = True,
+    registration: str | None = "landmark",
     progress: Progress | None = None,
 ) -> Baseline:
     """Baseline from reference cycles (e.g. right-knee flexion of chosen trials, one array per cycle at
     sampling rate ``fs``); see the module docstring for the template, the envelope and the held-out
     distances (``held_out=False`` skips them: comparisons then fall back to the in-sample spread).
     ``member_sessions`` names the session of each cycle, so that later sessions are judged against the
-    spread of session means."""
+    spread of session means.  ``registration`` — the method that separates amplitude from timing
+    (:mod:`.registration`; None: no amplitude/timing report)."""
     members = [_cycle(f"cycles[{k}]", c) for k, c in enumerate(cycles)]
     if len(members) < 2:
         raise ValueError(f"build_baseline: need at least 2 reference cycles, got {len(members)}")
@@ -404,6 +413,8 @@ def build_baseline(
                                window_fraction=window_fraction, max_iter=min(max_iter, 5),
                                progress=held_progress)
             if held_out else np.zeros(0))
+    reg = (registration_baseline(members, method=registration, peak=peak)  # type: ignore[arg-type]
+           if registration is not None else None)
     if progress is not None:
         progress(1.0, "envelope")
     return Baseline(
@@ -414,6 +425,7 @@ def build_baseline(
         member_ids=[str(m) for m in member_ids] if member_ids is not None else [],
         signal=signal, unit=unit, held_out_distances=held,
         member_sessions=[str(m) for m in member_sessions] if member_sessions is not None else [],
+        registration=reg,
     )
 
 
@@ -437,7 +449,9 @@ class Comparison:
     :func:`~.stats.session_test` (the spread of session means, or the standard error with one reference
     session).  ``distance_*`` are the same for the DTW distance, against the members' held-out distances
     (one-sided: only a larger distance is a change).  ``tests[f]`` holds each test's p-value, method and
-    verdict ("changed (p = …)"); ``reference_values[f]`` the reference values per session (for pooling).
+    verdict ("changed (p = …)"); ``reference_values[f]`` the reference values per session (for pooling);
+    ``amplitude_timing`` the amplitude deviation (signal units) and timing shift (fraction of the cycle) per
+    phase with the baseline's spread (:class:`~.registration.AmplitudeTiming`).
     """
 
     distances: FloatArray
@@ -457,6 +471,8 @@ class Comparison:
     tests: dict[str, dict[str, Any]] = field(default_factory=dict)
     reference_values: dict[str, list[FloatArray]] = field(default_factory=dict)
     distance_reference: str = ""
+    # Amplitude and timing per phase (AmplitudeTiming.to_dict(); empty without a registration).
+    amplitude_timing: dict[str, Any] = field(default_factory=dict)
 
     @property
     def n_cycles(self) -> int:
@@ -475,6 +491,7 @@ class Comparison:
             "tests": {k: dict(v) for k, v in self.tests.items()},
             "reference_values": {k: list(v) for k, v in self.reference_values.items()},
             "distance_reference": self.distance_reference,
+            "amplitude_timing": dict(self.amplitude_timing),
         }
         if include_paths:
             d["paths"] = [p.tolist() for p in self.paths]
@@ -504,6 +521,7 @@ class Comparison:
                 reference_values={k: [_floats(g).reshape(-1) for g in v]
                                   for k, v in d.get("reference_values", {}).items()},
                 distance_reference=str(d.get("distance_reference", "")),
+                amplitude_timing=dict(d.get("amplitude_timing") or {}),
             )
         except KeyError as exc:
             raise ValueError(f"serialised Comparison lacks the field {exc.args[0]!r}") from None
@@ -560,12 +578,14 @@ def compare_to_baseline(
     reference = {k: baseline.sessions_of(np.asarray(v, dtype=np.float64))
                  for k, v in baseline.member_features.items()}
     reference["distance"] = baseline.sessions_of(baseline.reference_distances)
+    at = ({} if baseline.registration is None else
+          amplitude_timing(cs, baseline.registration, peak=baseline.peak).to_dict())
     return Comparison(
         distances=dist, normalized_distances=np.array([r.normalized_distance for r in res]),
         aligned=aligned, local_deviation=aligned - tpl,
         local_z=_z(aligned - baseline.envelope_mean, baseline.envelope_sd),
         paths=[r.path for r in res],  # type: ignore[misc]
-        distance_reference=baseline.distance_reference,
+        distance_reference=baseline.distance_reference, amplitude_timing=at,
         **_comparison_fields(feats, dist, reference),
     )
 
@@ -587,6 +607,7 @@ def pool_comparisons(comparisons: Sequence[Comparison]) -> Comparison:
         "local_deviation": np.vstack([c.local_deviation for c in cs]),
         "local_z": np.vstack([c.local_z for c in cs]), "paths": [p for c in cs for p in c.paths],
         "distance_reference": cs[0].distance_reference,
+        "amplitude_timing": pool_amplitude_timing([c.amplitude_timing for c in cs]),
     }
     reference = cs[0].reference_values
     if reference and set(reference) >= set(feats) | {"distance"}:
