@@ -1,6 +1,7 @@
 """Figures of the DTW engine (thesis ch. 4): raw vs aligned sequences (Figs. 4.2, 4.3), baseline envelope
 with a trial overlaid, local deviation along the cycle, feature means ± SD (Fig. 4.4), evolution over
-sessions.  Plain functions returning ``plotly.graph_objects.Figure``; Okabe–Ito palette via ``style``.
+sessions, and amplitude deviation / timing shift per phase after registration.  Plain functions
+returning ``plotly.graph_objects.Figure``; Okabe–Ito palette via ``style``.
 """
 
 from __future__ import annotations
@@ -16,11 +17,13 @@ from xcski.figures.style import OKABE_ITO, figure
 
 __all__ = [
     "aligned_sequences_figure",
+    "amplitude_deviation_figure",
     "baseline_envelope_figure",
     "evolution_figure",
     "feature_means_figure",
     "local_deviation_figure",
     "raw_sequences_figure",
+    "timing_shift_figure",
 ]
 
 FEATURE_LABELS = {
@@ -156,3 +159,43 @@ def evolution_figure(evo: Evolution, features: Sequence[str] = ("distance",), *,
     else:
         y_title = "value" + (f" ({', '.join(f'{k}: {v}' for k, v in units.items())})" if units else "")
     return figure("Technique evolution", "session date", y_title, traces)
+
+
+def _per_phase(at: Mapping[str, object], mean_key: str, sd_key: str, rows_key: str, scale: float,
+               colour: int, label: str) -> list[go.Scatter]:
+    x = 100.0 * np.asarray(at["phase"], dtype=float)
+    mean = scale * np.asarray(at[mean_key], dtype=float)
+    sd = scale * np.nan_to_num(np.asarray(at[sd_key], dtype=float))
+    traces: list[go.Scatter] = [
+        go.Scatter(x=np.concatenate((x, x[::-1])), y=np.concatenate((sd, -sd[::-1])), fill="toself",
+                   fillcolor=_rgba(OKABE_ITO[0], 0.2), line={"width": 0}, name="baseline ± SD",
+                   hoverinfo="skip")]
+    for k, row in enumerate(np.asarray(at[rows_key], dtype=float)):
+        traces.append(go.Scatter(x=x, y=scale * row, mode="lines", name=f"cycle {k + 1}", showlegend=k == 0,
+                                 legendgroup="cycles", line={"color": _rgba(OKABE_ITO[7], 0.25), "width": 1}))
+    traces.append(go.Scatter(x=x, y=mean, mode="lines", name=label,
+                             line={"color": OKABE_ITO[colour], "width": 2}))
+    return traces
+
+
+def amplitude_deviation_figure(amplitude_timing: Mapping[str, object], *, unit: str = "signal units",
+                               signal: str = "signal") -> go.Figure:
+    """Amplitude deviation per phase after registration (registered trial − baseline template; the part
+    of the difference that is not a shift in time), each cycle, the session mean and the baseline's ±SD."""
+    at = amplitude_timing
+    traces = _per_phase(at, "amplitude_mean", "amplitude_sd", "amplitude", 1.0, 3, "session mean")
+    peak = float(at["peak_amplitude"])  # type: ignore[arg-type]
+    where = 100.0 * float(at["peak_phase"])  # type: ignore[arg-type]
+    return figure(f"{signal}: amplitude change along the cycle (largest {peak:+.3g} {unit} at {where:.0f} %)",
+                  "cycle (%)", f"amplitude deviation ({unit})", traces)
+
+
+def timing_shift_figure(amplitude_timing: Mapping[str, object]) -> go.Figure:
+    """Timing shift per phase (% of the cycle; > 0: the trial reaches that point of the baseline's cycle
+    later), each cycle, the session mean and the baseline's ±SD."""
+    at = amplitude_timing
+    traces = _per_phase(at, "timing_mean", "timing_sd", "timing", 100.0, 2, "session mean")
+    peak = 100.0 * float(at["peak_timing"])  # type: ignore[arg-type]
+    where = 100.0 * float(at["peak_timing_phase"])  # type: ignore[arg-type]
+    return figure(f"Timing along the cycle (largest shift {peak:+.2g} % of the cycle at {where:.0f} %)",
+                  "cycle (%)", "timing shift (% of cycle, later > 0)", traces)

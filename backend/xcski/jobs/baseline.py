@@ -58,6 +58,7 @@ def run(ctx: JobContext) -> JobOutput:
         raise JobError("all reference recordings of a baseline must belong to the same athlete")
     cycles: list[np.ndarray] = []
     member_ids: list[str] = []
+    member_sessions: list[str] = []  # training session of each cycle: the spread of session means
     fs = unit = None
     for k, trial in enumerate(ctx.trials):
         ctx.progress(0.3 * k / len(ctx.trials), f"cutting cycles of {trial.original_name}")
@@ -77,6 +78,7 @@ def run(ctx: JobContext) -> JobOutput:
         unit = unit or sc.unit
         cycles += sc_cycles
         member_ids += [f"{trial.id}:{i}" for i in range(len(sc_cycles))]
+        member_sessions += [str(trial.session_id)] * len(sc_cycles)
         ctx.log(f"trial {trial.id} ({trial.original_name}): {len(sc_cycles)} cycles from {sc.source}")
     if len(cycles) < 2:
         raise JobError("a baseline needs at least two cycles; add another reference recording")
@@ -94,6 +96,7 @@ def run(ctx: JobContext) -> JobOutput:
             window_fraction=p.window_fraction,
             peak=p.peak,
             member_ids=member_ids,
+            member_sessions=member_sessions,
             signal=p.signal,
             unit=unit or "",
             progress=engine_progress,
@@ -133,6 +136,10 @@ def run(ctx: JobContext) -> JobOutput:
         "n_trials": len(trial_ids),
         "template_length": int(baseline.template.size),
         "member_distance_mean": float(np.mean(baseline.member_distances)),
+        # What new cycles are judged against: each member against the template of the others.
+        "held_out_distance_mean": float(np.mean(baseline.reference_distances)),
+        "n_sessions": len(set(member_sessions)),
+        "amplitude_timing": "landmark registration at the cycle's peak (Kneip & Gasser 1992)",
         "member_features_mean": {k: float(np.mean(v)) for k, v in baseline.member_features.items()},
     }
     arrays = {

@@ -1,4 +1,10 @@
-"""Job `dtw_compare`: recordings against a stored baseline (distance, aligned curves, feature z-scores)."""
+"""Job `dtw_compare`: recordings against a stored baseline (distance, aligned curves, feature z-scores).
+
+Every feature and the DTW distance get a session-level test (cycles nested in sessions, see
+``xcski.engines.dtw.stats.session_test``) reported in words — "changed (p = 0.003)" — with its effect
+size; the amplitude change and the timing shift along the cycle come from the baseline's registration
+(``xcski.engines.dtw.registration``).
+"""
 
 from __future__ import annotations
 
@@ -14,6 +20,36 @@ from xcski.jobs.baseline import MOTION_KINDS
 from xcski.jobs.context import JobContext, JobError, JobOutput
 from xcski.jobs.signals import cycles_of, display_baseline, display_comparison
 from xcski.store.db import session_scope
+
+FEATURE_WORDS = {
+    "peak": "peak value",
+    "peak_timing": "timing of the peak",
+    "range_of_motion": "range of motion",
+    "cycle_time": "cycle time",
+    "distance": "shape (DTW distance)",
+}
+
+
+def headline(comp: dtw_engine.Comparison, unit: str) -> str:
+    """One sentence for the coach: what changed (tests at 5 %) and where in the cycle."""
+    shown = display_comparison(comp, unit)
+    u = "deg" if unit == "rad" else unit
+    changed = [
+        f"{FEATURE_WORDS.get(k, k)} {t['verdict']}"
+        + (f", effect {t['effect_size']:+.2g} baseline SD" if t.get("effect_size") is not None else "")
+        for k, t in comp.tests.items()
+        if t.get("changed")
+    ]
+    parts = ["; ".join(changed) if changed else "nothing changed at the 5 % level"]
+    at = shown.amplitude_timing
+    if at:
+        z = at.get("peak_amplitude_z")
+        spread = f" ({z:+.2g} baseline SD)" if z is not None else ""
+        parts.append(f"largest amplitude change {at['peak_amplitude']:+.3g} {u} at "
+                     f"{100 * at['peak_phase']:.0f} % of the cycle{spread}")
+        parts.append(f"largest timing shift {100 * at['peak_timing']:+.2g} % of the cycle at "
+                     f"{100 * at['peak_timing_phase']:.0f} %")
+    return "; ".join(parts) + "."
 
 
 class Params(BaseModel):
@@ -80,6 +116,11 @@ def run(ctx: JobContext) -> JobOutput:
                 "distance_z": comp.distance_z,
                 "feature_delta": comp.feature_delta,
                 "feature_z": comp.feature_z,
+                "feature_effect": comp.feature_effect,
+                "verdicts": {k: t["verdict"] for k, t in comp.tests.items()},
+                "p_values": {k: t["p"] for k, t in comp.tests.items()},
+                "test_method": next(iter(comp.tests.values()))["method"] if comp.tests else "",
+                "headline": headline(comp, baseline.unit),
                 "cycle_source": sc.source,
             }
         )
@@ -122,7 +163,12 @@ def _stored(arrays: dict[str, np.ndarray]) -> tuple[dtw_engine.Baseline, list[dt
 
 
 def figures(summary: dict[str, Any], arrays: dict[str, np.ndarray]) -> dict[str, tuple[str, Any]]:
-    from xcski.figures.dtw import baseline_envelope_figure, local_deviation_figure
+    from xcski.figures.dtw import (
+        amplitude_deviation_figure,
+        baseline_envelope_figure,
+        local_deviation_figure,
+        timing_shift_figure,
+    )
 
     baseline, comps = _stored(arrays)
     shown = display_baseline(baseline)
@@ -137,6 +183,18 @@ def figures(summary: dict[str, Any], arrays: dict[str, np.ndarray]) -> dict[str,
             f"{trial['name']}: where in the cycle it differs",
             lambda c=c: local_deviation_figure(c, shown),
         )
+        if c.amplitude_timing:
+            unit = shown.unit or "signal units"
+            out[f"amplitude_{k}"] = (
+                f"{trial['name']}: amplitude change along the cycle",
+                lambda c=c, unit=unit: amplitude_deviation_figure(
+                    c.amplitude_timing, unit=unit, signal=shown.signal or "signal"
+                ),
+            )
+            out[f"timing_{k}"] = (
+                f"{trial['name']}: timing shift along the cycle",
+                lambda c=c: timing_shift_figure(c.amplitude_timing),
+            )
     return out
 
 
@@ -148,6 +206,12 @@ def tables(
     rows = []
     for trial, comp in zip(summary.get("trials", []), comps, strict=False):
         c = display_comparison(comp, baseline.unit)
+        tests = c.tests
+
+        def verdict(name: str, tests: dict[str, Any] = tests) -> list[Any]:
+            t = tests.get(name, {})
+            return [t.get("p"), t.get("verdict"), t.get("method")]
+
         for feature in dtw_engine.FEATURES:
             members = shown.member_features[feature]
             rows.append(
@@ -158,25 +222,51 @@ def tables(
                     float(np.mean(members)),
                     float(np.std(members, ddof=1)) if members.size > 1 else None,
                     c.feature_delta[feature],
+                    c.feature_effect.get(feature),
                     c.feature_z[feature],
+                    *verdict(feature),
                 ]
             )
+        ref = baseline.reference_distances
         rows.append(
             [
                 trial["name"],
                 "dtw_distance",
                 c.distance_mean,
-                float(np.mean(baseline.member_distances)),
-                float(np.std(baseline.member_distances, ddof=1)),
-                None,
+                float(np.mean(ref)),
+                float(np.std(ref, ddof=1)),
+                c.distance_mean - float(np.mean(ref)),
+                c.distance_effect,
                 c.distance_z,
+                *verdict("distance"),
             ]
         )
     clean = [[None if isinstance(v, float) and not np.isfinite(v) else v for v in r] for r in rows]
-    return {
+    out = {
         "features": (
-            f"Key features vs baseline ({shown.unit or 'signal units'}; timing as cycle fraction)",
-            ["recording", "feature", "trial_mean", "baseline_mean", "baseline_sd", "delta", "z"],
+            f"Key features vs baseline ({shown.unit or 'signal units'}; timing as cycle fraction). "
+            "effect = delta / SD of one baseline cycle; z = delta / SE of the session mean (the spread of "
+            "the baseline's session means, or the standard error with one baseline session); p from the "
+            "session test (cycles nested in sessions), distance one-sided",
+            ["recording", "feature", "trial_mean", "baseline_mean", "baseline_sd", "delta", "effect", "z",
+             "p", "verdict", "test"],
             clean,
         )
     }
+    phase_rows = []
+    for trial, comp in zip(summary.get("trials", []), comps, strict=False):
+        at = display_comparison(comp, baseline.unit).amplitude_timing
+        if not at:
+            continue
+        for i, u in enumerate(at["phase"]):
+            phase_rows.append([trial["name"], 100.0 * u, at["amplitude_mean"][i], at["amplitude_sd"][i],
+                               100.0 * at["timing_mean"][i], 100.0 * at["timing_sd"][i]])
+    if phase_rows:
+        u = shown.unit or "units"
+        out["amplitude_timing"] = (
+            "Amplitude change and timing shift per phase of the cycle (after registration)",
+            ["recording", "cycle_percent", f"amplitude_{u}", f"baseline_sd_{u}", "timing_percent",
+             "baseline_sd_percent"],
+            [[None if isinstance(v, float) and not np.isfinite(v) else v for v in r] for r in phase_rows],
+        )
+    return out

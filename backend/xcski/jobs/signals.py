@@ -146,8 +146,13 @@ def display_comparison(comparison: dtw_engine.Comparison, unit: str) -> dtw_engi
         return comparison
     k = 180.0 / np.pi
     scaled = ("peak", "range_of_motion")
+    at = dict(comparison.amplitude_timing)
+    for name in ("template", "amplitude", "amplitude_mean", "amplitude_sd", "peak_amplitude"):
+        if name in at and at[name] is not None:
+            at[name] = (np.asarray(at[name], dtype=float) * k).tolist()
     return replace(
         comparison,
+        amplitude_timing=at,
         aligned=comparison.aligned * k,
         local_deviation=comparison.local_deviation * k,
         features={n: (v * k if n in scaled else v) for n, v in comparison.features.items()},
