@@ -18,7 +18,9 @@ from .baseline import (
 )
 from .core import METRICS, STEP_PATTERNS, DTWResult, as_series, dtw, dtw_many
 from .preprocess import (
+    CycleOutliers,
     OffsetCorrection,
+    cycle_outliers,
     events_from_times,
     find_cycle_events,
     lowpass,
@@ -60,8 +62,8 @@ from .stats import (
 
 __all__ = [
     "FEATURES", "METRICS", "REGISTRATIONS", "STEP_PATTERNS",
-    "AmplitudeTiming", "Registration", "amplitude_timing", "register", "registration_baseline",
-    "time_normalise",
+    "AmplitudeTiming", "CycleOutliers", "Registration", "amplitude_timing", "cycle_outliers", "register",
+    "registration_baseline", "time_normalise",
     "Anova", "Baseline", "BlandAltman", "Comparison", "DTWResult", "Evolution", "MeanSD", "OffsetCorrection",
     "RepeatedMeasuresAnova", "SessionTest", "SystemComparison", "VarianceComponents",
     "anova_table", "as_series", "bland_altman", "build_baseline", "compare_systems", "compare_to_baseline",

@@ -11,6 +11,7 @@ correct baseline offset, perform DTW".
 * :func:`trim_standstill` — every trial began with ≥ 3 s of standstill (§4.2); find where motion starts.
 * :func:`split_cycles`, :func:`find_cycle_events`, :func:`events_from_times` — gait/stroke cycles from
   event times (c3d foot strikes, pole plants) or from signal peaks.
+* :func:`cycle_outliers` — cycles whose length or shape is unlike the others, with the reason.
 """
 
 from __future__ import annotations
@@ -25,7 +26,9 @@ from scipy import signal as sps
 from scipy.interpolate import CubicSpline
 
 __all__ = [
+    "CycleOutliers",
     "OffsetCorrection",
+    "cycle_outliers",
     "events_from_times",
     "find_cycle_events",
     "lowpass",
@@ -270,3 +273,69 @@ def find_cycle_events(
         prominence = 0.3 * float(hi - lo)
     peaks, _ = sps.find_peaks(s, distance=dist, prominence=prominence if prominence > 0 else None)
     return peaks.astype(np.int64)
+
+
+@dataclass(frozen=True)
+class CycleOutliers:
+    """Per cycle: ``length_z`` and ``shape_z`` (modified z-scores), ``flagged`` and the ``reasons`` in words
+    ("" for an ordinary cycle)."""
+
+    length_z: FloatArray
+    shape_z: FloatArray
+    flagged: NDArray[np.bool_]
+    reasons: list[str]
+
+
+def _modified_z(x: FloatArray) -> FloatArray:
+    # Iglewicz & Hoaglin (1993), *How to Detect and Handle Outliers*: M = 0.6745 (x − median) / MAD, robust
+    # to the outliers it looks for; MAD = 0 (most values equal) falls back to the mean absolute deviation
+    # (1.253314 · mean|x − median| estimates σ for normal data, as 1.4826 · MAD does).
+    med = float(np.median(x))
+    mad = float(np.median(np.abs(x - med)))
+    if mad > 0:
+        return 0.6745 * (x - med) / mad
+    mean_ad = float(np.mean(np.abs(x - med)))
+    if mean_ad > 0:
+        return (x - med) / (1.253314 * mean_ad)
+    return np.zeros_like(x)
+
+
+def cycle_outliers(lengths: ArrayLike, distances: ArrayLike | None = None, *, threshold: float = 3.5,
+                   fs: float | None = None) -> CycleOutliers:
+    """Mark cycles that are unlike the others of the same recording.
+
+    ``lengths`` — samples per cycle (a missed or an extra event makes a cycle twice or half as long);
+    ``distances`` — each cycle's DTW distance to the template (a marker swap, a stumble, a turn); a cycle
+    is marked when the modified z-score of its length (either side) or of its distance (large side only)
+    exceeds ``threshold`` (3.5, the authors' recommendation).  ``fs`` (Hz) puts seconds in the reasons.
+    Needs at least 4 cycles to judge; fewer are never marked.
+    """
+    n = np.asarray(lengths, dtype=np.float64).reshape(-1)
+    if np.any(~np.isfinite(n)) or np.any(n <= 0):
+        raise ValueError("cycle_outliers: cycle lengths must be positive numbers")
+    d = None if distances is None else np.asarray(distances, dtype=np.float64).reshape(-1)
+    if d is not None and d.shape != n.shape:
+        raise ValueError(f"cycle_outliers: {d.size} distances for {n.size} cycles")
+    if not (np.isfinite(threshold) and threshold > 0):
+        raise ValueError(f"cycle_outliers: threshold must be positive, got {threshold}")
+    if n.size < 4:
+        zeros = np.zeros(n.size)
+        return CycleOutliers(zeros, zeros.copy(), np.zeros(n.size, dtype=bool), [""] * n.size)
+    lz = _modified_z(n)
+    sz = _modified_z(d) if d is not None else np.zeros(n.size)
+    med = float(np.median(n))
+    reasons = []
+    for k in range(n.size):
+        why = []
+        if abs(lz[k]) > threshold:
+            if fs:
+                why.append(f"{'longer' if lz[k] > 0 else 'shorter'} than the others "
+                           f"({n[k] / fs:.2f} s against a median of {med / fs:.2f} s)")
+            else:
+                why.append(f"{'longer' if lz[k] > 0 else 'shorter'} than the others "
+                           f"({n[k]:.0f} against a median of {med:.0f} samples)")
+        if sz[k] > threshold:
+            why.append(f"shape unlike the others (DTW distance {sz[k]:.1f} robust SD above their median)")
+        reasons.append("; ".join(why))
+    return CycleOutliers(length_z=lz, shape_z=sz, flagged=np.array([bool(r) for r in reasons]),
+                         reasons=reasons)
