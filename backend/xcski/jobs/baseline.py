@@ -39,6 +39,10 @@ class Params(BaseModel):
         None, ge=0, le=1, description="Sakoe–Chiba band, fraction of length"
     )
     peak: Literal["max", "min"] = Field("max", description="key feature: the cycle's maximum or minimum")
+    exclude_cycles: dict[str, list[int]] = Field(
+        default_factory=dict,
+        description="cycles to leave out per recording: {trial id: [cycle numbers from 1]}",
+    )
 
 
 def check_inputs(trial_kinds: list[str]) -> None:
@@ -59,6 +63,7 @@ def run(ctx: JobContext) -> JobOutput:
     cycles: list[np.ndarray] = []
     member_ids: list[str] = []
     member_sessions: list[str] = []  # training session of each cycle: the spread of session means
+    cycle_numbers: list[tuple[Any, list[int], list[int], str]] = []
     fs = unit = None
     for k, trial in enumerate(ctx.trials):
         ctx.progress(0.3 * k / len(ctx.trials), f"cutting cycles of {trial.original_name}")
@@ -74,10 +79,19 @@ def run(ctx: JobContext) -> JobOutput:
             sc_cycles = [dtw_engine.resample(c, sc.fs, fs) for c in sc.cycles]
         else:
             sc_cycles = sc.cycles
+        excluded = sorted(set(p.exclude_cycles.get(str(trial.id), [])))
+        wrong = [n for n in excluded if not 1 <= n <= len(sc_cycles)]
+        if wrong:
+            raise JobError(
+                f"{trial.original_name} has cycles 1–{len(sc_cycles)}; cycle {wrong[0]} cannot be excluded"
+            )
+        numbers = [k + 1 for k in range(len(sc_cycles)) if k + 1 not in excluded]
+        sc_cycles = [sc_cycles[n - 1] for n in numbers]
+        cycle_numbers.append((trial, numbers, excluded, sc.source))
         fs = fs or sc.fs
         unit = unit or sc.unit
         cycles += sc_cycles
-        member_ids += [f"{trial.id}:{i}" for i in range(len(sc_cycles))]
+        member_ids += [f"{trial.id}:{n}" for n in numbers]
         member_sessions += [str(trial.session_id)] * len(sc_cycles)
         ctx.log(f"trial {trial.id} ({trial.original_name}): {len(sc_cycles)} cycles from {sc.source}")
     if len(cycles) < 2:
@@ -105,6 +119,26 @@ def run(ctx: JobContext) -> JobOutput:
         raise JobError(f"the baseline could not be built: {exc}") from exc
     data = baseline.to_dict()
     athlete_id = next(iter(athletes))
+    # Outlier members per recording (length, and in-sample distance to the template), only marked.
+    recordings = []
+    start = 0
+    for trial, numbers, excluded, source in cycle_numbers:
+        stop = start + len(numbers)
+        lengths = [c.size for c in cycles[start:stop]]
+        marks = dtw_engine.cycle_outliers(lengths, baseline.member_distances[start:stop], fs=fs)
+        recordings.append(
+            {
+                "trial_id": trial.id,
+                "name": trial.original_name,
+                "cycle_source": source,
+                "n_cycles": len(numbers),
+                "outlier_cycles": [
+                    {"cycle": n, "why": r} for n, r in zip(numbers, marks.reasons, strict=True) if r
+                ],
+                "excluded_cycles": excluded,
+            }
+        )
+        start = stop
     trial_ids = [t.id for t in ctx.trials]
 
     def store(db: Session, job_id: int) -> None:
@@ -140,6 +174,7 @@ def run(ctx: JobContext) -> JobOutput:
         "held_out_distance_mean": float(np.mean(baseline.reference_distances)),
         "n_sessions": len(set(member_sessions)),
         "amplitude_timing": "landmark registration at the cycle's peak (Kneip & Gasser 1992)",
+        "recordings": recordings,
         "member_features_mean": {k: float(np.mean(v)) for k, v in baseline.member_features.items()},
     }
     arrays = {

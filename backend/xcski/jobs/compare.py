@@ -57,6 +57,10 @@ class Params(BaseModel):
     cycle_source: Literal["auto", "events", "peaks", "whole"] = "auto"
     min_cycle_s: float = Field(0.4, gt=0.05, le=10, description="shortest plausible cycle (s)")
     lowpass_hz: float | None = Field(12.0, gt=0, le=200, description="low-pass cut-off (Hz)")
+    exclude_cycles: dict[str, list[int]] = Field(
+        default_factory=dict,
+        description="cycles to leave out per recording: {trial id: [cycle numbers from 1]}",
+    )
 
 
 def check_inputs(trial_kinds: list[str]) -> None:
@@ -83,6 +87,7 @@ def run(ctx: JobContext) -> JobOutput:
     p = Params.model_validate(ctx.params)
     baseline = _load_baseline(ctx, p.baseline_id)
     per_trial: list[dict[str, Any]] = []
+    cycle_rows: list[list[list[Any]]] = []
     stored: list[tuple[int, dict[str, Any], float, dict[str, Any]]] = []
     all_aligned = []
     for k, trial in enumerate(ctx.trials):
@@ -100,9 +105,28 @@ def run(ctx: JobContext) -> JobOutput:
             else [dtw_engine.resample(c, sc.fs, baseline.fs) for c in sc.cycles]
         )
         try:
-            comp = dtw_engine.compare_to_baseline(cycles, baseline)
+            every = dtw_engine.compare_to_baseline(cycles, baseline)
         except ValueError as exc:
             raise JobError(f"{trial.original_name} could not be compared: {exc}") from exc
+        # Outliers are judged among all cycles of the recording and only marked: the coach decides.
+        outliers = dtw_engine.cycle_outliers([c.size for c in cycles], every.distances, fs=baseline.fs)
+        excluded = sorted(set(p.exclude_cycles.get(str(trial.id), [])))
+        wrong = [n for n in excluded if not 1 <= n <= len(cycles)]
+        if wrong:
+            raise JobError(
+                f"{trial.original_name} has cycles 1–{len(cycles)}; cycle {wrong[0]} cannot be excluded"
+            )
+        kept = [c for k, c in enumerate(cycles) if k + 1 not in excluded]
+        if not kept:
+            raise JobError(f"{trial.original_name}: every cycle was excluded; keep at least one")
+        comp = every if not excluded else dtw_engine.compare_to_baseline(kept, baseline)
+        cycle_rows.append(
+            [
+                [trial.original_name, k + 1, c.size / baseline.fs, float(d), outliers.reasons[k] or None,
+                 k + 1 in excluded]
+                for k, (c, d) in enumerate(zip(cycles, every.distances, strict=True))
+            ]
+        )
         d = comp.to_dict()
         stored.append((trial.id, d, comp.distance_mean, dict(comp.feature_delta)))
         all_aligned.append(comp.aligned)
@@ -120,8 +144,12 @@ def run(ctx: JobContext) -> JobOutput:
                 "verdicts": {k: t["verdict"] for k, t in comp.tests.items()},
                 "p_values": {k: t["p"] for k, t in comp.tests.items()},
                 "test_method": next(iter(comp.tests.values()))["method"] if comp.tests else "",
-                "headline": headline(comp, baseline.unit),
+                "headline": f"Cycles from {sc.source}. " + headline(comp, baseline.unit),
                 "cycle_source": sc.source,
+                "outlier_cycles": [
+                    {"cycle": k + 1, "why": r} for k, r in enumerate(outliers.reasons) if r
+                ],
+                "excluded_cycles": excluded,
             }
         )
         ctx.log(f"trial {trial.id}: {comp.n_cycles} cycles, distance {comp.distance_mean:.4g}")
@@ -152,6 +180,7 @@ def run(ctx: JobContext) -> JobOutput:
     arrays = {
         "baseline_json": np.array(json.dumps(baseline.to_dict())),
         "comparisons_json": np.array(json.dumps([d for _, d, _, _ in stored])),
+        "cycles_json": np.array(json.dumps(cycle_rows)),
     }
     return JobOutput(summary=summary, arrays=arrays, store=store)
 
@@ -253,6 +282,12 @@ def tables(
             clean,
         )
     }
+    if "cycles_json" in arrays:
+        out["cycles"] = (
+            "Cycles (from 1; outliers marked with why — exclude them with exclude_cycles and re-run)",
+            ["recording", "cycle", "duration_s", "dtw_distance", "outlier", "excluded"],
+            [r for trial_rows in json.loads(str(arrays["cycles_json"])) for r in trial_rows],
+        )
     phase_rows = []
     for trial, comp in zip(summary.get("trials", []), comps, strict=False):
         at = display_comparison(comp, baseline.unit).amplitude_timing
