@@ -123,6 +123,9 @@ def test_browser_baseline_comparison_and_evolution(new_page: Any, api: Any, tmp_
     job_id = int(panel.get_attribute("data-job-id"))
     panel.get_by_role("link", name="Open result").click()
     page.wait_for_url(re.compile(rf"#/jobs/{job_id}$"))
+    # The first screen says in words what changed, with p, and how the score is defined.
+    said = page.locator("#comparison").inner_text()
+    assert "peak: changed (p" in said and "SE = √" in said and "Cycles from foot-strike events." in said
     listed = client.get(f"/api/v1/jobs/{job_id}/figures", headers=headers).json()
     assert listed
     for spec in listed:

@@ -199,6 +199,55 @@ function whatIfPanel(job) {
 }
 
 // ---- raw arrays (.npz) ---------------------------------------------------------------------------
+/** The technique comparison in words: per recording the headline, each feature's verdict with its p, and
+ *  the outlier cycles, which the coach can tick and leave out on a re-run (exclude_cycles). */
+function comparisonCard(job, go) {
+  const trials = (job.result_summary || {}).trials || [];
+  const ticks = [];
+  const blocks = trials.map((t) => {
+    const verdicts = Object.entries(t.verdicts || {}).map(([k, v]) => {
+      const effect = k === "distance" ? null : (t.feature_effect || {})[k];
+      return h("li", {}, `${k.replaceAll("_", " ")}: ${v}${effect === null || effect === undefined ? "" : `, effect ${fmt(effect, 2)} SD`}`);
+    });
+    const outliers = (t.outlier_cycles || []).map((o) => {
+      const id = uid("cycle");
+      const box = h("input", { type: "checkbox", id, checked: true });
+      ticks.push({ trial: t.trial_id, cycle: o.cycle, box });
+      return h("li", {}, box, h("label", { for: id }, ` cycle ${o.cycle}: ${o.why}`));
+    });
+    const left = t.excluded_cycles || [];
+    return h("div", { class: "comparison-trial", dataset: { trial: String(t.trial_id) } },
+      h("h3", {}, t.name), h("p", {}, t.headline || ""), h("ul", {}, verdicts),
+      outliers.length ? [h("p", { class: "small" }, "Outlier cycles (ticked ones are left out on a re-run):"), h("ul", {}, outliers)] : null,
+      left.length ? h("p", { class: "muted small" }, `Left out in this run: cycle${left.length > 1 ? "s" : ""} ${left.join(", ")}`) : null);
+  });
+  const msg = h("div", { "aria-live": "polite" });
+  const rerun = ticks.length && canWrite() ? h("button", {
+    type: "button",
+    onclick: async () => {
+      const exclude = { ...(job.params.exclude_cycles || {}) };
+      for (const tk of ticks) {
+        if (!tk.box.checked) continue;
+        const key = String(tk.trial);
+        exclude[key] = [...new Set([...(exclude[key] || []), tk.cycle])].sort((a, b) => a - b);
+      }
+      try {
+        const res = await post(`baselines/${job.params.baseline_id}/compare`, { trial_ids: job.trial_ids, params: { ...job.params, exclude_cycles: exclude } });
+        go(`#/jobs/${res.id}`);
+      } catch (err) { mount(msg, errorBox(err.message)); }
+    },
+  }, "Re-run without the ticked cycles") : null;
+  const help = "How to read it: delta = session mean − baseline mean; effect = delta / SD of one baseline cycle; "
+    + "z = delta / SE, the session mean judged by the spread of session means: SE = √(σb² + σw²/m + s²(session means)/G) "
+    + "with G ≥ 2 baseline sessions (Student t, G − 1 df), or √(sx²/n + sy²/m) with one baseline session (Welch t; "
+    + "day-to-day variation is then not known yet). \"changed\" means p < 0.05; the DTW distance is tested one-sided. "
+    + "Amplitude = the angle after the cycle is registered in time to the baseline (landmark registration), timing = how "
+    + "much earlier or later each part of the cycle comes (% of the cycle).";
+  return h("section", { class: "card", id: "comparison", "aria-labelledby": "cmp-title" },
+    h("h2", { id: "cmp-title" }, "What changed"), blocks, h("p", { class: "muted small" }, help),
+    h("div", { class: "row" }, rerun), msg);
+}
+
 function isTime(name) {
   return /^(t|time|time_s|t_s)$/i.test(name);
 }
@@ -299,6 +348,7 @@ export async function jobView(main, { params: [jobId], signal, go }) {
     onclick: () => download(`jobs/${job.id}/artifact`, `job-${job.id}-${job.kind}.npz`).catch(() => {}),
   }, "⇩ Arrays (.npz)") : null;
   mount(main, head,
+    job.kind === "dtw_compare" ? comparisonCard(job, go) : null,
     h("section", { class: "card" }, h("h2", {}, "Summary"), kv(job.result_summary)),
     h("section", { class: "card" }, h("h2", {}, "Parameters"), kv(job.params), h("div", { class: "row" }, npzBtn), logDetails),
     job.kind === "simulation" && canWrite() ? whatIfPanel(job) : null,
