@@ -201,11 +201,21 @@ def test_wrong_magic_names_byte(tmp_path: Path) -> None:
         read_c3d(path)
 
 
-def test_truncated_c3d_rejected_before_ezc3d(tmp_path: Path) -> None:
+def test_truncated_c3d_reads_the_whole_frames_present(tmp_path: Path) -> None:
+    """Issue #18 item 6: a header promising more frames than were written reads the frames present
+    (as ezc3d and py-c3d do) and says so; a file without one whole frame is still refused."""
     path = tmp_path / "cut.c3d"
-    write_small_c3d(path, n_frames=200)
+    pts, _ = write_small_c3d(path, n_frames=200)
     blob = path.read_bytes()
-    path.write_bytes(blob[: len(blob) // 2])
+    d_off = (struct.unpack("<H", blob[16:18])[0] - 1) * 512
+    per_frame = 4 * (4 * 4 + 2 * 2)  # float32: 4 points × (x, y, z, residual) + 2 analogs × 2 samples
+    path.write_bytes(blob[: d_off + 57 * per_frame + 10])
+    rec = read_c3d(path)
+    assert rec.n_frames == 57 and rec.analog.shape == (114, 2)
+    assert (rec.meta["frames_expected"], rec.meta["frames_found"]) == (200, 57)
+    assert any("200 frames" in r for r in rec.meta["repairs"])
+    np.testing.assert_allclose(rec.point("LASI"), pts[:, 0, :57].T / 1000.0, rtol=1e-6)
+    path.write_bytes(blob[: d_off + per_frame - 1])
     with pytest.raises(CorruptFileError, match="frames"):
         read_c3d(path)
     path.write_bytes(blob[:300])

@@ -27,7 +27,19 @@ C3D_MAGIC = 0x50  # byte 2 of every c3d header
 _PROCESSORS = {84: "intel", 85: "dec", 86: "mips"}
 DEFAULT_MAX_BYTES = 1 << 30
 
-_LENGTH = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "dm": 0.1}
+_LENGTH = {
+    "mm": 1e-3,
+    "cm": 1e-2,
+    "m": 1.0,
+    "dm": 0.1,
+    "meter": 1.0,
+    "meters": 1.0,
+    "metre": 1.0,
+    "metres": 1.0,
+    "mete": 1.0,  # Peak Performance: 'meters' cut to the 4-byte field of POINT:UNITS
+    "millimeters": 1e-3,
+    "millimetres": 1e-3,
+}
 _ANGLE = {"deg": math.pi / 180.0, "degree": math.pi / 180.0, "degrees": math.pi / 180.0, "rad": 1.0}
 _FORCE = {"n": 1.0, "n/kg": 1.0, "kn": 1e3}
 _MOMENT = {"nmm": 1e-3, "n.mm": 1e-3, "nm": 1.0, "n.m": 1.0, "nmm/kg": 1e-3, "nm/kg": 1.0, "n.mm/kg": 1e-3}
@@ -53,15 +65,17 @@ _ANALOG_SI: dict[str, tuple[float, str]] = {
     "deg/s": (math.pi / 180.0, "rad/s"),
     "rad/s": (1.0, "rad/s"),
     "deg": (math.pi / 180.0, "rad"),
+    "rad": (1.0, "rad"),
 }
 
 
 def _fix_text(s: str) -> str:
     """ezc3d hands undecodable bytes through as surrogates; c3d text is usually Latin-1 in that case."""
     try:
-        return s.encode("utf-8", "surrogateescape").decode("utf-8").strip()
+        text = s.encode("utf-8", "surrogateescape").decode("utf-8")
     except UnicodeDecodeError:
-        return s.encode("utf-8", "surrogateescape").decode("latin-1").strip()
+        text = s.encode("utf-8", "surrogateescape").decode("latin-1")
+    return text.split("\x00", 1)[0].strip()
 
 
 def _dec_float(b: bytes) -> float:
@@ -114,20 +128,35 @@ def validate_c3d(path: Path, max_bytes: int | None = None) -> dict[str, Any]:
             raise CorruptFileError(
                 path, f"unknown processor type {proc_code} (84, 85 or 86)", f"byte {p_off + 3}"
             )
-        if n_blocks == 0:
-            raise CorruptFileError(path, "parameter section has 0 blocks", f"byte {p_off + 2}")
-        p_end = p_off + 512 * n_blocks
-        if p_end > size:
+        h_data_start = struct.unpack((">" if proc_code == 86 else "<") + "H", header[16:18])[0]
+        declared_end = p_off + 512 * n_blocks
+        if declared_end > size:
             raise CorruptFileError(
                 path,
-                f"parameter section claims {n_blocks} blocks, ending at byte {p_end}, past the end of the "
-                f"{size}-byte file",
+                f"parameter section claims {n_blocks} blocks, ending at byte {declared_end}, past the end of "
+                f"the {size}-byte file",
                 f"byte {p_off + 2}",
             )
+        # The block count is a hint, not a bound (C3D user guide ch. 3 leaves its use to readers): Peak
+        # Performance and PhoeniX files declare fewer blocks than their records fill, Kistler BioWare and
+        # rewritten files more than lie before the data. The records may run up to the data section the
+        # header points at; where they really end is found by walking them.
+        limit = declared_end
+        if h_data_start > param_block:
+            limit = max(limit, min((h_data_start - 1) * 512, size))
         fh.seek(p_off)
-        section = fh.read(512 * n_blocks)
+        section = fh.read(limit - p_off)
     dec = _Decoder(_PROCESSORS[proc_code])
-    params = _walk_parameters(path, section, p_off, dec)
+    params, records_end = _walk_parameters(path, section, p_off, dec, declared_end - p_off)
+    records_end += p_off
+    repairs: list[str] = []
+    if n_blocks == 0:
+        repairs.append("the parameter section declares 0 blocks; the header gives points, scale and rate")
+    elif records_end > declared_end:
+        repairs.append(
+            f"parameter section declares {n_blocks} blocks (to byte {declared_end}) but its records run to "
+            f"byte {records_end}; read up to the last record"
+        )
 
     def scalar(group: str, name: str) -> float | None:
         item = params.get((group, name))
@@ -181,19 +210,36 @@ def validate_c3d(path: Path, max_bytes: int | None = None) -> dict[str, Any]:
     word = 4 if scale < 0 else 2
     bytes_per_frame = word * (4 * n_points + n_analog * per_frame_analog)
     d_off = (data_start - 1) * 512
-    if data_start < 2 or d_off < p_end:
+    if data_start < 2 or d_off < max(records_end, p_off + 4):
         raise CorruptFileError(
             path,
-            f"data section block {data_start} overlaps the header/parameters",
+            f"data section block {data_start} (byte {d_off}) overlaps the header/parameters, whose records "
+            f"run to byte {records_end}",
             "parameter POINT:DATA_START",
         )
+    if n_blocks and declared_end > d_off:
+        repairs.append(
+            f"parameter section declares {n_blocks} blocks (to byte {declared_end}) but the data starts at "
+            f"block {data_start} (byte {d_off}); read the parameters up to the data"
+        )
     need = d_off + n_frames * bytes_per_frame
+    frames_expected = n_frames
     if need > size:
-        raise CorruptFileError(
-            path,
-            f"parameter section says {n_frames} frames × ({n_points} points, {n_analog} analog channels × "
-            f"{per_frame_analog}) = {need} bytes, but the file has only {size}",
-            f"byte {d_off}",
+        # NDI Optotrak and interrupted recordings: the header promises more frames than were written.
+        # ezc3d and py-c3d read the frames present; so do we, and say so in meta. A file without one
+        # whole frame is a lie about its content, not a short recording.
+        found = (size - d_off) // bytes_per_frame if bytes_per_frame and size > d_off else 0
+        if found == 0:
+            raise CorruptFileError(
+                path,
+                f"parameter section says {n_frames} frames × ({n_points} points, {n_analog} analog channels"
+                f" × {per_frame_analog}) = {need} bytes, but the file has only {size}",
+                f"byte {d_off}",
+            )
+        n_frames = found
+        repairs.append(
+            f"header declares {frames_expected} frames but the data section holds {found} whole frames; "
+            f"read the {found}"
         )
     return {
         "size": size,
@@ -201,10 +247,13 @@ def validate_c3d(path: Path, max_bytes: int | None = None) -> dict[str, Any]:
         "n_points": n_points,
         "n_analog": n_analog,
         "n_frames": n_frames,
+        "frames_expected": frames_expected,
         "rate": rate,
         "storage": "float" if scale < 0 else "int16",
         "parameter_blocks": n_blocks,
+        "repairs": repairs,
         "n_plates": int(scalar("FORCE_PLATFORM", "USED") or 0),
+        "n_rotations": int(scalar("ROTATION", "USED") or 0),
         "decoder": dec,
         "raw_parameters": params,
         "data_offset": d_off,
@@ -216,64 +265,85 @@ def validate_c3d(path: Path, max_bytes: int | None = None) -> dict[str, Any]:
 
 
 def _walk_parameters(
-    path: Path, section: bytes, p_off: int, dec: _Decoder
-) -> dict[tuple[str, str], tuple[int, tuple[int, ...], bytes]]:
+    path: Path, section: bytes, p_off: int, dec: _Decoder, declared: int
+) -> tuple[dict[tuple[str, str], tuple[int, tuple[int, ...], bytes]], int]:
+    """Group and parameter records of ``section``, and the offset where the last record ends.
+
+    Records are followed until a zero name length or group id, a zero offset to the next record, or
+    the end of ``section``. A broken record inside the ``declared`` blocks is an error; one beyond them
+    (where the bytes may be padding or data) ends the walk instead.
+    """
     groups: dict[int, str] = {}
     pending: list[tuple[int, str, int, tuple[int, ...], bytes]] = []
     pos = 4
     end = len(section)
+    records_end = pos
     while pos + 2 <= end:
         nchar = struct.unpack("b", section[pos : pos + 1])[0]
         gid = struct.unpack("b", section[pos + 1 : pos + 2])[0]
         if nchar == 0 or gid == 0:
             break
-        n = abs(nchar)
-        q = pos + 2 + n
-        if q + 2 > end:
-            raise CorruptFileError(path, "parameter record runs past the section", f"byte {p_off + pos}")
-        name = section[pos + 2 : q].decode("latin-1").strip().upper()
-        nxt = dec.i16(section[q : q + 2])
-        if gid < 0:
-            groups[-gid] = name
+        try:
+            rec_end, nxt, record = _record(path, section, p_off, dec, pos, nchar, gid)
+        except CorruptFileError:
+            if pos < declared:
+                raise
+            break
+        records_end = max(records_end, rec_end)
+        if isinstance(record, str):
+            groups[-gid] = record
         else:
-            if q + 4 > end:
-                raise CorruptFileError(path, f"parameter {name} truncated", f"byte {p_off + q}")
-            ptype = struct.unpack("b", section[q + 2 : q + 3])[0]
-            ndim = section[q + 3]
-            if ptype not in (-1, 1, 2, 4):
-                raise CorruptFileError(
-                    path, f"parameter {name} has unknown type {ptype}", f"byte {p_off + q + 2}"
-                )
-            if ndim > 7:  # C3D user guide: at most 7 dimensions
-                raise CorruptFileError(
-                    path, f"parameter {name} has {ndim} dimensions (at most 7)", f"byte {p_off + q + 3}"
-                )
-            if q + 4 + ndim > end:
-                raise CorruptFileError(
-                    path, f"parameter {name} dimensions truncated", f"byte {p_off + q + 3}"
-                )
-            dims = tuple(section[q + 4 : q + 4 + ndim])
-            count = int(np.prod(dims)) if dims else 1
-            nbytes = abs(ptype) * count
-            d0 = q + 4 + ndim
-            if d0 + nbytes > end:
-                raise CorruptFileError(
-                    path,
-                    f"parameter {name} declares {nbytes} bytes of values, past the end of the "
-                    "parameter section",
-                    f"byte {p_off + q + 3}",
-                )
-            pending.append((gid, name, ptype, dims, section[d0 : d0 + nbytes]))
+            pending.append(record)
         if nxt == 0:
             break
-        new_pos = q + nxt
+        new_pos = pos + 2 + abs(nchar) + nxt
         if new_pos <= pos:
-            raise CorruptFileError(path, "parameter records point backwards (loop)", f"byte {p_off + q}")
+            raise CorruptFileError(path, "parameter records point backwards (loop)", f"byte {p_off + pos}")
         pos = new_pos
     out: dict[tuple[str, str], tuple[int, tuple[int, ...], bytes]] = {}
     for gid, name, ptype, dims, data in pending:
         out.setdefault((groups.get(gid, f"#{gid}"), name), (ptype, dims, data))
-    return out
+    return out, records_end
+
+
+def _record(
+    path: Path, section: bytes, p_off: int, dec: _Decoder, pos: int, nchar: int, gid: int
+) -> tuple[int, int, str | tuple[int, str, int, tuple[int, ...], bytes]]:
+    """One record at ``pos``: (end of its values and description, offset to the next, group name or
+    parameter tuple)."""
+    end = len(section)
+    q = pos + 2 + abs(nchar)
+    if q + 2 > end:
+        raise CorruptFileError(path, "parameter record runs past the section", f"byte {p_off + pos}")
+    name = _text(section[pos + 2 : q]).upper()
+    nxt = dec.i16(section[q : q + 2])
+    if gid < 0:
+        desc = q + 3 + section[q + 2] if q + 2 < end else q + 2
+        return min(desc, end), nxt, name
+    if q + 4 > end:
+        raise CorruptFileError(path, f"parameter {name} truncated", f"byte {p_off + q}")
+    ptype = struct.unpack("b", section[q + 2 : q + 3])[0]
+    ndim = section[q + 3]
+    if ptype not in (-1, 1, 2, 4):
+        raise CorruptFileError(path, f"parameter {name} has unknown type {ptype}", f"byte {p_off + q + 2}")
+    if ndim > 7:  # C3D user guide: at most 7 dimensions
+        raise CorruptFileError(
+            path, f"parameter {name} has {ndim} dimensions (at most 7)", f"byte {p_off + q + 3}"
+        )
+    if q + 4 + ndim > end:
+        raise CorruptFileError(path, f"parameter {name} dimensions truncated", f"byte {p_off + q + 3}")
+    dims = tuple(section[q + 4 : q + 4 + ndim])
+    count = int(np.prod(dims)) if dims else 1
+    nbytes = abs(ptype) * count
+    d0 = q + 4 + ndim
+    if d0 + nbytes > end:
+        raise CorruptFileError(
+            path,
+            f"parameter {name} declares {nbytes} bytes of values, past the end of the parameter section",
+            f"byte {p_off + q + 3}",
+        )
+    desc = d0 + nbytes + 1 + section[d0 + nbytes] if d0 + nbytes < end else d0 + nbytes
+    return min(desc, end), nxt, (gid, name, ptype, dims, section[d0 : d0 + nbytes])
 
 
 def _value(params: dict[str, Any], group: str, name: str, default: Any = None) -> Any:
@@ -321,6 +391,13 @@ def read_c3d(
     if 4 * info["n_points"] + info["n_analog"] * info["analog_per_frame"] == 0:
         # nothing stored per frame: the frame count alone (up to 2^32 via TRIAL fields) would set the
         # size of the time axis, so an empty file could ask for gigabytes
+        if info["n_rotations"] > 0:
+            raise DataError(
+                path,
+                f"c3d holds only rotations (ROTATION:USED = {info['n_rotations']}); rotations are not "
+                "supported",
+                "parameter ROTATION:USED",
+            )
         raise DataError(path, "c3d has neither points nor analog samples", "parameter POINT:USED")
     if progress:
         progress(0.1, "c3d header checked")
@@ -425,6 +502,11 @@ def read_c3d(
         ),
         "subjects": _strings(params, "SUBJECTS", "NAMES"),
     }
+    if info["repairs"]:
+        meta["repairs"] = list(info["repairs"])  # what the reader corrected in a quirky file, in words
+    if info["frames_expected"] != info["n_frames"]:
+        meta["frames_expected"] = info["frames_expected"]
+        meta["frames_found"] = info["n_frames"]
     if unconverted:
         meta["analog_units_not_si"] = unconverted  # declared unit → channel count, kept as declared
     if with_plates is not None:
@@ -460,6 +542,10 @@ def _events(params: dict[str, Any]) -> tuple[Event, ...]:
     if times is None:
         return ()
     arr = np.asarray(times, dtype=np.float64)
+    if arr.ndim == 1 and arr.size % 2 == 0:
+        # Vicon Nexus may store the 2 × n array flat (one dimension of 2·n values); the memory order is
+        # the same (minutes, seconds) pairs, so it reshapes in the c3d (Fortran) order
+        arr = arr.reshape((2, arr.size // 2), order="F")
     if arr.ndim != 2 or arr.shape[0] != 2:
         return ()
     used = np.asarray(_value(params, "EVENT", "USED", [arr.shape[1]])).ravel()
@@ -499,7 +585,12 @@ def _param_value(dec: _Decoder, ptype: int, dims: tuple[int, ...], data: bytes) 
 
 
 def _text(raw: bytes) -> str:
-    """c3d strings are ASCII in practice; UTF-8 when valid, else Latin-1 (Vicon's raw 0xB2 in 'mm/s²')."""
+    """c3d strings are ASCII in practice; UTF-8 when valid, else Latin-1 (Vicon's raw 0xB2 in 'mm/s²').
+
+    The user guide pads with spaces, but Motion Analysis (EVaRT, Cortex), OptiTrack Motive and
+    MotionMonitor pad with NUL bytes as C strings do: a NUL ends the text.
+    """
+    raw = raw.split(b"\x00", 1)[0]
     try:
         return raw.decode("utf-8").strip()
     except UnicodeDecodeError:
@@ -557,7 +648,12 @@ def _decode(path: Path, info: dict[str, Any]) -> dict[str, Any]:
         fmt = (_strings(params, "ANALOG", "FORMAT") or ["SIGNED"])[0].upper()
         if not is_float and fmt.startswith("UNSIGNED"):
             analog_raw = np.where(analog_raw < 0, analog_raw + 65536.0, analog_raw)
-        offset = _per_channel(_value(params, "ANALOG", "OFFSET"), n_an, 0.0)
+        offset_value = _value(params, "ANALOG", "OFFSET")
+        offset = _per_channel(offset_value, n_an, 0.0)
+        if fmt.startswith("UNSIGNED") and np.asarray(offset_value).dtype.kind == "i":
+            # C3D user guide: with ANALOG:FORMAT UNSIGNED the offset words are unsigned too (32768 is
+            # stored as the int16 word −32768); ezc3d's abs() is wrong for offsets such as 0x8010
+            offset = np.where(offset < 0, offset + 65536.0, offset)
         a_scale = _per_channel(_value(params, "ANALOG", "SCALE"), n_an, 1.0)
         gen = np.asarray(_value(params, "ANALOG", "GEN_SCALE", [1.0]), dtype=np.float64).ravel()
         analog_raw = (analog_raw - offset) * a_scale * (float(gen[0]) if gen.size else 1.0)
