@@ -66,6 +66,15 @@ _ANALOG_SI: dict[str, tuple[float, str]] = {
     "rad/s": (1.0, "rad/s"),
     "deg": (math.pi / 180.0, "rad"),
     "rad": (1.0, "rad"),
+    "rad/s**2": (1.0, "rad/s^2"),  # BKIN
+    "rad/s^2": (1.0, "rad/s^2"),
+    # spelled-out and old AMTI-style names (c3d.org sample set: sample01/02/08, 04/09, 15)
+    "volts": (1.0, "V"),
+    "newtons": (1.0, "N"),
+    "nt": (1.0, "N"),
+    "ntmm": (1e-3, "N·m"),
+    "n-m": (1.0, "N·m"),
+    "n-mm": (1e-3, "N·m"),
 }
 
 
@@ -183,6 +192,9 @@ def validate_c3d(path: Path, max_bytes: int | None = None) -> dict[str, Any]:
     n_points = int(scalar("POINT", "USED") if scalar("POINT", "USED") is not None else h_points)
     scale = scalar("POINT", "SCALE")
     scale = h_scale if scale is None or not math.isfinite(scale) else scale
+    if math.isfinite(h_scale) and h_scale != 0 and not math.isclose(abs(h_scale), abs(scale), rel_tol=1e-4):
+        # the parameter wins (C3D user guide: the header copies it), but a coach should know (sample06)
+        repairs.append(f"header scale {h_scale:.6g} disagrees with POINT:SCALE {scale:.6g}; POINT:SCALE used")
     rate = scalar("POINT", "RATE")
     rate = h_rate if rate is None else rate
     data_start = scalar("POINT", "DATA_START")
@@ -236,10 +248,10 @@ def validate_c3d(path: Path, max_bytes: int | None = None) -> dict[str, Any]:
                 f" × {per_frame_analog}) = {need} bytes, but the file has only {size}",
                 f"byte {d_off}",
             )
-        n_frames = found
+        n_frames = found - _padding_frames(path, size, d_off, found, bytes_per_frame)
         repairs.append(
-            f"header declares {frames_expected} frames but the data section holds {found} whole frames; "
-            f"read the {found}"
+            f"header declares {frames_expected} frames but the data section holds {n_frames} whole frames; "
+            f"read the {n_frames}"
         )
     return {
         "size": size,
@@ -262,6 +274,22 @@ def validate_c3d(path: Path, max_bytes: int | None = None) -> dict[str, Any]:
         "first_frame": first,
         "header_rate": h_rate,
     }
+
+
+def _padding_frames(path: Path, size: int, d_off: int, found: int, bytes_per_frame: int) -> int:
+    """How many of the ``found`` trailing frames are the zero bytes that fill the last 512-byte block.
+
+    Only asked when the header promised more frames than the file holds: there the whole frames after
+    the last written byte are block padding, not samples at the origin.
+    """
+    tail_start = max(d_off, size - 512)
+    with open(path, "rb") as fh:
+        fh.seek(tail_start)
+        tail = fh.read(size - tail_start)
+    last = tail_start + len(tail.rstrip(b"\x00"))  # one past the last non-zero byte
+    first_padding = -(-(last - d_off) // bytes_per_frame)  # first frame wholly after it
+    in_last_block = -(-(size - 512 - d_off) // bytes_per_frame)  # first frame starting in the last block
+    return max(0, found - max(first_padding, in_last_block, 1))
 
 
 def _walk_parameters(
@@ -426,6 +454,7 @@ def read_c3d(
     labels2 = _strings(params, "POINT", "LABELS2")
     labels = (labels + labels2)[:n_points]
     labels += [f"point{i + 1}" for i in range(len(labels), n_points)]
+    labels = [lab or f"point{i + 1}" for i, lab in enumerate(labels)]  # MotionMonitor: an all-NUL label
     if n_frames == 0 and n_points > 0:
         raise CorruptFileError(path, "c3d has points but no frames", "frame 0")
 
@@ -472,6 +501,7 @@ def read_c3d(
     a_labels = _strings(params, "ANALOG", "LABELS")
     a_labels = (a_labels + _strings(params, "ANALOG", "LABELS2"))[: analog.shape[1]]
     a_labels += [f"analog{i + 1}" for i in range(len(a_labels), analog.shape[1])]
+    a_labels = [lab or f"analog{i + 1}" for i, lab in enumerate(a_labels)]
     a_units_raw = _strings(params, "ANALOG", "UNITS")[: analog.shape[1]]
     a_units_raw += [""] * (analog.shape[1] - len(a_units_raw))
     a_units: list[str] = []
