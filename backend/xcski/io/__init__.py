@@ -12,6 +12,7 @@ from xcski.io.detect import ACCEPTED, OPTIONS, detect_kind, load
 from xcski.io.errors import (
     CorruptFileError,
     DataError,
+    OptionsNeededError,
     LimitExceededError,
     ReadError,
     TimestampError,
@@ -42,6 +43,7 @@ __all__ = [
     "C3DRecording",
     "CorruptFileError",
     "DataError",
+    "OptionsNeededError",
     "Event",
     "ForcePlate",
     "IMURecording",

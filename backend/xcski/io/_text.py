@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.csv as pacsv
 
 from xcski.io.errors import CorruptFileError, DataError, LimitExceededError, ReadError
@@ -101,6 +102,9 @@ class TextLayout:
     name_rows: list[list[str]] = field(default_factory=list)  # header rows with n_fields cells
     header_meta: dict[str, str] = field(default_factory=dict)  # "key: value" / "key<TAB>value" lines
     first_values: list[float] = field(default_factory=list)
+    # non-numeric columns of the data rows: column → "iso_time" (ISO 8601 timestamps, read as seconds
+    # since the Unix epoch) or "text" (labels such as a 'part' column, read as NaN)
+    text_columns: dict[int, str] = field(default_factory=dict)
 
     @property
     def column_names(self) -> list[str] | None:
@@ -157,10 +161,59 @@ def sniff(path: Path, head: bytes | None = None) -> TextLayout:
                     )
                     _classify_header(layout)
                     return layout
+            if delim is not None and len(cells) >= 2:
+                text_cols = _text_columns(cells, raw_lines[i + 1 : i + 3], delim, decimal)
+                if text_cols is not None:
+                    layout = TextLayout(
+                        path=path,
+                        delimiter=delim,
+                        decimal=decimal,
+                        n_fields=len(cells),
+                        trailing_delimiter=stripped.rstrip().endswith(delim),
+                        first_data_line=i + 1,
+                        data_offset=offset,
+                        header_lines=header,
+                        first_values=[
+                            math.nan if j in text_cols else float(_to_float(c, decimal) or 0.0)
+                            for j, c in enumerate(cells)
+                        ],
+                        text_columns=text_cols,
+                    )
+                    _classify_header(layout)
+                    return layout
         header.append(stripped)
         offset += len(raw) + 1
     where = f"line {len(raw_lines)}" if raw_lines else "byte 0"
     raise DataError(path, f"no numeric data rows found in the first {len(head)} bytes", where)
+
+
+def iso_seconds(cells: list[str]) -> np.ndarray | None:
+    """ISO 8601 timestamps ('2024-01-05T10:00:00.125', '... 10:00:00.125', '...Z') → s since the epoch."""
+    arr = pa.array([c.strip().strip('"') for c in cells])
+    for unit in (pa.timestamp("ns"), pa.timestamp("ns", tz="UTC")):
+        try:
+            ns = pc.cast(arr, unit).cast(pa.int64()).to_numpy(zero_copy_only=False)
+        except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
+            continue
+        return ns.astype(np.float64) / 1e9
+    return None
+
+
+def _text_columns(
+    cells: list[str], following: list[bytes], delim: str, decimal: str
+) -> dict[int, str] | None:
+    """A data row with some text cells (an ISO time, a 'part' label): which columns are text, if the
+    next rows have the same numeric/text pattern and at least two numeric cells; else None."""
+    mask = [_to_float(c, decimal) is not None for c in cells]
+    if sum(mask) < 2 or all(mask):
+        return None
+    for raw in following:
+        nxt = split_fields(raw.decode("utf-8", errors="replace").strip(), delim)
+        if len(nxt) != len(cells) or [_to_float(c, decimal) is not None for c in nxt] != mask:
+            return None
+    return {
+        j: "iso_time" if iso_seconds([c]) is not None else "text" for j, c in enumerate(cells) if not mask[j]
+    }
 
 
 def _classify_header(layout: TextLayout) -> None:
@@ -195,7 +248,10 @@ def read_numeric(layout: TextLayout) -> np.ndarray:
                     delimiter=layout.delimiter, quote_char=False, ignore_empty_lines=True
                 ),
                 convert_options=pacsv.ConvertOptions(
-                    column_types={n: pa.float64() for n in names},
+                    column_types={
+                        n: pa.string() if j in layout.text_columns else pa.float64()
+                        for j, n in enumerate(names)
+                    },
                     decimal_point=layout.decimal,
                     strings_can_be_null=False,
                 ),
@@ -213,7 +269,16 @@ def read_numeric(layout: TextLayout) -> np.ndarray:
             raise locate_bad_line(layout, "some rows have an extra field")
     out = np.empty((table.num_rows, layout.n_fields), dtype=np.float64)
     for j, col in enumerate(columns):
-        out[:, j] = col
+        kind = layout.text_columns.get(j)
+        if kind is None:
+            out[:, j] = col
+        elif kind == "iso_time":
+            seconds = iso_seconds([str(c) for c in col])
+            if seconds is None:
+                raise locate_bad_line(layout, f"column {j + 1} holds ISO timestamps, then something else")
+            out[:, j] = seconds
+        else:
+            out[:, j] = np.nan
     return out
 
 
@@ -244,6 +309,16 @@ def locate_bad_line(layout: TextLayout, detail: str) -> ReadError:
                         f"line {lineno}",
                     )
                 for j, cell in enumerate(cells):
+                    if layout.text_columns.get(j) == "text":
+                        continue
+                    if layout.text_columns.get(j) == "iso_time":
+                        if iso_seconds([cell]) is None:
+                            return DataError(
+                                path,
+                                f"column {j + 1}: {cell.strip()[:40]!r} is not an ISO 8601 time",
+                                f"line {lineno}",
+                            )
+                        continue
                     if _to_float(cell, layout.decimal) is None:
                         return DataError(
                             path,

@@ -32,6 +32,23 @@ MAG_UNITS = {
 TIME_UNITS = {"s": 1.0, "sec": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "μs": 1e-6, "ns": 1e-9}
 FORCE_UNITS = {"n": 1.0, "kn": 1e3, "kgf": G0, "kg": G0}
 RAW_UNITS = {"v", "mv", "raw", "counts", "adc"}
+# units of columns an IMU export carries besides the motion signals (a units row is recognised by them)
+OTHER_UNITS = {
+    "nounits",
+    "%",
+    "kpa",
+    "pa",
+    "degreescelsius",
+    "degc",
+    "°c",
+    "v",
+    "mv",
+    "1",
+    "-",
+    "deg",
+    "rad",
+    "local",
+}
 
 SI_NAME = {"acc": "m/s^2", "gyr": "rad/s", "mag": "T", "time": "s", "force": "N"}
 
@@ -47,7 +64,8 @@ def split_name_unit(cell: str) -> tuple[str, str | None]:
 
 
 def norm_unit(unit: str) -> str:
-    return unit.strip().lower().replace(" ", "").replace("**", "^").replace("sec", "s").replace("deg.", "deg")
+    key = unit.strip().lower().replace(" ", "").replace("**", "^").replace("sec", "s").replace("deg.", "deg")
+    return key.replace("(", "").replace(")", "")  # Shimmer writes m/(s^2)
 
 
 def factor(path: Path, table: dict[str, float], unit: str, what: str, where: str) -> float:

@@ -76,6 +76,7 @@ OPTIONS: dict[str, dict[str, str]] = {
         "mag_unit": _TEXT,
         "time_unit": _TEXT,
         "rate": _NUMBER,
+        "columns": "columns",
         "repair_timestamps": _FLAG,
     },
     "binding_force": {

@@ -8,6 +8,7 @@ reading stopped (byte offset, line, frame or channel), so the upload API can ans
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 
 class ReadError(ValueError):
@@ -47,3 +48,17 @@ class TimestampError(ReadError):
 
 class DataError(ReadError):
     """Values are unusable: non-numeric cells, a channel with only NaN, a missing column."""
+
+
+class OptionsNeededError(UnitError, DataError):
+    """The file is readable once some options are given: ``options`` lists every one at once.
+
+    Each item is ``{"option", "why", "choices", "guess", "guess_basis"}``; ``guess`` is None where the
+    data allow no safe guess, else a value the coach should confirm (``guess_basis`` says why).
+    """
+
+    def __init__(
+        self, path: str | Path | None, message: str, where: str | None, options: list[dict[str, Any]]
+    ) -> None:
+        super().__init__(path, message, where)
+        self.options = options

@@ -4,15 +4,20 @@ Columns are recognised by name: an optional time column (``time``, ``t``, ``time
 then accelerometer (``acc``/``accel``/``accelerometer``), gyroscope (``gyr``/``gyro``/``gyroscope``)
 and magnetometer (``mag``/``compass``/``magnetometer``) axes x, y, z, optionally prefixed with a
 sensor name (``left/acc_x``) or given as two header rows (sensor row, axis row, as gaitmap writes).
-Units come from the header (``acc_x [g]``, ``gyr_x (deg/s)``, a ``# acc_unit: g`` line) or from
-parameters; a unit that is neither declared nor passed is an error, never a guess. YEI's *Corrected*
+Vendor names are recognised wherever the axis letter stands (Shimmer ``Accel_LN_X_CAL``, Xsens
+``Acc_X`` / ``FreeAcc_E`` / ``Quat_W``, ``acc_x``), a units row under the header (Shimmer) is read as
+units, and ``columns=`` maps columns by number when names are not recognised. Units come from the
+header (``acc_x [g]``, ``gyr_x (deg/s)``, a ``# acc_unit: g`` line, a units row) or from parameters; a
+unit that is neither declared nor passed is never silently assumed: every missing option is reported
+at once (:class:`OptionsNeededError`), with a guess labelled as such where the data make one safe.
+Accelerometer-only and orientation-only exports read as such (``meta["signals_missing"]``). YEI's *Corrected*
 components carry the vendor's documented units (gyro rad/s, accelerometer g, compass gauss).
 Non-monotonic or duplicated timestamps raise :class:`TimestampError` unless ``repair_timestamps=True``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +35,7 @@ from xcski.io._text import (
     sniff,
     write_table,
 )
-from xcski.io.errors import DataError, ReadError, TimestampError, UnitError
+from xcski.io.errors import DataError, OptionsNeededError, ReadError, TimestampError, UnitError
 from xcski.io.recording import IMURecording
 
 _TYPE_WORDS = {
@@ -45,18 +50,62 @@ _TYPE_WORDS = {
     "mag": "mag",
     "compass": "mag",
     "magnetometer": "mag",
+    "freeacc": "free_acc",  # Xsens: acceleration with gravity removed, in the local (E, N, U) frame
+    "quat": "quat",
+    "quaternion": "quat",
+    "orientation": "quat",
 }
-_SHORT = {"a": "acc", "g": "gyr", "w": "gyr", "m": "mag"}  # only glued to an axis: ax, gy, mz
-_TIME_WORDS = {"time", "t", "timestamp", "millis", "micros", "ts"}
+_SHORT = {"a": "acc", "g": "gyr", "w": "gyr", "m": "mag", "q": "quat"}  # only glued to an axis: ax, gy, q0
+_TIME_WORDS = {"time", "t", "timestamp", "millis", "micros", "ts", "epoch", "elapsed", "sampletimefine"}
+# axis tokens per signal; Xsens writes free acceleration along E, N, U and quaternions as q0..q3
+_AXES = {
+    "quat": {"w": "w", "x": "x", "y": "y", "z": "z", "q0": "w", "q1": "x", "q2": "y", "q3": "z"},
+    "free_acc": {"x": "x", "y": "y", "z": "z", "e": "x", "n": "y", "u": "z"},
+}
+_XYZ = {"x": "x", "y": "y", "z": "z"}
+_KINDS = ("acc", "gyr", "mag", "free_acc", "quat")
+_KIND_AXES = {"quat": ["w", "x", "y", "z"]}
 _YEI_DEFAULT = {"acc": "g", "gyr": "rad/s", "mag": "gauss"}  # YEI 3-Space manual, corrected components
-_TABLES = {"acc": units_.ACC_UNITS, "gyr": units_.GYRO_UNITS, "mag": units_.MAG_UNITS}
+_TABLES = {
+    "acc": units_.ACC_UNITS,
+    "gyr": units_.GYRO_UNITS,
+    "mag": units_.MAG_UNITS,
+    "free_acc": units_.ACC_UNITS,
+    "quat": {"1": 1.0, "": 1.0, "-": 1.0},
+}
+_OPTION = {"acc": "acc_unit", "gyr": "gyro_unit", "mag": "mag_unit", "free_acc": "acc_unit"}
+_CHOICES = {
+    "acc_unit": ["m/s^2", "g", "mg"],
+    "gyro_unit": ["deg/s", "rad/s"],
+    "mag_unit": ["uT", "gauss", "nT", "mG"],
+    "time_unit": ["s", "ms", "us"],
+}
+_DROP = {
+    "corrected",
+    "raw",
+    "normalized",
+    "calibrated",
+    "sensor",
+    "cal",
+    "uncal",
+    "ln",
+    "wr",
+    "lsm303",
+    "mpu9150",
+}
 
 
 _FORCE_UNITS = {"n": 1.0, "kn": 1000.0}
 
 
 def _classify(cell: str) -> tuple[str, str, str, str | None, bool] | None:
-    """Header cell → (type, axis, sensor prefix, unit, yei_corrected) or None; type 'time' for time."""
+    """Header cell → (type, axis, sensor prefix, unit, yei_corrected) or None; type 'time' for time.
+
+    The type word (``acc``, ``Accel``, ``Gyro``, ``FreeAcc``, ``Quat``…) and the axis letter may stand
+    anywhere in the name (``Shimmer_5E3B_Accel_LN_X_CAL``, ``acc_x``, ``FreeAcc_E``, ``Quat_q0``); the words
+    before the type word name the sensor. A name with an axis but no type word (MetaWear's
+    ``x-axis (g)``) takes its type from its unit.
+    """
     name, unit = units_.split_name_unit(cell)
     toks = units_.tokens(name)
     if not toks:
@@ -68,34 +117,68 @@ def _classify(cell: str) -> tuple[str, str, str, str | None, bool] | None:
                     unit = t
             if "millis" in toks:
                 unit = "ms"  # Arduino millis() / micros() are named for their unit
-            elif "micros" in toks:
-                unit = "us"
+            elif "micros" in toks or "sampletimefine" in toks:
+                unit = "us"  # Xsens SampleTimeFine counts microseconds
         return ("time", "", "", unit, False)
-    axis = toks[-1] if toks[-1] in ("x", "y", "z") else None
-    body = toks[:-1]
-    if axis is None:
-        # "accx", "gyrox": type and axis glued together
-        last = toks[-1]
-        if last[-1:] in ("x", "y", "z") and (last[:-1] in _TYPE_WORDS or last[:-1] in _SHORT):
-            axis, body = last[-1], [*toks[:-1], _SHORT.get(last[:-1], last[:-1])]
+    # "accx", "gyrox", "q0": type and axis glued together in one token
+    glued: list[str] = []
+    for t in toks:
+        if t[-1:] in ("x", "y", "z") and (t[:-1] in _TYPE_WORDS or t[:-1] in _SHORT):
+            glued += [_SHORT.get(t[:-1], t[:-1]), t[-1]]
+        elif len(t) == 2 and t[0] == "q" and t[1] in "0123" and "quat" not in toks:
+            glued += ["quat", t]
         else:
-            return None
-    kinds = [i for i, t in enumerate(body) if t in _TYPE_WORDS]
+            glued.append(t)
+    toks = glued
+    kinds = [i for i, t in enumerate(toks) if t in _TYPE_WORDS]
     if not kinds:
+        axis_only = [t for t in toks if t in _XYZ]
+        if len(axis_only) == 1 and unit is not None:
+            key = units_.norm_unit(unit)
+            for kind in ("acc", "gyr", "mag"):
+                if key in _TABLES[kind]:
+                    return (kind, axis_only[0], "", unit, False)
         return None
-    k = kinds[-1]
-    kind = _TYPE_WORDS[body[k]]
-    yei = "corrected" in body
-    prefix_tokens = [
-        t for t in body[:k] if t not in ("corrected", "raw", "normalized", "calibrated", "sensor")
-    ]
-    if body[:k] and body[:k][-1] == "sensor" and prefix_tokens:
+    k = kinds[0]
+    kind = _TYPE_WORDS[toks[k]]
+    if toks[k] in ("acc", "acceleration") and k > 0 and toks[k - 1] == "free":
+        kind, k = "free_acc", k - 1
+    axes = _AXES.get(kind, _XYZ)
+    found = [axes[t] for t in toks[k + 1 :] if t in axes] or [axes[t] for t in toks[:k] if t in axes]
+    if not found:
+        return None
+    yei = "corrected" in toks
+    prefix_tokens = [t for t in toks[:k] if t not in _DROP and t not in axes]
+    if toks[:k] and toks[:k][-1] == "sensor" and prefix_tokens:
         prefix_tokens = [*prefix_tokens, "sensor"]
-    return (kind, axis, "_".join(prefix_tokens), unit, yei)
+    return (kind, found[0], "_".join(prefix_tokens), unit, yei)
+
+
+def _known_unit(cell: str) -> bool:
+    key = units_.norm_unit(cell.strip().strip("[]()"))
+    tables = (units_.ACC_UNITS, units_.GYRO_UNITS, units_.MAG_UNITS, units_.TIME_UNITS, _FORCE_UNITS)
+    return any(key in t for t in tables) or key in units_.OTHER_UNITS
+
+
+def _split_unit_rows(rows: list[list[str]]) -> tuple[list[list[str]], list[str] | None]:
+    """Header rows → (name rows, units row or None). Shimmer Consensys writes a names row, a 'CAL' row
+    and a units row ('ms', 'm/(s^2)', 'deg/s'); those rows must not be taken for column names."""
+    units: list[str] | None = None
+    rows = list(rows)
+    while len(rows) >= 2:
+        cells = [c.strip() for c in rows[-1] if c.strip()]
+        if cells and all(c.upper() in ("CAL", "RAW", "UNCAL") for c in cells):
+            rows.pop()
+        elif cells and sum(_known_unit(c) for c in cells) >= max(1, len(cells) // 2) and units is None:
+            units = rows.pop()
+        else:
+            break
+    return rows, units
 
 
 def _names_from_rows(rows: list[list[str]]) -> list[str]:
     """Merge a sensor row above an axis row (gaitmap layout) into ``sensor/axis`` names."""
+    rows, _ = _split_unit_rows(rows)
     if len(rows) >= 2:
         top, bottom = rows[-2], rows[-1]
         if len(set(top[1:])) > 1 or (top[1:] and top[1] != bottom[1]):
@@ -106,8 +189,10 @@ def _names_from_rows(rows: list[list[str]]) -> list[str]:
 def _declared_unit(meta: dict[str, str], kind: str) -> str | None:
     words = {
         "acc": ("acc", "accel", "accelerometer"),
+        "free_acc": ("freeacc",),
         "gyr": ("gyr", "gyro", "gyroscope"),
         "mag": ("mag", "compass"),
+        "quat": ("quat",),
     }
     words["time"] = ("time", "timestamp")
     for key, value in meta.items():
@@ -115,6 +200,58 @@ def _declared_unit(meta: dict[str, str], kind: str) -> str | None:
         if ("unit" in toks or "units" in toks) and any(w in toks for w in words[kind]):
             return value
     return None
+
+
+_COLUMN_KEYS = {
+    **{f"{k}_{a}": (k, a) for k in ("acc", "gyr", "mag", "free_acc") for a in "xyz"},
+    **{f"gyro_{a}": ("gyr", a) for a in "xyz"},
+    **{f"quat_{a}": ("quat", a) for a in "wxyz"},
+}
+
+
+def _guess(option: str, values: np.ndarray | None) -> tuple[str | None, str]:
+    """A safe guess for a missing unit from the data, and why; (None, reason) when it is not safe."""
+    if values is None or values.size == 0:
+        return None, "no data to guess from"
+    finite = values[np.isfinite(values).all(axis=1)] if values.ndim == 2 else values[np.isfinite(values)]
+    if finite.size == 0:
+        return None, "no finite values"
+    if option == "acc_unit":
+        # at rest an accelerometer reads gravity: the median |acc| is 9.81 in m/s², 1 in g, 981 in mg
+        m = float(np.median(np.linalg.norm(finite, axis=1)))
+        for unit, g in (("m/s^2", units_.G0), ("g", 1.0), ("mg", 1000.0)):
+            if 0.7 * g < m < 1.4 * g:
+                return unit, f"median |acc| = {m:.4g} ≈ gravity in {unit}"
+        return None, f"median |acc| = {m:.4g} is gravity in no known unit"
+    if option == "gyro_unit":
+        # human segments turn at up to ~2000 deg/s ≈ 35 rad/s: a 99th percentile above 40 cannot be
+        # rad/s; between 0.5 and 40, deg/s would mean a near-still sensor, so rad/s is the guess
+        p99 = float(np.percentile(np.linalg.norm(finite, axis=1), 99))
+        if p99 > 40.0:
+            return "deg/s", f"99th percentile |gyro| = {p99:.4g}, too fast for rad/s"
+        if p99 > 0.5:
+            return (
+                "rad/s",
+                f"99th percentile |gyro| = {p99:.4g}: rad/s, or a sensor that barely turns in deg/s",
+            )
+        return None, f"99th percentile |gyro| = {p99:.4g}: too still to tell"
+    if option == "mag_unit":
+        m = float(np.median(np.linalg.norm(finite, axis=1)))  # the Earth's field is 25-65 µT
+        for unit, f in (("uT", 1.0), ("gauss", 1e-2), ("mG", 10.0), ("nT", 1e3)):
+            if 20 * f < m < 70 * f:
+                return unit, f"median |mag| = {m:.4g} ≈ the Earth's field in {unit}"
+        return None, f"median |mag| = {m:.4g} is the Earth's field in no known unit"
+    if option == "time_unit":
+        # the unit that puts the median step at a plausible IMU rate (10 Hz .. 5 kHz), if only one does
+        step = float(np.median(np.diff(finite.ravel())))
+        fits = [
+            u for u in ("s", "ms", "us") if step > 0 and 10.0 <= 1.0 / (step * units_.TIME_UNITS[u]) <= 5000.0
+        ]
+        if len(fits) == 1:
+            rate = 1.0 / (step * units_.TIME_UNITS[fits[0]])
+            return fits[0], f"median time step {step:.6g} → {rate:.6g} Hz in {fits[0]}"
+        return None, f"median time step {step:.6g} fits {fits or 'no unit'}"
+    return None, "no column to guess from"
 
 
 def read_imu_csv(
@@ -125,21 +262,38 @@ def read_imu_csv(
     mag_unit: str | None = None,
     time_unit: str | None = None,
     rate: float | None = None,
+    columns: Mapping[str, int] | None = None,
     repair_timestamps: bool = False,
     max_bytes: int | None = None,
     progress: Callable[[float, str], None] | None = None,
 ) -> IMURecording:
-    """Read an IMU CSV into m/s², rad/s and T; time in s (as recorded, converted to seconds)."""
+    """Read an IMU CSV into m/s², rad/s and T; time in s (as recorded, converted to seconds).
+
+    ``columns`` maps ``time``, ``acc_x`` … ``gyr_z`` (or ``gyro_x``), ``mag_*``, ``free_acc_*`` and
+    ``quat_w`` … ``quat_z`` to 0-based column numbers, for files whose header names are not recognised;
+    only the mapped columns are read. Every option the file needs but lacks is reported at once in an
+    :class:`OptionsNeededError`, with a guess from the data where one is safe.
+    """
     path = Path(path)
     check_size(path, DEFAULT_MAX_BYTES if max_bytes is None else max_bytes)
     layout = sniff(path)
-    if not layout.name_rows:
-        raise DataError(
-            path, "no header row naming the columns (acc_x, gyr_x, ...)", f"line {layout.first_data_line}"
-        )
-    names = _names_from_rows(layout.name_rows)
-    params = {"acc": acc_unit, "gyr": gyro_unit, "mag": mag_unit}
     header_line = layout.first_data_line - 1
+    name_rows, unit_row = _split_unit_rows(layout.name_rows)
+    if not name_rows and columns is None:
+        raise DataError(
+            path,
+            "no header row naming the columns (acc_x, gyr_x, ...); name them or pass columns=",
+            f"line {layout.first_data_line}",
+        )
+    names = (
+        _names_from_rows(layout.name_rows)
+        if name_rows
+        else [f"column {j + 1}" for j in range(layout.n_fields)]
+    )
+    if unit_row is not None:
+        header_line = layout.first_data_line - 1 - len(layout.name_rows) + len(name_rows)
+    row_units = [u.strip().strip("[]()") or None for u in unit_row] if unit_row else [None] * len(names)
+    params = {"acc": acc_unit, "gyr": gyro_unit, "mag": mag_unit, "free_acc": acc_unit, "quat": None}
     time_col: int | None = None
     t_unit: str | None = None
     cols: list[tuple[int, str, str, str]] = []  # (column, sensor, kind, axis)
@@ -148,21 +302,58 @@ def read_imu_csv(
     yei = False
     force_col: int | None = None
     force_unit: str | None = None
+    if columns is not None:
+        classified: list[tuple[str, str, str, str | None, bool] | None] = [None] * len(names)
+        for key, j in columns.items():
+            if not 0 <= j < layout.n_fields:
+                raise ReadError(
+                    path, f"column {j!r} for {key} is outside 0..{layout.n_fields - 1}", "option columns"
+                )
+            if key == "time":
+                classified[j] = ("time", "", "", units_.split_name_unit(names[j])[1], False)
+            elif key in _COLUMN_KEYS:
+                kind, axis = _COLUMN_KEYS[key]
+                classified[j] = (kind, axis, "", units_.split_name_unit(names[j])[1], False)
+            else:
+                raise ReadError(
+                    path,
+                    f"columns names unknown signal {key!r}; use time, acc_x..z, gyr_x..z, mag_x..z, "
+                    "free_acc_x..z, quat_w..z",
+                    "option columns",
+                )
+    else:
+        classified = [_classify(cell) for cell in names]
+    seen: set[tuple[str, str, str]] = set()
     for j, cell in enumerate(names):
-        c = _classify(cell)
-        if c is None:
-            name, unit = units_.split_name_unit(cell)
-            if force_col is None and "force" in units_.tokens(name):
-                # An axial pole-force channel logged with the IMU (thesis ch. 5): kept, in newtons.
-                force_col, force_unit = j, unit
-                continue
+        c = classified[j]
+        if layout.text_columns.get(j) == "iso_time" and (c is None or c[0] == "time"):
+            if time_col is None:  # ISO 8601 text: already seconds since the epoch
+                time_col, t_unit = j, "s"
+            else:
+                ignored.append(cell)
+            continue
+        if layout.text_columns.get(j) == "text":
             ignored.append(cell)
             continue
+        if c is None:
+            name, unit = units_.split_name_unit(cell)
+            if force_col is None and "force" in units_.tokens(name) and columns is None:
+                # An axial pole-force channel logged with the IMU (thesis ch. 5): kept, in newtons.
+                force_col, force_unit = j, unit or row_units[j]
+                continue
+            if columns is None:
+                ignored.append(cell)
+            continue
         kind, axis, sensor, unit, is_yei = c
+        unit = unit or row_units[j]
         if kind == "time":
             if time_col is None:
                 time_col, t_unit = j, unit
             continue
+        if (sensor, kind, axis) in seen:  # Shimmer's wide-range accelerometer after the low-noise one
+            ignored.append(cell)
+            continue
+        seen.add((sensor, kind, axis))
         yei = yei or is_yei
         cols.append((j, sensor, kind, axis))
         key = (sensor, kind)
@@ -176,26 +367,40 @@ def read_imu_csv(
             kind_units[key] = unit
     if not cols:
         raise DataError(
-            path, "no accelerometer/gyroscope columns recognised in the header", f"line {header_line}"
+            path,
+            "no accelerometer, gyroscope or orientation columns recognised in the header "
+            f"({', '.join(names[:8])}); pass columns={{'acc_x': 1, ...}}",
+            f"line {header_line}",
         )
     sensors = list(dict.fromkeys(s for _, s, _, _ in cols))
     have = {
-        (s, k): sorted(a for _, s2, k2, a in cols if s2 == s and k2 == k)
-        for s in sensors
-        for k in ("acc", "gyr", "mag")
+        (s, k): sorted(a for _, s2, k2, a in cols if s2 == s and k2 == k) for s in sensors for k in _KINDS
     }
     for s in sensors:
-        for k in ("acc", "gyr"):
-            if have[(s, k)] != ["x", "y", "z"]:
+        for k in _KINDS:
+            want = _KIND_AXES.get(k, ["x", "y", "z"])
+            if have[(s, k)] and have[(s, k)] != sorted(want):
                 label = f"{s + '/' if s else ''}{k}"
                 raise DataError(
-                    path, f"{label} needs x, y and z columns, found {have[(s, k)]}", f"line {header_line}"
+                    path,
+                    f"{label} needs {', '.join(want[:-1])} and {want[-1]} columns, found {have[(s, k)]}",
+                    f"line {header_line}",
                 )
+        if not (have[(s, "acc")] or have[(s, "free_acc")] or have[(s, "quat")]):
+            raise DataError(
+                path,
+                f"sensor {s or '(unnamed)'} has no accelerometer or orientation columns",
+                f"line {header_line}",
+            )
     unit_source: dict[str, str] = {}
     factors: dict[tuple[str, str], float] = {}
+    needed: dict[str, dict[str, Any]] = {}
     for s in sensors:
-        for k in ("acc", "gyr", "mag"):
+        for k in _KINDS:
             if not have[(s, k)]:
+                continue
+            if k == "quat":
+                factors[(s, k)] = 1.0
                 continue
             from_header = kind_units.get((s, k)) or _declared_unit(layout.header_meta, k)
             from_param = params[k]
@@ -207,27 +412,44 @@ def read_imu_csv(
                 )
             unit = from_header or from_param
             source = "header" if from_header else "parameter"
-            if unit is None and yei:
+            if unit is None and yei and k in _YEI_DEFAULT:
                 unit, source = _YEI_DEFAULT[k], "YEI 3-Space corrected-component convention"
             if unit is None:
-                opt = {"acc": "acc_unit", "gyr": "gyro_unit", "mag": "mag_unit"}[k]
-                raise UnitError(
-                    path,
-                    f"{k} unit not declared in the header; pass {opt}= (e.g. {opt}='m/s^2' or 'g')"
-                    if k == "acc"
-                    else f"{k} unit not declared in the header; pass {opt}= (e.g. {opt}='deg/s' or 'rad/s')"
-                    if k == "gyr"
-                    else f"{k} unit not declared in the header; pass {opt}= (e.g. 'uT' or 'gauss')",
-                    f"line {header_line}",
+                opt = _OPTION[k]
+                needed.setdefault(
+                    opt,
+                    {
+                        "option": opt,
+                        "why": f"{k} unit not declared in the header",
+                        "choices": _CHOICES[opt],
+                        "kind": k,
+                    },
                 )
+                continue
             factors[(s, k)] = units_.factor(path, _TABLES[k], unit, k, f"line {header_line}")
             unit_source[f"{s + '/' if s else ''}{k}"] = f"{unit} ({source})"
+    if time_col is None and rate is None:
+        needed["rate"] = {"option": "rate", "why": "no time column", "choices": [], "kind": "rate"}
+    if time_col is not None and t_unit is None and time_unit is None:
+        needed["time_unit"] = {
+            "option": "time_unit",
+            "why": f"time column {names[time_col]!r} has no unit",
+            "choices": _CHOICES["time_unit"],
+            "kind": "time",
+        }
     if progress:
         progress(0.05, "imu header parsed")
-    raw = read_numeric(layout)
+    try:
+        raw = read_numeric(layout)
+    except ReadError:
+        if needed:
+            _raise_needed(path, needed, None, cols, time_col, header_line)
+        raise
+    if needed:
+        _raise_needed(path, needed, raw, cols, time_col, header_line)
     if progress:
         progress(0.8, "imu values parsed")
-    order = sorted(cols, key=lambda c: (sensors.index(c[1]), ("acc", "gyr", "mag").index(c[2]), c[3]))
+    order = sorted(cols, key=lambda c: (sensors.index(c[1]), _KINDS.index(c[2]), _axis_rank(c[2], c[3])))
     channels = tuple(f"{s + '/' if s else ''}{k}_{a}" for _, s, k, a in order)
     data = raw[:, [c[0] for c in order]]
     with np.errstate(over="ignore"):  # overflow → inf, reported below with its line
@@ -248,8 +470,19 @@ def read_imu_csv(
         data = np.column_stack([data, raw[:, force_col] * scale])
     require_finite_channels(path, data, list(channels), layout.first_data_line)
     meta: dict[str, Any] = {"layout": "yei" if yei else "generic", "units_declared": unit_source}
+    present = sorted({k for _, _, k, _ in cols}, key=_KINDS.index)
+    meta["signals"] = present
+    missing = [k for k in ("acc", "gyr") if k not in present]
+    if missing:
+        meta["signals_missing"] = missing  # e.g. an orientation export without raw gyro
+    if "free_acc" in present and any(
+        names[j].lower().rstrip()[-1:] in "enu" for j, _, k, _ in cols if k == "free_acc"
+    ):
+        meta["free_acc_frame"] = "local E, N, U as x, y, z"
     if ignored:
         meta["ignored_columns"] = ignored[:50]
+    if layout.text_columns:
+        meta["text_columns"] = {names[j]: kind for j, kind in layout.text_columns.items()}
     time, rate_out, info = _time_axis(path, layout, raw, time_col, t_unit, time_unit, rate, repair_timestamps)
     meta.update(info)
     if "kept_rows" in info:
@@ -257,7 +490,7 @@ def read_imu_csv(
         meta.pop("kept_rows", None)
     if progress:
         progress(1.0, "imu done")
-    units = tuple(units_.SI_NAME[k] for _, _, k, _ in order) + (("N",) if force_col is not None else ())
+    units = tuple(_SI[k] for _, _, k, _ in order) + (("N",) if force_col is not None else ())
     return IMURecording(
         kind="imu_csv",
         rate=rate_out,
@@ -268,6 +501,47 @@ def read_imu_csv(
         meta=meta,
         source=str(path),
         sensors=tuple(sensors),
+    )
+
+
+_SI = {**units_.SI_NAME, "free_acc": "m/s^2", "quat": "1"}
+
+
+def _axis_rank(kind: str, axis: str) -> int:
+    return _KIND_AXES.get(kind, ["x", "y", "z"]).index(axis)
+
+
+def _raise_needed(
+    path: Path,
+    needed: dict[str, dict[str, Any]],
+    raw: np.ndarray | None,
+    cols: list[tuple[int, str, str, str]],
+    time_col: int | None,
+    header_line: int,
+) -> None:
+    """Every missing option in one error, each with a guess from the data where one is safe."""
+    first_sensor = cols[0][1]
+    options = []
+    for item in needed.values():
+        kind = item.pop("kind")
+        values: np.ndarray | None = None
+        if raw is not None and kind in ("acc", "gyr", "mag", "free_acc"):
+            idx = [j for j, s, k, _ in sorted(cols, key=lambda c: c[3]) if k == kind and s == first_sensor]
+            values = raw[:, idx] if len(idx) == 3 else None
+        elif raw is not None and kind == "time" and time_col is not None:
+            values = raw[:, time_col]
+        guess, reason = (
+            _guess(item["option"], values) if kind != "rate" else (None, "nothing in the file gives it")
+        )
+        options.append({**item, "guess": guess, "guess_basis": f"guess: {reason}" if guess else reason})
+    parts = [
+        f"{o['option']}= ({o['why']}"
+        + (f"; guess {o['guess']!r} from {o['guess_basis'][7:]}" if o["guess"] else "")
+        + ")"
+        for o in options
+    ]
+    raise OptionsNeededError(
+        path, "the file needs these options: " + "; ".join(parts), f"line {header_line}", options
     )
 
 
