@@ -201,15 +201,31 @@ def test_wrong_magic_names_byte(tmp_path: Path) -> None:
         read_c3d(path)
 
 
+def test_truncated_c3d_rejected_before_ezc3d(tmp_path: Path) -> None:
+    path = tmp_path / "cut.c3d"
+    write_small_c3d(path, n_frames=200)
+    blob = path.read_bytes()
+    path.write_bytes(blob[: len(blob) // 2])
+    with pytest.raises(CorruptFileError, match="frames"):
+        read_c3d(path)
+    path.write_bytes(blob[:300])
+    with pytest.raises(CorruptFileError, match="truncated"):
+        read_c3d(path)
+
+
 def test_truncated_c3d_reads_the_whole_frames_present(tmp_path: Path) -> None:
     """Issue #18 item 6: a header promising more frames than were written reads the frames present
-    (as ezc3d and py-c3d do) and says so; a file without one whole frame is still refused."""
+    (as ezc3d and py-c3d do) and says so, when the data stop at a whole frame; a file cut inside a
+    frame, or without one whole frame, is still refused."""
     path = tmp_path / "cut.c3d"
     pts, _ = write_small_c3d(path, n_frames=200)
     blob = path.read_bytes()
     d_off = (struct.unpack("<H", blob[16:18])[0] - 1) * 512
     per_frame = 4 * (4 * 4 + 2 * 2)  # float32: 4 points × (x, y, z, residual) + 2 analogs × 2 samples
     path.write_bytes(blob[: d_off + 57 * per_frame + 10])
+    with pytest.raises(CorruptFileError, match="ends inside frame 58 of the 200 frames"):
+        read_c3d(path)
+    path.write_bytes(blob[: d_off + 57 * per_frame])
     rec = read_c3d(path)
     assert rec.n_frames == 57 and rec.analog.shape == (114, 2)
     assert (rec.meta["frames_expected"], rec.meta["frames_found"]) == (200, 57)

@@ -28,12 +28,29 @@ _CODES = {
 
 class ApiError(Exception):
     def __init__(
-        self, status: int, detail: str, code: str | None = None, headers: dict[str, str] | None = None
+        self,
+        status: int,
+        detail: str,
+        code: str | None = None,
+        headers: dict[str, str] | None = None,
+        extra: dict[str, object] | None = None,
     ) -> None:
         super().__init__(detail)
         self.status, self.detail = status, detail
         self.code = code or _CODES.get(status, "error")
         self.headers = headers
+        self.extra = extra or {}  # more machine-readable fields of the body (e.g. "options")
+
+
+def read_error_answer(exc: Exception, path: str, filename: str) -> ApiError:
+    """An importer's refusal as a 422. The message names the coach's file, not the temp path; a file
+    that only lacks options answers ``{"code": "import_options_needed", "options": [...]}`` listing
+    every missing option with its choices and a labelled guess (issue #18)."""
+    detail = str(exc).replace(path, filename)
+    options = getattr(exc, "options", None)
+    if options:
+        return ApiError(422, detail, code="import_options_needed", extra={"options": options})
+    return ApiError(422, detail, code="unreadable_file")
 
 
 def not_found(what: str) -> ApiError:
@@ -47,7 +64,9 @@ def _body(detail: object, code: str, **extra: object) -> dict[str, object]:
 def install(app: FastAPI) -> None:
     @app.exception_handler(ApiError)
     async def _api_error(_: Request, exc: ApiError) -> JSONResponse:
-        return JSONResponse(_body(exc.detail, exc.code), status_code=exc.status, headers=exc.headers)
+        return JSONResponse(
+            _body(exc.detail, exc.code, **exc.extra), status_code=exc.status, headers=exc.headers
+        )
 
     @app.exception_handler(StarletteHTTPException)
     async def _http_error(_: Request, exc: StarletteHTTPException) -> JSONResponse:

@@ -12,8 +12,8 @@ from xcski.io.detect import ACCEPTED, OPTIONS, detect_kind, load
 from xcski.io.errors import (
     CorruptFileError,
     DataError,
-    OptionsNeededError,
     LimitExceededError,
+    OptionsNeededError,
     ReadError,
     TimestampError,
     UnitError,

@@ -248,6 +248,18 @@ def validate_c3d(path: Path, max_bytes: int | None = None) -> dict[str, Any]:
                 f" × {per_frame_analog}) = {need} bytes, but the file has only {size}",
                 f"byte {d_off}",
             )
+        with open(path, "rb") as fh:
+            fh.seek(d_off + found * bytes_per_frame)
+            rest = fh.read()
+        if rest.strip(b"\x00"):
+            # a short recording ends at a whole frame (then zero padding); bytes of a partial frame mean
+            # the file was cut in transfer or while being written
+            raise CorruptFileError(
+                path,
+                f"file ends inside frame {found + 1} of the {frames_expected} frames the header declares: "
+                f"it was cut short ({need} bytes expected, {size} present)",
+                f"byte {size}",
+            )
         n_frames = found - _padding_frames(path, size, d_off, found, bytes_per_frame)
         repairs.append(
             f"header declares {frames_expected} frames but the data section holds {n_frames} whole frames; "

@@ -249,14 +249,23 @@ class IMURecording(Recording):
         """(n, 3) specific force in m/s² for ``sensor`` (the first sensor by default)."""
         block = self._block("acc", sensor)
         if block is None:
-            raise KeyError(f"no accelerometer for sensor {sensor!r}")
+            raise KeyError(self._lacks("accelerometer", "acc", sensor))
         return block
+
+    def _lacks(self, what: str, prefix: str, sensor: str | None) -> str:
+        name = Path(self.source).name or "this recording"
+        head = f"{sensor}/" if sensor else ""
+        signals = ", ".join(self.meta.get("signals", [])) or "none"
+        return (
+            f"no {what} in {name} (sensor {sensor!r}): it needs {head}{prefix}_x/y/z columns; the file "
+            f"holds {signals}"
+        )
 
     def gyro(self, sensor: str | None = None) -> np.ndarray:
         """(n, 3) angular rate in rad/s."""
         block = self._block("gyr", sensor)
         if block is None:
-            raise KeyError(f"no gyroscope for sensor {sensor!r}")
+            raise KeyError(self._lacks("gyroscope (angular rate)", "gyr", sensor))
         return block
 
     def mag(self, sensor: str | None = None) -> np.ndarray | None:

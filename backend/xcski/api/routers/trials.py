@@ -15,7 +15,7 @@ from starlette.requests import ClientDisconnect
 
 from xcski import io as readers
 from xcski.api.deps import Principal, current_principal, get_db, writer
-from xcski.api.errors import ApiError
+from xcski.api.errors import ApiError, read_error_answer
 from xcski.api.multipart import read_upload
 from xcski.api.schemas import TrialOut, TrialPatch
 from xcski.api.scoping import session_of, trial_of
@@ -33,7 +33,7 @@ def _parse(path: str, kind: str | None, options: dict[str, Any], filename: str) 
         recording = readers.load(path, kind=kind, **options)
     except readers.ReadError as exc:
         # The importer names the temp path; the coach knows the file by its own name.
-        raise ApiError(422, str(exc).replace(path, filename), code="unreadable_file") from exc
+        raise read_error_answer(exc, path, filename) from exc
     except TypeError as exc:  # an option the importer does not take
         raise ApiError(422, f"{filename}: unsupported import option ({exc})", code="invalid_option") from exc
     meta = recording.summary()
