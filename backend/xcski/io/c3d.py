@@ -21,6 +21,7 @@ import numpy as np
 
 from xcski.io._text import check_rate, check_size
 from xcski.io.errors import CorruptFileError, DataError, LimitExceededError, ReadError, UnitError
+from xcski.io.force_plates import PlateInput, compute_plates
 from xcski.io.recording import C3DRecording, Event, ForcePlate
 
 C3D_MAGIC = 0x50  # byte 2 of every c3d header
@@ -422,9 +423,10 @@ def read_c3d(
 
     ``engine="numpy"`` (default) decodes parameters and the data section here with one
     ``numpy.frombuffer`` (no C++ on untrusted bytes, ~5× faster than ezc3d on a thesis-size trial);
-    ``engine="ezc3d"`` takes everything from ezc3d. Force plates always come from ezc3d's
-    FORCE_PLATFORM computation. ``isolate=False`` runs ezc3d in this process (saves a fork); use it only
-    for files already read once with isolation, e.g. a stored upload re-read by an engine job.
+    ``engine="ezc3d"`` takes points and analogs from ezc3d. Force plates are computed here with numpy
+    from the analog channels (:mod:`xcski.io.force_plates`, types 1-4) with either engine; a plate that
+    cannot be computed is named in ``meta["force_platform_error"]``. ``isolate=False`` runs ezc3d in
+    this process (saves a fork); use it only for files already read once with isolation.
     """
     path = Path(path)
     info = validate_c3d(path, max_bytes)
@@ -441,17 +443,10 @@ def read_c3d(
         raise DataError(path, "c3d has neither points nor analog samples", "parameter POINT:USED")
     if progress:
         progress(0.1, "c3d header checked")
-    plate_error = ""
-    with_plates: dict[str, Any] | None = None
-    if force_plates and info["n_plates"] > 0:
-        try:
-            with_plates = _ezc3d(path, True, isolate)
-        except ReadError as exc:
-            plate_error = f"force platforms could not be computed: {exc.reason}"
     if engine == "numpy":
         c3d = _decode(path, info)
     elif engine == "ezc3d":
-        c3d = with_plates if with_plates is not None else _ezc3d(path, False, isolate)
+        c3d = _ezc3d(path, False, isolate)
     else:
         raise ReadError(path, f"engine must be 'numpy' or 'ezc3d', not {engine!r}", "option engine")
     if progress:
@@ -527,6 +522,7 @@ def read_c3d(
         else:
             a_units.append(u)
             unconverted[u] = unconverted.get(u, 0) + 1
+    analog_declared = analog  # in the declared units: what FORCE_PLATFORM channels and CAL_MATRIX expect
     analog = analog * a_factor[None, :]
     a_first = int(header["analogs"]["first_frame"]) if analog.shape[1] else 0
     analog_time = (a_first + np.arange(analog.shape[0])) / analog_rate if analog_rate > 0 else np.zeros(0)
@@ -551,10 +547,11 @@ def read_c3d(
         meta["frames_found"] = info["n_frames"]
     if unconverted:
         meta["analog_units_not_si"] = unconverted  # declared unit → channel count, kept as declared
-    if with_plates is not None:
-        plates = _force_plates(with_plates)
-    if plate_error:
-        meta["force_platform_error"] = plate_error
+    if force_plates and info["n_plates"] > 0:
+        plate_params = {k: v["value"] for k, v in params.get("FORCE_PLATFORM", {}).items()}
+        plates, plate_errors = compute_plates(PlateInput(analog_declared, a_units_raw, plate_params, length))
+        if plate_errors:  # never silently empty: each plate that could not be computed, and why
+            meta["force_platform_error"] = "; ".join(plate_errors)
     if progress:
         progress(1.0, "c3d converted")
     return C3DRecording(
@@ -821,30 +818,6 @@ def _ezc3d(path: Path, extract_forceplat_data: bool, isolate: bool = True) -> di
     if status == "memory":
         raise LimitExceededError(path, "c3d content too large to load")
     raise CorruptFileError(path, f"ezc3d could not parse the file: {payload}", "parameter section")
-
-
-def _force_plates(c3d: Any) -> tuple[ForcePlate, ...]:
-    """Forces, moments and COP in the lab frame, as ezc3d computes them from FORCE_PLATFORM."""
-    raw = c3d["data"]["platform"]
-    plates = []
-    types = np.asarray(_value(c3d["parameters"], "FORCE_PLATFORM", "TYPE", [])).ravel()
-    for i, p in enumerate(raw):
-        pos = _LENGTH.get(str(p["unit_position"]).lower(), 1e-3)
-        mom = _MOMENT.get(str(p["unit_moment"]).lower().replace(" ", ""), 1e-3)
-        frc = _FORCE.get(str(p["unit_force"]).lower(), 1.0)
-        plates.append(
-            ForcePlate(
-                index=i,
-                plate_type=int(types[i]) if i < types.size else 0,
-                corners=np.asarray(p["corners"], dtype=np.float64).T * pos,
-                origin=np.asarray(p["origin"], dtype=np.float64).ravel() * pos,
-                force=np.asarray(p["force"], dtype=np.float64).T * frc,
-                moment=np.asarray(p["moment"], dtype=np.float64).T * mom,
-                cop=np.asarray(p["center_of_pressure"], dtype=np.float64).T * pos,
-                free_torque=np.asarray(p["Tz"], dtype=np.float64).T * mom,
-            )
-        )
-    return tuple(plates)
 
 
 def is_c3d(head: bytes) -> bool:
