@@ -1,6 +1,8 @@
 """Importer speed and memory against peer parsers, measured in the same run (issue 3).
 
-Targets: a 16 s × 37-marker × 1000 Hz c3d in < 0.3 s; a 100 MB MVNX with peak memory < 3× the arrays
+Targets: a 16 s × 37-marker × 1000 Hz c3d in < 0.3 s; every real c3d with force plates that ezc3d
+reads (the c3d.org samples and ../shared/data/external), loaded with plates in ≤ 0.5× the time of
+ezc3d with plates (issue 18); a 100 MB MVNX with peak memory < 3× the arrays
 returned (MB/s reported); 1 h of 1000 Hz 6-axis IMU CSV at > 50 MB/s, against numpy.loadtxt, pandas
 and pyarrow.csv. Each measurement runs in a fresh process so peak RSS is its own.
 
@@ -123,6 +125,71 @@ def c3d_ezc3d(path: str) -> dict[str, Any]:
     return {"out_mb": c["data"]["points"].nbytes / 1e6}
 
 
+# c3d files with force plates that ezc3d also reads (ezc3d has no MIPS and misreads BTS type 1)
+_SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+PLATE_FILES = [
+    *(
+        _SHARED / "c3d-samples" / n
+        for n in (
+            "sample01-Eb015pi.c3d",
+            "sample01-Eb015pr.c3d",
+            "sample01-Eb015vi.c3d",
+            "sample01-Eb015vr.c3d",
+            "sample02-DEC_INT.C3D",
+            "sample02-Dec_real.c3d",
+            "sample02-pc_int.c3d",
+            "sample02-pc_real.c3d",
+            "sample04-sub_labels.c3d",
+            "sample08-TESTAPI.c3d",
+            "sample08-TESTBPI.c3d",
+            "sample08-TESTCPI.c3d",
+            "sample08-TESTDPI.c3d",
+            "sample09-PlugInC3D.c3d",
+            "sample10-TYPE-2.C3D",
+            "sample10-TYPE-4.C3D",
+            "sample10-type-2a.c3d",
+            "sample10-type-4a.c3d",
+            "sample15-FP1.C3D",
+            "sample15-FP2.C3D",
+            "sample21-sample21.c3d",
+            "sample24-MotionMonitorC3D.c3d",
+        )
+    ),
+    _SHARED / "external" / "kineticstoolkit" / "walk.c3d",
+    _SHARED / "external" / "opensim-core" / "walking2.c3d",
+    _SHARED / "external" / "pyomeca-ezc3d" / "Qualisys.c3d",
+]
+
+
+def make_plate_list(path: Path) -> int:
+    """The benchmark input is a list of the real files (one path a line)."""
+    files = [f for f in PLATE_FILES if f.is_file()]
+    path.write_text("\n".join(str(f) for f in files))
+    return len(files)
+
+
+def plates_xcski(path: str) -> dict[str, Any]:
+    from xcski.io import read_c3d
+
+    n, times = 0, []
+    for f in Path(path).read_text().splitlines():
+        t0 = time.perf_counter()
+        n += len(read_c3d(f).force_plates)  # default load: markers, analogs, plates (numpy)
+        times.append(time.perf_counter() - t0)
+    return {"plates": n, "median_file_s": float(np.median(times))}
+
+
+def plates_ezc3d(path: str) -> dict[str, Any]:
+    import ezc3d
+
+    n, times = 0, []
+    for f in Path(path).read_text().splitlines():
+        t0 = time.perf_counter()
+        n += len(ezc3d.c3d(f, extract_forceplat_data=True)["data"]["platform"])
+        times.append(time.perf_counter() - t0)
+    return {"plates": n, "median_file_s": float(np.median(times))}
+
+
 # ---------------------------------------------------------------- mvnx
 SEGMENTS = [f"Segment{i}" for i in range(23)]
 JOINTS = [f"j{i}" for i in range(22)]
@@ -229,6 +296,7 @@ IMPLS: dict[str, dict[str, Callable[[str], dict[str, Any]]]] = {
         "xcski_engine_ezc3d": c3d_xcski_ezc3d_engine,
         "ezc3d": c3d_ezc3d,
     },
+    "c3d_with_plates_real": {"xcski": plates_xcski, "ezc3d": plates_ezc3d},
     "mvnx_stream": {"xcski": mvnx_xcski, "defusedxml_dom": mvnx_dom},
     "imu_csv_1kHz_6axis": {
         "xcski": imu_xcski,
@@ -253,13 +321,18 @@ def main() -> int:
         n_mvnx = make_mvnx(mvnx_path, 4.0 if args.quick else 100.0)
         imu_path = d / "imu.csv"
         n_imu = make_imu(imu_path, 120.0 if args.quick else 3600.0)
+        plate_list = d / "plate_files.txt"
+        n_plate_files = make_plate_list(plate_list)
         cases = [
             ("c3d_16s_37markers_1kHz", c3d_path, n_c3d, 1 if args.quick else 3),
+            ("c3d_with_plates_real", plate_list, n_plate_files, 3 if args.quick else 7),
             ("mvnx_stream", mvnx_path, n_mvnx, 1),
             ("imu_csv_1kHz_6axis", imu_path, n_imu, 2 if args.quick else 1),
         ]
         for task, path, n, repeat in cases:
             size_mb = path.stat().st_size / 1e6
+            if path == plate_list:  # the input is the listed files
+                size_mb = sum(Path(f).stat().st_size for f in path.read_text().splitlines()) / 1e6
             for impl in IMPLS[task]:
                 repeat_i = 1 if args.quick and impl == "numpy.loadtxt" else repeat
                 row = measure(task, impl, path, repeat_i)
@@ -293,6 +366,8 @@ def main() -> int:
                 f"{r['ratio_vs_xcski']:8.2f}"
             )
     c3d = next(r for r in rows if r["task"] == "c3d_16s_37markers_1kHz" and r["impl"] == "xcski")
+    fp = next(r for r in rows if r["task"] == "c3d_with_plates_real" and r["impl"] == "ezc3d")
+    fp_ours = next(r for r in rows if r["task"] == "c3d_with_plates_real" and r["impl"] == "xcski")
     mv = next(r for r in rows if r["task"] == "mvnx_stream" and r["impl"] == "xcski")
     imu = next(r for r in rows if r["task"] == "imu_csv_1kHz_6axis" and r["impl"] == "xcski")
     print()
@@ -303,6 +378,12 @@ def main() -> int:
         f"(RSS {mv['peak_mb'] / mv['out_mb']:.2f}×; target < 3×), {mv['mb_per_s']:.1f} MB/s"
     )
     print(f"imu csv: {imu['mb_per_s']:.1f} MB/s (target > 50 MB/s)")
+    print(
+        f"c3d with plates, {fp['n']} real files: xcski {1.0 / fp['ratio_vs_xcski']:.2f}× the time of "
+        f"ezc3d with plates in total, {fp_ours['median_file_s'] / fp['median_file_s']:.2f}× per file "
+        f"(median {1e3 * fp_ours['median_file_s']:.1f} ms vs {1e3 * fp['median_file_s']:.1f} ms; "
+        "target ≤ 0.5×)"
+    )
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(rows, indent=2))
