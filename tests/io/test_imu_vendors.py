@@ -175,3 +175,26 @@ def test_upload_answer_lists_the_options(tmp_path: Path, foot: IMURecording) -> 
     assert err.status == 422 and err.code == "import_options_needed"
     assert [o["option"] for o in err.extra["options"]] == ["acc_unit", "gyro_unit", "rate"]
     assert str(path) not in err.detail and "bare.csv" in err.detail
+
+
+def test_auto_detect_and_kind_name_the_same_header_line(tmp_path: Path) -> None:
+    """Item 10: one header row, one line number, whichever way the file is opened."""
+    path = tmp_path / "odd.csv"
+    path.write_text("# logger v2\nt_ms,ch1,ch2,ch3\n" + "".join(f"{i},{i},{i},{i}\n" for i in range(5)))
+    with pytest.raises(ReadError) as auto:
+        load(path)
+    with pytest.raises(ReadError) as kind:
+        load(path, kind="imu_csv")
+    assert auto.value.where == kind.value.where == "line 2"
+    assert "columns=" in str(kind.value)
+
+
+def test_a_label_column_that_changes_mid_file_is_named(tmp_path: Path) -> None:
+    """Item 10: a non-numeric cell in a numeric column is named with its column and line."""
+    lines = ["time [s],acc_x [g],acc_y [g],acc_z [g]"]
+    lines += [f"{i / 100},0,0,{'1' if i != 7 else 'n/a?'}" for i in range(20)]
+    path = tmp_path / "bad.csv"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(DataError, match=r"'n/a\?' in column 4") as info:
+        read_imu_csv(path)
+    assert info.value.where == "line 9"

@@ -100,6 +100,7 @@ class TextLayout:
     data_offset: int  # byte offset of that row
     header_lines: list[str] = field(default_factory=list)  # every line before the data, stripped
     name_rows: list[list[str]] = field(default_factory=list)  # header rows with n_fields cells
+    name_lines: list[int] = field(default_factory=list)  # 1-based line number of each name row
     header_meta: dict[str, str] = field(default_factory=dict)  # "key: value" / "key<TAB>value" lines
     first_values: list[float] = field(default_factory=list)
     # non-numeric columns of the data rows: column → "iso_time" (ISO 8601 timestamps, read as seconds
@@ -217,12 +218,13 @@ def _text_columns(
 
 
 def _classify_header(layout: TextLayout) -> None:
-    for line in layout.header_lines:
+    for number, line in enumerate(layout.header_lines, start=1):
         if not line:
             continue
         cells = split_fields(line, layout.delimiter)
         if len(cells) == layout.n_fields:
             layout.name_rows.append([c.strip().strip('"') for c in cells])
+            layout.name_lines.append(number)
             continue
         for sep in (":", "=", "\t", ";", ","):
             if sep in line:

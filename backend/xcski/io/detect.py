@@ -11,7 +11,7 @@ from xcski.io.binding import looks_like_binding_force, read_binding_force
 from xcski.io.button import looks_like_button_log, read_button_log
 from xcski.io.c3d import is_c3d, read_c3d
 from xcski.io.errors import ReadError, UnknownFormatError
-from xcski.io.imu import looks_like_imu, read_imu_csv
+from xcski.io.imu import looks_like_imu, names_line, read_imu_csv
 from xcski.io.mvnx import is_mvnx, read_mvnx
 from xcski.io.recording import KINDS, Recording
 
@@ -58,9 +58,8 @@ def detect_kind(path: str | Path) -> str:
     if looks_like_button_log(layout):
         return "button_log"
     names = ", ".join((layout.column_names or [])[:8]) or f"{layout.n_fields} unnamed columns"
-    raise UnknownFormatError(
-        path, f"text columns ({names}) match no known layout; {ACCEPTED}", f"line {layout.first_data_line}"
-    )
+    where = f"line {names_line(layout)}" if layout.name_rows else f"line {layout.first_data_line}"
+    raise UnknownFormatError(path, f"text columns ({names}) match no known layout; {ACCEPTED}", where)
 
 
 _NUMBER = "number"

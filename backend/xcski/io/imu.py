@@ -154,6 +154,14 @@ def _classify(cell: str) -> tuple[str, str, str, str | None, bool] | None:
     return (kind, found[0], "_".join(prefix_tokens), unit, yei)
 
 
+def names_line(layout: TextLayout) -> int:
+    """The line that names the columns (above a units row or a CAL row): the one every message cites."""
+    name_rows, _ = _split_unit_rows(layout.name_rows)
+    if name_rows and len(layout.name_lines) >= len(name_rows):
+        return layout.name_lines[len(name_rows) - 1]
+    return layout.first_data_line - 1
+
+
 def _known_unit(cell: str) -> bool:
     key = units_.norm_unit(cell.strip().strip("[]()"))
     tables = (units_.ACC_UNITS, units_.GYRO_UNITS, units_.MAG_UNITS, units_.TIME_UNITS, _FORCE_UNITS)
@@ -277,7 +285,7 @@ def read_imu_csv(
     path = Path(path)
     check_size(path, DEFAULT_MAX_BYTES if max_bytes is None else max_bytes)
     layout = sniff(path)
-    header_line = layout.first_data_line - 1
+    header_line = names_line(layout)
     name_rows, unit_row = _split_unit_rows(layout.name_rows)
     if not name_rows and columns is None:
         raise DataError(
@@ -290,8 +298,6 @@ def read_imu_csv(
         if name_rows
         else [f"column {j + 1}" for j in range(layout.n_fields)]
     )
-    if unit_row is not None:
-        header_line = layout.first_data_line - 1 - len(layout.name_rows) + len(name_rows)
     row_units = [u.strip().strip("[]()") or None for u in unit_row] if unit_row else [None] * len(names)
     params = {"acc": acc_unit, "gyr": gyro_unit, "mag": mag_unit, "free_acc": acc_unit, "quat": None}
     time_col: int | None = None
