@@ -196,26 +196,30 @@ def run(ctx: JobContext) -> JobOutput:
     summary = result.summary()
     summary["measured"] = measurements is not None
     arrays = result.to_arrays()
+    from xcski.engines.simulation.reduced import what_if_context
+
+    ctx.progress(0.02 + share, "steady state")
+    context = what_if_context(result)
+    # the speed the skier settles at (cyclic steady state), under both effort assumptions
+    summary["steady_state"] = sim.steady_state(context)
     if p.sweep:
-        summary["sweep"], sweep_arrays = _run_sweep(ctx, p.sweep, result, start=0.02 + share)
+        summary["sweep"], sweep_arrays = _run_sweep(ctx, p.sweep, context, start=0.02 + share)
         arrays.update(sweep_arrays)
     return JobOutput(summary=summary, arrays=arrays)
 
 
 def _run_sweep(
-    ctx: JobContext, grid: dict[str, list[float]], result: sim.SimulationResult, start: float
+    ctx: JobContext, grid: dict[str, list[float]], context: sim.WhatIfContext, start: float
 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """Re-run every variant of the grid from the stored run's kinematics (reduced path).
 
     Inside a Dask task the variants fan out over the cluster (``fan_out_executor``); in the local pool
     they run here, since this job already is one of the pool's parallel jobs. Rounds of variants keep
     the progress bar moving and let a cancel stop the sweep between rounds."""
-    from xcski.engines.simulation.reduced import what_if_context
     from xcski.jobs.executors import fan_out_executor
 
     keys, variants = sweep_variants(grid)
     ctx.progress(start, f"sweep: preparing {len(variants)} variants")
-    context = what_if_context(result)
     rows: list[dict[str, Any]] = []
     with fan_out_executor() as executor:
         where = "sequential in the job's worker"
@@ -416,5 +420,8 @@ def what_if(
         "mean_speed": float(new.mean_speed),
         "base_mean_speed": float(arrays["mean_speed"]),
         "delta_mean_speed": float(new.mean_speed) - float(arrays["mean_speed"]),
+        # the answer to "how fast at the same effort": the cyclic steady state, base and changed
+        "steady_state": sim.steady_state(context, **changes),
+        "base_steady_state": sim.steady_state(context),
     }
     return fig, summary

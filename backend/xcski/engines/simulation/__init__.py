@@ -1,7 +1,7 @@
 """Simulation engine: augmented-Lagrangian multibody core and the two skate-skier models (thesis ch. 2–3).
 
 Public API: :func:`simulate`, :class:`SimulationResult`, :func:`what_if` (with :func:`what_if_context`),
-:func:`full_rerun`, :func:`sweep`, :func:`synthetic_session`, :class:`Measurements`,
+:func:`full_rerun`, :func:`sweep`, :func:`steady_state`, :func:`synthetic_session`, :class:`Measurements`,
 :func:`joint_reactions`, :func:`segment_strokes` / :func:`segment_strokes_from_markers`.
 See docs/simulation.md.
 """
@@ -24,6 +24,7 @@ from xcski.engines.simulation.reduced import (
 )
 from xcski.engines.simulation.reference import SyntheticSession, synthetic_session
 from xcski.engines.simulation.result import SimulationResult
+from xcski.engines.simulation.steady import steady_state
 
 __all__ = [
     "WHAT_IF_KEYS",
@@ -39,6 +40,7 @@ __all__ = [
     "segment_strokes",
     "segment_strokes_from_markers",
     "simulate",
+    "steady_state",
     "sweep",
     "synthetic_session",
     "what_if",

@@ -229,6 +229,62 @@ def _rot(phi: float) -> FloatArray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+@dataclass(frozen=True)
+class GlideStroke:
+    """One stroke of eq. (1) for a parameter set: the glide direction and the tabulated drivers."""
+
+    side: int
+    rot: FloatArray  # rotation of the tables about Z for a changed skating angle
+    heading: float
+    e: FloatArray  # glide direction (cos φ, sin φ, grade·cos φ)
+    n3: FloatArray  # across the ski, in the terrain plane
+    fd: list[FloatArray]  # ḟ_i on the half-step grid
+    fdd: list[FloatArray]
+    efdd: FloatArray  # Σ m_i e·f̈_i
+    push: FloatArray  # pushing-leg force, global axes, half-step grid
+    push_heading: float
+    h: float
+
+
+def glide_inputs(
+    ctx: WhatIfContext, params: Mapping[str, Any], masses: FloatArray, limit: int | None = None
+) -> list[GlideStroke]:
+    """The per-stroke inputs of eq. (1) for ``params`` (skating angle and slope may differ from the base);
+    the first ``limit`` strokes only when given."""
+    setup = ctx.setup
+    phi_new = np.radians(params["skating_angle_deg"])
+    dphi = phi_new - np.radians(setup.params["skating_angle_deg"])
+    grade = np.tan(np.radians(params["slope_deg"])) if params["terrain"] == "slope" else 0.0
+    out = []
+    n = len(setup.strokes) if limit is None else limit
+    for stroke, grid in zip(setup.strokes[:n], ctx.grids[:n], strict=True):
+        side = stroke.side
+        R = _rot(side * dphi)
+        heading = side * phi_new
+        e = np.array([np.cos(heading), np.sin(heading), grade * np.cos(heading)])
+        n3 = np.array([np.sin(heading), -np.cos(heading), grade * np.sin(heading)])
+        fd = [grid.U[:, 6 * i : 6 * i + 3] @ R.T for i in range(3)]
+        fdd = [grid.A[:, 6 * i : 6 * i + 3] @ R.T for i in range(3)]
+        efdd = sum(masses[i] * (fdd[i] @ e) for i in range(3))
+        ph = stroke.push_heading - side * dphi
+        out.append(
+            GlideStroke(
+                side=side,
+                rot=R,
+                heading=float(heading),
+                e=e,
+                n3=n3,
+                fd=fd,
+                fdd=fdd,
+                efdd=np.asarray(efdd, dtype=float),
+                push=grid.push_local @ _rot(ph).T,
+                push_heading=float(ph),
+                h=grid.h,
+            )
+        )
+    return out
+
+
 def _apply_changes(
     setup: ModelSetup, changes: Mapping[str, Any]
 ) -> tuple[dict[str, Any], FloatArray, FloatArray]:
@@ -266,8 +322,7 @@ def what_if(
     ctx = what_if_context(base)
     setup = ctx.setup
     params, masses, scal = _apply_changes(setup, changes)
-    phi_new = np.radians(params["skating_angle_deg"])
-    dphi = phi_new - np.radians(setup.params["skating_angle_deg"])
+    dphi = np.radians(params["skating_angle_deg"]) - np.radians(setup.params["skating_angle_deg"])
     grade = np.tan(np.radians(params["slope_deg"])) if params["terrain"] == "slope" else 0.0
     m_tot = float(masses.sum())
     sols: list[StrokeSolution] = []
@@ -275,21 +330,12 @@ def what_if(
     new_strokes = []
     prev_state: tuple[FloatArray, FloatArray] | None = None  # (body-3 XY, X momentum)
     z_base = 0.0
-    for stroke, grid in zip(setup.strokes, ctx.grids, strict=True):
-        side = stroke.side
-        R = _rot(side * dphi)
-        heading = side * phi_new
-        e = np.array([np.cos(heading), np.sin(heading), grade * np.cos(heading)])
-        n3 = np.array([np.sin(heading), -np.cos(heading), grade * np.sin(heading)])
-        f = [grid.Q[:, 6 * i : 6 * i + 3] @ R.T for i in range(3)]
-        fd = [grid.U[:, 6 * i : 6 * i + 3] @ R.T for i in range(3)]
-        fdd = [grid.A[:, 6 * i : 6 * i + 3] @ R.T for i in range(3)]
+    for stroke, grid, gl in zip(setup.strokes, ctx.grids, glide_inputs(ctx, params, masses), strict=True):
+        side, R, heading, e, n3, fd, fdd, efdd, push, ph = (
+            gl.side, gl.rot, gl.heading, gl.e, gl.n3, gl.fd, gl.fdd, gl.efdd, gl.push, gl.push_heading
+        )
         z_start = z_base  # thesis z(t): each stroke's height law starts where the last one ended (eq. 2.13)
-        f = [fi + np.array([0.0, 0.0, z_start]) for fi in f]
-        efdd = sum(masses[i] * (fdd[i] @ e) for i in range(3))
-        push_local = grid.push_local
-        ph = stroke.push_heading - side * dphi
-        push = push_local @ _rot(ph).T
+        f = [grid.Q[:, 6 * i : 6 * i + 3] @ R.T + np.array([0.0, 0.0, z_start]) for i in range(3)]
         if prev_state is None:
             s0, c0, v0 = 0.0, 0.0, float(params["v0"])
         else:
