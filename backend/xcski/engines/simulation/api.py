@@ -18,11 +18,11 @@ from xcski.engines.simulation.engine import (
     scalars,
 )
 from xcski.engines.simulation.measurements import Measurements, prepare_measurements
+from xcski.engines.simulation.parameters import PARAMETERS
 from xcski.engines.simulation.presets import resolve_params
 from xcski.engines.simulation.reference import reference_stroke
 from xcski.engines.simulation.result import SimulationResult
 
-RESISTANCE_KEYS = ("mu", "cd", "frontal_area", "rho", "normal_force", "slope_deg", "terrain", "height_rise")
 
 
 def build_setup(
@@ -44,8 +44,12 @@ def build_setup(
         durations = [T] * strokes
         sides = [1 if k % 2 == 0 else -1 for k in range(strokes)]
 
+        # the reference push is given in the preset athlete's body weights, so it is the same force in
+        # newtons whatever mass the run is given (a mass change does not re-calibrate, parameters.py)
+        cal_weight = float(resolve_params(model, preset, strokes, None)["mass"]) * float(params["g"])
+
         def signals_for(scale: float, n: int) -> list[StrokeSignals]:
-            ref = reference_stroke(T, float(params["mass"]) * float(params["g"]), lateral_scale=scale)
+            ref = reference_stroke(T, cal_weight, lateral_scale=scale)
             sig = StrokeSignals(
                 tau=ref.tau,
                 push_force=ref.push_force,
@@ -55,10 +59,14 @@ def build_setup(
             )
             return [sig] * n
 
-        # calibrate on the preset's resistances and flat ground, so that overrides of μ, drag or slope
-        # show their effect instead of being compensated by a stronger synthetic push
+        # calibrate on the preset's own values except the few the parameter table marks as re-calibrating
+        # (the reference stroke's duration, the numerics): a changed μ, drag, mass, slope, skating angle or
+        # start speed then acts on the same push in newtons, exactly as what_if() does on the base run
         cal = resolve_params(
-            model, preset, strokes, {k: v for k, v in (overrides or {}).items() if k not in RESISTANCE_KEYS}
+            model,
+            preset,
+            strokes,
+            {k: v for k, v in (overrides or {}).items() if k in PARAMETERS and PARAMETERS[k].recalibrates},
         )
         cal_seg = build_segments(cal)
         cal_points, _ = point_vector(cal, cal_seg)

@@ -13,9 +13,9 @@ Front Physiol 2018, doi 10.3389/fphys.2018.01631).  Terrain is height over dista
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
+from xcski.engines.simulation.parameters import PARAMETERS, refusal
 from xcski.engines.simulation.yeadon_inertia import yeadon_mass
 
 G = 9.81
@@ -99,24 +99,7 @@ PRESETS: dict[str, dict[int, dict[str, Any]]] = {
     },
 }
 
-_POSITIVE = (
-    "mass",
-    "height",
-    "ski_mass",
-    "ski_length",
-    "rho",
-    "g",
-    "friction_eps",
-    "stroke_time",
-    "rtol",
-    "atol",
-    "max_step",
-    "output_rate",
-    "inertia_scale",
-    "cd",
-)
-_NONNEG = ("mu", "alpha", "beta", "v0")
-METHODS = ("DOPRI5", "RK45", "DOP853", "RK23", "Radau", "BDF", "LSODA")
+METHODS = PARAMETERS["method"].choices
 
 
 def resolve_params(model: int, preset: str, strokes: int, overrides: dict[str, Any] | None) -> dict[str, Any]:
@@ -129,47 +112,29 @@ def resolve_params(model: int, preset: str, strokes: int, overrides: dict[str, A
         raise ValueError(f"strokes must be a positive integer, got {strokes!r}")
     params: dict[str, Any] = dict(_COMMON)
     params.update(PRESETS[preset][model])
+    preset_values = dict(params)
     params.update({"model": model, "preset": preset, "strokes": strokes})
-    for key, value in (overrides or {}).items():
-        if key not in params or key in ("model", "preset", "strokes"):
+    overrides = dict(overrides or {})
+    if "cd_a" in overrides:  # the drag area as one number: cd = 1, A = cd·A (eq. 2.25)
+        cda = PARAMETERS["cd_a"].check(overrides.pop("cd_a"))
+        overrides["cd"] = 1.0
+        overrides["frontal_area"] = float(cda) if cda > 0 else 1e-300
+    for key, value in overrides.items():
+        if key not in preset_values:
             raise ValueError(
-                f"unknown override {key!r}; allowed: "
-                f"{sorted(k for k in params if k not in ('model', 'preset', 'strokes'))}"
+                f"unknown override {key!r}; allowed: {sorted([*preset_values, 'cd_a'])} "
+                "(see xcski.engines.simulation.parameters)"
             )
         params[key] = value
-    for key in _POSITIVE:
-        v = params[key]
-        if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-            raise ValueError(f"parameter {key!r} must be a positive number, got {v!r}")
-    for key in _NONNEG:
-        v = params[key]
-        if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-            raise ValueError(f"parameter {key!r} must be a non-negative number, got {v!r}")
-    if params["terrain"] not in ("thesis", "slope"):
-        raise ValueError(
-            f"terrain must be 'thesis' (z(t), eq. 2.13) or 'slope' (z(s)), got {params['terrain']!r}"
-        )
-    if params["method"] not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {params['method']!r}")
-    if not -30.0 <= float(params["slope_deg"]) <= 30.0:
-        raise ValueError(f"slope_deg must lie within ±30°, got {params['slope_deg']!r}")
-    if not 0.0 <= float(params["skating_angle_deg"]) < 60.0:
-        raise ValueError(f"skating_angle_deg must lie in [0, 60)°, got {params['skating_angle_deg']!r}")
-    for key in ("roll_range_deg", "pitch_range_deg", "extension_range"):
-        v = params[key]
-        if not (isinstance(v, (list, tuple)) and len(v) == 2):
-            raise ValueError(f"{key} must be a pair [start, end], got {v!r}")
-        params[key] = [float(v[0]), float(v[1])]
-    if params["frontal_area"] is not None and not float(params["frontal_area"]) > 0:
-        raise ValueError(f"frontal_area must be positive, got {params['frontal_area']!r}")
+    for key, value in overrides.items():
+        # setting a parameter to the value it already has is no change, whatever the model or terrain
+        if value != preset_values[key]:
+            why = refusal(key, model, str(params["terrain"]))
+            if why is not None:
+                raise ValueError(why)
+    for key in preset_values:
+        params[key] = PARAMETERS[key].check(params[key])
     ym = params["yeadon_measurements"]
-    if ym is not None:
-        if isinstance(ym, dict):
-            params["yeadon_measurements"] = {str(k): float(v) for k, v in ym.items()}
-        elif not isinstance(ym, str):
-            raise ValueError(
-                f"yeadon_measurements must be a file path or a dict of measurements, got {type(ym).__name__}"
-            )
-        if "mass" not in (overrides or {}):  # the skier's mass is Yeadon's unless given (then rescaled)
-            params["mass"] = yeadon_mass(params["yeadon_measurements"])
+    if ym is not None and "mass" not in overrides:  # the skier's mass is Yeadon's unless given (rescaled)
+        params["mass"] = yeadon_mass(ym)
     return params

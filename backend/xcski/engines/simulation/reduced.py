@@ -37,11 +37,11 @@ from xcski.engines.simulation.engine import (
     scalars,
 )
 from xcski.engines.simulation.laws import eval_law, eval_laws
+from xcski.engines.simulation.parameters import WHAT_IF_KEYS
 from xcski.engines.simulation.presets import resolve_params
 from xcski.engines.simulation.result import SimulationResult
 
 FloatArray = NDArray[np.float64]
-WHAT_IF_KEYS = ("mu", "cd_a", "mass", "slope_deg", "skating_angle_deg")
 
 
 @nb.njit(cache=True)
@@ -290,21 +290,14 @@ def _apply_changes(
 ) -> tuple[dict[str, Any], FloatArray, FloatArray]:
     bad = sorted(set(changes) - set(WHAT_IF_KEYS))
     if bad:
-        raise ValueError(f"what_if can change only {WHAT_IF_KEYS}; got {bad} (use simulate() for others)")
-    overrides = {k: v for k, v in changes.items() if k in ("mu", "mass", "slope_deg", "skating_angle_deg")}
-    params = dict(setup.params)
-    if "slope_deg" in changes and params["terrain"] != "slope":
         raise ValueError(
-            "slope_deg needs terrain 'slope' (z(s)); the thesis's z(t) does no work on the glide"
+            f"what_if can change only {WHAT_IF_KEYS}; got {bad} (use simulate() for others: they change the "
+            "prescribed kinematics or the inputs)"
         )
-    if "cd_a" in changes:
-        cda = float(changes["cd_a"])
-        if not cda >= 0:
-            raise ValueError(f"cd_a must be non-negative, got {cda!r}")
-        overrides["cd"] = 1.0
-        overrides["frontal_area"] = cda if cda > 0 else 1e-300
+    params = dict(setup.params)
+    # every change goes through the one parameter table (parameters.py): same ranges and refusals as simulate
     base_over = {k: v for k, v in params.items() if k not in ("model", "preset", "strokes")}
-    base_over.update(overrides)
+    base_over.update(changes)
     new = resolve_params(params["model"], params["preset"], params["strokes"], base_over)
     seg = build_segments(new)
     return new, seg.masses, scalars(new, seg)
