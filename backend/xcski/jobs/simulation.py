@@ -10,6 +10,7 @@ import numpy as np
 from pydantic import BaseModel, Field, field_validator, model_validator
 
 from xcski.engines import simulation as sim
+from xcski.engines.simulation.parameters import PARAMETERS, WHAT_IF_KEYS, refusal
 from xcski.jobs.context import JobContext, JobError, JobOutput, TrialInput
 from xcski.jobs.inputs import load_recording
 
@@ -29,13 +30,9 @@ class AthleteParams(BaseModel):
     mass: float | None = Field(None, gt=15, lt=250, description="body mass (kg); else the athlete's")
 
 
-# What a sweep may vary (the what-if keys of the reduced path) and the physically sensible range of each.
+# What a sweep may vary: the what-if keys of the one parameter table, with its ranges.
 SWEEP_RANGES: dict[str, tuple[float, float]] = {
-    "mu": (0.0, 1.0),
-    "cd_a": (0.0, 5.0),
-    "mass": (15.0, 250.0),
-    "slope_deg": (-30.0, 30.0),
-    "skating_angle_deg": (0.0, 60.0),
+    k: (float(PARAMETERS[k].lo or 0.0), float(PARAMETERS[k].hi or 0.0)) for k in WHAT_IF_KEYS
 }
 SWEEP_MAX_VARIANTS = 400
 SweepKey = Literal["mu", "cd_a", "mass", "slope_deg", "skating_angle_deg"]
@@ -89,17 +86,19 @@ class Params(BaseModel):
         return grid
 
     @model_validator(mode="after")
-    def _slope_needs_sloped_terrain(self) -> Params:
-        # Refused here rather than after the simulation ran: on the thesis's z(t) terrain the slope does
-        # no work on the glide, so the reduced path cannot vary it.
-        from xcski.engines.simulation.presets import PRESETS
+    def _parameters_from_the_table(self) -> Params:
+        # Refused here, at submission, rather than after the simulation ran: the overrides and the sweep
+        # keys go through the same parameter table (ranges, models, terrains) as simulate and what_if.
+        from xcski.engines.simulation.presets import resolve_params
 
-        terrain = self.overrides.get("terrain", PRESETS[self.preset][self.model]["terrain"])
-        if "slope_deg" in self.sweep and terrain != "slope":
-            raise ValueError(
-                f"sweep slope_deg needs terrain 'slope' (preset 'field', or overrides terrain), "
-                f"not {terrain!r}"
-            )
+        try:
+            params = resolve_params(self.model, self.preset, self.strokes, dict(self.overrides))
+        except ValueError as exc:
+            raise ValueError(f"overrides: {exc}") from None
+        for key in self.sweep:
+            why = refusal(key, self.model, str(params["terrain"]))
+            if why is not None:
+                raise ValueError(f"sweep {key}: {why}")
         return self
 
 
@@ -379,13 +378,15 @@ def what_if(
 
     The kinematic tables of the stored run are built once per job and kept, so a slider move costs only
     the 1-DoF integration (see xcski.engines.simulation.reduced)."""
-    from xcski.engines.simulation.reduced import WHAT_IF_KEYS, what_if_context
     from xcski.engines.simulation.reduced import what_if as engine_what_if
+    from xcski.engines.simulation.reduced import what_if_context
     from xcski.figures.what_if import what_if_figure
 
     bad = sorted(set(changes) - set(WHAT_IF_KEYS))
     if bad:
         raise ValueError(f"what-if can change only {', '.join(WHAT_IF_KEYS)}; not {', '.join(bad)}")
+    for key, value in changes.items():  # the parameter table's range, before any work (the API's 422)
+        PARAMETERS[key].check(value)
     context = _WHAT_IF_CACHE.get(job.id)
     if context is None:
         p = Params.model_validate(job.params)
@@ -423,5 +424,6 @@ def what_if(
         # the answer to "how fast at the same effort": the cyclic steady state, base and changed
         "steady_state": sim.steady_state(context, **changes),
         "base_steady_state": sim.steady_state(context),
+        "warnings": list(new.extra.get("warnings", [])),
     }
     return fig, summary

@@ -24,7 +24,6 @@ from xcski.engines.simulation.reference import reference_stroke
 from xcski.engines.simulation.result import SimulationResult
 
 
-
 def build_setup(
     model: int = 1,
     preset: str = "thesis",

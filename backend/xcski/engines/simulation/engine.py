@@ -31,7 +31,7 @@ from xcski.engines.simulation.laws import (
     law_linear,
     scale_law,
 )
-from xcski.engines.simulation.result import SimulationResult
+from xcski.engines.simulation.result import SimulationResult, plausibility_warnings
 from xcski.engines.simulation.yeadon_inertia import yeadon_segment_set
 
 FloatArray = NDArray[np.float64]
@@ -406,7 +406,7 @@ def assemble(
 ) -> SimulationResult:
     seg = setup.segments
     parts: dict[str, list[FloatArray]] = {
-        k: [] for k in ("t", "Y", "qdd", "lam", "F", "cn", "cdn", "k", "side")
+        k: [] for k in ("t", "Y", "qdd", "lam", "F", "cn", "cdn", "k", "side", "push")
     }
     nfev = 0
     for j, sol in enumerate(sols):
@@ -428,6 +428,10 @@ def assemble(
         )
         for key, val in (("t", t), ("Y", Y), ("qdd", qdd), ("lam", lam), ("F", F), ("cn", cn), ("cdn", cdn)):
             parts[key].append(val)
+        tau = t - sol.stroke.t0
+        local = np.stack([eval_laws(sol.stroke.push_laws[a], tau)[0][:, 0] for a in range(3)], 1)
+        c, s_ = np.cos(sol.stroke.push_heading), np.sin(sol.stroke.push_heading)
+        parts["push"].append(local @ np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]).T)
         parts["k"].append(np.full(t.size, sol.stroke.index))
         parts["side"].append(np.full(t.size, sol.stroke.side))
         nfev += sol.nfev
@@ -474,6 +478,9 @@ def assemble(
     ex = dict(setup.info)
     ex["nfev"] = nfev
     ex.update(extra or {})
+    ex["warnings"] = plausibility_warnings(
+        mean_speed, ankle_force[:, 2], np.concatenate(parts["push"]), float(m.sum()) * setup.params["g"]
+    )
     return SimulationResult(
         t=t,
         q=q,

@@ -61,7 +61,13 @@ class Parameter:
         what = "a"
         if self.kind in ("number", "integer") and self.lo == 0:
             what = "a positive" if self.lo_open else "a non-negative"
-        noun = {"number": "number in ", "integer": "integer in ", "choice": "", "pair": "", "measurements": ""}
+        noun = {
+            "number": "number in ",
+            "integer": "integer in ",
+            "choice": "",
+            "pair": "",
+            "measurements": "",
+        }
         where = (
             f"parameter {self.name!r} must be {what + ' ' + noun[self.kind] if noun[self.kind] else ''}"
             f"{self.range_text()} ({self.description}), got {value!r}"
@@ -163,17 +169,65 @@ PARAMETERS: dict[str, Parameter] = {
             kind="choice",
             choices=("thesis", "slope"),
         ),
-        _P("slope_deg", "°", "terrain grade of z(s) (uphill positive)", -30.0, 30.0, terrains=("slope",), what_if=True),
-        _P("height_rise", "m", "rise of the thesis's z(t) per stroke (eq. 2.13)", -1.0, 1.0, terrains=("thesis",)),
+        _P(
+            "slope_deg",
+            "°",
+            "terrain grade of z(s) (uphill positive)",
+            -30.0,
+            30.0,
+            terrains=("slope",),
+            what_if=True,
+        ),
+        _P(
+            "height_rise",
+            "m",
+            "rise of the thesis's z(t) per stroke (eq. 2.13)",
+            -1.0,
+            1.0,
+            terrains=("thesis",),
+        ),
         # technique and inputs
         _P("skating_angle_deg", "°", "skating angle of the gliding ski", 0.0, 60.0, what_if=True),
-        _P("stroke_time", "s", "stroke duration of the synthetic reference stroke", 0.2, 3.0, recalibrates=True),
+        _P(
+            "stroke_time",
+            "s",
+            "stroke duration of the synthetic reference stroke",
+            0.2,
+            3.0,
+            recalibrates=True,
+        ),
         _P("v0", "m/s", "start speed of the recorded run", 0.0, 15.0),
         _P("leg_yaw_deg", "°", "yaw of the leg against the ski (eq. 2.19)", -45.0, 45.0),
-        _P("roll_range_deg", "°", "leg roll law of model 1, start and end (eq. 2.15)", kind="pair", models=(1,)),
-        _P("pitch_range_deg", "°", "leg pitch law of model 1, start and end (eq. 2.16)", kind="pair", models=(1,)),
-        _P("extension_range", "m", "leg extension law of model 1, start and end (eq. 2.20)", kind="pair", models=(1,)),
-        _P("force_harmonics", "", "Fourier harmonics of the force fit; none: by fit quality", 0, 12, kind="integer", optional=True),
+        _P(
+            "roll_range_deg",
+            "°",
+            "leg roll law of model 1, start and end (eq. 2.15)",
+            kind="pair",
+            models=(1,),
+        ),
+        _P(
+            "pitch_range_deg",
+            "°",
+            "leg pitch law of model 1, start and end (eq. 2.16)",
+            kind="pair",
+            models=(1,),
+        ),
+        _P(
+            "extension_range",
+            "m",
+            "leg extension law of model 1, start and end (eq. 2.20)",
+            kind="pair",
+            models=(1,),
+        ),
+        _P(
+            "force_harmonics",
+            "",
+            "Fourier harmonics of the force fit; none: by fit quality",
+            0,
+            12,
+            kind="integer",
+            optional=True,
+        ),
         _P("force_r2", "", "R² target of the force fit", 0.0, 1.0, lo_open=True),
         _P("max_harmonics", "", "most harmonics of any fit", 0, 12, kind="integer"),
         _P(
@@ -214,12 +268,15 @@ def refusal(name: str, model: int, terrain: str) -> str | None:
     if p is None:
         return f"unknown parameter {name!r}; allowed: {sorted(PARAMETERS)}"
     if model not in p.models:
-        return f"parameter {name!r} ({p.description}) exists for model {' and '.join(map(str, p.models))} only"
+        return (
+            f"parameter {name!r} ({p.description}) exists for model {' and '.join(map(str, p.models))} only"
+        )
     if terrain not in p.terrains:
         reason = {
-            "slope_deg": "on the thesis's z(t) terrain the height is prescribed in time and does no work on "
-            "the glide (notes §0 point 3): use terrain 'slope' (preset 'field') for a grade",
-            "height_rise": "it is the thesis's z(t) law; on terrain 'slope' the height follows z(s) = grade·s",
+            "slope_deg": "a grade needs terrain 'slope' (height over distance z(s): preset 'field', or "
+            "overrides terrain); on the thesis's z(t) terrain the height is prescribed in time and does no "
+            "work on the glide (notes §0 point 3)",
+            "height_rise": "it is the thesis's z(t) law; on terrain 'slope' the height is z(s) = grade·s",
         }.get(name, f"it applies to terrain {', '.join(p.terrains)} only")
         return f"parameter {name!r} cannot be set on terrain {terrain!r}: {reason}"
     return None

@@ -39,7 +39,7 @@ from xcski.engines.simulation.engine import (
 from xcski.engines.simulation.laws import eval_law, eval_laws
 from xcski.engines.simulation.parameters import WHAT_IF_KEYS
 from xcski.engines.simulation.presets import resolve_params
-from xcski.engines.simulation.result import SimulationResult
+from xcski.engines.simulation.result import SimulationResult, plausibility_warnings
 
 FloatArray = NDArray[np.float64]
 
@@ -320,6 +320,7 @@ def what_if(
     m_tot = float(masses.sum())
     sols: list[StrokeSolution] = []
     light_forces: list[FloatArray] = []
+    light_push: list[FloatArray] = []
     new_strokes = []
     prev_state: tuple[FloatArray, FloatArray] | None = None  # (body-3 XY, X momentum)
     z_base = 0.0
@@ -384,6 +385,7 @@ def what_if(
         ankle = masses[1] * acc[1] + masses[2] * acc[2] - drag - push[gi]
         ankle[:, 2] += (masses[1] + masses[2]) * params["g"]
         light_forces.append(ankle)
+        light_push.append(push[gi])
     seg = build_segments(params)
     from xcski.engines.simulation.engine import point_vector
 
@@ -398,13 +400,15 @@ def what_if(
         strokes=tuple(new_strokes),
     )
     if not full_outputs:
-        return _light_result(new_setup, sols, light_forces)
+        return _light_result(new_setup, sols, light_forces, light_push)
     res = assemble(new_setup, sols, extra={"path": "reduced"})
     res.extra["_setup"] = new_setup
     return res
 
 
-def _light_result(setup: ModelSetup, sols: list[StrokeSolution], ankle: list[FloatArray]) -> SimulationResult:
+def _light_result(
+    setup: ModelSetup, sols: list[StrokeSolution], ankle: list[FloatArray], push: list[FloatArray]
+) -> SimulationResult:
     """States, speeds and the ski-on-leg force, without λ and q̈ (NaN): for sliders and sweeps."""
     t = np.concatenate([s.t[:-1] if j < len(sols) - 1 else s.t for j, s in enumerate(sols)])
     Y = np.concatenate([s.Y[:-1] if j < len(sols) - 1 else s.Y for j, s in enumerate(sols)])
@@ -423,6 +427,11 @@ def _light_result(setup: ModelSetup, sols: list[StrokeSolution], ankle: list[Flo
     )
     from xcski.engines.simulation.engine import _joint_map
 
+    ankle_force = np.concatenate([f[:-1] if j < len(ankle) - 1 else f for j, f in enumerate(ankle)])
+    mean_speed = float(np.trapezoid(vcom[:, 0], t) / (t[-1] - t[0]))
+    warnings = plausibility_warnings(
+        mean_speed, ankle_force[:, 2], np.concatenate(push), float(m.sum()) * float(setup.params["g"])
+    )
     return SimulationResult(
         t=t,
         q=Y[:, :18],
@@ -432,7 +441,7 @@ def _light_result(setup: ModelSetup, sols: list[StrokeSolution], ankle: list[Flo
         masses=m.copy(),
         applied_forces=np.full((n, 3, 3), np.nan),
         gravity=np.array([0.0, 0.0, -setup.params["g"]]),
-        ankle_force=np.concatenate([f[:-1] if j < len(ankle) - 1 else f for j, f in enumerate(ankle)]),
+        ankle_force=ankle_force,
         com=com,
         com_speed=np.linalg.norm(vcom, axis=1),
         constraint_violation=np.zeros(n),
@@ -441,10 +450,10 @@ def _light_result(setup: ModelSetup, sols: list[StrokeSolution], ankle: list[Flo
         stroke_index=k.astype(np.int64),
         side=side.astype(np.int64),
         stroke_start=np.array([s.stroke.t0 for s in sols]),
-        mean_speed=float(np.trapezoid(vcom[:, 0], t) / (t[-1] - t[0])),
+        mean_speed=mean_speed,
         params=dict(setup.params),
         joints=_joint_map(setup.model),
-        extra={"path": "reduced", "outputs": "light"},
+        extra={"path": "reduced", "outputs": "light", "warnings": warnings},
     )
 
 

@@ -12,6 +12,37 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 
+MAX_PUSH_BW = 4.0  # a leg push above 4 body weights is far outside skating (peak ski forces 1.0–1.5 BW)
+
+
+def plausibility_warnings(
+    mean_speed: float, vertical_force: FloatArray, push_force: FloatArray, body_weight: float
+) -> list[str]:
+    """Sentences for a coach when a run leaves physical skiing: negative mean speed, a push above
+    MAX_PUSH_BW body weights, a negative vertical binding force (the ski would have to pull the leg down)."""
+    out = []
+    if not np.isfinite(mean_speed):
+        out.append("the mean speed is not a number: the run diverged")
+    elif mean_speed < 0:
+        out.append(
+            f"the mean speed is negative ({mean_speed:.2f} m/s): the push does not move the skier forward "
+            "against friction and drag"
+        )
+    peak = float(np.max(np.linalg.norm(push_force, axis=1))) if push_force.size else 0.0
+    if peak > MAX_PUSH_BW * body_weight:
+        out.append(
+            f"the pushing leg's force peaks at {peak / body_weight:.1f} body weights, above the "
+            f"{MAX_PUSH_BW:g} that any skating push stays under"
+        )
+    low = float(np.min(vertical_force)) if vertical_force.size else 0.0
+    if low < 0:
+        out.append(
+            f"the vertical binding force becomes negative ({low:.0f} N): the ski would have to pull the leg "
+            "down, which snow cannot do"
+        )
+    return out
+
+
 @dataclass(frozen=True)
 class SimulationResult:
     """Time series of a run (n samples).

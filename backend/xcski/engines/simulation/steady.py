@@ -88,7 +88,14 @@ class Cycle:
 
 @nb.njit(cache=True)
 def _loss(
-    v: float, j: int, e: FloatArray, mu_n: float, eps: float, k_drag: float, f_grav: float, fd1: FloatArray,
+    v: float,
+    j: int,
+    e: FloatArray,
+    mu_n: float,
+    eps: float,
+    k_drag: float,
+    f_grav: float,
+    fd1: FloatArray,
     fd3: FloatArray,
 ) -> float:
     """Power taken by friction on the ski (eq. 2.23), drag on body 3 (eq. 2.25) and gravity along e."""
@@ -158,8 +165,13 @@ def _run(
                 p0 += pj[g, a] * (v * ej[a] + f3[g, a])
                 p1 += pj[g + 2, a] * (v_new * ej[a] + f3[g + 2, a])
             w_acc += 0.5 * hh * (p0 + p1)
-            l_acc += 0.5 * hh * (
-                _loss(v, g, ej, mu_n, eps, k_drag, fg, f1, f3) + _loss(v_new, g + 2, ej, mu_n, eps, k_drag, fg, f1, f3)
+            l_acc += (
+                0.5
+                * hh
+                * (
+                    _loss(v, g, ej, mu_n, eps, k_drag, fg, f1, f3)
+                    + _loss(v_new, g + 2, ej, mu_n, eps, k_drag, fg, f1, f3)
+                )
             )
             v = v_new
         dist[r] = d_acc
@@ -287,24 +299,24 @@ def periodic_orbit(c: Cycle, scale: float = 1.0, guess: float | None = None) -> 
     ±2 % bracket usually holds it and brentq needs few cycles), else on [0, 10·2ⁿ] m/s."""
     p = c.n_steps.size
 
-    def F(v: float) -> float:
+    def shoot(v: float) -> float:
         return float(run_cycle(c, v, p, scale)[0][-1] - v)
 
     if guess is not None and guess > 0:
         lo, hi = 0.98 * guess, 1.02 * guess
-        f_lo, f_hi = F(lo), F(hi)
+        f_lo, f_hi = shoot(lo), shoot(hi)
         if f_lo > 0.0 > f_hi:
-            return _orbit_at(c, brentq(F, lo, hi, xtol=1e-10, rtol=1e-12), scale)
+            return _orbit_at(c, brentq(shoot, lo, hi, xtol=1e-10, rtol=1e-12), scale)
     lo, hi = 0.0, 10.0
-    if not F(lo) > 0.0:
+    if not shoot(lo) > 0.0:
         return None  # from rest the cycle does not even end moving forward
-    f_hi = F(hi)
+    f_hi = shoot(hi)
     while f_hi > 0.0:
         lo, hi = hi, 2.0 * hi
         if hi > V_MAX:
             return None
-        f_hi = F(hi)
-    return _orbit_at(c, brentq(F, lo, hi, xtol=1e-10, rtol=1e-12), scale)
+        f_hi = shoot(hi)
+    return _orbit_at(c, brentq(shoot, lo, hi, xtol=1e-10, rtol=1e-12), scale)
 
 
 def settling_time(c: Cycle, orbit: Orbit, v_rec: float, scale: float = 1.0) -> float | None:
@@ -354,9 +366,7 @@ def _base_orbit(ctx: WhatIfContext) -> tuple[Cycle, Orbit | None]:
     return c, orbit
 
 
-NO_STEADY = (
-    "no forward steady state: with this push the skier does not keep moving against ski–snow friction"
-)
+NO_STEADY = "no forward steady state: with this push the skier does not keep moving against ski–snow friction"
 
 
 def _answer(c: Cycle, orbit: Orbit | None, scale: float, v_rec: float, meaning: str) -> dict[str, Any]:
@@ -397,7 +407,12 @@ def steady_state(base: Any, **changes: Any) -> dict[str, Any]:
         SAME_FORCE: _answer(c, force, 1.0, v_rec, MEANINGS[SAME_FORCE]),
     }
     if o_base is None:
-        out[SAME_POWER] = {"mean_speed": None, "push_scale": None, "meaning": MEANINGS[SAME_POWER], "note": NO_STEADY}
+        out[SAME_POWER] = {
+            "mean_speed": None,
+            "push_scale": None,
+            "meaning": MEANINGS[SAME_POWER],
+            "note": NO_STEADY,
+        }
         return out
     if not changes:
         out[SAME_POWER] = _answer(c, force, 1.0, v_rec, MEANINGS[SAME_POWER])
