@@ -59,6 +59,7 @@ MEANINGS = {
 }
 MAX_SETTLE_TIME = 1800.0  # s of skiing searched for the 95 % time (30 min)
 V_MAX = 100.0  # m/s: above this there is no skiing steady state to speak of
+CREEP = 5.0  # a periodic speed below CREEP·friction_eps is the regularised friction's creep, i.e. at rest
 
 
 @dataclass(frozen=True)
@@ -316,7 +317,9 @@ def periodic_orbit(c: Cycle, scale: float = 1.0, guess: float | None = None) -> 
         if hi > V_MAX:
             return None
         f_hi = shoot(hi)
-    return _orbit_at(c, brentq(shoot, lo, hi, xtol=1e-10, rtol=1e-12), scale)
+    orbit = _orbit_at(c, brentq(shoot, lo, hi, xtol=1e-10, rtol=1e-12), scale)
+    # the tanh-regularised Coulomb law (friction_eps) lets a stuck skier creep at a few ε: that is rest
+    return orbit if orbit.mean_speed > CREEP * c.eps else None
 
 
 def settling_time(c: Cycle, orbit: Orbit, v_rec: float, scale: float = 1.0) -> float | None:
