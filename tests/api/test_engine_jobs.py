@@ -62,6 +62,26 @@ def test_simulation_job_on_the_bundled_stroke(client, admin_headers) -> None:
     assert slower.json()["figure"]["data"]
     bad_change = client.post(f"/api/v1/jobs/{job['id']}/what-if", json={"strokes": 3}, headers=h)
     assert bad_change.status_code == 422
+    # Out-of-range values are a 422 that names the parameter and its range (once a 500).
+    for change, words in (
+        ({"mass": 1e308}, "'mass' must be a number in [15, 250] kg"),
+        ({"mu": 1e200}, "'mu' must be a non-negative number in [0, 1]"),
+        ({"cd_a": 1e200}, "'cd_a' must be a non-negative number in [0, 3]"),
+    ):
+        r = client.post(f"/api/v1/jobs/{job['id']}/what-if", json=change, headers=h)
+        assert r.status_code == 422 and words in r.json()["detail"], r.text
+    # The steady state: in the job result, and under both effort assumptions in the what-if answer.
+    steady = s["steady_state"]
+    assert steady["cycle_strokes"] == 2
+    assert steady["same_force_profile"]["mean_speed"] == steady["same_power"]["mean_speed"] > 0
+    answer = slower.json()["summary"]
+    assert answer["steady_state"]["same_force_profile"]["mean_speed"] < steady["same_force_profile"]["mean_speed"]
+    assert (
+        answer["steady_state"]["same_force_profile"]["mean_speed"]
+        < answer["steady_state"]["same_power"]["mean_speed"]
+        < steady["same_power"]["mean_speed"]
+    )
+    assert answer["steady_state"]["same_power"]["push_scale"] > 1
     bad = client.post("/api/v1/jobs", json={"kind": "simulation", "params": {"model": 3}}, headers=h)
     assert bad.status_code == 422 and "model" in bad.json()["detail"]
 
