@@ -74,14 +74,10 @@ def test_simulation_job_on_the_bundled_stroke(client, admin_headers) -> None:
     steady = s["steady_state"]
     assert steady["cycle_strokes"] == 2
     assert steady["same_force_profile"]["mean_speed"] == steady["same_power"]["mean_speed"] > 0
-    answer = slower.json()["summary"]
-    assert answer["steady_state"]["same_force_profile"]["mean_speed"] < steady["same_force_profile"]["mean_speed"]
-    assert (
-        answer["steady_state"]["same_force_profile"]["mean_speed"]
-        < answer["steady_state"]["same_power"]["mean_speed"]
-        < steady["same_power"]["mean_speed"]
-    )
-    assert answer["steady_state"]["same_power"]["push_scale"] > 1
+    answer = slower.json()["summary"]["steady_state"]
+    force, power = answer["same_force_profile"], answer["same_power"]
+    assert force["mean_speed"] < power["mean_speed"] < steady["same_power"]["mean_speed"]
+    assert power["push_scale"] > 1
     bad = client.post("/api/v1/jobs", json={"kind": "simulation", "params": {"model": 3}}, headers=h)
     assert bad.status_code == 422 and "model" in bad.json()["detail"]
 
