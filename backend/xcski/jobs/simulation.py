@@ -245,6 +245,8 @@ def _run_sweep(
         "variants": len(rows),
         "ran_on": where,
         "fastest": {"changes": rows[best]["changes"], "mean_speed": float(mean[best])},
+        # variants outside plausible skiing (too fast on the flat, backwards, pushes > 4 body weights, ...)
+        "flagged": [{"changes": r["changes"], "flags": r["flags"]} for r in rows if r.get("flags")],
     }
     values = np.array([[r["changes"][k] for k in keys] for r in rows], dtype=float).reshape(
         len(rows), len(keys)

@@ -22,6 +22,7 @@ from scipy.integrate import solve_ivp
 from xcski.engines.simulation import constraints as cs
 from xcski.engines.simulation import dynamics as dyn
 from xcski.engines.simulation.anthropometry import SegmentSet, frontal_area, segment_set
+from xcski.engines.simulation.energy import energies, stroke_work
 from xcski.engines.simulation.kinematics import rotation_zxy_many
 from xcski.engines.simulation.laws import (
     LAW_WIDTH,
@@ -409,16 +410,19 @@ def assemble(
         k: [] for k in ("t", "Y", "qdd", "lam", "F", "cn", "cdn", "k", "side", "push")
     }
     nfev = 0
+    g = float(setup.params["g"])
+    k_drag = float(setup.scal[dyn.S_HALF_RHO_CDA])
+    work: dict[str, float] = {}
+    dT_strokes = 0.0
     for j, sol in enumerate(sols):
-        keep = slice(None) if j == len(sols) - 1 else slice(0, -1)
-        t, Y = sol.t[keep], sol.Y[keep]
+        n_keep = sol.t.size if j == len(sols) - 1 else sol.t.size - 1
         scal = setup.scal.copy()
         scal[dyn.S_T0] = sol.stroke.t0
         scal[dyn.S_PUSH_HEADING] = sol.stroke.push_heading
         qdd, lam, F, cn, cdn = dyn.outputs(
             setup.model,
-            t,
-            Y,
+            sol.t,
+            sol.Y,
             seg.masses,
             seg.inertias,
             sol.stroke.laws,
@@ -426,6 +430,26 @@ def assemble(
             setup.points,
             scal,
         )
+        if not np.all(np.isnan(lam)):
+            # energy budget (energy.py, eq. E1) over the whole stroke, its end sample included
+            w = stroke_work(
+                setup.model,
+                sol.t,
+                sol.Y[:, :18],
+                sol.Y[:, 18:],
+                lam,
+                F,
+                seg.masses,
+                seg.inertias,
+                setup.points,
+                g,
+                k_drag,
+            )
+            dT_strokes += w.pop("kinetic_change")
+            for key, val in w.items():
+                work[key] = work.get(key, 0.0) + val
+        t, Y = sol.t[:n_keep], sol.Y[:n_keep]
+        qdd, lam, F, cn, cdn = qdd[:n_keep], lam[:n_keep], F[:n_keep], cn[:n_keep], cdn[:n_keep]
         for key, val in (("t", t), ("Y", Y), ("qdd", qdd), ("lam", lam), ("F", F), ("cn", cn), ("cdn", cdn)):
             parts[key].append(val)
         tau = t - sol.stroke.t0
@@ -478,6 +502,7 @@ def assemble(
     ex = dict(setup.info)
     ex["nfev"] = nfev
     ex.update(extra or {})
+    ex.update(_handover_balance(setup, sols, t, ankle_force, np.concatenate(parts["F"]), work, dT_strokes))
     ex["warnings"] = plausibility_warnings(
         mean_speed, ankle_force[:, 2], np.concatenate(parts["push"]), float(m.sum()) * setup.params["g"]
     )
@@ -506,6 +531,68 @@ def assemble(
         measured_points=measured_points,
         extra=ex,
     )
+
+
+def _handover_balance(
+    setup: ModelSetup,
+    sols: list[StrokeSolution],
+    t: FloatArray,
+    ankle_force: FloatArray,
+    applied: FloatArray,
+    work: dict[str, float],
+    dT_strokes: float,
+) -> dict[str, Any]:
+    """Hand-over impulses, the vertical support balance (eq. E2) and the energy budget (eq. E1)."""
+    m, g = setup.segments.masses, float(setup.params["g"])
+    # hand-over k: from the end of stroke k − 1 to the start of stroke k; the first stroke's touchdown
+    # comes from the run's last state (the cycle closed), so that the balance covers whole strokes
+    pairs = [(sols[k - 1].Y[-1], sols[k].Y[0]) for k in range(1, len(sols))]
+    pairs.insert(0, (sols[-1].Y[-1], sols[0].Y[0]))
+    impulses = []
+    for y_minus, y_plus in pairs:
+        dv = (y_plus[18:] - y_minus[18:]).reshape(3, 6)[:, :3]
+        impulses.append(m[1] * dv[1] + m[2] * dv[2])  # leg = bodies 2 + 3
+    J = np.array(impulses)
+    duration = float(t[-1] - t[0])
+    out: dict[str, Any] = {
+        "handover_impulse": [[float(x) for x in row] for row in J],  # N·s, leg, per stroke start
+    }
+    if duration > 0 and np.all(np.isfinite(applied)):
+        weight = (m[1] + m[2]) * g
+        carried = float(np.trapezoid(applied[:, 2, 2] + applied[:, 1, 2], t))  # push + drag on the leg
+        support = float(np.trapezoid(ankle_force[:, 2], t))
+        out["support_balance"] = {
+            "mean_vertical_support": (support + float(J[:, 2].sum())) / duration,
+            "mean_vertical_support_without_handovers": support / duration,
+            "supported_weight": (weight * duration - carried) / duration,
+            "leg_weight": weight,
+            "body_weight": float(m.sum()) * g,
+        }
+    if work:
+        kin = np.empty(len(pairs[1:]) * 2)
+        pot = np.empty_like(kin)
+        if pairs[1:]:
+            states = np.array([y for pair in pairs[1:] for y in pair])
+            kin, pot = energies(
+                setup.model, states[:, :18], states[:, 18:], m, setup.segments.inertias, setup.points, g
+            )
+        first, last = sols[0].Y[0], sols[-1].Y[-1]
+        ends = np.array([first, last])
+        k_ends, p_ends = energies(
+            setup.model, ends[:, :18], ends[:, 18:], m, setup.segments.inertias, setup.points, g
+        )
+        push = work.get("push", 0.0)
+        residual = dT_strokes - sum(work.values())
+        out["energy_budget"] = {
+            "work": dict(work),
+            "handover_kinetic": float(np.sum(kin[1::2] - kin[0::2])),
+            "handover_potential": float(np.sum(pot[1::2] - pot[0::2])),
+            "kinetic_change": float(k_ends[1] - k_ends[0]),
+            "potential_change": float(p_ends[1] - p_ends[0]),
+            "residual": float(residual),
+            "relative_residual": float(residual / push) if push else None,
+        }
+    return out
 
 
 def joint_reactions(result: SimulationResult, joint: str) -> dict[str, FloatArray]:

@@ -326,7 +326,16 @@ def what_if(
     z_base = 0.0
     for stroke, grid, gl in zip(setup.strokes, ctx.grids, glide_inputs(ctx, params, masses), strict=True):
         side, R, heading, e, n3, fd, fdd, efdd, push, ph = (
-            gl.side, gl.rot, gl.heading, gl.e, gl.n3, gl.fd, gl.fdd, gl.efdd, gl.push, gl.push_heading
+            gl.side,
+            gl.rot,
+            gl.heading,
+            gl.e,
+            gl.n3,
+            gl.fd,
+            gl.fdd,
+            gl.efdd,
+            gl.push,
+            gl.push_heading,
         )
         z_start = z_base  # thesis z(t): each stroke's height law starts where the last one ended (eq. 2.13)
         f = [grid.Q[:, 6 * i : 6 * i + 3] @ R.T + np.array([0.0, 0.0, z_start]) for i in range(3)]
@@ -457,13 +466,42 @@ def _light_result(
     )
 
 
+FLAT_MAX_SPEED = 12.0  # m/s: faster than elite skating on the flat (V2 race speeds 5–9 m/s, notes §7)
+
+
+def plausibility_flags(res: SimulationResult, steady_speed: float | None) -> list[str]:
+    """What puts a what-if result outside plausible skiing: the result's warnings, no forward steady
+    state, and on near-flat ground (|grade| < 1°) a run or steady speed above FLAT_MAX_SPEED."""
+    flags = list(res.extra.get("warnings", []))
+    if steady_speed is None:
+        flags.append(
+            "no forward steady state (the push cannot hold a speed against friction, or nothing stops it)"
+        )
+    flat = res.params.get("terrain") != "slope" or abs(float(res.params.get("slope_deg", 0.0))) < 1.0
+    fastest = max(res.mean_speed, steady_speed or 0.0)
+    if flat and fastest > FLAT_MAX_SPEED:
+        flags.append(f"speed {fastest:.1f} m/s is above {FLAT_MAX_SPEED:g} m/s on the flat")
+    return flags
+
+
 def _sweep_batch(args: tuple[WhatIfContext, list[dict[str, Any]]]) -> list[dict[str, Any]]:
     ctx, batch = args
     out = []
+    from xcski.engines.simulation.steady import build_cycle, periodic_orbit
+
     for changes in batch:
         res = what_if(ctx, full_outputs=False, **changes)
+        params, masses, scal = _apply_changes(ctx.setup, changes)
+        orbit = periodic_orbit(build_cycle(ctx, params, masses, scal))
+        steady = None if orbit is None else orbit.mean_speed
         out.append(
-            {"changes": changes, "mean_speed": res.mean_speed, "final_speed": float(res.com_speed[-1])}
+            {
+                "changes": changes,
+                "mean_speed": res.mean_speed,
+                "final_speed": float(res.com_speed[-1]),
+                "steady_speed": steady,
+                "flags": plausibility_flags(res, steady),
+            }
         )
     return out
 
@@ -478,7 +516,9 @@ def sweep(
 
     Each variant is a dict of what-if changes.  With an ``executor`` (any concurrent.futures.Executor,
     e.g. a ProcessPoolExecutor or a dask ``distributed`` client's executor) variants run in parallel;
-    results come back in the order given: ``{"changes", "mean_speed", "final_speed"}``.
+    results come back in the order given: ``{"changes", "mean_speed", "final_speed", "steady_speed",
+    "flags"}`` (steady_speed: the cyclic steady state at the same force profile, steady.py; flags:
+    sentences on what leaves plausible skiing, :func:`plausibility_flags`).
     """
     from xcski.engines.simulation.api import build_setup
 
