@@ -201,6 +201,8 @@ def run(ctx: JobContext) -> JobOutput:
     context = what_if_context(result)
     # the speed the skier settles at (cyclic steady state), under both effort assumptions
     summary["steady_state"] = sim.steady_state(context)
+    # the page's what-if sliders take names, units and ranges from the one parameter table
+    summary["what_if_parameters"] = {k: PARAMETERS[k].as_json() for k in WHAT_IF_KEYS}
     if p.sweep:
         summary["sweep"], sweep_arrays = _run_sweep(ctx, p.sweep, context, start=0.02 + share)
         arrays.update(sweep_arrays)

@@ -115,6 +115,86 @@ async function tablesSection(job, box) {
   return true;
 }
 
+// ---- steady state, warnings, energy budget (simulation) --------------------------------------------
+// A run's mean speed is a transient (speed settles over minutes); the answer to "how fast at the same
+// effort" is the cyclic steady state, under two labelled assumptions (engines/simulation/steady.py).
+const EFFORTS = [
+  ["same_force_profile", "Same force profile"],
+  ["same_power", "Same mean propulsive power"],
+];
+
+function steadyTable(ss, base) {
+  if (!ss) return null;
+  const rows = EFFORTS.map(([key, label]) => {
+    const a = ss[key] || {};
+    const b = base && base[key];
+    let speed = typeof a.mean_speed === "number" ? `${fmt(a.mean_speed, 3)} m/s` : "none";
+    if (b && typeof a.mean_speed === "number" && typeof b.mean_speed === "number") {
+      speed += ` (${a.mean_speed >= b.mean_speed ? "+" : ""}${fmt(100 * (a.mean_speed / b.mean_speed - 1), 2)} %)`;
+    }
+    const t95 = typeof a.time_to_95 === "number" ? `${fmt(a.time_to_95, 3)} s` : "—";
+    return h("tr", {}, h("th", { scope: "row" }, label), h("td", {}, speed), h("td", {}, t95),
+      h("td", { class: "small" }, a.note ? `${a.meaning}. ${a.note}.` : `${a.meaning}.`));
+  });
+  return h("table", { class: "steady-state" },
+    h("thead", {}, h("tr", {}, h("th", {}, "Effort"), h("th", {}, "Steady speed"),
+      h("th", {}, "95 % reached after (from the recorded start)"), h("th", {}, "What it means"))),
+    h("tbody", {}, rows));
+}
+
+function warningsBox(list) {
+  if (!list || !list.length) return null;
+  return h("div", { class: "error", role: "alert" }, h("strong", {}, "Outside physical skiing: "),
+    h("ul", {}, list.map((w) => h("li", {}, w))));
+}
+
+// What each line of the energy budget stands for (engines/simulation/energy.py, eq. E1).
+const BUDGET_LINES = [
+  ["push", "Pushing leg (the measured or reference binding force)"],
+  ["friction", "Ski–snow friction (eq. 2.23)"],
+  ["drag", "Air drag (eq. 2.25)"],
+  ["gravity", "Gravity, within the strokes"],
+  ["drivers", "Prescribed drivers: the modelled leg's own motion (height, leg angles, extension) — muscular work the thesis prescribes instead of computing"],
+];
+
+function scientistCard(s) {
+  const eb = s.energy_budget;
+  const sb = s.support_balance;
+  const parts = [];
+  if (eb) {
+    const rows = BUDGET_LINES.map(([k, label]) => [label, eb.work[k]]);
+    rows.push(["Hand-overs: kinetic energy jump when the model is placed on the new ski", eb.handover_kinetic]);
+    rows.push(["Hand-overs: potential energy jump (re-placed height)", eb.handover_potential]);
+    rows.push(["Kinetic energy change over the run", eb.kinetic_change]);
+    rows.push(["Potential energy change over the run", eb.potential_change]);
+    rows.push(["Closure residual (quadrature)", eb.residual]);
+    parts.push(h("h3", {}, "Energy budget (J)"), dataTable(["term", "work or change (J)"], rows.map(([a, b]) => [a, b])),
+      h("p", { class: "muted small" }, `Residual ${fmt(eb.relative_residual, 2)} of the push work.`));
+  }
+  if (sb) {
+    parts.push(h("h3", {}, "Vertical support over whole strokes"), kv({
+      "mean vertical support incl. hand-over impulses (N)": sb.mean_vertical_support,
+      "without the hand-over impulses (N)": sb.mean_vertical_support_without_handovers,
+      "supported weight: leg weight less what the pushing leg and drag carry (N)": sb.supported_weight,
+    }));
+  }
+  parts.push(h("h3", {}, "Thesis comparison"), h("p", { class: "small" },
+    "Reproduced from the thesis: the two models (Tables 2.1–3.1), their parameters, the 18-coordinate equations (2.29). "
+    + "Not reproducible here: Pearson r = 0.94 and the Bland–Altman limits need the thesis's measured binding forces; "
+    + "the preset start speed (4.36 m/s) is the thesis's own simulated speed, so matching it is circular; "
+    + "the thesis's 10.78 % is (4.83 − 4.36)/4.36, its simulated speed against motion capture."));
+  return h("details", { class: "card", id: "for-the-scientist" }, h("summary", {}, "For the scientist"), parts);
+}
+
+function simulationCards(s) {
+  if (!s) return [];
+  return [
+    h("section", { class: "card", id: "steady-state", "aria-labelledby": "ss-title" },
+      h("h2", { id: "ss-title" }, "Steady speed"), warningsBox(s.warnings), steadyTable(s.steady_state)),
+    scientistCard(s),
+  ];
+}
+
 // ---- what-if (simulation) ----------------------------------------------------------------------
 // Ranges cover skate skiing on snow and roller skis: μ ≈ 0.02–0.1 (eq. 2.23–2.24), cd·A of a crouched to
 // upright skier ≈ 0.2–0.8 m² (eq. 2.25), slopes of a tunnel treadmill or course, skating angles ±.
@@ -139,7 +219,17 @@ function whatIfPanel(job) {
   const figure = h("div", { class: "figure", id: "what-if-figure", role: "img", "aria-label": "What-if result", hidden: true });
   const summary = h("div", { "aria-live": "polite" });
   const msg = h("div", {}, h("p", { class: "muted small" }, "Move a slider to re-run the stroke under other conditions."));
-  const rows = WHAT_IF.map((w) => {
+  // The engine's one parameter table (summary.what_if_parameters) names each slider and bounds it.
+  const table = s.what_if_parameters || {};
+  const rows = WHAT_IF.map((base) => {
+    const def = table[base.key];
+    const w = def ? {
+      ...base,
+      label: def.description ? def.description.charAt(0).toUpperCase() + def.description.slice(1) : base.label,
+      unit: def.unit ?? base.unit,
+      min: typeof def.min === "number" ? Math.max(base.min, def.min) : base.min,
+      max: typeof def.max === "number" ? Math.min(base.max, def.max) : base.max,
+    } : base;
     const known = typeof p[w.key] === "number";
     const start = known ? p[w.key] : w.fallback;
     const id = uid("wi");
@@ -174,7 +264,8 @@ function whatIfPanel(job) {
       figure.hidden = false;
       // The server's figure overlays the stored run and the re-run.
       await drawFigure(figure, res.figure || { data: [], layout: {} });
-      mount(summary, kv(res.summary));
+      const { steady_state: ss, base_steady_state: base, warnings, ...rest } = res.summary || {};
+      mount(summary, warningsBox(warnings), steadyTable(ss, base), kv(rest));
     } catch (err) {
       if (mine === seq) mount(msg, errorBox(err.message));
     }
@@ -301,6 +392,7 @@ export async function jobView(main, { params: [jobId], signal, go }) {
   mount(main, head,
     h("section", { class: "card" }, h("h2", {}, "Summary"), kv(job.result_summary)),
     h("section", { class: "card" }, h("h2", {}, "Parameters"), kv(job.params), h("div", { class: "row" }, npzBtn), logDetails),
+    ...(job.kind === "simulation" ? simulationCards(job.result_summary) : []),
     job.kind === "simulation" && canWrite() ? whatIfPanel(job) : null,
     figures, tables,
     job.has_artifact ? h("section", { class: "card" }, arrays) : null);
