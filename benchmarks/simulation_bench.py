@@ -232,6 +232,51 @@ def main(argv: list[str] | None = None) -> int:
         t, mb, _ = measure(lambda: sweep(variants, executor=ex, base=ctx), 1)
     row("xcski-reduced-2proc", f"sweep_{nv}_model1_{n1}strokes", nv, t, mb)
 
+    # cyclic steady state (issue 21): shooting against the brute-force alternative, a long plain run of
+    # the same reduced equation until the start speed has settled (10 min of skiing, ~5 time constants)
+    from xcski.engines.simulation.reduced import _apply_changes
+    from xcski.engines.simulation.steady import build_cycle, run_cycle, steady_state
+
+    for model in (1, 2):
+        sctx = what_if_context(build_setup(model=model, preset="field", strokes=n1))
+        steady_state(sctx)  # compile and cache the base orbit
+        t, mb, ans = measure(lambda c=sctx: steady_state(c, mu=0.036), rep)
+        row(
+            "xcski-shooting",
+            f"steady_state_both_efforts_model{model}",
+            n1,
+            t,
+            mb,
+            steady_force=ans["same_force_profile"]["mean_speed"],
+            steady_power=ans["same_power"]["mean_speed"],
+        )
+        params, masses, scal = _apply_changes(sctx.setup, {"mu": 0.036})
+        cyc = build_cycle(sctx, params, masses, scal)
+        n_long = 2 * int(600 / (2 * params["stroke_time"]))
+        v_rec = float(params["v0"])
+        t, mb, starts = measure(lambda c=cyc, n=n_long, v=v_rec: run_cycle(c, v, n)[0], rep)
+        row(
+            "long-run",
+            f"steady_state_both_efforts_model{model}",
+            n_long,
+            t,
+            mb,
+            note="same force only; start speed after 10 min",
+            start_error=abs(float(starts[-1]) - float(ans["same_force_profile"]["start_speed"])),
+        )
+
+    # the what-if answer as the API computes it (job module function: re-run + both steady states + figure)
+    from types import SimpleNamespace
+
+    from xcski.jobs import simulation as sim_job
+
+    job = SimpleNamespace(id=-1, team_id=0, params={"model": 1, "strokes": n1}, result_summary={"params": {}})
+    base_res = sim_job.sim.simulate(model=1, strokes=n1)
+    arrays = base_res.to_arrays()
+    sim_job.what_if(job, [], {"mu": 0.2}, arrays)  # first call builds the context (not timed)
+    t, mb, _ = measure(lambda: sim_job.what_if(job, [], {"mu": 0.18}, arrays), rep)
+    row("xcski-api-what-if", f"what_if_call_after_first_model1_{n1}strokes", n1, t, mb, target_s=0.15)
+
     # per-step floor
     s = build_setup(model=1, strokes=1)
     st, q, u = start_state(s, s.strokes[0], None, 0.0)
@@ -278,6 +323,10 @@ def main(argv: list[str] | None = None) -> int:
     ser = by[("xcski-reduced-serial", f"sweep_{nv}_model1_{n1}strokes")]
     par = by[("xcski-reduced-2proc", f"sweep_{nv}_model1_{n1}strokes")]
     print(f"  sweep serial/2-process = {ser / par:.2f}x")
+    for model in (1, 2):
+        task = f"steady_state_both_efforts_model{model}"
+        ratio = by[("long-run", task)] / by[("xcski-shooting", task)]
+        print(f"  {task:44s} long-run/shooting = {ratio:.1f}x")
     print("\nprofile of model 1 (top by own time):")
     print("\n".join(buf.getvalue().splitlines()[:20]))
     if args.json:

@@ -558,11 +558,11 @@ def _handover_balance(
         "handover_impulse": [[float(x) for x in row] for row in J],  # N·s, leg, per stroke start
     }
     if duration > 0 and np.all(np.isfinite(applied)):
-        weight = (m[1] + m[2]) * g
+        weight = float((m[1] + m[2]) * g)
         carried = float(np.trapezoid(applied[:, 2, 2] + applied[:, 1, 2], t))  # push + drag on the leg
         support = float(np.trapezoid(ankle_force[:, 2], t))
         out["support_balance"] = {
-            "mean_vertical_support": (support + float(J[:, 2].sum())) / duration,
+            "mean_vertical_support": float((support + J[:, 2].sum()) / duration),
             "mean_vertical_support_without_handovers": support / duration,
             "supported_weight": (weight * duration - carried) / duration,
             "leg_weight": weight,

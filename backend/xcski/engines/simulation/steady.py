@@ -278,6 +278,7 @@ class Orbit:
     mean_push_power: float  # ⟨F_push·v₃⟩
     mean_power: float  # ⟨friction + drag + climb⟩ = ⟨push + prescribed leg motion⟩ over the closed cycle
     starts: FloatArray  # ṡ at each stroke start of the cycle
+    end_speed: float = float("nan")  # ṡ after the cycle (equals start_speed on the orbit)
 
 
 def _orbit_at(c: Cycle, v: float, scale: float) -> Orbit:
@@ -290,6 +291,7 @@ def _orbit_at(c: Cycle, v: float, scale: float) -> Orbit:
         mean_push_power=float(np.sum(work) / T),
         mean_power=float(np.sum(loss) / T),
         starts=starts[:p],
+        end_speed=float(starts[p]),
     )
 
 
@@ -426,8 +428,9 @@ def steady_state(base: Any, **changes: Any) -> dict[str, Any]:
     def residual(x: FloatArray) -> FloatArray:
         # (S1) and the power condition together, on one cycle started at x[0] with the push scaled by x[1]
         o = _orbit_at(c, float(x[0]), float(x[1]))
-        nxt = float(run_cycle(c, float(x[0]), c.n_steps.size, float(x[1]))[0][-1])
-        return np.array([(nxt - x[0]) / max(o_base.start_speed, 1e-6), (o.mean_power - target) / target])
+        return np.array(
+            [(o.end_speed - x[0]) / max(o_base.start_speed, 1e-6), (o.mean_power - target) / target]
+        )
 
     sol = root(residual, np.array([v_start, 1.0]), method="hybr", options={"xtol": 1e-10})
     k = float(sol.x[1])
