@@ -53,6 +53,13 @@ def test_simulation_job_on_the_bundled_stroke(client, admin_headers) -> None:
     assert client.get(f"/api/v1/jobs/{job['id']}/figures/leg", headers=h).json()["frames"]
     strokes = client.get(f"/api/v1/jobs/{job['id']}/tables/strokes", headers=h).json()
     assert len(strokes["rows"]) == 2
+    # For the scientist: the energy budget closes (work of every force and the hand-over jumps = ΔT).
+    budget = {
+        r[0]: r[1]
+        for r in client.get(f"/api/v1/jobs/{job['id']}/tables/energy_budget", headers=h).json()["rows"]
+    }
+    work = sum(v for k, v in budget.items() if k.startswith("work: "))
+    assert abs(work + budget["handover kinetic"] - budget["kinetic change"]) < 1e-3 * budget["work: push"]
     # What-if: more ski–snow friction can only slow the skier down (the forces in are the same).
     base_mu = s["params"]["mu"]
     slower = client.post(f"/api/v1/jobs/{job['id']}/what-if", json={"mu": base_mu * 2}, headers=h)

@@ -358,6 +358,31 @@ def tables(
                 )
             ],
         )
+    steady = summary.get("steady_state")
+    if steady:
+        cols = ["effort", "mean_speed", "start_speed", "time_to_95", "push_scale", "mean_propulsive_power"]
+        out["steady_state"] = (
+            "Steady state: speed (m/s), 95 % time from the recorded start (s), push scale, power (W)",
+            cols,
+            [
+                [key] + [(steady.get(key) or {}).get(c) for c in cols[1:]]
+                for key in ("same_force_profile", "same_power")
+            ],
+        )
+    budget = summary.get("energy_budget")
+    if budget:
+        rows = [[f"work: {k}", v] for k, v in (budget.get("work") or {}).items()]
+        rows += [
+            [k.replace("_", " "), budget.get(k)]
+            for k in (
+                "handover_kinetic",
+                "handover_potential",
+                "kinetic_change",
+                "potential_change",
+                "residual",
+            )
+        ]
+        out["energy_budget"] = ("Energy budget of the run (J)", ["term", "joules"], rows)
     agreement = summary.get("force_agreement")
     if agreement:
         ba = agreement.get("bland_altman_total", {})
