@@ -150,7 +150,8 @@ PARAMETERS: dict[str, Parameter] = {
             lo_open=True,
             optional=True,
         ),
-        _P("cd_a", "m²", "drag area cd·A (sets cd = 1 and A = cd·A)", 0.0, 3.0, what_if=True),
+        # cd·A as one number: resolve_params sets cd = 1 and A = cd·A
+        _P("cd_a", "m²", "drag area cd·A (eq. 2.25)", 0.0, 3.0, what_if=True),
         _P("rho", "kg/m³", "air density", 0.5, 2.0),
         _P("g", "m/s²", "gravitational acceleration", 9.7, 9.9),
         _P(
