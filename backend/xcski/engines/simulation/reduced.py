@@ -37,11 +37,11 @@ from xcski.engines.simulation.engine import (
     scalars,
 )
 from xcski.engines.simulation.laws import eval_law, eval_laws
+from xcski.engines.simulation.parameters import WHAT_IF_KEYS
 from xcski.engines.simulation.presets import resolve_params
-from xcski.engines.simulation.result import SimulationResult
+from xcski.engines.simulation.result import SimulationResult, plausibility_warnings
 
 FloatArray = NDArray[np.float64]
-WHAT_IF_KEYS = ("mu", "cd_a", "mass", "slope_deg", "skating_angle_deg")
 
 
 @nb.njit(cache=True)
@@ -229,26 +229,75 @@ def _rot(phi: float) -> FloatArray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+@dataclass(frozen=True)
+class GlideStroke:
+    """One stroke of eq. (1) for a parameter set: the glide direction and the tabulated drivers."""
+
+    side: int
+    rot: FloatArray  # rotation of the tables about Z for a changed skating angle
+    heading: float
+    e: FloatArray  # glide direction (cos φ, sin φ, grade·cos φ)
+    n3: FloatArray  # across the ski, in the terrain plane
+    fd: list[FloatArray]  # ḟ_i on the half-step grid
+    fdd: list[FloatArray]
+    efdd: FloatArray  # Σ m_i e·f̈_i
+    push: FloatArray  # pushing-leg force, global axes, half-step grid
+    push_heading: float
+    h: float
+
+
+def glide_inputs(
+    ctx: WhatIfContext, params: Mapping[str, Any], masses: FloatArray, limit: int | None = None
+) -> list[GlideStroke]:
+    """The per-stroke inputs of eq. (1) for ``params`` (skating angle and slope may differ from the base);
+    the first ``limit`` strokes only when given."""
+    setup = ctx.setup
+    phi_new = np.radians(params["skating_angle_deg"])
+    dphi = phi_new - np.radians(setup.params["skating_angle_deg"])
+    grade = np.tan(np.radians(params["slope_deg"])) if params["terrain"] == "slope" else 0.0
+    out = []
+    n = len(setup.strokes) if limit is None else limit
+    for stroke, grid in zip(setup.strokes[:n], ctx.grids[:n], strict=True):
+        side = stroke.side
+        R = _rot(side * dphi)
+        heading = side * phi_new
+        e = np.array([np.cos(heading), np.sin(heading), grade * np.cos(heading)])
+        n3 = np.array([np.sin(heading), -np.cos(heading), grade * np.sin(heading)])
+        fd = [grid.U[:, 6 * i : 6 * i + 3] @ R.T for i in range(3)]
+        fdd = [grid.A[:, 6 * i : 6 * i + 3] @ R.T for i in range(3)]
+        efdd = sum(masses[i] * (fdd[i] @ e) for i in range(3))
+        ph = stroke.push_heading - side * dphi
+        out.append(
+            GlideStroke(
+                side=side,
+                rot=R,
+                heading=float(heading),
+                e=e,
+                n3=n3,
+                fd=fd,
+                fdd=fdd,
+                efdd=np.asarray(efdd, dtype=float),
+                push=grid.push_local @ _rot(ph).T,
+                push_heading=float(ph),
+                h=grid.h,
+            )
+        )
+    return out
+
+
 def _apply_changes(
     setup: ModelSetup, changes: Mapping[str, Any]
 ) -> tuple[dict[str, Any], FloatArray, FloatArray]:
     bad = sorted(set(changes) - set(WHAT_IF_KEYS))
     if bad:
-        raise ValueError(f"what_if can change only {WHAT_IF_KEYS}; got {bad} (use simulate() for others)")
-    overrides = {k: v for k, v in changes.items() if k in ("mu", "mass", "slope_deg", "skating_angle_deg")}
-    params = dict(setup.params)
-    if "slope_deg" in changes and params["terrain"] != "slope":
         raise ValueError(
-            "slope_deg needs terrain 'slope' (z(s)); the thesis's z(t) does no work on the glide"
+            f"what_if can change only {WHAT_IF_KEYS}; got {bad} (use simulate() for others: they change the "
+            "prescribed kinematics or the inputs)"
         )
-    if "cd_a" in changes:
-        cda = float(changes["cd_a"])
-        if not cda >= 0:
-            raise ValueError(f"cd_a must be non-negative, got {cda!r}")
-        overrides["cd"] = 1.0
-        overrides["frontal_area"] = cda if cda > 0 else 1e-300
+    params = dict(setup.params)
+    # every change goes through the one parameter table (parameters.py): same ranges and refusals as simulate
     base_over = {k: v for k, v in params.items() if k not in ("model", "preset", "strokes")}
-    base_over.update(overrides)
+    base_over.update(changes)
     new = resolve_params(params["model"], params["preset"], params["strokes"], base_over)
     seg = build_segments(new)
     return new, seg.masses, scalars(new, seg)
@@ -266,30 +315,30 @@ def what_if(
     ctx = what_if_context(base)
     setup = ctx.setup
     params, masses, scal = _apply_changes(setup, changes)
-    phi_new = np.radians(params["skating_angle_deg"])
-    dphi = phi_new - np.radians(setup.params["skating_angle_deg"])
+    dphi = np.radians(params["skating_angle_deg"]) - np.radians(setup.params["skating_angle_deg"])
     grade = np.tan(np.radians(params["slope_deg"])) if params["terrain"] == "slope" else 0.0
     m_tot = float(masses.sum())
     sols: list[StrokeSolution] = []
     light_forces: list[FloatArray] = []
+    light_push: list[FloatArray] = []
     new_strokes = []
     prev_state: tuple[FloatArray, FloatArray] | None = None  # (body-3 XY, X momentum)
     z_base = 0.0
-    for stroke, grid in zip(setup.strokes, ctx.grids, strict=True):
-        side = stroke.side
-        R = _rot(side * dphi)
-        heading = side * phi_new
-        e = np.array([np.cos(heading), np.sin(heading), grade * np.cos(heading)])
-        n3 = np.array([np.sin(heading), -np.cos(heading), grade * np.sin(heading)])
-        f = [grid.Q[:, 6 * i : 6 * i + 3] @ R.T for i in range(3)]
-        fd = [grid.U[:, 6 * i : 6 * i + 3] @ R.T for i in range(3)]
-        fdd = [grid.A[:, 6 * i : 6 * i + 3] @ R.T for i in range(3)]
+    for stroke, grid, gl in zip(setup.strokes, ctx.grids, glide_inputs(ctx, params, masses), strict=True):
+        side, R, heading, e, n3, fd, fdd, efdd, push, ph = (
+            gl.side,
+            gl.rot,
+            gl.heading,
+            gl.e,
+            gl.n3,
+            gl.fd,
+            gl.fdd,
+            gl.efdd,
+            gl.push,
+            gl.push_heading,
+        )
         z_start = z_base  # thesis z(t): each stroke's height law starts where the last one ended (eq. 2.13)
-        f = [fi + np.array([0.0, 0.0, z_start]) for fi in f]
-        efdd = sum(masses[i] * (fdd[i] @ e) for i in range(3))
-        push_local = grid.push_local
-        ph = stroke.push_heading - side * dphi
-        push = push_local @ _rot(ph).T
+        f = [grid.Q[:, 6 * i : 6 * i + 3] @ R.T + np.array([0.0, 0.0, z_start]) for i in range(3)]
         if prev_state is None:
             s0, c0, v0 = 0.0, 0.0, float(params["v0"])
         else:
@@ -345,6 +394,7 @@ def what_if(
         ankle = masses[1] * acc[1] + masses[2] * acc[2] - drag - push[gi]
         ankle[:, 2] += (masses[1] + masses[2]) * params["g"]
         light_forces.append(ankle)
+        light_push.append(push[gi])
     seg = build_segments(params)
     from xcski.engines.simulation.engine import point_vector
 
@@ -359,13 +409,15 @@ def what_if(
         strokes=tuple(new_strokes),
     )
     if not full_outputs:
-        return _light_result(new_setup, sols, light_forces)
+        return _light_result(new_setup, sols, light_forces, light_push)
     res = assemble(new_setup, sols, extra={"path": "reduced"})
     res.extra["_setup"] = new_setup
     return res
 
 
-def _light_result(setup: ModelSetup, sols: list[StrokeSolution], ankle: list[FloatArray]) -> SimulationResult:
+def _light_result(
+    setup: ModelSetup, sols: list[StrokeSolution], ankle: list[FloatArray], push: list[FloatArray]
+) -> SimulationResult:
     """States, speeds and the ski-on-leg force, without λ and q̈ (NaN): for sliders and sweeps."""
     t = np.concatenate([s.t[:-1] if j < len(sols) - 1 else s.t for j, s in enumerate(sols)])
     Y = np.concatenate([s.Y[:-1] if j < len(sols) - 1 else s.Y for j, s in enumerate(sols)])
@@ -384,6 +436,11 @@ def _light_result(setup: ModelSetup, sols: list[StrokeSolution], ankle: list[Flo
     )
     from xcski.engines.simulation.engine import _joint_map
 
+    ankle_force = np.concatenate([f[:-1] if j < len(ankle) - 1 else f for j, f in enumerate(ankle)])
+    mean_speed = float(np.trapezoid(vcom[:, 0], t) / (t[-1] - t[0]))
+    warnings = plausibility_warnings(
+        mean_speed, ankle_force[:, 2], np.concatenate(push), float(m.sum()) * float(setup.params["g"])
+    )
     return SimulationResult(
         t=t,
         q=Y[:, :18],
@@ -393,7 +450,7 @@ def _light_result(setup: ModelSetup, sols: list[StrokeSolution], ankle: list[Flo
         masses=m.copy(),
         applied_forces=np.full((n, 3, 3), np.nan),
         gravity=np.array([0.0, 0.0, -setup.params["g"]]),
-        ankle_force=np.concatenate([f[:-1] if j < len(ankle) - 1 else f for j, f in enumerate(ankle)]),
+        ankle_force=ankle_force,
         com=com,
         com_speed=np.linalg.norm(vcom, axis=1),
         constraint_violation=np.zeros(n),
@@ -402,20 +459,49 @@ def _light_result(setup: ModelSetup, sols: list[StrokeSolution], ankle: list[Flo
         stroke_index=k.astype(np.int64),
         side=side.astype(np.int64),
         stroke_start=np.array([s.stroke.t0 for s in sols]),
-        mean_speed=float(np.trapezoid(vcom[:, 0], t) / (t[-1] - t[0])),
+        mean_speed=mean_speed,
         params=dict(setup.params),
         joints=_joint_map(setup.model),
-        extra={"path": "reduced", "outputs": "light"},
+        extra={"path": "reduced", "outputs": "light", "warnings": warnings},
     )
+
+
+FLAT_MAX_SPEED = 12.0  # m/s: faster than elite skating on the flat (V2 race speeds 5–9 m/s, notes §7)
+
+
+def plausibility_flags(res: SimulationResult, steady_speed: float | None) -> list[str]:
+    """What puts a what-if result outside plausible skiing: the result's warnings, no forward steady
+    state, and on near-flat ground (|grade| < 1°) a run or steady speed above FLAT_MAX_SPEED."""
+    flags = list(res.extra.get("warnings", []))
+    if steady_speed is None:
+        flags.append(
+            "no forward steady state (the push cannot hold a speed against friction, or nothing stops it)"
+        )
+    flat = res.params.get("terrain") != "slope" or abs(float(res.params.get("slope_deg", 0.0))) < 1.0
+    fastest = max(res.mean_speed, steady_speed or 0.0)
+    if flat and fastest > FLAT_MAX_SPEED:
+        flags.append(f"speed {fastest:.1f} m/s is above {FLAT_MAX_SPEED:g} m/s on the flat")
+    return flags
 
 
 def _sweep_batch(args: tuple[WhatIfContext, list[dict[str, Any]]]) -> list[dict[str, Any]]:
     ctx, batch = args
     out = []
+    from xcski.engines.simulation.steady import build_cycle, periodic_orbit
+
     for changes in batch:
         res = what_if(ctx, full_outputs=False, **changes)
+        params, masses, scal = _apply_changes(ctx.setup, changes)
+        orbit = periodic_orbit(build_cycle(ctx, params, masses, scal))
+        steady = None if orbit is None else orbit.mean_speed
         out.append(
-            {"changes": changes, "mean_speed": res.mean_speed, "final_speed": float(res.com_speed[-1])}
+            {
+                "changes": changes,
+                "mean_speed": res.mean_speed,
+                "final_speed": float(res.com_speed[-1]),
+                "steady_speed": steady,
+                "flags": plausibility_flags(res, steady),
+            }
         )
     return out
 
@@ -430,7 +516,9 @@ def sweep(
 
     Each variant is a dict of what-if changes.  With an ``executor`` (any concurrent.futures.Executor,
     e.g. a ProcessPoolExecutor or a dask ``distributed`` client's executor) variants run in parallel;
-    results come back in the order given: ``{"changes", "mean_speed", "final_speed"}``.
+    results come back in the order given: ``{"changes", "mean_speed", "final_speed", "steady_speed",
+    "flags"}`` (steady_speed: the cyclic steady state at the same force profile, steady.py; flags:
+    sentences on what leaves plausible skiing, :func:`plausibility_flags`).
     """
     from xcski.engines.simulation.api import build_setup
 
