@@ -65,6 +65,9 @@ def table_specs(job: Job, arrays: dict[str, np.ndarray]) -> dict[str, tuple[str,
 
 
 def figure_json(fig: Any) -> dict[str, Any]:
+    """A figure as plotly JSON; a builder may return that spec itself (figures.what_if does)."""
+    if isinstance(fig, dict):
+        return fig
     # plotly's own encoder turns numpy arrays into lists (or typed-array specs plotly.js reads).
     return json.loads(fig.to_json())
 
