@@ -23,7 +23,7 @@ def test_migrate_create_coach_and_selftest(tmp_path) -> None:
     r = _run(["create-coach", "new@example.org", "--role", "viewer", "--password", "long enough"], env)
     assert r.returncode == 0 and "viewer new@example.org" in r.stdout, r.stderr
     r = _run(["create-coach", "short@example.org", "--password", "short"], env)
-    assert r.returncode == 2 and "8 characters" in r.stderr
+    assert r.returncode == 2 and "10 characters" in r.stderr
     r = _run(["selftest", "--steps", "4", "--seconds", "0.5"], env)
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout[r.stdout.index("{") :])

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import logging
+from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from xcski.api.schemas import ErrorOut
 
 log = logging.getLogger("xcski.api")
 
@@ -18,6 +21,7 @@ _CODES = {
     404: "not_found",
     405: "method_not_allowed",
     409: "conflict",
+    410: "gone",
     413: "too_large",
     415: "unsupported_media_type",
     422: "invalid",
@@ -34,6 +38,34 @@ class ApiError(Exception):
         self.status, self.detail = status, detail
         self.code = code or _CODES.get(status, "error")
         self.headers = headers
+
+
+# Documented on every operation (app.py): the one body every 4xx has. Its "4XX" entry also stops
+# FastAPI from adding its own 422 schema (`detail: [...]`), which is not what errors.install sends.
+RESPONSES: dict[int | str, dict[str, Any]] = {
+    422: {"model": ErrorOut, "description": "A field was refused: `detail` names it, `errors` lists all"},
+    "4XX": {"model": ErrorOut, "description": "Refused: `detail` says why in a sentence, `code` in a word"},
+}
+
+
+def document_error_bodies(app: FastAPI) -> None:
+    """Every documented 4xx of the OpenAPI, including those a route names with only a description
+    (the upload's 413 and importer 422), says its body is ErrorOut."""
+    build = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            schema = build()
+            ref = {"$ref": "#/components/schemas/ErrorOut"}
+            for operations in schema.get("paths", {}).values():
+                for operation in operations.values():
+                    for status, response in operation.get("responses", {}).items():
+                        if str(status).startswith("4"):
+                            response["content"] = {"application/json": {"schema": ref}}
+            app.openapi_schema = schema
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
 
 
 def not_found(what: str) -> ApiError:

@@ -3,11 +3,27 @@
 from __future__ import annotations
 
 import datetime as dt
-from typing import Any, Generic, Literal, TypeVar
+from typing import Annotated, Any, Generic, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+
+from xcski.store.passwords import MAX_LENGTH, MIN_LENGTH, check_password
 
 T = TypeVar("T")
+
+
+class FieldError(BaseModel):
+    loc: list[str] = Field(..., description="where: body, query or path, then the field names")
+    msg: str
+    type: str | None = None
+
+
+class ErrorOut(BaseModel):
+    """The body of every 4xx answer (api.errors)."""
+
+    detail: str = Field(..., description="one sentence for a person")
+    code: str = Field(..., description="a stable word for programs, e.g. not_found, invalid, file_missing")
+    errors: list[FieldError] | None = Field(None, description="422 only: every field that was refused")
 
 
 class Page(BaseModel, Generic[T]):
@@ -57,10 +73,17 @@ class MeOut(BaseModel):
     team: TeamOut
 
 
+NewPassword = Annotated[
+    str,
+    Field(min_length=MIN_LENGTH, max_length=MAX_LENGTH, description="not one of the most common passwords"),
+    AfterValidator(check_password),
+]
+
+
 class CoachIn(BaseModel):
     email: str = Field(..., pattern=r"^[^@\s]+@[^@\s]+\.[^@\s]+$", max_length=320)
     name: str = Field(..., min_length=1, max_length=200)
-    password: str = Field(..., min_length=8, max_length=1000)
+    password: NewPassword
     role: Literal["admin", "coach", "viewer"] = "coach"
 
 
@@ -68,7 +91,7 @@ class CoachPatch(BaseModel):
     name: str | None = Field(None, min_length=1, max_length=200)
     role: Literal["admin", "coach", "viewer"] | None = None
     active: bool | None = None
-    password: str | None = Field(None, min_length=8, max_length=1000)
+    password: NewPassword | None = None
 
 
 class TokenIn(BaseModel):
@@ -100,13 +123,27 @@ class AthleteIn(BaseModel):
     notes: str = Field("", max_length=10_000)
 
 
+# In a patch, a field left out stays as it is and null clears it, so only fields the database may
+# hold empty accept null; the others are typed without None (their default is never validated, and
+# an explicit null is a 422 that names the field, not a NOT NULL failure at commit).
+
+
+def _drop_default(schema: dict[str, Any]) -> None:
+    schema.pop("default", None)  # "left out" is the default, not null, which the type refuses
+
+
+def _optional(**constraints: Any) -> Any:
+    """A patch field that may be left out but, when sent, must not be null."""
+    return Field(None, json_schema_extra=_drop_default, **constraints)
+
+
 class AthletePatch(BaseModel):
-    name: str | None = Field(None, min_length=1, max_length=200)
+    name: str = _optional(min_length=1, max_length=200)
     sex: Literal["female", "male", "other"] | None = None
     birth_year: int | None = Field(None, ge=1900, le=2100)
     height_m: float | None = Field(None, gt=0.5, lt=2.6)
     mass_kg: float | None = Field(None, gt=15, lt=250)
-    notes: str | None = Field(None, max_length=10_000)
+    notes: str = _optional(max_length=10_000)
 
 
 class AthleteOut(BaseModel):
@@ -134,12 +171,12 @@ class SessionIn(BaseModel):
 
 
 class SessionPatch(BaseModel):
-    date: dt.date | None = None
-    place: str | None = Field(None, max_length=200)
-    technique: str | None = Field(None, max_length=50)
+    date: dt.date = _optional()
+    place: str = _optional(max_length=200)
+    technique: str = _optional(max_length=50)
     snow_temperature_c: float | None = Field(None, ge=-60, le=20)
     air_temperature_c: float | None = Field(None, ge=-60, le=50)
-    notes: str | None = Field(None, max_length=10_000)
+    notes: str = _optional(max_length=10_000)
 
 
 class SessionOut(BaseModel):

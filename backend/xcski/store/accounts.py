@@ -17,6 +17,7 @@ from sqlalchemy.orm import Session
 
 from xcski.shared_counters import SharedCounters
 from xcski.store.models import ApiToken, Coach, LoginAttempt, Team, utcnow
+from xcski.store.passwords import check_password
 
 ROLES = ("admin", "coach", "viewer")
 _hasher = PasswordHasher()  # argon2id, memory-hard (RFC 9106 defaults of argon2-cffi)
@@ -53,8 +54,7 @@ def create_team(db: Session, name: str) -> Team:
 def create_coach(db: Session, team: Team, email: str, name: str, password: str, role: str = "coach") -> Coach:
     if role not in ROLES:
         raise ValueError(f"role must be one of {', '.join(ROLES)}, not {role!r}")
-    if len(password) < 8:
-        raise ValueError("password must have at least 8 characters")
+    check_password(password)
     coach = Coach(
         team_id=team.id,
         email=email.strip().lower(),
@@ -233,11 +233,14 @@ def _discard_auth_change(session: Session) -> None:
 
 
 def authenticate(db: Session, email: str, password: str) -> Coach | None:
-    coach = db.scalar(select(Coach).where(Coach.email == email.strip().lower()))
-    if coach is None or not coach.active:
+    # An address is unique per team (models.Coach): the oldest active account it opens signs in.
+    found = db.scalars(
+        select(Coach).where(Coach.email == email.strip().lower(), Coach.active).order_by(Coach.id)
+    ).all()
+    if not found:
         verify_password(_DUMMY_HASH, password)
         return None
-    return coach if verify_password(coach.password_hash, password) else None
+    return next((c for c in found if verify_password(c.password_hash, password)), None)
 
 
 def recent_failures(db: Session, email: str, address: str, window_s: float) -> tuple[int, int]:

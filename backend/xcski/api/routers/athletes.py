@@ -79,7 +79,7 @@ def _roster_statements(by_name: bool) -> tuple[Select, Select]:
 def list_athletes(
     q: str | None = Query(None, max_length=200, description="name contains"),
     limit: int = Query(50, ge=1, le=500),
-    offset: int = Query(0, ge=0),
+    offset: int = Query(0, ge=0, le=MAX_ID),
     principal: Principal = Depends(current_principal),
     db: Session = Depends(get_db, scope="function"),
 ) -> Response:
@@ -209,7 +209,7 @@ def list_sessions(
     date_to: dt.date | None = None,
     q: str | None = Query(None, max_length=200),
     limit: int = Query(50, ge=1, le=500),
-    offset: int = Query(0, ge=0),
+    offset: int = Query(0, ge=0, le=MAX_ID),
     principal: Principal = Depends(current_principal),
     db: Session = Depends(get_db, scope="function"),
 ) -> Response:
