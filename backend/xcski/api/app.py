@@ -12,12 +12,12 @@ from pathlib import Path
 import anyio.to_thread
 import plotly
 from fastapi import FastAPI
-from fastapi.responses import FileResponse, Response
+from fastapi.responses import FileResponse, HTMLResponse, Response
 from fastapi.staticfiles import StaticFiles
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from xcski import __version__
-from xcski.api import balance, errors
+from xcski.api import balance, errors, security
 from xcski.api.routers import athletes, auth, jobs, trials
 from xcski.api.schemas import Health
 from xcski.jobs.dispatcher import SingleDispatcher, StopFlag
@@ -129,17 +129,28 @@ def create_app(settings: Settings | None = None, start_dispatcher: bool = True) 
         description=(
             "REST API of XC Ski Lab. Authenticate with `Authorization: Bearer <token>`: a token from "
             "`POST /api/v1/auth/login`, or a personal API token from `POST /api/v1/tokens`. "
-            "Errors are JSON `{detail, code}`. SI units inside, degrees only where a field says so."
+            "Every 4xx answer is JSON `{detail, code}` (ErrorOut; a 422 adds `errors`). "
+            "SI units inside, degrees only where a field says so."
         ),
         lifespan=lifespan,
+        docs_url=None,  # served below from installed assets, not from a CDN
+        redoc_url=None,
     )
     app.state.settings = settings
     app.state.stopping = stopping
     errors.install(app)
+    errors.document_error_bodies(app)
 
+    app.add_middleware(security.SecurityHeaders)
     app.add_middleware(RequestLog)
 
-    @app.get("/api/v1/health", response_model=Health, tags=["health"], summary="Liveness (no token needed)")
+    @app.get(
+        "/api/v1/health",
+        response_model=Health,
+        tags=["health"],
+        summary="Liveness (no token needed)",
+        responses=errors.RESPONSES,
+    )
     async def health() -> Health:  # no I/O: answered on the event loop
         url = settings.database_url
         return Health(
@@ -150,7 +161,7 @@ def create_app(settings: Settings | None = None, start_dispatcher: bool = True) 
         )
 
     for router in (auth.router, athletes.router, trials.router, jobs.router):
-        app.include_router(router)
+        app.include_router(router, responses=errors.RESPONSES)
     for extra in ("xcski.api.routers.results", "xcski.api.routers.baselines"):
         try:
             module = __import__(extra, fromlist=["router"])
@@ -158,7 +169,7 @@ def create_app(settings: Settings | None = None, start_dispatcher: bool = True) 
             if exc.name != extra:
                 raise
             continue
-        app.include_router(module.router)
+        app.include_router(module.router, responses=errors.RESPONSES)
 
     @app.get("/vendor/plotly.min.js", include_in_schema=False)
     def plotly_js() -> FileResponse:
@@ -166,6 +177,19 @@ def create_app(settings: Settings | None = None, start_dispatcher: bool = True) 
         return FileResponse(
             PLOTLY_JS, media_type="application/javascript", headers={"Cache-Control": "public, max-age=86400"}
         )
+
+    @app.get("/docs", include_in_schema=False)
+    async def swagger_ui() -> HTMLResponse:
+        return HTMLResponse(security.swagger_ui_html(app.title))
+
+    @app.get("/redoc", include_in_schema=False)
+    async def redoc() -> HTMLResponse:
+        return HTMLResponse(security.redoc_html(app.title))
+
+    app.mount(
+        f"{security.DOCS_ASSETS}/vendor", StaticFiles(directory=security.DOCS_VENDOR_DIR), name="docs-vendor"
+    )
+    app.mount(security.DOCS_ASSETS, StaticFiles(directory=security.DOCS_OWN_DIR), name="docs-own")
 
     if FRONTEND_DIR.is_dir():
         app.mount("/", StaticFiles(directory=FRONTEND_DIR, html=True), name="frontend")

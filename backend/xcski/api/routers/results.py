@@ -19,6 +19,7 @@ from sqlalchemy.orm import Session
 from xcski.api.deps import Principal, current_principal, get_db
 from xcski.api.errors import ApiError
 from xcski.api.scoping import job_of
+from xcski.api.security import policy_for_inline_scripts
 from xcski.jobs.registry import get_kind
 from xcski.store.models import Job
 
@@ -234,5 +235,10 @@ def session_report(
     return Response(
         body,
         media_type="text/html; charset=utf-8",
-        headers={"Content-Disposition": f'attachment; filename="{filename}"'},
+        headers={
+            "Content-Disposition": f'attachment; filename="{filename}"',
+            # Its plotly.js and drawing code are inline (the file works offline once saved): those
+            # two scripts, by hash, and nothing else may run when it is opened from the server.
+            "Content-Security-Policy": policy_for_inline_scripts(body),
+        },
     )
