@@ -3,10 +3,11 @@ scripts/with-postgres.sh): upgrade from empty, downgrade step by step, upgrade a
 
 from __future__ import annotations
 
+import datetime as dt
 import os
 
 import pytest
-from sqlalchemy import inspect, text
+from sqlalchemy import inspect, select, text
 from xcski.jobs import queue
 from xcski.store import migrate
 from xcski.store.db import get_engine, get_sessionmaker
@@ -25,6 +26,15 @@ def test_upgrade_downgrade_upgrade(tmp_path) -> None:
         assert conn.execute(text("PRAGMA foreign_keys")).scalar() == 1
 
     migrate.downgrade(url, "-1")
+    assert migrate.current_revision(url) == "0004"
+    uniques = inspect(engine).get_unique_constraints("coaches")
+    assert {tuple(u["column_names"]) for u in uniques} == {("email",)}
+
+    migrate.downgrade(url, "-1")
+    assert migrate.current_revision(url) == "0003"
+    assert _autoincrement_tables(engine) == set()
+
+    migrate.downgrade(url, "-1")
     inspector = inspect(engine)
     assert "run_number" not in {c["name"] for c in inspector.get_columns("jobs")}
     assert migrate.current_revision(url) == "0002"
@@ -40,6 +50,13 @@ def test_upgrade_downgrade_upgrade(tmp_path) -> None:
     assert set(inspect(engine).get_table_names()) <= {"alembic_version"}
     migrate.upgrade(url)
     assert set(Base.metadata.tables) <= set(inspect(engine).get_table_names())
+    assert _autoincrement_tables(engine) == set(Base.metadata.tables)
+
+
+def _autoincrement_tables(engine) -> set[str]:  # type: ignore[no-untyped-def]
+    with engine.connect() as conn:
+        rows = conn.execute(text("SELECT name, sql FROM sqlite_master WHERE type = 'table'")).all()
+    return {name for name, sql in rows if "AUTOINCREMENT" in sql.upper()}
 
 
 def test_models_and_migrations_agree(tmp_path) -> None:
@@ -128,3 +145,75 @@ def test_models_and_migrations_agree_on_postgresql(tmp_path) -> None:
     with get_engine(url).connect() as conn:
         diff = compare_metadata(MigrationContext.configure(conn), Base.metadata)
     assert diff == []
+
+
+def test_0004_keeps_every_row_and_a_deleted_baseline_id_is_never_handed_out_again(tmp_path) -> None:
+    """A database at 0003 with one row in every table, chained by foreign keys: rebuilding the
+    tables for AUTOINCREMENT keeps them all (no cascade from dropping a parent). Afterwards the
+    newest baseline, deleted, leaves its id unused: the next baseline, of another team, gets a new one
+    (before 0004 SQLite handed it out again)."""
+    from xcski.store.models import (
+        ApiToken,
+        Athlete,
+        Baseline,
+        Coach,
+        Comparison,
+        Job,
+        LoginAttempt,
+        Team,
+        TrainingSession,
+        Trial,
+    )
+
+    url = _empty_database(tmp_path)
+    migrate.upgrade(url, "0003")
+    with get_sessionmaker(url)() as db:
+        team = Team(name="A")
+        coach = Coach(team=team, email="a@example.org", name="A", password_hash="x")
+        db.add_all([team, coach, ApiToken(coach=coach, token_hash="h", prefix="p")])
+        db.flush()
+        athlete = Athlete(team_id=team.id, name="Ebba")
+        db.add(athlete)
+        db.flush()
+        session = TrainingSession(athlete_id=athlete.id, date=dt.date(2026, 12, 1))
+        db.add(session)
+        db.flush()
+        trial = Trial(session_id=session.id, kind="imu", original_name="a.csv", sha256="0" * 64,
+                      size_bytes=1, storage_key="k")
+        job = Job(team_id=team.id, kind="selftest")
+        db.add_all([trial, job, LoginAttempt(email="a@example.org", address="127.0.0.1")])
+        db.flush()
+        baseline = Baseline(athlete_id=athlete.id, signal="knee", job_id=job.id)
+        db.add(baseline)
+        db.flush()
+        db.add(Comparison(trial_id=trial.id, baseline_id=baseline.id, distance=1.0, job_id=job.id))
+        db.commit()
+    before = _row_counts(url)
+    assert set(before.values()) == {1}
+
+    migrate.upgrade(url)
+    assert _row_counts(url) == before
+    with get_sessionmaker(url)() as db:
+        newest = db.scalars(select(Baseline).order_by(Baseline.id.desc())).first()
+        assert newest is not None
+        deleted_id = newest.id
+        db.delete(newest)
+        db.commit()
+        other = Team(name="B")
+        db.add(other)
+        db.flush()
+        their_athlete = Athlete(team_id=other.id, name="Frida")
+        db.add(their_athlete)
+        db.flush()
+        theirs = Baseline(athlete_id=their_athlete.id, signal="knee")
+        db.add(theirs)
+        db.commit()
+        assert theirs.id > deleted_id
+
+
+def _row_counts(url: str) -> dict[str, int]:
+    with get_engine(url).connect() as conn:
+        return {
+            name: conn.execute(text(f"SELECT count(*) FROM {name}")).scalar_one()
+            for name in Base.metadata.tables
+        }

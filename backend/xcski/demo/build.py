@@ -65,7 +65,8 @@ WEEKS = 6
 
 
 def _coach_and_team(db, email: str, password: str | None) -> tuple[Coach, str | None]:  # type: ignore[no-untyped-def]
-    coach = db.scalar(select(Coach).where(Coach.email == email.lower()))
+    # The oldest account with this address (addresses are unique per team, so there may be several).
+    coach = db.scalars(select(Coach).where(Coach.email == email.lower()).order_by(Coach.id)).first()
     shown = password
     if coach is None:
         team = db.scalar(select(Team).where(Team.name == DEMO_TEAM)) or accounts.create_team(db, DEMO_TEAM)

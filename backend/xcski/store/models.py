@@ -34,8 +34,15 @@ class Base(DeclarativeBase):
     type_annotation_map = {dict[str, Any]: JSON, list[Any]: JSON}
 
 
+# SQLite hands a deleted row's id to the next insert unless the table is AUTOINCREMENT, and then a
+# URL that named one team's object names another's (migration 0004). PostgreSQL ignores the option:
+# its sequences never go back.
+NEVER_REUSE_IDS = {"sqlite_autoincrement": True}
+
+
 class Team(Base):
     __tablename__ = "teams"
+    __table_args__ = NEVER_REUSE_IDS
     id: Mapped[int] = mapped_column(primary_key=True)
     name: Mapped[str] = mapped_column(String(200), unique=True)
     created_at: Mapped[dt.datetime] = mapped_column(DateTime, default=utcnow)
@@ -43,9 +50,13 @@ class Team(Base):
 
 class Coach(Base):
     __tablename__ = "coaches"
+    # An address is unique within a team, not across teams: a server-wide rule made adding a coach
+    # answer 409 for an address of another team, which told any admin who has an account elsewhere.
+    # Signing in tries the accounts with that address (store.accounts.authenticate).
+    __table_args__ = (UniqueConstraint("team_id", "email", name="uq_coach_team_email"), NEVER_REUSE_IDS)
     id: Mapped[int] = mapped_column(primary_key=True)
     team_id: Mapped[int] = mapped_column(ForeignKey("teams.id", ondelete="CASCADE"), index=True)
-    email: Mapped[str] = mapped_column(String(320), unique=True)
+    email: Mapped[str] = mapped_column(String(320), index=True)
     name: Mapped[str] = mapped_column(String(200))
     password_hash: Mapped[str] = mapped_column(String(200))
     role: Mapped[str] = mapped_column(String(20), default="coach")  # admin | coach | viewer
@@ -58,6 +69,7 @@ class ApiToken(Base):
     """Bearer tokens: login sessions (``kind='session'``) and personal tokens for team tools."""
 
     __tablename__ = "api_tokens"
+    __table_args__ = NEVER_REUSE_IDS
     id: Mapped[int] = mapped_column(primary_key=True)
     coach_id: Mapped[int] = mapped_column(ForeignKey("coaches.id", ondelete="CASCADE"), index=True)
     kind: Mapped[str] = mapped_column(String(20), default="personal")
@@ -72,6 +84,7 @@ class ApiToken(Base):
 
 class Athlete(Base):
     __tablename__ = "athletes"
+    __table_args__ = NEVER_REUSE_IDS
     id: Mapped[int] = mapped_column(primary_key=True)
     team_id: Mapped[int] = mapped_column(ForeignKey("teams.id", ondelete="CASCADE"), index=True)
     name: Mapped[str] = mapped_column(String(200))
@@ -88,6 +101,7 @@ class Athlete(Base):
 
 class TrainingSession(Base):
     __tablename__ = "training_sessions"
+    __table_args__ = NEVER_REUSE_IDS
     id: Mapped[int] = mapped_column(primary_key=True)
     athlete_id: Mapped[int] = mapped_column(ForeignKey("athletes.id", ondelete="CASCADE"), index=True)
     date: Mapped[dt.date] = mapped_column(Date, index=True)
@@ -107,7 +121,7 @@ class Trial(Base):
     """One uploaded recording; the bytes live content-addressed under uploads/ (storage_key)."""
 
     __tablename__ = "trials"
-    __table_args__ = (UniqueConstraint("session_id", "sha256", name="uq_trial_session_sha"),)
+    __table_args__ = (UniqueConstraint("session_id", "sha256", name="uq_trial_session_sha"), NEVER_REUSE_IDS)
     id: Mapped[int] = mapped_column(primary_key=True)
     session_id: Mapped[int] = mapped_column(
         ForeignKey("training_sessions.id", ondelete="CASCADE"), index=True
@@ -125,7 +139,7 @@ class Trial(Base):
 
 class Job(Base):
     __tablename__ = "jobs"
-    __table_args__ = (Index("ix_jobs_status_id", "status", "id"),)
+    __table_args__ = (Index("ix_jobs_status_id", "status", "id"), NEVER_REUSE_IDS)
     id: Mapped[int] = mapped_column(primary_key=True)
     team_id: Mapped[int] = mapped_column(ForeignKey("teams.id", ondelete="CASCADE"), index=True)
     created_by: Mapped[int | None] = mapped_column(
@@ -161,6 +175,7 @@ class Job(Base):
 
 class Baseline(Base):
     __tablename__ = "baselines"
+    __table_args__ = NEVER_REUSE_IDS
     id: Mapped[int] = mapped_column(primary_key=True)
     athlete_id: Mapped[int] = mapped_column(ForeignKey("athletes.id", ondelete="CASCADE"), index=True)
     name: Mapped[str] = mapped_column(String(200), default="")
@@ -175,6 +190,7 @@ class Baseline(Base):
 
 class Comparison(Base):
     __tablename__ = "comparisons"
+    __table_args__ = NEVER_REUSE_IDS
     id: Mapped[int] = mapped_column(primary_key=True)
     trial_id: Mapped[int] = mapped_column(ForeignKey("trials.id", ondelete="CASCADE"), index=True)
     baseline_id: Mapped[int] = mapped_column(ForeignKey("baselines.id", ondelete="CASCADE"), index=True)
@@ -190,6 +206,7 @@ class LoginAttempt(Base):
     """Failed logins, kept in the database so the rate limit holds across server restarts."""
 
     __tablename__ = "login_attempts"
+    __table_args__ = NEVER_REUSE_IDS
     id: Mapped[int] = mapped_column(primary_key=True)
     email: Mapped[str] = mapped_column(String(320), index=True)
     address: Mapped[str] = mapped_column(String(100), index=True)

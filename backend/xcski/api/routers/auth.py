@@ -147,8 +147,11 @@ def list_coaches(
 def create_coach(
     body: CoachIn, principal: Principal = Depends(admin), db: Session = Depends(get_db, scope="function")
 ) -> Coach:
-    if db.scalar(select(Coach).where(Coach.email == body.email.lower())) is not None:
-        raise ApiError(409, "an account with this email already exists")
+    # Only this team's addresses are looked at: the same answer whether or not another team has a
+    # coach with this one (addresses are unique per team, models.Coach), so nobody learns that.
+    mine = select(Coach).where(Coach.team_id == principal.team_id, Coach.email == body.email.strip().lower())
+    if db.scalar(mine) is not None:
+        raise ApiError(409, "a coach of your team already has this email")
     team = db.get(Team, principal.team_id)
     assert team is not None
     return accounts.create_coach(db, team, body.email, body.name, body.password, body.role)
