@@ -1,8 +1,9 @@
 """The job table is the queue: claim, re-queue and finish jobs with conditional updates.
 
-Claiming selects the oldest queued job ``FOR UPDATE SKIP LOCKED`` (PostgreSQL: two dispatchers never
-wait for or take the same row) and flips its status with ``UPDATE ... WHERE status='queued'`` — on
-SQLite that update is one write transaction, so a second dispatcher sees rowcount 0 and moves on.
+Claiming takes the oldest queued job of the team whose turn it is (``fair_order``), ``FOR UPDATE SKIP
+LOCKED`` (PostgreSQL: two dispatchers never wait for or take the same row), and flips its status with
+``UPDATE ... WHERE status='queued'`` — on SQLite that update is one write transaction, so a second
+dispatcher sees rowcount 0 and moves on.
 
 Two numbers on a job row, for two purposes:
 
@@ -22,7 +23,7 @@ import datetime as dt
 import os
 import socket
 
-from sqlalchemy import select, update
+from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
 from xcski.store.models import Job, utcnow
@@ -37,22 +38,60 @@ def worker_name() -> str:
 
 
 def claim_next(db: Session, worker: str) -> tuple[int, int] | None:
-    """Claim the oldest queued job: its id and the number of the run this claim starts."""
+    """Claim the next job, fairly across teams: its id and the number of the run this claim starts.
+
+    Each team's oldest queued job is a candidate (fair_order puts them in turn); a candidate another
+    dispatcher holds (PostgreSQL: ``FOR UPDATE SKIP LOCKED``) or claimed first is passed over.
+    """
     for _ in range(5):
-        job_id = db.scalar(
-            select(Job.id)
-            .where(Job.status == "queued")
-            .order_by(Job.id)
-            .limit(1)
-            .with_for_update(skip_locked=True)
-        )
-        if job_id is None:
+        for job_id in fair_order(db):
+            still_queued = select(Job.id).where(Job.id == job_id, Job.status == "queued")
+            locked = db.scalar(still_queued.with_for_update(skip_locked=True))
+            if locked is None:
+                continue
+            run = claim(db, job_id, worker)
+            if run is not None:
+                return job_id, run
+            break  # claimed by another dispatcher meanwhile: look at the queue again
+        else:
             db.commit()
             return None
-        run = claim(db, job_id, worker)
-        if run is not None:
-            return job_id, run
     return None
+
+
+def fair_order(db: Session) -> list[int]:
+    """The oldest queued job of each team that has one, in the order they should run.
+
+    First the team with the fewest jobs running, then the one served longest ago (whose latest job
+    started first; a team never served comes first), then the team whose job has waited longest.
+    Oldest-job-first alone let one team that queued three 600 s self-tests hold every worker while
+    the other teams waited; with this order each team's next job takes its turn (round robin),
+    and within a team jobs still run in the order they were queued.
+    """
+    oldest = select(Job.team_id, func.min(Job.id)).where(Job.status == "queued").group_by(Job.team_id)
+    heads = dict(db.execute(oldest).all())
+    if not heads:
+        return []
+    teams = list(heads)
+    running = dict(
+        db.execute(
+            select(Job.team_id, func.count())
+            .where(Job.status == "running", Job.team_id.in_(teams))
+            .group_by(Job.team_id)
+        ).all()
+    )
+    served = dict(
+        db.execute(
+            select(Job.team_id, func.max(Job.started_at))
+            .where(Job.team_id.in_(teams), Job.started_at.is_not(None))
+            .group_by(Job.team_id)
+        ).all()
+    )
+    never = dt.datetime.min
+    return [
+        heads[team]
+        for team in sorted(teams, key=lambda t: (running.get(t, 0), served.get(t) or never, heads[t]))
+    ]
 
 
 def claim(db: Session, job_id: int, worker: str) -> int | None:

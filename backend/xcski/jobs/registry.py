@@ -14,6 +14,9 @@ class JobKind:
     name: str
     title: str
     module_name: str
+    # Only a team admin may start it, and only admins see it listed: the self-test can hold a
+    # worker for up to 600 s while doing no analysis, so any coach could otherwise fill the queue.
+    admin_only: bool = False
 
     def module(self) -> ModuleType:
         return importlib.import_module(self.module_name)
@@ -44,7 +47,7 @@ class JobKind:
 KINDS: dict[str, JobKind] = {
     k.name: k
     for k in (
-        JobKind("selftest", "Self-test of the job queue", "xcski.jobs.selftest"),
+        JobKind("selftest", "Self-test of the job queue", "xcski.jobs.selftest", admin_only=True),
         JobKind("simulation", "Skate-skier simulation (leg propulsion forces)", "xcski.jobs.simulation"),
         JobKind("baseline_build", "Build a technique baseline", "xcski.jobs.baseline"),
         JobKind("dtw_compare", "Compare trials with a baseline (DTW)", "xcski.jobs.compare"),

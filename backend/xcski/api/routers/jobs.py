@@ -48,7 +48,9 @@ def _make_job(
 ) -> Job:
     kind = get_kind(kind_name)
     if kind is None:
-        raise ApiError(422, f"unknown job kind '{kind_name}'; one of: {', '.join(available_kinds())}")
+        raise ApiError(422, f"unknown job kind '{kind_name}'; one of: {', '.join(_kinds_for(principal))}")
+    if kind.admin_only and principal.role != "admin":
+        raise ApiError(403, f"only a team admin can start a {kind.title.lower()}")
     try:
         clean = kind.validate_params(params)
     except ValidationError as exc:
@@ -79,16 +81,23 @@ def _wake(request: Request) -> None:
         dispatcher.wake()
 
 
-@router.get("/job-kinds", summary="Job kinds this server runs, with their parameter schemas and defaults")
+def _kinds_for(principal: Principal) -> list[str]:
+    return [k.name for k in available_kinds().values() if principal.role == "admin" or not k.admin_only]
+
+
+@router.get(
+    "/job-kinds", summary="Job kinds this server runs for me, with their parameter schemas and defaults"
+)
 def job_kinds(principal: Principal = Depends(current_principal)) -> list[dict[str, Any]]:
+    kinds = available_kinds()
     return [
         {
-            "kind": k.name,
-            "title": k.title,
-            "params_schema": k.params_schema(),
-            "defaults": k.defaults(),
+            "kind": name,
+            "title": kinds[name].title,
+            "params_schema": kinds[name].params_schema(),
+            "defaults": kinds[name].defaults(),
         }
-        for k in available_kinds().values()
+        for name in _kinds_for(principal)
     ]
 
 
@@ -128,7 +137,7 @@ def list_jobs(
     kind: str | None = None,
     trial_id: int | None = Query(None, ge=1, le=MAX_ID),
     limit: int = Query(50, ge=1, le=500),
-    offset: int = Query(0, ge=0),
+    offset: int = Query(0, ge=0, le=MAX_ID),
     principal: Principal = Depends(current_principal),
     db: Session = Depends(get_db, scope="function"),
 ) -> Response:
@@ -268,6 +277,8 @@ def job_artifact(
     if job.status != "succeeded" or not job.result_artifact:
         raise ApiError(404, "this job has no result file (yet)")
     path = request.app.state.settings.results_dir / job.result_artifact
+    if not path.is_file():  # removed by hand or lost with a disk: as the figures and tables say
+        raise ApiError(410, "the result file of this job is missing; run the job again", code="file_missing")
     return FileResponse(path, filename=f"job-{job.id}-{job.kind}.npz", media_type="application/octet-stream")
 
 
