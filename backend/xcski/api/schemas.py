@@ -12,6 +12,24 @@ from xcski.store.passwords import MAX_LENGTH, MIN_LENGTH, check_password
 T = TypeVar("T")
 
 
+def _as_utc(value: dt.datetime) -> dt.datetime:
+    return value.replace(tzinfo=dt.UTC) if value.tzinfo is None else value.astimezone(dt.UTC)
+
+
+# The database keeps UTC without an offset (models.utcnow); sent as RFC 3339 with its "Z", which the
+# documented format date-time requires and which lets a browser show the coach's local time.
+UtcDateTime = Annotated[dt.datetime, AfterValidator(_as_utc)]
+
+
+# For routes that answer JSON or, with ?format=csv, a CSV file: both are documented.
+JSON_OR_CSV: dict[int | str, dict[str, Any]] = {
+    200: {
+        "description": "JSON, or with ?format=csv a CSV file (units in the headers)",
+        "content": {"text/csv": {"schema": {"type": "string"}}},
+    }
+}
+
+
 class FieldError(BaseModel):
     loc: list[str] = Field(..., description="where: body, query or path, then the field names")
     msg: str
@@ -63,7 +81,7 @@ class TeamOut(BaseModel):
 class LoginOut(BaseModel):
     token: str
     token_type: Literal["bearer"] = "bearer"
-    expires_at: dt.datetime | None
+    expires_at: UtcDateTime | None
     coach: CoachOut
     team: TeamOut
 
@@ -105,9 +123,9 @@ class TokenOut(BaseModel):
     name: str
     kind: str
     prefix: str
-    created_at: dt.datetime
-    expires_at: dt.datetime | None
-    last_used_at: dt.datetime | None
+    created_at: UtcDateTime
+    expires_at: UtcDateTime | None
+    last_used_at: UtcDateTime | None
 
 
 class TokenCreated(TokenOut):
@@ -155,7 +173,7 @@ class AthleteOut(BaseModel):
     height_m: float | None
     mass_kg: float | None
     notes: str
-    created_at: dt.datetime
+    created_at: UtcDateTime
     last_session_date: dt.date | None = None
     session_count: int = 0
 
@@ -189,7 +207,7 @@ class SessionOut(BaseModel):
     snow_temperature_c: float | None
     air_temperature_c: float | None
     notes: str
-    created_at: dt.datetime
+    created_at: UtcDateTime
     trial_count: int = 0
 
 
@@ -203,7 +221,7 @@ class TrialOut(BaseModel):
     size_bytes: int
     meta: dict[str, Any]
     label: str
-    created_at: dt.datetime
+    created_at: UtcDateTime
 
 
 class TrialPatch(BaseModel):
@@ -232,8 +250,8 @@ class JobOut(BaseModel):
     error: str | None
     attempts: int
     retry_of: int | None
-    created_at: dt.datetime
-    started_at: dt.datetime | None
-    finished_at: dt.datetime | None
+    created_at: UtcDateTime
+    started_at: UtcDateTime | None
+    finished_at: UtcDateTime | None
     result_summary: dict[str, Any] | None
     has_artifact: bool = False

@@ -17,7 +17,7 @@ from xcski.api.deps import Principal, current_principal, get_db, writer
 from xcski.api.errors import ApiError
 from xcski.api.routers.jobs import _make_job, _wake, job_out
 from xcski.api.routers.results import figure_json, rows_to_csv
-from xcski.api.schemas import JobOut
+from xcski.api.schemas import JSON_OR_CSV, JobOut
 from xcski.api.scoping import athlete_of, baseline_of
 from xcski.jsonsafe import jsonsafe
 from xcski.store.models import Baseline, Comparison, TrainingSession, Trial
@@ -251,6 +251,7 @@ def _build_evolution(db: Session, signal: str, baseline_id: int | None) -> _Evol
 @router.get(
     "/athletes/{athlete_id}/evolution",
     summary="Distance to the baseline and key features per session (JSON with figure, or ?format=csv)",
+    responses=JSON_OR_CSV,
 )
 def athlete_evolution(
     athlete_id: int,

@@ -18,6 +18,7 @@ from sqlalchemy.orm import Session
 
 from xcski.api.deps import Principal, current_principal, get_db
 from xcski.api.errors import ApiError
+from xcski.api.schemas import JSON_OR_CSV
 from xcski.api.scoping import job_of
 from xcski.api.security import policy_for_inline_scripts
 from xcski.jobs.registry import get_kind
@@ -118,7 +119,11 @@ def rows_to_csv(columns: list[str], rows: list[list]) -> str:
     return out.getvalue()
 
 
-@router.get("/jobs/{job_id}/tables/{name}", summary="One table as JSON {columns, rows}, or ?format=csv")
+@router.get(
+    "/jobs/{job_id}/tables/{name}",
+    summary="One table as JSON {columns, rows}, or ?format=csv",
+    responses=JSON_OR_CSV,
+)
 def get_table(
     job_id: int,
     name: str,
