@@ -44,8 +44,9 @@ run: $(VENV)/.run-installed
 # PostgreSQL 15 cluster (scripts/with-postgres.sh). Left out of that pass, because they exercise
 # nothing the database changes and are the slowest: the 300 MB / over-limit upload streams, the
 # self-contained HTML report, the process-pool worker kill (the same queue calls run in the restart
-# test), the CLI test, which asserts the SQLite file it creates, and the demo rebuild (minutes of
-# engine work whose database side the other tests cover).
+# test), the CLI test, which asserts the SQLite file it creates, the demo rebuild (minutes of
+# engine work whose database side the other tests cover), and the schemathesis run over the OpenAPI
+# (two minutes; the answers' schemas do not depend on the database, and the SQLite pass checks them).
 PG_TESTS := tests/api
 PG_DESELECT := \
   --deselect tests/api/test_uploads.py::test_300_mb_upload_streams_with_flat_memory \
@@ -53,7 +54,8 @@ PG_DESELECT := \
   --deselect tests/api/test_baselines.py::test_session_report_is_self_contained_and_escapes_user_text \
   --deselect tests/api/test_jobs.py::test_worker_killed_mid_job_is_requeued_and_finishes \
   --deselect tests/api/test_cli.py::test_migrate_create_coach_and_selftest \
-  --deselect tests/api/test_demo.py::test_demo_reset_builds_a_usable_demo
+  --deselect tests/api/test_demo.py::test_demo_reset_builds_a_usable_demo \
+  --deselect tests/api/test_openapi_fuzz.py::test_the_whole_api_has_no_server_error_and_keeps_its_documented_schema
 
 test: $(VENV)/.test-installed
 	bash scripts/test-system-deps.sh
