@@ -100,7 +100,7 @@ def test_api_docs_load_only_from_this_server(server: LiveServer, path: str) -> N
     for asset in assets:
         got = httpx.get(server.url + asset, timeout=60)
         assert got.status_code == 200 and len(got.content) > 100, asset
-        assert b"fonts.googleapis.com" not in got.content, asset
+        assert b"fonts.googleapis.com" not in got.content and b"https://cdn." not in got.content, asset
     spec = httpx.get(server.url + "/openapi.json", timeout=60).json()
     assert spec["info"]["title"] == "XC Ski Lab API"
 

@@ -186,6 +186,14 @@ def create_app(settings: Settings | None = None, start_dispatcher: bool = True) 
     async def redoc() -> HTMLResponse:
         return HTMLResponse(security.redoc_html(app.title))
 
+    @app.get(f"{security.DOCS_ASSETS}/vendor/{security.REDOC_BUNDLE}", include_in_schema=False)
+    def redoc_js() -> Response:  # before the mount below, which serves the other assets as they are
+        return Response(
+            security.redoc_bundle(),
+            media_type="text/javascript",
+            headers={"Cache-Control": "public, max-age=86400"},
+        )
+
     app.mount(
         f"{security.DOCS_ASSETS}/vendor", StaticFiles(directory=security.DOCS_VENDOR_DIR), name="docs-vendor"
     )

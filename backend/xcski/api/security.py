@@ -11,6 +11,7 @@ from __future__ import annotations
 import base64
 import hashlib
 import re
+from functools import lru_cache
 from pathlib import Path
 
 import fastapi_offline
@@ -87,6 +88,18 @@ def policy_for_inline_scripts(html: str) -> str:
 DOCS_VENDOR_DIR = Path(fastapi_offline.__file__).resolve().parent / "static"
 DOCS_OWN_DIR = Path(__file__).resolve().parent / "docs_static"  # swagger-init.js: no inline script
 DOCS_ASSETS = "/docs-assets"
+
+
+# ReDoc's sidebar shows a "by Redocly" logo that it loads from their CDN; offline (and under the CSP)
+# that is a failed request on every visit. An image that cannot load is dropped by ReDoc itself
+# (its onError), so the bundle is served with the address replaced by an empty data: URL.
+REDOC_BUNDLE = "redoc.standalone.js"
+_REDOC_LOGO = b"https://cdn.redoc.ly/redoc/logo-mini.svg"
+
+
+@lru_cache(maxsize=1)
+def redoc_bundle() -> bytes:
+    return (DOCS_VENDOR_DIR / REDOC_BUNDLE).read_bytes().replace(_REDOC_LOGO, b"data:,")
 
 
 def swagger_ui_html(title: str) -> str:
