@@ -185,3 +185,23 @@ def test_the_selftest_is_for_admins_only(api: httpx.Client, server: LiveServer) 
         assert c.get("/api/v1/jobs", headers=coach).json()["total"] == 0
     r = api.post("/api/v1/jobs", json={"kind": "selftest", "params": {"steps": 1}})
     assert r.status_code == 202
+
+
+def test_a_weak_first_admin_password_stops_the_first_start(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from sqlalchemy import func, select
+    from xcski.settings import load_settings
+    from xcski.store.bootstrap import ensure_database, ensure_first_admin
+    from xcski.store.models import Coach, Team
+
+    monkeypatch.setenv("XCSKI_DATA_DIR", str(tmp_path / "data"))
+    monkeypatch.delenv("XCSKI_DATABASE_URL", raising=False)
+    monkeypatch.setenv("XCSKI_ADMIN_PASSWORD", "12345678")
+    settings = load_settings()
+    ensure_database(settings)
+    with pytest.raises(SystemExit, match="XCSKI_ADMIN_PASSWORD: the password must have at least 10"):
+        ensure_first_admin(settings)
+    with session_scope(settings.database_url) as db:
+        assert db.scalar(select(func.count()).select_from(Coach)) == 0
+        assert db.scalar(select(func.count()).select_from(Team)) == 0

@@ -11,6 +11,7 @@ from xcski.settings import Settings
 from xcski.store import accounts, migrate
 from xcski.store.db import session_scope
 from xcski.store.models import Coach, Team
+from xcski.store.passwords import password_problem
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,8 @@ def ensure_first_admin(settings: Settings) -> FirstAdmin | None:
             return None
         email = os.environ.get("XCSKI_ADMIN_EMAIL") or "admin@xcski.local"
         env_password = os.environ.get("XCSKI_ADMIN_PASSWORD")
+        if env_password and (problem := password_problem(env_password)):
+            raise SystemExit(f"XCSKI_ADMIN_PASSWORD: {problem}")  # before anything is created
         password = env_password or accounts.generate_password()
         team = db.scalar(select(Team).order_by(Team.id)) or accounts.create_team(
             db, os.environ.get("XCSKI_TEAM_NAME") or "My team"
