@@ -3,11 +3,45 @@
 from __future__ import annotations
 
 import datetime as dt
-from typing import Any, Generic, Literal, TypeVar
+from typing import Annotated, Any, Generic, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+
+from xcski.store.passwords import MAX_LENGTH, MIN_LENGTH, check_password
 
 T = TypeVar("T")
+
+
+def _as_utc(value: dt.datetime) -> dt.datetime:
+    return value.replace(tzinfo=dt.UTC) if value.tzinfo is None else value.astimezone(dt.UTC)
+
+
+# The database keeps UTC without an offset (models.utcnow); sent as RFC 3339 with its "Z", which the
+# documented format date-time requires and which lets a browser show the coach's local time.
+UtcDateTime = Annotated[dt.datetime, AfterValidator(_as_utc)]
+
+
+# For routes that answer JSON or, with ?format=csv, a CSV file: both are documented.
+JSON_OR_CSV: dict[int | str, dict[str, Any]] = {
+    200: {
+        "description": "JSON, or with ?format=csv a CSV file (units in the headers)",
+        "content": {"text/csv": {"schema": {"type": "string"}}},
+    }
+}
+
+
+class FieldError(BaseModel):
+    loc: list[str] = Field(..., description="where: body, query or path, then the field names")
+    msg: str
+    type: str | None = None
+
+
+class ErrorOut(BaseModel):
+    """The body of every 4xx answer (api.errors)."""
+
+    detail: str = Field(..., description="one sentence for a person")
+    code: str = Field(..., description="a stable word for programs, e.g. not_found, invalid, file_missing")
+    errors: list[FieldError] | None = Field(None, description="422 only: every field that was refused")
 
 
 class Page(BaseModel, Generic[T]):
@@ -47,7 +81,7 @@ class TeamOut(BaseModel):
 class LoginOut(BaseModel):
     token: str
     token_type: Literal["bearer"] = "bearer"
-    expires_at: dt.datetime | None
+    expires_at: UtcDateTime | None
     coach: CoachOut
     team: TeamOut
 
@@ -57,10 +91,17 @@ class MeOut(BaseModel):
     team: TeamOut
 
 
+NewPassword = Annotated[
+    str,
+    Field(min_length=MIN_LENGTH, max_length=MAX_LENGTH, description="not one of the most common passwords"),
+    AfterValidator(check_password),
+]
+
+
 class CoachIn(BaseModel):
     email: str = Field(..., pattern=r"^[^@\s]+@[^@\s]+\.[^@\s]+$", max_length=320)
     name: str = Field(..., min_length=1, max_length=200)
-    password: str = Field(..., min_length=8, max_length=1000)
+    password: NewPassword
     role: Literal["admin", "coach", "viewer"] = "coach"
 
 
@@ -68,7 +109,7 @@ class CoachPatch(BaseModel):
     name: str | None = Field(None, min_length=1, max_length=200)
     role: Literal["admin", "coach", "viewer"] | None = None
     active: bool | None = None
-    password: str | None = Field(None, min_length=8, max_length=1000)
+    password: NewPassword | None = None
 
 
 class PasswordChange(BaseModel):
@@ -87,9 +128,9 @@ class TokenOut(BaseModel):
     name: str
     kind: str
     prefix: str
-    created_at: dt.datetime
-    expires_at: dt.datetime | None
-    last_used_at: dt.datetime | None
+    created_at: UtcDateTime
+    expires_at: UtcDateTime | None
+    last_used_at: UtcDateTime | None
 
 
 class TokenCreated(TokenOut):
@@ -105,13 +146,27 @@ class AthleteIn(BaseModel):
     notes: str = Field("", max_length=10_000)
 
 
+# In a patch, a field left out stays as it is and null clears it, so only fields the database may
+# hold empty accept null; the others are typed without None (their default is never validated, and
+# an explicit null is a 422 that names the field, not a NOT NULL failure at commit).
+
+
+def _drop_default(schema: dict[str, Any]) -> None:
+    schema.pop("default", None)  # "left out" is the default, not null, which the type refuses
+
+
+def _optional(**constraints: Any) -> Any:
+    """A patch field that may be left out but, when sent, must not be null."""
+    return Field(None, json_schema_extra=_drop_default, **constraints)
+
+
 class AthletePatch(BaseModel):
-    name: str | None = Field(None, min_length=1, max_length=200)
+    name: str = _optional(min_length=1, max_length=200)
     sex: Literal["female", "male", "other"] | None = None
     birth_year: int | None = Field(None, ge=1900, le=2100)
     height_m: float | None = Field(None, gt=0.5, lt=2.6)
     mass_kg: float | None = Field(None, gt=15, lt=250)
-    notes: str | None = Field(None, max_length=10_000)
+    notes: str = _optional(max_length=10_000)
 
 
 class AthleteOut(BaseModel):
@@ -123,7 +178,7 @@ class AthleteOut(BaseModel):
     height_m: float | None
     mass_kg: float | None
     notes: str
-    created_at: dt.datetime
+    created_at: UtcDateTime
     last_session_date: dt.date | None = None
     session_count: int = 0
 
@@ -139,12 +194,12 @@ class SessionIn(BaseModel):
 
 
 class SessionPatch(BaseModel):
-    date: dt.date | None = None
-    place: str | None = Field(None, max_length=200)
-    technique: str | None = Field(None, max_length=50)
+    date: dt.date = _optional()
+    place: str = _optional(max_length=200)
+    technique: str = _optional(max_length=50)
     snow_temperature_c: float | None = Field(None, ge=-60, le=20)
     air_temperature_c: float | None = Field(None, ge=-60, le=50)
-    notes: str | None = Field(None, max_length=10_000)
+    notes: str = _optional(max_length=10_000)
 
 
 class SessionOut(BaseModel):
@@ -157,7 +212,7 @@ class SessionOut(BaseModel):
     snow_temperature_c: float | None
     air_temperature_c: float | None
     notes: str
-    created_at: dt.datetime
+    created_at: UtcDateTime
     trial_count: int = 0
 
 
@@ -171,7 +226,7 @@ class TrialOut(BaseModel):
     size_bytes: int
     meta: dict[str, Any]
     label: str
-    created_at: dt.datetime
+    created_at: UtcDateTime
 
 
 class TrialPatch(BaseModel):
@@ -200,8 +255,8 @@ class JobOut(BaseModel):
     error: str | None
     attempts: int
     retry_of: int | None
-    created_at: dt.datetime
-    started_at: dt.datetime | None
-    finished_at: dt.datetime | None
+    created_at: UtcDateTime
+    started_at: UtcDateTime | None
+    finished_at: UtcDateTime | None
     result_summary: dict[str, Any] | None
     has_artifact: bool = False

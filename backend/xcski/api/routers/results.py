@@ -18,7 +18,9 @@ from sqlalchemy.orm import Session
 
 from xcski.api.deps import Principal, UnitOfWorkRoute, current_principal, get_db
 from xcski.api.errors import ApiError
+from xcski.api.schemas import JSON_OR_CSV
 from xcski.api.scoping import job_of
+from xcski.api.security import policy_for_inline_scripts
 from xcski.jobs.registry import get_kind
 from xcski.store.models import Job
 
@@ -125,7 +127,11 @@ def rows_to_csv(columns: list[str], rows: list[list]) -> str:
     return out.getvalue()
 
 
-@router.get("/jobs/{job_id}/tables/{name}", summary="One table as JSON {columns, rows}, or ?format=csv")
+@router.get(
+    "/jobs/{job_id}/tables/{name}",
+    summary="One table as JSON {columns, rows}, or ?format=csv",
+    responses=JSON_OR_CSV,
+)
 def get_table(
     job_id: int,
     name: str,
@@ -242,5 +248,10 @@ def session_report(
     return Response(
         body,
         media_type="text/html; charset=utf-8",
-        headers={"Content-Disposition": f'attachment; filename="{filename}"'},
+        headers={
+            "Content-Disposition": f'attachment; filename="{filename}"',
+            # Its plotly.js and drawing code are inline (the file works offline once saved): those
+            # two scripts, by hash, and nothing else may run when it is opened from the server.
+            "Content-Security-Policy": policy_for_inline_scripts(body),
+        },
     )
