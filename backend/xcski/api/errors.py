@@ -11,6 +11,7 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from xcski.api.schemas import ErrorOut
+from xcski.store.db import WriterBusy
 
 log = logging.getLogger("xcski.api")
 
@@ -117,6 +118,15 @@ def install(app: FastAPI) -> None:
         where = ".".join(first["loc"][1:] if len(first["loc"]) > 1 else first["loc"])
         detail = f"{where}: {first['msg']}" if where else str(first["msg"])
         return JSONResponse(_body(detail, "invalid", errors=errors), status_code=422)
+
+    @app.exception_handler(WriterBusy)
+    async def _writer_busy(request: Request, exc: WriterBusy) -> JSONResponse:
+        log.warning("writer lock not free in time on %s %s", request.method, request.url.path)
+        return JSONResponse(
+            _body("the server is busy with other changes; try again in a moment", "busy"),
+            status_code=503,
+            headers={"Retry-After": "2"},
+        )
 
     @app.exception_handler(Exception)
     async def _unexpected(request: Request, exc: Exception) -> JSONResponse:

@@ -114,7 +114,7 @@ class CoachPatch(BaseModel):
 
 class PasswordChange(BaseModel):
     current_password: str = Field(..., max_length=1000)
-    new_password: str = Field(..., min_length=8, max_length=1000)
+    new_password: NewPassword
 
 
 class TokenIn(BaseModel):
