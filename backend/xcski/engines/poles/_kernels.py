@@ -787,20 +787,6 @@ def impact_onsets(mag: FloatArray, peaks: NDArray[np.int64], lookback: int, skip
 
 
 @nb.njit(cache=True)
-def count_below(x: FloatArray, starts: NDArray[np.int64], length: int, threshold: float) -> FloatArray:
-    """Number of samples of x[s : s + length] (clipped to the end) below ``threshold``, per start s."""
-    n = x.shape[0]
-    out = np.zeros(starts.shape[0])
-    for i in range(starts.shape[0]):
-        c = 0
-        for k in range(starts[i], min(starts[i] + length, n)):
-            if x[k] < threshold:
-                c += 1
-        out[i] = c
-    return out
-
-
-@nb.njit(cache=True)
 def first_run_above(x: FloatArray, threshold: float, start: int, stop: int, hold: int) -> int:
     """First i in [start, stop − hold] with x[i:i+hold] > threshold everywhere, or −1."""
     if stop - start < hold:
@@ -814,37 +800,6 @@ def first_run_above(x: FloatArray, threshold: float, start: int, stop: int, hold
         else:
             run = 0
     return -1
-
-
-@nb.njit(cache=True)
-def pendulum_lifts(
-    resid: FloatArray,
-    plants: NDArray[np.int64],
-    n: int,
-    nb: int,
-    hold: int,
-    threshold: float,
-    low: float,
-    rate: float,
-) -> FloatArray:
-    """Hypothesis-2 lift per plant: first sustained ``resid > threshold`` after the blanking, stepped back
-    to where resid last crossed ``low`` (hysteresis), crossing interpolated; NaN if none before the next
-    plant."""
-    m = plants.shape[0]
-    lift = np.full(m, np.nan)
-    for i in range(m):
-        k = plants[i]
-        stop = plants[i + 1] if i + 1 < m else n
-        j = first_run_above(resid, threshold, k + nb, stop, hold)
-        if j < 0:
-            continue
-        while j > k + nb and resid[j - 1] > low:
-            j -= 1
-        if resid[j] != resid[j - 1]:
-            lift[i] = ((j - 1) + (low - resid[j - 1]) / (resid[j] - resid[j - 1])) / rate
-        else:
-            lift[i] = j / rate
-    return lift
 
 
 @nb.njit(cache=True)
@@ -1076,3 +1031,150 @@ def cycle_contact_stats(
             out[i, 2] = imp
             out[i, 3] = peak
     return out
+
+
+@nb.njit(cache=True)
+def _crossing_up(x: FloatArray, level: float, start: int, stop: int) -> float:
+    """First sub-sample index in [start, stop) where x rises through ``level`` (linear interpolation);
+    −1 if it does not."""
+    for j in range(max(start, 1), stop):
+        if x[j] >= level and x[j - 1] < level:
+            return (j - 1) + (level - x[j - 1]) / (x[j] - x[j - 1])
+    return -1.0
+
+
+@nb.njit(cache=True)
+def snow_events(
+    resid: FloatArray,
+    a_up: FloatArray,
+    quiet_start: NDArray[np.int64],
+    quiet_stop: NDArray[np.int64],
+    rate: float,
+    threshold: float,
+    lift_low: float,
+    impact_min: float,
+    lookback: int,
+    lift_search: int,
+) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
+    """Plant and lift per contact core (a run where the tip-acceleration residual ``resid`` stays below
+    ``threshold``), for tip stops that take tens of ms and lifts that ease out (thesis §5.2 hypothesis 2).
+
+    Plant: the snow stops the tip with an upward deceleration pulse ``a_up`` (the residual on the lab
+    vertical) that ends in the contact core. Walking back from the core: up the pulse to its peak P, then
+    down to the trough b before it (the end of the swing); the touch-down is the rising edge's 20–50 %
+    line extrapolated to b — unbiased for any pulse whose start is linear in time (a Gamma(2) stop:
+    −0.013 τ0), where a half-height rule is late by 0.23 τ0. A peak less than 2·``impact_min`` (m/s²)
+    above the core is no plant (a pole held still in the air is as quiet as a planted one); a rise of
+    less than ``impact_min`` from the trough is a shoulder, and the touch-down is the trough itself. Lift: after the core the
+    residual is the tip's own acceleration, growing from zero; the line through its crossings of 1× and
+    2× ``threshold`` extrapolated to zero (the asymptote of ‖noise + J·τ‖) gives the departure, also for a
+    gentle lift; if the residual never gets that high within ``lift_search`` samples, the crossing of
+    ``threshold`` stepped back to ``lift_low`` (hysteresis). Times in samples (NaN where not found); the
+    third output is the index of the pulse peak (−1: no plant)."""
+    m = quiet_start.shape[0]
+    n = resid.shape[0]
+    plant = np.full(m, np.nan)
+    lift = np.full(m, np.nan)
+    peak = np.full(m, -1, dtype=np.int64)
+    prev_stop = 0
+    for i in range(m):
+        qs = quiet_start[i]
+        qe = quiet_stop[i]
+        lo = max(prev_stop, qs - lookback, 1)
+        prev_stop = qe
+        if qs - lo < 2:
+            continue
+        # hysteresis δ from the noise of a_up in the core (MAD of its differences): 4σ, at least 0.2 m/s²
+        nq = qe - qs
+        if nq >= 3:
+            dd = np.abs(np.diff(a_up[qs:qe]))
+            sigma = 1.4826 * np.median(dd) / np.sqrt(2.0)
+        else:
+            sigma = 0.25
+        delta = max(4.0 * sigma, 0.2)
+        # up the pulse (backwards in time) to its peak, stopping once it has fallen by δ from the best
+        k = qs
+        best = a_up[qs]
+        j = qs
+        while j > lo:
+            j -= 1
+            if a_up[j] > best:
+                best = a_up[j]
+                k = j
+            elif a_up[j] < best - delta:
+                break
+        if best - a_up[qs] < 2.0 * impact_min:
+            # no stopping pulse: a pole held still in the air, or a slow swing drifting below the threshold
+            continue
+        # down to the trough before it
+        kd = k
+        low = a_up[k]
+        j = k
+        while j > lo:
+            j -= 1
+            if a_up[j] < low:
+                low = a_up[j]
+                kd = j
+            elif a_up[j] > low + delta:
+                break
+        height = best - low
+        if k == kd:
+            continue
+        if height < impact_min:
+            # a shoulder, not a pulse: at 100 Hz a 10-ms stop right after a hard braking of the swing is
+            # one or two samples, with no trough between them; the touch-down is at the shoulder
+            plant[i] = float(kd)
+            peak[i] = k
+        else:
+            c20 = _crossing_up(a_up, low + 0.2 * height, kd + 1, k + 1)
+            c50 = _crossing_up(a_up, low + 0.5 * height, kd + 1, k + 1)
+            if c20 < 0 or c50 < 0:
+                continue
+            # the line through (c20, b + 0.2h) and (c50, b + 0.5h) meets b at c20 − (c50 − c20)·0.2/0.3
+            plant[i] = max(c20 - (c50 - c20) * (0.2 / 0.3), float(kd))
+            peak[i] = k
+        # lift
+        stop = min(n, qe + lift_search)
+        if i + 1 < m:
+            stop = min(stop, quiet_start[i + 1])
+        c1 = _crossing_up(resid, threshold, qe - 1, stop)
+        c2 = _crossing_up(resid, 2.0 * threshold, qe, stop) if c1 >= 0 else -1.0
+        if c1 >= 0 and c2 > c1:
+            # the line through (c1, thr) and (c2, 2·thr) meets zero at c1 − (c2 − c1)
+            lift[i] = max(c1 - (c2 - c1), float(qs))
+        elif qe < n:
+            j = qe
+            while j > qs and resid[j - 1] > lift_low:
+                j -= 1
+            if j > 0 and resid[j] != resid[j - 1]:
+                lift[i] = (j - 1) + (lift_low - resid[j - 1]) / (resid[j] - resid[j - 1])
+            else:
+                lift[i] = float(j)
+    return plant, lift, peak
+
+
+@nb.njit(cache=True)
+def quiet_cores(
+    resid: FloatArray, threshold: float, gap: int, spike: float, min_length: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Runs where ``resid`` ≤ ``threshold`` at least ``min_length`` samples long, bridging excursions
+    above it that are shorter than ``gap`` samples *and* never reach ``spike`` (sensor noise, not a lift
+    or an impact: a hard 2-ms impact is as short but far higher). Start and end (exclusive) indices."""
+    n = resid.shape[0]
+    quiet = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        quiet[k] = resid[k] <= threshold
+    k = 0
+    while k < n:
+        if not quiet[k]:
+            s = k
+            top = resid[k]
+            while k < n and not quiet[k]:
+                if resid[k] > top:
+                    top = resid[k]
+                k += 1
+            if s > 0 and k < n and k - s < gap and top < spike:
+                quiet[s:k] = True
+        else:
+            k += 1
+    return true_runs(quiet, min_length)

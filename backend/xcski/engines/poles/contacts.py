@@ -23,7 +23,6 @@
 
 from __future__ import annotations
 
-import bisect
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -33,15 +32,15 @@ from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from ._kernels import (
     contact_state,
-    count_below,
     impact_onset,
     impact_onsets,
     measured_and_residual,
     myklebust_events,
     pendulum_kernel,
-    pendulum_lifts,
+    quiet_cores,
     rotate_roll_pitch,
     row_norm,
+    snow_events,
     velocity_ratio_lifts,
 )
 from .filtering import G, as_vectors, check_rate, lowpass, prominent_peaks
@@ -138,7 +137,7 @@ class ContactInputs:
     residual: FloatArray  # ‖measured − predicted‖
     magnitude: FloatArray  # ‖f‖ (raw)
     # plant candidates are the same for every method: remembered per option set (not part of equality)
-    plant_cache: dict[tuple[float, ...], tuple[IntArray, IntArray, FloatArray]] = field(
+    plant_cache: dict[tuple[float, ...], tuple[IntArray, IntArray, FloatArray, FloatArray]] = field(
         default_factory=dict, repr=False, compare=False
     )
     # derived signals shared by several methods (e.g. the 10-Hz low-passed ‖f‖ and pole-axis f)
@@ -188,25 +187,6 @@ def _lowpassed_features(
     return prepared.feature_cache[key]
 
 
-def _select_plants(
-    peaks: IntArray, valid: BoolArray, mag: FloatArray, min_cycle: int
-) -> tuple[IntArray, IntArray]:
-    """Keep valid peaks, the highest within any ``min_cycle`` samples; return (plants, rejected)."""
-    good = peaks[valid]
-    rejected = peaks[~valid]
-    order = good[np.argsort(-mag[good], kind="stable")]
-    taken: list[int] = []  # kept sorted; highest peaks claim their ±min_cycle neighbourhood first
-    for k in order:
-        pos = bisect.bisect_left(taken, int(k))
-        left_ok = pos == 0 or int(k) - taken[pos - 1] >= min_cycle
-        right_ok = pos == len(taken) or taken[pos] - int(k) >= min_cycle
-        if left_ok and right_ok:
-            taken.insert(pos, int(k))
-    plants = np.sort(np.asarray(taken, dtype=np.int64))
-    dropped = np.setdiff1d(good, plants)
-    return plants, np.sort(np.concatenate([rejected, dropped])).astype(np.int64)
-
-
 def _state(n: int, plants: FloatArray, lifts: FloatArray, rate: float) -> BoolArray:
     return contact_state(n, np.asarray(plants, dtype=float), np.asarray(lifts, dtype=float), float(rate))
 
@@ -214,28 +194,63 @@ def _state(n: int, plants: FloatArray, lifts: FloatArray, rate: float) -> BoolAr
 def _plants(
     acc: FloatArray,
     rate: float,
-    mag: FloatArray,
-    resid: FloatArray,
+    prepared: ContactInputs,
+    up: FloatArray,
     prominence: float,
-    min_cycle: float,
-    nb: int,
-    nv: int,
     lift_threshold: float,
-    max_rise: float,
-) -> tuple[IntArray, IntArray, FloatArray]:
-    """Pole plants (peak indices), rejected peaks and the plants' impact onsets (samples)."""
-    n = mag.size
-    peaks = plant_candidates(acc, rate, prominence, min_separation=0.05, magnitude=mag)
-    # a plant is an impact (sharp rise: half-height to peak within max_rise) followed by a planted
-    # pendulum (median residual small over the minimum contact time); the pole hitting the body or a jerk
-    # of the hand fails one of the two (thesis §5.5: the hypotheses discard extra peaks)
-    on = onsets(mag, peaks, rate)
-    # median(resid[window]) < threshold  ⇔  more than half the window is below it; counted only in the
-    # windows (never a full-length mask)
-    frac_below = count_below(resid, np.minimum(peaks + nb, n), nv, float(lift_threshold)) / nv
-    valid = (peaks + nb + nv <= n) & ((peaks - on) <= max_rise * rate) & (frac_below > 0.5)
-    plants, rejected = _select_plants(peaks, valid, mag, int(round(min_cycle * rate)))
-    return plants, rejected, on[np.searchsorted(peaks, plants)]
+    lift_low: float,
+    min_quiet: float,
+    quiet_gap: float,
+    impact_min: float,
+    lookback: float,
+) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
+    """Pole plants (impact-peak indices), rejected peaks, the plants' touch-down times and the pendulum
+    lifts (samples; NaN where no lift was found).
+
+    A contact is a *core* where the tip-acceleration residual ‖a_meas − a_pred‖ (eq. 5.3) stays below
+    ``lift_threshold`` for ``min_quiet`` s (excursions shorter than ``quiet_gap`` s are noise, not a lift),
+    preceded by the snow's upward stopping pulse (:func:`._kernels.snow_events`). This finds a tip that
+    stops over tens of ms on soft snow as well as a hard 2-ms impact, where an ‖f‖-peak rule sees no peak
+    at all. Sharp ‖f‖ peaks (``prominence``) outside every plant's impact are reported as rejected (the
+    pole hitting the body, thesis §5.5)."""
+    resid, mag = prepared.residual, prepared.magnitude
+    a_up = np.einsum("ij,ij->i", prepared.measured - prepared.predicted, up)
+    qs, qe = quiet_cores(
+        resid,
+        float(lift_threshold),
+        max(1, int(round(quiet_gap * rate))),
+        2.0 * float(lift_threshold),
+        max(2, int(round(min_quiet * rate))),
+    )
+    plant_s, lift_s, peak = snow_events(
+        resid,
+        a_up,
+        qs.astype(np.int64),
+        qe.astype(np.int64),
+        float(rate),
+        float(lift_threshold),
+        float(lift_low),
+        float(impact_min),
+        max(4, int(round(lookback * rate))),
+        max(4, int(round(0.15 * rate))),
+    )
+    ok = peak >= 0
+    plant_s, lift_s, core = plant_s[ok], lift_s[ok], qs[ok]
+    # the acceleration peak of each plant (Fasel's plant, the reference of the baselines): max ‖f‖ between
+    # the touch-down and the start of the contact core
+    first = np.floor(plant_s).astype(np.int64)
+    plants_idx = np.array(
+        [a + int(np.argmax(mag[a : max(a + 1, c)])) for a, c in zip(first, core, strict=True)], dtype=np.int64
+    )
+    cand = plant_candidates(acc, rate, prominence, min_separation=0.05, magnitude=mag)
+    if plant_s.size:
+        j = np.searchsorted(first, cand, side="right") - 1
+        inside = (j >= 0) & (cand >= first[np.maximum(j, 0)] - int(round(0.02 * rate)))
+        inside &= cand <= core[np.maximum(j, 0)]
+        rejected = cand[~inside]
+    else:
+        rejected = cand
+    return plants_idx, rejected.astype(np.int64), plant_s, lift_s
 
 
 def detect_contacts(
@@ -253,7 +268,6 @@ def detect_contacts(
     tip_time: ArrayLike | None = None,
     grip_time: ArrayLike | None = None,
     prominence: float = 1.5 * G,
-    min_cycle: float = 0.5,
     min_contact: float = 0.12,
     blank: float = 0.03,
     lift_threshold: float = 3.0,
@@ -264,7 +278,10 @@ def detect_contacts(
     span_window: float = 0.02,
     span_factor: float = 4.0,
     pendulum_cutoff: float = 25.0,
-    max_rise: float = 0.015,
+    min_quiet: float = 0.04,
+    quiet_gap: float = 0.015,
+    impact_min: float = 1.5,
+    impact_lookback: float = 0.25,
     prepared: ContactInputs | None = None,
 ) -> Contacts:
     """Pole plant and lift times (s, sample 0 at t = 0) from the grip IMU.
@@ -295,21 +312,31 @@ def detect_contacts(
     elif prepared.residual.size != n:
         raise ValueError(f"prepared inputs have {prepared.residual.size} samples, the grip IMU {n}")
     a_pred, w_lp, a_meas = prepared.predicted, prepared.omega, prepared.measured
-    resid, mag = prepared.residual, prepared.magnitude
+    resid = prepared.residual
 
     nb, nv = int(round(blank * rate)), max(2, int(round(min_contact * rate)))
-    key = (rate, prominence, min_cycle, min_contact, blank, lift_threshold, max_rise)
+    key = (rate, prominence, lift_threshold, lift_low, min_quiet, quiet_gap, impact_min, impact_lookback)
     if key not in prepared.plant_cache:
         prepared.plant_cache[key] = _plants(
-            acc, rate, mag, resid, prominence, min_cycle, nb, nv, lift_threshold, max_rise
+            acc,
+            rate,
+            prepared,
+            np.ascontiguousarray(orientation.up),
+            prominence,
+            lift_threshold,
+            lift_low,
+            min_quiet,
+            quiet_gap,
+            impact_min,
+            impact_lookback,
         )
-    plants_idx, rejected_idx, plant_onsets = prepared.plant_cache[key]
+    plants_idx, rejected_idx, plant_onsets, pendulum_lift = prepared.plant_cache[key]
     nh = max(1, int(round(hold * rate)))
     criterion: FloatArray = resid
 
     if method == "pendulum":
         plant_t = plant_onsets / rate
-        lift_t = pendulum_lifts(resid, plants_idx, n, nb, nh, float(lift_threshold), float(lift_low), rate)
+        lift_t = pendulum_lift / rate
     elif method == "velocity_ratio":
         if tip_acc is None:
             raise ValueError("velocity_ratio needs tip_acc (the tip accelerometer on the grip time base)")

@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.ndimage import uniform_filter1d
 
 from ._kernels import (
     free_contact_mask,
@@ -204,6 +205,8 @@ def _pole(
     contact: ArrayLike | None = None,
     swing_weight: float = 1e-3,
     refine: bool = True,
+    pendulum_cutoff: float = 10.0,
+    min_support: float = 0.01,
     progress: Progress | None = None,
 ) -> Orientation:
     if tau_acc <= 0:
@@ -222,10 +225,12 @@ def _pole(
         r = as_offset(grip_offset)
         # eq. 5.3 prediction from the 10-Hz low-passed debiased gyro (pendulum.pendulum_acceleration),
         # filtered in place: the raw debiased rate is not needed after the strapdown integration
-        lowpass(w, rate, min(10.0, 0.45 * rate), order=2, out=w)
+        lowpass(w, rate, min(pendulum_cutoff, 0.45 * rate), order=2, out=w)
         a_pred = pendulum_kernel(w, float(rate), r)
         del w  # before the force filter allocates its buffer
-        if contact is None:
+        if contact is None and refine:
+            pass  # first pass without the model (below); its residual gives the contact mask
+        elif contact is None:
             # orientation-free contact test (|‖f − a_pred‖ − g| small) on the low-passed force
             f_lp = lowpass(acc, rate, min(10.0, 0.45 * rate), order=2)
             ok = free_contact_mask(f_lp, a_pred, G, float(contact_threshold))
@@ -246,14 +251,34 @@ def _pole(
     # is minus the contact's, so it must not be averaged in. Other samples keep a tiny weight so that long
     # swings without any contact still have an estimate. Without the pendulum model every sample weighs 1.
     sw = float(swing_weight) if grip_offset is not None else 1.0
-    blocks, b = _vertical_blocks(q, acc, a_pred, comp, rest, sw, rate, fc, padtime)
-    if grip_offset is not None and contact is None and refine:
+    two_pass = grip_offset is not None and contact is None and refine
+    # with refinement the first pass weighs every sample alike and uses no model (Δv/T ≈ 0 alone): an
+    # orientation-free contact test (|‖f − a_pred‖ − g| small) is blind to tip accelerations perpendicular
+    # to gravity, and on slow swings and gentle lifts it passed half the swing, whose weight-1 votes then
+    # flipped the vertical (up to 125° on a 0.5-Hz session with 60-ms lifts)
+    blocks, b = _vertical_blocks(q, acc, a_pred, comp, rest, 1.0 if two_pass else sw, rate, fc, padtime)
+    if two_pass:
         # second pass: the orientation-aware residual ‖f − g·up − a_pred‖ (eq. 5.3) is a much sharper
         # contact test than the orientation-free one, which swing samples sometimes pass by chance
         ok = residual_mask_from_blocks(q, blocks, b, acc, a_pred, G, float(contact_threshold))
         comp = keep_long_runs(ok, max(1, int(round(min_contact * rate))))
+        first, b1 = blocks, b
         blocks, b = _vertical_blocks(q, acc, a_pred, comp, rest, sw, rate, fc, padtime)
-    up, roll, pitch = vertical_and_angles(q, blocks, b, n)
+        up, roll, pitch = vertical_and_angles(q, blocks, b, n)
+        # where no planted or resting sample lies within ±tau_acc (a tip that never comes to rest in the
+        # contact, e.g. a 30-ms snow stop in a 0.17-s push) the compensated vertical rests on far-away
+        # rests through the filter's tails and follows the strapdown drift (errors of 45–130° on such a
+        # session); there the model-free first pass (Δv/T ≈ 0 over all samples) is the estimate to keep
+        win = max(1, int(round(2.0 * tau_acc * rate)))
+        support = uniform_filter1d((comp | rest).astype(np.float32), win, mode="nearest")
+        off = support < min_support
+        if off.any():
+            up1, _, _ = vertical_and_angles(q, first, b1, n)
+            up[off] = up1[off]
+            del up1
+            roll, pitch = roll_pitch_of_up(up)
+    else:
+        up, roll, pitch = vertical_and_angles(q, blocks, b, n)
     if progress:
         progress(1.0, "orientation: done")
     return Orientation("pole", rate, roll, pitch, up, bias, rest, comp)

@@ -49,6 +49,7 @@ class PoleAnalysis:
     propulsive: FloatArray | None
     window: tuple[float, float]
     params: dict[str, Any] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)  # what could not be done (e.g. an unusable button)
 
     @property
     def contact(self) -> NDArray[np.bool_]:
@@ -112,6 +113,7 @@ class PoleAnalysis:
             "button": self.button.summary() if self.button is not None else None,
             "validation": self.validation_rows(),
             "params": self.params,
+            "warnings": list(self.warnings),
         }
 
 
@@ -220,13 +222,17 @@ def analyze(
         (have_tip and not (manual_offsets and "tip" in manual_offsets))
         or (have_button and not (manual_offsets and "button" in manual_offsets))
     )
+    warnings: list[str] = []
+    tip_needs_taps = sync and have_tip and not (manual_offsets and "tip" in manual_offsets)
     grip_taps: FloatArray | None = None
     if need_taps or sync:
         try:
             grip_taps = imu_taps(t, acc, rate, name="grip")
-        except SyncError:
-            if need_taps:
+        except SyncError as err:
+            if tip_needs_taps:
                 raise
+            if need_taps:  # only the button needed them: it cannot be synchronised, the rest can run
+                warnings.append(f"{err}; the button cannot be synchronised")
             grip_taps = None
     clocks: dict[str, ClockFit] = {}
     if have_tip:
@@ -253,10 +259,23 @@ def analyze(
         button = debounce_button(
             np.asarray(button_time, dtype=float), np.asarray(button_state), button_stable, centre=True
         )
-        taps = None
-        if sync and not (manual_offsets and "button" in manual_offsets):
-            taps = button_taps(button.press_times, name="button")
-        clocks["button"] = _clock_for("button", taps, grip_taps, manual_offsets, sync)
+        # an unusable button (no tap groups, too few presses, a failed clock fit) is no reason to lose the
+        # angles and events: they are returned without the validation, with a warning (issue 23)
+        try:
+            taps = None
+            if sync and not (manual_offsets and "button" in manual_offsets):
+                taps = button_taps(button.press_times, name="button")
+            clk = _clock_for("button", taps, grip_taps, manual_offsets, sync)
+            # taps matched to the wrong presses (e.g. a log that starts after the taps: its first poling
+            # presses pass for them) fit badly: a true tap sync leaves a few ms at a 100-Hz logger
+            if not clk.manual and (clk.residual_rms > 0.025 or abs(clk.alpha - 1.0) > 0.01):
+                raise SyncError(
+                    f"button: the tap clock fit is implausible (residual {1e3 * clk.residual_rms:.0f} ms "
+                    f"RMS, drift {clk.drift_ppm:.0f} ppm); pass manual_offsets={{'button': seconds}}"
+                )
+            clocks["button"] = clk
+        except SyncError as err:
+            warnings.append(f"button not used for validation: {err}")
 
     # events between the end of the start taps and the start of the end taps
     if grip_taps is not None:
@@ -328,7 +347,7 @@ def analyze(
     # --- 4. validation against the button ---------------------------------------------------------------
     validation = None
     b_plants = b_lifts = None
-    if button is not None:
+    if button is not None and "button" in clocks:
         clk = clocks["button"]
         bp = clk.to_reference(button.press_times)
         bl = clk.to_reference(button.release_times)
@@ -375,4 +394,5 @@ def analyze(
             },
             "sync": sync,
         },
+        warnings=warnings,
     )

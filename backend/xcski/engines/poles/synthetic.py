@@ -222,9 +222,13 @@ class _TipPath:
         hover: float,
         apex: float,
         kick_time: float = 0.15,
+        lift_time: float | None = None,
     ) -> None:
         self.tau0 = tau0
         self.kick_time = kick_time
+        # gentle lift: no kick; the swing leaves the snow with a small initial jerk, so the tip's
+        # acceleration grows linearly and reaches 1 g only after ``lift_time`` (forward and up at 45°)
+        gentle = None if lift_time is None else G / float(lift_time) * np.array([1.0, 1.0]) / np.sqrt(2.0)
         # kick amplitude per axis from the initial jerk: the third derivative at u = 0 is −6π·a/T
         self.kick = -np.asarray(lift_jerk, dtype=float) * kick_time / (6.0 * np.pi)
         breaks: list[float] = [0.0, hold[0]]
@@ -233,11 +237,20 @@ class _TipPath:
         for c in contacts:
             t0 = breaks[-1]
             end_p = (c.x, 0.0)
+            start_gentle = gentle is not None and prev_kick
             polys = [
-                BPoly.from_derivatives([t0, c.touch], [[prev_p[i], 0.0, 0.0], [end_p[i], c.v_touch[i], 0.0]])
+                BPoly.from_derivatives(
+                    [t0, c.touch],
+                    [
+                        [prev_p[i], 0.0, 0.0, float(gentle[i])] if start_gentle else [prev_p[i], 0.0, 0.0],
+                        [end_p[i], c.v_touch[i], 0.0],
+                    ],
+                )
                 for i in range(2)
             ]
-            kinds.append(("swing", (polys, t0, c.touch, prev_kick, prev_apex)))
+            kinds.append(
+                ("swing", (polys, t0, c.touch, prev_kick and not start_gentle, prev_apex, start_gentle))
+            )
             breaks.append(c.touch)
             kinds.append(("contact", c))
             breaks.append(c.lift)
@@ -251,7 +264,7 @@ class _TipPath:
             BPoly.from_derivatives([breaks[-1], hold[1]], [[prev_p[i], 0.0, 0.0], [end_p[i], 0.0, 0.0]])
             for i in range(2)
         ]
-        kinds.append(("swing", (polys, breaks[-1], hold[1], False, 0.0)))
+        kinds.append(("swing", (polys, breaks[-1], hold[1], False, 0.0, False)))
         breaks.append(hold[1])
         kinds.append(("hold", end_p))
         breaks.append(max(t_end, hold[1] + 1.0))
@@ -271,17 +284,30 @@ class _TipPath:
             if kind == "hold":
                 p[m] = par
             elif kind == "swing":
-                polys, t0, t1, kick, apex = par
+                polys, t0, t1, kick, apex, gentle = par
                 for i in range(2):
                     p[m, i], v[m, i], a[m, i] = polys[i](tt), polys[i](tt, 1), polys[i](tt, 2)
                 T = t1 - t0
                 u = (tt - t0) / T
-                # apex bump in z: zero value, slope and curvature at both ends (C²)
-                p[m, 1] += 64 * apex * u**3 * (1 - u) ** 3
-                v[m, 1] += 64 * apex * (3 * u**2 * (1 - u) ** 3 - 3 * u**3 * (1 - u) ** 2) / T
-                a[m, 1] += (
-                    64 * apex * (6 * u * (1 - u) ** 3 - 18 * u**2 * (1 - u) ** 2 + 6 * u**3 * (1 - u)) / T**2
-                )
+                if gentle:
+                    # apex bump c·u⁴(1 − u)³ (peak h at u = 4/7): no jerk at the lift, so the swing's own
+                    # initial jerk alone sets how gently the tip leaves the snow
+                    c4 = apex / ((4 / 7) ** 4 * (3 / 7) ** 3)
+                    p[m, 1] += c4 * u**4 * (1 - u) ** 3
+                    v[m, 1] += c4 * (4 * u**3 * (1 - u) ** 3 - 3 * u**4 * (1 - u) ** 2) / T
+                    a[m, 1] += (
+                        c4 * (12 * u**2 * (1 - u) ** 3 - 24 * u**3 * (1 - u) ** 2 + 6 * u**4 * (1 - u)) / T**2
+                    )
+                else:
+                    # apex bump in z: zero value, slope and curvature at both ends (C²)
+                    p[m, 1] += 64 * apex * u**3 * (1 - u) ** 3
+                    v[m, 1] += 64 * apex * (3 * u**2 * (1 - u) ** 3 - 3 * u**3 * (1 - u) ** 2) / T
+                    a[m, 1] += (
+                        64
+                        * apex
+                        * (6 * u * (1 - u) ** 3 - 18 * u**2 * (1 - u) ** 2 + 6 * u**3 * (1 - u))
+                        / T**2
+                    )
                 if kick:
                     Tk = min(self.kick_time, 0.5 * T)
                     tau = tt - t0
@@ -335,11 +361,13 @@ def pole_session(
     touch_speed: float = 0.6,
     impact_time: float = 0.002,
     lift_jerk: tuple[float, float] = (1500.0, 1500.0),
+    lift_time: float | None = None,
     force_peak: float = 180.0,
     tip_clock: tuple[float, float] = (1.0 + 60e-6, 0.8),
     button_clock: tuple[float, float] = (1.0 - 350e-6, -1.7),
     bounce: float = 0.004,
     button_stable: int = 2,
+    button_latency: tuple[float, float] = (0.0, 0.0),
     spurious_every: int = 15,
     gyro_bias_dps: tuple[float, float, float] = (0.5, -0.5, 0.5),
     tip_gyro_bias_dps: tuple[float, float, float] = (-0.3, 0.4, 0.2),
@@ -348,9 +376,19 @@ def pole_session(
 ) -> PoleSession:
     """A poling session with known events (see the module docstring). Times in s, angles in degrees in
     the arguments only. ``tip_clock``/``button_clock`` are (alpha, beta) of ``t_ref = alpha·t_local + beta``.
-    ``spurious_every``: every k-th swing the pole hits the body (a sharp non-contact peak); 0 disables."""
+    ``spurious_every``: every k-th swing the pole hits the body (a sharp non-contact peak); 0 disables.
+
+    Snow conditions: ``impact_time`` τ0 (s) is how long the tip takes to stop at touch-down (the
+    deceleration pulse peaks τ0 after the touch; 2 ms is a hard track, 10–30 ms soft snow);
+    ``lift_time`` (s) makes every poling lift gentle — the tip's acceleration then grows linearly from
+    zero and reaches 1 g only after ``lift_time`` (30–60 ms for a pole eased out of the snow) instead of
+    the default jerk ``lift_jerk`` kick. ``button_latency`` (press, release) in s delays the push-button's
+    closing after the touch and its opening after the lift (switch travel: a constant bias against the
+    button, as the thesis's ~7 ms mean difference suggests)."""
     if n_cycles < 2 or rate <= 0 or button_rate <= 0 or not 0.1 < contact_fraction < 0.8:
         raise ValueError("pole_session: need n_cycles ≥ 2, positive rates and 0.1 < contact_fraction < 0.8")
+    if impact_time <= 0 or (lift_time is not None and lift_time <= 0) or min(button_latency) < 0:
+        raise ValueError("pole_session: impact_time and lift_time must be positive, button_latency ≥ 0")
     rng = np.random.default_rng(seed)
     contacts: list[_Contact] = []
     taps: list[float] = []
@@ -404,7 +442,9 @@ def pole_session(
     order = np.argsort(pitch_knots)
     pitch_poly = BPoly.from_derivatives(np.asarray(pitch_knots)[order], [pitch_vals[i] for i in order])
     # the tip jumps with the hand on lift; hover height during still holds (pole held just off the snow)
-    path = _TipPath(contacts, (still, t_hold), impact_time, t_total + 1.0, lift_jerk, 0.04, apex=0.15)
+    path = _TipPath(
+        contacts, (still, t_hold), impact_time, t_total + 1.0, lift_jerk, 0.04, apex=0.15, lift_time=lift_time
+    )
 
     phi0, phi1, fphi = np.deg2rad(1.0), np.deg2rad(roll_deg), 1.0 / cycle_time
     skiing = (t_ski, t_end_ski)
@@ -502,8 +542,8 @@ def pole_session(
     n_b = int(round(bclk.local(np.array([t_total]))[0] * button_rate))
     tb_local = np.arange(n_b) / button_rate
     tb = bclk.ref(tb_local)
-    edges_on = np.array([c.touch for c in contacts])
-    edges_off = np.array([c.lift for c in contacts])
+    edges_on = np.array([c.touch for c in contacts]) + button_latency[0]
+    edges_off = np.array([c.lift for c in contacts]) + button_latency[1]
     k_on = np.searchsorted(edges_on, tb, side="right") - 1
     state = (k_on >= 0) & (tb < edges_off[np.maximum(k_on, 0)])
     all_edges = np.sort(np.concatenate([edges_on, edges_off]))
@@ -529,5 +569,13 @@ def pole_session(
         pitch=kg["pitch"],
         propulsive_force=prop,
         pole_length=float(pole_length),
-        info={"skiing": skiing, "still": still, "button_stable": button_stable, "bounce_s": bounce},
+        info={
+            "skiing": skiing,
+            "still": still,
+            "button_stable": button_stable,
+            "bounce_s": bounce,
+            "button_latency_s": tuple(float(x) for x in button_latency),
+            "impact_time_s": float(impact_time),
+            "lift_time_s": None if lift_time is None else float(lift_time),
+        },
     )
