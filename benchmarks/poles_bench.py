@@ -4,7 +4,10 @@ Tasks
 - ``swing``: the thesis's inverted-pendulum swing (±15.12°, 30.24° travel, 0.5 °/s gyro bias, YEI noise
   floor) at 100 and 1000 Hz, 60 s (and 1 h without ``--quick``): roll/pitch RMSE, median p2p travel.
 - ``broad``: the four BROAD trials (real IMU, optical truth): inclination RMSE over ``movement`` samples,
-  raw and with the optical reference shifted by the camera lag measured from gyro vs optical rate.
+  raw and — the headline, issue 23 — with the optical reference shifted by the camera lag measured once
+  per trial from gyro vs optical rate and applied to every method alike; a last column also scores the
+  rectangle-rule peers half a sample earlier (their dt/2 lead; not like for like). The thesis method
+  (McGinnis with its 10-Hz prefilter) and the same filter with ``prefilter=False`` both run.
 - ``pipeline``: ``analyze`` on a synthetic poling session (grip + tip IMU at 1 kHz + button): samples/s.
 - ``session``: the whole default ``analyze`` (sync, orientation, all four contact methods, validation,
   cycles, force) on a 1-h poling session at 1 kHz, grip + tip (``--session-minutes``; 10 with
@@ -87,9 +90,9 @@ def _debias(gyr: np.ndarray, still: slice) -> np.ndarray:
     return gyr - gyr[still].mean(axis=0)
 
 
-def ours(method: str, grip_offset: np.ndarray | None = None) -> Callable[..., Up]:
+def ours(method: str, grip_offset: np.ndarray | None = None, **gains: Any) -> Callable[..., Up]:
     def run(acc: np.ndarray, gyr: np.ndarray, rate: float, still: slice) -> Up:
-        return estimate_orientation(acc, gyr, rate, method=method, grip_offset=grip_offset).up
+        return estimate_orientation(acc, gyr, rate, method=method, grip_offset=grip_offset, **gains).up
 
     return run
 
@@ -225,13 +228,20 @@ def broad_rows(trials: list[str], include_slow: bool) -> list[dict[str, Any]]:
             rate = float(h.attrs["sampling_rate"])
         still = slice(0, int(np.argmax(mv)) - 1)
         lag = _lag(gyr, quat, rate, mv)
-        impls = {"ours_pole": ours("pole"), "ours_mcginnis": ours("mcginnis")}
+        impls = {
+            "ours_pole": ours("pole"),
+            "ours_mcginnis (thesis)": ours("mcginnis"),
+            "ours_mcginnis prefilter=False": ours("mcginnis", prefilter=False),
+        }
         impls.update(peers(include_slow))
         for name, fn in impls.items():
             fast = not name.startswith("ahrs")
             up, sec, cpu, mb, first = _measure(fn, acc, gyr, rate, still, warm=fast, memory=fast)
-            # rectangle-rule filters (all peers) lead by dt/2: score them at their own best alignment too
-            rect = name not in ("ours_pole", "ours_mcginnis")
+            # the headline column scores every method against the same reference: the optical orientation
+            # shifted by the camera lag measured once per trial (gyro vs optical rate). Rectangle-rule
+            # filters (all peers) lead by dt/2; the last column also scores them at that lag − ½ sample
+            # (their own best alignment, not like for like)
+            rect = not name.startswith("ours")
             rows.append(
                 {
                     "impl": name,
@@ -244,7 +254,8 @@ def broad_rows(trials: list[str], include_slow: bool) -> list[dict[str, Any]]:
                     "samples_per_s": acc.shape[0] / cpu,
                     "camera_lag_samples": lag,
                     "inclination_rmse_raw_deg": _incl(up, quat, mv, 0.0),
-                    "inclination_rmse_deg": _incl(up, quat, mv, lag - (0.5 if rect else 0.0)),
+                    "inclination_rmse_deg": _incl(up, quat, mv, lag),
+                    "incl_rmse_own_lead_deg": _incl(up, quat, mv, lag - (0.5 if rect else 0.0)),
                 }
             )
     return rows
@@ -478,13 +489,7 @@ def main() -> int:
             rows += swing_rows(100.0, 60.0, ahrs_limit=8000)
             rows += swing_rows(1000.0, 60.0, ahrs_limit=0)
         if "broad" in tasks:
-            rows += broad_rows(
-                [
-                    "16_undisturbed_fast_translation_B.hdf5",
-                    "24_disturbed_tapping_A.hdf5",
-                ],
-                False,
-            )
+            rows += broad_rows(sorted(p.name for p in BROAD.glob("*.hdf5")), False)
         if "pipeline" in tasks:
             rows += pipeline_rows(30)
     else:

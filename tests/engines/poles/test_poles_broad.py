@@ -113,3 +113,33 @@ def test_three_tap_clock_fit_on_real_taps(external_dir: Path) -> None:
     assert fit.residual_rms <= 1e-3
     assert abs(fit.alpha - alpha) <= 20e-6
     assert abs(fit.beta - beta) <= 3e-3
+
+
+def test_pole_method_at_least_as_good_as_vqf_with_the_same_lag(external_dir: Path) -> None:
+    """Issue 23: both methods scored alike — the optical reference shifted by the camera lag measured once
+    per trial (gyro vs optical rate), the same shift for every method. The default method must match VQF
+    offline on the median and on the worst of the four trials, with no trial above 1°."""
+    ours, vqf = [], []
+    for trial in TRIALS:
+        d = _load(external_dir / "broad" / trial)
+        lag = reference_lag(d["gyr"], d["quat"], d["rate"], d["movement"])
+        for method, out in (("pole", ours), ("vqf", vqf)):
+            o = estimate_orientation(d["acc"], d["gyr"], d["rate"], method=method)
+            out.append(inclination_rmse_deg(o.up, d["quat"], d["movement"], lag))
+    assert max(ours) <= 1.0
+    assert np.median(ours) <= np.median(vqf)
+    assert max(ours) <= max(vqf)
+
+
+def test_thesis_prefilter_hurts_on_fast_rotation(external_dir: Path) -> None:
+    """Thesis §5.3 low-passes the gyro at 10 Hz before McGinnis's filter integrates it. On fast rotation
+    that removes real angular rate (a 1st-order filter passes |H| = 1/√(1 + (f/10 Hz)²)), so integrating the
+    raw gyro (prefilter=False) is markedly better there, while the thesis's choice stays the default of
+    the "mcginnis" (thesis) method."""
+    d = _load(external_dir / "broad" / TRIALS[0])
+    lag = reference_lag(d["gyr"], d["quat"], d["rate"], d["movement"])
+    thesis = estimate_orientation(d["acc"], d["gyr"], d["rate"], method="mcginnis")
+    raw = estimate_orientation(d["acc"], d["gyr"], d["rate"], method="mcginnis", prefilter=False)
+    e_thesis = inclination_rmse_deg(thesis.up, d["quat"], d["movement"], lag)
+    e_raw = inclination_rmse_deg(raw.up, d["quat"], d["movement"], lag)
+    assert e_raw < 0.5 * e_thesis

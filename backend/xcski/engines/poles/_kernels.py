@@ -1065,8 +1065,8 @@ def snow_events(
     line extrapolated to b — unbiased for any pulse whose start is linear in time (a Gamma(2) stop:
     −0.013 τ0), where a half-height rule is late by 0.23 τ0. A peak less than 2·``impact_min`` (m/s²)
     above the core is no plant (a pole held still in the air is as quiet as a planted one); a rise of
-    less than ``impact_min`` from the trough is a shoulder, and the touch-down is the trough itself. Lift: after the core the
-    residual is the tip's own acceleration, growing from zero; the line through its crossings of 1× and
+    less than ``impact_min`` from the trough is a shoulder, and the touch-down is the trough itself.
+    Lift: after the core the residual is the tip's own acceleration, growing from zero; the line through its crossings of 1× and
     2× ``threshold`` extrapolated to zero (the asymptote of ‖noise + J·τ‖) gives the departure, also for a
     gentle lift; if the residual never gets that high within ``lift_search`` samples, the crossing of
     ``threshold`` stepped back to ``lift_low`` (hysteresis). Times in samples (NaN where not found); the
