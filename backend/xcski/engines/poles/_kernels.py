@@ -1062,15 +1062,15 @@ def snow_events(
     Plant: the snow stops the tip with an upward deceleration pulse ``a_up`` (the residual on the lab
     vertical) that ends in the contact core. Walking back from the core: up the pulse to its peak P, then
     down to the trough b before it (the end of the swing); the touch-down is the rising edge's 20–50 %
-    line extrapolated to b — unbiased for any pulse whose start is linear in time (a Gamma(2) stop:
-    −0.013 τ0), where a half-height rule is late by 0.23 τ0. A peak less than 2·``impact_min`` (m/s²)
-    above the core is no plant (a pole held still in the air is as quiet as a planted one); a rise of
-    less than ``impact_min`` from the trough is a shoulder, and the touch-down is the trough itself.
-    Lift: after the core the residual is the tip's own acceleration, growing from zero; the line through its crossings of 1× and
-    2× ``threshold`` extrapolated to zero (the asymptote of ‖noise + J·τ‖) gives the departure, also for a
-    gentle lift; if the residual never gets that high within ``lift_search`` samples, the crossing of
-    ``threshold`` stepped back to ``lift_low`` (hysteresis). Times in samples (NaN where not found); the
-    third output is the index of the pulse peak (−1: no plant)."""
+    line extrapolated to b — unbiased for any pulse whose start is linear in time (a Gamma(2) stop: −0.013
+    τ0), where a half-height rule is late by 0.23 τ0. A peak less than 2·``impact_min`` (m/s²) above the
+    core is no plant (a pole held still in the air is as quiet as a planted one); a rise of less than
+    ``impact_min`` from the trough is a shoulder, and the touch-down is the trough itself. Lift: after the
+    core the residual is the tip's own acceleration, growing from zero; the line through its crossings of
+    1× and 2× ``threshold`` extrapolated to zero (the asymptote of ‖noise + J·τ‖) gives the departure,
+    also for a gentle lift; if the residual never gets that high within ``lift_search`` samples, the
+    crossing of ``threshold`` stepped back to ``lift_low`` (hysteresis). Times in samples (NaN where not
+    found); the third output is the index of the pulse peak (−1: no plant)."""
     m = quiet_start.shape[0]
     n = resid.shape[0]
     plant = np.full(m, np.nan)
