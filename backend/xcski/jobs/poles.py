@@ -30,7 +30,12 @@ class Params(BaseModel):
     grip_trial_id: int | None = Field(None, description="which IMU recording is the grip (else the first)")
     tip_trial_id: int | None = Field(None, description="which IMU recording is the tip (else the second)")
     orientation_method: Literal["pole", "mcginnis", "vqf"] = Field(
-        "pole", description="pole (ours, default), mcginnis (the thesis's), vqf"
+        "pole", description="pole (ours, default), mcginnis (the thesis method), vqf"
+    )
+    mcginnis_prefilter: bool = Field(
+        True,
+        description="thesis method only: low-pass the gyro at 10 Hz before integrating it, as the thesis did "
+        "(§5.3); off integrates the raw gyro, which is better on fast motion",
     )
     primary: Literal["pendulum", "velocity_ratio", "fasel", "myklebust"] = Field(
         "pendulum", description="contact method used for the cycle table (hypothesis 2 by default)"
@@ -115,6 +120,9 @@ def run(ctx: JobContext) -> JobOutput:
             grip_offset=p.grip_offset,
             grip_time=grip.time,
             orientation_method=p.orientation_method,
+            orientation_gains={"prefilter": p.mcginnis_prefilter}
+            if p.orientation_method == "mcginnis"
+            else None,
             primary=p.primary,
             sync=p.sync,
             manual_offsets=manual or None,
@@ -141,12 +149,32 @@ def run(ctx: JobContext) -> JobOutput:
     return JobOutput(summary=jsonsafe(summary), arrays=result.to_arrays())
 
 
+ORIENTATION_LABELS = {
+    "pole": "pole method (ours: rest-tracked bias, pendulum-compensated tilt)",
+    "mcginnis": "thesis method (McGinnis et al. 2014 complementary filter)",
+    "vqf": "VQF offline (Laidig & Seel 2023)",
+}
+
+
+def method_label(summary: dict[str, Any]) -> str:
+    """Which methods produced the page's numbers, in words: orientation (and the thesis method's prefilter
+    choice) and the contact method of the cycle table."""
+    params = summary.get("params") or {}
+    method = str(params.get("orientation_method", "pole"))
+    label = ORIENTATION_LABELS.get(method, method)
+    if method == "mcginnis":
+        pre = (params.get("orientation_gains") or {}).get("prefilter", True)
+        label += ", gyro low-passed at 10 Hz first as in the thesis" if pre else ", raw gyro (prefilter off)"
+    return f"angles: {label}; events: {summary.get('primary_method', 'pendulum')}"
+
+
 def figures(summary: dict[str, Any], arrays: dict[str, np.ndarray]) -> dict[str, tuple[str, Any]]:
     from xcski.figures import poles as pole_figures
 
+    methods = method_label(summary)
     out: dict[str, tuple[str, Any]] = {
         "roll_pitch": (
-            "Pole roll and pitch with contact phases",
+            f"Pole roll and pitch with contact phases ({methods})",
             lambda: pole_figures.roll_pitch_figure(arrays),
         ),
         "acceleration": (
@@ -176,7 +204,7 @@ def tables(
     if rows:
         columns = list(rows[0])
         out["cycles"] = (
-            "Per-cycle timing and angles (angles in degrees, times in s)",
+            f"Per-cycle timing and angles (angles in degrees, times in s; {method_label(summary)})",
             columns,
             [[r.get(c) for c in columns] for r in rows],
         )

@@ -117,3 +117,25 @@ def test_cli_reports_bad_files(tmp_path: Path, capsys: pytest.CaptureFixture[str
     bad.write_text("not,an,imu\n1,2\n")
     assert main(["poles", str(bad), "--json", str(tmp_path / "o.json")]) == 2
     assert "grip.csv" in capsys.readouterr().err
+
+
+def test_the_page_says_which_method_produced_the_numbers(small) -> None:
+    """Issue 23: the chart and table titles name the orientation method (and, for the thesis method,
+    whether its 10-Hz gyro prefilter ran) and the contact method of the cycle table."""
+    from xcski.jobs import poles as pole_job
+
+    s = small
+    kw = dict(pole_length=s.pole_length, methods=("pendulum",))
+    for gains, words in (({}, "thesis"), ({"prefilter": False}, "prefilter off")):
+        r = analyze(
+            s.grip.acc, s.grip.gyro, s.grip.rate, orientation_method="mcginnis", **kw, orientation_gains=gains
+        )
+        summary = r.summary()
+        summary["cycle_rows"] = r.cycle_rows()
+        title = pole_job.figures(summary, r.to_arrays())["roll_pitch"][0]
+        assert "thesis method" in title and words in title and "events: pendulum" in title
+        assert "thesis method" in pole_job.tables(summary, r.to_arrays())["cycles"][0]
+    default = analyze(s.grip.acc, s.grip.gyro, s.grip.rate, **kw).summary()
+    assert "pole method" in pole_job.method_label(default)
+    params = pole_job.Params.model_validate({"pole_length": 1.45, "mcginnis_prefilter": False})
+    assert params.mcginnis_prefilter is False
