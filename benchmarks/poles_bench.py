@@ -146,15 +146,23 @@ def ahrs_filter(name: str, **kw: Any) -> Callable[..., Up]:
 
 
 def peers(include_slow: bool) -> dict[str, Callable[..., Up]]:
+    from importlib.util import find_spec
+
     p: dict[str, Callable[..., Up]] = {
         "vqf_offline": ours("vqf"),
         "vqf_realtime": vqf_realtime,
-        "imufusion_default": imufusion_default,
     }
-    if include_slow:
+    # the other peers are optional extras: a run without them says so instead of stopping
+    if find_spec("imufusion") is not None:
+        p["imufusion_default"] = imufusion_default
+    else:
+        print("imufusion not installed: its rows are skipped")
+    if include_slow and find_spec("ahrs") is not None:
         p["ahrs_complementary"] = ahrs_filter("Complementary")
         p["ahrs_madgwick"] = ahrs_filter("Madgwick")
         p["ahrs_mahony"] = ahrs_filter("Mahony")
+    elif include_slow:
+        print("ahrs not installed: its rows are skipped")
     return p
 
 

@@ -1,12 +1,18 @@
 """Pole plant and pole lift from a grip IMU (thesis §5.2, §5.5; notes §1.2–§1.4).
 
 ``"pendulum"`` (ours, thesis hypothesis 2)
-    Plant = the highest acceleration-magnitude peak of a cycle on the *raw* signal (thesis §5.5; a 10-Hz
-    low-pass would delay or smear it, notes §1.4 a), timed at the impact onset (half-height of the rise).
-    A peak counts only if the tip then behaves as a planted pendulum — this rejects the pole hitting the
-    body (thesis §5.5). Lift = the first sample after the plant where the measured grip acceleration
-    departs from the inverted-pendulum prediction ω̇ × r + ω × (ω × r) (eq. 5.3) by more than a threshold
-    for a few ms, refined back to where the difference last crossed a lower (hysteresis) threshold.
+    The tip's own acceleration is the residual between the measured grip acceleration and the
+    inverted-pendulum prediction ω̇ × r + ω × (ω × r) (eq. 5.3, rigid body: a_grip = a_tip + both terms).
+    A contact is a *core* where that residual stays small, preceded by the snow's upward stopping pulse.
+    Plant = the touch-down: the pulse's rising edge (20–50 % of its height) extrapolated back to the trough
+    before it; this holds for a hard 2-ms impact and for a tip that stops over tens of ms in soft snow,
+    where the thesis's "highest ‖f‖ peak" (§5.5) is no peak at all (0 of 40 plants at a 20-ms stop).
+    Lift = the residual's rise after the core (its crossings of 1× and 2× the threshold) extrapolated to
+    zero, which also times a gentle lift. Sharp ‖f‖ peaks outside every plant's impact are rejected (the
+    pole hitting the body, thesis §5.5). Issue 23 grid (0.5–1.5 Hz, 25–60 % contact, 10–30 ms stops,
+    30–60 ms lifts, 100/200 Hz): ≥ 95 % found everywhere, pooled |median| ≤ 5 ms and SD ≤ 10 ms per rate;
+    the lift leads the truth by 8–17 ms at 100 Hz at the fastest corner (1.5 Hz, 60 % contact: a 0.27-s
+    swing starts with tip accelerations of 10 g, and the low-passed ω̇ smears it backwards).
 ``"velocity_ratio"`` (thesis hypothesis 1, eq. 5.5; needs the tip IMU)
     Lift where ‖v_grip‖/‖v_tip‖ leaves ‖r_grip‖/‖r_tip‖; velocities are integrated from each plant in
     the lab frame, starting from the planted-pendulum velocity ω × r.
