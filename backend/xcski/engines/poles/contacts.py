@@ -11,7 +11,7 @@
     zero, which also times a gentle lift. Sharp ‖f‖ peaks outside every plant's impact are rejected (the
     pole hitting the body, thesis §5.5). Issue 23 grid (0.5–1.5 Hz, 25–60 % contact, 10–30 ms stops,
     30–60 ms lifts, 100/200 Hz): ≥ 95 % found everywhere, pooled |median| ≤ 5 ms and SD ≤ 10 ms per rate;
-    the lift leads the truth by 8–17 ms at 100 Hz at the fastest corner (1.5 Hz, 60 % contact: a 0.27-s
+    the lift leads the truth by 8–17 ms at the fastest corner (1.5 Hz, 60 % contact: a 0.27-s
     swing starts with tip accelerations of 10 g, and the low-passed ω̇ smears it backwards).
 ``"velocity_ratio"`` (thesis hypothesis 1, eq. 5.5; needs the tip IMU)
     Lift where ‖v_grip‖/‖v_tip‖ leaves ‖r_grip‖/‖r_tip‖; velocities are integrated from each plant in

@@ -2,10 +2,15 @@
 
 Three methods, so users can compare:
 
-``"mcginnis"``
+``"mcginnis"`` (the "thesis method")
     The thesis's method: the gated PI complementary filter of McGinnis et al. (2014), implemented from the
     equations re-stated in the notes (§1.1; the authors' code is GPL and was not ported). Its gates freeze
-    the correction while the pole moves, so it drifts without still periods.
+    the correction while the pole moves, so it drifts without still periods. As in the thesis (§5.3) the
+    gyro and accelerometer are first low-passed (1st-order Butterworth, 10 Hz, zero-phase): that is the
+    default, ``prefilter=True``. The filter then integrates a gyro whose fast rotation has been cut
+    (|H| = 1/√(1 + (f/10 Hz)²)), which costs accuracy on fast motion: BROAD trial 07 (fast rotation)
+    21.1° inclination RMSE with the prefilter, 2.8° with ``prefilter=False`` (raw gyro), same camera lag
+    (tests/engines/poles/test_poles_broad.py).
 
 ``"pole"`` (default, ours)
     An offline tilt smoother. (1) The gyro bias is measured at *every* rest period and interpolated
