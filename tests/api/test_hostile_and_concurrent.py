@@ -242,8 +242,8 @@ def test_huge_part_headers_and_too_many_parts_are_refused(api: httpx.Client, ser
 def test_a_second_server_on_a_port_in_use_refuses_to_start(server: LiveServer, tmp_path: Path) -> None:
     env = server_env(tmp_path / "other", XCSKI_PORT=str(server.port), XCSKI_WEB_WORKERS="2")
     done = subprocess.run([*XCSKI, "serve"], env=env, capture_output=True, text=True, timeout=120)
-    assert done.returncode != 0
-    assert f"port {server.port}" in done.stderr and "in use" in done.stderr
+    assert done.returncode == 1
+    assert f"cannot listen on 127.0.0.1:{server.port}" in done.stderr and "in use" in done.stderr
     # a program that is not ours on the port is found the same way
     with socket.socket() as other:
         other.bind(("127.0.0.1", 0))

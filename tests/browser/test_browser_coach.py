@@ -314,7 +314,11 @@ def test_browser_failed_job_retry_and_cancel(new_page: Any, api: Any) -> None:
     old_id = int(failed.get_attribute("data-job-id"))
     failed.get_by_role("button", name="Retry").click()
     retried = page.locator(".job-panel").first
-    page.wait_for_function(f"document.querySelector('.job-panel').dataset.jobId !== '{old_id}'")
+    # A function with an argument, not an expression: Playwright evaluates a polled expression with
+    # eval(), which the page's Content-Security-Policy (no 'unsafe-eval') refuses.
+    page.wait_for_function(
+        "(id) => document.querySelector('.job-panel').dataset.jobId !== id", arg=str(old_id)
+    )
     new_id = int(retried.get_attribute("data-job-id"))
     assert client.get(f"/api/v1/jobs/{new_id}", headers=headers).json()["retry_of"] == old_id
     retried.locator('[data-status="failed"]').wait_for(timeout=60_000)
@@ -326,7 +330,11 @@ def test_browser_failed_job_retry_and_cancel(new_page: Any, api: Any) -> None:
     form.get_by_label("Steps").fill("50")
     form.get_by_label("Seconds (s)").fill("60")
     form.get_by_role("button", name="Run").click()
-    page.wait_for_function(f"document.querySelector('.job-panel').dataset.jobId !== '{new_id}'")
+    # A function with an argument, not an expression: Playwright evaluates a polled expression with
+    # eval(), which the page's Content-Security-Policy (no 'unsafe-eval') refuses.
+    page.wait_for_function(
+        "(id) => document.querySelector('.job-panel').dataset.jobId !== id", arg=str(new_id)
+    )
     long_run = page.locator(".job-panel").first
     long_run.locator('[data-status="running"]').wait_for(timeout=60_000)
     long_run.get_by_role("button", name="Cancel").click()

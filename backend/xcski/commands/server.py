@@ -49,8 +49,9 @@ def refuse_if_port_in_use(host: str, port: int) -> None:
         probe.bind((host, port))
     except OSError as exc:
         raise PortInUse(
-            f"port {port} on {host} is in use ({exc.strerror or exc}): another XC Ski Lab server or another"
-            " program listens there. Stop it, or choose another port with XCSKI_PORT or --port."
+            f"cannot listen on {host}:{port}: the port is in use ({exc.strerror or exc}); another XC Ski"
+            " Lab server or another program listens there. Stop it, or choose another port with"
+            " XCSKI_PORT or --port."
         ) from None
     finally:
         probe.close()
@@ -115,7 +116,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
 
 _STARTUP_FAILURE = 3  # what uvicorn.run exits with when the app or its socket did not start
-_PORT_IN_USE = 4
+_PORT_IN_USE = 1  # as when a web process cannot bind (_BIND_FAILED stops the supervisor with 1)
 
 
 def _stop_aware_server(app: FastAPI, **config: Any) -> uvicorn.Server:

@@ -55,6 +55,14 @@ def _install_sqlite_writer_lock(engine: Engine) -> threading.Lock:
             raise WriterBusy()
         conn.info[_HOLDS] = True
 
+    @event.listens_for(engine, "after_cursor_execute")
+    def _ended(conn: Any, *_args: Any) -> None:
+        # A transaction ended by a statement (COMMIT/ROLLBACK sent as SQL, or DDL that SQLite runs
+        # outside a transaction) frees the lock at once, not only when the connection goes back.
+        if conn.info.get(_HOLDS) and not conn.connection.dbapi_connection.in_transaction:
+            conn.info.pop(_HOLDS)
+            lock.release()
+
     def _give_back(_dbapi_conn: Any, record: Any, *_args: Any) -> None:
         # The pool's checkin comes after the commit or rollback (and resets an unfinished transaction
         # first), so the lock is free again only once the write is on disk or undone.
