@@ -85,7 +85,8 @@ def _rollback_close(db: Session) -> None:
 
 
 def _ends_its_writes(endpoint: Callable[..., Any]) -> Callable[..., Any]:
-    """A sync handler that commits (or rolls back) its sessions' writes in its own thread."""
+    """A sync handler that ends its sessions' transactions in its own thread: commit, or roll back
+    the writes when it raised."""
 
     @functools.wraps(endpoint)
     def handler(*args: Any, **kwargs: Any) -> Any:
@@ -98,8 +99,11 @@ def _ends_its_writes(endpoint: Callable[..., Any]) -> Callable[..., Any]:
                     db.rollback()
             raise
         for db in sessions:
-            if has_writes(db):
-                db.commit()
+            # Reads end here too: their connection goes back to the pool before the response waits
+            # for its serialisation hop. On PostgreSQL, 35 requests per process each holding a
+            # connection while queued for that hop emptied the pool (30) and stalled for its 30 s
+            # timeout (benchmarks/api_load.py --writers 20). expire_on_commit=False keeps what was read.
+            db.commit()
         return result
 
     # FastAPI reads the handler's signature for its parameters and response model; resolve the
@@ -153,6 +157,18 @@ def _bearer(request: Request) -> str:
     return secret.strip()
 
 
+def _resolve_and_end(db: Session, secret: str) -> tuple[TokenInfo, CoachInfo] | None:
+    """Resolve the token and end that read at once, so the connection goes back to the pool while the
+    request waits for a thread for its handler. Left open, PostgreSQL showed 40 connections "idle in
+    transaction" after this SELECT whenever many requests missed the principal cache together; the
+    pool (30 per process) ran dry and the request threads waited 30 s for connections held by
+    requests that were waiting for those threads (benchmarks/api_load.py --writers 20)."""
+    try:
+        return resolve_token(db, secret)
+    finally:
+        db.commit()
+
+
 async def current_principal(request: Request, db: Session = Depends(get_db, scope="function")) -> Principal:
     secret = _bearer(request)
     # Async with a short-lived cache (store.accounts.PRINCIPAL_TTL_S): a hit costs neither a query nor
@@ -160,7 +176,7 @@ async def current_principal(request: Request, db: Session = Depends(get_db, scop
     found = cached_principal(secret)
     if found is None:
         epoch = principal_epoch()
-        found = await run_in_threadpool(resolve_token, db, secret)
+        found = await run_in_threadpool(_resolve_and_end, db, secret)
         if found is not None:
             remember_principal(secret, found, epoch)
     if found is None:
