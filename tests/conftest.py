@@ -29,7 +29,7 @@ def settings(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):  # type: ignore[n
     from xcski.settings import load_settings
     from xcski.store.bootstrap import ensure_database, ensure_first_admin
 
-    from .support import ADMIN_EMAIL, ADMIN_PASSWORD
+    from .support import ADMIN_EMAIL, ADMIN_PASSWORD, reset_database
 
     monkeypatch.setenv("XCSKI_DATA_DIR", str(tmp_path / "data"))
     monkeypatch.setenv("XCSKI_ADMIN_EMAIL", ADMIN_EMAIL)
@@ -37,25 +37,13 @@ def settings(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):  # type: ignore[n
     monkeypatch.setenv("XCSKI_WORKERS", "1")
     if os.environ.get("XCSKI_TEST_DATABASE_URL"):
         monkeypatch.setenv("XCSKI_DATABASE_URL", os.environ["XCSKI_TEST_DATABASE_URL"])
-        _reset_database(os.environ["XCSKI_TEST_DATABASE_URL"])
+        reset_database(os.environ["XCSKI_TEST_DATABASE_URL"])
     else:
         monkeypatch.delenv("XCSKI_DATABASE_URL", raising=False)
     s = load_settings()
     ensure_database(s)
     ensure_first_admin(s)
     return s
-
-
-def _reset_database(url: str) -> None:
-    """A clean schema per test on a shared server database (PostgreSQL runs)."""
-    from sqlalchemy import text
-    from xcski.store.db import get_engine
-
-    engine = get_engine(url)
-    with engine.begin() as conn:
-        conn.execute(text("DROP SCHEMA public CASCADE"))
-        conn.execute(text("CREATE SCHEMA public"))
-    engine.dispose()
 
 
 @pytest.fixture()

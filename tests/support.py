@@ -45,13 +45,34 @@ def server_env(data_dir: Path, **extra: str) -> dict[str, str]:
     return env
 
 
+def reset_database(url: str) -> None:
+    """A clean schema on the shared server database of a PostgreSQL run."""
+    from sqlalchemy import text
+    from xcski.store.db import get_engine
+
+    engine = get_engine(url)
+    with engine.begin() as conn:
+        conn.execute(text("DROP SCHEMA public CASCADE"))
+        conn.execute(text("CREATE SCHEMA public"))
+    engine.dispose()
+
+
 class LiveServer:
-    """`xcski serve` as a child process (its own process group, so workers die with it)."""
+    """`xcski serve` as a child process (its own process group, so workers die with it).
+
+    On a PostgreSQL run every server shares one database. A server on a data folder that does not
+    exist yet starts from a clean schema, as it would from a fresh SQLite file (else the jobs and
+    coaches of an earlier test module show up in this one's lists); a server started again on a
+    folder (a restart, the demo loaded first) keeps what was stored, as SQLite would.
+    """
 
     def __init__(self, data_dir: Path, **env: str) -> None:
         self.data_dir = data_dir
         self.port = free_port()
         self.env = server_env(data_dir, XCSKI_PORT=str(self.port), **env)
+        shared = os.environ.get("XCSKI_TEST_DATABASE_URL")
+        if shared and self.env.get("XCSKI_DATABASE_URL") == shared and not data_dir.exists():
+            reset_database(shared)
         self.proc: subprocess.Popen[bytes] | None = None
         self.log_path = data_dir / f"server-{self.port}.log"
 

@@ -7,7 +7,6 @@ from __future__ import annotations
 import hashlib
 import http.client
 import json
-import os
 import socket
 import subprocess
 import time
@@ -19,7 +18,7 @@ import httpx
 import psutil
 import pytest
 
-from ..conftest import REPO, _reset_database
+from ..conftest import REPO
 from ..support import XCSKI, LiveServer, login, server_env
 
 EXAMPLES = REPO / "docs" / "examples"
@@ -27,8 +26,6 @@ EXAMPLES = REPO / "docs" / "examples"
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
-    if os.environ.get("XCSKI_TEST_DATABASE_URL"):
-        _reset_database(os.environ["XCSKI_TEST_DATABASE_URL"])
     live = LiveServer(
         tmp_path_factory.mktemp("hostile") / "data", XCSKI_WEB_WORKERS="2", XCSKI_WORKERS="1"
     ).start(timeout=240)  # two web processes on a loaded 2-core machine take a while to import

@@ -1,6 +1,6 @@
 """The job table is the queue: claim, re-queue and finish jobs with conditional updates.
 
-Claiming takes the oldest queued job of the team whose turn it is (``fair_order``), ``FOR UPDATE SKIP
+Claiming takes the oldest free queued job of the team whose turn it is (``fair_teams``), ``FOR UPDATE SKIP
 LOCKED`` (PostgreSQL: two dispatchers never wait for or take the same row), and flips its status with
 ``UPDATE ... WHERE status='queued'`` — on SQLite that update is one write transaction, so a second
 dispatcher sees rowcount 0 and moves on.
@@ -40,14 +40,22 @@ def worker_name() -> str:
 def claim_next(db: Session, worker: str) -> tuple[int, int] | None:
     """Claim the next job, fairly across teams: its id and the number of the run this claim starts.
 
-    Each team's oldest queued job is a candidate (fair_order puts them in turn); a candidate another
-    dispatcher holds (PostgreSQL: ``FOR UPDATE SKIP LOCKED``) or claimed first is passed over.
+    Teams take turns (``fair_teams``); within a team the oldest queued job that no other dispatcher
+    holds is taken (PostgreSQL: ``FOR UPDATE SKIP LOCKED`` passes over a row another dispatcher is
+    claiming, so its next job is taken instead of the team being skipped). A job claimed by another
+    dispatcher in between is passed over and the queue looked at again.
     """
     for _ in range(5):
-        for job_id in fair_order(db):
-            still_queued = select(Job.id).where(Job.id == job_id, Job.status == "queued")
-            locked = db.scalar(still_queued.with_for_update(skip_locked=True))
-            if locked is None:
+        for team_id in fair_teams(db):
+            oldest_free = (
+                select(Job.id)
+                .where(Job.team_id == team_id, Job.status == "queued")
+                .order_by(Job.id)
+                .limit(1)
+                .with_for_update(skip_locked=True)
+            )
+            job_id = db.scalar(oldest_free)
+            if job_id is None:
                 continue
             run = claim(db, job_id, worker)
             if run is not None:
@@ -60,7 +68,14 @@ def claim_next(db: Session, worker: str) -> tuple[int, int] | None:
 
 
 def fair_order(db: Session) -> list[int]:
-    """The oldest queued job of each team that has one, in the order they should run.
+    """The oldest queued job of each team that has one, in the order they should run (``fair_teams``)."""
+    oldest = select(Job.team_id, func.min(Job.id)).where(Job.status == "queued").group_by(Job.team_id)
+    heads = dict(db.execute(oldest).all())
+    return [heads[team] for team in fair_teams(db, heads)]
+
+
+def fair_teams(db: Session, heads: dict[int, int] | None = None) -> list[int]:
+    """The teams with a queued job, in the order they should be served.
 
     First the team with the fewest jobs running, then the one served longest ago (whose latest job
     started first; a team never served comes first), then the team whose job has waited longest.
@@ -68,8 +83,9 @@ def fair_order(db: Session) -> list[int]:
     the other teams waited; with this order each team's next job takes its turn (round robin),
     and within a team jobs still run in the order they were queued.
     """
-    oldest = select(Job.team_id, func.min(Job.id)).where(Job.status == "queued").group_by(Job.team_id)
-    heads = dict(db.execute(oldest).all())
+    if heads is None:
+        oldest = select(Job.team_id, func.min(Job.id)).where(Job.status == "queued").group_by(Job.team_id)
+        heads = dict(db.execute(oldest).all())
     if not heads:
         return []
     teams = list(heads)
@@ -88,10 +104,7 @@ def fair_order(db: Session) -> list[int]:
         ).all()
     )
     never = dt.datetime.min
-    return [
-        heads[team]
-        for team in sorted(teams, key=lambda t: (running.get(t, 0), served.get(t) or never, heads[t]))
-    ]
+    return sorted(teams, key=lambda t: (running.get(t, 0), served.get(t) or never, heads[t]))
 
 
 def claim(db: Session, job_id: int, worker: str) -> int | None:
