@@ -71,6 +71,7 @@ def new_page(browser: Any, server: LiveServer) -> Iterator[Any]:
     def make(viewport: dict[str, int] = LAPTOP) -> Any:
         ctx = browser.new_context(viewport=viewport, accept_downloads=True, base_url=server.url)
         ctx.set_default_timeout(20_000)
+        ctx.set_default_navigation_timeout(90_000)  # a shared, loaded machine: plotly.js is 4 MB
         contexts.append(ctx)
         page = ctx.new_page()
         page.script_errors = PageErrors()

@@ -1,7 +1,7 @@
 // Athlete page: details, sessions timeline, baselines (build from chosen trials), and the
 // technique-evolution chart (distance to the baseline per session; click a point → that session).
-import { canWrite, download, get, post } from "../api.js";
-import { empty, errorBox, fmt, fmtDate, h, loading, mount, toast, uid } from "../dom.js";
+import { canWrite, del, download, get, post } from "../api.js";
+import { empty, errorBox, fmt, fmtDate, h, loading, mount, openDialog, toast, uid } from "../dom.js";
 import { athleteDialog, paramsForm, sessionDialog } from "../forms.js";
 import { jobKinds, jobPanel } from "../jobs.js";
 import { drawFigure } from "../plots.js";
@@ -53,10 +53,25 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
     h("div", { class: "row space" }, h("h1", {}, athlete.name),
       writer ? h("div", { class: "row" },
         h("button", { type: "button", class: "secondary", onclick: () => athleteDialog(athlete, () => go(location.hash)) }, "Edit athlete"),
-        h("button", { type: "button", id: "new-session", onclick: () => sessionDialog(athlete.id, null, (s) => go(`#/sessions/${s.id}`)) }, "+ New session"))
+        h("button", { type: "button", id: "new-session", onclick: () => sessionDialog(athlete.id, null, (s) => go(`#/sessions/${s.id}`)) }, "+ New session"),
+        h("button", { type: "button", class: "danger", id: "delete-athlete", onclick: () => deleteAthlete() }, "Delete athlete"))
         : null),
     h("dl", { class: "kv" }, facts.flatMap(([k, v]) => [h("dt", {}, k), h("dd", {}, v)])),
     athlete.notes ? h("p", {}, athlete.notes) : null);
+
+  function deleteAthlete() {
+    const recordings = sessions.reduce((n, s) => n + (s.trial_count || 0), 0);
+    openDialog(`Delete ${athlete.name}?`, h("div", {},
+      h("p", {}, `${athlete.name}, ${sessions.length} ${sessions.length === 1 ? "session" : "sessions"}, ${recordings} ${recordings === 1 ? "recording" : "recordings"}, every baseline and every analysis of these recordings will be deleted with their results.`),
+      h("p", { class: "small" }, "This cannot be undone.")), {
+      submitText: `Delete ${athlete.name}`,
+      onSubmit: async () => {
+        await del(`athletes/${athlete.id}`, { confirm: "true" });
+        toast(`Deleted ${athlete.name}.`);
+        go("#/athletes");
+      },
+    });
+  }
 
   // ---- sessions timeline ----
   const timeline = sessions.length === 0

@@ -1,8 +1,10 @@
 // Session page: drag-and-drop upload of several recordings (progress per file, parsed metadata or
 // the importer's message in place), the recordings table, analyses with live progress, report export.
-import { canWrite, download, get, post, uploadFile } from "../api.js";
-import { empty, errorBox, fmt, fmtDate, h, loading, mount, toast } from "../dom.js";
+import { canWrite, del, download, get, post, uploadFile } from "../api.js";
+import { empty, errorBox, fmt, fmtDate, h, loading, mount, openDialog, toast } from "../dom.js";
 import { sessionDialog } from "../forms.js";
+import { importOptionsForm } from "../import_options.js";
+import { previewCard } from "../preview.js";
 import { jobKinds, jobPanel, KIND_NAMES, launcher, progressBar } from "../jobs.js";
 
 const KIND_LABELS = {
@@ -27,6 +29,14 @@ export function metaFacts(meta = {}) {
   return facts;
 }
 
+/** "acc unit m/s^2, rate 100" — the options a recording was imported with, in a line. */
+export function describeOptions(options) {
+  return Object.entries(options || {})
+    .filter(([k]) => k !== "calibration")
+    .map(([k, v]) => `${k.replace(/_/g, " ")} ${typeof v === "object" ? JSON.stringify(v) : v}`)
+    .join(", ") || "no options";
+}
+
 function factsList(meta) {
   return h("dl", { class: "kv small" }, metaFacts(meta).flatMap(([k, v]) => [h("dt", {}, k), h("dd", {}, v)]));
 }
@@ -39,6 +49,7 @@ export async function sessionView(main, { params: [sessionId], signal }) {
   const writer = canWrite();
   const selected = new Set();
   const trialsBox = h("div", { "aria-live": "polite" });
+  const previewBox = h("div", { id: "previews" });
   const jobsBox = h("div", { id: "jobs" });
   const analysisBox = h("div", {});
   const reportMsg = h("div", {});
@@ -67,12 +78,27 @@ export async function sessionView(main, { params: [sessionId], signal }) {
       h("h1", {}, `${athlete.name} · ${fmtDate(session.date)}`),
       h("div", { class: "row" },
         writer ? h("button", { type: "button", class: "secondary", onclick: () => sessionDialog(athlete.id, session, () => location.reload()) }, "Edit session") : null,
+        writer ? h("button", { type: "button", class: "danger", id: "delete-session", onclick: () => deleteSession() }, "Delete session") : null,
         reportBtn)),
     reportMsg,
     h("p", { class: "muted" }, [session.technique, session.place,
       session.snow_temperature_c !== null ? `snow ${fmt(session.snow_temperature_c)} °C` : null,
       session.air_temperature_c !== null ? `air ${fmt(session.air_temperature_c)} °C` : null].filter(Boolean).join(" · ")),
     session.notes ? h("p", {}, session.notes) : null);
+
+  function deleteSession() {
+    const n = trials.length;
+    openDialog(`Delete the session of ${fmtDate(session.date)}?`, h("div", {},
+      h("p", {}, `The session, its ${n} ${n === 1 ? "recording" : "recordings"} and the analyses that only read them (${jobCards.size} shown here) will be deleted with their results.`),
+      h("p", { class: "small" }, "Baselines built from these recordings stay; this cannot be undone.")), {
+      submitText: "Delete session",
+      onSubmit: async () => {
+        await del(`sessions/${sessionId}`);
+        toast("Session deleted.");
+        location.hash = `#/athletes/${athlete.id}`;
+      },
+    });
+  }
 
   // ---- upload ----
   let uploadCard = null;
@@ -104,16 +130,34 @@ export async function sessionView(main, { params: [sessionId], signal }) {
       zone, list);
   }
 
-  // One file: a row with its own progress bar, then the detected kind + metadata, or the error.
-  async function uploadOne(file, kindHint, list) {
+  // One file: a row with its own progress bar, then the detected kind + metadata, or the error. A
+  // file that only lacks import options (units, rate) gets the importer's questions as a form in its
+  // row; submitting it sends the file again with them (they stay with the recording).
+  async function uploadOne(file, kindHint, list, options = null, li = null) {
     const bar = progressBar(`Upload of ${file.name}`);
     const result = h("div", { class: "result" }, h("span", { class: "muted small" }, "Sending…"));
-    const li = h("li", { "data-file": file.name }, h("strong", {}, file.name), bar.el, result);
-    list.append(li);
-    const out = await uploadFile(sessionId, file, { kind: kindHint }, (f) => {
+    const row = h("li", { "data-file": file.name }, h("strong", {}, file.name), bar.el, result);
+    if (li) li.replaceWith(row); else list.append(row);
+    li = row;
+    const fields = { kind: kindHint };
+    if (options) fields.options = JSON.stringify(options);
+    const out = await uploadFile(sessionId, file, fields, (f) => {
       bar.set(f);
       if (f >= 1) mount(result, h("span", { class: "muted small" }, "Reading the file…"));
     });
+    if (out.error && out.body && out.body.code === "import_options_needed" && Array.isArray(out.body.options)) {
+      bar.set(1, "needs options");
+      li.classList.add("needs-options");
+      mount(result,
+        h("p", { class: "small" }, h("strong", {}, "Not stored yet: "), out.error),
+        importOptionsForm(out.body.options, {
+          current: options || {},
+          onSubmit: (values) => uploadOne(file, kindHint, list, { ...(options || {}), ...values }, li),
+        }));
+      const first = result.querySelector("select, input");
+      if (first) first.focus();
+      return;
+    }
     if (out.error) {
       bar.set(1, "failed");
       li.classList.add("failed");
@@ -124,8 +168,10 @@ export async function sessionView(main, { params: [sessionId], signal }) {
     const t = out.body;
     mount(result,
       h("p", { class: "ok small" }, out.status === 200 ? "Already in this session (same file)." : "Stored. ",
-        "Detected: ", h("strong", { class: "detected-kind", "data-kind": t.kind }, KIND_LABELS[t.kind] || t.kind)),
-      factsList(t.meta));
+        "Detected: ", h("strong", { class: "detected-kind", "data-kind": t.kind }, KIND_LABELS[t.kind] || t.kind),
+        options ? h("span", { class: "muted" }, ` · imported with ${describeOptions(options)}`) : null),
+      factsList(t.meta),
+      h("button", { type: "button", class: "secondary", "data-preview-of": String(t.id), onclick: () => showPreview(t) }, "Show preview"));
     await loadTrials();
   }
 
@@ -147,29 +193,118 @@ export async function sessionView(main, { params: [sessionId], signal }) {
       h("thead", {}, h("tr", {},
         h("th", { scope: "col" }, "Use"), h("th", { scope: "col" }, "File"), h("th", { scope: "col" }, "Type"),
         h("th", { scope: "col", class: "num" }, "Rate (Hz)"), h("th", { scope: "col", class: "num" }, "Duration (s)"),
-        h("th", { scope: "col", class: "num hide-narrow" }, "Channels"), h("th", { scope: "col" }, h("span", { class: "visually-hidden" }, "Download")))),
+        h("th", { scope: "col", class: "num hide-narrow" }, "Channels"), h("th", { scope: "col" }, "Actions"))),
       h("tbody", {}, trials.map((t) => {
         const box = h("input", { type: "checkbox", id: `use-trial-${t.id}`, checked: selected.has(t.id), "aria-label": `Use ${t.original_name}` });
         box.addEventListener("change", () => { if (box.checked) selected.add(t.id); else selected.delete(t.id); });
+        const opts = t.meta.import_options;
         return h("tr", { "data-trial-id": String(t.id) },
           h("td", {}, box),
-          h("td", {}, t.original_name, t.label ? h("span", { class: "muted small" }, ` · ${t.label}`) : null),
+          h("td", {}, t.original_name, t.label ? h("span", { class: "muted small" }, ` · ${t.label}`) : null,
+            opts ? h("span", { class: "muted small block" }, `imported with ${describeOptions(opts)}`) : null),
           h("td", {}, KIND_LABELS[t.kind] || t.kind),
           h("td", { class: "num" }, fmt(t.meta.rate_hz)),
           h("td", { class: "num" }, fmt(t.meta.duration_s)),
           h("td", { class: "num hide-narrow" }, Array.isArray(t.meta.channels) ? String(t.meta.channels.length) : "—"),
-          h("td", {}, h("button", {
-            type: "button", class: "link", "aria-label": `Download ${t.original_name}`,
-            onclick: () => download(`trials/${t.id}/download`, t.original_name).catch((err) => toast(err.message)),
-          }, "Download")));
+          h("td", { class: "actions" },
+            h("button", { type: "button", class: "link", "aria-label": `Preview ${t.original_name}`, onclick: () => showPreview(t) }, "Preview"),
+            writer && opts ? h("button", { type: "button", class: "link", "aria-label": `Import options of ${t.original_name}`, onclick: () => changeOptions(t) }, "Import options") : null,
+            h("button", {
+              type: "button", class: "link", "aria-label": `Download ${t.original_name}`,
+              onclick: () => download(`trials/${t.id}/download`, t.original_name).catch((err) => toast(err.message)),
+            }, "Download"),
+            writer ? h("button", { type: "button", class: "link danger", "aria-label": `Delete ${t.original_name}`, onclick: () => deleteTrial(t) }, "Delete") : null));
       })))));
+    markOutdated();
+  }
+
+  function showPreview(t) {
+    const open = previewBox.querySelector(`[data-preview="${t.id}"]`);
+    if (open) { open.scrollIntoView({ block: "start" }); return; }
+    const card = previewCard(t);
+    previewBox.prepend(card);
+    card.scrollIntoView({ block: "start" });
+  }
+
+  // The importer's questions for a stored recording, pre-filled with what it was read with; on submit
+  // the stored file is read again with the new values (the analyses of the old import are outdated).
+  async function changeOptions(t) {
+    let asked;
+    try { asked = await get(`trials/${t.id}/import-options`); } catch (err) { toast(err.message); return; }
+    const msg = h("div", { "aria-live": "polite" });
+    const form = importOptionsForm(asked.options, {
+      current: asked.current,
+      submitText: "Import again with these options",
+      onSubmit: async (values) => {
+        try {
+          await post(`trials/${t.id}/reimport`, { options: values });
+        } catch (err) {
+          mount(msg, errorBox(`Not changed: ${err.message}`));
+          return;
+        }
+        dlg.close(); dlg.remove();
+        toast(`${t.original_name} imported again.`);
+        await loadTrials();
+      },
+    });
+    const cancel = h("button", { type: "button", class: "secondary", onclick: () => { dlg.close(); dlg.remove(); } }, "Cancel");
+    const dlg = h("dialog", { "aria-label": `Import options of ${t.original_name}` },
+      h("h2", {}, `Import options: ${t.original_name}`),
+      h("p", { class: "small" }, "Analyses already made from this recording keep their results and are marked as made from the old import."),
+      form, msg, cancel);
+    document.body.append(dlg);
+    dlg.showModal();
+  }
+
+  function deleteTrial(t) {
+    const using = [...jobCards.values()].filter((j) => (j.trial_ids || []).includes(t.id));
+    const only = using.filter((j) => j.trial_ids.length === 1);
+    const body = h("div", {},
+      h("p", {}, `${t.original_name} and its stored file will be deleted.`),
+      only.length ? h("p", {}, `${only.length} ${only.length === 1 ? "analysis uses" : "analyses use"} only this recording and will be deleted with ${only.length === 1 ? "its" : "their"} results.`) : null,
+      using.length > only.length ? h("p", {}, `${using.length - only.length} ${using.length - only.length === 1 ? "analysis" : "analyses"} that also used other recordings will stay.`) : null,
+      h("p", { class: "small" }, "This cannot be undone."));
+    openDialog(`Delete ${t.original_name}?`, body, {
+      submitText: "Delete",
+      onSubmit: async () => {
+        await del(`trials/${t.id}`);
+        selected.delete(t.id);
+        for (const j of only) {
+          jobCards.delete(j.id);
+          const card = jobsBox.querySelector(`[data-job-id="${j.id}"]`);
+          if (card) card.remove();
+        }
+        const pv = previewBox.querySelector(`[data-preview="${t.id}"]`);
+        if (pv) pv.remove();
+        toast(`Deleted ${t.original_name}.`);
+        await loadTrials();
+      },
+    });
+  }
+
+  // An analysis submitted before one of its recordings was imported again used the old import.
+  function markOutdated() {
+    const reimported = new Map(trials.filter((t) => t.meta.reimported_at).map((t) => [t.id, Date.parse(t.meta.reimported_at)]));
+    for (const [id, job] of jobCards) {
+      const card = jobsBox.querySelector(`[data-job-id="${id}"]`);
+      if (!card) continue;
+      const stale = (job.trial_ids || []).filter((tid) => reimported.has(tid) && Date.parse(job.created_at) < reimported.get(tid));
+      const old = card.querySelector(".outdated");
+      if (old) old.remove();
+      if (stale.length) {
+        const names = stale.map((tid) => (trials.find((t) => t.id === tid) || {}).original_name).filter(Boolean);
+        card.prepend(h("p", { class: "outdated small" }, `Outdated: made before ${names.join(", ")} was imported again with other options. Run it again for results from the new import.`));
+      }
+    }
   }
 
   // ---- analyses ----
   const jobIds = new Set();
+  const jobCards = new Map(); // id → job, for what a delete takes along and the outdated marks
   function addJob(job, { top = true } = {}) {
     if (jobIds.has(job.id)) return;
     jobIds.add(job.id);
+    jobCards.set(job.id, job);
     const panel = jobPanel(job, { signal });
     if (top) jobsBox.prepend(panel); else jobsBox.append(panel);
     if (jobsBox.querySelector(".empty")) jobsBox.querySelector(".empty").remove();
@@ -187,6 +322,7 @@ export async function sessionView(main, { params: [sessionId], signal }) {
     if (signal.aborted) return;
     if (jobs.length === 0 && jobIds.size === 0) mount(jobsBox, empty("No analyses for this session yet."));
     for (const j of jobs) addJob(j, { top: false });
+    markOutdated();
   }
 
   async function buildAnalyses() {
@@ -239,6 +375,7 @@ export async function sessionView(main, { params: [sessionId], signal }) {
 
   mount(main, header, uploadCard,
     h("section", { class: "card", "aria-labelledby": "trials-title" }, h("h2", { id: "trials-title" }, "Recordings"), trialsBox),
+    previewBox,
     h("section", { class: "card", "aria-labelledby": "analyses-title" }, h("h2", { id: "analyses-title" }, "Analyses"), analysisBox,
       h("h3", {}, "Jobs"), jobsBox));
   mount(trialsBox, loading("Loading recordings…"));
