@@ -9,7 +9,7 @@ strides are the baseline, the odd strides the "session".  Known changes are adde
 * every cycle 10 % slower (the same shape over a longer time);
 * toe-off 5 % of the cycle later (swing starts later, same angles).
 
-Methods (``xcski.engines.dtw.registration``): ``dtw`` — the full-DTW aligned local deviation of
+Methods (``xcski.engines.technique.registration``): ``dtw`` — the full-DTW aligned local deviation of
 ``compare_to_baseline`` (thesis §4.1, what the comparison showed before); ``linear`` — time
 normalisation only (Winter 2009); ``landmark`` — landmark registration at the cycle's peak (Kneip &
 Gasser 1992); ``smooth`` — penalised smooth monotone warp (Ramsay & Li 1998); ``ddtw`` — derivative DTW
@@ -39,7 +39,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "engines" / "dtw"))
 
 from dtw_real_strides import FS, foot_pitch_strides  # noqa: E402
-from xcski.engines.dtw import (  # noqa: E402
+from xcski.engines.technique import (  # noqa: E402
     amplitude_timing,
     build_baseline,
     compare_to_baseline,

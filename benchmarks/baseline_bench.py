@@ -1,6 +1,6 @@
 """Technique baselines: xcski's DTW barycenter averaging (DBA) against tslearn's, in one run.
 
-A baseline's template is the DBA of an athlete's reference cycles (``xcski.engines.dtw.dba``; thesis
+A baseline's template is the DBA of an athlete's reference cycles (``xcski.engines.technique.dba``; thesis
 ch. 4).  tslearn's ``dtw_barycenter_averaging`` is the peer: squared-Euclidean DTW and the mean update
 (Petitjean et al. 2011), so xcski runs with ``metric="sqeuclidean"`` (whose update is the same mean)
 from the same initial template (the medoid, as xcski picks it), the same number of iterations, and no
@@ -28,7 +28,8 @@ from typing import Any
 
 import numpy as np
 from xcski.demo.gait import knee_flexion_cycle
-from xcski.engines.dtw import build_baseline, compare_to_baseline, dba, dtw
+from xcski.engines.dtw import dtw
+from xcski.engines.technique import build_baseline, compare_to_baseline, dba
 
 
 def cycles(count: int, seed: int, rate: float = 100.0) -> list[np.ndarray]:

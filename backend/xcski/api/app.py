@@ -84,6 +84,7 @@ def _freeze_startup_heap() -> None:
     so they are frozen too. Objects created later are collected as usual.
     """
     import xcski.engines.dtw  # noqa: F401 - imported for the freeze
+    import xcski.engines.technique  # noqa: F401
     import xcski.figures.dtw  # noqa: F401
 
     gc.collect()

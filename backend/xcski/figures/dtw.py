@@ -12,7 +12,7 @@ import numpy as np
 import plotly.graph_objects as go
 from numpy.typing import ArrayLike
 
-from xcski.engines.dtw import Baseline, Comparison, Evolution, MeanSD
+from xcski.engines.technique import Baseline, Comparison, Evolution, MeanSD
 from xcski.figures.style import OKABE_ITO, figure
 
 __all__ = [

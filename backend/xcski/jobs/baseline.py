@@ -9,7 +9,7 @@ import numpy as np
 from pydantic import BaseModel, Field
 from sqlalchemy.orm import Session
 
-from xcski.engines import dtw as dtw_engine
+from xcski.engines import technique as dtw_engine
 from xcski.jobs.context import JobContext, JobError, JobOutput
 from xcski.jobs.signals import cycles_of, display_baseline
 

@@ -12,7 +12,7 @@ from typing import Literal
 import numpy as np
 
 from xcski import io as readers
-from xcski.engines import dtw as dtw_engine
+from xcski.engines import technique as dtw_engine
 from xcski.jobs.context import JobError, TrialInput
 from xcski.jobs.inputs import load_recording
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from dtw_real_strides import FS, foot_pitch_strides
-from xcski.engines.dtw import (
+from xcski.engines.technique import (
     Baseline,
     Comparison,
     amplitude_timing,

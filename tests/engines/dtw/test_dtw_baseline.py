@@ -8,14 +8,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 from tslearn.barycenters import dtw_barycenter_averaging
-from xcski.engines.dtw import (
+from xcski.engines.dtw import dtw
+from xcski.engines.technique import (
     Baseline,
     Comparison,
     build_baseline,
     compare_to_baseline,
     cycle_features,
     dba,
-    dtw,
     evolution,
     split_cycles,
 )
@@ -173,7 +173,7 @@ def test_baseline_from_real_strides(external_dir: Path) -> None:
 def test_pooled_comparisons_equal_one_comparison_of_all_cycles() -> None:
     """Pooling per-recording comparisons of a session gives the same distances and feature means as
     comparing all its cycles at once."""
-    from xcski.engines.dtw import build_baseline, compare_to_baseline, pool_comparisons
+    from xcski.engines.technique import build_baseline, compare_to_baseline, pool_comparisons
 
     t = np.linspace(0.0, 1.0, 100, endpoint=False)
     rng = np.random.default_rng(5)

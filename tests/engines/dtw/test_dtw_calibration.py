@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 from dtw_real_strides import FS, foot_pitch_strides
-from xcski.engines.dtw import build_baseline, compare_to_baseline, session_test
+from xcski.engines.technique import build_baseline, compare_to_baseline, session_test
 
 
 def test_unchanged_strides_are_calibrated_over_random_splits(external_dir: Path) -> None:

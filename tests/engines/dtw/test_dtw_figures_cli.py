@@ -10,7 +10,8 @@ from pathlib import Path
 import dtw as dtwpy
 import numpy as np
 import pytest
-from xcski.engines.dtw import build_baseline, compare_to_baseline, dtw, evolution, group_mean_sd
+from xcski.engines.dtw import dtw
+from xcski.engines.technique import build_baseline, compare_to_baseline, evolution, group_mean_sd
 from xcski.figures.dtw import (
     aligned_sequences_figure,
     baseline_envelope_figure,

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from dtw_real_strides import FS, foot_pitch_strides
-from xcski.engines.dtw import build_baseline, compare_to_baseline, cycle_outliers
+from xcski.engines.technique import build_baseline, compare_to_baseline, cycle_outliers
 
 
 def test_missed_event_and_spike_are_marked_with_why(external_dir: Path) -> None:

@@ -8,7 +8,7 @@ import ezc3d
 import numpy as np
 import pytest
 from scipy import signal as sps
-from xcski.engines.dtw import (
+from xcski.engines.technique import (
     events_from_times,
     find_cycle_events,
     lowpass,

@@ -14,7 +14,7 @@ import statsmodels.formula.api as smf
 from dtw_real_strides import FS, foot_pitch_strides
 from scipy import stats
 from statsmodels.stats.anova import AnovaRM
-from xcski.engines.dtw import (
+from xcski.engines.technique import (
     cycle_features,
     one_way_anova,
     repeated_measures_anova,

@@ -8,13 +8,7 @@ import ezc3d
 import numpy as np
 import pytest
 from scipy import stats
-from xcski.engines.dtw import (
-    anova_table,
-    compare_systems,
-    group_mean_sd,
-    mean_sd,
-    one_way_anova,
-)
+from xcski.engines.technique import anova_table, compare_systems, group_mean_sd, mean_sd, one_way_anova
 
 
 def test_mean_sd() -> None:

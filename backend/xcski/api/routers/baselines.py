@@ -51,7 +51,7 @@ def _baseline_out(row: Baseline, with_figure: bool = False) -> dict[str, Any]:
         "unit": (row.data or {}).get("unit", ""),
     }
     if with_figure and row.data:
-        from xcski.engines.dtw import Baseline as EngineBaseline
+        from xcski.engines.technique import Baseline as EngineBaseline
         from xcski.figures.dtw import baseline_envelope_figure
         from xcski.jobs.signals import display_baseline
 
@@ -188,8 +188,8 @@ def _evolution_key(db: Session, athlete_id: int, signal: str, baseline_id: int |
 def _evolution_points(
     db: Session, baseline: Baseline
 ) -> tuple[list[dict[str, Any]], list[tuple[dt.date, Any]]]:
-    from xcski.engines.dtw import Comparison as EngineComparison
-    from xcski.engines.dtw import pool_comparisons
+    from xcski.engines.technique import Comparison as EngineComparison
+    from xcski.engines.technique import pool_comparisons
 
     rows = db.execute(
         select(Comparison, Trial, TrainingSession)
@@ -233,7 +233,7 @@ def _build_evolution(db: Session, signal: str, baseline_id: int | None) -> _Evol
         points, items = _evolution_points(db, baseline)
         points = jsonsafe(points)
         if items:
-            from xcski.engines.dtw import evolution
+            from xcski.engines.technique import evolution
             from xcski.figures.dtw import evolution_figure
 
             figure = figure_json(evolution_figure(evolution(items), ("distance",)))

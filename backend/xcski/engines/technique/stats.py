@@ -16,8 +16,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import stats as sst
 
+from ..dtw import dtw
 from ..fitting import BlandAltman, bland_altman, pearson_r, rmse
-from .core import dtw
 from .preprocess import lowpass, offset_correction, resample
 
 __all__ = [

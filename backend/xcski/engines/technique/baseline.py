@@ -47,7 +47,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .core import DTWResult, dtw_many
+from ..dtw import DTWResult, dtw_many
 from .registration import Registration, amplitude_timing, registration_baseline
 from .registration import pool as pool_amplitude_timing
 from .stats import SessionTest, session_test

@@ -47,7 +47,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
 
-from .core import dtw
+from ..dtw import dtw
 
 __all__ = [
     "REGISTRATIONS",
