@@ -188,25 +188,13 @@ def main(argv: list[str] | None = None) -> int:
     # The pip fastdtw is pure Python (0.3-3 s per 1000² pair): in --quick only r=1 at the smallest N.
     radii = (1,) if args.quick else (1, 10)
     reps = 1 if args.quick else args.reps
-    # Compile / load the numba cache once in the parent so children (forked) do not.
+    # Compile / load the numba cache once in the parent so children (forked) do not: the distance and
+    # step-code strips, univariate L1 and the generic cost (three channels), with and without a band.
     wx, wy = _series(300)
-    xdtw(wx, wy, return_path=False)
-    xdtw(wx, wy)
-    xdtw(wx, wy, window=30)
-    xdtw(np.column_stack((wx, wx)), np.column_stack((wy, wy)), return_path=False)
-    # ... and the checkpointed-path kernels (register checkpoints and re-runs), which only run above
-    # 4 M cells: 2400 x 2400 with and without a band, one and three channels ...
-    lx, ly = _series(2400)
-    xdtw(lx, ly)
-    xdtw(lx, ly, window=240)
-    xdtw(np.column_stack((lx, lx, lx)), np.column_stack((ly, ly, ly)))
-    xdtw(np.column_stack((lx, lx, lx)), np.column_stack((ly, ly, ly)), window=240)
-    # ... and the wide distance strips (from 4 M cells), one and three channels, with the same rows left
-    # over as each N (each height left over compiles a kernel of its own: 30 ms and ~60 MB of LLVM).
-    for n in ns:
-        wx3, wy3 = _series(2400 + n % 48, channels=3)
-        xdtw(wx3[:, 0].copy(), wy3[:, 0].copy(), return_path=False)
-        xdtw(wx3, wy3, return_path=False)
+    for xx, yy in ((wx, wy), (np.column_stack((wx, wx, wx)), np.column_stack((wy, wy, wy)))):
+        for window in (None, 30):
+            xdtw(xx, yy, window=window, return_path=False)
+            xdtw(xx, yy, window=window)
     rows: list[Row] = []
     for n in ns:
         w10 = max(1, n // 10)

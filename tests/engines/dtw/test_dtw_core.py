@@ -8,6 +8,7 @@ import dtw as dtwpy
 import numpy as np
 import pytest
 import xcski.engines.dtw.core as core
+from reference_rows import last_row
 from scipy.spatial.distance import cdist
 from xcski.engines.dtw import dtw, dtw_many
 
@@ -173,8 +174,8 @@ def test_pruned_checkpointed_path_equals_single_block_for_every_kernel(
 ) -> None:
     # The back-tracking pass recomputes only the columns each strip's path can touch (right of the
     # first cell of the row above that is no dearer than the exit).  Ties (small integers), open ends,
-    # windows, both step patterns and the kernels (register strips for 1-4 channels, the anti-diagonal
-    # generic cost for 5) must give the same path as one strip holding every step code.
+    # windows, both step patterns and the kernels (univariate L1, the generic cost for 1-5 channels) must
+    # give the same path as one strip holding every step code.
     rng = np.random.default_rng(21)
     cases = []
     for t in range(75):
@@ -198,14 +199,16 @@ def test_pruned_checkpointed_path_equals_single_block_for_every_kernel(
         np.testing.assert_array_equal(r.path, f.path)
 
 
-def test_long_series_path_without_full_matrix() -> None:
-    # 3e7 cells: above the one-block limit, so the checkpointed path runs (register strips).  Its end
-    # cost must equal the anti-diagonal kernel's (an independent kernel: a window as wide as the matrix
-    # takes it) and the summed local costs along the path.
+def test_long_series_path_without_full_matrix(monkeypatch: pytest.MonkeyPatch) -> None:
+    # 3e7 cells: with the one-strip limit of 4 MB of step codes (the limit before issue 17) the
+    # checkpointed path runs.  Its end cost must equal the simple row kernel's (independent of the strips),
+    # the banded strips' (a window as wide as the matrix), and the summed local costs along the path.
+    monkeypatch.setattr(core, "_DIRECT_CELLS", 4_000_000)
     rng = np.random.default_rng(0)
     x = np.cumsum(rng.normal(size=6000))
     y = np.cumsum(rng.normal(size=5000))
     r = dtw(x, y)
+    assert r.distance == last_row(x, y)[-1]
     d = dtw(x, y, window=6000, return_path=False).distance
     assert r.distance == d
     assert dtw(x, y, return_path=False).distance == d
@@ -220,9 +223,13 @@ def test_long_series_path_without_full_matrix() -> None:
 
 @pytest.mark.parametrize("pattern", ["symmetric1", "symmetric2"])
 @pytest.mark.parametrize("ties", [False, True])
-def test_checkpointed_register_path_matches_dtw_python(pattern: str, ties: bool) -> None:
-    # 2500 x 2300: checkpointed strips of 150 rows, each followed back through register strips with the
-    # pruned columns; dtw-python's full matrix must give the same path.
+def test_checkpointed_path_matches_dtw_python(
+    pattern: str, ties: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # 2500 x 2300 with at most 4 MB of step codes per strip: checkpointed strips, each recomputed on the
+    # pruned columns and followed back through its step codes; dtw-python's full matrix must give the
+    # same path.
+    monkeypatch.setattr(core, "_DIRECT_CELLS", 4_000_000)
     rng = np.random.default_rng(3 + ties)
     if ties:
         x, y = rng.integers(0, 3, 2500).astype(float), rng.integers(0, 3, 2300).astype(float)
@@ -234,8 +241,9 @@ def test_checkpointed_register_path_matches_dtw_python(pattern: str, ties: bool)
     np.testing.assert_array_equal(ours.path, np.column_stack((ref.index1, ref.index2)))
 
 
-@pytest.mark.parametrize("n", [300, 2500])  # one strip of step codes, and checkpointed register strips
-def test_cost_overflow_is_a_clear_error_not_a_hang(n: int) -> None:
+@pytest.mark.parametrize("n", [300, 2500])  # one strip of step codes, and checkpointed strips
+def test_cost_overflow_is_a_clear_error_not_a_hang(n: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(core, "_DIRECT_CELLS", 4_000_000)
     rng = np.random.default_rng(n)
     x = rng.choice([1e307, -1e307, 0.0], size=n)
     y = rng.choice([1e307, -1e307, 2.0], size=n - 100)

@@ -1,8 +1,9 @@
-"""Short alignments in compiled calls (``_whole_rows``) against the general sweeps of ``dtw``, bit for bit.
+"""Short alignments (stroke cycles): distances, banded distances, paths and batches agree bit for bit.
 
-The general sweeps are reached with a window as wide as the series: every cell is inside it, so the
-alignment is the same, but ``dtw`` takes the banded register strips for distances and, for paths, the
-anti-diagonal kernel of step codes.  dtw-python gives reference values and paths on top.
+A window as wide as the series puts every cell inside it, so the alignment is the same, but ``dtw`` then
+runs the banded diagonal ranges of the strips; paths run the step-code strips; the simple row kernel
+(``reference_rows``) and dtw-python give reference values and paths on top.  (These tests once checked
+the compiled short-alignment calls of ``_whole_rows``, removed in issue 17; their assertions stay.)
 """
 
 from __future__ import annotations
@@ -10,12 +11,12 @@ from __future__ import annotations
 import dtw as dtwpy
 import numpy as np
 import pytest
-from xcski.engines.dtw import _register_strips as regs
-from xcski.engines.dtw import _whole_rows as whole_rows
+from reference_rows import last_row
 from xcski.engines.dtw import dtw, dtw_many
 
 METRICS = ["manhattan", "euclidean", "sqeuclidean"]
 PATTERNS = ["symmetric1", "symmetric2"]
+MAX_CHANNELS = 4  # the channel counts the removed register kernels covered; 5+ in test_dtw_core
 
 
 def _series(rng: np.random.Generator, n: int, c: int, ties: bool) -> np.ndarray:
@@ -27,7 +28,7 @@ def _series(rng: np.random.Generator, n: int, c: int, ties: bool) -> np.ndarray:
 def test_short_distances_equal_the_general_sweep_bit_for_bit(pattern: str) -> None:
     rng = np.random.default_rng(7 if pattern == "symmetric1" else 8)
     for t in range(160):
-        c = 1 + t % regs.MAX_CHANNELS
+        c = 1 + t % MAX_CHANNELS
         # Lengths across the strip heights: below one strip, whole strips, whole strips and a rest.
         n, m = int(rng.integers(1, 48)), int(rng.integers(1, 48))
         x, y = _series(rng, n, c, t % 3 == 0), _series(rng, m, c, t % 3 == 0)
@@ -38,6 +39,10 @@ def test_short_distances_equal_the_general_sweep_bit_for_bit(pattern: str) -> No
                      return_path=False)
         path = dtw(x, y, metric=metric, step_pattern=pattern, window=max(n, m), open_begin=ob, open_end=oe)
         assert fast.distance == banded.distance == path.distance, (t, n, m, c, metric, ob, oe)
+        ref = last_row(x, y, metric, pattern, open_begin=ob)
+        assert fast.distance == ref[fast.end_index]  # the simple row kernel's cost at the end cell
+        if oe and pattern == "symmetric1":
+            assert fast.end_index == int(np.argmin(ref))
         assert fast.end_index == banded.end_index == path.end_index
         assert fast.path is None and fast.window is None
         if pattern == "symmetric2" and not ob:
@@ -51,7 +56,7 @@ def test_short_banded_distances_equal_the_step_code_kernel_bit_for_bit(pattern: 
     # Sakoe-Chiba bands from |N - M| (the narrowest a closed alignment allows) to wider than the series.
     rng = np.random.default_rng(27 if pattern == "symmetric1" else 28)
     for t in range(200):
-        c = 1 + t % regs.MAX_CHANNELS
+        c = 1 + t % MAX_CHANNELS
         n, m = int(rng.integers(1, 64)), int(rng.integers(1, 64))
         oe = bool(t & 8)
         narrowest = max(0, n - m) if oe else abs(n - m)
@@ -74,13 +79,9 @@ def test_short_banded_distance_matches_dtw_python() -> None:
 
 
 @pytest.mark.parametrize("c", [1, 2, 3, 4])
-def test_wide_strips_inside_the_compiled_call_equal_dtw_python(c: int) -> None:
-    # From WIDE_CELLS on the call sweeps wide strips first, then 10-row strips, then the rest: 700 rows
-    # are 43 wide strips of 16 (or 58 of 12, 87 of 8) and the rows left over.
+def test_a_703_by_640_distance_equals_dtw_python(c: int) -> None:
+    # 703 x 640 (0.45 M cells; once the wide register strips' range): one distance strip.
     n, m = 703, 640
-    assert n * m >= whole_rows.WIDE_CELLS
-    wide, wide_rows, _, rest = whole_rows.plan(n, m, c, regs.METRIC_MANHATTAN, False)
-    assert wide and wide_rows and (n % wide_rows) % regs.ROWS and rest
     rng = np.random.default_rng(c)
     x, y = rng.normal(size=(n, c)).cumsum(0), rng.normal(size=(m, c)).cumsum(0)
     ref = dtwpy.dtw(x, y, dist_method="cityblock", step_pattern="symmetric1", distance_only=True)
@@ -91,15 +92,14 @@ def test_wide_strips_inside_the_compiled_call_equal_dtw_python(c: int) -> None:
 
 
 def test_symmetric2_start_that_overflows_takes_the_general_sweep() -> None:
-    # 2 d(0, 0) overflows, so no virtual row -1 gives row 0 exactly: dtw falls back to the anti-diagonal
-    # kernel for row 0 and reports the overflow of the accumulated cost as a clear error.
+    # 2 d(0, 0) overflows: the overflow of the accumulated cost is reported as a clear error.
     x, y = np.array([1e308, 0.0, 1.0]), np.array([-1e308, 0.0])
     with pytest.raises(ValueError, match="overflows float64"):
         dtw(x, y, step_pattern="symmetric2", return_path=False)
 
 
 @pytest.mark.parametrize("where", ["x", "y"])
-def test_non_finite_samples_are_named_by_the_compiled_check(where: str) -> None:
+def test_non_finite_samples_are_named(where: str) -> None:
     x, y = np.zeros((30, 3)), np.ones((25, 3))
     (x if where == "x" else y)[17, 2] = np.nan
     with pytest.raises(ValueError, match=f"{where}: NaN at sample 17, channel 2"):
@@ -111,18 +111,18 @@ def test_non_finite_samples_are_named_by_the_compiled_check(where: str) -> None:
 
 def test_first_non_finite_is_the_first_in_c_order() -> None:
     a = np.zeros((4, 3))
-    assert whole_rows.first_non_finite(a) == -1
+    assert dtw(a, a, return_path=False).distance == 0.0  # none: no error
     a[2, 1], a[3, 0] = np.inf, np.nan
-    assert whole_rows.first_non_finite(a) == 2 * 3 + 1
+    with pytest.raises(ValueError, match="an infinite value at sample 2, channel 1"):
+        dtw(a, np.zeros((4, 3)), return_path=False)
 
 
 @pytest.mark.parametrize("pattern", PATTERNS)
 def test_short_paths_equal_the_step_code_kernel_bit_for_bit(pattern: str) -> None:
-    # Strips of 10 rows keeping every value, the last one overlapping the one before when N is not a
-    # multiple of 10; N < 10 takes the step codes.
+    # Whole rows against a window as wide as the series (the banded diagonal ranges of the step-code strips).
     rng = np.random.default_rng(17 if pattern == "symmetric1" else 18)
     for t in range(200):
-        c = 1 + t % regs.MAX_CHANNELS
+        c = 1 + t % MAX_CHANNELS
         n, m = int(rng.integers(1, 64)), int(rng.integers(1, 64))
         x, y = _series(rng, n, c, t % 3 == 0), _series(rng, m, c, t % 3 == 0)
         kw = dict(metric=METRICS[t % 3], step_pattern=pattern, open_begin=bool(t & 4), open_end=bool(t & 8))
@@ -154,10 +154,10 @@ def _same(a: object, b: object) -> bool:
 @pytest.mark.parametrize("pattern", PATTERNS)
 @pytest.mark.parametrize("banded", [False, True])
 def test_batches_of_short_distances_equal_dtw_per_reference(pattern: str, banded: bool) -> None:
-    # dtw_many runs them as one compiled loop per chunk (_whole_rows.sweep_many).
+    # dtw_many in the caller's thread and on two threads.
     rng = np.random.default_rng(40 + banded + 2 * (pattern == "symmetric2"))
     for t in range(16):
-        c = 1 + t % regs.MAX_CHANNELS
+        c = 1 + t % MAX_CHANNELS
         n = int(rng.integers(1, 90))
         ties = t % 2 == 0  # small integers: equal costs, and equal candidates for an open end
         q = _series(rng, n, c, ties)
@@ -192,11 +192,10 @@ def test_batch_references_the_compiled_loop_cannot_finish_go_through_dtw() -> No
 
 @pytest.mark.parametrize("pattern", PATTERNS)
 def test_batches_of_short_paths_equal_dtw_per_reference(pattern: str) -> None:
-    # dtw_many's paths of a chunk as one compiled loop (_whole_rows.path_many); references of 1..9 samples
-    # are fine, a query under 10 samples is aligned one by one.
+    # dtw_many's paths in the caller's thread and on two threads; references and queries of 1..89 samples.
     rng = np.random.default_rng(60 + (pattern == "symmetric2"))
     for t in range(16):
-        c = 1 + t % regs.MAX_CHANNELS
+        c = 1 + t % MAX_CHANNELS
         ties = t % 2 == 0
         n = int(rng.integers(1, 90))
         q = _series(rng, n, c, ties)
@@ -212,12 +211,10 @@ def test_batches_of_short_paths_equal_dtw_per_reference(pattern: str) -> None:
                     assert _same(getattr(got, field), getattr(one, field)), (t, field)
 
 
-def test_a_batch_mixing_lengths_below_and_above_the_wide_strips_threshold() -> None:
-    # N = 700: references of 500 (0.35 M cells: 10-row strips, no rows left over) and 600 (0.42 M:
-    # 43 wide strips, one 10-row strip and 2 rows left over) need different kernels for the rest.
+def test_a_batch_mixing_lengths() -> None:
+    # N = 700 against references of 500-650 (once below and above the wide register strips' threshold).
     rng = np.random.default_rng(3)
     q = rng.normal(size=700).cumsum()
     refs = [rng.normal(size=k).cumsum() for k in (500, 600, 500, 650)]
-    assert 700 * 500 < whole_rows.WIDE_CELLS <= 700 * 600
     batch = dtw_many(q, refs, return_path=False)
     assert [r.distance for r in batch] == [dtw(q, r, return_path=False).distance for r in refs]
