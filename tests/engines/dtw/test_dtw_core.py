@@ -298,3 +298,22 @@ def test_batch_on_all_cores_matches_sequential() -> None:
     assert [p.distance for p in inline] == [s.distance for s in seq]
     assert seen == [1.0]
     assert dtw_many(query, []) == []
+
+
+def test_checkpointed_path_memory_is_linear() -> None:
+    # 15 000 x 15 000 (2.25e8 cells, beyond one strip of step codes): the path must not hold a byte per
+    # cell (225 MB) but one strip of 1024 rows of step codes (16 MB) and a row per strip (1.8 MB).
+    import tracemalloc
+
+    rng = np.random.default_rng(12)
+    x, y = rng.normal(size=15_000).cumsum(), rng.normal(size=15_000).cumsum()
+    assert core._DIRECT_CELLS < 15_000 * 15_000
+    tracemalloc.start()
+    try:
+        r = dtw(x, y)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 24 * 2**20, peak
+    assert r.distance == last_row(x, y)[-1]
+    assert tuple(r.path[0]) == (0, 0) and tuple(r.path[-1]) == (14_999, 14_999)

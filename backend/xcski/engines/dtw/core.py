@@ -244,7 +244,7 @@ def _first_cheap_column(above: NDArray[np.float64], j: int, exit_cost: float) ->
     return int(cheap[0])
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # not frozen: its __init__ is on the path of every short alignment
 class _Sweep:
     """One alignment's inputs laid out for the strips (see ``_kernels``) and its options."""
 
@@ -269,7 +269,7 @@ class _Sweep:
     ) -> NDArray[np.float64]:
         """Route 1: rows 0..r_end-1 in strips of ``height``; returns row ``r_end - 1`` (+inf outside its
         band).  ``keep(r, row)`` sees the last row ``r`` of every strip."""
-        a = np.full(self.m, np.inf)
+        a = np.full(self.m, np.inf)  # row -1: read by no strip (the first starts a path)
         b = np.empty(self.m)
         for r0 in range(0, r_end, height):
             r1 = min(r_end, r0 + height)
