@@ -14,9 +14,12 @@ step codes, and paths, coincide with dtw-python's.
 
 Strips.  Rows ``r0..r1-1`` are swept by anti-diagonals ``s = i' + j`` (``i' = i - r0``).  Cells of one
 anti-diagonal depend only on the two before it, so the inner loop has no loop-carried dependency and
-LLVM vectorises it; its three diagonal buffers (H + 2 doubles) stay in cache at any M.  Measured on the
-2-vCPU development machine: 0.4–0.7 ns/cell for a univariate distance, against 1.9–2.2 ns/cell for a
-row-by-row loop, which waits on the ``min -> add`` chain of each row (/work/shared/notes/dtw.md §3).
+LLVM vectorises it (AVX2 ``vminpd``); its three diagonal buffers (H + 2 doubles) stay in cache at any M.
+A row-by-row loop waits on the ``min -> add`` chain of each row instead (1.9–2.2 ns/cell in the research
+notes, /work/shared/notes/dtw.md §3).  Measured for a univariate distance on the shared 2-vCPU machine
+(load 8, issue 17): 0.9–1.1 ns/cell from N = 1000, but 2.0 ns/cell at N = 300, where each of the 2N
+anti-diagonals is short and its fixed cost (slices, vector-loop set-up and remainder; probably also loads
+of the previous diagonal that straddle two of its recent stores, not measured) weighs against its cells.
 A strip reads row ``r0 - 1`` (``bnd``) and writes row ``r1 - 1`` (``out_row``), so strips chain into a
 full sweep and the rows between strips are the checkpoints of the exact path.
 

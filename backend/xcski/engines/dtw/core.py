@@ -64,8 +64,8 @@ METRICS: dict[str, int] = {
 }
 STEP_PATTERNS: dict[str, float] = {"symmetric1": 1.0, "symmetric2": 2.0}  # diagonal weight
 
-# Distances: strip height.  Its three diagonal buffers (48 KB) and x slice stay in L2 at any N (measured:
-# 256 rows 1.0, 1024 rows 0.75, 2048 rows 0.70 ns/cell at N = 8000).
+# Distances: strip height.  Its three diagonal buffers (48 KB) and x slice stay in L2 at any N (measured
+# before issue 17: 256 rows 1.0, 1024 rows 0.75, 2048 rows 0.70 ns/cell at N = 8000).
 _STRIP_ROWS = 2048
 # Paths: one strip of step codes (no checkpoints, no recomputation) while they take at most this many
 # bytes (one per cell): N = M = 10 000 is one strip, 100 000 needs checkpoints.
