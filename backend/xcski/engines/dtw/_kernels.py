@@ -18,8 +18,9 @@ LLVM vectorises it (AVX2 ``vminpd``); its three diagonal buffers (H + 2 doubles)
 A row-by-row loop waits on the ``min -> add`` chain of each row instead (1.9–2.2 ns/cell in the research
 notes, /work/shared/notes/dtw.md §3).  Measured for a univariate distance on the shared 2-vCPU machine
 (load 8, issue 17): 0.9–1.1 ns/cell from N = 1000, but 2.0 ns/cell at N = 300, where each of the 2N
-anti-diagonals is short and its fixed cost (slices, vector-loop set-up and remainder; probably also loads
-of the previous diagonal that straddle two of its recent stores, not measured) weighs against its cells.
+anti-diagonals is short and its fixed cost (slices, vector-loop set-up and scalar remainder) weighs against
+its cells.  (Interleaving the diagonals of two independent sweeps, to give stores time to retire, measured
+no gain: 1.87 against 1.89 ns/cell at N = 300.)
 A strip reads row ``r0 - 1`` (``bnd``) and writes row ``r1 - 1`` (``out_row``), so strips chain into a
 full sweep and the rows between strips are the checkpoints of the exact path.
 
