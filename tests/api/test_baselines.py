@@ -109,6 +109,32 @@ def test_baseline_compare_and_evolution(client, admin_headers, tmp_path) -> None
     dropped = client.get(url, headers=h).json()
     assert [p["date"] for p in dropped["points"]] == [dates[1], dates[2], "2026-02-02"]
 
+    # A second baseline, compared with nothing yet, does not hide the season's trend (issue 19): the
+    # default stays on the newest baseline that has comparisons, the picker lists both, newest first.
+    week3_body = {"athlete_id": athlete["id"], "signal": "RKneeAngles.x", "trial_ids": trials[1:3]}
+    week3_body["name"] = "Week 3"
+    r = client.post("/api/v1/baselines", json=week3_body, headers=h)
+    assert wait_job(client, h, r.json()["id"])["status"] == "succeeded"
+    evo = client.get(url, headers=h).json()
+    assert evo["baseline_id"] == baselines[0]["id"] and evo["baseline_name"] == "January reference"
+    listed = [(b["name"], b["comparisons"]) for b in evo["baselines"]]
+    assert listed == [("Week 3", 0), ("January reference", 3)]
+    assert evo["figure"]["layout"]["title"]["text"] == "Technique evolution against January reference"
+    assert len(evo["points"]) == 3
+    week3 = evo["baselines"][0]["id"]
+    chosen = client.get(url + f"&baseline_id={week3}", headers=h).json()
+    assert chosen["baseline_id"] == week3 and chosen["points"] == [] and chosen["figure"] is None
+    # One session compared: a dated point with a fortnight around it; its error bar stops at zero.
+    r = client.post(f"/api/v1/baselines/{week3}/compare", json={"trial_ids": [trials[0]]}, headers=h)
+    assert wait_job(client, h, r.json()["id"])["status"] == "succeeded"
+    one = client.get(url + f"&baseline_id={week3}", headers=h).json()
+    assert len(one["points"]) == 1
+    xaxis = one["figure"]["layout"]["xaxis"]
+    assert xaxis["type"] == "date" and xaxis["range"] == ["2026-01-26", "2026-02-09"]  # 2026-02-02 ± 7 days
+    trace = one["figure"]["data"][0]
+    assert trace["x"] == ["2026-02-02"]
+    assert trace["error_y"]["arrayminus"][0] <= trace["y"][0]  # never below zero distance
+
 
 def test_baseline_errors_are_in_coach_words(client, admin_headers, tmp_path) -> None:
     h = admin_headers

@@ -6,6 +6,7 @@ returning ``plotly.graph_objects.Figure``; Okabe–Ito palette via ``style``.
 
 from __future__ import annotations
 
+import datetime as dt
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -136,9 +137,13 @@ def feature_means_figure(groups: Mapping[str, MeanSD], *, feature: str = "maximu
 
 
 def evolution_figure(evo: Evolution, features: Sequence[str] = ("distance",), *,
-                     units: Mapping[str, str] | None = None) -> go.Figure:
+                     units: Mapping[str, str] | None = None, baseline_name: str = "") -> go.Figure:
     """Per-session means ± SD over time: ``"distance"`` and/or feature names (``peak``, ``peak_timing``,
-    ``range_of_motion``, ``cycle_time``); several series share the y axis, so pass comparable ones."""
+    ``range_of_motion``, ``cycle_time``); several series share the y axis, so pass comparable ones.
+
+    The x axis is a calendar: one session is one dated point (with a fortnight around it, not plotly's
+    milliseconds around one instant). A distance cannot go below zero, so its error bar stops there.
+    """
     traces: list[go.Scatter] = []
     for k, name in enumerate(features):
         if name == "distance":
@@ -149,8 +154,14 @@ def evolution_figure(evo: Evolution, features: Sequence[str] = ("distance",), *,
                 y, sd = 100.0 * y, 100.0 * sd
         else:
             raise ValueError(f"unknown series {name!r}; use 'distance' or one of {sorted(evo.feature_mean)}")
-        traces.append(go.Scatter(x=evo.dates, y=y, mode="lines+markers", name=FEATURE_LABELS.get(name, name),
-                                 error_y={"type": "data", "array": np.nan_to_num(sd)},
+        sd = np.nan_to_num(np.asarray(sd, dtype=float))
+        y = np.asarray(y, dtype=float)
+        below = np.minimum(sd, np.maximum(y, 0.0)) if name == "distance" else sd
+        # lists, not arrays: plotly would write arrays as base64 blobs the page and tests cannot read
+        traces.append(go.Scatter(x=[str(d)[:10] for d in evo.dates], y=y.tolist(), mode="lines+markers",
+                                 name=FEATURE_LABELS.get(name, name),
+                                 error_y={"type": "data", "symmetric": False, "array": sd.tolist(),
+                                          "arrayminus": below.tolist()},
                                  line={"color": OKABE_ITO[k % len(OKABE_ITO)]}))
     if len(features) == 1:
         label = FEATURE_LABELS.get(features[0], features[0])
@@ -158,7 +169,17 @@ def evolution_figure(evo: Evolution, features: Sequence[str] = ("distance",), *,
         y_title = f"{label} ({unit})" if unit else label
     else:
         y_title = "value" + (f" ({', '.join(f'{k}: {v}' for k, v in units.items())})" if units else "")
-    return figure("Technique evolution", "session date", y_title, traces)
+    title = f"Technique evolution against {baseline_name}" if baseline_name else "Technique evolution"
+    xaxis: dict[str, object] = {"title": {"text": "session date"}, "type": "date", "tickformat": "%d %b %Y"}
+    dates = sorted({str(d)[:10] for d in evo.dates})
+    if len(dates) == 1:  # one session: a dated point in the middle of a fortnight
+        day = dt.date.fromisoformat(dates[0])
+        xaxis["range"] = [(day - dt.timedelta(days=7)).isoformat(), (day + dt.timedelta(days=7)).isoformat()]
+    fig = figure(title, "session date", y_title, traces)
+    fig.update_layout(xaxis=xaxis)
+    if "distance" in features:
+        fig.update_yaxes(rangemode="tozero")
+    return fig
 
 
 def _per_phase(at: Mapping[str, object], mean_key: str, sd_key: str, rows_key: str, scale: float,

@@ -10,7 +10,6 @@ peak (a stride's heel strike, a pole plant's spike) that a plain every-n-th samp
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np

@@ -82,23 +82,36 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
 
   // ---- evolution ----
   const evoSelect = h("select", { id: "evolution-signal" });
+  // Which baseline the trend is measured against: the server's default is the newest baseline that
+  // has comparisons; the coach can pick any other of this signal (its name is in the chart title).
+  const evoBaseline = h("select", { id: "evolution-baseline" });
+  const evoBaselineField = h("div", { class: "field", style: "max-width: 22rem", hidden: true },
+    h("label", { for: "evolution-baseline" }, "Baseline"), evoBaseline);
   const evoFigure = h("div", { class: "figure", id: "evolution-figure", role: "img", "aria-label": "Technique evolution chart" });
   const evoMsg = h("div", {});
   const evoTable = h("div", { id: "evolution-table" });
   const evoCsv = h("button", { type: "button", class: "secondary", disabled: true }, "⇩ CSV");
   const evoCard = h("section", { class: "card", "aria-labelledby": "evo-title" },
     h("div", { class: "row space" }, h("h2", { id: "evo-title" }, "Technique evolution"), evoCsv),
-    h("div", { class: "field", style: "max-width: 22rem" }, h("label", { for: "evolution-signal" }, "Signal"), evoSelect),
+    h("div", { class: "row" },
+      h("div", { class: "field", style: "max-width: 22rem" }, h("label", { for: "evolution-signal" }, "Signal"), evoSelect),
+      evoBaselineField),
     evoMsg, evoFigure, evoTable,
     h("p", { class: "muted small" }, "Distance of each session to the baseline (lower is closer to the athlete's reference technique). Click a point to open that session."));
 
-  async function loadEvolution() {
+  async function loadEvolution({ keepBaseline = false } = {}) {
     const sig = evoSelect.value;
     if (!sig) return;
     mount(evoMsg, loading("Loading the evolution…"));
     try {
-      const evo = await get(`athletes/${athleteId}/evolution`, { signal: sig });
+      const query = { signal: sig };
+      if (keepBaseline && evoBaseline.value) query.baseline_id = evoBaseline.value;
+      const evo = await get(`athletes/${athleteId}/evolution`, query);
       if (signal.aborted) return;
+      const choices = evo.baselines || [];
+      evoBaselineField.hidden = choices.length < 2;
+      mount(evoBaseline, choices.map((b) => h("option", { value: String(b.id), selected: b.id === evo.baseline_id },
+        `${b.name} (${b.comparisons} ${b.comparisons === 1 ? "comparison" : "comparisons"})`)));
       const points = evo.points || [];
       mount(evoMsg, points.length ? null : empty("No session has been compared with this baseline yet."));
       mount(evoTable, points.length ? featuresTable(points, baselineUnits[sig]) : null);
@@ -114,13 +127,15 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
         });
       }
       evoCsv.disabled = false;
-      evoCsv.onclick = () => download(`athletes/${athleteId}/evolution`, `evolution-${athleteId}-${sig}.csv`, { signal: sig, format: "csv" })
+      evoCsv.onclick = () => download(`athletes/${athleteId}/evolution`, `evolution-${athleteId}-${sig}.csv`,
+        { signal: sig, format: "csv", ...(evo.baseline_id ? { baseline_id: evo.baseline_id } : {}) })
         .catch((err) => mount(evoMsg, errorBox(err.message)));
     } catch (err) {
       mount(evoMsg, errorBox(err.message));
     }
   }
-  evoSelect.addEventListener("change", loadEvolution);
+  evoSelect.addEventListener("change", () => loadEvolution());
+  evoBaseline.addEventListener("change", () => loadEvolution({ keepBaseline: true }));
 
   // ---- baselines ----
   const baselineList = h("div", { id: "baselines" });

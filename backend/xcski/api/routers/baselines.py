@@ -9,7 +9,7 @@ from typing import Any
 from fastapi import APIRouter, Depends, Query, Request, Response
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
-from sqlalchemy import bindparam, select
+from sqlalchemy import bindparam, func, select
 from sqlalchemy.orm import Session
 
 from xcski.api.cache import AnswerCache, conditional, etag_of, json_bytes
@@ -157,13 +157,6 @@ class _Evolution:
 
 # Built once: a statement built per request costs more to construct and to key for SQLAlchemy's
 # compiled cache than to run (measured ~0.7 ms build + cache key vs ~0.2 ms execute on SQLite).
-_LATEST_BASELINE = (
-    select(Baseline.id)
-    .where(Baseline.athlete_id == bindparam("athlete"), Baseline.signal == bindparam("signal"))
-    .order_by(Baseline.id.desc())
-    .limit(1)
-)
-_ONE_BASELINE = _LATEST_BASELINE.where(Baseline.id == bindparam("baseline"))
 _EVOLUTION_ROWS = (
     select(Comparison.id, Trial.id, TrainingSession.id, TrainingSession.date)
     .join(Trial, Trial.id == Comparison.trial_id)
@@ -173,16 +166,33 @@ _EVOLUTION_ROWS = (
 )
 
 
+_BASELINES_OF_SIGNAL = (
+    select(Baseline.id, Baseline.name, func.count(Comparison.id))
+    .outerjoin(Comparison, Comparison.baseline_id == Baseline.id)
+    .where(Baseline.athlete_id == bindparam("athlete"), Baseline.signal == bindparam("signal"))
+    .group_by(Baseline.id, Baseline.name)
+    .order_by(Baseline.id.desc())
+)
+
+
 def _evolution_key(db: Session, athlete_id: int, signal: str, baseline_id: int | None) -> tuple | None:
-    """What the answer is computed from, as ids and dates only (no JSON columns parsed)."""
+    """What the answer is computed from, as ids and dates only (no JSON columns parsed).
+
+    Without a baseline_id the newest baseline that has comparisons is shown (a baseline built
+    yesterday and compared with nothing yet must not hide the season's trend), else the newest.
+    """
+    choices = tuple(
+        tuple(r) for r in db.execute(_BASELINES_OF_SIGNAL, {"athlete": athlete_id, "signal": signal})
+    )
     if baseline_id is None:
-        found = db.scalar(_LATEST_BASELINE, {"athlete": athlete_id, "signal": signal})
+        compared = [b for b in choices if b[2]]
+        found = (compared or list(choices) or [(None,)])[0][0]
     else:
-        found = db.scalar(_ONE_BASELINE, {"athlete": athlete_id, "signal": signal, "baseline": baseline_id})
+        found = baseline_id if any(b[0] == baseline_id for b in choices) else None
     if found is None:
         return None
     rows = db.execute(_EVOLUTION_ROWS, {"baseline": found}).all()
-    return ("evolution", athlete_id, signal, found, tuple(tuple(r) for r in rows))
+    return ("evolution", athlete_id, signal, found, tuple(tuple(r) for r in rows), choices)
 
 
 def _evolution_points(
@@ -225,7 +235,7 @@ def _evolution_points(
     return points, engine_items
 
 
-def _build_evolution(db: Session, signal: str, baseline_id: int | None) -> _Evolution:
+def _build_evolution(db: Session, signal: str, baseline_id: int | None, choices: tuple = ()) -> _Evolution:
     baseline = db.get(Baseline, baseline_id) if baseline_id is not None else None
     points: list[dict[str, Any]] = []
     figure = None
@@ -236,11 +246,15 @@ def _build_evolution(db: Session, signal: str, baseline_id: int | None) -> _Evol
             from xcski.engines.technique import evolution
             from xcski.figures.dtw import evolution_figure
 
-            figure = figure_json(evolution_figure(evolution(items), ("distance",)))
+            name = baseline.name or f"baseline {baseline.id}"
+            figure = figure_json(evolution_figure(evolution(items), ("distance",), baseline_name=name))
     unit = (baseline.data or {}).get("unit", "") if baseline else ""
     body = {
         "signal": signal,
         "baseline_id": baseline.id if baseline else None,
+        "baseline_name": (baseline.name or f"baseline {baseline.id}") if baseline else None,
+        # every baseline of this signal, newest first, for the page's picker
+        "baselines": [{"id": b[0], "name": b[1] or f"baseline {b[0]}", "comparisons": b[2]} for b in choices],
         "unit": unit,
         "points": points,
         "figure": figure,
@@ -268,7 +282,7 @@ def athlete_evolution(
         view = _build_evolution(db, signal, None)
     else:
         # Pooling the comparisons and building the figure cost ~30 ms; the key query well under 1 ms.
-        view = _evolution_cache.get_or_build(key, lambda: _build_evolution(db, signal, key[3]))
+        view = _evolution_cache.get_or_build(key, lambda: _build_evolution(db, signal, key[3], key[5]))
     if format == "csv":
         points = view.points
         feature_names = sorted({k for p in points for k in p["features"]})
