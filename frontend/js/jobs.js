@@ -57,15 +57,32 @@ export function progressBar(label) {
  * retry after failure or cancel, a link to the result when it succeeded.
  * onFinished(job) is called once the job (or its retry) ends.
  */
-export function jobPanel(job, { signal, onFinished, showLink = true } = {}) {
+/** "a.c3d, b.csv" — the recordings a job read, by name where the page knows them. */
+function inputsLine(j, inputsOf) {
+  const ids = j.trial_ids || [];
+  if (!ids.length) return "no recording";
+  const names = inputsOf ? inputsOf(ids) : [];
+  return names.length ? names.join(", ") : `${ids.length} ${ids.length === 1 ? "recording" : "recordings"}`;
+}
+
+/** "mu 0.05, n strokes 30" — the parameters a job was given (all of them: they decide the result). */
+function paramsLine(params) {
+  const shown = Object.entries(params || {}).filter(([, v]) => v !== null && v !== undefined && typeof v !== "object");
+  if (!shown.length) return "the defaults";
+  const words = shown.slice(0, 8).map(([k, v]) => `${k.replace(/_/g, " ")} ${v}`);
+  return words.join(", ") + (shown.length > 8 ? `, … (${shown.length} in all)` : "");
+}
+
+export function jobPanel(job, { signal, onFinished, showLink = true, inputsOf, onRunAgain } = {}) {
   const title = h("strong", {}, `${KIND_NAMES[job.kind] || job.kind} · job ${job.id}`);
   const badge = h("span", {});
   const stage = h("span", { class: "stage muted", "aria-live": "polite" });
   const bar = progressBar(`Progress of job ${job.id}`);
   const actions = h("div", { class: "row" });
   const message = h("div", {});
+  const used = h("p", { class: "small muted job-used" });
   const panel = h("div", { class: "card job-panel", "data-job-id": String(job.id) },
-    h("div", { class: "row space" }, title, badge), bar.el, h("div", { class: "row" }, stage), message, actions);
+    h("div", { class: "row space" }, title, badge), used, bar.el, h("div", { class: "row" }, stage), message, actions);
   let current = job;
   let finished = false;
 
@@ -75,7 +92,14 @@ export function jobPanel(job, { signal, onFinished, showLink = true } = {}) {
     const words = STATUS_WORDS[j.status] || j.status;
     stage.textContent = j.status === "running" && j.stage ? `${words}: ${j.stage}` : words;
     bar.set(j.status === "succeeded" ? 1 : j.progress || 0, j.status === "succeeded" ? "done" : j.status === "failed" ? "failed" : "");
-    mount(message, j.status === "failed" ? errorBox(`The analysis stopped: ${j.error || "no reason was given"}.`) : null);
+    used.textContent = `On ${inputsLine(j, inputsOf)} with ${paramsLine(j.params)}.`;
+    // A failed job in one sentence: what ran on what, why it stopped, and what to do about it (the
+    // same inputs and parameters fail the same way again, so the way out is to change them).
+    const what = `${KIND_NAMES[j.kind] || j.kind} on ${inputsLine(j, inputsOf)} with ${paramsLine(j.params)}`;
+    const why = String(j.error || "no reason was given").replace(/\.$/, "");
+    mount(message, j.status === "failed"
+      ? errorBox(`${what} stopped: ${why}. Change the recordings or parameters with “Run again with changes”, or open the technical log on the job page.`)
+      : null);
     const buttons = [];
     if (canWrite() && (j.status === "queued" || j.status === "running")) {
       buttons.push(h("button", {
@@ -97,7 +121,10 @@ export function jobPanel(job, { signal, onFinished, showLink = true } = {}) {
             panel.replaceWith(next);
           } catch (err) { mount(message, errorBox(err.message)); ev.target.disabled = false; }
         },
-      }, "Retry"));
+      }, j.status === "failed" ? "Retry as it was" : "Retry"));
+    }
+    if (canWrite() && onRunAgain && ["succeeded", "failed", "cancelled"].includes(j.status)) {
+      buttons.push(h("button", { type: "button", class: "secondary", onclick: () => onRunAgain(j) }, "Run again with changes"));
     }
     if (showLink && j.status === "succeeded") buttons.push(h("a", { class: "button", href: `#/jobs/${j.id}` }, "Open result"));
     mount(actions, buttons);

@@ -192,3 +192,33 @@ def test_import_options_form_preview_reimport_and_delete(
     page.locator(f'#trials tr[data-trial-id="{c3d_trial["id"]}"]').wait_for(
         state="detached"
     )
+
+
+def test_a_failed_job_says_what_it_ran_and_runs_again_with_changes(session_page: Any, api: Any) -> None:
+    page, session_id = session_page
+    client, headers = api
+    page.locator('button[data-kind="selftest"]').click()
+    form = page.locator('form.launcher[data-kind="selftest"]')
+    form.get_by_label("Fail").check()
+    form.get_by_label("Steps").fill("3")
+    form.get_by_role("button", name="Run").click()
+    failed = page.locator(".job-panel").first
+    failed.locator('[data-status="failed"]').wait_for(timeout=90_000)
+    sentence = failed.get_by_role("alert").inner_text()
+    # what ran, on what, with which parameters, why it stopped and what to do — in one sentence
+    assert "on no recording with" in sentence and "steps 3" in sentence and "fail true" in sentence
+    assert "asked to fail" in sentence and "Run again with changes" in sentence
+    old_id = int(failed.get_attribute("data-job-id"))
+    failed.get_by_role("button", name="Run again with changes").click()
+    form = page.locator('form.launcher[data-kind="selftest"]')
+    assert form.get_by_label("Fail").is_checked() and form.get_by_label("Steps").input_value() == "3"
+    form.get_by_label("Fail").uncheck()
+    form.get_by_role("button", name="Run").click()
+    page.wait_for_function(
+        "(id) => document.querySelector('.job-panel').dataset.jobId !== id", arg=str(old_id)
+    )
+    again = page.locator(".job-panel").first
+    again.locator('[data-status="succeeded"]').wait_for(timeout=90_000)
+    new_id = int(again.get_attribute("data-job-id"))
+    params = client.get(f"/api/v1/jobs/{new_id}", headers=headers).json()["params"]
+    assert params["steps"] == 3 and not params.get("fail")

@@ -305,9 +305,23 @@ export async function sessionView(main, { params: [sessionId], signal }) {
     if (jobIds.has(job.id)) return;
     jobIds.add(job.id);
     jobCards.set(job.id, job);
-    const panel = jobPanel(job, { signal });
+    const panel = jobPanel(job, { signal, inputsOf, onRunAgain: runAgain });
     if (top) jobsBox.prepend(panel); else jobsBox.append(panel);
     if (jobsBox.querySelector(".empty")) jobsBox.querySelector(".empty").remove();
+  }
+
+  function inputsOf(ids) {
+    return ids.map((id) => (trials.find((t) => t.id === id) || {}).original_name || `recording ${id} (deleted)`);
+  }
+
+  // "Run again with changes": the job's recordings ticked and its launch form open, filled with the
+  // parameters it ran with, to change before Run (Retry would repeat a deterministic failure).
+  let launch = null;
+  async function runAgain(job) {
+    selected.clear();
+    for (const id of job.trial_ids || []) if (trials.some((t) => t.id === id)) selected.add(id);
+    await loadTrials();
+    if (launch) launch(job.kind, job.params || {});
   }
 
   async function loadJobs() {
@@ -334,9 +348,18 @@ export async function sessionView(main, { params: [sessionId], signal }) {
     const formBox = h("div", { id: "job-form" });
     const chosen = () => [...selected];
     const buttons = [];
+    const compareWith = {};
+    launch = (kind, params) => {
+      const info = byKind[kind];
+      if (!info) { toast(`This server no longer runs ${kind}.`); return; }
+      if (kind === "dtw_compare") { compareWith.params = params; document.querySelector('button[data-kind="dtw_compare"]').click(); return; }
+      open(info, { params });
+    };
     const open = (info, opts = {}) => {
       const heading = h("h3", {}, KIND_NAMES[info.kind] || info.title);
-      mount(formBox, heading, opts.before || null, launcher(info, {
+      if (opts.params) info = { ...info, defaults: { ...(info.defaults || {}), ...opts.params } };
+      mount(formBox, heading, opts.params ? h("p", { class: "small" }, "Filled in with the parameters of the earlier run: change what should differ, then Run.") : null,
+        opts.before || null, launcher(info, {
         trialIds: chosen, onStarted: (job) => { addJob(job); mount(formBox); toast(`Started: ${KIND_NAMES[job.kind] || job.kind}`); }, ...opts,
       }));
       heading.tabIndex = -1;
@@ -358,8 +381,12 @@ export async function sessionView(main, { params: [sessionId], signal }) {
             mount(formBox, empty(`${athlete.name} has no baseline yet. Build one on the athlete page first.`));
             return;
           }
-          const sel = h("select", { id: "compare-baseline" }, baselines.map((b) => h("option", { value: String(b.id) }, `${b.name} (${b.signal})`)));
+          const again = compareWith.params;
+          compareWith.params = null;
+          const sel = h("select", { id: "compare-baseline" }, baselines.map((b) => h("option", {
+            value: String(b.id), selected: again && Number(again.baseline_id) === b.id }, `${b.name} (${b.signal})`)));
           open(info, {
+            params: again || undefined,
             before: h("div", { class: "field" }, h("label", { for: "compare-baseline" }, "Baseline"), sel),
             hidden: ["baseline_id"],
             start: (params, ids) => post(`baselines/${sel.value}/compare`, { trial_ids: ids, params }),
