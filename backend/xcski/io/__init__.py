@@ -1,4 +1,5 @@
-"""Importers for real recordings: c3d, binding-force text, MVNX, IMU CSV, contact-button logs.
+"""Importers for real recordings: c3d, binding-force text, MVNX, IMU CSV, contact-button logs,
+pole-force handle logs.
 
 ``load(path)`` detects the kind from content and returns a :class:`Recording` (SI units, time in s);
 every failure is a :class:`ReadError` naming the file and where it broke. Writers for our own text
@@ -22,6 +23,7 @@ from xcski.io.errors import (
 from xcski.io.export import export_csv
 from xcski.io.imu import read_imu_csv, write_imu_csv
 from xcski.io.mvnx import read_mvnx, write_mvnx
+from xcski.io.pole_force import read_pole_force, write_pole_force
 from xcski.io.recording import (
     KINDS,
     BindingForceRecording,
@@ -31,6 +33,7 @@ from xcski.io.recording import (
     ForcePlate,
     IMURecording,
     MVNXRecording,
+    PoleForceRecording,
     Recording,
 )
 
@@ -49,6 +52,7 @@ __all__ = [
     "IMURecording",
     "LimitExceededError",
     "MVNXRecording",
+    "PoleForceRecording",
     "ReadError",
     "Recording",
     "TimestampError",
@@ -65,8 +69,10 @@ __all__ = [
     "read_calibration",
     "read_imu_csv",
     "read_mvnx",
+    "read_pole_force",
     "write_binding_force",
     "write_button_log",
     "write_imu_csv",
     "write_mvnx",
+    "write_pole_force",
 ]

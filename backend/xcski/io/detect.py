@@ -13,11 +13,13 @@ from xcski.io.c3d import is_c3d, read_c3d
 from xcski.io.errors import ReadError, UnknownFormatError
 from xcski.io.imu import looks_like_imu, names_line, read_imu_csv
 from xcski.io.mvnx import is_mvnx, read_mvnx
+from xcski.io.pole_force import looks_like_pole_force, read_pole_force
 from xcski.io.recording import KINDS, Recording
 
 ACCEPTED = (
     "accepted formats: c3d (motion capture, binary), mvnx (Xsens MVN XML), imu_csv (CSV with acc/gyr "
-    "columns), binding_force (text with left_f*/right_f* columns), button_log (time,state text)"
+    "columns), binding_force (text with left_f*/right_f* columns), button_log (time,state text), "
+    "pole_force (time and left/right or force [N] columns)"
 )
 
 READERS: dict[str, Callable[..., Recording]] = {
@@ -26,6 +28,7 @@ READERS: dict[str, Callable[..., Recording]] = {
     "mvnx": read_mvnx,
     "imu_csv": read_imu_csv,
     "button_log": read_button_log,
+    "pole_force": read_pole_force,
 }
 # generous outer bound for sniffing; each reader then applies its own limit
 _DETECT_MAX_BYTES = 2_000_000_000 - 1
@@ -57,6 +60,8 @@ def detect_kind(path: str | Path) -> str:
         return "binding_force"
     if looks_like_button_log(layout):
         return "button_log"
+    if looks_like_pole_force(layout):
+        return "pole_force"
     names = ", ".join((layout.column_names or [])[:8]) or f"{layout.n_fields} unnamed columns"
     where = f"line {names_line(layout)}" if layout.name_rows else f"line {layout.first_data_line}"
     raise UnknownFormatError(path, f"text columns ({names}) match no known layout; {ACCEPTED}", where)
@@ -86,6 +91,7 @@ OPTIONS: dict[str, dict[str, str]] = {
         "columns": "columns",
     },
     "button_log": {"min_stable": _NUMBER, "time_unit": _TEXT, "repair_timestamps": _FLAG},
+    "pole_force": {"rate": _NUMBER, "unit": _TEXT, "time_unit": _TEXT, "columns": "columns"},
 }
 _COMMON = {"max_bytes": "int", "progress": "callable"}
 

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-KINDS: tuple[str, ...] = ("c3d", "binding_force", "mvnx", "imu_csv", "button_log")
+KINDS: tuple[str, ...] = ("c3d", "binding_force", "mvnx", "imu_csv", "button_log", "pole_force")
 
 
 def _readonly(arr: np.ndarray | None) -> None:
@@ -313,3 +313,17 @@ class ButtonLogRecording(Recording):
             "lift_count": int(self.lift_times.size),
             "bounces_removed": int(self.meta.get("bounces_removed", 0)),
         }
+
+
+@dataclass(frozen=True, kw_only=True)
+class PoleForceRecording(Recording):
+    """Pole-force handle: axial force along the pole (N, compression positive), channels ``left``/``right``
+    (both poles) or ``force`` (one pole, its side from the recording's label or name)."""
+
+    def side(self, side: str | None) -> np.ndarray:
+        """The force of pole ``side`` ("left"/"right"); a single ``force`` column answers for any side."""
+        if side in self.channels:
+            return self.channel(side)
+        if "force" in self.channels:
+            return self.channel("force")
+        raise KeyError(f"no {side} pole force in this recording (channels: {', '.join(self.channels)})")
