@@ -187,17 +187,21 @@ def test_results_serialise(result) -> None:
 def test_manual_offsets_override_taps(session) -> None:
     s = session
     n = 40_000  # the start of the session, the end taps cut off: tap sync impossible
-    with pytest.raises(SyncError, match="taps"):
-        analyze(
-            s.grip.acc[:n],
-            s.grip.gyro[:n],
-            s.grip.rate,
-            pole_length=s.pole_length,
-            tip_acc=s.tip.acc[:n],
-            tip_gyro=s.tip.gyro[:n],
-            tip_time=s.tip.time[:n],
-            methods=("pendulum",),
-        )
+    # issue 23: analyze never raises for a session it can read; an unsyncable tip is left out with a warning
+    bare = analyze(
+        s.grip.acc[:n],
+        s.grip.gyro[:n],
+        s.grip.rate,
+        pole_length=s.pole_length,
+        tip_acc=s.tip.acc[:n],
+        tip_gyro=s.tip.gyro[:n],
+        tip_time=s.tip.time[:n],
+        methods=("pendulum", "velocity_ratio"),
+        primary="velocity_ratio",
+    )
+    assert "tip" not in bare.sync and list(bare.contacts) == ["pendulum"] and bare.primary == "pendulum"
+    assert any("tip IMU not used" in w and "taps" in w for w in bare.warnings)
+    assert bare.plant_times["pendulum"].size > 10 and len(bare.cycles) > 10
     r = analyze(
         s.grip.acc[:n],
         s.grip.gyro[:n],

@@ -9,13 +9,14 @@ vertical). Its propulsive component is the projection on the direction of travel
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._kernels import cycle_contact_stats, propulsive_kernel
+from .force import plant_forces
 
 FloatArray = NDArray[np.float64]
 
@@ -34,6 +35,15 @@ CYCLE_COLUMNS = (
     "pitch_contact_mean_deg",
     "propulsive_impulse_Ns",
     "propulsive_force_peak_N",
+    "cycle_rate_per_min",
+    "contact_share_pct",
+    "propulsive_force_mean_N",
+    "axial_impulse_Ns",
+    "axial_force_mean_N",
+    "axial_force_peak_N",
+    "power_contact_mean_W",
+    "power_peak_W",
+    "power_cycle_mean_W",
 )
 
 
@@ -64,6 +74,24 @@ class CycleTable:
     pitch_contact_mean: FloatArray
     propulsive_impulse: FloatArray  # NaN without a force channel
     propulsive_force_peak: FloatArray
+    # force.py's per-plant numbers (NaN without a force channel; power also NaN without a speed)
+    propulsive_force_mean: FloatArray = field(default_factory=lambda: np.zeros(0))
+    axial_impulse: FloatArray = field(default_factory=lambda: np.zeros(0))
+    axial_force_mean: FloatArray = field(default_factory=lambda: np.zeros(0))
+    axial_force_peak: FloatArray = field(default_factory=lambda: np.zeros(0))
+    power_contact_mean: FloatArray = field(default_factory=lambda: np.zeros(0))
+    power_peak: FloatArray = field(default_factory=lambda: np.zeros(0))
+    power_cycle_mean: FloatArray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def cycle_rate(self) -> FloatArray:
+        """Cycles per minute, 60 / cycle time."""
+        return 60.0 / self.cycle_time
+
+    @property
+    def contact_share(self) -> FloatArray:
+        """Poling time as a share of the cycle (%)."""
+        return 100.0 * self.contact_time / self.cycle_time
 
     def __len__(self) -> int:
         return int(self.plant_time.size)
@@ -79,6 +107,10 @@ class CycleTable:
         def val(x: float) -> float | None:
             return float(x) if np.isfinite(x) else None
 
+        def col(x: FloatArray, i: int) -> float | None:
+            return val(x[i]) if x.size > i else None
+
+        rate, share = self.cycle_rate, self.contact_share
         for i in range(len(self)):
             out.append(
                 {
@@ -96,6 +128,15 @@ class CycleTable:
                     "pitch_contact_mean_deg": val(deg(self.pitch_contact_mean[i])),
                     "propulsive_impulse_Ns": val(self.propulsive_impulse[i]),
                     "propulsive_force_peak_N": val(self.propulsive_force_peak[i]),
+                    "cycle_rate_per_min": val(rate[i]),
+                    "contact_share_pct": val(share[i]),
+                    "propulsive_force_mean_N": col(self.propulsive_force_mean, i),
+                    "axial_impulse_Ns": col(self.axial_impulse, i),
+                    "axial_force_mean_N": col(self.axial_force_mean, i),
+                    "axial_force_peak_N": col(self.axial_force_peak, i),
+                    "power_contact_mean_W": col(self.power_contact_mean, i),
+                    "power_peak_W": col(self.power_peak, i),
+                    "power_cycle_mean_W": col(self.power_cycle_mean, i),
                 }
             )
         return out
@@ -117,6 +158,12 @@ class CycleTable:
             "pitch_lift_deg": stat(self.pitch_lift, d),
             "roll_contact_mean_deg": stat(self.roll_contact_mean, d),
             "propulsive_impulse_Ns": stat(self.propulsive_impulse),
+            "cycle_rate_per_min": stat(self.cycle_rate) if len(self) else stat(self.cycle_time),
+            "contact_share_pct": stat(self.contact_share) if len(self) else stat(self.cycle_time),
+            "propulsive_force_mean_N": stat(self.propulsive_force_mean),
+            "propulsive_force_peak_N": stat(self.propulsive_force_peak),
+            "axial_force_mean_N": stat(self.axial_force_mean),
+            "power_cycle_mean_W": stat(self.power_cycle_mean),
         }
 
 
@@ -127,10 +174,15 @@ def cycle_table(
     roll: ArrayLike,
     pitch: ArrayLike,
     propulsive: ArrayLike | None = None,
+    axial: ArrayLike | None = None,
+    speed: float | ArrayLike | None = None,
 ) -> CycleTable:
     """Cycles between consecutive plants; the lift must fall inside its cycle, else the row has NaN timing.
 
-    ``time`` (s) is the sample time base of ``roll``, ``pitch`` (rad) and ``propulsive`` (N).
+    ``time`` (s) is the sample time base of ``roll``, ``pitch`` (rad), ``propulsive`` and ``axial`` force
+    (N) and ``speed`` (m/s, or one number). With ``axial`` (and ``propulsive``) the impulse, mean and peak
+    force per contact come from :func:`.force.plant_forces` (end points interpolated), and with a speed the
+    power F_prop·v (mean over the contact, peak, and J·v / cycle time).
     """
     t = np.asarray(time, dtype=float).reshape(-1)
     r = np.asarray(roll, dtype=float).reshape(-1)
@@ -190,8 +242,22 @@ def cycle_table(
         cols["pitch_contact_mean"][:] = st[:, 1]
         cols["propulsive_impulse"][:] = st[:, 2]
         cols["propulsive_force_peak"][:] = st[:, 3]
-    return CycleTable(
-        plant_time=pl[:m].copy(),
-        cycle_time=np.diff(pl) if m else np.zeros(0),
-        **cols,
-    )
+    cycle_time = np.diff(pl) if m else np.zeros(0)
+    extra: dict[str, FloatArray] = {}
+    if axial is not None and fp is not None:
+        fa = np.asarray(axial, dtype=float).reshape(-1)
+        if fa.size != t.size:
+            raise ValueError(f"axial force has {fa.size} samples, time has {t.size}")
+        lift_ok = cols["lift_time"]
+        pf = plant_forces(t, fa, fp, pl[:m], lift_ok, speed)
+        cols["propulsive_impulse"], cols["propulsive_force_peak"] = pf.impulse, pf.force_peak
+        extra = {
+            "propulsive_force_mean": pf.force_mean,
+            "axial_impulse": pf.axial_impulse,
+            "axial_force_mean": pf.axial_mean,
+            "axial_force_peak": pf.axial_peak,
+            "power_contact_mean": pf.power_mean,
+            "power_peak": pf.power_peak,
+            "power_cycle_mean": pf.power_mean * (cols["contact_time"] / cycle_time),  # J·v / T
+        }
+    return CycleTable(plant_time=pl[:m].copy(), cycle_time=cycle_time, **cols, **extra)

@@ -20,6 +20,7 @@ from .button import ButtonEvents, debounce_button
 from .contacts import CONTACT_METHODS, Contacts, contact_inputs, detect_contacts
 from .cycles import CycleTable, cycle_table, propulsive_force
 from .filtering import Calibration, as_vectors, check_rate, index_to_time
+from .force import force_taps, xcorr_offset
 from .orientation import Orientation, estimate_orientation
 from .sync import ClockFit, SyncError, button_taps, fit_clock, imu_taps, manual_clock
 from .validation import Validation, validate_events
@@ -136,6 +137,46 @@ def _clock_for(
     return fit_clock(stream_taps, ref_taps)
 
 
+def _force_on_grip(
+    t: FloatArray,
+    force_t: FloatArray,
+    force: FloatArray,
+    grip_taps: FloatArray | None,
+    plants: FloatArray,
+    lifts: FloatArray,
+    manual: Mapping[str, Any] | None,
+    sync: bool,
+) -> tuple[FloatArray, ClockFit, str]:
+    """The force handle's axial force at the grip samples (NaN outside its span) and the clock used.
+
+    Taps first (the button's method); without them, or with an implausible fit, the lag that aligns the
+    force with the primary method's contact phases (cross-correlation)."""
+    note = ""
+    f_rate = (force_t.size - 1) / (force_t[-1] - force_t[0])
+    clk: ClockFit | None = None
+    if (manual and "force" in manual) or not sync:
+        clk = _clock_for("force", None, None, manual, sync)
+    else:
+        try:
+            clk = _clock_for("force", force_taps(force_t, force, f_rate), grip_taps, None, True)
+            if clk.residual_rms > 0.025 or abs(clk.alpha - 1.0) > 0.01:
+                raise SyncError(
+                    f"force: the tap clock fit is implausible ({1e3 * clk.residual_rms:.0f} ms RMS)"
+                )
+        except SyncError as err:
+            contact = np.zeros(t.size)
+            for p, q in zip(plants, lifts, strict=True):
+                if np.isfinite(q):
+                    contact[int(np.searchsorted(t, p)) : int(np.searchsorted(t, q))] = 1.0
+            try:
+                clk = xcorr_offset(t, contact, force_t, force)
+                note = f"{err}; force synchronised by cross-correlation with the contact phases instead"
+            except SyncError as err2:
+                clk = manual_clock(0.0)
+                note = f"{err}; {err2}; force used on its own clock (offset 0)"
+    return np.interp(t, clk.to_reference(force_t), force, left=np.nan, right=np.nan), clk, note
+
+
 def analyze(
     grip_acc: ArrayLike,
     grip_gyro: ArrayLike,
@@ -153,6 +194,8 @@ def analyze(
     button_state: ArrayLike | None = None,
     button_stable: int = 2,
     force: ArrayLike | None = None,
+    force_time: ArrayLike | None = None,
+    speed: float | ArrayLike | None = None,
     grip_calibration: Calibration | None = None,
     tip_calibration: Calibration | None = None,
     orientation_method: str = "pole",
@@ -172,7 +215,10 @@ def analyze(
     ``[0, 0, pole_length]``). Tip IMU: arrays on its own clock ``tip_time`` (default uniform at
     ``tip_rate`` or ``rate``), ``tip_offset`` (default ``[0, 0, 0.1]``), same sensor axes as the grip.
     Button: ``button_time`` (s, logger clock) and 0/1 ``button_state``. ``force``: axial force (N) on the
-    grip samples. ``grip_calibration``/``tip_calibration`` (from :func:`calibrate` with a lab calibration,
+    grip samples, or with ``force_time`` (s) a force handle's own samples and clock: put on the grip clock
+    by its three taps, else by cross-correlation with the contact phases (force.py; ``manual_offsets``
+    key ``"force"``). ``speed`` (m/s, a number or one per grip sample) adds the power F_prop·v.
+    ``grip_calibration``/``tip_calibration`` (from :func:`calibrate` with a lab calibration,
     thesis §5.3) are applied first; without them the gyro bias is still measured at every rest.
     ``manual_offsets``: ``{"tip" | "button": offset_s or (offset_s, alpha)}`` overrides the
     tap sync (``t_ref = alpha·t_stream + offset``); ``sync=False`` assumes all clocks already agree.
@@ -210,9 +256,17 @@ def analyze(
             raise ValueError("method 'velocity_ratio' needs the tip IMU (tip_acc, tip_gyro)")
     if primary not in methods:
         raise ValueError(f"primary method {primary!r} is not among the methods {list(methods)}")
+    # the events when the tip IMU turns out unusable and velocity_ratio was primary
+    fallback = next((m for m in methods if m != "velocity_ratio"), "pendulum")
     if force is not None:
         force_arr = np.asarray(force, dtype=float).reshape(-1)
-        if force_arr.size != n:
+        if force_time is not None:
+            force_t = np.asarray(force_time, dtype=float).reshape(-1)
+            if force_t.size != force_arr.size or force_t.size < 2 or np.any(np.diff(force_t) <= 0):
+                raise ValueError(
+                    f"force_time ({force_t.size} samples) must increase and match force ({force_arr.size})"
+                )
+        elif force_arr.size != n:
             raise ValueError(f"force has {force_arr.size} samples, the grip IMU {n}")
     report = progress or (lambda f, s: None)
 
@@ -230,8 +284,8 @@ def analyze(
             grip_taps = imu_taps(t, acc, rate, name="grip")
         except SyncError as err:
             if tip_needs_taps:
-                raise
-            if need_taps:  # only the button needed them: it cannot be synchronised, the rest can run
+                warnings.append(f"{err}; the tip IMU cannot be synchronised")
+            elif need_taps:  # only the button needed them: it cannot be synchronised, the rest can run
                 warnings.append(f"{err}; the button cannot be synchronised")
             grip_taps = None
     clocks: dict[str, ClockFit] = {}
@@ -248,10 +302,22 @@ def analyze(
         )
         if tt.size != ta.shape[0]:
             raise ValueError(f"tip_time has {tt.size} samples, tip_acc {ta.shape[0]}")
-        taps = None
-        if sync and not (manual_offsets and "tip" in manual_offsets):
-            taps = imu_taps(tt, ta, trate, name="tip")
-        clocks["tip"] = _clock_for("tip", taps, grip_taps, manual_offsets, sync)
+        # a tip that cannot be put on the grip clock is no reason to lose the angles and the grip's events
+        # (issue 23: analyze never raises for a session it can read): hypothesis 1 is left out, with a warning
+        try:
+            taps = None
+            if sync and not (manual_offsets and "tip" in manual_offsets):
+                taps = imu_taps(tt, ta, trate, name="tip")
+            clocks["tip"] = _clock_for("tip", taps, grip_taps, manual_offsets, sync)
+        except SyncError as err:
+            warnings.append(
+                f"tip IMU not used: {err}; method 'velocity_ratio' left out"
+                + (f", events from {fallback!r} instead" if primary == "velocity_ratio" else "")
+            )
+            methods = [m for m in methods if m != "velocity_ratio"] or [fallback]
+            if primary == "velocity_ratio":
+                primary = fallback
+            have_tip = False
         del tg  # validated (and calibrated); no contact method reads the tip gyro
     button: ButtonEvents | None = None
     if have_button:
@@ -359,10 +425,20 @@ def analyze(
 
     # --- 5. per-cycle table and force ----------------------------------------------------------------
     report(0.9, "cycles")
-    prop = None
+    prop = axial = None
     if force is not None:
-        prop = propulsive_force(force_arr, orientation.roll, orientation.pitch)
-    cycles = cycle_table(t, plants[primary], lifts[primary], orientation.roll, orientation.pitch, prop)
+        if force_time is None:
+            axial = force_arr
+        else:
+            axial, clocks["force"], note = _force_on_grip(
+                t, force_t, force_arr, grip_taps, plants[primary], lifts[primary], manual_offsets, sync
+            )
+            if note:
+                warnings.append(note)
+        prop = propulsive_force(axial, orientation.roll, orientation.pitch)
+    cycles = cycle_table(
+        t, plants[primary], lifts[primary], orientation.roll, orientation.pitch, prop, axial, speed
+    )
     report(1.0, "done")
     return PoleAnalysis(
         time=t,

@@ -577,5 +577,47 @@ def pole_session(
             "button_latency_s": tuple(float(x) for x in button_latency),
             "impact_time_s": float(impact_time),
             "lift_time_s": None if lift_time is None else float(lift_time),
+            "force_peak_n": float(force_peak),
         },
     )
+
+
+@dataclass(frozen=True)
+class ForceHandle:
+    """A force handle's log: axial force (N) on its own clock (``t_ref = clock.ref(time)``)."""
+
+    time: FloatArray  # handle clock, s
+    force: FloatArray
+    rate: float
+    clock: Clock
+
+
+def force_handle(
+    session: PoleSession,
+    rate: float = 500.0,
+    clock: tuple[float, float] = (1.0 + 120e-6, 2.35),
+    taps: bool = True,
+    tap_force: float = 400.0,
+    noise: float = 1.0,
+    seed: int = 7,
+) -> ForceHandle:
+    """The session's axial force as a separate force handle would log it, in closed form: the half-sine
+    F(t) = F₀·sin(π(t − t_plant)/(t_lift − t_plant)) of every skiing contact (``pole_session``'s force),
+    sampled at ``rate`` on the handle's clock (``clock`` = (alpha, beta) of t_ref = alpha·t_local + beta),
+    and — with ``taps`` — a 10-ms half-sine spike of ``tap_force`` N at each of the six sync taps."""
+    clk = Clock(*clock)
+    t_end = float(session.grip.time[-1])
+    t_local = np.arange(0.0, float(clk.local(np.array([t_end]))[0]), 1.0 / rate)
+    t_ref = clk.ref(t_local)
+    f = np.zeros(t_local.size)
+    f0 = float(session.info.get("force_peak_n", 180.0))
+    for tp, tl in zip(session.plant_times, session.lift_times, strict=True):
+        m = (t_ref >= tp) & (t_ref < tl)
+        f[m] = f0 * np.sin(np.pi * (t_ref[m] - tp) / (tl - tp))
+    if taps:
+        for tt in session.tap_times:
+            m = (t_ref >= tt) & (t_ref < tt + 0.01)
+            f[m] += tap_force * np.sin(np.pi * (t_ref[m] - tt) / 0.01)
+    if noise:
+        f = f + np.random.default_rng(seed).normal(0.0, noise, f.size)
+    return ForceHandle(t_local, f, float(rate), clk)
