@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from xcski import io
 from xcski.io import DataError, ReadError, UnitError
 

@@ -368,6 +368,7 @@ def pole_session(
     bounce: float = 0.004,
     button_stable: int = 2,
     button_latency: tuple[float, float] = (0.0, 0.0),
+    ski_delay: float = 0.0,
     spurious_every: int = 15,
     gyro_bias_dps: tuple[float, float, float] = (0.5, -0.5, 0.5),
     tip_gyro_bias_dps: tuple[float, float, float] = (-0.3, 0.4, 0.2),
@@ -384,11 +385,18 @@ def pole_session(
     zero and reaches 1 g only after ``lift_time`` (30–60 ms for a pole eased out of the snow) instead of
     the default jerk ``lift_jerk`` kick. ``button_latency`` (press, release) in s delays the push-button's
     closing after the touch and its opening after the lift (switch travel: a constant bias against the
-    button, as the thesis's ~7 ms mean difference suggests)."""
+    button, as the thesis's ~7 ms mean difference suggests).
+
+    Both poles: ``ski_delay`` (s, −0.5…0.5) starts the skiing cycles that much later while the taps stay
+    where they are (with the same ``seed`` the taps and cycle times are the same draws), so a left session
+    and a right one with ``ski_delay=δ`` plant every right pole δ after the left one — δ ≈ 0 double poling,
+    δ ≈ T/2 diagonal stride — on a clock both grips share through the taps."""
     if n_cycles < 2 or rate <= 0 or button_rate <= 0 or not 0.1 < contact_fraction < 0.8:
         raise ValueError("pole_session: need n_cycles ≥ 2, positive rates and 0.1 < contact_fraction < 0.8")
     if impact_time <= 0 or (lift_time is not None and lift_time <= 0) or min(button_latency) < 0:
         raise ValueError("pole_session: impact_time and lift_time must be positive, button_latency ≥ 0")
+    if not -0.5 <= ski_delay <= 0.5:
+        raise ValueError("pole_session: ski_delay must be within ±0.5 s (the taps keep their place)")
     rng = np.random.default_rng(seed)
     contacts: list[_Contact] = []
     taps: list[float] = []
@@ -410,7 +418,7 @@ def pole_session(
         contacts.append(_Contact(t, t + 0.08, x, (0.0, -0.9)))
         taps.append(t)
         t += 0.55 + 0.1 * (rng.random() - 0.5)  # taps by hand: irregular spacing
-    t_ski = t + 1.0
+    t_ski = t + 1.0 + ski_delay
     hold_pitch(t_ski - 0.6, tap_pitch)
     t = t_ski
     th_p, th_l = np.deg2rad(plant_pitch_deg), np.deg2rad(lift_pitch_deg)
@@ -430,7 +438,7 @@ def pole_session(
         t += T
     t_end_ski = t
     hold_pitch(t_end_ski + 0.4, tap_pitch)
-    t = t_end_ski + 1.0
+    t = t_end_ski + 1.0 - ski_delay
     for _ in range(3):
         contacts.append(_Contact(t, t + 0.08, x, (0.0, -0.9)))
         taps.append(t)
