@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from xcski.engines.poles import (
     analyze,
     fit_clock,
