@@ -12,15 +12,23 @@ from ..support import wait_job
 
 def _session(client, h) -> tuple[int, int]:
     a = client.post(
-        "/api/v1/athletes", json={"name": "Engine", "height_m": 1.83, "mass_kg": 80}, headers=h
+        "/api/v1/athletes",
+        json={"name": "Engine", "height_m": 1.83, "mass_kg": 80},
+        headers=h,
     ).json()
-    s = client.post("/api/v1/sessions", json={"athlete_id": a["id"], "date": "2026-02-01"}, headers=h).json()
+    s = client.post(
+        "/api/v1/sessions",
+        json={"athlete_id": a["id"], "date": "2026-02-01"},
+        headers=h,
+    ).json()
     return a["id"], s["id"]
 
 
 def _upload(client, h, sid: int, path) -> dict:
     r = client.post(
-        f"/api/v1/sessions/{sid}/trials", files={"file": (path.name, path.read_bytes())}, headers=h
+        f"/api/v1/sessions/{sid}/trials",
+        files={"file": (path.name, path.read_bytes())},
+        headers=h,
     )
     assert r.status_code == 201, r.text
     return r.json()
@@ -29,7 +37,9 @@ def _upload(client, h, sid: int, path) -> dict:
 def test_simulation_job_on_the_bundled_stroke(client, admin_headers) -> None:
     h = admin_headers
     r = client.post(
-        "/api/v1/jobs", json={"kind": "simulation", "params": {"model": 1, "strokes": 2}}, headers=h
+        "/api/v1/jobs",
+        json={"kind": "simulation", "params": {"model": 1, "strokes": 2}},
+        headers=h,
     )
     assert r.status_code == 202, r.text
     job = wait_job(client, h, r.json()["id"], timeout=300)
@@ -41,33 +51,54 @@ def test_simulation_job_on_the_bundled_stroke(client, admin_headers) -> None:
     figs = client.get(f"/api/v1/jobs/{job['id']}/figures", headers=h).json()
     assert {f["name"] for f in figs} >= {"forces", "speed", "com_xy", "com_xz", "leg"}
     for f in figs:
-        fig = client.get(f"/api/v1/jobs/{job['id']}/figures/{f['name']}", headers=h).json()
+        fig = client.get(
+            f"/api/v1/jobs/{job['id']}/figures/{f['name']}", headers=h
+        ).json()
         assert fig["data"], f
         layout = fig["layout"]
         axis_titles = [
             v["title"]["text"]
             for k, v in layout.items()
-            if k.startswith(("xaxis", "yaxis", "scene")) and isinstance(v, dict) and "title" in v
+            if k.startswith(("xaxis", "yaxis", "scene"))
+            and isinstance(v, dict)
+            and "title" in v
         ]
         assert axis_titles or "scene" in layout, f
-    assert client.get(f"/api/v1/jobs/{job['id']}/figures/leg", headers=h).json()["frames"]
+    assert client.get(f"/api/v1/jobs/{job['id']}/figures/leg", headers=h).json()[
+        "frames"
+    ]
     strokes = client.get(f"/api/v1/jobs/{job['id']}/tables/strokes", headers=h).json()
     assert len(strokes["rows"]) == 2
     # For the scientist: the energy budget closes (work of every force and the hand-over jumps = ΔT).
     budget = {
         r[0]: r[1]
-        for r in client.get(f"/api/v1/jobs/{job['id']}/tables/energy_budget", headers=h).json()["rows"]
+        for r in client.get(
+            f"/api/v1/jobs/{job['id']}/tables/energy_budget", headers=h
+        ).json()["rows"]
     }
     work = sum(v for k, v in budget.items() if k.startswith("work: "))
-    assert abs(work + budget["handover kinetic"] - budget["kinetic change"]) < 1e-3 * budget["work: push"]
+    assert (
+        abs(work + budget["handover kinetic"] - budget["kinetic change"])
+        < 1e-3 * budget["work: push"]
+    )
     # What-if: more ski–snow friction can only slow the skier down (the forces in are the same).
     base_mu = s["params"]["mu"]
-    slower = client.post(f"/api/v1/jobs/{job['id']}/what-if", json={"mu": base_mu * 2}, headers=h)
+    slower = client.post(
+        f"/api/v1/jobs/{job['id']}/what-if", json={"mu": base_mu * 2}, headers=h
+    )
     assert slower.status_code == 200, slower.text
-    faster = client.post(f"/api/v1/jobs/{job['id']}/what-if", json={"mu": base_mu / 2}, headers=h).json()
-    assert slower.json()["summary"]["mean_speed"] < s["mean_speed"] < faster["summary"]["mean_speed"]
+    faster = client.post(
+        f"/api/v1/jobs/{job['id']}/what-if", json={"mu": base_mu / 2}, headers=h
+    ).json()
+    assert (
+        slower.json()["summary"]["mean_speed"]
+        < s["mean_speed"]
+        < faster["summary"]["mean_speed"]
+    )
     assert slower.json()["figure"]["data"]
-    bad_change = client.post(f"/api/v1/jobs/{job['id']}/what-if", json={"strokes": 3}, headers=h)
+    bad_change = client.post(
+        f"/api/v1/jobs/{job['id']}/what-if", json={"strokes": 3}, headers=h
+    )
     assert bad_change.status_code == 422
     # Out-of-range values are a 422 that names the parameter and its range (once a 500).
     for change, words in (
@@ -80,16 +111,26 @@ def test_simulation_job_on_the_bundled_stroke(client, admin_headers) -> None:
     # The steady state: in the job result, and under both effort assumptions in the what-if answer.
     steady = s["steady_state"]
     assert steady["cycle_strokes"] == 2
-    assert steady["same_force_profile"]["mean_speed"] == steady["same_power"]["mean_speed"] > 0
+    assert (
+        steady["same_force_profile"]["mean_speed"]
+        == steady["same_power"]["mean_speed"]
+        > 0
+    )
     answer = slower.json()["summary"]["steady_state"]
     force, power = answer["same_force_profile"], answer["same_power"]
-    assert force["mean_speed"] < power["mean_speed"] < steady["same_power"]["mean_speed"]
+    assert (
+        force["mean_speed"] < power["mean_speed"] < steady["same_power"]["mean_speed"]
+    )
     assert power["push_scale"] > 1
-    bad = client.post("/api/v1/jobs", json={"kind": "simulation", "params": {"model": 3}}, headers=h)
+    bad = client.post(
+        "/api/v1/jobs", json={"kind": "simulation", "params": {"model": 3}}, headers=h
+    )
     assert bad.status_code == 422 and "model" in bad.json()["detail"]
 
 
-def test_pole_analysis_job_on_a_synthetic_session(client, admin_headers, tmp_path) -> None:
+def test_pole_analysis_job_on_a_synthetic_session(
+    client, admin_headers, tmp_path
+) -> None:
     h = admin_headers
     _, sid = _session(client, h)
     truth = synthetic.pole_session(n_cycles=20, rate=500.0, seed=3)
@@ -101,7 +142,9 @@ def test_pole_analysis_job_on_a_synthetic_session(client, admin_headers, tmp_pat
         )
         np.savetxt(
             fh,
-            np.column_stack([truth.grip.time, truth.grip.acc, truth.grip.gyro, truth.force]),
+            np.column_stack(
+                [truth.grip.time, truth.grip.acc, truth.grip.gyro, truth.force]
+            ),
             delimiter=",",
             fmt="%.10g",
         )
@@ -137,6 +180,87 @@ def test_pole_analysis_job_on_a_synthetic_session(client, admin_headers, tmp_pat
     assert np.all(nearest < 0.01), nearest.max()
     assert s["inputs"]["button"] == "button.csv" and s["validation"]
     wrong = client.post(
-        "/api/v1/jobs", json={"kind": "pole_analysis", "trial_ids": [button["id"]]}, headers=h
+        "/api/v1/jobs",
+        json={"kind": "pole_analysis", "trial_ids": [button["id"]]},
+        headers=h,
     )
     assert wrong.status_code == 422 and "grip IMU" in wrong.json()["detail"]
+
+
+def test_pole_analysis_job_on_both_poles_with_a_force_handle(
+    client, admin_headers, tmp_path
+) -> None:
+    """Issue 23 items 4–5: left and right grips (paired by name), one force handle logging both poles on
+    its own clock (synced by its taps), a typed speed: the L/R table, force, impulse and power per cycle."""
+    h = admin_headers
+    _, sid = _session(client, h)
+    delay, speed = 0.15, 4.0
+    left = synthetic.pole_session(
+        n_cycles=14, rate=400.0, seed=11, contact_fraction=0.40
+    )
+    right = synthetic.pole_session(
+        n_cycles=14, rate=400.0, seed=11, contact_fraction=0.45, ski_delay=delay
+    )
+    hl = synthetic.force_handle(left, rate=250.0, clock=(1.0 + 120e-6, 2.35), seed=1)
+    hr = synthetic.force_handle(right, rate=250.0, clock=(1.0 + 120e-6, 2.35), seed=2)
+    n = min(hl.time.size, hr.time.size)
+    io.write_pole_force(
+        tmp_path / "handle.csv",
+        hl.time[:n],
+        {"left": hl.force[:n], "right": hr.force[:n]},
+    )
+    ids = []
+    for name, s, shift in (
+        ("left_grip.csv", left, 0.0),
+        ("right_grip.csv", right, 5.5),
+    ):
+        io.write_imu_csv(tmp_path / name, s.grip.time + shift, s.grip.acc, s.grip.gyro)
+        ids.append(_upload(client, h, sid, tmp_path / name)["id"])
+    handle = _upload(client, h, sid, tmp_path / "handle.csv")
+    assert handle["kind"] == "pole_force"
+    r = client.post(
+        "/api/v1/jobs",
+        json={
+            "kind": "pole_analysis",
+            "trial_ids": [*ids, handle["id"]],
+            "params": {"pole_length": left.pole_length, "speed_mps": speed},
+        },
+        headers=h,
+    )
+    assert r.status_code == 202, r.text
+    job = wait_job(client, h, r.json()["id"], timeout=300)
+    assert job["status"] == "succeeded", job
+    s = job["result_summary"]
+    assert (
+        s["inputs"]["left"]["grip"] == "left_grip.csv"
+        and s["inputs"]["right"]["force"] == "handle.csv"
+    )
+    assert "staggered" in s["bilateral"]["pattern"]
+    assert abs(s["bilateral"]["lr_offset_ms_median"] - 1e3 * delay) < 5.0
+    # poling-time symmetry by construction (0.40 − 0.45)/0.425 = −11.8 %
+    assert abs(s["bilateral"]["symmetry_pct_median"]["poling_time"] + 11.76) < 2.0
+    tables = {
+        t["name"]: t
+        for t in client.get(f"/api/v1/jobs/{job['id']}/tables", headers=h).json()
+    }
+    assert {"cycles", "cycles_right", "bilateral"} <= set(tables)
+    assert {"propulsive_impulse_Ns", "power_cycle_mean_W", "cycle_rate_per_min"} <= set(
+        tables["cycles"]["columns"]
+    )
+    rows = s["cycle_rows"]
+    # impulse per cycle vs the truth ∫F·(Rẑ)_x dt over each true contact; power = F_prop·v
+    t = left.grip.time
+    for row in rows[2:-2]:
+        k = int(np.argmin(np.abs(left.plant_times - row["plant_time_s"])))
+        m = (t >= left.plant_times[k]) & (t <= left.lift_times[k])
+        truth = np.trapezoid(left.propulsive_force[m], t[m])
+        assert abs(row["propulsive_impulse_Ns"] / truth - 1) < 0.05, (row, truth)
+        assert (
+            abs(row["power_contact_mean_W"] - speed * row["propulsive_force_mean_N"])
+            < 1e-6
+        )
+    figs = client.get(f"/api/v1/jobs/{job['id']}/figures", headers=h).json()
+    names = {f["name"] for f in figs} if isinstance(figs, list) else set(figs)
+    assert {"force", "bilateral"} <= names
+    one = client.get(f"/api/v1/jobs/{job['id']}/figures/force", headers=h)
+    assert one.status_code == 200 and len(one.json()["data"]) >= 3

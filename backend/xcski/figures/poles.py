@@ -19,7 +19,9 @@ from xcski.figures.style import OKABE_ITO, base_layout, figure
 
 __all__ = [
     "acceleration_figure",
+    "bilateral_figure",
     "cycle_detail_figure",
+    "force_figure",
     "roll_pitch_figure",
     "timing_error_histogram",
 ]
@@ -119,6 +121,48 @@ def acceleration_figure(arrays: Mapping[str, np.ndarray], max_points: int = 2000
         "acceleration (m/s²)",
         traces,
     )
+
+
+def force_figure(arrays: Mapping[str, np.ndarray], max_points: int = 20000) -> go.Figure:
+    """Axial pole force and its propulsive component F·sin(pitch)·cos(roll) (N) with the contact phases."""
+    t, axial, prop, contact = _need(arrays, "time", "axial_force", "propulsive_force", "contact")
+    s = _decimate(t.size, max_points)
+    a, f = axial[s], prop[s]
+    finite = np.isfinite(a)
+    hi = float(np.max(a[finite])) * 1.05 + 1e-9 if finite.any() else 1.0
+    lo = min(0.0, float(np.nanmin(f)) if np.isfinite(f).any() else 0.0)
+    traces = [
+        *_contact_band(t[s], contact[s], lo, hi),
+        go.Scatter(x=t[s], y=a, name="axial force (N)", mode="lines", line={"color": OKABE_ITO[0]}),
+        go.Scatter(
+            x=t[s], y=f, name="propulsive force F·sinθ·cosφ (N)", mode="lines", line={"color": OKABE_ITO[2]}
+        ),
+    ]
+    return figure("Pole force: axial and propulsive", "time (s)", "force (N)", traces)
+
+
+def bilateral_figure(arrays: Mapping[str, np.ndarray]) -> go.Figure:
+    """Left/right plant offset per paired cycle (ms) and the poling-time symmetry index (%)."""
+    tl, off = _need(arrays, "lr_left_plant_times", "lr_offset_s")
+    fig = make_subplots(
+        rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.1, subplot_titles=("L/R offset", "symmetry")
+    )
+    fig.add_trace(go.Scatter(x=tl, y=1e3 * off, name="right − left plant (ms)", mode="lines+markers"), 1, 1)
+    for key, label, colour in (
+        ("lr_si_poling_time_pct", "poling time SI (%)", OKABE_ITO[2]),
+        ("lr_si_impulse_pct", "impulse SI (%)", OKABE_ITO[3]),
+    ):
+        if key in arrays and np.isfinite(arrays[key]).any():
+            fig.add_trace(
+                go.Scatter(x=tl, y=arrays[key], name=label, mode="lines+markers", line={"color": colour}),
+                2,
+                1,
+            )
+    fig.update_layout(**base_layout("Both poles: timing offset and symmetry", "time (s)", "offset (ms)"))
+    fig.update_yaxes(title_text="offset (ms)", row=1, col=1)
+    fig.update_yaxes(title_text="(L − R)/mean (%)", row=2, col=1)
+    fig.update_xaxes(title_text="left plant time (s)", row=2, col=1)
+    return fig
 
 
 def cycle_detail_figure(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from typing import Any, Literal
 
 import numpy as np
@@ -49,23 +50,63 @@ class Params(BaseModel):
     tolerance_s: float = Field(
         0.1, gt=0, le=1, description="max distance to match an event to the button (s)"
     )
+    speed_mps: float | None = Field(
+        None, ge=0, le=15, description="skier speed (m/s) for the pole power F_prop·v; none: no power"
+    )
+    force_offset_s: float | None = Field(
+        None,
+        ge=-3600,
+        le=3600,
+        description="manual force-handle clock offset (s), overrides taps/correlation",
+    )
+    pair_poles: bool = Field(
+        True, description="with left and right recordings (side in the name or label): analyse both poles"
+    )
 
 
 def check_inputs(trial_kinds: list[str]) -> None:
     if "imu_csv" not in trial_kinds:
         raise ValueError("a pole analysis needs the grip IMU recording (IMU CSV)")
-    extra = [k for k in trial_kinds if k not in ("imu_csv", "button_log")]
+    extra = [k for k in trial_kinds if k not in ("imu_csv", "button_log", "pole_force")]
     if extra:
-        raise ValueError(f"a pole analysis takes IMU and contact-button recordings, not {extra[0]}")
-    if trial_kinds.count("imu_csv") > 2 or trial_kinds.count("button_log") > 1:
-        raise ValueError("choose at most two IMU recordings (grip and tip) and one button log")
+        raise ValueError(
+            f"a pole analysis takes IMU, contact-button and pole-force recordings, not {extra[0]}"
+        )
+    if (
+        trial_kinds.count("imu_csv") > 4
+        or trial_kinds.count("button_log") > 2
+        or trial_kinds.count("pole_force") > 2
+    ):
+        raise ValueError(
+            "choose at most two IMU recordings (grip and tip), one button log and one force log per pole"
+        )
 
 
-def _pick(ctx: JobContext, p: Params) -> tuple[TrialInput, TrialInput | None, TrialInput | None]:
+_SIDE_WORDS = {"left": "left", "l": "left", "vasen": "left", "right": "right", "r": "right", "oikea": "right"}
+
+
+def side_of(trial: TrialInput) -> str | None:
+    """``left``/``right`` from the recording's ``side`` metadata, else from its label or file name words
+    (``left_grip.csv``, ``R tip``, ``vasen``); None when neither or both sides are named."""
+    side = str(trial.meta.get("side") or "").strip().lower()
+    if side in ("left", "right"):
+        return side
+    text = f"{trial.original_name.rsplit('.', 1)[0]} {trial.meta.get('label', '')}".lower()
+    found = {_SIDE_WORDS[w] for w in re.split(r"[^a-z]+", text) if w in _SIDE_WORDS}
+    return found.pop() if len(found) == 1 else None
+
+
+def _pick(
+    ctx: JobContext, p: Params, side: str | None = None
+) -> tuple[TrialInput, TrialInput | None, TrialInput | None]:
     imus = ctx.trials_of_kind("imu_csv")
+    buttons = ctx.trials_of_kind("button_log")
+    if side is not None:  # one pole of a pair: its own recordings (the trial ids choose within them)
+        imus = [t for t in imus if side_of(t) == side]
+        buttons = [t for t in buttons if side_of(t) == side]
     by_id = {t.id: t for t in imus}
     grip = by_id.get(p.grip_trial_id) if p.grip_trial_id else None
-    if p.grip_trial_id and grip is None:
+    if p.grip_trial_id and grip is None and side is None:
         raise JobError(
             f"recording {p.grip_trial_id} (chosen as grip IMU) is not among the chosen IMU recordings"
         )
@@ -73,15 +114,55 @@ def _pick(ctx: JobContext, p: Params) -> tuple[TrialInput, TrialInput | None, Tr
         (t for t in imus if "grip" in (t.original_name + t.meta.get("label", "")).lower()), imus[0]
     )
     rest = [t for t in imus if t.id != grip.id]
-    tip = by_id.get(p.tip_trial_id) if p.tip_trial_id else (rest[0] if rest else None)
-    buttons = ctx.trials_of_kind("button_log")
+    if p.tip_trial_id and side is None:
+        tip = by_id.get(p.tip_trial_id)
+    else:
+        tip = by_id.get(p.tip_trial_id) if p.tip_trial_id in by_id else None
+        tip = tip or next(
+            (t for t in rest if "tip" in (t.original_name + t.meta.get("label", "")).lower()), None
+        )
+        tip = tip or (rest[0] if rest else None)
     return grip, tip, buttons[0] if buttons else None
 
 
-def run(ctx: JobContext) -> JobOutput:
-    p = Params.model_validate(ctx.params)
-    grip_t, tip_t, button_t = _pick(ctx, p)
-    ctx.progress(0.02, f"reading {grip_t.original_name}")
+def _sides(ctx: JobContext, p: Params) -> list[str | None]:
+    """``["left", "right"]`` when both poles have an IMU recording (and pairing is on), else ``[None]``."""
+    named = {side_of(t) for t in ctx.trials_of_kind("imu_csv")}
+    return ["left", "right"] if p.pair_poles and {"left", "right"} <= named else [None]
+
+
+def _force_for(ctx: JobContext, side: str | None, grip_side: str | None) -> tuple[Any, TrialInput] | None:
+    """The axial force of this pole from a pole-force recording: its own side's file, else a file with
+    left/right columns (or one column, when only one force file was chosen)."""
+    forces = ctx.trials_of_kind("pole_force")
+    if not forces:
+        return None
+    want = side or grip_side
+    own = [t for t in forces if want is not None and side_of(t) == want]
+    trial = own[0] if own else next((t for t in forces if side_of(t) is None), None)
+    if trial is None:
+        if side is None and len(forces) == 1:
+            trial = forces[0]
+        else:
+            return None
+    rec = load_recording(trial)
+    try:
+        return (rec.time, rec.side(want or "force")), trial
+    except KeyError:
+        if side is None and len(rec.channels) == 1:
+            return (rec.time, rec.channel(rec.channels[0])), trial
+        raise JobError(
+            f"{trial.original_name}: which pole is this? It has {', '.join(rec.channels)} forces; name the "
+            "IMU recordings left/right (or set their side)"
+        ) from None
+
+
+def _run_side(
+    ctx: JobContext, p: Params, side: str | None, lo: float, hi: float
+) -> tuple[pole_engine.PoleAnalysis, dict[str, Any]]:
+    """One pole: its grip (and tip, button, force) recordings through ``analyze``; progress in [lo, hi]."""
+    grip_t, tip_t, button_t = _pick(ctx, p, side)
+    ctx.progress(lo, f"reading {grip_t.original_name}")
     grip = load_recording(grip_t)
     kwargs: dict[str, Any] = {}
     if tip_t is not None:
@@ -100,16 +181,26 @@ def run(ctx: JobContext) -> JobOutput:
             button_state=button.raw_state if button.raw_state.size else button.data[:, 0],
             button_stable=p.button_stable,
         )
+    force_t = None
     if "force" in grip.channels:  # axial pole force logged with the grip IMU (N), on its samples
         kwargs["force"] = grip.channel("force")
-    manual = {}
+    else:
+        found = _force_for(ctx, side, side_of(grip_t))
+        if found is not None:  # a force handle's own log: synchronised by the engine (taps / correlation)
+            (f_time, f_axial), force_t = found
+            kwargs.update(force=f_axial, force_time=f_time)
+    if p.speed_mps is not None and "force" in kwargs:
+        kwargs["speed"] = p.speed_mps
+    manual: dict[str, float] = {}
     if p.button_offset_s is not None:
         manual["button"] = p.button_offset_s
     if p.tip_offset_s is not None:
         manual["tip"] = p.tip_offset_s
+    if p.force_offset_s is not None:
+        manual["force"] = p.force_offset_s
 
     def engine_progress(f: float, stage: str) -> None:
-        ctx.progress(0.05 + 0.9 * f, stage)
+        ctx.progress(lo + 0.03 + (hi - lo - 0.03) * f, f"{side} pole: {stage}" if side else stage)
 
     try:
         result = pole_engine.analyze(
@@ -139,14 +230,55 @@ def run(ctx: JobContext) -> JobOutput:
         raise JobError(f"{grip_t.original_name}: {exc.args[0]}") from exc
     except ValueError as exc:
         raise JobError(f"the pole analysis stopped: {exc}") from exc
-    summary = result.summary()
-    summary["inputs"] = {
+    inputs = {
         "grip": grip_t.original_name,
         "tip": tip_t.original_name if tip_t else None,
         "button": button_t.original_name if button_t else None,
     }
-    summary["cycle_rows"] = result.cycle_rows()
-    return JobOutput(summary=jsonsafe(summary), arrays=result.to_arrays())
+    if force_t is not None:
+        inputs["force"] = force_t.original_name
+    return result, inputs
+
+
+def run(ctx: JobContext) -> JobOutput:
+    p = Params.model_validate(ctx.params)
+    sides = _sides(ctx, p)
+    if sides == [None]:
+        result, inputs = _run_side(ctx, p, None, 0.02, 0.95)
+        summary = result.summary()
+        summary["inputs"] = inputs
+        summary["cycle_rows"] = result.cycle_rows()
+        return JobOutput(summary=jsonsafe(summary), arrays=result.to_arrays())
+    # both poles: each analysed on its own clock, the right one put on the left grip's by their taps (the
+    # athlete taps both poles together); the left pole's results fill the page as for one pole
+    left, left_in = _run_side(ctx, p, "left", 0.02, 0.48)
+    right, right_in = _run_side(ctx, p, "right", 0.48, 0.94)
+    warnings = []
+    clock = None
+    if p.sync and left.grip_taps is not None and right.grip_taps is not None:
+        try:
+            clock = pole_engine.fit_clock(right.grip_taps, left.grip_taps)
+        except pole_engine.SyncError as exc:
+            warnings.append(f"left/right: {exc}; the two grips' clocks are taken as equal")
+    else:
+        warnings.append("left/right: no taps in both grips; the two grips' clocks are taken as equal")
+    pair = pole_engine.pair_poles(left.cycles, right.cycles, clock)
+    summary = left.summary()
+    summary["warnings"] = [
+        *summary.get("warnings", []),
+        *(f"right pole: {w}" for w in right.warnings),
+        *warnings,
+    ]
+    summary["inputs"] = {"left": left_in, "right": right_in}
+    summary["cycle_rows"] = left.cycle_rows()
+    summary["right"] = {k: v for k, v in right.summary().items() if k not in ("params",)}
+    summary["right"]["cycle_rows"] = right.cycle_rows()
+    summary["bilateral"] = pair.summary()
+    summary["bilateral_rows"] = pair.rows()
+    arrays = left.to_arrays()
+    arrays.update({f"right_{k}": v for k, v in right.to_arrays().items()})
+    arrays.update(pair.to_arrays())
+    return JobOutput(summary=jsonsafe(summary), arrays=arrays)
 
 
 ORIENTATION_LABELS = {
@@ -188,6 +320,16 @@ def figures(summary: dict[str, Any], arrays: dict[str, np.ndarray]) -> dict[str,
             "One poling cycle in detail",
             lambda: pole_figures.cycle_detail_figure(arrays, cycle=1, method=primary),
         )
+    if "axial_force" in arrays and "propulsive_force" in arrays:
+        out["force"] = (
+            "Pole force: axial and propulsive (N)" + (" — left pole" if "bilateral" in summary else ""),
+            lambda: pole_figures.force_figure(arrays),
+        )
+    if "lr_offset_s" in arrays and arrays["lr_offset_s"].size:
+        out["bilateral"] = (
+            "Both poles: left/right plant offset and symmetry",
+            lambda: pole_figures.bilateral_figure(arrays),
+        )
     if any(k.startswith("validation_") and k.endswith("_diff_ms") for k in arrays):
         out["timing_errors"] = (
             "Event timing vs the push-button, per method",
@@ -207,6 +349,27 @@ def tables(
             f"Per-cycle timing and angles (angles in degrees, times in s; {method_label(summary)})",
             columns,
             [[r.get(c) for c in columns] for r in rows],
+        )
+    right = (summary.get("right") or {}).get("cycle_rows") or []
+    if right:
+        if "cycles" in out:
+            title, columns_left, values = out["cycles"]
+            out["cycles"] = (f"Left pole: {title}", columns_left, values)
+        columns = list(right[0])
+        out["cycles_right"] = (
+            "Right pole: per-cycle timing and angles "
+            f"(angles in degrees, times in s; {method_label(summary)})",
+            columns,
+            [[r.get(c) for c in columns] for r in right],
+        )
+    both = summary.get("bilateral_rows") or []
+    if both:
+        columns = list(both[0])
+        out["bilateral"] = (
+            "Both poles per cycle: L/R offset (ms, % of cycle), pattern, left/right values and symmetry "
+            "indices (L − R)/mean × 100 %",
+            columns,
+            [[r.get(c) for c in columns] for r in both],
         )
     validation = summary.get("validation") or []
     if validation:

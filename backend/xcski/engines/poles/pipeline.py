@@ -51,6 +51,7 @@ class PoleAnalysis:
     window: tuple[float, float]
     params: dict[str, Any] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)  # what could not be done (e.g. an unusable button)
+    axial: FloatArray | None = None  # axial pole force on the grip samples (N), when a force was given
 
     @property
     def contact(self) -> NDArray[np.bool_]:
@@ -87,6 +88,8 @@ class PoleAnalysis:
             out[f"cycle_{k}"] = v
         if self.propulsive is not None:
             out["propulsive_force"] = self.propulsive
+        if self.axial is not None:
+            out["axial_force"] = self.axial
         if self.button_plants is not None and self.button_lifts is not None:
             out["button_plant_times"] = self.button_plants
             out["button_lift_times"] = self.button_lifts
@@ -469,6 +472,8 @@ def analyze(
                 k: v if isinstance(v, (int, float)) else list(v) for k, v in (manual_offsets or {}).items()
             },
             "sync": sync,
+            "speed_mps": float(speed) if speed is not None and np.ndim(speed) == 0 else None,
         },
         warnings=warnings,
+        axial=axial,
     )
