@@ -13,10 +13,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
-from ._kernels import debounce_runs
 
 FloatArray = NDArray[np.float64]
 
@@ -89,3 +88,33 @@ def debounce_button(time: ArrayLike, state: ArrayLike, stable: int = 2, centre: 
         stable=int(stable),
         centred=bool(centre),
     )
+
+
+# ---- compiled kernels (numba, cache=True): the inner loops of this module's functions ----------
+
+
+@nb.njit(cache=True)
+def debounce_runs(state: NDArray[np.int8], stable: int) -> NDArray[np.int64]:
+    """Indices where the debounced state changes: the *first* sample of each run of ``stable`` equal samples.
+
+    A candidate change is confirmed once the new state has held for ``stable`` samples; the event is
+    stamped at the first sample of that stable run, not at the confirmation sample (which would add a
+    bias of (stable − 1) sample periods to every event, notes §1.4 g). Element 0 of the output is the
+    initial debounced state (0/1) followed by the change indices.
+    """
+    n = state.shape[0]
+    out = np.empty(n + 1, dtype=np.int64)
+    cur = state[0]
+    out[0] = cur
+    m = 1
+    run_start = 0
+    run_val = state[0]
+    for k in range(1, n):
+        if state[k] != run_val:
+            run_val = state[k]
+            run_start = k
+        if run_val != cur and k - run_start + 1 >= stable:
+            cur = run_val
+            out[m] = run_start
+            m += 1
+    return out[:m]

@@ -32,26 +32,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
-from ._kernels import (
-    contact_state,
-    impact_onset,
-    impact_onsets,
-    measured_and_residual,
-    myklebust_events,
-    pendulum_kernel,
-    quiet_cores,
-    rotate_roll_pitch,
-    row_norm,
-    snow_events,
-    velocity_ratio_lifts,
-)
-from .filtering import G, as_vectors, check_rate, lowpass, prominent_peaks
+from .filtering import G, as_vectors, check_rate, lowpass, prominent_peaks, row_norm, true_runs
 from .orientation import Orientation, estimate_orientation
-from .pendulum import as_offset
+from .pendulum import as_offset, pendulum_kernel
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -215,7 +203,7 @@ def _plants(
 
     A contact is a *core* where the tip-acceleration residual ‖a_meas − a_pred‖ (eq. 5.3) stays below
     ``lift_threshold`` for ``min_quiet`` s (excursions shorter than ``quiet_gap`` s are noise, not a lift),
-    preceded by the snow's upward stopping pulse (:func:`._kernels.snow_events`). This finds a tip that
+    preceded by the snow's upward stopping pulse (:func:`snow_events`). This finds a tip that
     stops over tens of ms on soft snow as well as a hard 2-ms impact, where an ‖f‖-peak rule sees no peak
     at all. Sharp ‖f‖ peaks (``prominence``) outside every plant's impact are reported as rejected (the
     pole hitting the body, thesis §5.5)."""
@@ -441,3 +429,393 @@ def detect_contacts(
         measured=a_meas,
         predicted=a_pred,
     )
+
+
+# ---- compiled kernels (numba, cache=True): the inner loops of this module's functions ----------
+
+
+@nb.njit(cache=True)
+def impact_onset(mag: FloatArray, k: int, lo: int, hi: int) -> float:
+    """Sub-sample half-height crossing before peak k; baseline = median of mag[lo:hi] (contacts._onset)."""
+    base = np.median(mag[lo:hi]) if hi > lo else mag[lo]
+    half = base + 0.5 * (mag[k] - base)
+    j = k
+    while j > lo and mag[j - 1] > half:
+        j -= 1
+    if j == 0 or mag[j] == mag[j - 1]:
+        return float(j)
+    return (j - 1) + (half - mag[j - 1]) / (mag[j] - mag[j - 1])
+
+
+@nb.njit(cache=True)
+def rotate_roll_pitch(roll: FloatArray, pitch: FloatArray, v: FloatArray) -> FloatArray:
+    """Ry(pitch)·Rx(roll)·v per row (sensor → heading-free lab) without building the DCMs."""
+    n = v.shape[0]
+    out = np.empty((n, 3))
+    for k in range(n):
+        cr, sr, cp, sp = np.cos(roll[k]), np.sin(roll[k]), np.cos(pitch[k]), np.sin(pitch[k])
+        a, b, c = v[k, 0], v[k, 1], v[k, 2]
+        y = cr * b - sr * c
+        z = sr * b + cr * c
+        out[k, 0] = cp * a + sp * z
+        out[k, 1] = y
+        out[k, 2] = -sp * a + cp * z
+    return out
+
+
+@nb.njit(cache=True)
+def measured_and_residual(
+    acc: FloatArray, up: FloatArray, a_pred: FloatArray, g: float
+) -> tuple[FloatArray, FloatArray]:
+    """a_meas = f − g·up (grip linear acceleration, sensor axes) and ‖a_meas − a_pred‖ (eq. 5.3)."""
+    n = acc.shape[0]
+    meas = np.empty((n, 3))
+    resid = np.empty(n)
+    for k in range(n):
+        x = acc[k, 0] - g * up[k, 0]
+        y = acc[k, 1] - g * up[k, 1]
+        z = acc[k, 2] - g * up[k, 2]
+        meas[k, 0], meas[k, 1], meas[k, 2] = x, y, z
+        x -= a_pred[k, 0]
+        y -= a_pred[k, 1]
+        z -= a_pred[k, 2]
+        resid[k] = np.sqrt(x * x + y * y + z * z)
+    return meas, resid
+
+
+@nb.njit(cache=True)
+def impact_onsets(mag: FloatArray, peaks: NDArray[np.int64], lookback: int, skip: int) -> FloatArray:
+    """impact_onset for every peak k with the baseline window [k − lookback, k − skip) (contacts._onset)."""
+    out = np.empty(peaks.shape[0])
+    for i in range(peaks.shape[0]):
+        k = peaks[i]
+        lo = max(0, k - lookback)
+        hi = max(lo + 1, k - skip)
+        out[i] = impact_onset(mag, k, lo, min(hi, k))
+    return out
+
+
+@nb.njit(cache=True)
+def first_run_above(x: FloatArray, threshold: float, start: int, stop: int, hold: int) -> int:
+    """First i in [start, stop − hold] with x[i:i+hold] > threshold everywhere, or −1."""
+    if stop - start < hold:
+        return -1
+    run = 0
+    for i in range(start, stop):
+        if x[i] > threshold:
+            run += 1
+            if run >= hold:
+                return i - hold + 1
+        else:
+            run = 0
+    return -1
+
+
+@nb.njit(cache=True)
+def velocity_ratio_lifts(
+    plants: NDArray[np.int64],
+    n: int,
+    nb: int,
+    hold: int,
+    rate: float,
+    a_meas: FloatArray,
+    tip_acc: FloatArray,
+    up: FloatArray,
+    g: float,
+    v1_0: FloatArray,
+    v2_0: FloatArray,
+    limit: float,
+    grip_time: FloatArray,
+    tip_time: FloatArray,
+    resample_tip: bool,
+) -> tuple[FloatArray, FloatArray]:
+    """Hypothesis 1 (eq. 5.5): from each plant (+ blanking) integrate the lab-frame linear accelerations of
+    grip (a_meas) and tip (f_tip − g·up) with the trapezoid rule, starting from the planted-pendulum
+    velocities v1_0, v2_0 (ω × r in the lab, per plant), rotating to the heading-free lab with
+    R = Ry(pitch)·Rx(roll) rebuilt from the vertical ``up`` (no trigonometry); lift where
+    ‖v_grip‖/‖v_tip‖ stays below ``limit`` for ``hold`` samples. Returns (lift times s, the ratio per
+    sample — NaN outside the contact windows). With ``resample_tip`` the tip samples are at ``tip_time``
+    (grip clock, increasing) and are interpolated linearly at ``grip_time`` on the fly (np.interp, ends
+    held) instead of being resampled onto the grip time base beforehand; else tip_acc row k is grip
+    sample k."""
+    m = plants.shape[0]
+    lift = np.full(m, np.nan)
+    crit = np.full(n, np.nan)
+    for i in range(m):
+        s = plants[i] + nb
+        e = plants[i + 1] if i + 1 < m else n
+        if e - s < 3:
+            continue
+        v1x, v1y, v1z = v1_0[i, 0], v1_0[i, 1], v1_0[i, 2]
+        v2x, v2y, v2z = v2_0[i, 0], v2_0[i, 1], v2_0[i, 2]
+        p1x = p1y = p1z = p2x = p2y = p2z = 0.0
+        run = 0
+        found = False
+        j = 0
+        mt = tip_time.shape[0]
+        if resample_tip:
+            j = max(0, min(np.searchsorted(tip_time, grip_time[s], "right") - 1, mt - 2))
+        for k in range(s, e):
+            # R = Ry(pitch)·Rx(roll) from its third row up = [−sin p, cos p·sin r, cos p·cos r]
+            h = np.hypot(up[k, 1], up[k, 2])
+            u = np.sqrt(up[k, 0] * up[k, 0] + h * h)
+            sp, cp = -up[k, 0] / u, h / u
+            sr, cr = (up[k, 1] / h, up[k, 2] / h) if h > 0.0 else (0.0, 1.0)
+            a, b_, c = a_meas[k, 0], a_meas[k, 1], a_meas[k, 2]
+            yy = cr * b_ - sr * c
+            zz = sr * b_ + cr * c
+            l1x, l1y, l1z = cp * a + sp * zz, yy, -sp * a + cp * zz
+            if resample_tip:
+                x = grip_time[k]
+                if x <= tip_time[0]:
+                    tx, ty, tz = tip_acc[0, 0], tip_acc[0, 1], tip_acc[0, 2]
+                elif x >= tip_time[mt - 1]:
+                    tx, ty, tz = tip_acc[mt - 1, 0], tip_acc[mt - 1, 1], tip_acc[mt - 1, 2]
+                else:
+                    while tip_time[j + 1] <= x:
+                        j += 1
+                    f = (x - tip_time[j]) / (tip_time[j + 1] - tip_time[j])
+                    tx = tip_acc[j, 0] + f * (tip_acc[j + 1, 0] - tip_acc[j, 0])
+                    ty = tip_acc[j, 1] + f * (tip_acc[j + 1, 1] - tip_acc[j, 1])
+                    tz = tip_acc[j, 2] + f * (tip_acc[j + 1, 2] - tip_acc[j, 2])
+            else:
+                tx, ty, tz = tip_acc[k, 0], tip_acc[k, 1], tip_acc[k, 2]
+            a = tx - g * up[k, 0]
+            b_ = ty - g * up[k, 1]
+            c = tz - g * up[k, 2]
+            yy = cr * b_ - sr * c
+            zz = sr * b_ + cr * c
+            l2x, l2y, l2z = cp * a + sp * zz, yy, -sp * a + cp * zz
+            if k > s:
+                v1x += 0.5 * (l1x + p1x) / rate
+                v1y += 0.5 * (l1y + p1y) / rate
+                v1z += 0.5 * (l1z + p1z) / rate
+                v2x += 0.5 * (l2x + p2x) / rate
+                v2y += 0.5 * (l2y + p2y) / rate
+                v2z += 0.5 * (l2z + p2z) / rate
+            p1x, p1y, p1z, p2x, p2y, p2z = l1x, l1y, l1z, l2x, l2y, l2z
+            ratio = np.sqrt(v1x * v1x + v1y * v1y + v1z * v1z) / max(
+                np.sqrt(v2x * v2x + v2y * v2y + v2z * v2z), 1e-6
+            )
+            crit[k] = ratio
+            if not found:
+                if ratio < limit:
+                    run += 1
+                    if run >= hold:
+                        lift[i] = (k - hold + 1) / rate
+                        found = True
+                else:
+                    run = 0
+    return lift, crit
+
+
+@nb.njit(cache=True)
+def myklebust_events(
+    acc: FloatArray,
+    span: FloatArray,
+    plants: NDArray[np.int64],
+    n: int,
+    nb: int,
+    nv: int,
+    hold: int,
+    rate: float,
+    lookback: int,
+    jerk_fraction: float,
+    span_factor: float,
+) -> tuple[FloatArray, FloatArray]:
+    """The jerk/span template (notes §1.3): hit = first sample in the ``lookback`` before the peak where the
+    jerk ‖Δa‖·rate exceeds ``jerk_fraction`` of its maximum there; leave = first sustained
+    ``span > span_factor·max(level, 0.1)`` after the minimum contact, level = median span over the contact's
+    start. The jerk is evaluated only inside those windows."""
+    m = plants.shape[0]
+    plant = np.empty(m)
+    lift = np.full(m, np.nan)
+    for i in range(m):
+        k = plants[i]
+        lo = max(0, k - lookback)
+        jmax = -1.0
+        for p in range(lo, k + 1):
+            jp = 0.0
+            if p > 0:
+                dx, dy, dz = acc[p, 0] - acc[p - 1, 0], acc[p, 1] - acc[p - 1, 1], acc[p, 2] - acc[p - 1, 2]
+                jp = np.sqrt(dx * dx + dy * dy + dz * dz) * rate
+            jmax = max(jmax, jp)
+        hit = -1
+        for p in range(lo, k + 1):
+            jp = 0.0
+            if p > 0:
+                dx, dy, dz = acc[p, 0] - acc[p - 1, 0], acc[p, 1] - acc[p - 1, 1], acc[p, 2] - acc[p - 1, 2]
+                jp = np.sqrt(dx * dx + dy * dy + dz * dz) * rate
+            if jp > jerk_fraction * jmax:
+                hit = p
+                break
+        plant[i] = (hit if hit >= 0 else k) / rate
+        s = k + nv
+        e = plants[i + 1] if i + 1 < m else n
+        if e - s < 2:
+            continue
+        level = np.median(span[k + nb : s]) if s > k + nb else span[s]
+        j = first_run_above(span, span_factor * max(level, 0.1), s, e, hold)
+        if j >= 0:
+            lift[i] = j / rate
+    return plant, lift
+
+
+@nb.njit(cache=True)
+def contact_state(n: int, plants: FloatArray, lifts: FloatArray, rate: float) -> NDArray[np.bool_]:
+    """Contact mask: True from ceil(plant·rate) to ceil(lift·rate) (exclusive) where the lift exists."""
+    st = np.zeros(n, dtype=np.bool_)
+    for i in range(plants.shape[0]):
+        if np.isfinite(lifts[i]):
+            a = max(0, int(np.ceil(plants[i] * rate)))
+            b = min(n, int(np.ceil(lifts[i] * rate)))
+            for k in range(a, b):
+                st[k] = True
+    return st
+
+
+@nb.njit(cache=True)
+def _crossing_up(x: FloatArray, level: float, start: int, stop: int) -> float:
+    """First sub-sample index in [start, stop) where x rises through ``level`` (linear interpolation);
+    −1 if it does not."""
+    for j in range(max(start, 1), stop):
+        if x[j] >= level and x[j - 1] < level:
+            return (j - 1) + (level - x[j - 1]) / (x[j] - x[j - 1])
+    return -1.0
+
+
+@nb.njit(cache=True)
+def snow_events(
+    resid: FloatArray,
+    a_up: FloatArray,
+    quiet_start: NDArray[np.int64],
+    quiet_stop: NDArray[np.int64],
+    rate: float,
+    threshold: float,
+    lift_low: float,
+    impact_min: float,
+    lookback: int,
+    lift_search: int,
+) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
+    """Plant and lift per contact core (a run where the tip-acceleration residual ``resid`` stays below
+    ``threshold``), for tip stops that take tens of ms and lifts that ease out (thesis §5.2 hypothesis 2).
+
+    Plant: the snow stops the tip with an upward deceleration pulse ``a_up`` (the residual on the lab
+    vertical) that ends in the contact core. Walking back from the core: up the pulse to its peak P, then
+    down to the trough b before it (the end of the swing); the touch-down is the rising edge's 20–50 %
+    line extrapolated to b — unbiased for any pulse whose start is linear in time (a Gamma(2) stop: −0.013
+    τ0), where a half-height rule is late by 0.23 τ0. A peak less than 2·``impact_min`` (m/s²) above the
+    core is no plant (a pole held still in the air is as quiet as a planted one); a rise of less than
+    ``impact_min`` from the trough is a shoulder, and the touch-down is the trough itself. Lift: after the
+    core the residual is the tip's own acceleration, growing from zero; the line through its crossings of
+    1× and 2× ``threshold`` extrapolated to zero (the asymptote of ‖noise + J·τ‖) gives the departure,
+    also for a gentle lift; if the residual never gets that high within ``lift_search`` samples, the
+    crossing of ``threshold`` stepped back to ``lift_low`` (hysteresis). Times in samples (NaN where not
+    found); the third output is the index of the pulse peak (−1: no plant)."""
+    m = quiet_start.shape[0]
+    n = resid.shape[0]
+    plant = np.full(m, np.nan)
+    lift = np.full(m, np.nan)
+    peak = np.full(m, -1, dtype=np.int64)
+    prev_stop = 0
+    for i in range(m):
+        qs = quiet_start[i]
+        qe = quiet_stop[i]
+        lo = max(prev_stop, qs - lookback, 1)
+        prev_stop = qe
+        if qs - lo < 2:
+            continue
+        # hysteresis δ from the noise of a_up in the core (MAD of its differences): 4σ, at least 0.2 m/s²
+        nq = qe - qs
+        if nq >= 3:
+            dd = np.abs(np.diff(a_up[qs:qe]))
+            sigma = 1.4826 * np.median(dd) / np.sqrt(2.0)
+        else:
+            sigma = 0.25
+        delta = max(4.0 * sigma, 0.2)
+        # up the pulse (backwards in time) to its peak, stopping once it has fallen by δ from the best
+        k = qs
+        best = a_up[qs]
+        j = qs
+        while j > lo:
+            j -= 1
+            if a_up[j] > best:
+                best = a_up[j]
+                k = j
+            elif a_up[j] < best - delta:
+                break
+        if best - a_up[qs] < 2.0 * impact_min:
+            # no stopping pulse: a pole held still in the air, or a slow swing drifting below the threshold
+            continue
+        # down to the trough before it
+        kd = k
+        low = a_up[k]
+        j = k
+        while j > lo:
+            j -= 1
+            if a_up[j] < low:
+                low = a_up[j]
+                kd = j
+            elif a_up[j] > low + delta:
+                break
+        height = best - low
+        if k == kd:
+            continue
+        if height < impact_min:
+            # a shoulder, not a pulse: at 100 Hz a 10-ms stop right after a hard braking of the swing is
+            # one or two samples, with no trough between them; the touch-down is at the shoulder
+            plant[i] = float(kd)
+            peak[i] = k
+        else:
+            c20 = _crossing_up(a_up, low + 0.2 * height, kd + 1, k + 1)
+            c50 = _crossing_up(a_up, low + 0.5 * height, kd + 1, k + 1)
+            if c20 < 0 or c50 < 0:
+                continue
+            # the line through (c20, b + 0.2h) and (c50, b + 0.5h) meets b at c20 − (c50 − c20)·0.2/0.3
+            plant[i] = max(c20 - (c50 - c20) * (0.2 / 0.3), float(kd))
+            peak[i] = k
+        # lift
+        stop = min(n, qe + lift_search)
+        if i + 1 < m:
+            stop = min(stop, quiet_start[i + 1])
+        c1 = _crossing_up(resid, threshold, qe - 1, stop)
+        c2 = _crossing_up(resid, 2.0 * threshold, qe, stop) if c1 >= 0 else -1.0
+        if c1 >= 0 and c2 > c1:
+            # the line through (c1, thr) and (c2, 2·thr) meets zero at c1 − (c2 − c1)
+            lift[i] = max(c1 - (c2 - c1), float(qs))
+        elif qe < n:
+            j = qe
+            while j > qs and resid[j - 1] > lift_low:
+                j -= 1
+            if j > 0 and resid[j] != resid[j - 1]:
+                lift[i] = (j - 1) + (lift_low - resid[j - 1]) / (resid[j] - resid[j - 1])
+            else:
+                lift[i] = float(j)
+    return plant, lift, peak
+
+
+@nb.njit(cache=True)
+def quiet_cores(
+    resid: FloatArray, threshold: float, gap: int, spike: float, min_length: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Runs where ``resid`` ≤ ``threshold`` at least ``min_length`` samples long, bridging excursions
+    above it that are shorter than ``gap`` samples *and* never reach ``spike`` (sensor noise, not a lift
+    or an impact: a hard 2-ms impact is as short but far higher). Start and end (exclusive) indices."""
+    n = resid.shape[0]
+    quiet = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        quiet[k] = resid[k] <= threshold
+    k = 0
+    while k < n:
+        if not quiet[k]:
+            s = k
+            top = resid[k]
+            while k < n and not quiet[k]:
+                if resid[k] > top:
+                    top = resid[k]
+                k += 1
+            if s > 0 and k < n and k - s < gap and top < spike:
+                quiet[s:k] = True
+        else:
+            k += 1
+    return true_runs(quiet, min_length)

@@ -12,10 +12,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._kernels import cycle_contact_stats, propulsive_kernel
 from .force import plant_forces
 
 FloatArray = NDArray[np.float64]
@@ -261,3 +261,52 @@ def cycle_table(
             "power_cycle_mean": pf.power_mean * (cols["contact_time"] / cycle_time),  # J·v / T
         }
     return CycleTable(plant_time=pl[:m].copy(), cycle_time=cycle_time, **cols, **extra)
+
+
+# ---- compiled kernels (numba, cache=True): the inner loops of this module's functions ----------
+
+
+@nb.njit(cache=True)
+def propulsive_kernel(force: FloatArray, roll: FloatArray, pitch: FloatArray) -> FloatArray:
+    """F·sin(pitch)·cos(roll) per sample (cycles.propulsive_force)."""
+    n = force.shape[0]
+    out = np.empty(n)
+    for k in range(n):
+        out[k] = force[k] * np.sin(pitch[k]) * np.cos(roll[k])
+    return out
+
+
+@nb.njit(cache=True)
+def cycle_contact_stats(
+    t: FloatArray,
+    roll: FloatArray,
+    pitch: FloatArray,
+    force: FloatArray,
+    lo: NDArray[np.int64],
+    hi: NDArray[np.int64],
+    with_force: bool,
+) -> FloatArray:
+    """Per cycle over the contact samples [lo, hi): mean roll, mean pitch, trapezoid impulse ∫F dt and peak
+    F (NaN where the slice is too short)."""
+    m = lo.shape[0]
+    out = np.full((m, 4), np.nan)
+    for i in range(m):
+        a, b = lo[i], hi[i]
+        if b - a < 1:
+            continue
+        sr = 0.0
+        sp = 0.0
+        for k in range(a, b):
+            sr += roll[k]
+            sp += pitch[k]
+        out[i, 0] = sr / (b - a)
+        out[i, 1] = sp / (b - a)
+        if with_force and b - a >= 2:
+            imp = 0.0
+            peak = force[a]
+            for k in range(a + 1, b):
+                imp += 0.5 * (force[k] + force[k - 1]) * (t[k] - t[k - 1])
+                peak = max(peak, force[k])
+            out[i, 2] = imp
+            out[i, 3] = peak
+    return out

@@ -10,12 +10,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import uniform_filter1d
 from scipy.signal import butter, find_peaks, sosfilt, sosfilt_zi
-
-from ._kernels import block_mean, filtfilt_columns, true_runs, upsample_linear
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -325,3 +324,163 @@ def calibrate(
         gyro_bias=np.asarray(gb, dtype=float),
         gyro_scale=vec("gyro_scale", gyro_scale, 1.0),
     )
+
+
+# ---- compiled kernels (numba, cache=True): the inner loops of this module's functions ----------
+
+
+@nb.njit(cache=True)
+def row_norm(x: FloatArray) -> FloatArray:
+    n = x.shape[0]
+    out = np.empty(n)
+    for k in range(n):
+        out[k] = np.sqrt(x[k, 0] * x[k, 0] + x[k, 1] * x[k, 1] + x[k, 2] * x[k, 2])
+    return out
+
+
+@nb.njit(cache=True)
+def block_mean(x: FloatArray, b: int) -> FloatArray:
+    """Means of consecutive blocks of ``b`` rows (the tail shorter than b is dropped)."""
+    n, c = x.shape
+    m = n // b
+    out = np.zeros((m, c))
+    for i in range(m):
+        for k in range(i * b, (i + 1) * b):
+            for j in range(c):
+                out[i, j] += x[k, j]
+        for j in range(c):
+            out[i, j] /= b
+    return out
+
+
+@nb.njit(cache=True)
+def upsample_linear(y: FloatArray, b: int, n: int) -> FloatArray:
+    """Linear interpolation from block centres ((i + ½)·b − ½) back to n samples; ends held."""
+    m, c = y.shape
+    out = np.empty((n, c))
+    half = 0.5 * (b - 1)
+    for k in range(n):
+        pos = (k - half) / b
+        if pos <= 0.0:
+            for j in range(c):
+                out[k, j] = y[0, j]
+        elif pos >= m - 1:
+            for j in range(c):
+                out[k, j] = y[m - 1, j]
+        else:
+            i = int(pos)
+            f = pos - i
+            for j in range(c):
+                out[k, j] = (1.0 - f) * y[i, j] + f * y[i + 1, j]
+    return out
+
+
+@nb.njit(cache=True)
+def true_runs(mask: NDArray[np.bool_], min_length: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Start and end (exclusive) indices of the True runs of ``mask`` at least ``min_length`` long."""
+    n = mask.shape[0]
+    starts = np.empty(n // 2 + 1, dtype=np.int64)
+    ends = np.empty(n // 2 + 1, dtype=np.int64)
+    m = 0
+    k = 0
+    while k < n:
+        if mask[k]:
+            s = k
+            while k < n and mask[k]:
+                k += 1
+            if k - s >= min_length:
+                starts[m] = s
+                ends[m] = k
+                m += 1
+        else:
+            k += 1
+    return starts[:m].copy(), ends[:m].copy()
+
+
+@nb.njit(cache=True, inline="always")
+def _biquad_step3(
+    sos: FloatArray, z: FloatArray, va: float, vb: float, vc: float
+) -> tuple[float, float, float]:
+    """One sample of three columns through the biquad cascade (transposed direct form II, as scipy's
+    sosfilt); ``z[s]`` holds section s's two states per column (a, b, c interleaved)."""
+    for s in range(sos.shape[0]):
+        b0, b1, b2, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5]
+        oa, ob, oc = b0 * va + z[s, 0], b0 * vb + z[s, 2], b0 * vc + z[s, 4]
+        z[s, 0] = b1 * va - a1 * oa + z[s, 1]
+        z[s, 2] = b1 * vb - a1 * ob + z[s, 3]
+        z[s, 4] = b1 * vc - a1 * oc + z[s, 5]
+        z[s, 1], z[s, 3], z[s, 5] = b2 * va - a2 * oa, b2 * vb - a2 * ob, b2 * vc - a2 * oc
+        va, vb, vc = oa, ob, oc
+    return va, vb, vc
+
+
+@nb.njit(cache=True, inline="always")
+def _steady_state3(z: FloatArray, zi: FloatArray, ea: float, eb: float, ec: float) -> None:
+    """Start every section from its steady state ``zi`` scaled by the first input of each column."""
+    for s in range(zi.shape[0]):
+        z[s, 0], z[s, 1] = zi[s, 0] * ea, zi[s, 1] * ea
+        z[s, 2], z[s, 3] = zi[s, 0] * eb, zi[s, 1] * eb
+        z[s, 4], z[s, 5] = zi[s, 0] * ec, zi[s, 1] * ec
+
+
+@nb.njit(cache=True)
+def filtfilt_columns(
+    sos: FloatArray, x: FloatArray, padlen: int, odd: bool, zi: FloatArray, out: FloatArray
+) -> None:
+    """Zero-phase sos filtering along axis 0 of x (n×c) into ``out`` (may be x itself: in place).
+
+    Exactly scipy's ``sosfiltfilt``: an odd (or even) reflection of ``padlen`` samples at both ends, the
+    forward pass started from the steady state ``zi·ext[0]``, the backward pass from ``zi·y_fwd[-1]``, the
+    padding cut off. The padding is generated on the fly and the forward outputs of the right padding are
+    the only extra storage (padlen×3), so a 1-h, 1-kHz signal is filtered without any n-sized temporary.
+    The one filter of the engine (issue 17): columns run three at a time side by side, so that their
+    independent recursions overlap in the CPU pipeline (a last group of one or two columns repeats its
+    last column: the same arithmetic, written twice).
+    """
+    n, c = x.shape
+    p = padlen
+    # right-padding sources x[n-2-i] (i < p) and the end values, saved before `out` may overwrite x
+    src = np.empty((p + 1, c))
+    for i in range(p + 1):
+        for j in range(c):
+            src[i, j] = x[n - 1 - i, j]
+    tail = np.empty((max(p, 1), 3))
+    z = np.empty((sos.shape[0], 6))
+    for g in range(0, c, 3):
+        ja, jb, jc = g, min(g + 1, c - 1), min(g + 2, c - 1)
+        xa, xb, xc = x[0, ja], x[0, jb], x[0, jc]
+        if p > 0:
+            ea, eb, ec = x[p, ja], x[p, jb], x[p, jc]
+            if odd:
+                ea, eb, ec = 2.0 * xa - ea, 2.0 * xb - eb, 2.0 * xc - ec
+        else:
+            ea, eb, ec = xa, xb, xc
+        _steady_state3(z, zi, ea, eb, ec)
+        # forward over the left padding ext[i] = (2·x0 −) x[p − i]
+        for i in range(p):
+            va, vb, vc = x[p - i, ja], x[p - i, jb], x[p - i, jc]
+            if odd:
+                va, vb, vc = 2.0 * xa - va, 2.0 * xb - vb, 2.0 * xc - vc
+            _biquad_step3(sos, z, va, vb, vc)
+        # forward over the signal
+        for k in range(n):
+            oa, ob, oc = _biquad_step3(sos, z, x[k, ja], x[k, jb], x[k, jc])
+            out[k, ja], out[k, jb], out[k, jc] = oa, ob, oc
+        # forward over the right padding ext = (2·x_{n−1} −) x[n − 2 − i]
+        for i in range(p):
+            va, vb, vc = src[i + 1, ja], src[i + 1, jb], src[i + 1, jc]
+            if odd:
+                va, vb, vc = 2.0 * src[0, ja] - va, 2.0 * src[0, jb] - vb, 2.0 * src[0, jc] - vc
+            oa, ob, oc = _biquad_step3(sos, z, va, vb, vc)
+            tail[i, 0], tail[i, 1], tail[i, 2] = oa, ob, oc
+        # backward: from the end of the right padding, over it, then over the signal (left padding cut)
+        if p > 0:
+            ea, eb, ec = tail[p - 1, 0], tail[p - 1, 1], tail[p - 1, 2]
+        else:
+            ea, eb, ec = out[n - 1, ja], out[n - 1, jb], out[n - 1, jc]
+        _steady_state3(z, zi, ea, eb, ec)
+        for i in range(p - 1, -1, -1):
+            _biquad_step3(sos, z, tail[i, 0], tail[i, 1], tail[i, 2])
+        for k in range(n - 1, -1, -1):
+            oa, ob, oc = _biquad_step3(sos, z, out[k, ja], out[k, jb], out[k, jc])
+            out[k, ja], out[k, jb], out[k, jc] = oa, ob, oc

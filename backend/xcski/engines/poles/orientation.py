@@ -37,26 +37,23 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import uniform_filter1d
 
-from ._kernels import (
-    free_contact_mask,
-    inertial_block_means,
-    integrate_gyro_trapezoid,
-    keep_long_runs,
-    mcginnis_filter,
-    pendulum_kernel,
-    residual_mask_from_blocks,
-    rest_bias_apply,
-    roll_pitch_dcm,
-    roll_pitch_of_up,
+from .filtering import (
+    G,
+    as_vectors,
+    butter_sos,
+    check_rate,
+    detect_rest,
+    filtfilt_sos,
+    lowpass,
     row_norm,
-    vertical_and_angles,
+    runs,
 )
-from .filtering import G, as_vectors, butter_sos, check_rate, detect_rest, filtfilt_sos, lowpass, runs
-from .pendulum import as_offset
+from .pendulum import as_offset, pendulum_kernel
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -402,3 +399,357 @@ def estimate_orientation(
     if method == "vqf":
         return _vqf(a, g, rate, progress=progress, **gains)
     raise ValueError(f"unknown orientation method {method!r}; choose one of {', '.join(METHODS)}")
+
+
+# ---- compiled kernels (numba, cache=True): the inner loops of this module's functions ----------
+
+
+@nb.njit(cache=True, fastmath=False)
+def integrate_gyro_trapezoid(gyro: FloatArray, dt: float) -> FloatArray:
+    """Strapdown quaternion (w, x, y, z; sensor → integration frame), q[0] = identity.
+
+    The rotation over [t_{k-1}, t_k] is the exponential map of ½·dt·(ω_{k-1} + ω_k): the trapezoid rule.
+    A rectangle rule (ω_k·dt) leads the truth by dt/2 (notes §1.4 b; 0.34° RMS on a 1-Hz swing at 100 Hz).
+    """
+    n = gyro.shape[0]
+    q = np.empty((n, 4))
+    q[0, 0] = 1.0
+    q[0, 1] = 0.0
+    q[0, 2] = 0.0
+    q[0, 3] = 0.0
+    w, x, y, z = 1.0, 0.0, 0.0, 0.0
+    for k in range(1, n):
+        rx = 0.5 * dt * (gyro[k - 1, 0] + gyro[k, 0])
+        ry = 0.5 * dt * (gyro[k - 1, 1] + gyro[k, 1])
+        rz = 0.5 * dt * (gyro[k - 1, 2] + gyro[k, 2])
+        a2 = rx * rx + ry * ry + rz * rz
+        if a2 < 2.5e-3:
+            # |angle| < 0.05 rad per step (< 2860 °/s at 1 kHz, 286 °/s at 100 Hz): Taylor series of
+            # sin(x/2)/x and cos(x/2) in x², truncated after x⁶ (error < 3e-14 relative at the bound)
+            s = 0.5 - a2 * (1.0 / 48.0 - a2 * (1.0 / 3840.0 - a2 * (1.0 / 645120.0)))
+            c = 1.0 - a2 * (0.125 - a2 * (1.0 / 384.0 - a2 * (1.0 / 46080.0)))
+        else:
+            ang = np.sqrt(a2)
+            s = np.sin(0.5 * ang) / ang
+            c = np.cos(0.5 * ang)
+        dw, dx, dy, dz = c, rx * s, ry * s, rz * s
+        # q ← q ⊗ Δq (body-frame increment)
+        nw = w * dw - x * dx - y * dy - z * dz
+        nx = w * dx + x * dw + y * dz - z * dy
+        ny = w * dy - x * dz + y * dw + z * dx
+        nz = w * dz + x * dy - y * dx + z * dw
+        norm = np.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+        w, x, y, z = nw / norm, nx / norm, ny / norm, nz / norm
+        q[k, 0] = w
+        q[k, 1] = x
+        q[k, 2] = y
+        q[k, 3] = z
+    return q
+
+
+@nb.njit(cache=True)
+def _phi(R: FloatArray, tx: float, ty: float, tz: float, out: FloatArray) -> None:
+    """out = R·Φ(θ), Φ(θ) = I + 2/(1 + ½θᵀθ)·(½[θ×] + ¼[θ×]²) (notes §1.1, the Cayley/Rodrigues-type map).
+
+    Written out element by element with [θ×]² = θθᵀ − θᵀθ·I so the loop allocates nothing. With ½θᵀθ
+    (not the exact Cayley ¼θᵀθ) Φ is orthogonal only to O(θ⁴): ~1e-12 per step at 1 kHz, negligible.
+    """
+    tt = tx * tx + ty * ty + tz * tz
+    f = 2.0 / (1.0 + 0.5 * tt)
+    h = 0.5 * f
+    q = 0.25 * f
+    p00 = 1.0 + q * (tx * tx - tt)
+    p11 = 1.0 + q * (ty * ty - tt)
+    p22 = 1.0 + q * (tz * tz - tt)
+    p01 = -h * tz + q * tx * ty
+    p10 = h * tz + q * tx * ty
+    p02 = h * ty + q * tx * tz
+    p20 = -h * ty + q * tx * tz
+    p12 = -h * tx + q * ty * tz
+    p21 = h * tx + q * ty * tz
+    for i in range(3):
+        r0, r1, r2 = R[i, 0], R[i, 1], R[i, 2]
+        out[i, 0] = r0 * p00 + r1 * p10 + r2 * p20
+        out[i, 1] = r0 * p01 + r1 * p11 + r2 * p21
+        out[i, 2] = r0 * p02 + r1 * p12 + r2 * p22
+
+
+@nb.njit(cache=True)
+def mcginnis_filter(
+    acc_unit: FloatArray,
+    w: FloatArray,
+    R0: FloatArray,
+    dt: float,
+    kp0: float,
+    ki0: float,
+    a_lo: float,
+    a_hi: float,
+    w_ub: float,
+    acc_norm: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Gated PI complementary filter of McGinnis et al. (2014), re-stated in notes §1.1 (not ported).
+
+    ``acc_unit`` unit accelerometer direction, ``w`` debiased gyro (rad/s), ``R0`` initial DCM (rows X, Y, Z;
+    sensor → lab). The DCM is carried as a 3×3 state; returned are its third row R(3,:) — the lab vertical
+    in sensor axes, all that roll and pitch need — per sample (n×3) and the integral bias state c (n×3,
+    rad/s). Storing the n×3×3 DCMs would cost 72 bytes a sample (260 MB for an hour at 1 kHz).
+    """
+    n = w.shape[0]
+    up = np.empty((n, 3))
+    cs = np.zeros((n, 3))
+    c = np.zeros(3)
+    what_prev = w[0].copy()
+    R = R0.copy()
+    Rm = np.empty((3, 3))
+    Rk = np.empty((3, 3))
+    up[0, 0], up[0, 1], up[0, 2] = R[2, 0], R[2, 1], R[2, 2]
+    for k in range(1, n):
+        an = acc_norm[k]
+        wn = np.sqrt(w[k, 0] ** 2 + w[k, 1] ** 2 + w[k, 2] ** 2)
+        # gain schedule: the gates use |a| and the debiased *measured* rate
+        if a_lo < an < a_hi and wn < w_ub:
+            kp, ki = kp0, ki0
+        elif a_lo < an < a_hi and wn < 5.0 * w_ub:
+            kp, ki = kp0 / 10.0, ki0 / 10.0
+        else:
+            kp, ki = 0.0, 0.0
+        # 1. prediction with the uncorrected trapezoid rate
+        _phi(
+            R,
+            0.5 * dt * (w[k - 1, 0] + w[k, 0]),
+            0.5 * dt * (w[k - 1, 1] + w[k, 1]),
+            0.5 * dt * (w[k - 1, 2] + w[k, 2]),
+            Rm,
+        )
+        # 2. error: measured up × predicted up (both in sensor axes)
+        ux, uy, uz = Rm[2, 0], Rm[2, 1], Rm[2, 2]
+        ax, ay, az = acc_unit[k, 0], acc_unit[k, 1], acc_unit[k, 2]
+        ex = ay * uz - az * uy
+        ey = az * ux - ax * uz
+        ez = ax * uy - ay * ux
+        # 3. integral (bias) term and corrected rate
+        c[0] -= ki * ex * dt
+        c[1] -= ki * ey * dt
+        c[2] -= ki * ez * dt
+        wh0 = w[k, 0] - c[0] + kp * ex
+        wh1 = w[k, 1] - c[1] + kp * ey
+        wh2 = w[k, 2] - c[2] + kp * ez
+        # 4. correction step from R_{k-1} with the trapezoid of the corrected rates
+        _phi(
+            R,
+            0.5 * dt * (what_prev[0] + wh0),
+            0.5 * dt * (what_prev[1] + wh1),
+            0.5 * dt * (what_prev[2] + wh2),
+            Rk,
+        )
+        for i in range(3):
+            for j in range(3):
+                R[i, j] = Rk[i, j]
+        up[k, 0], up[k, 1], up[k, 2] = R[2, 0], R[2, 1], R[2, 2]
+        what_prev[0] = wh0
+        what_prev[1] = wh1
+        what_prev[2] = wh2
+        cs[k, 0] = c[0]
+        cs[k, 1] = c[1]
+        cs[k, 2] = c[2]
+    return up, cs
+
+
+@nb.njit(cache=True)
+def roll_pitch_dcm(roll: FloatArray, pitch: FloatArray) -> FloatArray:
+    """R = Ry(pitch)·Rx(roll) per sample (sensor → lab, heading 0)."""
+    n = roll.shape[0]
+    R = np.empty((n, 3, 3))
+    for k in range(n):
+        cr, sr, cp, sp = np.cos(roll[k]), np.sin(roll[k]), np.cos(pitch[k]), np.sin(pitch[k])
+        R[k, 0, 0] = cp
+        R[k, 0, 1] = sp * sr
+        R[k, 0, 2] = sp * cr
+        R[k, 1, 0] = 0.0
+        R[k, 1, 1] = cr
+        R[k, 1, 2] = -sr
+        R[k, 2, 0] = -sp
+        R[k, 2, 1] = cp * sr
+        R[k, 2, 2] = cp * cr
+    return R
+
+
+@nb.njit(cache=True)
+def rest_bias_apply(
+    gyro: FloatArray, starts: NDArray[np.int64], ends: NDArray[np.int64]
+) -> tuple[FloatArray, FloatArray]:
+    """Gyro bias = mean rate of each rest run, linearly interpolated between run centres (ends held), and
+    the debiased gyro, in one pass: (bias, gyro − bias)."""
+    n = gyro.shape[0]
+    m = starts.shape[0]
+    means = np.zeros((m, 3))
+    centres = np.empty(m)
+    for r in range(m):
+        for k in range(starts[r], ends[r]):
+            for j in range(3):
+                means[r, j] += gyro[k, j]
+        for j in range(3):
+            means[r, j] /= ends[r] - starts[r]
+        centres[r] = 0.5 * (starts[r] + ends[r] - 1)
+    bias = np.empty((n, 3))
+    w = np.empty((n, 3))
+    r = 0
+    for k in range(n):
+        x = float(k)
+        while r < m - 2 and x >= centres[r + 1]:
+            r += 1
+        for j in range(3):
+            if x <= centres[0]:
+                b = means[0, j]
+            elif x >= centres[m - 1]:
+                b = means[m - 1, j]
+            else:
+                b = means[r, j] + (x - centres[r]) * (means[r + 1, j] - means[r, j]) / (
+                    centres[r + 1] - centres[r]
+                )
+            bias[k, j] = b
+            w[k, j] = gyro[k, j] - b
+    return bias, w
+
+
+@nb.njit(cache=True)
+def free_contact_mask(f_lp: FloatArray, a_pred: FloatArray, g: float, threshold: float) -> NDArray[np.bool_]:
+    """|‖f − a_pred‖ − g| < threshold per row: the orientation-free planted-tip test (notes §1.4 e)."""
+    n = f_lp.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        x = f_lp[k, 0] - a_pred[k, 0]
+        y = f_lp[k, 1] - a_pred[k, 1]
+        z = f_lp[k, 2] - a_pred[k, 2]
+        out[k] = abs(np.sqrt(x * x + y * y + z * z) - g) < threshold
+    return out
+
+
+@nb.njit(cache=True)
+def keep_long_runs(mask: NDArray[np.bool_], min_length: int) -> NDArray[np.bool_]:
+    """``mask`` with its True runs shorter than ``min_length`` samples removed."""
+    n = mask.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    k = 0
+    while k < n:
+        if mask[k]:
+            s = k
+            while k < n and mask[k]:
+                k += 1
+            if k - s >= min_length:
+                out[s:k] = True
+        else:
+            k += 1
+    return out
+
+
+@nb.njit(cache=True)
+def inertial_block_means(
+    q: FloatArray,
+    acc: FloatArray,
+    a_pred: FloatArray,
+    comp: NDArray[np.bool_],
+    rest: NDArray[np.bool_],
+    swing_weight: float,
+    b: int,
+) -> FloatArray:
+    """Block means (b rows, tail dropped) of [w·R(q)(f − comp·a_pred), w] with w = 1 on compensated-contact
+    or rest samples and ``swing_weight`` elsewhere: the numerator and weight of the normalised convolution
+    of orientation._pole, decimated in the same pass that rotates the specific force into the strapdown
+    frame (no n-sized temporaries)."""
+    n = acc.shape[0]
+    m = n // b
+    out = np.zeros((m, 4))
+    for i in range(m):
+        s0 = s1 = s2 = s3 = 0.0
+        for k in range(i * b, (i + 1) * b):
+            fx, fy, fz = acc[k, 0], acc[k, 1], acc[k, 2]
+            if comp[k]:
+                fx -= a_pred[k, 0]
+                fy -= a_pred[k, 1]
+                fz -= a_pred[k, 2]
+            wt = 1.0 if (comp[k] or rest[k]) else swing_weight
+            w, x, y, z = q[k, 0], q[k, 1], q[k, 2], q[k, 3]
+            s0 += wt * ((1 - 2 * (y * y + z * z)) * fx + 2 * (x * y - w * z) * fy + 2 * (x * z + w * y) * fz)
+            s1 += wt * (2 * (x * y + w * z) * fx + (1 - 2 * (x * x + z * z)) * fy + 2 * (y * z - w * x) * fz)
+            s2 += wt * (2 * (x * z - w * y) * fx + 2 * (y * z + w * x) * fy + (1 - 2 * (x * x + y * y)) * fz)
+            s3 += wt
+        out[i, 0] = s0 / b
+        out[i, 1] = s1 / b
+        out[i, 2] = s2 / b
+        out[i, 3] = s3 / b
+    return out
+
+
+@nb.njit(cache=True)
+def _up_at(q: FloatArray, yd: FloatArray, b: int, k: int) -> tuple[float, float, float]:
+    """Lab vertical in sensor axes at sample k: filtered block values (first 3 columns: the strapdown-frame
+    gravity direction) interpolated linearly from block centres (i + ½)·b − ½ (ends held; cf.
+    upsample_linear), normalised, rotated back to sensor axes with R(q_k)ᵀ."""
+    m = yd.shape[0]
+    pos = (k - 0.5 * (b - 1)) / b
+    if pos <= 0.0:
+        ux, uy, uz = yd[0, 0], yd[0, 1], yd[0, 2]
+    elif pos >= m - 1:
+        ux, uy, uz = yd[m - 1, 0], yd[m - 1, 1], yd[m - 1, 2]
+    else:
+        i = int(pos)
+        f = pos - i
+        ux = (1.0 - f) * yd[i, 0] + f * yd[i + 1, 0]
+        uy = (1.0 - f) * yd[i, 1] + f * yd[i + 1, 1]
+        uz = (1.0 - f) * yd[i, 2] + f * yd[i + 1, 2]
+    nrm = np.sqrt(ux * ux + uy * uy + uz * uz)
+    ux, uy, uz = ux / nrm, uy / nrm, uz / nrm
+    w, x, y, z = q[k, 0], q[k, 1], q[k, 2], q[k, 3]
+    return (
+        (1 - 2 * (y * y + z * z)) * ux + 2 * (x * y + w * z) * uy + 2 * (x * z - w * y) * uz,
+        2 * (x * y - w * z) * ux + (1 - 2 * (x * x + z * z)) * uy + 2 * (y * z + w * x) * uz,
+        2 * (x * z + w * y) * ux + 2 * (y * z - w * x) * uy + (1 - 2 * (x * x + y * y)) * uz,
+    )
+
+
+@nb.njit(cache=True)
+def vertical_and_angles(
+    q: FloatArray, yd: FloatArray, b: int, n: int
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The lab vertical in sensor axes (n×3, _up_at) and its ZYX roll = atan2(u_y, u_z) and
+    pitch = atan2(−u_x, √(u_y² + u_z²)), in one pass."""
+    up = np.empty((n, 3))
+    roll = np.empty(n)
+    pitch = np.empty(n)
+    for k in range(n):
+        ux, uy, uz = _up_at(q, yd, b, k)
+        up[k, 0], up[k, 1], up[k, 2] = ux, uy, uz
+        roll[k] = np.arctan2(uy, uz)
+        pitch[k] = np.arctan2(-ux, np.hypot(uy, uz))
+    return up, roll, pitch
+
+
+@nb.njit(cache=True)
+def residual_mask_from_blocks(
+    q: FloatArray, yd: FloatArray, b: int, acc: FloatArray, a_pred: FloatArray, g: float, threshold: float
+) -> NDArray[np.bool_]:
+    """‖f − g·up − a_pred‖ < threshold — the orientation-aware planted-tip test (eq. 5.3) — with up
+    evaluated on the fly (_up_at): the first-pass vertical is only needed for this test, so it is never
+    stored."""
+    n = acc.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        ux, uy, uz = _up_at(q, yd, b, k)
+        x = acc[k, 0] - g * ux - a_pred[k, 0]
+        y = acc[k, 1] - g * uy - a_pred[k, 1]
+        z = acc[k, 2] - g * uz - a_pred[k, 2]
+        out[k] = np.sqrt(x * x + y * y + z * z) < threshold
+    return out
+
+
+@nb.njit(cache=True)
+def roll_pitch_of_up(up: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """ZYX roll = atan2(u_y, u_z) and pitch = atan2(−u_x, √(u_y² + u_z²)) of the lab vertical u."""
+    n = up.shape[0]
+    roll = np.empty(n)
+    pitch = np.empty(n)
+    for k in range(n):
+        roll[k] = np.arctan2(up[k, 1], up[k, 2])
+        pitch[k] = np.arctan2(-up[k, 0], np.hypot(up[k, 1], up[k, 2]))
+    return roll, pitch

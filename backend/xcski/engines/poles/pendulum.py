@@ -7,10 +7,10 @@ orientation is needed for the prediction itself.
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._kernels import pendulum_kernel
 from .filtering import as_vectors, check_rate, lowpass
 
 FloatArray = NDArray[np.float64]
@@ -63,3 +63,36 @@ def tip_residual(
         return np.abs(np.linalg.norm(f - a_pred, axis=1) - g)
     u = np.asarray(up_sensor, dtype=float)
     return np.linalg.norm(f - g * u - a_pred, axis=1)
+
+
+# ---- compiled kernels (numba, cache=True): the inner loops of this module's functions ----------
+
+
+@nb.njit(cache=True)
+def pendulum_kernel(w: FloatArray, rate: float, r: FloatArray) -> FloatArray:
+    """ω̇ × r + ω × (ω × r) (eq. 5.3, a_O = 0) with ω̇ by central differences (one-sided at the ends)."""
+    n = w.shape[0]
+    out = np.empty((n, 3))
+    rx, ry, rz = r[0], r[1], r[2]
+    for k in range(n):
+        if n == 1:
+            ax = ay = az = 0.0
+        elif k == 0:
+            ax, ay, az = (w[1, 0] - w[0, 0]) * rate, (w[1, 1] - w[0, 1]) * rate, (w[1, 2] - w[0, 2]) * rate
+        elif k == n - 1:
+            ax = (w[k, 0] - w[k - 1, 0]) * rate
+            ay = (w[k, 1] - w[k - 1, 1]) * rate
+            az = (w[k, 2] - w[k - 1, 2]) * rate
+        else:
+            ax = 0.5 * (w[k + 1, 0] - w[k - 1, 0]) * rate
+            ay = 0.5 * (w[k + 1, 1] - w[k - 1, 1]) * rate
+            az = 0.5 * (w[k + 1, 2] - w[k - 1, 2]) * rate
+        wx, wy, wz = w[k, 0], w[k, 1], w[k, 2]
+        # ω × r
+        cx = wy * rz - wz * ry
+        cy = wz * rx - wx * rz
+        cz = wx * ry - wy * rx
+        out[k, 0] = (ay * rz - az * ry) + (wy * cz - wz * cy)
+        out[k, 1] = (az * rx - ax * rz) + (wz * cx - wx * cz)
+        out[k, 2] = (ax * ry - ay * rx) + (wx * cy - wy * cx)
+    return out

@@ -15,11 +15,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._kernels import row_norm
 from .button import ButtonEvents, debounce_button
 from .contacts import CONTACT_METHODS, Contacts, contact_inputs, detect_contacts
 from .cycles import CycleTable, cycle_table, propulsive_force
-from .filtering import Calibration, as_vectors, check_rate, index_to_time
+from .filtering import Calibration, as_vectors, check_rate, index_to_time, row_norm
 from .force import force_taps, xcorr_offset
 from .orientation import Orientation, estimate_orientation
 from .sync import ClockFit, SyncError, button_taps, fit_clock, imu_taps, manual_clock

@@ -12,12 +12,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._kernels import interp_rows, row_norm
 from .contacts import onsets
-from .filtering import as_vectors, check_rate, index_to_time, prominent_peaks
+from .filtering import as_vectors, check_rate, index_to_time, prominent_peaks, row_norm
 
 FloatArray = NDArray[np.float64]
 
@@ -168,3 +168,32 @@ def resample(
         vc = np.ascontiguousarray(v, dtype=float)
         return interp_rows(np.ascontiguousarray(tr), np.ascontiguousarray(ts), vc)
     return np.column_stack([np.interp(tr, ts, v[:, i]) for i in range(v.shape[1])])
+
+
+# ---- compiled kernels (numba, cache=True): the inner loops of this module's functions ----------
+
+
+@nb.njit(cache=True)
+def interp_rows(t_ref: FloatArray, t_stream: FloatArray, v: FloatArray) -> FloatArray:
+    """``np.interp`` of every column of v (strictly increasing ``t_stream``) at non-decreasing ``t_ref``,
+    ends held, in one merge pass instead of a binary search per sample and column."""
+    n = t_ref.shape[0]
+    m, c = v.shape
+    out = np.empty((n, c))
+    i = 0
+    for k in range(n):
+        x = t_ref[k]
+        if x <= t_stream[0]:
+            for j in range(c):
+                out[k, j] = v[0, j]
+            continue
+        if x >= t_stream[m - 1]:
+            for j in range(c):
+                out[k, j] = v[m - 1, j]
+            continue
+        while t_stream[i + 1] <= x:  # both sorted: the segment only moves forward (x < t_stream[m − 1])
+            i += 1
+        f = (x - t_stream[i]) / (t_stream[i + 1] - t_stream[i])
+        for j in range(c):
+            out[k, j] = v[i, j] + f * (v[i + 1, j] - v[i, j])
+    return out

@@ -11,12 +11,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from xcski.engines.fitting import bland_altman
-
-from ._kernels import greedy_match
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -164,3 +163,28 @@ def validate_events(
         rows.append(agreement(plants, reference_plants, "plant", method, tolerance))
         rows.append(agreement(lifts, reference_lifts, "lift", method, tolerance))
     return Validation(reference, tuple(rows))
+
+
+# ---- compiled kernels (numba, cache=True): the inner loops of this module's functions ----------
+
+
+@nb.njit(cache=True)
+def greedy_match(
+    cand_d: NDArray[np.int64], cand_r: NDArray[np.int64], order: NDArray[np.int64], nd: int, nr: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """One-to-one matching: take candidate pairs in ``order`` (increasing |Δt|), skip used events."""
+    used_d = np.zeros(nd, dtype=np.bool_)
+    used_r = np.zeros(nr, dtype=np.bool_)
+    md = np.empty(order.shape[0], dtype=np.int64)
+    mr = np.empty(order.shape[0], dtype=np.int64)
+    m = 0
+    for k in order:
+        d, r = cand_d[k], cand_r[k]
+        if used_d[d] or used_r[r]:
+            continue
+        used_d[d] = True
+        used_r[r] = True
+        md[m] = d
+        mr[m] = r
+        m += 1
+    return md[:m].copy(), mr[:m].copy()
