@@ -8,11 +8,14 @@
     before it; this holds for a hard 2-ms impact and for a tip that stops over tens of ms in soft snow,
     where the thesis's "highest ‖f‖ peak" (§5.5) is no peak at all (0 of 40 plants at a 20-ms stop).
     Lift = the residual's rise after the core (its crossings of 1× and 2× the threshold) extrapolated to
-    zero, which also times a gentle lift. Sharp ‖f‖ peaks outside every plant's impact are rejected (the
-    pole hitting the body, thesis §5.5). Issue 23 grid (0.5–1.5 Hz, 25–60 % contact, 10–30 ms stops,
-    30–60 ms lifts, 100/200 Hz): ≥ 95 % found everywhere, pooled |median| ≤ 5 ms and SD ≤ 10 ms per rate;
-    the lift leads the truth by 8–17 ms at the fastest corner (1.5 Hz, 60 % contact: a 0.27-s
-    swing starts with tip accelerations of 10 g, and the low-passed ω̇ smears it backwards).
+    zero, which also times a gentle lift — read on the zero-phase residual and on one whose ω is low-passed
+    causally, the later of the two (within 25 ms): at the fastest corner (1.5 Hz, 60 % contact: a 0.27-s
+    swing starts with tip accelerations of 10 g) the zero-phase ω̇ smears the swing backwards and the lift
+    came 8–17 ms early; the causal one cannot see it. Sharp ‖f‖ peaks outside every plant's impact are
+    rejected (the pole hitting the body, thesis §5.5). Issue 23 grid (0.5–1.5 Hz, 25–60 % contact, 10–30 ms
+    stops, 30–60 ms lifts, 100/200 Hz): ≥ 95 % found everywhere; lifts |median| ≤ 6.1 ms and SD ≤ 7 ms at
+    every point (the 100-Hz corner keeps −6 ms: the central difference of ω still reaches one sample, 10 ms,
+    into the swing); plants pooled |median| ≤ 5 ms and SD ≤ 10 ms per rate.
 ``"velocity_ratio"`` (thesis hypothesis 1, eq. 5.5; needs the tip IMU)
     Lift where ‖v_grip‖/‖v_tip‖ leaves ‖r_grip‖/‖r_tip‖; velocities are integrated from each plant in
     the lab frame, starting from the planted-pendulum velocity ω × r.
@@ -130,6 +133,9 @@ class ContactInputs:
     measured: FloatArray  # f − g·up
     residual: FloatArray  # ‖measured − predicted‖
     magnitude: FloatArray  # ‖f‖ (raw)
+    # the residual with ω low-passed causally (forward only): the lift's departure is read on it (None: on
+    # ``residual``)
+    lift_residual: FloatArray | None = None
     # plant candidates are the same for every method: remembered per option set (not part of equality)
     plant_cache: dict[tuple[float, ...], tuple[IntArray, IntArray, FloatArray, FloatArray]] = field(
         default_factory=dict, repr=False, compare=False
@@ -152,14 +158,25 @@ def contact_inputs(
     ``keep_omega=False`` drops the low-passed gyro once the prediction is made (only ``"velocity_ratio"``
     reads it)."""
     w = gyro - orientation.gyro_bias
+    cut = min(pendulum_cutoff, 0.45 * rate)
+    r = np.ascontiguousarray(r, dtype=float)
+    up = np.ascontiguousarray(orientation.up)
+    # The lift is where the residual departs from zero after the contact. A zero-phase low-pass spreads the
+    # swing's sudden angular acceleration just after the lift backwards into the contact, so the residual
+    # rises early — by 8–16 ms when a fast cycle (1.5 Hz) leaves a short swing (40 %): the pole must swing
+    # back quickly. The same prediction from a causal (forward-only) low-pass of ω sees no future samples:
+    # its residual stays at zero until the tip moves (eq. 5.3 with a_O = 0 while planted).
+    w_causal = np.ascontiguousarray(lowpass(w, rate, cut, order=2, zero_phase=False))
+    _, lift_resid = measured_and_residual(acc, up, pendulum_kernel(w_causal, float(rate), r), G)
+    del w_causal
     # ω̇ needs a low-passed ω; 25 Hz (2nd order, zero-phase) keeps ω̇ × r noise ≲ 0.3 m/s² at the thesis
     # noise floor while not smearing the fast change of ω̇ at lift backwards in time (10 Hz does, by ~10 ms).
     # Filtered in place (w is ours), then ω̇ × r + ω × (ω × r) in one compiled pass (pendulum.py).
-    lowpass(w, rate, min(pendulum_cutoff, 0.45 * rate), order=2, out=w)
-    a_pred = pendulum_kernel(w, float(rate), np.ascontiguousarray(r, dtype=float))
+    lowpass(w, rate, cut, order=2, out=w)
+    a_pred = pendulum_kernel(w, float(rate), r)
     # eq. 5.3 left side: specific force minus gravity (sensor axes), and its distance to the prediction
-    a_meas, resid = measured_and_residual(acc, np.ascontiguousarray(orientation.up), a_pred, G)
-    return ContactInputs(r, w if keep_omega else None, a_pred, a_meas, resid, row_norm(acc))
+    a_meas, resid = measured_and_residual(acc, up, a_pred, G)
+    return ContactInputs(r, w if keep_omega else None, a_pred, a_meas, resid, row_norm(acc), lift_resid)
 
 
 def _lowpassed_features(
@@ -218,6 +235,7 @@ def _plants(
     )
     plant_s, lift_s, peak = snow_events(
         resid,
+        prepared.lift_residual if prepared.lift_residual is not None else resid,
         a_up,
         qs.astype(np.int64),
         qe.astype(np.int64),
@@ -685,8 +703,30 @@ def _crossing_up(x: FloatArray, level: float, start: int, stop: int) -> float:
 
 
 @nb.njit(cache=True)
+def _lift_from(resid: FloatArray, qs: int, qe: int, stop: int, threshold: float, lift_low: float) -> float:
+    """Lift after the core [qs, qe) on ``resid`` (samples; NaN if none): the line through the crossings of
+    1× and 2× ``threshold`` extrapolated to zero, else the ``threshold`` crossing stepped back to
+    ``lift_low`` (see :func:`snow_events`)."""
+    n = resid.shape[0]
+    c1 = _crossing_up(resid, threshold, qe - 1, stop)
+    c2 = _crossing_up(resid, 2.0 * threshold, qe, stop) if c1 >= 0 else -1.0
+    if c1 >= 0 and c2 > c1:
+        # the line through (c1, thr) and (c2, 2·thr) meets zero at c1 − (c2 − c1)
+        return max(c1 - (c2 - c1), float(qs))
+    if qe >= n:
+        return np.nan
+    j = qe
+    while j > qs and resid[j - 1] > lift_low:
+        j -= 1
+    if j > 0 and resid[j] != resid[j - 1]:
+        return (j - 1) + (lift_low - resid[j - 1]) / (resid[j] - resid[j - 1])
+    return float(j)
+
+
+@nb.njit(cache=True)
 def snow_events(
     resid: FloatArray,
+    lift_resid: FloatArray,
     a_up: FloatArray,
     quiet_start: NDArray[np.int64],
     quiet_stop: NDArray[np.int64],
@@ -778,19 +818,14 @@ def snow_events(
         stop = min(n, qe + lift_search)
         if i + 1 < m:
             stop = min(stop, quiet_start[i + 1])
-        c1 = _crossing_up(resid, threshold, qe - 1, stop)
-        c2 = _crossing_up(resid, 2.0 * threshold, qe, stop) if c1 >= 0 else -1.0
-        if c1 >= 0 and c2 > c1:
-            # the line through (c1, thr) and (c2, 2·thr) meets zero at c1 − (c2 − c1)
-            lift[i] = max(c1 - (c2 - c1), float(qs))
-        elif qe < n:
-            j = qe
-            while j > qs and resid[j - 1] > lift_low:
-                j -= 1
-            if j > 0 and resid[j] != resid[j - 1]:
-                lift[i] = (j - 1) + (lift_low - resid[j - 1]) / (resid[j] - resid[j - 1])
-            else:
-                lift[i] = float(j)
+        # on both residuals; the later departure wins: the zero-phase one rises early where a fast swing
+        # follows the lift (its filter leaks the swing backwards), the causal one where the impact's
+        # transient, spread forwards by its filter, still lingers at the end of a short contact. The leak is
+        # at most the filter's reach (~25 ms at 25 Hz); a causal lift later than that is another event
+        la = _lift_from(resid, qs, qe, stop, threshold, lift_low)
+        lb = _lift_from(lift_resid, qs, qe, stop, threshold, lift_low)
+        later = lb > la and lb - la <= 0.025 * rate
+        lift[i] = lb if np.isnan(la) or later else la
     return plant, lift, peak
 
 
