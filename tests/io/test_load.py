@@ -134,7 +134,7 @@ def test_unknown_kind_and_option_are_read_errors(tmp_path: Path) -> None:
     # form-style strings are accepted for numbers and flags
     rec = load(EXAMPLES / "button_log.csv", min_stable="0.03", repair_timestamps="false")
     assert rec.meta["min_stable_s"] == 0.03
-    assert set(KINDS) == {"c3d", "binding_force", "mvnx", "imu_csv", "button_log"}
+    assert set(KINDS) == {"c3d", "binding_force", "mvnx", "imu_csv", "button_log", "pole_force"}
 
 
 def test_binary_garbage_and_foreign_xml(tmp_path: Path) -> None:
