@@ -51,54 +51,33 @@ def test_simulation_job_on_the_bundled_stroke(client, admin_headers) -> None:
     figs = client.get(f"/api/v1/jobs/{job['id']}/figures", headers=h).json()
     assert {f["name"] for f in figs} >= {"forces", "speed", "com_xy", "com_xz", "leg"}
     for f in figs:
-        fig = client.get(
-            f"/api/v1/jobs/{job['id']}/figures/{f['name']}", headers=h
-        ).json()
+        fig = client.get(f"/api/v1/jobs/{job['id']}/figures/{f['name']}", headers=h).json()
         assert fig["data"], f
         layout = fig["layout"]
         axis_titles = [
             v["title"]["text"]
             for k, v in layout.items()
-            if k.startswith(("xaxis", "yaxis", "scene"))
-            and isinstance(v, dict)
-            and "title" in v
+            if k.startswith(("xaxis", "yaxis", "scene")) and isinstance(v, dict) and "title" in v
         ]
         assert axis_titles or "scene" in layout, f
-    assert client.get(f"/api/v1/jobs/{job['id']}/figures/leg", headers=h).json()[
-        "frames"
-    ]
+    assert client.get(f"/api/v1/jobs/{job['id']}/figures/leg", headers=h).json()["frames"]
     strokes = client.get(f"/api/v1/jobs/{job['id']}/tables/strokes", headers=h).json()
     assert len(strokes["rows"]) == 2
     # For the scientist: the energy budget closes (work of every force and the hand-over jumps = ΔT).
     budget = {
         r[0]: r[1]
-        for r in client.get(
-            f"/api/v1/jobs/{job['id']}/tables/energy_budget", headers=h
-        ).json()["rows"]
+        for r in client.get(f"/api/v1/jobs/{job['id']}/tables/energy_budget", headers=h).json()["rows"]
     }
     work = sum(v for k, v in budget.items() if k.startswith("work: "))
-    assert (
-        abs(work + budget["handover kinetic"] - budget["kinetic change"])
-        < 1e-3 * budget["work: push"]
-    )
+    assert abs(work + budget["handover kinetic"] - budget["kinetic change"]) < 1e-3 * budget["work: push"]
     # What-if: more ski–snow friction can only slow the skier down (the forces in are the same).
     base_mu = s["params"]["mu"]
-    slower = client.post(
-        f"/api/v1/jobs/{job['id']}/what-if", json={"mu": base_mu * 2}, headers=h
-    )
+    slower = client.post(f"/api/v1/jobs/{job['id']}/what-if", json={"mu": base_mu * 2}, headers=h)
     assert slower.status_code == 200, slower.text
-    faster = client.post(
-        f"/api/v1/jobs/{job['id']}/what-if", json={"mu": base_mu / 2}, headers=h
-    ).json()
-    assert (
-        slower.json()["summary"]["mean_speed"]
-        < s["mean_speed"]
-        < faster["summary"]["mean_speed"]
-    )
+    faster = client.post(f"/api/v1/jobs/{job['id']}/what-if", json={"mu": base_mu / 2}, headers=h).json()
+    assert slower.json()["summary"]["mean_speed"] < s["mean_speed"] < faster["summary"]["mean_speed"]
     assert slower.json()["figure"]["data"]
-    bad_change = client.post(
-        f"/api/v1/jobs/{job['id']}/what-if", json={"strokes": 3}, headers=h
-    )
+    bad_change = client.post(f"/api/v1/jobs/{job['id']}/what-if", json={"strokes": 3}, headers=h)
     assert bad_change.status_code == 422
     # Out-of-range values are a 422 that names the parameter and its range (once a 500).
     for change, words in (
@@ -111,26 +90,16 @@ def test_simulation_job_on_the_bundled_stroke(client, admin_headers) -> None:
     # The steady state: in the job result, and under both effort assumptions in the what-if answer.
     steady = s["steady_state"]
     assert steady["cycle_strokes"] == 2
-    assert (
-        steady["same_force_profile"]["mean_speed"]
-        == steady["same_power"]["mean_speed"]
-        > 0
-    )
+    assert steady["same_force_profile"]["mean_speed"] == steady["same_power"]["mean_speed"] > 0
     answer = slower.json()["summary"]["steady_state"]
     force, power = answer["same_force_profile"], answer["same_power"]
-    assert (
-        force["mean_speed"] < power["mean_speed"] < steady["same_power"]["mean_speed"]
-    )
+    assert force["mean_speed"] < power["mean_speed"] < steady["same_power"]["mean_speed"]
     assert power["push_scale"] > 1
-    bad = client.post(
-        "/api/v1/jobs", json={"kind": "simulation", "params": {"model": 3}}, headers=h
-    )
+    bad = client.post("/api/v1/jobs", json={"kind": "simulation", "params": {"model": 3}}, headers=h)
     assert bad.status_code == 422 and "model" in bad.json()["detail"]
 
 
-def test_pole_analysis_job_on_a_synthetic_session(
-    client, admin_headers, tmp_path
-) -> None:
+def test_pole_analysis_job_on_a_synthetic_session(client, admin_headers, tmp_path) -> None:
     h = admin_headers
     _, sid = _session(client, h)
     truth = synthetic.pole_session(n_cycles=20, rate=500.0, seed=3)
@@ -142,9 +111,7 @@ def test_pole_analysis_job_on_a_synthetic_session(
         )
         np.savetxt(
             fh,
-            np.column_stack(
-                [truth.grip.time, truth.grip.acc, truth.grip.gyro, truth.force]
-            ),
+            np.column_stack([truth.grip.time, truth.grip.acc, truth.grip.gyro, truth.force]),
             delimiter=",",
             fmt="%.10g",
         )
@@ -187,20 +154,14 @@ def test_pole_analysis_job_on_a_synthetic_session(
     assert wrong.status_code == 422 and "grip IMU" in wrong.json()["detail"]
 
 
-def test_pole_analysis_job_on_both_poles_with_a_force_handle(
-    client, admin_headers, tmp_path
-) -> None:
+def test_pole_analysis_job_on_both_poles_with_a_force_handle(client, admin_headers, tmp_path) -> None:
     """Issue 23 items 4–5: left and right grips (paired by name), one force handle logging both poles on
     its own clock (synced by its taps), a typed speed: the L/R table, force, impulse and power per cycle."""
     h = admin_headers
     _, sid = _session(client, h)
     delay, speed = 0.15, 4.0
-    left = synthetic.pole_session(
-        n_cycles=14, rate=400.0, seed=11, contact_fraction=0.40
-    )
-    right = synthetic.pole_session(
-        n_cycles=14, rate=400.0, seed=11, contact_fraction=0.45, ski_delay=delay
-    )
+    left = synthetic.pole_session(n_cycles=14, rate=400.0, seed=11, contact_fraction=0.40)
+    right = synthetic.pole_session(n_cycles=14, rate=400.0, seed=11, contact_fraction=0.45, ski_delay=delay)
     hl = synthetic.force_handle(left, rate=250.0, clock=(1.0 + 120e-6, 2.35), seed=1)
     hr = synthetic.force_handle(right, rate=250.0, clock=(1.0 + 120e-6, 2.35), seed=2)
     n = min(hl.time.size, hr.time.size)
@@ -231,18 +192,12 @@ def test_pole_analysis_job_on_both_poles_with_a_force_handle(
     job = wait_job(client, h, r.json()["id"], timeout=300)
     assert job["status"] == "succeeded", job
     s = job["result_summary"]
-    assert (
-        s["inputs"]["left"]["grip"] == "left_grip.csv"
-        and s["inputs"]["right"]["force"] == "handle.csv"
-    )
+    assert s["inputs"]["left"]["grip"] == "left_grip.csv" and s["inputs"]["right"]["force"] == "handle.csv"
     assert "staggered" in s["bilateral"]["pattern"]
     assert abs(s["bilateral"]["lr_offset_ms_median"] - 1e3 * delay) < 5.0
     # poling-time symmetry by construction (0.40 − 0.45)/0.425 = −11.8 %
     assert abs(s["bilateral"]["symmetry_pct_median"]["poling_time"] + 11.76) < 2.0
-    tables = {
-        t["name"]: t
-        for t in client.get(f"/api/v1/jobs/{job['id']}/tables", headers=h).json()
-    }
+    tables = {t["name"]: t for t in client.get(f"/api/v1/jobs/{job['id']}/tables", headers=h).json()}
     assert {"cycles", "cycles_right", "bilateral"} <= set(tables)
     assert {"propulsive_impulse_Ns", "power_cycle_mean_W", "cycle_rate_per_min"} <= set(
         tables["cycles"]["columns"]
@@ -255,10 +210,7 @@ def test_pole_analysis_job_on_both_poles_with_a_force_handle(
         m = (t >= left.plant_times[k]) & (t <= left.lift_times[k])
         truth = np.trapezoid(left.propulsive_force[m], t[m])
         assert abs(row["propulsive_impulse_Ns"] / truth - 1) < 0.05, (row, truth)
-        assert (
-            abs(row["power_contact_mean_W"] - speed * row["propulsive_force_mean_N"])
-            < 1e-6
-        )
+        assert abs(row["power_contact_mean_W"] - speed * row["propulsive_force_mean_N"]) < 1e-6
     figs = client.get(f"/api/v1/jobs/{job['id']}/figures", headers=h).json()
     names = {f["name"] for f in figs} if isinstance(figs, list) else set(figs)
     assert {"force", "bilateral"} <= names

@@ -22,11 +22,7 @@ def test_two_poles_with_units_in_the_header(tmp_path: Path) -> None:
     )
     assert io.detect_kind(p) == "pole_force"
     rec = io.load(p)
-    assert (
-        rec.kind == "pole_force"
-        and rec.channels == ("left", "right")
-        and rec.units == ("N", "N")
-    )
+    assert rec.kind == "pole_force" and rec.channels == ("left", "right") and rec.units == ("N", "N")
     assert rec.rate == pytest.approx(500.0)
     np.testing.assert_allclose(rec.time, [0.0, 0.002, 0.004])
     np.testing.assert_allclose(rec.side("left"), [1.5, 3, 5])
@@ -40,9 +36,7 @@ def test_one_pole_in_kilonewtons_with_decimal_comma(tmp_path: Path) -> None:
     )
     rec = io.load(p)
     assert rec.channels == ("force",)
-    np.testing.assert_allclose(
-        rec.side("right"), [100.0, 250.0, 50.0]
-    )  # one column answers for any side
+    np.testing.assert_allclose(rec.side("right"), [100.0, 250.0, 50.0])  # one column answers for any side
     np.testing.assert_allclose(rec.side("left"), rec.channel("force"))
 
 
@@ -66,9 +60,7 @@ def test_headerless_file_needs_a_column_map(tmp_path: Path) -> None:
     with pytest.raises(DataError, match="columns=") as exc:
         io.read_pole_force(p)
     assert "raw.csv" in str(exc.value) and "line 1" in str(exc.value)
-    rec = io.load(
-        p, kind="pole_force", columns={"time": 0, "right": 2}, unit="N", time_unit="s"
-    )
+    rec = io.load(p, kind="pole_force", columns={"time": 0, "right": 2}, unit="N", time_unit="s")
     assert rec.channels == ("right",)
     np.testing.assert_allclose(rec.channel("right"), [12, 14, 16])
     with pytest.raises(ReadError, match="unknown channel 'middle'"):

@@ -42,13 +42,9 @@ def _side(delay: float, fraction: float, clock: tuple[float, float]):
     # phase = delay / 1.2 s cycle: 0 % double poling, 12.5 % V1-like stagger, 42 % diagonal stride
     [(0.0, "simultaneous"), (0.15, "staggered"), (0.5, "alternating")],
 )
-def test_two_poles_pair_and_report_offset_and_symmetry(
-    delay: float, pattern: str
-) -> None:
+def test_two_poles_pair_and_report_offset_and_symmetry(delay: float, pattern: str) -> None:
     sl, left = _side(0.0, 0.40, (1.0, 0.0))
-    if (
-        delay > 0.5
-    ):  # diagonal stride: half a cycle (1.2 s) later is 0.6 s; ski_delay caps at 0.5 s
+    if delay > 0.5:  # diagonal stride: half a cycle (1.2 s) later is 0.6 s; ski_delay caps at 0.5 s
         delay = 0.5
     sr, right = _side(delay, 0.45, (1.0 + 80e-6, 3.7))
     clock = fit_clock(right.grip_taps, left.grip_taps)  # both poles tapped together
@@ -64,9 +60,7 @@ def test_two_poles_pair_and_report_offset_and_symmetry(
     assert abs(np.median(si["cycle_time_s"])) < 1.0
     summary = pair.summary()
     assert pattern in summary["pattern"]
-    assert summary["symmetry_pct_median"]["poling_time"] == pytest.approx(
-        SI_POLING, abs=2.0
-    )
+    assert summary["symmetry_pct_median"]["poling_time"] == pytest.approx(SI_POLING, abs=2.0)
     r0 = rows[0]
     assert {
         "lr_offset_ms",
@@ -77,12 +71,5 @@ def test_two_poles_pair_and_report_offset_and_symmetry(
 
 
 def test_symmetry_index_closed_form() -> None:
-    si = symmetry_index(
-        np.array([1.1, 0.0, np.nan, 2.0]), np.array([0.9, 0.0, 1.0, 2.0])
-    )
-    assert (
-        si[0] == pytest.approx(20.0)
-        and np.isnan(si[1])
-        and np.isnan(si[2])
-        and si[3] == 0.0
-    )
+    si = symmetry_index(np.array([1.1, 0.0, np.nan, 2.0]), np.array([0.9, 0.0, 1.0, 2.0]))
+    assert si[0] == pytest.approx(20.0) and np.isnan(si[1]) and np.isnan(si[2]) and si[3] == 0.0

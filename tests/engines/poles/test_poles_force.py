@@ -63,9 +63,7 @@ def closed_form() -> dict[str, float]:
     }
 
 
-def closed_form_pole(
-    rate: float, n_cycles: int = 5, t0: float = 0.37
-) -> dict[str, np.ndarray]:
+def closed_form_pole(rate: float, n_cycles: int = 5, t0: float = 0.37) -> dict[str, np.ndarray]:
     """Samples of the closed-form pole: time, axial force, roll, pitch, plant and lift times."""
     t = np.arange(0.0, t0 + (n_cycles + 1) * T_CYCLE, 1.0 / rate)
     plants = t0 + T_CYCLE * np.arange(n_cycles + 1)
@@ -73,9 +71,7 @@ def closed_form_pole(
     k = np.clip(np.searchsorted(plants, t, "right") - 1, 0, plants.size - 1)
     tau = t - plants[k]
     inside = (tau >= 0) & (tau <= T_CONTACT)
-    force = np.where(
-        inside, F0 * np.sin(np.pi * np.clip(tau, 0, T_CONTACT) / T_CONTACT), 0.0
-    )
+    force = np.where(inside, F0 * np.sin(np.pi * np.clip(tau, 0, T_CONTACT) / T_CONTACT), 0.0)
     # pitch 8° → 42° linearly over the contact, back linearly over the swing (continuous)
     swing = np.clip((tau - T_CONTACT) / (T_CYCLE - T_CONTACT), 0.0, 1.0)
     pitch = np.where(
@@ -103,28 +99,14 @@ def test_plant_forces_match_the_closed_form(rate: float) -> None:
     # the sampled peak misses the true one by at most the curvature over half a sample
     rel = 5e-4 if rate == 100.0 else 5e-6
     peak_rel = 2e-3 if rate == 100.0 else 2e-5
-    assert got.impulse == pytest.approx(
-        np.full(p["plants"].size, want["impulse"]), rel=rel
-    )
-    assert got.force_mean == pytest.approx(
-        np.full(p["plants"].size, want["mean"]), rel=rel
-    )
-    assert got.force_peak == pytest.approx(
-        np.full(p["plants"].size, want["peak"]), rel=peak_rel
-    )
-    assert got.axial_impulse == pytest.approx(
-        np.full(p["plants"].size, want["axial_impulse"]), rel=rel
-    )
-    assert got.axial_mean == pytest.approx(
-        np.full(p["plants"].size, want["axial_mean"]), rel=rel
-    )
+    assert got.impulse == pytest.approx(np.full(p["plants"].size, want["impulse"]), rel=rel)
+    assert got.force_mean == pytest.approx(np.full(p["plants"].size, want["mean"]), rel=rel)
+    assert got.force_peak == pytest.approx(np.full(p["plants"].size, want["peak"]), rel=peak_rel)
+    assert got.axial_impulse == pytest.approx(np.full(p["plants"].size, want["axial_impulse"]), rel=rel)
+    assert got.axial_mean == pytest.approx(np.full(p["plants"].size, want["axial_mean"]), rel=rel)
     assert got.axial_peak == pytest.approx(np.full(p["plants"].size, F0), rel=peak_rel)
-    assert got.power_mean == pytest.approx(
-        np.full(p["plants"].size, want["power_contact"]), rel=rel
-    )
-    assert got.power_peak == pytest.approx(
-        np.full(p["plants"].size, want["power_peak"]), rel=peak_rel
-    )
+    assert got.power_mean == pytest.approx(np.full(p["plants"].size, want["power_contact"]), rel=rel)
+    assert got.power_peak == pytest.approx(np.full(p["plants"].size, want["power_peak"]), rel=peak_rel)
     # a per-sample speed gives the same power as the number; no speed, no power
     again = plant_forces(
         p["t"],
@@ -135,25 +117,19 @@ def test_plant_forces_match_the_closed_form(rate: float) -> None:
         speed=np.full(p["t"].size, SPEED),
     )
     assert again.power_mean == pytest.approx(got.power_mean, rel=1e-12)
-    assert np.isnan(
-        plant_forces(p["t"], p["force"], prop, p["plants"], p["lifts"]).power_mean
-    ).all()
+    assert np.isnan(plant_forces(p["t"], p["force"], prop, p["plants"], p["lifts"]).power_mean).all()
 
 
 def test_cycle_table_reports_force_and_power_per_cycle() -> None:
     p = closed_form_pole(1000.0)
     want = closed_form()
     prop = propulsive_force(p["force"], p["roll"], p["pitch"])
-    table = cycle_table(
-        p["t"], p["plants"], p["lifts"], p["roll"], p["pitch"], prop, p["force"], SPEED
-    )
+    table = cycle_table(p["t"], p["plants"], p["lifts"], p["roll"], p["pitch"], prop, p["force"], SPEED)
     rows = table.rows()
     assert len(rows) == p["plants"].size - 1
     for r in rows:
         assert r["cycle_rate_per_min"] == pytest.approx(60.0 / T_CYCLE, rel=1e-9)
-        assert r["contact_share_pct"] == pytest.approx(
-            100 * T_CONTACT / T_CYCLE, rel=1e-9
-        )
+        assert r["contact_share_pct"] == pytest.approx(100 * T_CONTACT / T_CYCLE, rel=1e-9)
         assert r["propulsive_impulse_Ns"] == pytest.approx(want["impulse"], rel=1e-5)
         assert r["propulsive_force_mean_N"] == pytest.approx(want["mean"], rel=1e-5)
         assert r["axial_force_peak_N"] == pytest.approx(F0, rel=1e-5)
@@ -161,9 +137,7 @@ def test_cycle_table_reports_force_and_power_per_cycle() -> None:
         assert r["pitch_plant_deg"] == pytest.approx(8.0, abs=1e-9)
         assert r["pitch_lift_deg"] == pytest.approx(42.0, abs=1e-9)
     # a lift outside the force samples, or NaN force, is NaN — not a number from half a contact
-    cut = plant_forces(
-        p["t"][:1000], p["force"][:1000], prop[:1000], p["plants"], p["lifts"]
-    )
+    cut = plant_forces(p["t"][:1000], p["force"][:1000], prop[:1000], p["plants"], p["lifts"])
     assert np.isfinite(cut.impulse[0]) and np.isnan(cut.impulse[1:]).all()
 
 
@@ -184,16 +158,12 @@ def _truth_impulses(s) -> np.ndarray:
 @pytest.mark.parametrize("taps", [True, False])
 def test_force_handle_on_its_own_clock_is_synchronised(session, taps: bool) -> None:
     s = session
-    handle = synthetic.force_handle(
-        s, rate=400.0, clock=(1.0 + 120e-6, 2.35), taps=taps
-    )
+    handle = synthetic.force_handle(s, rate=400.0, clock=(1.0 + 120e-6, 2.35), taps=taps)
     if taps:
         ft = force_taps(handle.time, handle.force, handle.rate)
         assert np.abs(handle.clock.ref(ft) - s.tap_times).max() < 2e-3
     kw = s.analyze_kwargs()
-    kw.update(
-        force=handle.force, force_time=handle.time, speed=SPEED, methods=("pendulum",)
-    )
+    kw.update(force=handle.force, force_time=handle.time, speed=SPEED, methods=("pendulum",))
     r = analyze(s.grip.acc, s.grip.gyro, s.grip.rate, **kw)
     clk = r.sync["force"]
     mid = float(s.grip.time[s.grip.time.size // 2])

@@ -52,9 +52,7 @@ class Point:
         )
 
 
-def _point(
-    rate: float, stop: float, lift: float, cycle_hz: float, contact: float, seed: int
-) -> Point:
+def _point(rate: float, stop: float, lift: float, cycle_hz: float, contact: float, seed: int) -> Point:
     s = pole_session(
         n_cycles=N_CYCLES,
         rate=rate,
@@ -67,9 +65,7 @@ def _point(
     g = s.grip
     o = estimate_orientation(g.acc, g.gyro, rate, grip_offset=g.offset)
     prepared = contact_inputs(g.acc, g.gyro, rate, g.offset, o)
-    tip = resample(
-        s.tip.time, s.tip.acc, manual_clock(s.tip.clock.beta, s.tip.clock.alpha), g.time
-    )
+    tip = resample(s.tip.time, s.tip.acc, manual_clock(s.tip.clock.beta, s.tip.clock.alpha), g.time)
     t0, t1 = s.info["skiing"]
     out = Point(rate, stop, lift, cycle_hz, contact, {}, {}, {}, {})
     for m in CONTACT_METHODS:
@@ -84,9 +80,7 @@ def _point(
             tip_acc=tip if m == "velocity_ratio" else None,
             tip_offset=s.tip.offset,
         )
-        keep = (c.plant_times > t0 - 0.2) & (
-            c.plant_times < t1
-        )  # the sync taps are not poling
+        keep = (c.plant_times > t0 - 0.2) & (c.plant_times < t1)  # the sync taps are not poling
         p = agreement(c.plant_times[keep], s.plant_times, "plant", m)
         q = agreement(c.lift_times[keep], s.lift_times, "lift", m)
         out.plant[m], out.lift_err[m] = p.differences_ms, q.differences_ms
@@ -97,9 +91,7 @@ def _point(
 @pytest.fixture(scope="module")
 def grid() -> list[Point]:
     pts = []
-    for i, (rate, stop, lift, hz, cf) in enumerate(
-        itertools.product(RATES, STOPS, LIFTS, CYCLE_HZ, CONTACT)
-    ):
+    for i, (rate, stop, lift, hz, cf) in enumerate(itertools.product(RATES, STOPS, LIFTS, CYCLE_HZ, CONTACT)):
         pts.append(_point(rate, stop, lift, hz, cf, seed=100 + i))
     return pts
 
@@ -108,9 +100,7 @@ def test_the_generator_makes_soft_stops_and_gentle_lifts() -> None:
     """The conditions are what they claim: a 30-ms stop's deceleration peaks at v/τ0·e⁻¹ ≈ 0.74 g, far
     below the 1.5-g impact a hard plant gives, and a 60-ms lift's tip acceleration grows at g/60 ms."""
     hard = pole_session(n_cycles=4, rate=1000.0, seed=2, noise=False, spurious_every=0)
-    soft = pole_session(
-        n_cycles=4, rate=1000.0, seed=2, noise=False, spurious_every=0, impact_time=0.03
-    )
+    soft = pole_session(n_cycles=4, rate=1000.0, seed=2, noise=False, spurious_every=0, impact_time=0.03)
     t = hard.grip.time
     k = (t > hard.plant_times[1] - 0.05) & (t < hard.plant_times[1] + 0.15)
     peak_hard = np.max(np.linalg.norm(hard.grip.acc[k], axis=1))
@@ -127,23 +117,17 @@ def test_the_button_latency_left_after_tap_sync_is_release_minus_press() -> None
     the plants agree and the lifts lead... by 7 − 4 = 3 ms less, i.e. the lift bias exceeds the plant bias
     by the latency difference. A constant press latency is invisible after a tap sync; only the
     release − press asymmetry shows."""
-    late = pole_session(
-        n_cycles=30, rate=500.0, seed=4, button_latency=(0.007, 0.004), bounce=0.0
-    )
+    late = pole_session(n_cycles=30, rate=500.0, seed=4, button_latency=(0.007, 0.004), bounce=0.0)
     on_time = pole_session(n_cycles=30, rate=500.0, seed=4, bounce=0.0)
     bias = {}
     for name, s in (("late", late), ("on time", on_time)):
-        r = analyze(
-            s.grip.acc, s.grip.gyro, 500.0, **s.analyze_kwargs(), methods=("pendulum",)
-        )
+        r = analyze(s.grip.acc, s.grip.gyro, 500.0, **s.analyze_kwargs(), methods=("pendulum",))
         assert r.validation is not None
         bias[name] = (
             r.validation.get("pendulum", "plant").bias_ms,
             r.validation.get("pendulum", "lift").bias_ms,
         )
-    shift = (bias["late"][1] - bias["late"][0]) - (
-        bias["on time"][1] - bias["on time"][0]
-    )
+    shift = (bias["late"][1] - bias["late"][0]) - (bias["on time"][1] - bias["on time"][0])
     # 100-Hz logger: each bias carries ±period/√12/√30 ≈ 0.5 ms of quantisation noise
     assert shift == pytest.approx(7.0 - 4.0, abs=1.5)
 
@@ -156,10 +140,7 @@ def test_default_method_on_snow(grid: list[Point], rate: float) -> None:
     for p in pts:
         assert p.plant_found["pendulum"] >= 0.95, p.label()
         assert p.lift_found["pendulum"] >= 0.95, p.label()
-    for errs in (
-        [p.plant["pendulum"] for p in pts],
-        [p.lift_err["pendulum"] for p in pts],
-    ):
+    for errs in ([p.plant["pendulum"] for p in pts], [p.lift_err["pendulum"] for p in pts]):
         d = np.concatenate(errs)
         assert abs(np.median(d)) <= 5.0
         assert np.std(d, ddof=1) <= 10.0
@@ -191,9 +172,7 @@ def test_every_method_over_the_grid(grid: list[Point]) -> None:
         pts = [p for p in grid if p.rate == rate]
 
         def mean_abs(m: str, errs: str, pts: list[Point] = pts) -> float:
-            return float(
-                np.mean(np.abs(np.concatenate([getattr(p, errs)[m] for p in pts])))
-            )
+            return float(np.mean(np.abs(np.concatenate([getattr(p, errs)[m] for p in pts]))))
 
         def found(m: str, pts: list[Point] = pts) -> float:
             return float(np.mean([p.lift_found[m] for p in pts]))
@@ -201,10 +180,7 @@ def test_every_method_over_the_grid(grid: list[Point]) -> None:
         for m in ("fasel", "myklebust"):
             assert mean_abs("pendulum", "plant") < mean_abs(m, "plant"), (m, rate)
         for m in ("fasel", "myklebust", "velocity_ratio"):
-            assert (
-                mean_abs("pendulum", "lift_err") < mean_abs(m, "lift_err")
-                or found(m) < 0.95
-            ), (m, rate)
+            assert mean_abs("pendulum", "lift_err") < mean_abs(m, "lift_err") or found(m) < 0.95, (m, rate)
 
 
 def test_analyze_without_a_usable_button_returns_angles_and_events() -> None:
