@@ -13,6 +13,7 @@ const KIND_LABELS = {
   imu_csv: "IMU (CSV)",
   binding_force: "Binding forces",
   button_log: "Pole push-button log",
+  pole_force: "Pole force handle (CSV)",
 };
 
 /** The importer's summary as a few facts a coach can check at a glance. */
