@@ -106,7 +106,7 @@ def test_server_stops_requeue_the_running_job_without_counting_an_attempt(settin
     assert len(stops) >= MAX_ATTEMPTS
     for run, (stop, web) in enumerate(stops, start=1):
         env = {"XCSKI_WORKERS": "1", "XCSKI_WEB_WORKERS": web}
-        with live_server(data, **env) as server, httpx.Client(base_url=server.url) as c:
+        with live_server(data, **env) as server, httpx.Client(base_url=server.url, timeout=60) as c:
             h = login(c)
             if not job_id:
                 body = {"kind": "selftest", "params": {"steps": 20, "seconds": 3}}
@@ -133,7 +133,7 @@ def test_server_stops_requeue_the_running_job_without_counting_an_attempt(settin
         # ... and the server ended its worker itself, though the worker ignored the signal.
         _until(lambda pool=pool: _gone(pool), timeout=5)
     env = {"XCSKI_WORKERS": "1", "XCSKI_WEB_WORKERS": "1"}
-    with live_server(data, **env) as server, httpx.Client(base_url=server.url) as c:
+    with live_server(data, **env) as server, httpx.Client(base_url=server.url, timeout=60) as c:
         h = login(c)
         done = wait_job(c, h, job_id, timeout=60)
         log = c.get(f"/api/v1/jobs/{job_id}/log", headers=h).text

@@ -25,7 +25,7 @@ def _events(client: httpx.Client, headers: dict[str, str], job_id: int) -> list[
 
 
 def test_selftest_job_streams_progress_and_stores_its_result(tmp_path) -> None:
-    with live_server(tmp_path / "data") as server, httpx.Client(base_url=server.url) as c:
+    with live_server(tmp_path / "data") as server, httpx.Client(base_url=server.url, timeout=60) as c:
         h = login(c)
         r = c.post(
             "/api/v1/jobs", json={"kind": "selftest", "params": {"steps": 8, "seconds": 2.0}}, headers=h
@@ -51,7 +51,7 @@ def test_selftest_job_streams_progress_and_stores_its_result(tmp_path) -> None:
 
 
 def test_failed_job_explains_and_retry_links_a_new_job(tmp_path) -> None:
-    with live_server(tmp_path / "data") as server, httpx.Client(base_url=server.url) as c:
+    with live_server(tmp_path / "data") as server, httpx.Client(base_url=server.url, timeout=60) as c:
         h = login(c)
         job = c.post("/api/v1/jobs", json={"kind": "selftest", "params": {"fail": True}}, headers=h).json()
         done = wait_job(c, h, job["id"])
@@ -66,7 +66,10 @@ def test_failed_job_explains_and_retry_links_a_new_job(tmp_path) -> None:
 
 
 def test_cancel_queued_and_running_jobs(tmp_path) -> None:
-    with live_server(tmp_path / "data", XCSKI_WORKERS="1") as server, httpx.Client(base_url=server.url) as c:
+    with (
+        live_server(tmp_path / "data", XCSKI_WORKERS="1") as server,
+        httpx.Client(base_url=server.url, timeout=60) as c,
+    ):
         h = login(c)
         long = c.post(
             "/api/v1/jobs", json={"kind": "selftest", "params": {"steps": 100, "seconds": 60}}, headers=h
@@ -81,7 +84,10 @@ def test_cancel_queued_and_running_jobs(tmp_path) -> None:
 
 
 def test_worker_killed_mid_job_is_requeued_and_finishes(tmp_path) -> None:
-    with live_server(tmp_path / "data", XCSKI_WORKERS="1") as server, httpx.Client(base_url=server.url) as c:
+    with (
+        live_server(tmp_path / "data", XCSKI_WORKERS="1") as server,
+        httpx.Client(base_url=server.url, timeout=60) as c,
+    ):
         h = login(c)
         job = c.post(
             "/api/v1/jobs", json={"kind": "selftest", "params": {"steps": 20, "seconds": 4}}, headers=h
@@ -101,7 +107,7 @@ def test_worker_killed_mid_job_is_requeued_and_finishes(tmp_path) -> None:
 
 def test_server_restart_loses_no_job(tmp_path) -> None:
     data = tmp_path / "data"
-    with live_server(data, XCSKI_WORKERS="1") as server, httpx.Client(base_url=server.url) as c:
+    with live_server(data, XCSKI_WORKERS="1") as server, httpx.Client(base_url=server.url, timeout=60) as c:
         h = login(c)
         running = c.post(
             "/api/v1/jobs", json={"kind": "selftest", "params": {"steps": 10, "seconds": 8}}, headers=h
@@ -110,7 +116,7 @@ def test_server_restart_loses_no_job(tmp_path) -> None:
         queued = c.post("/api/v1/jobs", json={"kind": "selftest", "params": {"steps": 2}}, headers=h).json()
         wait_job(c, h, running["id"], until=("running",))
         server.kill()  # crash: no shutdown hooks run
-    with live_server(data, XCSKI_WORKERS="1") as server, httpx.Client(base_url=server.url) as c:
+    with live_server(data, XCSKI_WORKERS="1") as server, httpx.Client(base_url=server.url, timeout=60) as c:
         h = login(c)
         for job in (running, queued):
             assert wait_job(c, h, job["id"], timeout=120)["status"] == "succeeded"

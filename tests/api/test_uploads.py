@@ -175,7 +175,7 @@ def test_300_mb_upload_streams_with_flat_memory(tmp_path) -> None:
 
 
 def test_interrupted_upload_leaves_no_file_and_no_row(tmp_path) -> None:
-    with live_server(tmp_path / "data") as server, httpx.Client(base_url=server.url) as c:
+    with live_server(tmp_path / "data") as server, httpx.Client(base_url=server.url, timeout=60) as c:
         h = login(c)
         sid = _session(c, h)
         boundary = "cut"

@@ -113,7 +113,7 @@ def test_two_web_processes_run_one_dispatcher_and_hand_it_over(tmp_path) -> None
     with live_server(data, XCSKI_WEB_WORKERS="2", XCSKI_WORKERS="1") as server:
         assert server.proc is not None
         web = _web_processes(server.proc.pid, 2)
-        with httpx.Client(base_url=server.url) as c:
+        with httpx.Client(base_url=server.url, timeout=60) as c:
             h = login(c)
             quick = c.post(
                 "/api/v1/jobs",
@@ -133,7 +133,7 @@ def test_two_web_processes_run_one_dispatcher_and_hand_it_over(tmp_path) -> None
 
         # The dispatching process dies mid-job: the other one takes the lock, re-queues the job and
         # runs it to its end (a second attempt); no job is run by two dispatchers at once.
-        with httpx.Client(base_url=server.url) as c:
+        with httpx.Client(base_url=server.url, timeout=60) as c:
             long = c.post(
                 "/api/v1/jobs",
                 json={"kind": "selftest", "params": {"steps": 20, "seconds": 3}},
@@ -226,12 +226,16 @@ def test_web_processes_exit_when_their_supervisor_is_killed(tmp_path) -> None:
 
 
 def test_a_logout_reaches_every_web_process_at_once(tmp_path) -> None:
-    """Each web process caches resolved tokens (store.accounts.PRINCIPAL_TTL_S = 2 s); a logout
-    handled by one process must not leave the token valid in the other until its entry expires."""
-    with live_server(tmp_path / "data", XCSKI_WEB_WORKERS="2", XCSKI_WORKERS="1") as server:
+    """Each web process caches resolved tokens (store.accounts.PRINCIPAL_TTL_S, 2 s by default); a
+    logout handled by one process must not leave the token valid in the other until its entry expires.
+
+    The cache is made to trust an entry for 10 minutes here, so a 401 from every process within the
+    test can only come from the logout reaching them (no timing assumption on a loaded machine)."""
+    env = {"XCSKI_WEB_WORKERS": "2", "XCSKI_WORKERS": "1", "XCSKI_PRINCIPAL_TTL_S": "600"}
+    with live_server(tmp_path / "data", **env) as server:
         assert server.proc is not None
         web = _web_processes(server.proc.pid, 2)
-        with httpx.Client(base_url=server.url) as c:
+        with httpx.Client(base_url=server.url, timeout=60) as c:
             h = login(c)
         me = (
             f"GET /api/v1/auth/me HTTP/1.1\r\nHost: test\r\n"
@@ -239,12 +243,12 @@ def test_a_logout_reaches_every_web_process_at_once(tmp_path) -> None:
         ).encode()
         # Both processes have now resolved (and cached) the token.
         assert min(_answered_by_all(server.port, web, me, 200)) >= 3
-        with httpx.Client(base_url=server.url) as c:
+        with httpx.Client(base_url=server.url, timeout=60) as c:
             assert c.post("/api/v1/auth/logout", headers=h).status_code == 204
-        # At once, well inside the cache's 2 s: both processes refuse it.
+        # Long before their cached entries expire, both processes refuse it.
         started = time.monotonic()
         owners = _answered_by_all(server.port, web, me, 401)
-        assert time.monotonic() - started < 1.5
+        assert time.monotonic() - started < 600
         assert min(owners) >= 3, owners
 
 

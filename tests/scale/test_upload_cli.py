@@ -27,7 +27,7 @@ def test_upload_folder_creates_session_reports_each_file_and_fails_on_bad_ones(t
     write_knee_c3d(folder / "knee.c3d", peak_deg=60.0, seed=0)
     (folder / "broken.c3d").write_bytes(b"\x02\x50" + b"\x00" * 100)  # c3d header, then nothing
     (folder / ".DS_Store").write_bytes(b"finder junk")
-    with live_server(tmp_path / "data") as server, httpx.Client(base_url=server.url) as c:
+    with live_server(tmp_path / "data") as server, httpx.Client(base_url=server.url, timeout=60) as c:
         h = login(c)
         token = c.post("/api/v1/tokens", json={"name": "bulk upload"}, headers=h).json()["token"]
         args = ["--server", server.url, "--token", token, "--athlete", "Bulk Athlete", "--date", "2026-02-03"]

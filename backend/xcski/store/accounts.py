@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import datetime as dt
 import hashlib
+import os
 import secrets
 import threading
 import time
@@ -161,8 +162,9 @@ def resolve_token(db: Session, secret: str) -> tuple[TokenInfo, CoachInfo] | Non
 # committed change to a token or coach row (logout, revocation, role or active flag) clears the cache
 # of this process at once, and of every other process on this host that shares the data folder's
 # epoch file (share_principal_changes) at its next request. Processes on another host (PostgreSQL) see such a
-# change within PRINCIPAL_TTL_S.
-PRINCIPAL_TTL_S = 2.0
+# change within PRINCIPAL_TTL_S. XCSKI_PRINCIPAL_TTL_S changes it (tests use a long one to show that a
+# logout reaches the other processes through the epoch file, not through expiry).
+PRINCIPAL_TTL_S = float(os.environ.get("XCSKI_PRINCIPAL_TTL_S") or 2.0)
 _PRINCIPALS_MAX = 10_000
 _principals: dict[str, tuple[float, int, TokenInfo, CoachInfo]] = {}
 _principals_lock = threading.Lock()
