@@ -57,14 +57,21 @@ PG_DESELECT := \
   --deselect tests/api/test_demo.py::test_demo_reset_builds_a_usable_demo \
   --deselect tests/api/test_openapi_fuzz.py::test_the_whole_api_has_no_server_error_and_keeps_its_documented_schema
 
+# Processes per pass (pytest-xdist). A test file runs whole in one process (--dist loadfile), so a
+# module's live server starts once; on a PostgreSQL pass each process gets its own database
+# (tests/conftest.py). Most of the suite waits on servers, browsers and jobs, so two processes
+# overlap that waiting even on two cores. TEST_JOBS=1 runs the tests one after another.
+TEST_JOBS ?= 2
+PYTEST_PAR := $(if $(filter 1,$(TEST_JOBS)),,-n $(TEST_JOBS) --dist loadfile)
+
 test: $(VENV)/.test-installed
 	bash scripts/test-system-deps.sh
-	$(VENV)/bin/pytest
-	bash scripts/with-postgres.sh $(VENV)/bin/pytest -q $(PG_TESTS) $(PG_DESELECT)
+	$(VENV)/bin/pytest $(PYTEST_PAR)
+	bash scripts/with-postgres.sh $(VENV)/bin/pytest -q $(PYTEST_PAR) $(PG_TESTS) $(PG_DESELECT)
 
 # Only the PostgreSQL pass (needs the PostgreSQL server package: scripts/test-system-deps.sh).
 test-postgres: $(VENV)/.test-installed
-	bash scripts/with-postgres.sh $(VENV)/bin/pytest -q $(PG_TESTS) $(PG_DESELECT)
+	bash scripts/with-postgres.sh $(VENV)/bin/pytest -q $(PYTEST_PAR) $(PG_TESTS) $(PG_DESELECT)
 
 lint: $(VENV)/.test-installed
 	$(VENV)/bin/ruff check --config backend/pyproject.toml backend tests benchmarks
