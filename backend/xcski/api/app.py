@@ -21,7 +21,7 @@ from xcski.api import balance, errors, security
 from xcski.api.routers import athletes, auth, jobs, previews, trials
 from xcski.api.schemas import Health
 from xcski.jobs.dispatcher import SingleDispatcher, StopFlag
-from xcski.jobs.executors import make_executor
+from xcski.jobs.executors import make_executor, one_blas_thread
 from xcski.settings import Settings, load_settings
 from xcski.store import accounts
 
@@ -95,6 +95,7 @@ def _freeze_startup_heap() -> None:
 def create_app(settings: Settings | None = None, start_dispatcher: bool = True) -> FastAPI:
     settings = settings or load_settings()
     settings.ensure_dirs()
+    one_blas_thread()  # the what-if re-runs' small solves; requests run side by side instead
     # Logout or revocation in one web process reaches the token caches of the others at once.
     accounts.share_principal_changes(settings.data_dir / "principals.epoch")
     # Set when the server is told to stop (commands.server sets it from its signal handler; the

@@ -59,6 +59,23 @@ def _exit_when_orphaned(parent: int) -> None:
             os._exit(0)
 
 
+def one_blas_thread() -> None:
+    """BLAS/LAPACK (OpenBLAS) on one thread in this process.
+
+    The engines' linear algebra is small (a stroke's Fourier design matrix is ~700 × 21), where
+    OpenBLAS's threads cost more than they give: `np.linalg.lstsq` of that size took 7.4 ms with its
+    default 2 threads and 1.0 ms with one, on this 2-core machine under load, and the simulation's
+    set-up makes ~1000 such fits. Parallelism comes from running jobs side by side instead.
+    """
+    from threadpoolctl import threadpool_limits
+
+    # the variables for BLAS libraries loaded later (scipy's own OpenBLAS comes with its first
+    # import); threadpoolctl for those already loaded
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(name, "1")
+    threadpool_limits(limits=1, user_api="blas")
+
+
 def lower_priority(parent: int, increment: int = JOB_NICENESS, stopped_by_owner: bool = False) -> None:
     """Worker initializer: yield the CPU to the web server, and never outlive it.
 
@@ -71,6 +88,7 @@ def lower_priority(parent: int, increment: int = JOB_NICENESS, stopped_by_owner:
     """
     with contextlib.suppress(OSError):  # not permitted (some containers): run at normal priority
         os.nice(increment)
+    one_blas_thread()
     if os.getppid() != parent:
         os._exit(0)
     if stopped_by_owner:
