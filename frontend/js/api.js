@@ -116,6 +116,25 @@ export async function api(method, path, body, { query } = {}) {
 }
 
 export const get = (path, query) => api("GET", path, undefined, { query });
+
+/** A plain-text answer (a job's technical log). */
+export async function getText(path) {
+  const used = token();
+  let res;
+  try {
+    res = await fetch(`${API}/${path}`, { headers: authHeaders({ Accept: "text/plain" }) });
+  } catch {
+    throw new ApiError(0, OFFLINE, "offline");
+  }
+  const text = await res.text();
+  if (!res.ok) {
+    if (res.status === 401) expired(used);
+    let data = null;
+    try { data = JSON.parse(text); } catch { data = null; }
+    throw new ApiError(res.status, explain(res.status, data), data && data.code);
+  }
+  return text;
+}
 export const post = (path, body) => api("POST", path, body ?? {});
 export const patch = (path, body) => api("PATCH", path, body);
 export const del = (path, query) => api("DELETE", path, undefined, { query });

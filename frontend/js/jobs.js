@@ -1,6 +1,6 @@
 // Live job progress (server-sent events read through fetch), cancel, retry, and the launcher with
 // a parameter form generated from the job kind's schema and defaults.
-import { canWrite, followJob, get, post } from "./api.js";
+import { canWrite, followJob, get, getText, post } from "./api.js";
 import { errorBox, h, mount } from "./dom.js";
 import { paramsForm } from "./forms.js";
 
@@ -81,8 +81,22 @@ export function jobPanel(job, { signal, onFinished, showLink = true, inputsOf, o
   const actions = h("div", { class: "row" });
   const message = h("div", {});
   const used = h("p", { class: "small muted job-used" });
+  // The technical log, for the scientist: stages with their times and what the engine reported,
+  // re-read every second while the job runs and the log is open.
+  const logText = h("pre", { class: "small job-log", tabindex: "0", "aria-label": `Technical log of job ${job.id}` });
+  const logBox = h("details", { class: "job-log-box" }, h("summary", {}, "Technical log"), logText);
+  let logTimer = 0;
+  async function readLog() {
+    clearTimeout(logTimer);
+    if (!logBox.open) return;
+    try { logText.textContent = (await getText(`jobs/${job.id}/log`)).trim() || "(nothing logged yet)"; } catch (err) { logText.textContent = err.message; }
+    if (logBox.open && !["succeeded", "failed", "cancelled"].includes(current.status) && !(signal && signal.aborted)) {
+      logTimer = setTimeout(readLog, 1000);
+    }
+  }
+  logBox.addEventListener("toggle", readLog);
   const panel = h("div", { class: "card job-panel", "data-job-id": String(job.id) },
-    h("div", { class: "row space" }, title, badge), used, bar.el, h("div", { class: "row" }, stage), message, actions);
+    h("div", { class: "row space" }, title, badge), used, bar.el, h("div", { class: "row" }, stage), message, actions, logBox);
   let current = job;
   let finished = false;
 
@@ -134,6 +148,7 @@ export function jobPanel(job, { signal, onFinished, showLink = true, inputsOf, o
   if (!["succeeded", "failed", "cancelled"].includes(job.status)) {
     followJob(job.id, show, signal).then((end) => {
       if (end) show(end);
+      readLog(); // the last lines (done, or why it failed)
       if (!finished && end && onFinished) { finished = true; onFinished(end); }
     }).catch((err) => { if (!signal || !signal.aborted) mount(message, errorBox(err.message)); });
   }

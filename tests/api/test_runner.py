@@ -97,3 +97,38 @@ def test_a_run_that_starts_after_its_job_was_claimed_again_does_nothing(settings
     # The new claim's own run is the one that finishes it.
     assert run_job(job_id, url, str(settings.data_dir), 2) == "succeeded"
     assert job_row(url, job_id).result_artifact == f"{job_id}-2.npz"
+
+
+def test_the_technical_log_is_written_while_the_job_runs(settings) -> None:
+    """Issue 19 item 7: stages with their times since the run started, written as they happen."""
+    url = settings.database_url
+    job_id = _job(url, {"steps": 4, "seconds": 2.0})
+    with session_scope(url) as db:
+        run = queue.claim(db, job_id, "test-worker")
+    seen: list[str] = []
+    done = threading.Event()
+
+    def watch() -> None:
+        while not done.is_set():
+            seen.append(job_row(url, job_id).log or "")
+            time.sleep(0.05)
+
+    watcher = threading.Thread(target=watch)
+    watcher.start()
+    try:
+        assert run_job(job_id, url, str(settings.data_dir), run) == "succeeded"
+    finally:
+        done.set()
+        watcher.join()
+    log = job_row(url, job_id).log
+    lines = [line for line in log.splitlines() if line.strip()]
+    assert lines[0].split("s  ", 1)[1].startswith("started in ")
+    assert lines[1].split("s  ", 1)[1].startswith("run 1 of selftest on 0 recording(s)")
+    assert lines[-1].endswith("succeeded")
+    times = [float(line.split(" s  ", 1)[0]) for line in lines]
+    assert times == sorted(times) and times[-1] >= 2.0  # the run slept 2 s in 4 steps
+    stages = [line for line in lines if " s  stage: " in line]
+    assert len(stages) >= 4
+    # while it ran, a reader already saw some of its stages (not only the final text)
+    partial = [text for text in seen if "stage:" in text and not text.rstrip().endswith("succeeded")]
+    assert partial, "the log appeared only at the end"

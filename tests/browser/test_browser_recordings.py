@@ -208,6 +208,14 @@ def test_a_failed_job_says_what_it_ran_and_runs_again_with_changes(session_page:
     # what ran, on what, with which parameters, why it stopped and what to do — in one sentence
     assert "on no recording with" in sentence and "steps 3" in sentence and "fail true" in sentence
     assert "asked to fail" in sentence and "Run again with changes" in sentence
+    # the technical log: the run's stages with their times, and why it stopped
+    failed.locator("summary", has_text="Technical log").click()
+    log = failed.locator("pre.job-log")
+    page.wait_for_function("(el) => el.textContent.includes('failed')", arg=log.element_handle())
+    text = log.inner_text()
+    assert re.search(r"^\s*0\.000 s  started", text, re.M), text
+    assert re.search(r"^\s*\d+\.\d{3} s  run 1 of selftest on 0 recording", text, re.M), text
+    assert "failed: the self-test was asked to fail" in text
     old_id = int(failed.get_attribute("data-job-id"))
     failed.get_by_role("button", name="Run again with changes").click()
     form = page.locator('form.launcher[data-kind="selftest"]')

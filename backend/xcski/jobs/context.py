@@ -57,6 +57,8 @@ class JobContext:
     trials: list[TrialInput]
     report: Callable[[float, str], None]
     log_lines: list[str] = field(default_factory=list)
+    # set by the runner: a logged line goes to the job's log at once, with its time (live log)
+    note: Callable[[str], None] | None = None
     data_dir: Path = Path(".")
     database_url: str = ""  # for kinds that read stored results (a baseline) — never for engines
 
@@ -65,7 +67,11 @@ class JobContext:
         self.report(min(1.0, max(0.0, float(fraction))), stage)
 
     def log(self, line: str) -> None:
-        self.log_lines.append(line)
+        """A line for the scientist's technical log (what the engine found, rejected, assumed)."""
+        if self.note is not None:
+            self.note(line)
+        else:
+            self.log_lines.append(line)
 
     def trials_of_kind(self, *kinds: str) -> list[TrialInput]:
         return [t for t in self.trials if t.kind in kinds]

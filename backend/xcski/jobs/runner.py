@@ -24,6 +24,7 @@ from typing import TypeGuard
 from sqlalchemy import select
 
 from xcski.jobs.context import JobCancelled, JobContext, JobError, TrialInput
+from xcski.jobs.queue import worker_name
 from xcski.jobs.registry import get_kind
 from xcski.store.db import get_sessionmaker, session_scope
 from xcski.store.files import write_npz_atomic
@@ -77,17 +78,36 @@ class _Superseded(Exception):
 
 
 class _Reporter:
-    """Writes progress to the job row (throttled) and turns a cancel request into JobCancelled."""
+    """Writes progress to the job row (throttled) and turns a cancel request into JobCancelled.
+
+    It also keeps the job's technical log, live: every new stage and every line a kind logs
+    (ctx.log: strokes segmented, cycles rejected and why, calibration values, warnings) is written
+    with its time since the run started, at the next progress write, so a scientist reading the log
+    of a running job sees where it is and what the engine reported so far.
+    """
 
     def __init__(self, database_url: str, job_id: int, run: int) -> None:
         self.database_url, self.job_id, self.run = database_url, job_id, run
         self._last = 0.0
         self._last_stage = ""
+        self._t0 = time.monotonic()
+        self._pending: list[str] = []
+
+    def note(self, line: str) -> None:
+        self._pending.append(f"{time.monotonic() - self._t0:8.3f} s  {line}")
+
+    def drain(self) -> str:
+        """The log lines not yet written, as text to append to the job's log."""
+        text = "".join(f"\n{line}" for line in self._pending)
+        self._pending.clear()
+        return text
 
     def __call__(self, fraction: float, stage: str) -> None:
         now = time.monotonic()
         if stage == self._last_stage and now - self._last < PROGRESS_MIN_INTERVAL_S and fraction < 1.0:
             return
+        if stage != self._last_stage:
+            self.note(f"stage: {stage}")
         self._last, self._last_stage = now, stage
         with session_scope(self.database_url) as db:
             job = db.get(Job, self.job_id, with_for_update=True)
@@ -96,6 +116,8 @@ class _Reporter:
             if job.cancel_requested:
                 raise JobCancelled()
             job.progress, job.stage, job.heartbeat_at = fraction, stage[:200], utcnow()
+            if self._pending:
+                job.log = (job.log or "") + self.drain()
 
 
 def _owns(job: Job | None, run: int) -> TypeGuard[Job]:
@@ -145,12 +167,18 @@ def run_job(job_id: int, database_url: str, data_dir: str, run: int | None = Non
     beat = threading.Thread(target=_heartbeat, args=(database_url, job_id, run, stop), daemon=True)
     beat.start()
     reporter = _Reporter(database_url, job_id, run)
+    reporter.note(f"started in {worker_name()}")  # what follows shows the kind's import time too
     ctx: JobContext | None = None
     try:
         kind = get_kind(kind_name)
         if kind is None:
             raise JobError(f"this server cannot run '{kind_name}' analyses")
         ctx = _load_context(database_url, data_path, job_id, reporter)
+        ctx.note = reporter.note
+        reporter.note(
+            f"run {run} of {kind_name} on {len(ctx.trials)} recording(s): "
+            + (", ".join(f"{t.original_name} ({t.kind})" for t in ctx.trials) or "none")
+        )
         output = kind.module().run(ctx)
         artifact = None
         if output.arrays:
@@ -168,7 +196,8 @@ def run_job(job_id: int, database_url: str, data_dir: str, run: int | None = Non
             job.status, job.progress, job.stage = "succeeded", 1.0, "done"
             job.result_summary, job.result_artifact = output.summary, artifact
             job.finished_at = utcnow()
-            job.log = (job.log or "") + "".join(f"\n{line}" for line in ctx.log_lines)
+            reporter.note("succeeded")
+            job.log = (job.log or "") + "".join(f"\n{line}" for line in ctx.log_lines) + reporter.drain()
             session.commit()
         except BaseException:
             session.rollback()
@@ -179,13 +208,16 @@ def run_job(job_id: int, database_url: str, data_dir: str, run: int | None = Non
     except _Superseded:
         return "superseded"
     except JobCancelled:
-        return _finish(database_url, job_id, run, "cancelled", None, "", ctx)
+        reporter.note("cancelled")
+        return _finish(database_url, job_id, run, "cancelled", None, "", ctx, reporter)
     except JobError as exc:
-        return _finish(database_url, job_id, run, "failed", exc.message, exc.detail, ctx)
+        reporter.note(f"failed: {exc.message}")
+        return _finish(database_url, job_id, run, "failed", exc.message, exc.detail, ctx, reporter)
     except Exception as exc:  # noqa: BLE001 - any engine error becomes a failed job, never a dead worker
         stage = reporter._last_stage or "start-up"
         message = f"The analysis failed while '{stage}': {exc}"
-        return _finish(database_url, job_id, run, "failed", message, traceback.format_exc(), ctx)
+        reporter.note(f"failed: {message}")
+        return _finish(database_url, job_id, run, "failed", message, traceback.format_exc(), ctx, reporter)
     finally:
         stop.set()
 
@@ -198,6 +230,7 @@ def _finish(
     error: str | None,
     detail: str,
     ctx: JobContext | None,
+    reporter: _Reporter | None = None,
 ) -> str:
     with session_scope(database_url) as db:
         job = db.get(Job, job_id, with_for_update=True)
@@ -209,5 +242,6 @@ def _finish(
         job.stage = "cancelled" if status == "cancelled" else job.stage
         job.error = error
         lines = (ctx.log_lines if ctx else []) + ([detail] if detail else [])
-        job.log = (job.log or "") + "".join(f"\n{line}" for line in lines)
+        live = reporter.drain() if reporter else ""
+        job.log = (job.log or "") + live + "".join(f"\n{line}" for line in lines)
     return status
