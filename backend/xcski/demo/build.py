@@ -17,17 +17,17 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from sqlalchemy import delete, select
+from sqlalchemy import select
 
 from xcski.demo.gait import write_knee_c3d
 from xcski.jobs import queue
 from xcski.jobs.executors import make_local_pool
 from xcski.jobs.runner import run_job
 from xcski.settings import Settings
-from xcski.store import accounts
+from xcski.store import accounts, removal
 from xcski.store.db import session_scope
-from xcski.store.ingest import ingest_file, remove_unreferenced
-from xcski.store.models import Athlete, Coach, Job, Team, TrainingSession, Trial
+from xcski.store.ingest import ingest_file
+from xcski.store.models import Athlete, Coach, Job, Team, TrainingSession
 
 DATA = Path(__file__).resolve().parent / "data"
 DEMO_TEAM = "XC Ski Lab demo"
@@ -75,22 +75,6 @@ def _coach_and_team(db, email: str, password: str | None) -> tuple[Coach, str | 
     elif password:
         coach.password_hash = accounts.hash_password(password)
     return coach, shown
-
-
-def _wipe_team(db, settings: Settings, team_id: int) -> None:  # type: ignore[no-untyped-def]
-    keys = set(
-        db.scalars(
-            select(Trial.storage_key).join(TrainingSession).join(Athlete).where(Athlete.team_id == team_id)
-        )
-    )
-    for job in db.scalars(select(Job).where(Job.team_id == team_id)):
-        if job.result_artifact:
-            (settings.results_dir / job.result_artifact).unlink(missing_ok=True)
-    db.execute(delete(Job).where(Job.team_id == team_id))
-    for athlete in db.scalars(select(Athlete).where(Athlete.team_id == team_id)):
-        db.delete(athlete)
-    db.flush()
-    remove_unreferenced(db, settings, keys)
 
 
 def _job(db, team_id: int, coach_id: int, kind: str, params: dict, trial_ids: list[int]) -> int:  # type: ignore[no-untyped-def]
@@ -158,7 +142,7 @@ def build_demo(
             shown = accounts.generate_password()
             coach.password_hash = accounts.hash_password(shown)
         if reset:
-            _wipe_team(db, settings, coach.team_id)
+            removal.delete_team_data(db, settings, coach.team_id)
         team_id, coach_id = coach.team_id, coach.id
     phase1: list[int] = []
     phase2: list[tuple[int, str, list[int], dict]] = []  # (athlete_id, signal, trial_ids, params)

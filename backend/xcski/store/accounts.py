@@ -263,9 +263,7 @@ def login_backoff_s(failures: int, max_failures: int, window_s: float) -> float:
     return min(window_s, window_s / 10 * 2 ** (failures - max_failures))
 
 
-def begin_login_attempt(
-    db: Session, email: str, address: str, max_failures: int, window_s: float
-) -> int:
+def begin_login_attempt(db: Session, email: str, address: str, max_failures: int, window_s: float) -> int:
     """Check the sign-in throttle and record this attempt as one step; commits. Returns its id.
 
     The attempt is recorded as a failure before the password is checked and taken back on success:

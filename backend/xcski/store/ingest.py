@@ -7,16 +7,15 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import select
-from sqlalchemy.orm import Session, defer
+from sqlalchemy.orm import Session
 
 from xcski import io as readers
 from xcski.settings import Settings
 from xcski.store.files import IncomingFile
-from xcski.store.models import Job, TrainingSession, Trial
-from xcski.store.recordings import IMPORT_OPTIONS_KEY, add_recording, remove_unreferenced
+from xcski.store.models import TrainingSession, Trial
+from xcski.store.recordings import IMPORT_OPTIONS_KEY, add_recording
 
-__all__ = ["copy_tree", "ingest_file", "jobs_only_about", "remove_unreferenced", "result_files"]
+__all__ = ["copy_tree", "ingest_file"]
 
 
 def ingest_file(
@@ -60,29 +59,3 @@ def copy_tree(src: Path, dst: Path) -> None:
     for item in src.iterdir():
         if item.is_file():
             shutil.copy2(item, dst / item.name)
-
-
-def jobs_only_about(db: Session, team_id: int, trial_ids: set[int]) -> list[Job]:
-    """The team's jobs that read some of `trial_ids` and no recording that will still exist.
-
-    Deleting a session or a recording deletes these jobs with their result files: their results
-    describe nothing that is left. A job that also read a recording that stays (a comparison
-    across sessions, say) keeps its row and results.
-    """
-    if not trial_ids:
-        return []
-    jobs = db.scalars(select(Job).options(defer(Job.log)).where(Job.team_id == team_id))
-    touched = [j for j in jobs if j.trial_ids and {int(t) for t in j.trial_ids} & trial_ids]
-    others = {int(t) for j in touched for t in j.trial_ids} - trial_ids
-    alive = set(db.scalars(select(Trial.id).where(Trial.id.in_(others)))) if others else set()
-    return [j for j in touched if not ({int(t) for t in j.trial_ids} & alive)]
-
-
-def result_files(settings: Settings, jobs: list[Job]) -> list[Path]:
-    """Every stored result file of these jobs (one per attempt that wrote one)."""
-    paths: set[Path] = set()
-    for job in jobs:
-        if job.result_artifact:
-            paths.add(settings.results_dir / job.result_artifact)
-        paths.update(settings.results_dir.glob(f"{job.id}-*.npz"))
-    return sorted(paths)

@@ -22,9 +22,8 @@ from xcski.api.schemas import (
     SessionPatch,
 )
 from xcski.api.scoping import MAX_ID, athlete_of, session_of
-from xcski.store.ingest import jobs_only_about, result_files
-from xcski.store.models import Athlete, Job, TrainingSession, Trial
-from xcski.store.recordings import remove_unreferenced
+from xcski.store import removal
+from xcski.store.models import Athlete, TrainingSession, Trial
 
 router = APIRouter(prefix="/api/v1", tags=["athletes"], route_class=UnitOfWorkRoute)
 
@@ -146,25 +145,7 @@ def delete_athlete(
             f"deleting {athlete.name} removes every session, recording and result; repeat with ?confirm=true",
             code="confirmation_required",
         )
-    keys = list(
-        db.scalars(
-            select(Trial.storage_key).join(TrainingSession).where(TrainingSession.athlete_id == athlete.id)
-        )
-    )
-    trial_ids = set(
-        db.scalars(select(Trial.id).join(TrainingSession).where(TrainingSession.athlete_id == athlete.id))
-    )
-    db.delete(athlete)
-    db.flush()
-    # Result artifacts of jobs that read this athlete's recordings go too.
-    settings = request.app.state.settings
-    for job in db.scalars(select(Job).where(Job.team_id == principal.team_id)):
-        if trial_ids.intersection(int(t) for t in job.trial_ids or []):
-            if job.result_artifact:
-                (settings.results_dir / job.result_artifact).unlink(missing_ok=True)
-            db.delete(job)
-    db.commit()
-    remove_unreferenced(db, settings, keys)
+    removal.delete_athlete(db, request.app.state.settings, athlete)
     return Response(status_code=204)
 
 
@@ -284,17 +265,7 @@ def delete_session(
     principal: Principal = Depends(writer),
     db: Session = Depends(get_db, scope="function"),
 ) -> Response:
-    session = session_of(db, principal, session_id)
-    settings = request.app.state.settings
-    trials = db.execute(select(Trial.id, Trial.storage_key).where(Trial.session_id == session.id)).all()
-    # Jobs that only read this session's recordings go with it, with their result files.
-    jobs = jobs_only_about(db, principal.team_id, {t.id for t in trials})
-    files = result_files(settings, jobs)
-    for job in jobs:
-        db.delete(job)
-    db.delete(session)
-    db.commit()
-    for path in files:  # after the commit: a failed delete leaves every result in place
-        path.unlink(missing_ok=True)
-    remove_unreferenced(db, settings, [t.storage_key for t in trials])
+    removal.delete_session(
+        db, request.app.state.settings, session_of(db, principal, session_id), principal.team_id
+    )
     return Response(status_code=204)

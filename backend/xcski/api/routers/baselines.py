@@ -20,6 +20,7 @@ from xcski.api.routers.results import figure_json, rows_to_csv
 from xcski.api.schemas import JSON_OR_CSV, JobOut
 from xcski.api.scoping import athlete_of, baseline_of
 from xcski.jsonsafe import jsonsafe
+from xcski.store import removal
 from xcski.store.models import Baseline, Comparison, TrainingSession, Trial
 
 router = APIRouter(prefix="/api/v1", tags=["baselines"], route_class=UnitOfWorkRoute)
@@ -107,9 +108,14 @@ def get_baseline(
 
 @router.delete("/baselines/{baseline_id}", status_code=204, summary="Delete a baseline and its comparisons")
 def delete_baseline(
-    baseline_id: int, principal: Principal = Depends(writer), db: Session = Depends(get_db, scope="function")
+    baseline_id: int,
+    request: Request,
+    principal: Principal = Depends(writer),
+    db: Session = Depends(get_db, scope="function"),
 ) -> Response:
-    db.delete(baseline_of(db, principal, baseline_id))
+    removal.delete_baseline(
+        db, request.app.state.settings, baseline_of(db, principal, baseline_id), principal.team_id
+    )
     return Response(status_code=204)
 
 

@@ -20,10 +20,10 @@ from xcski.api.multipart import ParsedForm, read_upload
 from xcski.api.schemas import TrialOut, TrialPatch
 from xcski.api.scoping import session_of, trial_of
 from xcski.settings import Settings
+from xcski.store import removal
 from xcski.store.files import IncomingFile, UploadTooLarge
-from xcski.store.ingest import jobs_only_about, result_files
 from xcski.store.models import Trial
-from xcski.store.recordings import IMPORT_OPTIONS_KEY, add_recording, remove_unreferenced
+from xcski.store.recordings import IMPORT_OPTIONS_KEY, add_recording
 
 router = APIRouter(prefix="/api/v1", tags=["recordings"], route_class=UnitOfWorkRoute)
 
@@ -207,17 +207,7 @@ def delete_trial(
     principal: Principal = Depends(writer),
     db: Session = Depends(get_db, scope="function"),
 ) -> Response:
-    trial = trial_of(db, principal, trial_id)
-    key = trial.storage_key
-    settings = request.app.state.settings
-    # Jobs that read only this recording go with it, with their result files.
-    jobs = jobs_only_about(db, principal.team_id, {trial.id})
-    files = result_files(settings, jobs)
-    for job in jobs:
-        db.delete(job)
-    db.delete(trial)
-    db.commit()
-    for path in files:  # after the commit: a failed delete leaves every result in place
-        path.unlink(missing_ok=True)
-    remove_unreferenced(db, settings, [key])
+    removal.delete_recording(
+        db, request.app.state.settings, trial_of(db, principal, trial_id), principal.team_id
+    )
     return Response(status_code=204)
