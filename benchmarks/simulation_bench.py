@@ -268,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
     # the what-if answer as the API computes it (job module function: re-run + both steady states + figure)
     from types import SimpleNamespace
 
-    from xcski.jobs import simulation as sim_job
+    from xcski.jobs.kinds import simulation as sim_job
 
     job = SimpleNamespace(id=-1, team_id=0, params={"model": 1, "strokes": n1}, result_summary={"params": {}})
     base_res = sim_job.sim.simulate(model=1, strokes=n1)

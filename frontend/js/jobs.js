@@ -4,13 +4,12 @@ import { canWrite, followJob, get, post } from "./api.js";
 import { errorBox, h, mount } from "./dom.js";
 import { paramsForm } from "./forms.js";
 
-export const KIND_NAMES = {
-  simulation: "Stroke forces (simulation)",
-  baseline_build: "Build baseline",
-  dtw_compare: "Baseline comparison (DTW)",
-  pole_analysis: "Pole angles",
-  selftest: "Self-test of the job queue",
-};
+// Kind titles come from the server (/job-kinds), the one place that names the kinds.
+const kindTitles = {};
+/** The title of a job kind once jobKinds() has answered; the kind's name until then. */
+export function kindTitle(kind) {
+  return kindTitles[kind] || kind;
+}
 
 const STATUS_WORDS = {
   queued: "Waiting for a free worker…",
@@ -23,7 +22,11 @@ const STATUS_WORDS = {
 let kindsCache = null;
 /** Job kinds this server runs: [{kind, title, params_schema, defaults}]. */
 export async function jobKinds() {
-  if (!kindsCache) kindsCache = get("job-kinds").catch((err) => { kindsCache = null; throw err; });
+  if (!kindsCache) {
+    kindsCache = get("job-kinds")
+      .then((kinds) => { for (const k of kinds) kindTitles[k.kind] = k.title; return kinds; })
+      .catch((err) => { kindsCache = null; throw err; });
+  }
   return kindsCache;
 }
 
@@ -58,7 +61,8 @@ export function progressBar(label) {
  * onFinished(job) is called once the job (or its retry) ends.
  */
 export function jobPanel(job, { signal, onFinished, showLink = true } = {}) {
-  const title = h("strong", {}, `${KIND_NAMES[job.kind] || job.kind} · job ${job.id}`);
+  const title = h("strong", {}, `${kindTitle(job.kind)} · job ${job.id}`);
+  jobKinds().then(() => { title.textContent = `${kindTitle(job.kind)} · job ${job.id}`; }, () => {});
   const badge = h("span", {});
   const stage = h("span", { class: "stage muted", "aria-live": "polite" });
   const bar = progressBar(`Progress of job ${job.id}`);

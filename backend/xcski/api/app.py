@@ -18,7 +18,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from xcski import __version__
 from xcski.api import balance, errors, security
-from xcski.api.routers import athletes, auth, jobs, trials
+from xcski.api.routers import athletes, auth, baselines, jobs, results, sessions, trials
 from xcski.api.schemas import Health
 from xcski.jobs.dispatcher import SingleDispatcher, StopFlag
 from xcski.jobs.executors import make_executor
@@ -160,15 +160,7 @@ def create_app(settings: Settings | None = None, start_dispatcher: bool = True) 
             executor="dask" if settings.dask_scheduler else "local-process-pool",
         )
 
-    for router in (auth.router, athletes.router, trials.router, jobs.router):
-        app.include_router(router, responses=errors.RESPONSES)
-    for extra in ("xcski.api.routers.results", "xcski.api.routers.baselines"):
-        try:
-            module = __import__(extra, fromlist=["router"])
-        except ModuleNotFoundError as exc:
-            if exc.name != extra:
-                raise
-            continue
+    for module in (auth, athletes, sessions, trials, jobs, results, baselines):
         app.include_router(module.router, responses=errors.RESPONSES)
 
     @app.get("/vendor/plotly.min.js", include_in_schema=False)

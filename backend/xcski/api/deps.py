@@ -1,4 +1,9 @@
-"""Request dependencies: database session, the authenticated principal, role checks."""
+"""Request dependencies: database session, the authenticated principal, role checks, settings, and
+team-scoped loaders of the objects a path names.
+
+Handlers declare what they need with the ``Annotated`` aliases at the end of this module (``db:
+DbSession``, ``principal: Writer``, ``athlete: AthleteDep``) instead of repeating ``Depends(...)``.
+"""
 
 from __future__ import annotations
 
@@ -8,13 +13,14 @@ import inspect
 from collections.abc import AsyncIterator, Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any, TypeVar
 
 from fastapi import Depends, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.routing import APIRoute
 from sqlalchemy.orm import Session
 
+from xcski.api import scoping
 from xcski.api.errors import ApiError
 from xcski.settings import Settings
 from xcski.store.accounts import (
@@ -26,10 +32,14 @@ from xcski.store.accounts import (
     resolve_token,
 )
 from xcski.store.db import get_sessionmaker, has_writes
+from xcski.store.models import Athlete, Baseline, Job, TrainingSession, Trial
+
+T = TypeVar("T")
 
 
-def get_settings(request: Request) -> Settings:
-    return request.app.state.settings
+async def get_settings(request: Request) -> Settings:
+    # async: it does no I/O, and a sync dependency would cost a threadpool round trip per request
+    return request.app.state.settings  # type: ignore[no-any-return]  # Starlette's State is untyped
 
 
 def _commit_close(db: Session) -> None:
@@ -200,3 +210,54 @@ async def admin(principal: Principal = Depends(current_principal)) -> Principal:
     if principal.role != "admin":
         raise ApiError(403, "only a team admin can manage coaches")
     return principal
+
+
+# --- Annotated aliases: what a handler needs, declared once ---------------------------------------
+
+DbSession = Annotated[Session, Depends(get_db, scope="function")]
+Reader = Annotated[Principal, Depends(current_principal)]
+Writer = Annotated[Principal, Depends(writer)]
+Admin = Annotated[Principal, Depends(admin)]
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+
+
+# --- Scoped loaders: the object a path names, if the caller's team owns it (404 otherwise) -------
+#
+# Each loader ends its read before the handler runs: the session's connection goes back to the pool
+# while the request waits for a thread for its handler (a read transaction held across that wait
+# emptied PostgreSQL's pool under load, see _resolve_and_end). expire_on_commit=False keeps what was
+# loaded; a handler that changes the object writes in its own transaction, committed by
+# UnitOfWorkRoute. On SQLite, reads run outside a transaction anyway, so nothing changes there.
+
+
+def _loaded(db: Session, row: T) -> T:
+    if not has_writes(db):
+        db.commit()
+    return row
+
+
+def _athlete(athlete_id: int, principal: Reader, db: DbSession) -> Athlete:
+    return _loaded(db, scoping.athlete_of(db, principal, athlete_id))
+
+
+def _session(session_id: int, principal: Reader, db: DbSession) -> TrainingSession:
+    return _loaded(db, scoping.session_of(db, principal, session_id))
+
+
+def _recording(trial_id: int, principal: Reader, db: DbSession) -> Trial:
+    return _loaded(db, scoping.trial_of(db, principal, trial_id))
+
+
+def _job(job_id: int, principal: Reader, db: DbSession) -> Job:
+    return _loaded(db, scoping.job_of(db, principal, job_id))
+
+
+def _baseline(baseline_id: int, principal: Reader, db: DbSession) -> Baseline:
+    return _loaded(db, scoping.baseline_of(db, principal, baseline_id))
+
+
+AthleteDep = Annotated[Athlete, Depends(_athlete)]
+SessionDep = Annotated[TrainingSession, Depends(_session)]
+RecordingDep = Annotated[Trial, Depends(_recording)]
+JobDep = Annotated[Job, Depends(_job)]
+BaselineDep = Annotated[Baseline, Depends(_baseline)]

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from sqlalchemy import bindparam, select
 from sqlalchemy.orm import Session, defer
 
-from xcski.api.deps import Principal
 from xcski.api.errors import not_found
 from xcski.store.models import Athlete, Baseline, Job, TrainingSession, Trial
+
+if TYPE_CHECKING:  # deps builds its loaders on these functions
+    from xcski.api.deps import Principal
 
 MAX_ID = 2**63 - 1  # database integer range; anything outside cannot exist
 

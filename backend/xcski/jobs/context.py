@@ -36,6 +36,15 @@ class TrialInput:
     athlete_id: int
 
 
+@dataclass(frozen=True)
+class AthleteInput:
+    """The athlete whose recordings a job reads, as the job needs it (SI units)."""
+
+    id: int
+    height_m: float | None
+    mass_kg: float | None
+
+
 @dataclass
 class JobOutput:
     """Summary (JSON, stored in the job row) and arrays (stored as the job's .npz artifact).
@@ -59,6 +68,8 @@ class JobContext:
     log_lines: list[str] = field(default_factory=list)
     data_dir: Path = Path(".")
     database_url: str = ""  # for kinds that read stored results (a baseline) — never for engines
+    # The athlete of the first input recording, handed over so a kind needs no database for it.
+    athlete: AthleteInput | None = None
 
     def progress(self, fraction: float, stage: str) -> None:
         """Report progress (0–1) and stage text; raises JobCancelled when a cancel was asked for."""

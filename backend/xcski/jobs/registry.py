@@ -1,12 +1,14 @@
-"""Job kinds. Each kind is a module exposing ``Params`` (pydantic), ``check_inputs(kinds)`` and
-``run(ctx) -> JobOutput``; the module is imported lazily so the API starts without loading engines."""
+"""The list of job kinds: name, title, module (a ``xcski.jobs.kinds.JobKind``), who may start it.
+
+A kind's module is imported the first time it is needed, so the API starts without loading engines."""
 
 from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass
-from types import ModuleType
-from typing import Any
+from typing import Any, cast
+
+from xcski.jobs import kinds
 
 
 @dataclass(frozen=True)
@@ -18,8 +20,9 @@ class JobKind:
     # worker for up to 600 s while doing no analysis, so any coach could otherwise fill the queue.
     admin_only: bool = False
 
-    def module(self) -> ModuleType:
-        return importlib.import_module(self.module_name)
+    def module(self) -> kinds.JobKind:
+        # A module is a JobKind by what it defines (tests/jobs/test_kinds.py checks every one).
+        return cast(kinds.JobKind, importlib.import_module(self.module_name))
 
     def validate_params(self, params: dict[str, Any]) -> dict[str, Any]:
         """Fill defaults and check types and ranges; raises pydantic.ValidationError."""
@@ -47,11 +50,11 @@ class JobKind:
 KINDS: dict[str, JobKind] = {
     k.name: k
     for k in (
-        JobKind("selftest", "Self-test of the job queue", "xcski.jobs.selftest", admin_only=True),
-        JobKind("simulation", "Skate-skier simulation (leg propulsion forces)", "xcski.jobs.simulation"),
-        JobKind("baseline_build", "Build a technique baseline", "xcski.jobs.baseline"),
-        JobKind("dtw_compare", "Compare trials with a baseline (DTW)", "xcski.jobs.compare"),
-        JobKind("pole_analysis", "Pole angles, pole plant and lift", "xcski.jobs.poles"),
+        JobKind("selftest", "Self-test of the job queue", "xcski.jobs.kinds.selftest", admin_only=True),
+        JobKind("simulation", "Stroke forces (simulation)", "xcski.jobs.kinds.simulation"),
+        JobKind("baseline_build", "Build baseline", "xcski.jobs.kinds.baseline"),
+        JobKind("dtw_compare", "Baseline comparison (DTW)", "xcski.jobs.kinds.compare"),
+        JobKind("pole_analysis", "Pole angles", "xcski.jobs.kinds.poles"),
     )
 }
 

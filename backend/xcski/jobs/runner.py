@@ -23,7 +23,7 @@ from typing import TypeGuard
 
 from sqlalchemy import select
 
-from xcski.jobs.context import JobCancelled, JobContext, JobError, TrialInput
+from xcski.jobs.context import AthleteInput, JobCancelled, JobContext, JobError, TrialInput
 from xcski.jobs.registry import get_kind
 from xcski.store.db import get_sessionmaker, session_scope
 from xcski.store.files import write_npz_atomic
@@ -39,6 +39,7 @@ def _load_context(database_url: str, data_dir: Path, job_id: int, reporter) -> J
         if job is None:
             raise LookupError(f"job {job_id} does not exist")
         trials: list[TrialInput] = []
+        first: AthleteInput | None = None
         for trial_id in job.trial_ids:
             row = db.execute(
                 select(Trial, TrainingSession, Athlete)
@@ -49,6 +50,8 @@ def _load_context(database_url: str, data_dir: Path, job_id: int, reporter) -> J
             if row is None:
                 raise JobError(f"recording {trial_id} was deleted before the analysis started")
             trial, session, athlete = row
+            if first is None:
+                first = AthleteInput(id=athlete.id, height_m=athlete.height_m, mass_kg=athlete.mass_kg)
             trials.append(
                 TrialInput(
                     id=trial.id,
@@ -69,6 +72,7 @@ def _load_context(database_url: str, data_dir: Path, job_id: int, reporter) -> J
             report=reporter,
             data_dir=data_dir,
             database_url=database_url,
+            athlete=first,
         )
 
 

@@ -3,7 +3,7 @@
 // simulation's what-if sliders, and the raw result arrays for the sport scientist.
 import { canWrite, download, fetchBytes, get, post, saveBlob } from "../api.js";
 import { empty, errorBox, fmt, fmtDate, h, loading, mount, uid } from "../dom.js";
-import { jobPanel, KIND_NAMES, statusBadge } from "../jobs.js";
+import { jobKinds, jobPanel, kindTitle, statusBadge } from "../jobs.js";
 import { readNpz } from "../npz.js";
 import { drawFigure } from "../plots.js";
 
@@ -408,8 +408,9 @@ export async function jobView(main, { params: [jobId], signal, go }) {
       athlete = await get(`athletes/${session.athlete_id}`);
     } catch { session = null; }
   }
+  await jobKinds().catch(() => null); // the kind's title; its name if the list cannot be had
   if (signal.aborted) return;
-  const name = KIND_NAMES[job.kind] || job.kind;
+  const name = kindTitle(job.kind);
   const crumbs = h("p", { class: "crumbs" }, h("a", { href: "#/athletes" }, "Athletes"),
     session ? [" › ", h("a", { href: `#/athletes/${session.athlete_id}` }, athlete ? athlete.name : "Athlete"), " › ", h("a", { href: `#/sessions/${session.id}` }, `Session ${fmtDate(session.date)}`)] : null);
   const head = h("div", {}, crumbs,

@@ -3,7 +3,7 @@
 import { canWrite, download, get, post, uploadFile } from "../api.js";
 import { empty, errorBox, fmt, fmtDate, h, loading, mount, toast } from "../dom.js";
 import { sessionDialog } from "../forms.js";
-import { jobKinds, jobPanel, KIND_NAMES, launcher, progressBar } from "../jobs.js";
+import { jobKinds, jobPanel, kindTitle, launcher, progressBar } from "../jobs.js";
 
 const KIND_LABELS = {
   c3d: "Motion capture (c3d)",
@@ -199,9 +199,9 @@ export async function sessionView(main, { params: [sessionId], signal }) {
     const chosen = () => [...selected];
     const buttons = [];
     const open = (info, opts = {}) => {
-      const heading = h("h3", {}, KIND_NAMES[info.kind] || info.title);
+      const heading = h("h3", {}, info.title);
       mount(formBox, heading, opts.before || null, launcher(info, {
-        trialIds: chosen, onStarted: (job) => { addJob(job); mount(formBox); toast(`Started: ${KIND_NAMES[job.kind] || job.kind}`); }, ...opts,
+        trialIds: chosen, onStarted: (job) => { addJob(job); mount(formBox); toast(`Started: ${kindTitle(job.kind)}`); }, ...opts,
       }));
       heading.tabIndex = -1;
       heading.focus();

@@ -8,7 +8,7 @@ import re
 import numpy as np
 from xcski.engines.dtw import build_baseline, compare_to_baseline
 from xcski.figures.dtw import amplitude_deviation_figure, timing_shift_figure
-from xcski.jobs.compare import headline
+from xcski.jobs.kinds.compare import headline
 from xcski.jobs.signals import display_comparison
 
 

@@ -122,7 +122,7 @@ def test_cli_reports_bad_files(tmp_path: Path, capsys: pytest.CaptureFixture[str
 def test_the_page_says_which_method_produced_the_numbers(small) -> None:
     """Issue 23: the chart and table titles name the orientation method (and, for the thesis method,
     whether its 10-Hz gyro prefilter ran) and the contact method of the cycle table."""
-    from xcski.jobs import poles as pole_job
+    from xcski.jobs.kinds import poles as pole_job
 
     s = small
     kw = dict(pole_length=s.pole_length, methods=("pendulum",))

@@ -8,7 +8,7 @@ from xcski.engines.simulation import build_setup, simulate, sweep, what_if, what
 from xcski.engines.simulation.parameters import PARAMETERS, WHAT_IF_KEYS
 from xcski.engines.simulation.presets import _COMMON, PRESETS
 from xcski.engines.simulation.result import plausibility_warnings
-from xcski.jobs.simulation import SWEEP_RANGES, Params
+from xcski.jobs.kinds.simulation import SWEEP_RANGES, Params
 
 
 def test_every_preset_value_has_one_definition() -> None:

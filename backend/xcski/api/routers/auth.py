@@ -4,11 +4,16 @@ from __future__ import annotations
 
 import datetime as dt
 
-from fastapi import APIRouter, Depends, Request, Response
+from fastapi import APIRouter, Request, Response
 from sqlalchemy import select
-from sqlalchemy.orm import Session
 
-from xcski.api.deps import Principal, UnitOfWorkRoute, admin, current_principal, get_db, get_settings
+from xcski.api.deps import (
+    Admin,
+    DbSession,
+    Reader,
+    SettingsDep,
+    UnitOfWorkRoute,
+)
 from xcski.api.errors import ApiError, not_found
 from xcski.api.schemas import (
     CoachIn,
@@ -24,7 +29,6 @@ from xcski.api.schemas import (
     TokenOut,
 )
 from xcski.api.scoping import MAX_ID
-from xcski.settings import Settings
 from xcski.store import accounts
 from xcski.store.models import ApiToken, Coach, Team
 
@@ -39,8 +43,8 @@ def _client_address(request: Request) -> str:
 def login(
     body: LoginIn,
     request: Request,
-    db: Session = Depends(get_db, scope="function"),
-    settings: Settings = Depends(get_settings),
+    db: DbSession,
+    settings: SettingsDep,
 ) -> LoginOut:
     address = _client_address(request)
     try:
@@ -70,9 +74,7 @@ def login(
 
 
 @router.post("/auth/logout", status_code=204, summary="Revoke the token used for this request")
-def logout(
-    principal: Principal = Depends(current_principal), db: Session = Depends(get_db, scope="function")
-) -> Response:
+def logout(principal: Reader, db: DbSession) -> Response:
     token = db.get(ApiToken, principal.token.id)
     if token is not None:
         db.delete(token)
@@ -80,9 +82,7 @@ def logout(
 
 
 @router.get("/auth/me", response_model=MeOut, summary="Who am I (coach and team)")
-def me(
-    principal: Principal = Depends(current_principal), db: Session = Depends(get_db, scope="function")
-) -> MeOut:
+def me(principal: Reader, db: DbSession) -> MeOut:
     return MeOut(
         coach=CoachOut.model_validate(principal.coach),
         team=TeamOut.model_validate(db.get(Team, principal.team_id)),
@@ -90,9 +90,7 @@ def me(
 
 
 @router.get("/tokens", response_model=list[TokenOut], tags=["tokens"], summary="My personal API tokens")
-def list_tokens(
-    principal: Principal = Depends(current_principal), db: Session = Depends(get_db, scope="function")
-) -> list[ApiToken]:
+def list_tokens(principal: Reader, db: DbSession) -> list[ApiToken]:
     return list(
         db.scalars(
             select(ApiToken)
@@ -111,8 +109,8 @@ def list_tokens(
 )
 def create_token(
     body: TokenIn,
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
+    principal: Reader,
+    db: DbSession,
 ) -> TokenCreated:
     lifetime = dt.timedelta(days=body.expires_days) if body.expires_days else None
     token, secret = accounts.issue_token(db, principal.coach, "personal", body.name, lifetime)
@@ -122,8 +120,8 @@ def create_token(
 @router.delete("/tokens/{token_id}", status_code=204, tags=["tokens"], summary="Revoke a personal token")
 def delete_token(
     token_id: int,
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
+    principal: Reader,
+    db: DbSession,
 ) -> Response:
     token = db.get(ApiToken, token_id) if 0 < token_id <= MAX_ID else None
     if token is None or token.coach_id != principal.coach.id or token.kind != "personal":
@@ -133,9 +131,7 @@ def delete_token(
 
 
 @router.get("/coaches", response_model=list[CoachOut], tags=["coaches"], summary="Coaches of my team")
-def list_coaches(
-    principal: Principal = Depends(current_principal), db: Session = Depends(get_db, scope="function")
-) -> list[Coach]:
+def list_coaches(principal: Reader, db: DbSession) -> list[Coach]:
     return list(db.scalars(select(Coach).where(Coach.team_id == principal.team_id).order_by(Coach.id)))
 
 
@@ -146,9 +142,7 @@ def list_coaches(
     tags=["coaches"],
     summary="Add a coach or viewer to my team (admin)",
 )
-def create_coach(
-    body: CoachIn, principal: Principal = Depends(admin), db: Session = Depends(get_db, scope="function")
-) -> Coach:
+def create_coach(body: CoachIn, principal: Admin, db: DbSession) -> Coach:
     # Only this team's addresses are looked at: the same answer whether or not another team has a
     # coach with this one (addresses are unique per team, models.Coach), so nobody learns that.
     mine = select(Coach).where(Coach.team_id == principal.team_id, Coach.email == body.email.strip().lower())
@@ -168,8 +162,8 @@ def create_coach(
 def update_coach(
     coach_id: int,
     body: CoachPatch,
-    principal: Principal = Depends(admin),
-    db: Session = Depends(get_db, scope="function"),
+    principal: Admin,
+    db: DbSession,
 ) -> Coach:
     coach = db.get(Coach, coach_id) if 0 < coach_id <= MAX_ID else None
     if coach is None or coach.team_id != principal.team_id:
@@ -197,8 +191,8 @@ def update_coach(
 )
 def change_password(
     body: PasswordChange,
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
+    principal: Reader,
+    db: DbSession,
 ) -> Response:
     coach = db.get(Coach, principal.coach.id)
     assert coach is not None

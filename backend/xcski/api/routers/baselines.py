@@ -6,19 +6,26 @@ import datetime as dt
 from dataclasses import dataclass
 from typing import Any
 
-from fastapi import APIRouter, Depends, Query, Request, Response
+from fastapi import APIRouter, Query, Request, Response
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 from sqlalchemy import bindparam, select
 from sqlalchemy.orm import Session
 
 from xcski.api.cache import AnswerCache, conditional, etag_of, json_bytes
-from xcski.api.deps import Principal, UnitOfWorkRoute, current_principal, get_db, writer
+from xcski.api.deps import (
+    AthleteDep,
+    BaselineDep,
+    DbSession,
+    SettingsDep,
+    UnitOfWorkRoute,
+    Writer,
+)
 from xcski.api.errors import ApiError
 from xcski.api.routers.jobs import _make_job, _wake, job_out
 from xcski.api.routers.results import figure_json, rows_to_csv
 from xcski.api.schemas import JSON_OR_CSV, JobOut
-from xcski.api.scoping import athlete_of, baseline_of
+from xcski.api.scoping import athlete_of
 from xcski.jsonsafe import jsonsafe
 from xcski.store import removal
 from xcski.store.models import Baseline, Comparison, TrainingSession, Trial
@@ -64,11 +71,9 @@ def _baseline_out(row: Baseline, with_figure: bool = False) -> dict[str, Any]:
 
 @router.get("/athletes/{athlete_id}/baselines", summary="An athlete's baselines")
 def list_baselines(
-    athlete_id: int,
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
+    athlete: AthleteDep,
+    db: DbSession,
 ) -> list[dict[str, Any]]:
-    athlete = athlete_of(db, principal, athlete_id)
     rows = db.scalars(select(Baseline).where(Baseline.athlete_id == athlete.id).order_by(Baseline.id.desc()))
     return [_baseline_out(r) for r in rows]
 
@@ -82,8 +87,8 @@ def list_baselines(
 def create_baseline(
     body: BaselineIn,
     request: Request,
-    principal: Principal = Depends(writer),
-    db: Session = Depends(get_db, scope="function"),
+    principal: Writer,
+    db: DbSession,
 ) -> JobOut:
     athlete = athlete_of(db, principal, body.athlete_id)
     for trial_id in body.trial_ids:
@@ -99,23 +104,17 @@ def create_baseline(
 
 @router.get("/baselines/{baseline_id}", summary="A baseline with its envelope figure (plotly JSON)")
 def get_baseline(
-    baseline_id: int,
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
+    baseline: BaselineDep,
+    db: DbSession,
 ) -> JSONResponse:
-    return JSONResponse(_baseline_out(baseline_of(db, principal, baseline_id), with_figure=True))
+    return JSONResponse(_baseline_out(baseline, with_figure=True))
 
 
 @router.delete("/baselines/{baseline_id}", status_code=204, summary="Delete a baseline and its comparisons")
 def delete_baseline(
-    baseline_id: int,
-    request: Request,
-    principal: Principal = Depends(writer),
-    db: Session = Depends(get_db, scope="function"),
+    settings: SettingsDep, principal: Writer, baseline: BaselineDep, db: DbSession
 ) -> Response:
-    removal.delete_baseline(
-        db, request.app.state.settings, baseline_of(db, principal, baseline_id), principal.team_id
-    )
+    removal.delete_baseline(db, settings, baseline, principal.team_id)
     return Response(status_code=204)
 
 
@@ -126,13 +125,12 @@ def delete_baseline(
     summary="Compare recordings with this baseline (starts a dtw_compare job)",
 )
 def compare_with_baseline(
-    baseline_id: int,
     body: CompareIn,
     request: Request,
-    principal: Principal = Depends(writer),
-    db: Session = Depends(get_db, scope="function"),
+    principal: Writer,
+    baseline: BaselineDep,
+    db: DbSession,
 ) -> JobOut:
-    baseline = baseline_of(db, principal, baseline_id)
     job = _make_job(db, principal, "dtw_compare", {**body.params, "baseline_id": baseline.id}, body.trial_ids)
     _wake(request)
     return job_out(job)
@@ -140,11 +138,9 @@ def compare_with_baseline(
 
 @router.get("/athletes/{athlete_id}/signals", summary="Signals that have baselines or comparisons")
 def athlete_signals(
-    athlete_id: int,
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
+    athlete: AthleteDep,
+    db: DbSession,
 ) -> list[str]:
-    athlete = athlete_of(db, principal, athlete_id)
     return sorted(set(db.scalars(select(Baseline.signal).where(Baseline.athlete_id == athlete.id))))
 
 
@@ -260,15 +256,13 @@ def _build_evolution(db: Session, signal: str, baseline_id: int | None) -> _Evol
     responses=JSON_OR_CSV,
 )
 def athlete_evolution(
-    athlete_id: int,
     request: Request,
+    athlete: AthleteDep,
+    db: DbSession,
     signal: str = Query(..., min_length=1, max_length=100),
     baseline_id: int | None = Query(None, ge=1, le=2**63 - 1),
     format: str = Query("json", pattern="^(json|csv)$"),
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
 ) -> Response:
-    athlete = athlete_of(db, principal, athlete_id)
     key = _evolution_key(db, athlete.id, signal, baseline_id)
     if key is None:
         view = _build_evolution(db, signal, None)

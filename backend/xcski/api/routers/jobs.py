@@ -7,7 +7,7 @@ import json
 from functools import lru_cache
 from typing import Any
 
-from fastapi import APIRouter, Depends, Query, Request
+from fastapi import APIRouter, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, PlainTextResponse, Response, StreamingResponse
 from pydantic import ValidationError
@@ -15,7 +15,15 @@ from sqlalchemy import Select, bindparam, func, select
 from sqlalchemy.orm import Session, defer
 
 from xcski.api.cache import conditional, etag_of, json_bytes, model_response
-from xcski.api.deps import Principal, UnitOfWorkRoute, current_principal, get_db, writer
+from xcski.api.deps import (
+    DbSession,
+    JobDep,
+    Principal,
+    Reader,
+    SettingsDep,
+    UnitOfWorkRoute,
+    Writer,
+)
 from xcski.api.errors import ApiError, not_found
 from xcski.api.schemas import JobIn, JobOut, Page, RetryIn
 from xcski.api.scoping import MAX_ID, job_of, trial_of
@@ -89,7 +97,7 @@ def _kinds_for(principal: Principal) -> list[str]:
 @router.get(
     "/job-kinds", summary="Job kinds this server runs for me, with their parameter schemas and defaults"
 )
-def job_kinds(principal: Principal = Depends(current_principal)) -> list[dict[str, Any]]:
+def job_kinds(principal: Reader) -> list[dict[str, Any]]:
     kinds = available_kinds()
     return [
         {
@@ -106,8 +114,8 @@ def job_kinds(principal: Principal = Depends(current_principal)) -> list[dict[st
 def create_job(
     body: JobIn,
     request: Request,
-    principal: Principal = Depends(writer),
-    db: Session = Depends(get_db, scope="function"),
+    principal: Writer,
+    db: DbSession,
 ) -> JobOut:
     job = _make_job(db, principal, body.kind, body.params, body.trial_ids)
     _wake(request)
@@ -134,13 +142,13 @@ def _job_list_statements(by_status: bool, by_kind: bool) -> tuple[Select, Select
 
 @router.get("/jobs", response_model=Page[JobOut], summary="List jobs (filter by status, kind, recording)")
 def list_jobs(
+    principal: Reader,
+    db: DbSession,
     status: str | None = None,
     kind: str | None = None,
     trial_id: int | None = Query(None, ge=1, le=MAX_ID),
     limit: int = Query(50, ge=1, le=500),
     offset: int = Query(0, ge=0, le=MAX_ID),
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
 ) -> Response:
     params = {"team": principal.team_id, "status": status, "kind": kind, "limit": limit, "offset": offset}
     count, everything, page = _job_list_statements(bool(status), bool(kind))
@@ -157,11 +165,10 @@ def list_jobs(
 
 @router.get("/jobs/{job_id}", response_model=JobOut, summary="Status, progress and result summary of a job")
 def get_job(
-    job_id: int,
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
+    job: JobDep,
+    db: DbSession,
 ) -> Response:
-    return model_response(job_out(job_of(db, principal, job_id)))
+    return model_response(job_out(job))
 
 
 @router.get(
@@ -170,11 +177,10 @@ def get_job(
     summary="The technical log of a job (for the scientist)",
 )
 def job_log(
-    job_id: int,
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
+    job: JobDep,
+    db: DbSession,
 ) -> str:
-    return job_of(db, principal, job_id).log or ""
+    return job.log or ""
 
 
 @router.get(
@@ -185,12 +191,13 @@ def job_log(
 async def job_events(
     job_id: int,
     request: Request,
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
+    principal: Reader,
+    db: DbSession,
+    settings: SettingsDep,
 ) -> StreamingResponse:
     await run_in_threadpool(job_of, db, principal, job_id)  # 404 before the stream starts
     db.close()
-    url = request.app.state.settings.database_url
+    url = settings.database_url
     stopping = request.app.state.stopping
 
     def snapshot() -> dict[str, Any] | None:
@@ -232,10 +239,7 @@ async def job_events(
 
 
 @router.post("/jobs/{job_id}/cancel", response_model=JobOut, summary="Cancel a queued or running job")
-def cancel_job(
-    job_id: int, principal: Principal = Depends(writer), db: Session = Depends(get_db, scope="function")
-) -> JobOut:
-    job = job_of(db, principal, job_id)
+def cancel_job(principal: Writer, job: JobDep, db: DbSession) -> JobOut:
     if job.status in TERMINAL:
         raise ApiError(409, f"the job has already {job.status}")
     request_cancel(db, job)
@@ -250,13 +254,12 @@ def cancel_job(
     summary="Run a job again (same or edited parameters) as a new job linked to the old one",
 )
 def retry_job(
-    job_id: int,
     request: Request,
+    principal: Writer,
+    old: JobDep,
+    db: DbSession,
     body: RetryIn | None = None,
-    principal: Principal = Depends(writer),
-    db: Session = Depends(get_db, scope="function"),
 ) -> JobOut:
-    old = job_of(db, principal, job_id)
     if old.status not in TERMINAL:
         raise ApiError(409, "the job is still running; cancel it first")
     params = dict(old.params or {})
@@ -269,15 +272,13 @@ def retry_job(
 
 @router.get("/jobs/{job_id}/artifact", summary="The job's result arrays as a NumPy .npz file")
 def job_artifact(
-    job_id: int,
-    request: Request,
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
+    settings: SettingsDep,
+    job: JobDep,
+    db: DbSession,
 ) -> FileResponse:
-    job = job_of(db, principal, job_id)
     if job.status != "succeeded" or not job.result_artifact:
         raise ApiError(404, "this job has no result file (yet)")
-    path = request.app.state.settings.results_dir / job.result_artifact
+    path = settings.results_dir / job.result_artifact
     if not path.is_file():  # removed by hand or lost with a disk: as the figures and tables say
         raise ApiError(410, "the result file of this job is missing; run the job again", code="file_missing")
     return FileResponse(path, filename=f"job-{job.id}-{job.kind}.npz", media_type="application/octet-stream")
@@ -292,8 +293,8 @@ _RESULT = select(Job.team_id, Job.status, Job.run_number, Job.finished_at, Job.r
 def job_result(
     job_id: int,
     request: Request,
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
+    principal: Reader,
+    db: DbSession,
 ) -> Response:
     if not 0 < job_id <= MAX_ID:
         raise not_found("job")

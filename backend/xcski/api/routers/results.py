@@ -11,16 +11,24 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from fastapi import APIRouter, Depends, Query, Request
+from fastapi import APIRouter, Query
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, Response
 from sqlalchemy.orm import Session
 
-from xcski.api.deps import Principal, UnitOfWorkRoute, current_principal, get_db
+from xcski.api.deps import (
+    DbSession,
+    Principal,
+    Reader,
+    SessionDep,
+    SettingsDep,
+    UnitOfWorkRoute,
+)
 from xcski.api.errors import ApiError
 from xcski.api.schemas import JSON_OR_CSV
 from xcski.api.scoping import job_of
 from xcski.api.security import policy_for_inline_scripts
+from xcski.jobs.kinds import JobKind
 from xcski.jobs.registry import get_kind
 from xcski.store.models import Job
 
@@ -49,7 +57,7 @@ def _succeeded(db: Session, principal: Principal, job_id: int) -> Job:
     return job
 
 
-def _module(job: Job):  # type: ignore[no-untyped-def]
+def _module(job: Job) -> JobKind:
     kind = get_kind(job.kind)
     if kind is None:
         raise ApiError(404, f"this server cannot show '{job.kind}' results")
@@ -57,13 +65,11 @@ def _module(job: Job):  # type: ignore[no-untyped-def]
 
 
 def figure_specs(job: Job, arrays: dict[str, np.ndarray]) -> dict[str, tuple[str, Callable[[], Any]]]:
-    module = _module(job)
-    return module.figures(job.result_summary or {}, arrays) if hasattr(module, "figures") else {}
+    return _module(job).figures(job.result_summary or {}, arrays)
 
 
 def table_specs(job: Job, arrays: dict[str, np.ndarray]) -> dict[str, tuple[str, list[str], list[list]]]:
-    module = _module(job)
-    return module.tables(job.result_summary or {}, arrays) if hasattr(module, "tables") else {}
+    return _module(job).tables(job.result_summary or {}, arrays)
 
 
 def figure_json(fig: Any) -> dict[str, Any]:
@@ -77,12 +83,12 @@ def figure_json(fig: Any) -> dict[str, Any]:
 @router.get("/jobs/{job_id}/figures", summary="Figures of a job's result")
 def list_figures(
     job_id: int,
-    request: Request,
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
+    settings: SettingsDep,
+    principal: Reader,
+    db: DbSession,
 ) -> list[dict[str, str]]:
     job = _succeeded(db, principal, job_id)
-    specs = figure_specs(job, job_arrays(request.app.state.settings.results_dir, job))
+    specs = figure_specs(job, job_arrays(settings.results_dir, job))
     return [{"name": name, "title": title} for name, (title, _) in specs.items()]
 
 
@@ -90,11 +96,11 @@ def list_figures(
 async def get_figure(
     job_id: int,
     name: str,
-    request: Request,
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
+    settings: SettingsDep,
+    principal: Reader,
+    db: DbSession,
 ) -> JSONResponse:
-    results_dir = request.app.state.settings.results_dir
+    results_dir = settings.results_dir
 
     def build() -> dict[str, Any]:
         # In the threadpool, database read and file load included: nothing waits on the event loop.
@@ -110,12 +116,12 @@ async def get_figure(
 @router.get("/jobs/{job_id}/tables", summary="Tables of a job's result")
 def list_tables(
     job_id: int,
-    request: Request,
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
+    settings: SettingsDep,
+    principal: Reader,
+    db: DbSession,
 ) -> list[dict[str, Any]]:
     job = _succeeded(db, principal, job_id)
-    specs = table_specs(job, job_arrays(request.app.state.settings.results_dir, job))
+    specs = table_specs(job, job_arrays(settings.results_dir, job))
     return [{"name": n, "title": t, "columns": cols} for n, (t, cols, _) in specs.items()]
 
 
@@ -135,13 +141,13 @@ def rows_to_csv(columns: list[str], rows: list[list]) -> str:
 def get_table(
     job_id: int,
     name: str,
-    request: Request,
+    settings: SettingsDep,
+    principal: Reader,
+    db: DbSession,
     format: str = Query("json", pattern="^(json|csv)$"),
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
 ) -> Response:
     job = _succeeded(db, principal, job_id)
-    specs = table_specs(job, job_arrays(request.app.state.settings.results_dir, job))
+    specs = table_specs(job, job_arrays(settings.results_dir, job))
     if name not in specs:
         raise ApiError(404, f"no table '{name}' for this job; one of: {', '.join(specs)}")
     title, columns, rows = specs[name]
@@ -162,15 +168,14 @@ def get_table(
 async def what_if(
     job_id: int,
     body: dict[str, float],
-    request: Request,
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
+    settings: SettingsDep,
+    principal: Reader,
+    db: DbSession,
 ) -> JSONResponse:
     job = _succeeded(db, principal, job_id)
-    module = _module(job)
-    if not hasattr(module, "what_if"):
+    what_if = _module(job).what_if
+    if what_if is None:
         raise ApiError(422, "what-if re-runs exist for simulation results only")
-    settings = request.app.state.settings
     arrays = job_arrays(settings.results_dir, job)
     from xcski.jobs.runner import _load_context
 
@@ -179,7 +184,7 @@ async def what_if(
     except Exception as exc:  # noqa: BLE001 - a deleted recording: say so instead of a 500
         raise ApiError(409, f"the recordings of this simulation are no longer available ({exc})") from exc
     try:
-        fig, summary = await run_in_threadpool(module.what_if, job, inputs, body, arrays)
+        fig, summary = await run_in_threadpool(what_if, job, inputs, body, arrays)
     except ValueError as exc:
         raise ApiError(422, str(exc)) from exc
     return JSONResponse({"figure": figure_json(fig), "summary": summary})
@@ -190,26 +195,19 @@ async def what_if(
     summary="The session as one self-contained HTML report (offline, printable)",
     response_class=Response,
 )
-def session_report(
-    session_id: int,
-    request: Request,
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
-) -> Response:
+def session_report(settings: SettingsDep, principal: Reader, session: SessionDep, db: DbSession) -> Response:
     import datetime as dt
 
     from sqlalchemy import select
 
-    from xcski.api.scoping import session_of
     from xcski.figures.report import ReportSection, render_session_report
     from xcski.store.models import Athlete, Team, Trial
 
-    session = session_of(db, principal, session_id)
     athlete = db.get(Athlete, session.athlete_id)
     team = db.get(Team, principal.team_id)
     trials = list(db.scalars(select(Trial).where(Trial.session_id == session.id).order_by(Trial.id)))
     trial_ids = {t.id for t in trials}
-    results_dir = request.app.state.settings.results_dir
+    results_dir = settings.results_dir
     sections = []
     jobs = db.scalars(
         select(Job).where(Job.team_id == principal.team_id, Job.status == "succeeded").order_by(Job.id)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from fastapi import APIRouter, Depends, Request, Response
+from fastapi import APIRouter, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse
 from python_multipart.exceptions import MultipartParseError
@@ -14,11 +14,19 @@ from sqlalchemy.orm import Session
 from starlette.requests import ClientDisconnect
 
 from xcski import io as readers
-from xcski.api.deps import Principal, UnitOfWorkRoute, current_principal, get_db, writer
+from xcski.api.deps import (
+    DbSession,
+    Principal,
+    RecordingDep,
+    SessionDep,
+    SettingsDep,
+    UnitOfWorkRoute,
+    Writer,
+)
 from xcski.api.errors import ApiError, read_error_answer
 from xcski.api.multipart import ParsedForm, read_upload
 from xcski.api.schemas import TrialOut, TrialPatch
-from xcski.api.scoping import session_of, trial_of
+from xcski.api.scoping import session_of
 from xcski.settings import Settings
 from xcski.store import removal
 from xcski.store.files import IncomingFile, UploadTooLarge
@@ -109,13 +117,13 @@ def _existing_trial(db: Session, session_id: int, sha256: str) -> dict[str, Any]
 async def upload_trial(
     session_id: int,
     request: Request,
-    principal: Principal = Depends(writer),
-    db: Session = Depends(get_db, scope="function"),
+    principal: Writer,
+    db: DbSession,
+    settings: SettingsDep,
 ) -> Response:
     # Every database call runs in the threadpool: a commit on the event loop that waits for the
     # write lock freezes every request of the process (issue #16).
     session_id = await run_in_threadpool(_session_id, db, principal, session_id)
-    settings = request.app.state.settings
     try:
         form = await read_upload(request, settings.tmp_dir, settings.max_upload_bytes)
     except UploadTooLarge as exc:
@@ -153,44 +161,38 @@ async def upload_trial(
 
 @router.get("/sessions/{session_id}/trials", response_model=list[TrialOut], summary="Recordings of a session")
 def list_trials(
-    session_id: int,
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
+    session: SessionDep,
+    db: DbSession,
 ) -> list[Trial]:
-    session = session_of(db, principal, session_id)
     return list(db.scalars(select(Trial).where(Trial.session_id == session.id).order_by(Trial.id)))
 
 
 @router.get("/trials/{trial_id}", response_model=TrialOut, summary="One recording and its parsed metadata")
 def get_trial(
-    trial_id: int,
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
+    trial: RecordingDep,
+    db: DbSession,
 ) -> Trial:
-    return trial_of(db, principal, trial_id)
+    return trial
 
 
 @router.patch("/trials/{trial_id}", response_model=TrialOut, summary="Label a recording")
 def update_trial(
-    trial_id: int,
     body: TrialPatch,
-    principal: Principal = Depends(writer),
-    db: Session = Depends(get_db, scope="function"),
+    principal: Writer,
+    trial: RecordingDep,
+    db: DbSession,
 ) -> Trial:
-    trial = trial_of(db, principal, trial_id)
     trial.label = body.label
     return trial
 
 
 @router.get("/trials/{trial_id}/download", summary="The original file, byte for byte")
 def download_trial(
-    trial_id: int,
-    request: Request,
-    principal: Principal = Depends(current_principal),
-    db: Session = Depends(get_db, scope="function"),
+    settings: SettingsDep,
+    trial: RecordingDep,
+    db: DbSession,
 ) -> FileResponse:
-    trial = trial_of(db, principal, trial_id)
-    path = request.app.state.settings.uploads_dir / trial.storage_key
+    path = settings.uploads_dir / trial.storage_key
     if not path.is_file():
         raise ApiError(410, "the stored file is missing; upload it again", code="file_missing")
     return FileResponse(path, filename=trial.original_name, media_type="application/octet-stream")
@@ -201,13 +203,6 @@ def download_trial(
     status_code=204,
     summary="Delete a recording and the jobs that only read it (with their results)",
 )
-def delete_trial(
-    trial_id: int,
-    request: Request,
-    principal: Principal = Depends(writer),
-    db: Session = Depends(get_db, scope="function"),
-) -> Response:
-    removal.delete_recording(
-        db, request.app.state.settings, trial_of(db, principal, trial_id), principal.team_id
-    )
+def delete_trial(settings: SettingsDep, principal: Writer, trial: RecordingDep, db: DbSession) -> Response:
+    removal.delete_recording(db, settings, trial, principal.team_id)
     return Response(status_code=204)

@@ -220,3 +220,6 @@ def tables(
             rows,
         )
     }
+
+
+what_if = None  # no quick re-run for this kind (JobKind.what_if)

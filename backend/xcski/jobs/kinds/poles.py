@@ -217,3 +217,6 @@ def tables(
             [[r.get(c) for c in columns] for r in validation],
         )
     return out
+
+
+what_if = None  # no quick re-run for this kind (JobKind.what_if)

@@ -151,15 +151,9 @@ def _measurements(ctx: JobContext, mass: float | None) -> sim.Measurements | Non
 def _athlete_body(ctx: JobContext, p: Params) -> tuple[float | None, float | None]:
     """Height and mass from the parameters, else from the athlete whose recordings these are."""
     height, mass = p.athlete.height, p.athlete.mass
-    if (height is None or mass is None) and ctx.trials and ctx.database_url:
-        from xcski.store.db import session_scope
-        from xcski.store.models import Athlete
-
-        with session_scope(ctx.database_url) as db:
-            athlete = db.get(Athlete, ctx.trials[0].athlete_id)
-            if athlete is not None:
-                height = height or athlete.height_m
-                mass = mass or athlete.mass_kg
+    if ctx.athlete is not None:
+        height = height or ctx.athlete.height_m
+        mass = mass or ctx.athlete.mass_kg
     return height, mass
 
 

@@ -73,3 +73,6 @@ def tables(summary: dict, arrays: dict[str, np.ndarray]) -> dict[str, tuple[str,
         for t, x, e in zip(arrays["t"][::step], arrays["x"][::step], arrays["x_exact"][::step], strict=True)
     ]
     return {"samples": ("Sampled positions", ["time_s", "x_m", "x_exact_m"], rows)}
+
+
+what_if = None  # no quick re-run for this kind (JobKind.what_if)

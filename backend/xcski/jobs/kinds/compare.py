@@ -16,8 +16,8 @@ from pydantic import BaseModel, Field
 from sqlalchemy.orm import Session
 
 from xcski.engines import dtw as dtw_engine
-from xcski.jobs.baseline import MOTION_KINDS
 from xcski.jobs.context import JobContext, JobError, JobOutput
+from xcski.jobs.kinds.baseline import MOTION_KINDS
 from xcski.jobs.signals import cycles_of, display_baseline, display_comparison
 from xcski.store.db import session_scope
 
@@ -305,3 +305,6 @@ def tables(
             [[None if isinstance(v, float) and not np.isfinite(v) else v for v in r] for r in phase_rows],
         )
     return out
+
+
+what_if = None  # no quick re-run for this kind (JobKind.what_if)

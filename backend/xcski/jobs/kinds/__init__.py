@@ -1,0 +1,48 @@
+"""Job kinds: one module per kind, each one a ``JobKind``.
+
+The machinery (queue, dispatcher, runner, executors) lives one level up and knows a kind only
+through this contract; the registry (``xcski.jobs.registry``) lists the kinds and imports a module
+the first time it is needed, so the API starts without loading the engines.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from pydantic import BaseModel
+
+from xcski.jobs.context import JobContext, JobOutput, TrialInput
+
+# name → (title, builder of a plotly figure)
+FigureSpecs = dict[str, tuple[str, Callable[[], Any]]]
+# name → (title, column headers with units, rows)
+TableSpecs = dict[str, tuple[str, list[str], list[list[Any]]]]
+# (job row, its input recordings, changed values, stored arrays) → (plotly figure, summary)
+WhatIf = Callable[
+    [Any, list[TrialInput], dict[str, float], dict[str, np.ndarray]], tuple[Any, dict[str, Any]]
+]
+
+
+@runtime_checkable
+class JobKind(Protocol):
+    """What every job kind module provides.
+
+    - ``Params``: the parameters (pydantic), checked when the job is submitted (a 422 names the fault);
+    - ``check_inputs``: which recordings it accepts (raises ValueError in the coach's words);
+    - ``run``: the work, in a worker process, from a ``JobContext``;
+    - ``figures`` / ``tables``: what its result page shows, built from the stored summary and arrays;
+    - ``what_if``: a quick re-run with changed values, or None when the kind has none.
+    """
+
+    Params: type[BaseModel]
+    what_if: WhatIf | None
+
+    def check_inputs(self, trial_kinds: list[str]) -> None: ...
+
+    def run(self, ctx: JobContext) -> JobOutput: ...
+
+    def figures(self, summary: dict[str, Any], arrays: dict[str, np.ndarray]) -> FigureSpecs: ...
+
+    def tables(self, summary: dict[str, Any], arrays: dict[str, np.ndarray]) -> TableSpecs: ...
