@@ -13,7 +13,7 @@ help:
 	@echo "make run        install into .venv, migrate, load the demo, serve http://127.0.0.1:8000"
 	@echo "make test       install test dependencies (Chromium, PostgreSQL via apt when missing), run all tests"
 	@echo "make test-postgres  only the second pass: store/API/job tests on a throw-away PostgreSQL"
-	@echo "make lint       ruff"
+	@echo "make lint       ruff and mypy"
 	@echo "make bench      benchmarks against peer libraries (--quick); make bench-full for full sizes"
 	@echo "make fuzz       long fuzzing of the importers"
 
@@ -47,7 +47,7 @@ run: $(VENV)/.run-installed
 # test), the CLI test, which asserts the SQLite file it creates, the demo rebuild (minutes of
 # engine work whose database side the other tests cover), and the schemathesis run over the OpenAPI
 # (two minutes; the answers' schemas do not depend on the database, and the SQLite pass checks them).
-PG_TESTS := tests/api
+PG_TESTS := tests/api tests/jobs tests/store
 PG_DESELECT := \
   --deselect tests/api/test_uploads.py::test_300_mb_upload_streams_with_flat_memory \
   --deselect tests/api/test_uploads.py::test_upload_over_the_limit_is_413 \
@@ -66,8 +66,10 @@ test: $(VENV)/.test-installed
 test-postgres: $(VENV)/.test-installed
 	bash scripts/with-postgres.sh $(VENV)/bin/pytest -q $(PG_TESTS) $(PG_DESELECT)
 
+# ruff, then mypy over backend/xcski ([tool.mypy] in backend/pyproject.toml; 0 errors expected).
 lint: $(VENV)/.test-installed
 	$(VENV)/bin/ruff check --config backend/pyproject.toml backend tests benchmarks
+	$(VENV)/bin/mypy --config-file backend/pyproject.toml backend/xcski
 
 bench: $(VENV)/.bench-installed
 	@mkdir -p benchmarks/results

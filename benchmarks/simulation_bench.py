@@ -34,7 +34,8 @@ from xcski.engines.simulation import dynamics as dyn
 from xcski.engines.simulation.codegen import _derive
 from xcski.engines.simulation.engine import ModelSetup, run, start_state
 from xcski.engines.simulation.laws import eval_laws
-from xcski.engines.simulation.reduced import sweep, what_if, what_if_context
+from xcski.engines.simulation.pipeline import sweep
+from xcski.engines.simulation.reduced import what_if, what_if_context
 
 
 def measure(fn: Callable[[], Any], repeat: int = 3, trace: bool = True) -> tuple[float, float, Any]:

@@ -219,8 +219,7 @@ def test_scheduler_lost_mid_job_is_requeued_and_finishes(
 def _sweep_in_a_task(mus: list[float]) -> dict:
     """What a sweep job does on a worker: fan the variants out over the cluster from inside its task."""
     from distributed import get_worker
-    from xcski.engines.simulation.api import build_setup
-    from xcski.engines.simulation.reduced import sweep
+    from xcski.engines.simulation.pipeline import build_setup, sweep
     from xcski.jobs.executors import fan_out_executor
 
     base = build_setup(model=1, strokes=2)
@@ -233,8 +232,7 @@ def _sweep_in_a_task(mus: list[float]) -> dict:
 def test_a_sweep_inside_one_task_fans_out_over_the_cluster(
     cluster: DaskCluster,
 ) -> None:
-    from xcski.engines.simulation.api import build_setup
-    from xcski.engines.simulation.reduced import sweep
+    from xcski.engines.simulation.pipeline import build_setup, sweep
     from xcski.jobs.executors import fan_out_executor
 
     mus = [0.02, 0.04, 0.06, 0.08]

@@ -39,7 +39,8 @@ T = TypeVar("T")
 
 async def get_settings(request: Request) -> Settings:
     # async: it does no I/O, and a sync dependency would cost a threadpool round trip per request
-    return request.app.state.settings  # type: ignore[no-any-return]  # Starlette's State is untyped
+    settings: Settings = request.app.state.settings
+    return settings
 
 
 def _commit_close(db: Session) -> None:

@@ -85,7 +85,7 @@ async def read_upload(
         header_value.clear()
 
     def on_headers_finished() -> None:
-        disposition = state["headers"].get(b"content-disposition", b"")  # type: ignore[union-attr]
+        disposition = state["headers"].get(b"content-disposition", b"")  # type: ignore[attr-defined]  # state holds mixed values; "headers" is the dict set above
         _, opts = parse_options_header(disposition)
         name = opts.get(b"name", b"").decode("utf-8", "replace")
         filename = opts.get(b"filename")

@@ -37,7 +37,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("demo", help="load the demo data (real public recordings + synthetic sessions)")
     p.add_argument("--reset", action="store_true", help="delete the demo team's data first and rebuild it")
     p.set_defaults(func=cmd_demo)

@@ -97,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("dtw", help="dynamic time warping of two CSV recordings (thesis §4.1)",
                               description="Align B to A with DTW; write distance and warping path as JSON.")
     p.add_argument("a", help="query CSV (numeric columns, optional header)")

@@ -24,7 +24,7 @@ def _option(text: str) -> tuple[str, Any]:
     return key, value
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "inspect", help="read a recording (c3d, mvnx, IMU/binding/button text) and show its metadata"
     )

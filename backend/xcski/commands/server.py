@@ -326,8 +326,9 @@ def cmd_selftest(args: argparse.Namespace) -> int:
         deadline = time.monotonic() + 120 + args.seconds
         while time.monotonic() < deadline:
             with session_scope(settings.database_url) as db:
-                job = db.get(Job, job_id)
-                assert job is not None
+                row = db.get(Job, job_id)
+                assert row is not None
+                job = row
                 print(f"\r{job.status:10s} {job.progress * 100:5.1f}%  {job.stage:40s}", end="", flush=True)
                 if job.status in ("succeeded", "failed", "cancelled"):
                     print()
@@ -344,7 +345,7 @@ def cmd_selftest(args: argparse.Namespace) -> int:
         dispatcher.stop()
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("serve", help="serve the API and dashboard (migrates first)")
     p.add_argument("--host", default=None, help="address (default XCSKI_HOST or 127.0.0.1)")
     p.add_argument("--port", type=int, default=None, help="port (default XCSKI_PORT or 8000)")

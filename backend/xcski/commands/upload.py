@@ -145,7 +145,7 @@ def cmd_upload(args: argparse.Namespace) -> int:
     return EXIT_FAILED_FILES if failed else 0
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("upload", help="upload every file of a folder into a training session")
     p.add_argument("dir", metavar="DIR", help="folder whose files are uploaded (not recursive)")
     p.add_argument("--server", required=True, help="server address, e.g. http://127.0.0.1:8000")

@@ -98,7 +98,7 @@ def _synthetic_files(folder: Path, who: SyntheticAthlete) -> dict[str, Path]:
     """Binding forces + leg markers (simulation model) and pole IMU + button (pole model) for one session."""
     from xcski import io as readers
     from xcski.engines.poles import synthetic as pole_synth
-    from xcski.engines.simulation.reference import synthetic_session
+    from xcski.engines.simulation.synthetic import synthetic_session
 
     files: dict[str, Path] = {}
     ski = synthetic_session(
@@ -135,7 +135,8 @@ def build_demo(
     first_week = today - dt.timedelta(weeks=WEEKS)
     with session_scope(url) as db:
         coach, shown = _coach_and_team(db, email, password)
-        demo_account = db.get(Team, coach.team_id).name == DEMO_TEAM
+        team = db.get(Team, coach.team_id)
+        demo_account = team is not None and team.name == DEMO_TEAM
         if shown is None and demo_account:
             # The demo account gets fresh credentials so the printed login always works; a real
             # coach's password is never touched.

@@ -64,7 +64,7 @@ def what_if_figure(
         }
         for text, domain in zip(_SUBPLOT_TITLES, _DOMAINS, strict=True)
     ]
-    layout = {
+    layout: dict[str, Any] = {
         "title": {"text": f"What if: {label}"},
         "template": {"layout": {"paper_bgcolor": "white", "plot_bgcolor": "white"}},
         "colorway": list(OKABE_ITO),

@@ -89,7 +89,7 @@ def parse_calibration_text(text: str, source: str, suffix: str = "") -> Any:
     try:
         if suffix.lower() == ".json" or text.lstrip().startswith("{"):
             return json.loads(text)
-        import yaml  # only for YAML calibrations (a rare, slow import)
+        import yaml  # type: ignore[import-untyped]  # only for YAML calibrations (a rare, slow import); no stubs installed
 
         return yaml.safe_load(text)  # safe_load: no object construction from tags
     except json.JSONDecodeError as exc:
@@ -228,8 +228,9 @@ def read_binding_force(
             mapping[name] = idx
     elif layout.column_names:
         for j, cell in enumerate(layout.column_names):
-            name, u = _channel_name(cell)
-            if name and name not in mapping:
+            found, u = _channel_name(cell)
+            if found and found not in mapping:
+                name = found
                 mapping[name] = j
                 units[name] = u
     else:
@@ -254,7 +255,7 @@ def read_binding_force(
             f"line {header_line}",
         )
     cal = load_calibration(path, calibration)
-    declared = {units.get(c) for c in forces} - {None}
+    declared = {u for c in forces if (u := units.get(c)) is not None}
     if len(declared) > 1:
         raise UnitError(
             path, f"force columns declare different units {sorted(declared)}", f"line {header_line}"

@@ -190,7 +190,8 @@ def validate_c3d(path: Path, max_bytes: int | None = None) -> dict[str, Any]:
     h_analog_per_frame = dec.u16(header[18:20])
     h_rate = dec.f32(header[20:24])
 
-    n_points = int(scalar("POINT", "USED") if scalar("POINT", "USED") is not None else h_points)
+    used = scalar("POINT", "USED")
+    n_points = int(used if used is not None else h_points)
     scale = scalar("POINT", "SCALE")
     scale = h_scale if scale is None or not math.isfinite(scale) else scale
     if math.isfinite(h_scale) and h_scale != 0 and not math.isclose(abs(h_scale), abs(scale), rel_tol=1e-4):

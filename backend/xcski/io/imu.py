@@ -362,15 +362,17 @@ def read_imu_csv(
         seen.add((sensor, kind, axis))
         yei = yei or is_yei
         cols.append((j, sensor, kind, axis))
-        key = (sensor, kind)
+        sensor_kind = (sensor, kind)
         if unit is not None:
-            if key in kind_units and units_.norm_unit(kind_units[key]) != units_.norm_unit(unit):
+            if sensor_kind in kind_units and units_.norm_unit(kind_units[sensor_kind]) != units_.norm_unit(
+                unit
+            ):
                 raise UnitError(
                     path,
-                    f"column {cell!r} unit {unit!r} differs from {kind_units[key]!r}",
+                    f"column {cell!r} unit {unit!r} differs from {kind_units[sensor_kind]!r}",
                     f"line {header_line}",
                 )
-            kind_units[key] = unit
+            kind_units[sensor_kind] = unit
     if not cols:
         raise DataError(
             path,

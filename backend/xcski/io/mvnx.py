@@ -313,4 +313,4 @@ def is_mvnx(head: bytes) -> bool:
     text = head[:4096].decode("utf-8", errors="replace").lstrip("\ufeff \t\r\n")
     text = re.sub(r"<\?.*?\?>|<!--.*?-->|<!DOCTYPE[^\[>]*(\[.*?\])?\s*>", "", text, flags=re.S)
     m = re.match(r"\s*<([A-Za-z_][\w.\-]*:)?([A-Za-z_][\w.\-]*)", text)
-    return bool(m) and m.group(2) == "mvnx"
+    return m is not None and m.group(2) == "mvnx"

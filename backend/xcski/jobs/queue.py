@@ -70,7 +70,7 @@ def claim_next(db: Session, worker: str) -> tuple[int, int] | None:
 def fair_order(db: Session) -> list[int]:
     """The oldest queued job of each team that has one, in the order they should run (``fair_teams``)."""
     oldest = select(Job.team_id, func.min(Job.id)).where(Job.status == "queued").group_by(Job.team_id)
-    heads = dict(db.execute(oldest).all())
+    heads = dict(db.execute(oldest).tuples().all())
     return [heads[team] for team in fair_teams(db, heads)]
 
 
@@ -85,7 +85,7 @@ def fair_teams(db: Session, heads: dict[int, int] | None = None) -> list[int]:
     """
     if heads is None:
         oldest = select(Job.team_id, func.min(Job.id)).where(Job.status == "queued").group_by(Job.team_id)
-        heads = dict(db.execute(oldest).all())
+        heads = dict(db.execute(oldest).tuples().all())
     if not heads:
         return []
     teams = list(heads)
@@ -94,14 +94,18 @@ def fair_teams(db: Session, heads: dict[int, int] | None = None) -> list[int]:
             select(Job.team_id, func.count())
             .where(Job.status == "running", Job.team_id.in_(teams))
             .group_by(Job.team_id)
-        ).all()
+        )
+        .tuples()
+        .all()
     )
     served = dict(
         db.execute(
             select(Job.team_id, func.max(Job.started_at))
             .where(Job.team_id.in_(teams), Job.started_at.is_not(None))
             .group_by(Job.team_id)
-        ).all()
+        )
+        .tuples()
+        .all()
     )
     never = dt.datetime.min
     return sorted(teams, key=lambda t: (running.get(t, 0), served.get(t) or never, heads[t]))

@@ -90,7 +90,7 @@ def cycles_of(
     values = _fill_gaps(np.asarray(recording.channel(signal), dtype=float), signal, file)
     if lowpass_hz and fs > 2.5 * lowpass_hz and values.size > 30:
         values = dtw_engine.lowpass(values, fs, cutoff=lowpass_hz, order=4)
-    source = cycle_source
+    source: str = cycle_source
     events = np.zeros(0, dtype=np.int64)
     if cycle_source in ("auto", "events"):
         strikes = _strike_events(recording, _side(signal))

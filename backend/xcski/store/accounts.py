@@ -319,7 +319,7 @@ def set_password(db: Session, coach: Coach, password: str, keep_token_id: int | 
     query = delete(ApiToken).where(ApiToken.coach_id == coach.id)
     if keep_token_id is not None:
         query = query.where(ApiToken.id != keep_token_id)
-    ended = db.execute(query).rowcount or 0
+    ended = db.execute(query).rowcount or 0  # type: ignore[attr-defined]  # a DELETE's result is a CursorResult (stubs say Result)
     session_info_auth_changed(db)
     return int(ended)
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from xcski.engines.simulation import Measurements, segment_strokes, segment_strokes_from_markers
 from xcski.engines.simulation.measurements import prepare_measurements
-from xcski.engines.simulation.reference import synthetic_session
+from xcski.engines.simulation.synthetic import synthetic_session
 
 
 @pytest.fixture(scope="module")

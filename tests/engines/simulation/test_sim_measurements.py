@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 from xcski.engines.simulation import Measurements, leg_euler_angles, segment_strokes, simulate
 from xcski.engines.simulation.measurements import friction_coefficient
-from xcski.engines.simulation.reference import synthetic_session
+from xcski.engines.simulation.synthetic import synthetic_session
 
 
 @pytest.fixture(scope="module")

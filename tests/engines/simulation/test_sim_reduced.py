@@ -19,7 +19,8 @@ from xcski.engines.simulation import constraints as cs
 from xcski.engines.simulation import dynamics as dyn
 from xcski.engines.simulation.engine import _with_start, run
 from xcski.engines.simulation.laws import C2, C3, N_HARMONICS_MAX
-from xcski.engines.simulation.reduced import full_rerun, sweep, what_if, what_if_context
+from xcski.engines.simulation.pipeline import sweep
+from xcski.engines.simulation.reduced import full_rerun, what_if, what_if_context
 
 t = sp.Symbol("t", real=True)
 

@@ -159,8 +159,9 @@ def list_jobs(
         jobs = db.scalars(everything, params)
         matching = [j for j in jobs if trial_id in [int(t) for t in j.trial_ids or []]]
         total, rows = len(matching), matching[offset : offset + limit]
-    page = Page[JobOut](items=[job_out(j) for j in rows], total=total, limit=limit, offset=offset)
-    return model_response(page)
+    return model_response(
+        Page[JobOut](items=[job_out(j) for j in rows], total=total, limit=limit, offset=offset)
+    )
 
 
 @router.get("/jobs/{job_id}", response_model=JobOut, summary="Status, progress and result summary of a job")

@@ -6,7 +6,7 @@ import datetime as dt
 from functools import lru_cache
 
 from fastapi import APIRouter, Query, Response
-from sqlalchemy import Select, bindparam, func, or_, select
+from sqlalchemy import Select, String, bindparam, func, or_, select
 from sqlalchemy.orm import Session
 
 from xcski.api.cache import model_response
@@ -47,7 +47,7 @@ def _session_statements(by_athlete: bool, since: bool, until: bool, by_text: boo
     if until:
         where.append(TrainingSession.date <= bindparam("date_to"))
     if by_text:
-        pattern = bindparam("pattern")
+        pattern = bindparam("pattern", type_=String)
         where.append(or_(TrainingSession.place.ilike(pattern), TrainingSession.notes.ilike(pattern)))
     base = select(TrainingSession).join(Athlete, Athlete.id == TrainingSession.athlete_id).where(*where)
     # The recording count rides along as a correlated subquery instead of one query per session.

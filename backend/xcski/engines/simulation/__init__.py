@@ -6,7 +6,6 @@ Public API: :func:`simulate`, :class:`SimulationResult`, :func:`what_if` (with :
 See docs/simulation.md.
 """
 
-from xcski.engines.simulation.api import build_setup, simulate
 from xcski.engines.simulation.engine import SimulationError, joint_reactions
 from xcski.engines.simulation.measurements import (
     Measurements,
@@ -14,17 +13,17 @@ from xcski.engines.simulation.measurements import (
     segment_strokes,
     segment_strokes_from_markers,
 )
+from xcski.engines.simulation.pipeline import build_setup, simulate, sweep
 from xcski.engines.simulation.reduced import (
     WHAT_IF_KEYS,
     WhatIfContext,
     full_rerun,
-    sweep,
     what_if,
     what_if_context,
 )
-from xcski.engines.simulation.reference import SyntheticSession, synthetic_session
 from xcski.engines.simulation.result import SimulationResult
 from xcski.engines.simulation.steady import steady_state
+from xcski.engines.simulation.synthetic import SyntheticSession, synthetic_session
 
 __all__ = [
     "WHAT_IF_KEYS",

@@ -83,6 +83,15 @@ def mass_matrix_qv(
 
 
 @nb.njit(cache=True)
+def coulomb_friction(speed: float, mu_n: float, eps: float) -> float:
+    """Magnitude of the ski–snow friction force, μ|N| (eq. 2.23), regularised as tanh(|v|/ε) at rest.
+
+    The one copy of the law: the full model (applied_forces), the reduced 1-DoF path (reduced._accel)
+    and the steady-state power balance (steady) all call it."""
+    return mu_n * np.tanh(speed / eps)
+
+
+@nb.njit(cache=True)
 def applied_forces(
     t: float, u: FloatArray, masses: FloatArray, push_laws: FloatArray, scal: FloatArray
 ) -> FloatArray:
@@ -92,7 +101,7 @@ def applied_forces(
     v1 = u[0:3]
     sp1 = np.sqrt(v1[0] ** 2 + v1[1] ** 2 + v1[2] ** 2)
     if sp1 > 0.0:
-        f = -scal[S_MU] * scal[S_NORMAL] * np.tanh(sp1 / scal[S_EPS]) / sp1
+        f = -coulomb_friction(sp1, scal[S_MU] * scal[S_NORMAL], scal[S_EPS]) / sp1
         F[0, 0] = f * v1[0]
         F[0, 1] = f * v1[1]
         F[0, 2] = f * v1[2]
@@ -145,7 +154,7 @@ def accelerations(
     rhs[:N_Q] += Qv
     Cdot = Cq @ u + Ct
     rhs[N_Q:] = Qd - 2.0 * scal[S_ALPHA] * Cdot - scal[S_BETA] ** 2 * C
-    x = np.linalg.solve(K, rhs)
+    x: FloatArray = np.linalg.solve(K, rhs)
     return x[:N_Q], x[N_Q:], C, Cdot
 
 

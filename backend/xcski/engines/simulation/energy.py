@@ -29,8 +29,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import simpson
 
-from xcski.engines.simulation import constraints as cs
 from xcski.engines.simulation import dynamics as dyn
+from xcski.engines.simulation import slots as cs
 from xcski.engines.simulation.kinematics import g_bar
 
 FloatArray = NDArray[np.float64]

@@ -19,11 +19,13 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from xcski.engines.simulation import constraints as cs
+from xcski.engines.simulation import _gen_model1, _gen_model2
 from xcski.engines.simulation import dynamics as dyn
+from xcski.engines.simulation import slots as cs
 from xcski.engines.simulation.anthropometry import SegmentSet, frontal_area, segment_set
 from xcski.engines.simulation.energy import energies, stroke_work
-from xcski.engines.simulation.kinematics import rotation_zxy_many
+from xcski.engines.simulation.integrator import dopri5
+from xcski.engines.simulation.kinematics import g_bar, rotation_zxy_many
 from xcski.engines.simulation.laws import (
     LAW_WIDTH,
     eval_laws,
@@ -44,8 +46,6 @@ class SimulationError(ValueError):
 
 
 def _joint_map(model: int) -> dict[str, tuple[int, int]]:
-    from xcski.engines.simulation import _gen_model1, _gen_model2
-
     return dict((_gen_model1 if model == 1 else _gen_model2).JOINTS)
 
 
@@ -190,8 +190,8 @@ def build_strokes(
                 raise SimulationError(f"model 2 needs leg angles for stroke {k}")
             for slot, name, y, sign in (
                 (cs.D_LEG_ROLL, "roll", sig.shank_roll, side),
-                (cs.D_LEG_PITCH, "pitch", sig.shank_pitch, 1),
-                (cs.D_LAST, "thigh", sig.thigh_pitch, 1),
+                (cs.D_LEG_PITCH, "pitch", sig.shank_pitch, 1.0),
+                (cs.D_LAST, "thigh", sig.thigh_pitch, 1.0),
             ):
                 row, n = fit(sig, name, y, T, params["angle_r2"], params["angle_harmonics"])
                 laws[slot] = scale_law(
@@ -336,13 +336,11 @@ def integrate_stroke(setup: ModelSetup, stroke: Stroke, q0: FloatArray, u0: Floa
     model = setup.model
     t_end = stroke.t0 + stroke.duration
     n_out = max(2, int(round(stroke.duration * pr["output_rate"])))
-    t_eval = stroke.t0 + np.arange(n_out + 1) * (stroke.duration / n_out)
+    t_eval = stroke.t0 + np.arange(n_out + 1, dtype=np.float64) * (stroke.duration / n_out)
     t_eval[-1] = t_end
 
     y0 = np.concatenate([q0, u0])
     if pr["method"] == "DOPRI5":
-        from xcski.engines.simulation.integrator import dopri5
-
         Y, nfev, status = dopri5(
             model,
             stroke.t0,
@@ -446,8 +444,8 @@ def assemble(
                 k_drag,
             )
             dT_strokes += w.pop("kinetic_change")
-            for key, val in w.items():
-                work[key] = work.get(key, 0.0) + val
+            for name, val in w.items():
+                work[name] = work.get(name, 0.0) + val
         t, Y = sol.t[:n_keep], sol.Y[:n_keep]
         qdd, lam, F, cn, cdn = qdd[:n_keep], lam[:n_keep], F[:n_keep], cn[:n_keep], cdn[:n_keep]
         for key, val in (("t", t), ("Y", Y), ("qdd", qdd), ("lam", lam), ("F", F), ("cn", cn), ("cdn", cdn)):
@@ -603,8 +601,6 @@ def joint_reactions(result: SimulationResult, joint: str) -> dict[str, FloatArra
     rotational generalised force Q_θ = Ḡᵀ M̄, so M̄ = Ḡ⁻ᵀ Q_θ.  Drivers enter C additively, so Cq needs
     no time law.
     """
-    from xcski.engines.simulation.kinematics import g_bar
-
     if joint not in result.joints:
         raise ValueError(f"unknown joint {joint!r}; joints: {sorted(result.joints)}")
     r0, r1 = result.joints[joint]

@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -102,7 +103,7 @@ def segment_strokes(
 
 
 def _alternating_strokes(
-    events: list[tuple[float, int]], min_samples: float, what: str, scale: float = 1.0
+    events: Sequence[tuple[float, int]], min_samples: float, what: str, scale: float = 1.0
 ) -> list[Stroke]:
     """Strokes between alternate touch-downs ``(sample, side)``, at least ``min_samples`` apart.
 

@@ -123,7 +123,8 @@ class Parameter:
 
 
 _P = Parameter
-NUMERICS = dict(recalibrates=True)  # how to compute: the calibration runs with the same numerics
+# how to compute: the calibration runs with the same numerics
+NUMERICS: dict[str, Any] = {"recalibrates": True}
 
 PARAMETERS: dict[str, Parameter] = {
     p.name: p

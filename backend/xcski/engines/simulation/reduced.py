@@ -17,8 +17,7 @@ angle rotates every f_i about Z.  The ankle reaction then follows from Newton's 
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
-from concurrent.futures import Executor
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -26,14 +25,18 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from xcski.engines.simulation import constraints as cs
 from xcski.engines.simulation import dynamics as dyn
+from xcski.engines.simulation import slots as cs
 from xcski.engines.simulation.engine import (
     ModelSetup,
     StrokeSolution,
+    _joint_map,
     _with_start,
     assemble,
     build_segments,
+    consistent_position,
+    point_vector,
+    run,
     scalars,
 )
 from xcski.engines.simulation.laws import eval_law, eval_laws
@@ -104,7 +107,7 @@ def _accel(
     v1x, v1y, v1z = v * e[0] + fd1[j, 0], v * e[1] + fd1[j, 1], v * e[2] + fd1[j, 2]
     sp1 = np.sqrt(v1x * v1x + v1y * v1y + v1z * v1z)
     if sp1 > 0.0:
-        f -= mu_n * np.tanh(sp1 / eps) * (v1x * e[0] + v1y * e[1] + v1z * e[2]) / sp1  # eq. 2.23
+        f -= dyn.coulomb_friction(sp1, mu_n, eps) * (v1x * e[0] + v1y * e[1] + v1z * e[2]) / sp1  # eq. 2.23
     v3x, v3y, v3z = v * e[0] + fd3[j, 0], v * e[1] + fd3[j, 1], v * e[2] + fd3[j, 2]
     sp3 = np.sqrt(v3x * v3x + v3y * v3y + v3z * v3z)
     f -= k_drag * sp3 * (v3x * e[0] + v3y * e[1] + v3z * e[2])  # eq. 2.25
@@ -192,8 +195,6 @@ def what_if_context(
         )
     cache: dict[bytes, StrokeGrid] = {}
     grids: list[StrokeGrid] = []
-    from xcski.engines.simulation.engine import consistent_position
-
     for k, stroke in enumerate(setup.strokes):
         key = _grid_key(setup, k)
         if key not in cache:
@@ -202,7 +203,7 @@ def what_if_context(
             sub = max(1, int(np.ceil(st.duration / n_out / max_step)))
             n = n_out * sub
             h = st.duration / n
-            taus = np.arange(2 * n + 1) * (h / 2)
+            taus = np.arange(2 * n + 1, dtype=np.float64) * (h / 2)
             d0 = eval_laws(st.laws, 0.0)[0][0]
             q0 = consistent_position(setup.model, d0, setup.points, 0.0)
             Q, U, A = kinematics_grid(setup.model, st.laws, setup.points, taus, q0)
@@ -322,7 +323,7 @@ def what_if(
     light_forces: list[FloatArray] = []
     light_push: list[FloatArray] = []
     new_strokes = []
-    prev_state: tuple[FloatArray, FloatArray] | None = None  # (body-3 XY, X momentum)
+    prev_state: tuple[FloatArray, float] | None = None  # (body-3 XY, X momentum)
     z_base = 0.0
     for stroke, grid, gl in zip(setup.strokes, ctx.grids, glide_inputs(ctx, params, masses), strict=True):
         side, R, heading, e, n3, fd, fdd, efdd, push, ph = (
@@ -396,8 +397,6 @@ def what_if(
         light_forces.append(ankle)
         light_push.append(push[gi])
     seg = build_segments(params)
-    from xcski.engines.simulation.engine import point_vector
-
     points, hip = point_vector(params, seg)
     new_setup = replace(
         setup,
@@ -434,8 +433,6 @@ def _light_result(
     side = np.concatenate(
         [np.full(s.t.size - (1 if j < len(sols) - 1 else 0), s.stroke.side) for j, s in enumerate(sols)]
     )
-    from xcski.engines.simulation.engine import _joint_map
-
     ankle_force = np.concatenate([f[:-1] if j < len(ankle) - 1 else f for j, f in enumerate(ankle)])
     mean_speed = float(np.trapezoid(vcom[:, 0], t) / (t[-1] - t[0]))
     warnings = plausibility_warnings(
@@ -484,66 +481,11 @@ def plausibility_flags(res: SimulationResult, steady_speed: float | None) -> lis
     return flags
 
 
-def _sweep_batch(args: tuple[WhatIfContext, list[dict[str, Any]]]) -> list[dict[str, Any]]:
-    ctx, batch = args
-    out = []
-    from xcski.engines.simulation.steady import build_cycle, periodic_orbit
-
-    for changes in batch:
-        res = what_if(ctx, full_outputs=False, **changes)
-        params, masses, scal = _apply_changes(ctx.setup, changes)
-        orbit = periodic_orbit(build_cycle(ctx, params, masses, scal))
-        steady = None if orbit is None else orbit.mean_speed
-        out.append(
-            {
-                "changes": changes,
-                "mean_speed": res.mean_speed,
-                "final_speed": float(res.com_speed[-1]),
-                "steady_speed": steady,
-                "flags": plausibility_flags(res, steady),
-            }
-        )
-    return out
-
-
-def sweep(
-    variants: Iterable[Mapping[str, Any]],
-    executor: Executor | None = None,
-    base: SimulationResult | ModelSetup | WhatIfContext | None = None,
-    batches: int = 8,
-) -> list[dict[str, Any]]:
-    """Evaluate many what-if variants of ``base`` (default: model 1, thesis preset, 30 strokes).
-
-    Each variant is a dict of what-if changes.  With an ``executor`` (any concurrent.futures.Executor,
-    e.g. a ProcessPoolExecutor or a dask ``distributed`` client's executor) variants run in parallel;
-    results come back in the order given: ``{"changes", "mean_speed", "final_speed", "steady_speed",
-    "flags"}`` (steady_speed: the cyclic steady state at the same force profile, steady.py; flags:
-    sentences on what leaves plausible skiing, :func:`plausibility_flags`).
-    """
-    from xcski.engines.simulation.api import build_setup
-
-    ctx = what_if_context(base if base is not None else build_setup())
-    todo = [dict(v) for v in variants]
-    for ch in todo:
-        bad = sorted(set(ch) - set(WHAT_IF_KEYS))
-        if bad:
-            raise ValueError(f"sweep variant {ch} has unsupported keys {bad}; allowed {WHAT_IF_KEYS}")
-    if executor is None:
-        return _sweep_batch((ctx, todo))
-    # a few batches, so the context is shipped to the workers a few times rather than once per variant
-    n_batches = min(len(todo), batches)
-    size = -(-len(todo) // n_batches) if todo else 1
-    parts = [todo[i : i + size] for i in range(0, len(todo), size)]
-    return [r for part in executor.map(_sweep_batch, [(ctx, p) for p in parts]) for r in part]
-
-
 def changed_setup(base: SimulationResult | ModelSetup | WhatIfContext, **changes: Any) -> ModelSetup:
     """The base set-up with what-if ``changes`` applied and the same inputs (no re-calibration)."""
     setup = what_if_context(base).setup if not isinstance(base, ModelSetup) else base
     params, _, scal = _apply_changes(setup, changes)
     seg = build_segments(params)
-    from xcski.engines.simulation.engine import point_vector
-
     points, hip = point_vector(params, seg)
     dphi = np.radians(params["skating_angle_deg"]) - np.radians(setup.params["skating_angle_deg"])
     grade = np.tan(np.radians(params["slope_deg"])) if params["terrain"] == "slope" else 0.0
@@ -562,6 +504,4 @@ def changed_setup(base: SimulationResult | ModelSetup | WhatIfContext, **changes
 
 def full_rerun(base: SimulationResult | ModelSetup | WhatIfContext, **changes: Any) -> SimulationResult:
     """The same what-if through the full 18-coordinate model (slower; the reference for what_if)."""
-    from xcski.engines.simulation.engine import run
-
     return run(changed_setup(base, **changes))

@@ -107,7 +107,7 @@ def _loss(
         s3 += (v * e[a] + fd3[j, a]) ** 2
     s1 = np.sqrt(s1)
     s3 = np.sqrt(s3)
-    return mu_n * np.tanh(s1 / eps) * s1 + k_drag * s3 * s3 * s3 - f_grav * v
+    return dyn.coulomb_friction(s1, mu_n, eps) * s1 + k_drag * s3 * s3 * s3 - f_grav * v
 
 
 @nb.njit(cache=True)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Mapping
 from typing import Any, Literal
 
 import numpy as np
@@ -204,7 +205,7 @@ def run(ctx: JobContext) -> JobOutput:
 
 
 def _run_sweep(
-    ctx: JobContext, grid: dict[str, list[float]], context: sim.WhatIfContext, start: float
+    ctx: JobContext, grid: Mapping[str, list[float]], context: sim.WhatIfContext, start: float
 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """Re-run every variant of the grid from the stored run's kinematics (reduced path).
 
@@ -271,8 +272,9 @@ def result_from_arrays(summary: dict[str, Any], arrays: dict[str, np.ndarray]) -
         "side",
         "stroke_start",
     )
+    series: dict[str, Any] = {n: arrays[n] for n in names}
     return sim.SimulationResult(
-        **{n: arrays[n] for n in names},
+        **series,
         mean_speed=float(arrays["mean_speed"]),
         params=dict(summary.get("params") or {}),
         joints={},
@@ -394,6 +396,11 @@ def tables(
 _WHAT_IF_CACHE: dict[int, Any] = {}
 
 
+def _mass(value: float | str | None) -> float | None:
+    """An override's mass as a number (the parameter table has already checked it)."""
+    return None if value is None else float(value)
+
+
 def what_if(
     job: Any, inputs: list[TrialInput], changes: dict[str, float], arrays: dict[str, np.ndarray]
 ) -> tuple[Any, dict[str, Any]]:
@@ -422,7 +429,7 @@ def what_if(
             job_id=job.id, team_id=job.team_id, params=job.params, trials=inputs, report=lambda f, s: None
         )
         setup = sim.build_setup(
-            p.model, p.preset, p.strokes, overrides or None, _measurements(ctx, overrides.get("mass"))
+            p.model, p.preset, p.strokes, overrides or None, _measurements(ctx, _mass(overrides.get("mass")))
         )
         context = what_if_context(setup)
         if len(_WHAT_IF_CACHE) > 16:

@@ -1,7 +1,14 @@
-"""Public entry point: ``simulate(model=1|2, preset=..., strokes=..., overrides=..., measurements=...)``."""
+"""Public entry point: ``simulate(model=1|2, preset=..., strokes=..., overrides=..., measurements=...)``,
+the set-up it builds (``build_setup``) and many what-if variants at once (``sweep``).
+
+Named ``pipeline`` (it was ``api.py``, the name of the HTTP package) and on top of the module graph:
+it imports engine, reduced and steady; none of them imports it.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
+from concurrent.futures import Executor
 from typing import Any
 
 import numpy as np
@@ -20,8 +27,18 @@ from xcski.engines.simulation.engine import (
 from xcski.engines.simulation.measurements import Measurements, prepare_measurements
 from xcski.engines.simulation.parameters import PARAMETERS
 from xcski.engines.simulation.presets import resolve_params
+from xcski.engines.simulation.reduced import (
+    WHAT_IF_KEYS,
+    WhatIfContext,
+    _apply_changes,
+    plausibility_flags,
+    what_if,
+    what_if_context,
+    with_inputs,
+)
 from xcski.engines.simulation.reference import reference_stroke
 from xcski.engines.simulation.result import SimulationResult
+from xcski.engines.simulation.steady import build_cycle, periodic_orbit
 
 
 def build_setup(
@@ -115,8 +132,6 @@ def _steady_lateral_scale(
     steps on the exact reduced model (:mod:`reduced`) settle it.  The reference stroke is synthetic: this
     only makes the bundled input self-consistent; it is reported as ``reference_lateral_scale``.
     """
-    from xcski.engines.simulation.reduced import what_if, what_if_context, with_inputs
-
     p2 = dict(params)
     p2["strokes"] = 3
     tables = None
@@ -166,4 +181,53 @@ def simulate(
     return run(setup, progress)
 
 
-__all__ = ["SimulationError", "build_setup", "simulate"]
+def _sweep_batch(args: tuple[WhatIfContext, list[dict[str, Any]]]) -> list[dict[str, Any]]:
+    ctx, batch = args
+    out = []
+    for changes in batch:
+        res = what_if(ctx, full_outputs=False, **changes)
+        params, masses, scal = _apply_changes(ctx.setup, changes)
+        orbit = periodic_orbit(build_cycle(ctx, params, masses, scal))
+        steady = None if orbit is None else orbit.mean_speed
+        out.append(
+            {
+                "changes": changes,
+                "mean_speed": res.mean_speed,
+                "final_speed": float(res.com_speed[-1]),
+                "steady_speed": steady,
+                "flags": plausibility_flags(res, steady),
+            }
+        )
+    return out
+
+
+def sweep(
+    variants: Iterable[Mapping[str, Any]],
+    executor: Executor | None = None,
+    base: SimulationResult | ModelSetup | WhatIfContext | None = None,
+    batches: int = 8,
+) -> list[dict[str, Any]]:
+    """Evaluate many what-if variants of ``base`` (default: model 1, thesis preset, 30 strokes).
+
+    Each variant is a dict of what-if changes.  With an ``executor`` (any concurrent.futures.Executor,
+    e.g. a ProcessPoolExecutor or a dask ``distributed`` client's executor) variants run in parallel;
+    results come back in the order given: ``{"changes", "mean_speed", "final_speed", "steady_speed",
+    "flags"}`` (steady_speed: the cyclic steady state at the same force profile, steady.py; flags:
+    sentences on what leaves plausible skiing, :func:`plausibility_flags`).
+    """
+    ctx = what_if_context(base if base is not None else build_setup())
+    todo = [dict(v) for v in variants]
+    for ch in todo:
+        bad = sorted(set(ch) - set(WHAT_IF_KEYS))
+        if bad:
+            raise ValueError(f"sweep variant {ch} has unsupported keys {bad}; allowed {WHAT_IF_KEYS}")
+    if executor is None:
+        return _sweep_batch((ctx, todo))
+    # a few batches, so the context is shipped to the workers a few times rather than once per variant
+    n_batches = min(len(todo), batches)
+    size = -(-len(todo) // n_batches) if todo else 1
+    parts = [todo[i : i + size] for i in range(0, len(todo), size)]
+    return [r for part in executor.map(_sweep_batch, [(ctx, p) for p in parts]) for r in part]
+
+
+__all__ = ["SimulationError", "build_setup", "simulate", "sweep"]
