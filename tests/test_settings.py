@@ -19,18 +19,14 @@ from xcski.settings import load_settings
         ("XCSKI_WORKERS", "two", "an integer"),
     ],
 )
-def test_a_bad_value_names_the_variable(
-    monkeypatch, name: str, value: str, what: str
-) -> None:
+def test_a_bad_value_names_the_variable(monkeypatch, name: str, value: str, what: str) -> None:
     monkeypatch.setenv(name, value)
     with pytest.raises(SystemExit) as exc:
         load_settings()
     assert str(exc.value) == f"{name}={value!r} is not {what}"
 
 
-def test_empty_means_the_default_for_every_kind_of_variable(
-    monkeypatch, tmp_path
-) -> None:
+def test_empty_means_the_default_for_every_kind_of_variable(monkeypatch, tmp_path) -> None:
     for name in (
         "XCSKI_SESSION_HOURS",
         "XCSKI_PORT",

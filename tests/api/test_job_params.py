@@ -4,9 +4,7 @@ accepted, and no job row is written (before, a misspelt override was a 202 and t
 from __future__ import annotations
 
 
-def test_a_misspelt_simulation_override_is_a_422_naming_the_valid_keys(
-    client, admin_headers
-) -> None:
+def test_a_misspelt_simulation_override_is_a_422_naming_the_valid_keys(client, admin_headers) -> None:
     h = admin_headers
     r = client.post(
         "/api/v1/jobs",
@@ -21,9 +19,7 @@ def test_a_misspelt_simulation_override_is_a_422_naming_the_valid_keys(
     assert client.get("/api/v1/jobs", headers=h).json()["total"] == 0
 
 
-def test_a_sweep_outside_the_parameter_table_is_a_422_with_the_range(
-    client, admin_headers
-) -> None:
+def test_a_sweep_outside_the_parameter_table_is_a_422_with_the_range(client, admin_headers) -> None:
     r = client.post(
         "/api/v1/jobs",
         json={"kind": "simulation", "params": {"sweep": {"mu": [0.02, 5.0]}}},
@@ -34,10 +30,7 @@ def test_a_sweep_outside_the_parameter_table_is_a_422_with_the_range(
 
 
 def test_job_kinds_give_the_titles_the_dashboard_shows(client, admin_headers) -> None:
-    kinds = {
-        k["kind"]: k["title"]
-        for k in client.get("/api/v1/job-kinds", headers=admin_headers).json()
-    }
+    kinds = {k["kind"]: k["title"] for k in client.get("/api/v1/job-kinds", headers=admin_headers).json()}
     assert kinds["simulation"] == "Stroke forces (simulation)"
     assert kinds["baseline_build"] == "Build baseline"
     assert kinds["dtw_compare"] == "Baseline comparison (DTW)"

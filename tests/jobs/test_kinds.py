@@ -18,6 +18,4 @@ def test_every_kind_module_keeps_the_contract(name: str) -> None:
 
 
 def test_only_the_simulation_has_a_what_if() -> None:
-    assert [n for n, k in KINDS.items() if k.module().what_if is not None] == [
-        "simulation"
-    ]
+    assert [n for n, k in KINDS.items() if k.module().what_if is not None] == ["simulation"]

@@ -66,3 +66,34 @@ def test_deletes_take_the_jobs_that_only_read_them(client, admin_headers, settin
     assert not exists(across) and files(across) == 0  # its last recording went now
     assert exists(t3_job) and files(t3_job) == 2
     assert exists(no_inputs) and files(no_inputs) == 2  # a job without recordings is no one's
+
+
+def test_deleting_an_athlete_follows_the_same_policy(client, admin_headers, settings, tmp_path) -> None:
+    """Before, an athlete's delete removed every job that had touched its recordings and unlinked only
+    the last attempt's file, before its commit; now it is the policy of a session's delete."""
+    h = admin_headers
+    ids = []
+    for name in ("A", "B"):
+        athlete = client.post("/api/v1/athletes", json={"name": name}, headers=h).json()
+        session = client.post(
+            "/api/v1/sessions",
+            json={"athlete_id": athlete["id"], "date": "2026-01-05"},
+            headers=h,
+        ).json()
+        path = tmp_path / f"{name}.c3d"
+        write_knee_c3d(path, peak_deg=60 if name == "A" else 70, seed=len(ids))
+        ids.append((athlete["id"], _upload(client, h, session["id"], path)))
+    (a, ta), (_, tb) = ids
+    only_a = _job_with_result(settings, [ta])
+    both = _job_with_result(settings, [ta, tb])
+    no_inputs = _job_with_result(settings, [])
+
+    def files(job_id: int) -> int:
+        return len(list(settings.results_dir.glob(f"{job_id}-*.npz")))
+
+    assert client.delete(f"/api/v1/athletes/{a}?confirm=true", headers=h).status_code == 204
+    assert client.get(f"/api/v1/jobs/{only_a}", headers=h).status_code == 404 and files(only_a) == 0
+    assert client.get(f"/api/v1/jobs/{both}", headers=h).status_code == 200 and files(both) == 2
+    assert client.get(f"/api/v1/jobs/{no_inputs}", headers=h).status_code == 200 and files(no_inputs) == 2
+    assert client.get(f"/api/v1/trials/{ta}", headers=h).status_code == 404
+    assert client.get(f"/api/v1/trials/{tb}/download", headers=h).status_code == 200

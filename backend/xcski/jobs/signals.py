@@ -42,7 +42,7 @@ def _fill_gaps(values: np.ndarray, name: str, file: str) -> np.ndarray:
     if bad.mean() > 0.2:
         raise JobError(
             f"{file}: the signal '{name}' is missing in {bad.mean():.0%} of the frames "
-            "(markers hidden?); choose another trial"
+            "(markers hidden?); choose another recording"
         )
     if bad.any():  # short occlusions: linear interpolation, as gap filling in Nexus would
         idx = np.arange(values.size)
@@ -113,7 +113,7 @@ def cycles_of(
     if events.size < 2:
         if cycle_source == "peaks":
             raise JobError(f"{file}: fewer than two peaks in '{signal}'; try a shorter minimum cycle time")
-        cycles, source = [values], "whole trial"
+        cycles, source = [values], "whole recording"
     else:
         cycles = dtw_engine.split_cycles(values, events)
     cycles = [c for c in cycles if c.size >= 5]

@@ -154,8 +154,9 @@ def accelerations(
     rhs[:N_Q] += Qv
     Cdot = Cq @ u + Ct
     rhs[N_Q:] = Qd - 2.0 * scal[S_ALPHA] * Cdot - scal[S_BETA] ** 2 * C
-    x: FloatArray = np.linalg.solve(K, rhs)
-    return x[:N_Q], x[N_Q:], C, Cdot
+    x = np.linalg.solve(K, rhs)
+    # numpy's stub types solve() as floating[Any]; K and rhs are float64, so x is too
+    return x[:N_Q], x[N_Q:], C, Cdot  # type: ignore[return-value]
 
 
 @nb.njit(cache=True)

@@ -448,8 +448,8 @@ def assemble(
                 work[name] = work.get(name, 0.0) + val
         t, Y = sol.t[:n_keep], sol.Y[:n_keep]
         qdd, lam, F, cn, cdn = qdd[:n_keep], lam[:n_keep], F[:n_keep], cn[:n_keep], cdn[:n_keep]
-        for key, val in (("t", t), ("Y", Y), ("qdd", qdd), ("lam", lam), ("F", F), ("cn", cn), ("cdn", cdn)):
-            parts[key].append(val)
+        for key, part in (("t", t), ("Y", Y), ("qdd", qdd), ("lam", lam), ("F", F), ("cn", cn), ("cdn", cdn)):
+            parts[key].append(part)
         tau = t - sol.stroke.t0
         local = np.stack([eval_laws(sol.stroke.push_laws[a], tau)[0][:, 0] for a in range(3)], 1)
         c, s_ = np.cos(sol.stroke.push_heading), np.sin(sol.stroke.push_heading)

@@ -25,7 +25,7 @@ class Params(BaseModel):
     )
     name: str = Field("", max_length=200, description="label shown to coaches")
     cycle_source: Literal["auto", "events", "peaks", "whole"] = Field(
-        "auto", description="cut cycles at foot-strike events, at signal peaks, or use the whole trial"
+        "auto", description="cut cycles at foot-strike events, at signal peaks, or use the whole recording"
     )
     min_cycle_s: float = Field(0.4, gt=0.05, le=10, description="shortest plausible cycle (s)")
     lowpass_hz: float | None = Field(
@@ -41,7 +41,7 @@ class Params(BaseModel):
     peak: Literal["max", "min"] = Field("max", description="key feature: the cycle's maximum or minimum")
     exclude_cycles: dict[str, list[int]] = Field(
         default_factory=dict,
-        description="cycles to leave out per recording: {trial id: [cycle numbers from 1]}",
+        description="cycles to leave out per recording: {recording id: [cycle numbers from 1]}",
     )
 
 
@@ -93,7 +93,7 @@ def run(ctx: JobContext) -> JobOutput:
         cycles += sc_cycles
         member_ids += [f"{trial.id}:{n}" for n in numbers]
         member_sessions += [str(trial.session_id)] * len(sc_cycles)
-        ctx.log(f"trial {trial.id} ({trial.original_name}): {len(sc_cycles)} cycles from {sc.source}")
+        ctx.log(f"recording {trial.id} ({trial.original_name}): {len(sc_cycles)} cycles from {sc.source}")
     if len(cycles) < 2:
         raise JobError("a baseline needs at least two cycles; add another reference recording")
     assert fs is not None

@@ -59,7 +59,7 @@ class Params(BaseModel):
     lowpass_hz: float | None = Field(12.0, gt=0, le=200, description="low-pass cut-off (Hz)")
     exclude_cycles: dict[str, list[int]] = Field(
         default_factory=dict,
-        description="cycles to leave out per recording: {trial id: [cycle numbers from 1]}",
+        description="cycles to leave out per recording: {recording id: [cycle numbers from 1]}",
     )
 
 
@@ -152,7 +152,7 @@ def run(ctx: JobContext) -> JobOutput:
                 "excluded_cycles": excluded,
             }
         )
-        ctx.log(f"trial {trial.id}: {comp.n_cycles} cycles, distance {comp.distance_mean:.4g}")
+        ctx.log(f"recording {trial.id}: {comp.n_cycles} cycles, distance {comp.distance_mean:.4g}")
     ctx.progress(1.0, "storing comparisons")
 
     def store(db: Session, job_id: int) -> None:

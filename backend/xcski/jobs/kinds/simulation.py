@@ -39,7 +39,7 @@ SWEEP_MAX_VARIANTS = 400
 SweepKey = Literal["mu", "cd_a", "mass", "slope_deg", "skating_angle_deg"]
 
 
-def sweep_variants(grid: dict[str, list[float]]) -> tuple[list[str], list[dict[str, float]]]:
+def sweep_variants(grid: Mapping[str, list[float]]) -> tuple[list[str], list[dict[str, float]]]:
     """Every combination of the grid's values, keys in what-if order (mu, cd_a, mass, slope, angle)."""
     keys = [k for k in SWEEP_RANGES if k in grid]
     return keys, [
@@ -199,7 +199,8 @@ def run(ctx: JobContext) -> JobOutput:
     # the page's what-if sliders take names, units and ranges from the one parameter table
     summary["what_if_parameters"] = {k: PARAMETERS[k].as_json() for k in WHAT_IF_KEYS}
     if p.sweep:
-        summary["sweep"], sweep_arrays = _run_sweep(ctx, p.sweep, context, start=0.02 + share)
+        grid: dict[str, list[float]] = {k: v for k, v in p.sweep.items()}  # keys: the SweepKey names
+        summary["sweep"], sweep_arrays = _run_sweep(ctx, grid, context, start=0.02 + share)
         arrays.update(sweep_arrays)
     return JobOutput(summary=summary, arrays=arrays)
 
