@@ -119,7 +119,7 @@ def _ends_its_writes(endpoint: Callable[..., Any]) -> Callable[..., Any]:
 
     # FastAPI reads the handler's signature for its parameters and response model; resolve the
     # string annotations here, against the handler's own module (the wrapper lives in this one).
-    handler.__signature__ = inspect.signature(endpoint, eval_str=True)  # type: ignore[attr-defined]
+    handler.__signature__ = inspect.signature(endpoint, eval_str=True)  # type: ignore[attr-defined]  # read by inspect
     return handler
 
 

@@ -83,7 +83,7 @@ def document_error_bodies(app: FastAPI) -> None:
             app.openapi_schema = schema
         return app.openapi_schema
 
-    app.openapi = openapi  # type: ignore[method-assign]
+    app.openapi = openapi  # type: ignore[method-assign]  # FastAPI documents replacing openapi() this way
 
 
 def not_found(what: str) -> ApiError:

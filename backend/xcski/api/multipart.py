@@ -80,7 +80,7 @@ async def read_upload(
         header_value.extend(data[start:end])
 
     def on_header_end() -> None:
-        state["headers"][bytes(header_field).lower()] = bytes(header_value)  # type: ignore[index]
+        state["headers"][bytes(header_field).lower()] = bytes(header_value)  # type: ignore[index]  # a dict, set above
         header_field.clear()
         header_value.clear()
 

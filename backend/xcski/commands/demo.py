@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import TYPE_CHECKING
 
 from xcski.settings import Settings, load_settings
 
+if TYPE_CHECKING:  # the demo builder loads the engines; the CLI imports it only when it runs
+    from xcski.demo.build import DemoLogin
 
-def print_login(login) -> None:  # type: ignore[no-untyped-def]
+
+def print_login(login: DemoLogin) -> None:
     password = login.password or "(the password you set for this account)"
     print(
         f"demo: {login.athletes} athletes, {login.sessions} sessions, {login.jobs} analyses "

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 from sqlalchemy import select
+from sqlalchemy.orm import Session
 
 from xcski.demo.gait import write_knee_c3d
 from xcski.jobs import queue
@@ -64,7 +65,7 @@ ATHLETES = (
 WEEKS = 6
 
 
-def _coach_and_team(db, email: str, password: str | None) -> tuple[Coach, str | None]:  # type: ignore[no-untyped-def]
+def _coach_and_team(db: Session, email: str, password: str | None) -> tuple[Coach, str | None]:
     # The oldest account with this address (addresses are unique per team, so there may be several).
     coach = db.scalars(select(Coach).where(Coach.email == email.lower()).order_by(Coach.id)).first()
     shown = password
@@ -77,7 +78,7 @@ def _coach_and_team(db, email: str, password: str | None) -> tuple[Coach, str | 
     return coach, shown
 
 
-def _job(db, team_id: int, coach_id: int, kind: str, params: dict, trial_ids: list[int]) -> int:  # type: ignore[no-untyped-def]
+def _job(db: Session, team_id: int, coach_id: int, kind: str, params: dict, trial_ids: list[int]) -> int:
     from xcski.jobs.registry import get_kind
 
     spec = get_kind(kind)

@@ -82,9 +82,10 @@ def split_fields(line: str, delimiter: str) -> list[str]:
 
 def numeric_fields(line: str, delimiter: str, decimal: str) -> list[float] | None:
     values = [_to_float(t, decimal) for t in split_fields(line, delimiter)]
-    if any(v is None for v in values) or all(math.isnan(v) for v in values):  # type: ignore[arg-type]
+    numbers = [v for v in values if v is not None]
+    if len(numbers) < len(values) or all(math.isnan(v) for v in numbers):
         return None
-    return values  # type: ignore[return-value]
+    return numbers
 
 
 @dataclass

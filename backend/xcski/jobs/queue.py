@@ -132,7 +132,7 @@ def claim(db: Session, job_id: int, worker: str) -> int | None:
             progress=0.0,
         )
     )
-    if result.rowcount != 1:  # type: ignore[attr-defined]
+    if result.rowcount != 1:  # type: ignore[attr-defined]  # an UPDATE returns a CursorResult; the stub says Result
         db.commit()
         return None
     # Read inside the claiming transaction, which holds the row (PostgreSQL's row lock, SQLite's

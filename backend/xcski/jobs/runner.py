@@ -18,6 +18,7 @@ from __future__ import annotations
 import threading
 import time
 import traceback
+from collections.abc import Callable
 from pathlib import Path
 from typing import TypeGuard
 
@@ -33,7 +34,9 @@ PROGRESS_MIN_INTERVAL_S = 0.2
 HEARTBEAT_S = 5.0
 
 
-def _load_context(database_url: str, data_dir: Path, job_id: int, reporter) -> JobContext:  # type: ignore[no-untyped-def]
+def _load_context(
+    database_url: str, data_dir: Path, job_id: int, reporter: Callable[[float, str], None]
+) -> JobContext:
     with session_scope(database_url) as db:
         job = db.get(Job, job_id)
         if job is None:

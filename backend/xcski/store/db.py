@@ -75,7 +75,7 @@ def _install_sqlite_writer_lock(engine: Engine) -> threading.Lock:
     return lock
 
 
-def _sqlite_pragmas(dbapi_connection, _record) -> None:  # type: ignore[no-untyped-def]
+def _sqlite_pragmas(dbapi_connection: Any, _record: Any) -> None:
     cursor = dbapi_connection.cursor()
     cursor.execute("PRAGMA journal_mode=WAL")
     cursor.execute("PRAGMA foreign_keys=ON")
@@ -133,7 +133,7 @@ def write_lock(session: Session, key: int) -> None:
     """
     bind = session.connection()
     if bind.dialect.name == "sqlite":
-        if not bind.connection.dbapi_connection.in_transaction:  # type: ignore[union-attr]
+        if not bind.connection.dbapi_connection.in_transaction:  # type: ignore[union-attr]  # sqlite3 has it
             session.execute(text("BEGIN IMMEDIATE"))
     else:
         session.execute(text("SELECT pg_advisory_xact_lock(:key)"), {"key": key})

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+from collections.abc import AsyncIterator
 from functools import lru_cache
 from typing import Any
 
@@ -206,7 +207,7 @@ async def job_events(
             job = s.get(Job, job_id)
             return None if job is None else job_out(job).model_dump(mode="json")
 
-    async def stream():  # type: ignore[no-untyped-def]
+    async def stream() -> AsyncIterator[str]:
         last = None
         idle = 0
         while True:

@@ -293,7 +293,7 @@ def prepare_measurements(
         roll = pitch = thigh_pitch = None
         pts = None
         if have_markers:
-            mr = float(meas.marker_rate)  # type: ignore[arg-type]
+            mr = float(meas.marker_rate)  # type: ignore[arg-type]  # have_markers implies a marker rate
             i0, i1 = int(round(sg.start / rate * mr)), int(round(sg.stop / rate * mr))
             mk = {
                 j: np.asarray(meas.markers[f"{sg.glide}_{j}"], dtype=float)[i0:i1]
