@@ -34,7 +34,8 @@ from xcski.engines.simulation import dynamics as dyn
 from xcski.engines.simulation.codegen import _derive
 from xcski.engines.simulation.engine import ModelSetup, run, start_state
 from xcski.engines.simulation.laws import eval_laws
-from xcski.engines.simulation.reduced import sweep, what_if, what_if_context
+from xcski.engines.simulation.pipeline import sweep
+from xcski.engines.simulation.reduced import what_if, what_if_context
 
 
 def measure(fn: Callable[[], Any], repeat: int = 3, trace: bool = True) -> tuple[float, float, Any]:
@@ -268,7 +269,7 @@ def main(argv: list[str] | None = None) -> int:
     # the what-if answer as the API computes it (job module function: re-run + both steady states + figure)
     from types import SimpleNamespace
 
-    from xcski.jobs import simulation as sim_job
+    from xcski.jobs.kinds import simulation as sim_job
 
     job = SimpleNamespace(id=-1, team_id=0, params={"model": 1, "strokes": n1}, result_summary={"params": {}})
     base_res = sim_job.sim.simulate(model=1, strokes=n1)

@@ -4,13 +4,12 @@ import { canWrite, followJob, get, getText, post } from "./api.js";
 import { errorBox, h, mount } from "./dom.js";
 import { paramsForm } from "./forms.js";
 
-export const KIND_NAMES = {
-  simulation: "Stroke forces (simulation)",
-  baseline_build: "Build baseline",
-  dtw_compare: "Baseline comparison (DTW)",
-  pole_analysis: "Pole angles",
-  selftest: "Self-test of the job queue",
-};
+// Kind titles come from the server (/job-kinds), the one place that names the kinds.
+const kindTitles = {};
+/** The title of a job kind once jobKinds() has answered; the kind's name until then. */
+export function kindTitle(kind) {
+  return kindTitles[kind] || kind;
+}
 
 const STATUS_WORDS = {
   queued: "Waiting for a free worker…",
@@ -23,7 +22,11 @@ const STATUS_WORDS = {
 let kindsCache = null;
 /** Job kinds this server runs: [{kind, title, params_schema, defaults}]. */
 export async function jobKinds() {
-  if (!kindsCache) kindsCache = get("job-kinds").catch((err) => { kindsCache = null; throw err; });
+  if (!kindsCache) {
+    kindsCache = get("job-kinds")
+      .then((kinds) => { for (const k of kinds) kindTitles[k.kind] = k.title; return kinds; })
+      .catch((err) => { kindsCache = null; throw err; });
+  }
   return kindsCache;
 }
 
@@ -74,7 +77,8 @@ function paramsLine(params) {
 }
 
 export function jobPanel(job, { signal, onFinished, showLink = true, inputsOf, onRunAgain } = {}) {
-  const title = h("strong", {}, `${KIND_NAMES[job.kind] || job.kind} · job ${job.id}`);
+  const title = h("strong", {}, `${kindTitle(job.kind)} · job ${job.id}`);
+  jobKinds().then(() => { title.textContent = `${kindTitle(job.kind)} · job ${job.id}`; }, () => {});
   const badge = h("span", {});
   const stage = h("span", { class: "stage muted", "aria-live": "polite" });
   const bar = progressBar(`Progress of job ${job.id}`);
@@ -109,7 +113,7 @@ export function jobPanel(job, { signal, onFinished, showLink = true, inputsOf, o
     used.textContent = `On ${inputsLine(j, inputsOf)} with ${paramsLine(j.params)}.`;
     // A failed job in one sentence: what ran on what, why it stopped, and what to do about it (the
     // same inputs and parameters fail the same way again, so the way out is to change them).
-    const what = `${KIND_NAMES[j.kind] || j.kind} on ${inputsLine(j, inputsOf)} with ${paramsLine(j.params)}`;
+    const what = `${kindTitle(j.kind)} on ${inputsLine(j, inputsOf)} with ${paramsLine(j.params)}`;
     const why = String(j.error || "no reason was given").replace(/\.$/, "");
     mount(message, j.status === "failed"
       ? errorBox(`${what} stopped: ${why}. Change the recordings or parameters with “Run again with changes”, or open the technical log on the job page.`)

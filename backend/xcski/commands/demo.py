@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import TYPE_CHECKING
 
 from xcski.settings import Settings, load_settings
 
+if TYPE_CHECKING:  # the demo builder loads the engines; the CLI imports it only when it runs
+    from xcski.demo.build import DemoLogin
 
-def print_login(login) -> None:  # type: ignore[no-untyped-def]
+
+def print_login(login: DemoLogin) -> None:
     password = login.password or "(the password you set for this account)"
     print(
         f"demo: {login.athletes} athletes, {login.sessions} sessions, {login.jobs} analyses "
@@ -37,7 +41,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("demo", help="load the demo data (real public recordings + synthetic sessions)")
     p.add_argument("--reset", action="store_true", help="delete the demo team's data first and rebuild it")
     p.set_defaults(func=cmd_demo)

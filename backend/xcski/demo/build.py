@@ -17,17 +17,18 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from sqlalchemy import delete, select
+from sqlalchemy import select
+from sqlalchemy.orm import Session
 
 from xcski.demo.gait import write_knee_c3d
 from xcski.jobs import queue
 from xcski.jobs.executors import make_local_pool
 from xcski.jobs.runner import run_job
 from xcski.settings import Settings
-from xcski.store import accounts
+from xcski.store import accounts, removal
 from xcski.store.db import session_scope
-from xcski.store.ingest import ingest_file, remove_unreferenced
-from xcski.store.models import Athlete, Coach, Job, Team, TrainingSession, Trial
+from xcski.store.ingest import ingest_file
+from xcski.store.models import Athlete, Coach, Job, Team, TrainingSession
 
 DATA = Path(__file__).resolve().parent / "data"
 DEMO_TEAM = "XC Ski Lab demo"
@@ -64,7 +65,7 @@ ATHLETES = (
 WEEKS = 6
 
 
-def _coach_and_team(db, email: str, password: str | None) -> tuple[Coach, str | None]:  # type: ignore[no-untyped-def]
+def _coach_and_team(db: Session, email: str, password: str | None) -> tuple[Coach, str | None]:
     # The oldest account with this address (addresses are unique per team, so there may be several).
     coach = db.scalars(select(Coach).where(Coach.email == email.lower()).order_by(Coach.id)).first()
     shown = password
@@ -77,23 +78,7 @@ def _coach_and_team(db, email: str, password: str | None) -> tuple[Coach, str | 
     return coach, shown
 
 
-def _wipe_team(db, settings: Settings, team_id: int) -> None:  # type: ignore[no-untyped-def]
-    keys = set(
-        db.scalars(
-            select(Trial.storage_key).join(TrainingSession).join(Athlete).where(Athlete.team_id == team_id)
-        )
-    )
-    for job in db.scalars(select(Job).where(Job.team_id == team_id)):
-        if job.result_artifact:
-            (settings.results_dir / job.result_artifact).unlink(missing_ok=True)
-    db.execute(delete(Job).where(Job.team_id == team_id))
-    for athlete in db.scalars(select(Athlete).where(Athlete.team_id == team_id)):
-        db.delete(athlete)
-    db.flush()
-    remove_unreferenced(db, settings, keys)
-
-
-def _job(db, team_id: int, coach_id: int, kind: str, params: dict, trial_ids: list[int]) -> int:  # type: ignore[no-untyped-def]
+def _job(db: Session, team_id: int, coach_id: int, kind: str, params: dict, trial_ids: list[int]) -> int:
     from xcski.jobs.registry import get_kind
 
     spec = get_kind(kind)
@@ -114,7 +99,7 @@ def _synthetic_files(folder: Path, who: SyntheticAthlete) -> dict[str, Path]:
     """Binding forces + leg markers (simulation model) and pole IMU + button (pole model) for one session."""
     from xcski import io as readers
     from xcski.engines.poles import synthetic as pole_synth
-    from xcski.engines.simulation.reference import synthetic_session
+    from xcski.engines.simulation.synthetic import synthetic_session
 
     files: dict[str, Path] = {}
     ski = synthetic_session(
@@ -151,14 +136,15 @@ def build_demo(
     first_week = today - dt.timedelta(weeks=WEEKS)
     with session_scope(url) as db:
         coach, shown = _coach_and_team(db, email, password)
-        demo_account = db.get(Team, coach.team_id).name == DEMO_TEAM
+        team = db.get(Team, coach.team_id)
+        demo_account = team is not None and team.name == DEMO_TEAM
         if shown is None and demo_account:
             # The demo account gets fresh credentials so the printed login always works; a real
             # coach's password is never touched.
             shown = accounts.generate_password()
             coach.password_hash = accounts.hash_password(shown)
         if reset:
-            _wipe_team(db, settings, coach.team_id)
+            removal.delete_team_data(db, settings, coach.team_id)
         team_id, coach_id = coach.team_id, coach.id
     phase1: list[int] = []
     phase2: list[tuple[int, str, list[int], dict]] = []  # (athlete_id, signal, trial_ids, params)

@@ -57,10 +57,10 @@ def _finite_list(values: np.ndarray, decimals: int = 6) -> list[float | None]:
     rounded = np.round(np.asarray(values, dtype=float), decimals)
     bad = ~np.isfinite(rounded)
     if not bad.any():
-        return rounded.tolist()  # type: ignore[no-any-return]  # numpy's tolist is untyped
+        return rounded.tolist()
     out = rounded.astype(object)
     out[bad] = None
-    return out.tolist()  # type: ignore[no-any-return]
+    return out.tolist()
 
 
 def channels_figure(

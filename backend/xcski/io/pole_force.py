@@ -102,12 +102,12 @@ def read_pole_force(
             mapping[name] = idx
     elif layout.column_names:
         for j, cell in enumerate(layout.column_names):
-            name, u = _channel(cell)
-            if name is None:
+            found, u = _channel(cell)
+            if found is None:
                 continue
-            if name in mapping:
-                raise DataError(path, f"two columns for the {name} force ({cell!r})", f"line {header_line}")
-            mapping[name], units[name] = j, u
+            if found in mapping:
+                raise DataError(path, f"two columns for the {found} force ({cell!r})", f"line {header_line}")
+            mapping[found], units[found] = j, u
     else:
         raise DataError(
             path,

@@ -18,12 +18,13 @@ from __future__ import annotations
 import threading
 import time
 import traceback
+from collections.abc import Callable
 from pathlib import Path
 from typing import TypeGuard
 
 from sqlalchemy import select
 
-from xcski.jobs.context import JobCancelled, JobContext, JobError, TrialInput
+from xcski.jobs.context import AthleteInput, JobCancelled, JobContext, JobError, TrialInput
 from xcski.jobs.queue import worker_name
 from xcski.jobs.registry import get_kind
 from xcski.store.db import get_sessionmaker, session_scope
@@ -34,12 +35,15 @@ PROGRESS_MIN_INTERVAL_S = 0.2
 HEARTBEAT_S = 5.0
 
 
-def _load_context(database_url: str, data_dir: Path, job_id: int, reporter) -> JobContext:  # type: ignore[no-untyped-def]
+def _load_context(
+    database_url: str, data_dir: Path, job_id: int, reporter: Callable[[float, str], None]
+) -> JobContext:
     with session_scope(database_url) as db:
         job = db.get(Job, job_id)
         if job is None:
             raise LookupError(f"job {job_id} does not exist")
         trials: list[TrialInput] = []
+        first: AthleteInput | None = None
         for trial_id in job.trial_ids:
             row = db.execute(
                 select(Trial, TrainingSession, Athlete)
@@ -50,6 +54,8 @@ def _load_context(database_url: str, data_dir: Path, job_id: int, reporter) -> J
             if row is None:
                 raise JobError(f"recording {trial_id} was deleted before the analysis started")
             trial, session, athlete = row
+            if first is None:
+                first = AthleteInput(id=athlete.id, height_m=athlete.height_m, mass_kg=athlete.mass_kg)
             trials.append(
                 TrialInput(
                     id=trial.id,
@@ -70,6 +76,7 @@ def _load_context(database_url: str, data_dir: Path, job_id: int, reporter) -> J
             report=reporter,
             data_dir=data_dir,
             database_url=database_url,
+            athlete=first,
         )
 
 

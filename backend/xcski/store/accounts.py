@@ -265,9 +265,7 @@ def login_backoff_s(failures: int, max_failures: int, window_s: float) -> float:
     return min(window_s, window_s / 10 * 2 ** (failures - max_failures))
 
 
-def begin_login_attempt(
-    db: Session, email: str, address: str, max_failures: int, window_s: float
-) -> int:
+def begin_login_attempt(db: Session, email: str, address: str, max_failures: int, window_s: float) -> int:
     """Check the sign-in throttle and record this attempt as one step; commits. Returns its id.
 
     The attempt is recorded as a failure before the password is checked and taken back on success:
@@ -323,7 +321,7 @@ def set_password(db: Session, coach: Coach, password: str, keep_token_id: int | 
     query = delete(ApiToken).where(ApiToken.coach_id == coach.id)
     if keep_token_id is not None:
         query = query.where(ApiToken.id != keep_token_id)
-    ended = db.execute(query).rowcount or 0
+    ended = db.execute(query).rowcount or 0  # type: ignore[attr-defined]  # a DELETE's result is a CursorResult (stubs say Result)
     session_info_auth_changed(db)
     return int(ended)
 

@@ -4,8 +4,8 @@ import { canWrite, del, download, get, post, uploadFile } from "../api.js";
 import { empty, errorBox, fmt, fmtDate, h, loading, mount, openDialog, toast } from "../dom.js";
 import { sessionDialog } from "../forms.js";
 import { importOptionsForm } from "../import_options.js";
+import { jobKinds, jobPanel, kindTitle, launcher, progressBar } from "../jobs.js";
 import { previewCard } from "../preview.js";
-import { jobKinds, jobPanel, KIND_NAMES, launcher, progressBar } from "../jobs.js";
 
 const KIND_LABELS = {
   c3d: "Motion capture (c3d)",
@@ -357,11 +357,11 @@ export async function sessionView(main, { params: [sessionId], signal }) {
       open(info, { params });
     };
     const open = (info, opts = {}) => {
-      const heading = h("h3", {}, KIND_NAMES[info.kind] || info.title);
+      const heading = h("h3", {}, info.title);
       if (opts.params) info = { ...info, defaults: { ...(info.defaults || {}), ...opts.params } };
       mount(formBox, heading, opts.params ? h("p", { class: "small" }, "Filled in with the parameters of the earlier run: change what should differ, then Run.") : null,
         opts.before || null, launcher(info, {
-        trialIds: chosen, onStarted: (job) => { addJob(job); mount(formBox); toast(`Started: ${KIND_NAMES[job.kind] || job.kind}`); }, ...opts,
+        trialIds: chosen, onStarted: (job) => { addJob(job); mount(formBox); toast(`Started: ${kindTitle(job.kind)}`); }, ...opts,
       }));
       heading.tabIndex = -1;
       heading.focus();

@@ -4,7 +4,7 @@ re-import with changed options (units, rate), which marks the analyses made from
 from __future__ import annotations
 
 import datetime as dt
-from typing import Any
+from typing import Any, cast
 
 from fastapi import APIRouter, Depends, Query, Request
 from fastapi.responses import JSONResponse
@@ -128,7 +128,7 @@ def trial_import_options(
     except ApiError as exc:
         if exc.code != "import_options_needed":
             raise
-        asked = list(exc.extra["options"])  # type: ignore[arg-type]  # set by read_error_answer
+        asked = list(cast(list[dict[str, Any]], exc.extra["options"]))  # set by read_error_answer
     names = {o["option"] for o in asked}
     # Options given at upload that the importer does not ask for (e.g. a column map) stay editable.
     asked += [

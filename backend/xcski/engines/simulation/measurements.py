@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -102,7 +103,7 @@ def segment_strokes(
 
 
 def _alternating_strokes(
-    events: list[tuple[float, int]], min_samples: float, what: str, scale: float = 1.0
+    events: Sequence[tuple[float, int]], min_samples: float, what: str, scale: float = 1.0
 ) -> list[Stroke]:
     """Strokes between alternate touch-downs ``(sample, side)``, at least ``min_samples`` apart.
 
@@ -292,7 +293,7 @@ def prepare_measurements(
         roll = pitch = thigh_pitch = None
         pts = None
         if have_markers:
-            mr = float(meas.marker_rate)  # type: ignore[arg-type]
+            mr = float(meas.marker_rate)  # type: ignore[arg-type]  # have_markers implies a marker rate
             i0, i1 = int(round(sg.start / rate * mr)), int(round(sg.stop / rate * mr))
             mk = {
                 j: np.asarray(meas.markers[f"{sg.glide}_{j}"], dtype=float)[i0:i1]

@@ -42,7 +42,7 @@ import datetime as _dt
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -563,7 +563,7 @@ def compare_to_baseline(
     with its members'.  Scores and tests: see :class:`Comparison` and the module docstring."""
     single = (isinstance(cycles, np.ndarray) and cycles.ndim == 1) or (
         isinstance(cycles, Sequence) and len(cycles) > 0 and np.ndim(cycles[0]) == 0)
-    cs = ([_cycle("cycle", cycles)] if single
+    cs = ([_cycle("cycle", cast(ArrayLike, cycles))] if single
           else [_cycle(f"cycles[{k}]", c) for k, c in enumerate(cycles)])  # type: ignore[arg-type]
     if not cs:
         raise ValueError("compare_to_baseline: no cycles given")
@@ -601,7 +601,7 @@ def pool_comparisons(comparisons: Sequence[Comparison]) -> Comparison:
     cs = list(comparisons)
     feats = {k: np.concatenate([c.features[k] for c in cs]) for k in cs[0].features}
     dist = np.concatenate([c.distances for c in cs])
-    arrays = {
+    arrays: dict[str, Any] = {
         "distances": dist, "normalized_distances": np.concatenate([c.normalized_distances for c in cs]),
         "aligned": np.vstack([c.aligned for c in cs]),
         "local_deviation": np.vstack([c.local_deviation for c in cs]),

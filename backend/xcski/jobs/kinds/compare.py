@@ -16,8 +16,8 @@ from pydantic import BaseModel, Field
 from sqlalchemy.orm import Session
 
 from xcski.engines import technique as dtw_engine
-from xcski.jobs.baseline import MOTION_KINDS
 from xcski.jobs.context import JobContext, JobError, JobOutput
+from xcski.jobs.kinds.baseline import MOTION_KINDS
 from xcski.jobs.signals import cycles_of, display_baseline, display_comparison
 from xcski.store.db import session_scope
 
@@ -59,7 +59,7 @@ class Params(BaseModel):
     lowpass_hz: float | None = Field(12.0, gt=0, le=200, description="low-pass cut-off (Hz)")
     exclude_cycles: dict[str, list[int]] = Field(
         default_factory=dict,
-        description="cycles to leave out per recording: {trial id: [cycle numbers from 1]}",
+        description="cycles to leave out per recording: {recording id: [cycle numbers from 1]}",
     )
 
 
@@ -152,7 +152,7 @@ def run(ctx: JobContext) -> JobOutput:
                 "excluded_cycles": excluded,
             }
         )
-        ctx.log(f"trial {trial.id}: {comp.n_cycles} cycles, distance {comp.distance_mean:.4g}")
+        ctx.log(f"recording {trial.id}: {comp.n_cycles} cycles, distance {comp.distance_mean:.4g}")
     ctx.progress(1.0, "storing comparisons")
 
     def store(db: Session, job_id: int) -> None:
@@ -305,3 +305,6 @@ def tables(
             [[None if isinstance(v, float) and not np.isfinite(v) else v for v in r] for r in phase_rows],
         )
     return out
+
+
+what_if = None  # no quick re-run for this kind (JobKind.what_if)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Mapping
 from typing import Any, Literal
 
 import numpy as np
@@ -38,7 +39,7 @@ SWEEP_MAX_VARIANTS = 400
 SweepKey = Literal["mu", "cd_a", "mass", "slope_deg", "skating_angle_deg"]
 
 
-def sweep_variants(grid: dict[str, list[float]]) -> tuple[list[str], list[dict[str, float]]]:
+def sweep_variants(grid: Mapping[str, list[float]]) -> tuple[list[str], list[dict[str, float]]]:
     """Every combination of the grid's values, keys in what-if order (mu, cd_a, mass, slope, angle)."""
     keys = [k for k in SWEEP_RANGES if k in grid]
     return keys, [
@@ -151,15 +152,9 @@ def _measurements(ctx: JobContext, mass: float | None) -> sim.Measurements | Non
 def _athlete_body(ctx: JobContext, p: Params) -> tuple[float | None, float | None]:
     """Height and mass from the parameters, else from the athlete whose recordings these are."""
     height, mass = p.athlete.height, p.athlete.mass
-    if (height is None or mass is None) and ctx.trials and ctx.database_url:
-        from xcski.store.db import session_scope
-        from xcski.store.models import Athlete
-
-        with session_scope(ctx.database_url) as db:
-            athlete = db.get(Athlete, ctx.trials[0].athlete_id)
-            if athlete is not None:
-                height = height or athlete.height_m
-                mass = mass or athlete.mass_kg
+    if ctx.athlete is not None:
+        height = height or ctx.athlete.height_m
+        mass = mass or ctx.athlete.mass_kg
     return height, mass
 
 
@@ -204,13 +199,14 @@ def run(ctx: JobContext) -> JobOutput:
     # the page's what-if sliders take names, units and ranges from the one parameter table
     summary["what_if_parameters"] = {k: PARAMETERS[k].as_json() for k in WHAT_IF_KEYS}
     if p.sweep:
-        summary["sweep"], sweep_arrays = _run_sweep(ctx, p.sweep, context, start=0.02 + share)
+        grid: dict[str, list[float]] = {k: v for k, v in p.sweep.items()}  # keys: the SweepKey names
+        summary["sweep"], sweep_arrays = _run_sweep(ctx, grid, context, start=0.02 + share)
         arrays.update(sweep_arrays)
     return JobOutput(summary=summary, arrays=arrays)
 
 
 def _run_sweep(
-    ctx: JobContext, grid: dict[str, list[float]], context: sim.WhatIfContext, start: float
+    ctx: JobContext, grid: Mapping[str, list[float]], context: sim.WhatIfContext, start: float
 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """Re-run every variant of the grid from the stored run's kinematics (reduced path).
 
@@ -277,8 +273,9 @@ def result_from_arrays(summary: dict[str, Any], arrays: dict[str, np.ndarray]) -
         "side",
         "stroke_start",
     )
+    series: dict[str, Any] = {n: arrays[n] for n in names}
     return sim.SimulationResult(
-        **{n: arrays[n] for n in names},
+        **series,
         mean_speed=float(arrays["mean_speed"]),
         params=dict(summary.get("params") or {}),
         joints={},
@@ -400,6 +397,11 @@ def tables(
 _WHAT_IF_CACHE: dict[int, Any] = {}
 
 
+def _mass(value: float | str | None) -> float | None:
+    """An override's mass as a number (the parameter table has already checked it)."""
+    return None if value is None else float(value)
+
+
 def what_if(
     job: Any, inputs: list[TrialInput], changes: dict[str, float], arrays: dict[str, np.ndarray]
 ) -> tuple[Any, dict[str, Any]]:
@@ -428,7 +430,7 @@ def what_if(
             job_id=job.id, team_id=job.team_id, params=job.params, trials=inputs, report=lambda f, s: None
         )
         setup = sim.build_setup(
-            p.model, p.preset, p.strokes, overrides or None, _measurements(ctx, overrides.get("mass"))
+            p.model, p.preset, p.strokes, overrides or None, _measurements(ctx, _mass(overrides.get("mass")))
         )
         context = what_if_context(setup)
         if len(_WHAT_IF_CACHE) > 16:
