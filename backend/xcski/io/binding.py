@@ -89,7 +89,7 @@ def parse_calibration_text(text: str, source: str, suffix: str = "") -> Any:
     try:
         if suffix.lower() == ".json" or text.lstrip().startswith("{"):
             return json.loads(text)
-        import yaml  # only for YAML calibrations (a rare, slow import); no stubs installed
+        import yaml  # type: ignore[import-untyped]  # only for YAML calibrations (a rare, slow import); no stubs installed
 
         return yaml.safe_load(text)  # safe_load: no object construction from tags
     except json.JSONDecodeError as exc:
