@@ -13,6 +13,25 @@ const CONFIG = {
   toImageButtonOptions: { format: "png", scale: 2 },
 };
 
+// Inline SVG icons: no glyph from a font the page does not ship (⏸ is an empty box with Debian's fonts).
+function svgIcon(paths) {
+  const ns = "http://www.w3.org/2000/svg";
+  const svg = document.createElementNS(ns, "svg");
+  svg.setAttribute("viewBox", "0 0 16 16");
+  svg.setAttribute("width", "14");
+  svg.setAttribute("height", "14");
+  svg.setAttribute("focusable", "false");
+  for (const d of paths) {
+    const p = document.createElementNS(ns, "path");
+    p.setAttribute("d", d);
+    p.setAttribute("fill", "currentColor");
+    svg.append(p);
+  }
+  return svg;
+}
+const ICON_PLAY = () => svgIcon(["M4 2 L14 8 L4 14 Z"]);
+const ICON_PAUSE = () => svgIcon(["M3 2 H7 V14 H3 Z", "M9 2 H13 V14 H9 Z"]);
+
 export function plotlyReady() {
   return typeof window.Plotly !== "undefined";
 }
@@ -61,11 +80,11 @@ export async function drawFigure(div, fig, { onClick } = {}) {
         onclick: () => window.Plotly.animate(div, null, {
           frame: { duration: 40, redraw: false }, transition: { duration: 0 }, fromcurrent: true, mode: "immediate",
         }).catch(() => {}), // a Pause interrupts the animation: plotly rejects its promise then
-      }, "▶ Play animation"),
+      }, h("span", { "aria-hidden": "true", class: "icon" }, ICON_PLAY()), " Play animation"),
       h("button", {
         type: "button", class: "secondary",
         onclick: () => window.Plotly.animate(div, [null], { mode: "immediate", frame: { duration: 0 } }).catch(() => {}),
-      }, "⏸ Pause"));
+      }, h("span", { "aria-hidden": "true", class: "icon" }, ICON_PAUSE()), " Pause"));
     div.after(controls);
   }
   if (onClick) {

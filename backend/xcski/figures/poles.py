@@ -25,10 +25,10 @@ __all__ = [
 ]
 
 METHOD_LABELS = {
-    "pendulum": "inverted pendulum (hypothesis 2)",
-    "velocity_ratio": "velocity ratio (hypothesis 1)",
-    "fasel": "Fasel-style peak",
-    "myklebust": "Myklebust-style jerk/span",
+    "pendulum": "inverted-pendulum method",
+    "velocity_ratio": "velocity-ratio method",
+    "fasel": "acceleration-peak method (after Fasel)",
+    "myklebust": "jerk method (after Myklebust)",
 }
 
 
@@ -85,9 +85,9 @@ def roll_pitch_figure(arrays: Mapping[str, np.ndarray], max_points: int = 20000)
     return figure(
         "Pole roll and pitch with contact phases",
         "time (s)",
-        "angle (deg)",
+        "angle (°)",
         traces,
-        yaxis={"title": {"text": "angle (deg)"}, "range": [lo, hi]},
+        yaxis={"title": {"text": "angle (°)"}, "range": [lo, hi]},
     )
 
 
@@ -132,48 +132,65 @@ def cycle_detail_figure(
         raise ValueError(
             f"cycle {cycle} does not exist: the result has {max(0, plants.size - 1)} complete cycles"
         )
-    t0, t1 = float(plants[cycle]) - margin, float(plants[cycle + 1]) + margin
+    t_plant = float(plants[cycle])
+    t0, t1 = t_plant - margin, float(plants[cycle + 1]) + margin
     m = (t >= t0) & (t <= t1)
-    fig = make_subplots(
-        rows=2,
-        cols=1,
-        shared_xaxes=True,
-        vertical_spacing=0.08,
-        subplot_titles=("acceleration", "pole angles"),
-    )
-    fig.add_trace(go.Scatter(x=t[m], y=meas[m], name="measured ‖a‖", line={"color": OKABE_ITO[0]}), 1, 1)
+    x = t[m] - t_plant  # time from this cycle's pole plant
+    # No subplot titles (the axis titles name each panel) and no text on the event lines: the events are
+    # legend entries, so nothing overprints ("button plant" on "plant", titles on axis titles).
+    fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.1)
     fig.add_trace(
-        go.Scatter(x=t[m], y=pred[m], name="pendulum prediction", line={"color": OKABE_ITO[3]}), 1, 1
+        go.Scatter(x=x, y=meas[m], name="measured acceleration", line={"color": OKABE_ITO[0]}), 1, 1
     )
-    fig.add_trace(
-        go.Scatter(x=t[m], y=np.degrees(pitch[m]), name="pitch", line={"color": OKABE_ITO[2]}), 2, 1
-    )
-    fig.add_trace(go.Scatter(x=t[m], y=np.degrees(roll[m]), name="roll", line={"color": OKABE_ITO[1]}), 2, 1)
-    events = [(float(plants[cycle]), "plant", OKABE_ITO[7], "solid")]
+    fig.add_trace(go.Scatter(x=x, y=pred[m], name="pendulum prediction", line={"color": OKABE_ITO[3]}), 1, 1)
+    fig.add_trace(go.Scatter(x=x, y=np.degrees(pitch[m]), name="pitch", line={"color": OKABE_ITO[2]}), 2, 1)
+    fig.add_trace(go.Scatter(x=x, y=np.degrees(roll[m]), name="roll", line={"color": OKABE_ITO[1]}), 2, 1)
+    events = [(t_plant, "pole plant (detected)", OKABE_ITO[7], "solid")]
     if np.isfinite(lifts[cycle]):
-        events.append((float(lifts[cycle]), "lift", OKABE_ITO[7], "dash"))
+        events.append((float(lifts[cycle]), "pole lift (detected)", OKABE_ITO[7], "dash"))
     if "button_plant_times" in arrays and "button_lift_times" in arrays:
-        for key, label in (("button_plant_times", "button plant"), ("button_lift_times", "button lift")):
+        for key, label, dash in (
+            ("button_plant_times", "plant (push-button)", "dot"),
+            ("button_lift_times", "lift (push-button)", "dashdot"),
+        ):
             bt = np.asarray(arrays[key])
-            for x in bt[(bt >= t0) & (bt <= t1)]:
-                events.append((float(x), label, OKABE_ITO[4], "dot"))
-    for x, label, colour, dash in events:
-        fig.add_vline(
-            x=x,
-            line={"color": colour, "dash": dash, "width": 1.5},
-            annotation_text=label,
-            annotation_position="top",
-        )
+            for b in bt[(bt >= t0) & (bt <= t1)]:
+                events.append((float(b), label, OKABE_ITO[4], dash))
+    ranges = []
+    for ys in ((meas[m], pred[m]), (np.degrees(pitch[m]), np.degrees(roll[m]))):
+        lo = float(min(np.nanmin(y) for y in ys))
+        hi = float(max(np.nanmax(y) for y in ys))
+        ranges.append((lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo)))
+    shown: set[str] = set()
+    for at, label, colour, dash in events:
+        for row, (lo, hi) in enumerate(ranges, start=1):
+            fig.add_trace(
+                go.Scatter(
+                    x=[at - t_plant, at - t_plant],
+                    y=[lo, hi],
+                    mode="lines",
+                    name=label,
+                    legendgroup=label,
+                    showlegend=label not in shown,
+                    hoverinfo="name+x",
+                    line={"color": colour, "dash": dash, "width": 1.5},
+                ),
+                row,
+                1,
+            )
+            shown.add(label)
     fig.update_layout(
         **base_layout(
-            f"Cycle {cycle + 1} in detail ({METHOD_LABELS.get(method, method)})",
-            "time (s)",
+            f"Cycle {cycle + 1} in detail (events: {METHOD_LABELS.get(method, method)})",
+            "time from pole plant (s)",
             "acceleration (m/s²)",
-        )
+        ),
+        height=560,
     )
-    fig.update_yaxes(title_text="acceleration (m/s²)", row=1, col=1)
-    fig.update_yaxes(title_text="angle (deg)", row=2, col=1)
-    fig.update_xaxes(title_text="time (s)", row=2, col=1)
+    fig.update_yaxes(title_text="acceleration (m/s²)", row=1, col=1, range=list(ranges[0]))
+    fig.update_yaxes(title_text="angle (°)", row=2, col=1, range=list(ranges[1]))
+    fig.update_xaxes(title_text="", row=1, col=1)
+    fig.update_xaxes(title_text="time from pole plant (s)", row=2, col=1)
     return fig
 
 
@@ -186,7 +203,9 @@ def timing_error_histogram(
         raise ValueError("pole figure: no validation differences in the result (was a button log given?)")
     found = sorted({k[len("validation_") :].rsplit("_", 3)[0] for k in keys})
     use = list(methods) if methods is not None else found
-    fig = make_subplots(rows=1, cols=2, subplot_titles=("pole plant", "pole lift"), shared_yaxes=True)
+    fig = make_subplots(
+        rows=1, cols=2, subplot_titles=("pole plant", "pole lift"), shared_yaxes=True, horizontal_spacing=0.08
+    )
     for i, m in enumerate(use):
         colour = OKABE_ITO[i % len(OKABE_ITO)]
         for col, event in ((1, "plant"), (2, "lift")):

@@ -47,20 +47,53 @@ function kv(obj, depth = 0) {
 const MAX_ROWS = 500;
 
 /** A data table (columns, rows) as an HTML table; long tables show the first rows, CSV has all. */
-export function dataTable(columns, rows, caption) {
+export function dataTable(columns, rows, caption, name) {
   const shown = rows.slice(0, MAX_ROWS);
   const cell = (r, j) => (Array.isArray(r) ? r[j] : r[columns[j]]);
   // A column is numeric (right-aligned) when its values are numbers or empty.
   const numeric = columns.map((_, j) => shown.some((r) => typeof cell(r, j) === "number")
     && shown.every((r) => typeof cell(r, j) === "number" || cell(r, j) === null || cell(r, j) === undefined));
-  return h("div", { class: "table-wrap scroll" }, h("table", {},
+  // A scrollable region is keyboard reachable (tabindex 0) and named, so it can be scrolled without a mouse.
+  return h("div", { class: "table-wrap scroll", tabindex: "0", role: "region", "aria-label": name || caption || "Table" }, h("table", {},
     caption ? h("caption", {}, caption) : null,
     h("thead", {}, h("tr", {}, columns.map((c, j) => h("th", { scope: "col", class: numeric[j] ? "num" : "" }, String(c))))),
     h("tbody", {}, shown.map((r) => h("tr", {}, columns.map((_, j) => h("td", { class: numeric[j] ? "num" : "" }, fmt(cell(r, j), 4))))))),
   rows.length > MAX_ROWS ? h("p", { class: "muted small" }, `First ${MAX_ROWS} of ${rows.length} rows shown; the CSV has them all.`) : null);
 }
 
-async function figuresSection(job, box) {
+/** The headline card (figures/headline.py): numbers in words with units, change and spread, a sentence. */
+function headlineCard(head) {
+  if (!head || !head.items || !head.items.length) return null;
+  const items = head.items.map((it) => {
+    const flag = it.outside_spread === true ? "outside" : it.outside_spread === false ? "within" : "none";
+    return h("div", { class: `hl-item hl-${flag}`, "data-outside": String(it.outside_spread) },
+      h("dt", {}, it.label),
+      h("dd", { class: "hl-value" }, it.text),
+      it.change_text ? h("dd", { class: "hl-change" }, flag === "outside" ? h("strong", {}, it.change_text) : it.change_text) : null,
+      it.note ? h("dd", { class: "hl-note muted small" }, it.note) : null);
+  });
+  return h("section", { class: "card headline", id: "headline", "aria-labelledby": "hl-title" },
+    h("h2", { id: "hl-title" }, "At a glance"),
+    h("p", { class: "hl-sentence" }, head.sentence || ""),
+    h("dl", { class: "hl-items" }, items),
+    head.caution ? h("p", { class: "hl-caution", role: "note" }, h("strong", {}, "Note: "), head.caution) : null,
+    head.against ? h("p", { class: "muted small" }, `Changes are against ${head.against}; "outside ±2 SD" means beyond twice its usual spread.`) : null);
+}
+
+/** A chart's text alternative: what it shows, in words (axes, series), after the page's headline. */
+function chartDescription(fig, title) {
+  const L = fig.layout || {};
+  const t = (a) => (a && a.title ? (typeof a.title === "string" ? a.title : a.title.text || "") : "");
+  const axes = Object.keys(L).filter((k) => /^[xy]axis\d*$/.test(k)).map((k) => t(L[k])).filter(Boolean);
+  const names = [...new Set((fig.data || []).map((d) => d.name).filter(Boolean))].slice(0, 8);
+  return `${title}. ${axes.length ? `Axes: ${axes.join("; ")}.` : ""} ${names.length ? `Shows: ${names.join(", ")}.` : ""}`;
+}
+
+// Method details (validation, agreement statistics, energy terms) fold under "For the scientist".
+const SCIENTIST_FIGURES = new Set(["bland_altman", "timing_errors", "acceleration"]);
+const SCIENTIST_TABLES = new Set(["energy_budget", "agreement", "bland_altman", "validation", "amplitude_timing"]);
+
+async function figuresSection(job, box, headline, scientistFigures) {
   let list;
   try {
     list = await get(`jobs/${job.id}/figures`);
@@ -72,11 +105,18 @@ async function figuresSection(job, box) {
   if (!list.length) return false;
   mount(box);
   for (const f of list) {
-    const div = h("div", { class: "figure", "data-figure": f.name, role: "img", "aria-label": f.title });
-    const card = h("section", { class: "card figure-card" }, h("h3", {}, f.title), div);
-    box.append(card);
+    // A <figure> (not role=img: the plot's toolbar buttons are interactive) named by its heading and
+    // described in words, so a screen reader gets the point without the drawing.
+    const tid = uid("fig");
+    const did = uid("figdesc");
+    const div = h("div", { class: "figure", "data-figure": f.name });
+    const desc = h("p", { class: "visually-hidden", id: did }, f.title);
+    const card = h("figure", { class: "card figure-card", "aria-labelledby": tid, "aria-describedby": did },
+      h("h3", { id: tid }, f.title), div, desc);
+    (SCIENTIST_FIGURES.has(f.name) ? scientistFigures : box).append(card);
     try {
       const fig = await get(`jobs/${job.id}/figures/${encodeURIComponent(f.name)}`);
+      desc.textContent = `${chartDescription(fig, f.title)} ${headline && headline.sentence ? headline.sentence : ""}`;
       await drawFigure(div, fig);
     } catch (err) {
       div.replaceWith(errorBox(`This chart could not be drawn: ${err.message}`));
@@ -85,7 +125,7 @@ async function figuresSection(job, box) {
   return true;
 }
 
-async function tablesSection(job, box) {
+async function tablesSection(job, box, scientistTables) {
   let list;
   try {
     list = await get(`jobs/${job.id}/tables`);
@@ -104,10 +144,12 @@ async function tablesSection(job, box) {
         .catch((err) => mount(msg, errorBox(err.message))),
     }, "⇩ CSV");
     const body = h("div", {}, loading());
-    box.append(h("section", { class: "card" }, h("div", { class: "row space" }, h("h3", {}, t.title), csv), msg, body));
+    const sci = SCIENTIST_TABLES.has(t.name);
+    (sci ? scientistTables : box).append(h("section", { class: sci ? "" : "card", "data-table-card": t.name },
+      h("div", { class: "row space" }, h("h3", {}, t.title), csv), msg, body));
     try {
       const data = await get(`jobs/${job.id}/tables/${encodeURIComponent(t.name)}`);
-      mount(body, data.rows.length ? dataTable(data.columns, data.rows) : empty("This table is empty."));
+      mount(body, data.rows.length ? dataTable(data.labels || data.columns, data.rows, null, t.title) : empty("This table is empty."));
     } catch (err) {
       mount(body, errorBox(err.message));
     }
@@ -157,7 +199,7 @@ const BUDGET_LINES = [
   ["drivers", "Prescribed drivers: the modelled leg's own motion (height, leg angles, extension) — muscular work the thesis prescribes instead of computing"],
 ];
 
-function scientistCard(s) {
+function scientistParts(s) {
   const eb = s.energy_budget;
   const sb = s.support_balance;
   const parts = [];
@@ -183,7 +225,7 @@ function scientistCard(s) {
     + "Not reproducible here: Pearson r = 0.94 and the Bland–Altman limits need the thesis's measured binding forces; "
     + "the preset start speed (4.36 m/s) is the thesis's own simulated speed, so matching it is circular; "
     + "the thesis's 10.78 % is (4.83 − 4.36)/4.36, its simulated speed against motion capture."));
-  return h("details", { class: "card", id: "for-the-scientist" }, h("summary", {}, "For the scientist"), parts);
+  return parts;
 }
 
 function simulationCards(s) {
@@ -191,8 +233,23 @@ function simulationCards(s) {
   return [
     h("section", { class: "card", id: "steady-state", "aria-labelledby": "ss-title" },
       h("h2", { id: "ss-title" }, "Steady speed"), warningsBox(s.warnings), steadyTable(s.steady_state)),
-    scientistCard(s),
   ];
+}
+
+/** Solver statistics, the raw summary (SI units: angles in radians), parameters, method tables and figures,
+ *  raw arrays and the log: all folded, never on the coach's first screen. */
+const SOLVER_WORDS = {
+  duration: ["Simulated time", "s"],
+  max_constraint_violation: ["Largest constraint violation", "m or rad"],
+  max_velocity_violation: ["Largest velocity constraint violation", "m/s or rad/s"],
+  nfev: ["Right-hand-side evaluations", ""],
+  mean_com_speed: ["Mean centre-of-mass speed", "m/s"],
+};
+
+function solverList(s) {
+  const rows = Object.entries(SOLVER_WORDS).filter(([k]) => typeof s[k] === "number")
+    .map(([k, [label, unit]]) => [label, `${fmt(s[k], 4)}${unit ? ` ${unit}` : ""}`]);
+  return rows.length ? [h("h3", {}, "Solver"), dataTable(["quantity", "value"], rows, null, "Solver statistics")] : [];
 }
 
 // ---- what-if (simulation) ----------------------------------------------------------------------
@@ -364,7 +421,7 @@ async function arraysSection(job, box) {
   }
   const numericArrays = arrays.filter((a) => a.values && a.shape.length > 0);
   if (!numericArrays.length) {
-    box.closest("section").remove(); // only packed metadata (JSON) inside: nothing to plot or export
+    mount(box, h("p", { class: "muted small" }, "The result file holds packed metadata only (no arrays to plot)."));
     return;
   }
   arrays = numericArrays;
@@ -424,6 +481,8 @@ export async function jobView(main, { params: [jobId], signal, go }) {
   const figures = h("div", { id: "figures" }, loading("Loading the charts…"));
   const tables = h("div", { id: "tables" });
   const arrays = h("div", { id: "arrays" });
+  const sciFigures = h("div", { id: "scientist-figures" });
+  const sciTables = h("div", { id: "scientist-tables" });
   const log = h("pre", { class: "small", style: "white-space: pre-wrap" });
   const logDetails = h("details", {}, h("summary", {}, "Technical log"), log);
   logDetails.addEventListener("toggle", async () => {
@@ -438,16 +497,34 @@ export async function jobView(main, { params: [jobId], signal, go }) {
     type: "button", class: "secondary",
     onclick: () => download(`jobs/${job.id}/artifact`, `job-${job.id}-${job.kind}.npz`).catch(() => {}),
   }, "⇩ Arrays (.npz)") : null;
+  let headline = null;
+  try { headline = await get(`jobs/${job.id}/headline`); } catch { headline = null; }
+  if (signal.aborted) return;
+  const s = job.result_summary || {};
+  const scientist = h("details", { class: "card", id: "for-the-scientist" }, h("summary", {}, "For the scientist"),
+    h("p", { class: "muted small" }, "Solver and method details, agreement statistics, the raw result summary (SI units: angles in radians, times in s) and the raw arrays."),
+    ...(job.kind === "simulation" ? [...solverList(s), ...scientistParts(s)] : []),
+    sciFigures, sciTables,
+    h("h3", {}, "Raw result summary"), kv(s),
+    h("h3", {}, "Parameters"), kv(job.params), h("div", { class: "row" }, npzBtn), logDetails,
+    job.has_artifact ? h("div", {}, arrays) : null);
   mount(main, head,
+    headlineCard(headline),
+    figures,
+    ...(job.kind === "simulation" ? simulationCards(s) : []),
     job.kind === "dtw_compare" ? comparisonCard(job, go) : null,
-    h("section", { class: "card" }, h("h2", {}, "Summary"), kv(job.result_summary)),
-    h("section", { class: "card" }, h("h2", {}, "Parameters"), kv(job.params), h("div", { class: "row" }, npzBtn), logDetails),
-    ...(job.kind === "simulation" ? simulationCards(job.result_summary) : []),
+    tables,
     job.kind === "simulation" && canWrite() ? whatIfPanel(job) : null,
-    figures, tables,
-    job.has_artifact ? h("section", { class: "card" }, arrays) : null);
-  const hadFigures = await figuresSection(job, figures);
+    scientist);
+  const hadFigures = await figuresSection(job, figures, headline, sciFigures);
   if (!hadFigures) mount(figures);
-  await tablesSection(job, tables);
-  if (job.has_artifact && !signal.aborted) await arraysSection(job, arrays);
+  await tablesSection(job, tables, sciTables);
+  // The raw arrays (large) load when the scientist opens the fold, not for every coach.
+  let arraysLoaded = false;
+  scientist.addEventListener("toggle", () => {
+    if (scientist.open && !arraysLoaded && job.has_artifact && !signal.aborted) {
+      arraysLoaded = true;
+      arraysSection(job, arrays);
+    }
+  });
 }

@@ -270,19 +270,10 @@ def athlete_evolution(
         # Pooling the comparisons and building the figure cost ~30 ms; the key query well under 1 ms.
         view = _evolution_cache.get_or_build(key, lambda: _build_evolution(db, signal, key[3]))
     if format == "csv":
-        points = view.points
-        feature_names = sorted({k for p in points for k in p["features"]})
-        columns = (
-            ["session_id", "date", "distance", "distance_z"]
-            + [f"{k}" for k in feature_names]
-            + [f"{k}_z" for k in feature_names]
-        )
-        rows = [
-            [p["session_id"], p["date"], p["distance"], p["distance_z"]]
-            + [p["features"].get(k) for k in feature_names]
-            + [p["feature_z"].get(k) for k in feature_names]
-            for p in points
-        ]
+        from xcski.figures.labels import evolution_csv
+
+        # degrees and units in the headers, as the page shows them (radians stay inside the engine)
+        columns, rows = evolution_csv(view.points, view.unit)
         return Response(
             rows_to_csv(columns, rows),
             media_type="text/csv",

@@ -21,6 +21,7 @@ from xcski.api.errors import ApiError
 from xcski.api.schemas import JSON_OR_CSV
 from xcski.api.scoping import job_of
 from xcski.api.security import policy_for_inline_scripts
+from xcski.figures.labels import header_label
 from xcski.jobs.registry import get_kind
 from xcski.store.models import Job
 
@@ -62,8 +63,70 @@ def figure_specs(job: Job, arrays: dict[str, np.ndarray]) -> dict[str, tuple[str
 
 
 def table_specs(job: Job, arrays: dict[str, np.ndarray]) -> dict[str, tuple[str, list[str], list[list]]]:
+    """The kind's tables as a person and a spreadsheet read them: units in every column name, degrees,
+    strokes from 1, plus the derived left/right symmetry table (figures.labels)."""
+    from xcski.figures.labels import tidy_table
+
     module = _module(job)
-    return module.tables(job.result_summary or {}, arrays) if hasattr(module, "tables") else {}
+    raw = module.tables(job.result_summary or {}, arrays) if hasattr(module, "tables") else {}
+    out: dict[str, tuple[str, list[str], list[list]]] = {}
+    for name, (title, columns, rows) in raw.items():
+        for n, t, c, r in tidy_table(job.kind, name, title, list(columns), rows, job.result_summary or {}):
+            out[n] = (t, c, r)
+    return out
+
+
+def _previous_result(db: Session, job: Job, results_dir: Path) -> Any:
+    """The same kind of result from the athlete's latest earlier session (for "change vs last session")."""
+    from sqlalchemy import select
+
+    from xcski.figures.headline import Previous
+    from xcski.store.models import TrainingSession, Trial
+
+    def session_of_job(j: Job) -> TrainingSession | None:
+        if not j.trial_ids:
+            return None
+        trial = db.get(Trial, int(j.trial_ids[0]))
+        return db.get(TrainingSession, trial.session_id) if trial is not None else None
+
+    mine = session_of_job(job)
+    if mine is None:
+        return None
+    sweep = bool((job.params or {}).get("sweep"))
+    best: tuple[Any, Job, TrainingSession] | None = None
+    candidates = db.scalars(
+        select(Job)
+        .where(Job.team_id == job.team_id, Job.kind == job.kind, Job.status == "succeeded", Job.id != job.id)
+        .order_by(Job.id.desc())
+        .limit(200)
+    )
+    for other in candidates:
+        if bool((other.params or {}).get("sweep")) != sweep:
+            continue
+        s = session_of_job(other)
+        if s is None or s.athlete_id != mine.athlete_id or s.date >= mine.date:
+            continue
+        if best is None or (s.date, other.id) > (best[2].date, best[1].id):
+            best = (None, other, s)
+    if best is None:
+        return None
+    try:
+        arrays = job_arrays(results_dir, best[1])
+    except ApiError:
+        return None
+    return Previous(best[1].result_summary or {}, arrays, f"the {best[2].date:%-d %b %Y} session")
+
+
+def headline_of(db: Session, job: Job, results_dir: Path) -> dict[str, Any] | None:
+    """The headline card of a succeeded job (figures.headline), None for kinds without one."""
+    from xcski.figures.headline import headline_for
+    from xcski.store.models import Trial
+
+    arrays = job_arrays(results_dir, job)
+    previous = _previous_result(db, job, results_dir) if job.kind in ("simulation", "pole_analysis") else None
+    names = [t.original_name for t in (db.get(Trial, int(i)) for i in job.trial_ids or []) if t is not None]
+    model_made = any("synthetic" in n.lower() for n in names) and job.kind == "simulation"
+    return headline_for(job.kind, job.result_summary or {}, arrays, previous, forces_from_model=model_made)
 
 
 def figure_json(fig: Any) -> dict[str, Any]:
@@ -116,7 +179,28 @@ def list_tables(
 ) -> list[dict[str, Any]]:
     job = _succeeded(db, principal, job_id)
     specs = table_specs(job, job_arrays(request.app.state.settings.results_dir, job))
-    return [{"name": n, "title": t, "columns": cols} for n, (t, cols, _) in specs.items()]
+    return [
+        {"name": n, "title": t, "columns": cols, "labels": [header_label(c) for c in cols]}
+        for n, (t, cols, _) in specs.items()
+    ]
+
+
+@router.get(
+    "/jobs/{job_id}/headline",
+    summary="The result's headline: 3–6 numbers in words with units, each with its change against the "
+    "baseline or the previous session and whether outside ±2 SD, and one sentence of what changed",
+)
+def get_headline(
+    job_id: int,
+    request: Request,
+    principal: Principal = Depends(current_principal),
+    db: Session = Depends(get_db, scope="function"),
+) -> JSONResponse:
+    from xcski.jsonsafe import jsonsafe
+
+    job = _succeeded(db, principal, job_id)
+    head = headline_of(db, job, request.app.state.settings.results_dir)
+    return JSONResponse(jsonsafe(head) if head is not None else None)
 
 
 def rows_to_csv(columns: list[str], rows: list[list]) -> str:
@@ -151,7 +235,15 @@ def get_table(
             media_type="text/csv",
             headers={"Content-Disposition": f'attachment; filename="job-{job.id}-{name}.csv"'},
         )
-    return JSONResponse({"name": name, "title": title, "columns": columns, "rows": rows})
+    return JSONResponse(
+        {
+            "name": name,
+            "title": title,
+            "columns": columns,
+            "labels": [header_label(c) for c in columns],
+            "rows": rows,
+        }
+    )
 
 
 @router.post(
