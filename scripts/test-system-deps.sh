@@ -15,3 +15,7 @@ if [ ${#need[@]} -gt 0 ]; then
   apt-get update -qq
   apt-get install -y -qq --no-install-recommends "${need[@]}" >/dev/null
 fi
+# axe-core (accessibility rules) for the browser tests, test-only: into tests/.axe (git-ignored).
+if [ ! -f tests/.axe/node_modules/axe-core/axe.min.js ] && command -v npm >/dev/null; then
+  npm install --no-audit --no-fund --silent --prefix tests/.axe axe-core@4.14.1 >/dev/null
+fi

@@ -55,7 +55,12 @@ function styled(layout = {}) {
   for (const name of axisNames(out)) {
     out[name] = { gridcolor: "#e3e8ed", zerolinecolor: "#b9c2cc", automargin: true, ...out[name] };
   }
-  if (!out.sliders) out.legend = { orientation: "h", y: -0.22, yanchor: "top", ...(out.legend || {}) };
+  // The legend sits at the bottom of the whole drawing (container coordinates), below the x-axis title,
+  // never on it: plotly grows the bottom margin to fit it.
+  if (!out.sliders) {
+    const { y, yanchor, ...rest } = out.legend || {};
+    out.legend = { orientation: "h", x: 0, xanchor: "left", ...rest, yref: "container", y: 0, yanchor: "bottom" };
+  }
   return out;
 }
 
@@ -63,11 +68,25 @@ function styled(layout = {}) {
  * Draw `fig` ({data, layout, frames?}) into `div`. Returns a promise resolved when drawn.
  * Animated figures (frames) get a Play / Pause pair of real buttons (keyboard reachable).
  */
-export async function drawFigure(div, fig, { onClick } = {}) {
+export async function drawFigure(div, fig, { onClick, caption } = {}) {
   if (!plotlyReady()) throw new Error("The chart library did not load; reload the page.");
   const layout = styled(fig.layout);
+  // On a card the heading names the chart: the figure's own title moves out of the drawing (one line of
+  // text less to collide, more room for the data) into a caption when it says more than the heading.
+  if (caption) {
+    const t = layout.title && (typeof layout.title === "string" ? layout.title : layout.title.text);
+    delete layout.title;
+    layout.margin = { ...layout.margin, t: 30 };
+    const heading = (caption.dataset.heading || "").toLowerCase();
+    const says = t && !heading.includes(t.toLowerCase().replace(/<[^>]*>/g, ""));
+    caption.textContent = says ? t.replace(/<[^>]*>/g, "") : "";
+    caption.hidden = !says;
+  }
   const hasFrames = Array.isArray(fig.frames) && fig.frames.length > 0;
-  if (hasFrames) delete layout.updatemenus; // our own controls below (plotly's are not keyboard friendly)
+  // Our own controls below (plotly's are not keyboard friendly, and its slider's time labels overprint
+  // each other on a narrow screen): Play / Pause buttons and a range input over the frames.
+  const steps = hasFrames ? fig.frames.map((f) => f.name) : [];
+  if (hasFrames) { delete layout.updatemenus; delete layout.sliders; }
   // 3-D scenes (the leg stick figure) need more room than a time series to be readable.
   if (Object.keys(layout).some((k) => /^scene\d*$/.test(k)) && !layout.height) div.style.minHeight = "520px";
   await window.Plotly.react(div, fig.data || [], layout, CONFIG);
@@ -85,6 +104,19 @@ export async function drawFigure(div, fig, { onClick } = {}) {
         type: "button", class: "secondary",
         onclick: () => window.Plotly.animate(div, [null], { mode: "immediate", frame: { duration: 0 } }).catch(() => {}),
       }, h("span", { "aria-hidden": "true", class: "icon" }, ICON_PAUSE()), " Pause"));
+    const id = `frame-${Math.random().toString(36).slice(2)}`;
+    const out = h("output", { for: id }, `t = ${steps[0]} s`);
+    const range = h("input", { type: "range", id, min: 0, max: steps.length - 1, step: 1, value: 0, "aria-label": "Animation time" });
+    range.addEventListener("input", () => {
+      const name = steps[Number(range.value)];
+      out.textContent = `t = ${name} s`;
+      window.Plotly.animate(div, [name], { mode: "immediate", frame: { duration: 0, redraw: true }, transition: { duration: 0 } }).catch(() => {});
+    });
+    div.on("plotly_animatingframe", (ev) => {
+      const k = steps.indexOf(ev && ev.name);
+      if (k >= 0) { range.value = String(k); out.textContent = `t = ${ev.name} s`; }
+    });
+    controls.append(h("label", { for: id, class: "visually-hidden" }, "Animation time"), range, out);
     div.after(controls);
   }
   if (onClick) {

@@ -73,12 +73,16 @@ class SecurityHeaders:
 _INLINE_SCRIPT = re.compile(r"<script>(.*?)</script>", re.DOTALL)
 
 
-def policy_for_inline_scripts(html: str) -> str:
+def policy_for_inline_scripts(html: str, *extra_hashes: str) -> str:
     """The CSP of a self-contained page (the session report, which must work when saved to disk):
-    only its own inline scripts, named by their SHA-256, may run; anything injected may not."""
+    only its own inline scripts, named by their SHA-256, may run; anything injected may not.
+    ``extra_hashes`` name scripts the page unpacks itself (the report's compressed plotly.js)."""
     hashes = " ".join(
-        "'sha256-" + base64.b64encode(hashlib.sha256(m.group(1).encode()).digest()).decode() + "'"
-        for m in _INLINE_SCRIPT.finditer(html)
+        [
+            "'sha256-" + base64.b64encode(hashlib.sha256(m.group(1).encode()).digest()).decode() + "'"
+            for m in _INLINE_SCRIPT.finditer(html)
+        ]
+        + list(extra_hashes)
     )
     return content_security_policy(hashes or "'none'")
 

@@ -81,7 +81,7 @@ def item(
 ) -> dict[str, Any]:
     """One headline number. ``spread`` is one SD of the usual variation; the change is outside it when
     |change| > 2 SD (``None`` when there is nothing to compare with or no spread is known)."""
-    unit_sp = "" if unit in ("%", "°", "") else " "
+    unit_sp = "" if unit in ("°", "") else " "
     outside = (
         None if change is None or spread is None or spread <= 0 else bool(abs(change) > SPREAD_SD * spread)
     )
@@ -245,6 +245,7 @@ def simulation_headline(
                 si,
                 "%",
                 text=f"{_signed(si, 2)} %" if si is not None else "—",
+                # no spread: a single session's L/R difference has no "usual" range to judge it by
                 note="(L − R) / mean(L, R); > 0: the left leg pushes harder",
             )
         )
@@ -254,7 +255,11 @@ def simulation_headline(
         words.append(
             f"The leg force peaks at {_num(push / 1000)} kN"
             + (f" ({_num(bw, 3)} × body weight)" if bw is not None else "")
-            + f" at {phase:.0f} % of the stroke"
+            + (
+                " right at the start of the stroke, as the weight goes onto the gliding ski"
+                if phase < 5
+                else f" at {phase:.0f} % of the stroke"
+            )
         )
     if d_speed is not None and speed is not None:
         words.append(
@@ -358,7 +363,12 @@ def compare_headline(summary: Mapping[str, Any], arrays: Mapping[str, np.ndarray
     if not comps:
         return {"items": [], "sentence": "Nothing was compared.", "against": None, "caution": None}
     shown = display_baseline(baseline)
-    c = display_comparison(comps[0], baseline.unit)
+    # the latest session compared is the one the coach asks about (a job may hold several recordings)
+    pick = max(
+        range(len(comps)),
+        key=lambda k: (str((trials[k] if k < len(trials) else {}).get("session_date") or ""), k),
+    )
+    c = display_comparison(comps[pick], baseline.unit)
     angle = shown.unit == "deg"
     unit_of_signal = "°" if angle else (shown.unit or "")
     signal = signal_label(shown.signal or "signal")
@@ -386,7 +396,7 @@ def compare_headline(summary: Mapping[str, Any], arrays: Mapping[str, np.ndarray
         if it["outside_spread"]:
             changes.append(f"{it['label'].lower()} {it['change_text'].split(' vs ')[0]}")
     where = technique_regions(shown, c)
-    name = trials[0].get("name", "the session") if trials else "the session"
+    name = trials[pick].get("name", "the session") if pick < len(trials) else "the session"
     if where:
         a, b, direction, size = where[0]
         sentence = (
@@ -474,8 +484,8 @@ def poles_headline(
         make("Cycle time", "cycle_time", "s"),
         make("Poling time (pole on the snow)", "contact_time", "s"),
         make("Poling share of the cycle", None, "%", series=share),
-        make("Pole angle at plant (forward tilt)", "pitch_plant", "°", deg),
-        make("Pole angle at lift (forward tilt)", "pitch_lift", "°", deg),
+        make("Pole angle at plant (pitch)", "pitch_plant", "°", deg),
+        make("Pole angle at lift (pitch)", "pitch_lift", "°", deg),
     ]
     if np.isfinite(now["propulsive_force_peak"]).any():
         items.append(make("Peak propulsive pole force", "propulsive_force_peak", "N"))
@@ -498,6 +508,8 @@ def poles_headline(
             )
         elif against:
             sentence += f"; nothing outside the usual spread of {against}"
+        else:
+            sentence += " (no earlier pole session of this athlete to compare with)"
     return {"items": items, "sentence": sentence + ".", "against": against, "caution": None}
 
 

@@ -157,7 +157,7 @@ def leg_stick_animation(result: SimulationResult, stroke: int = 0, frames: int =
         frames=[go.Frame(data=segs(k), name=f"{result.t[k]:.3f}") for k in pick],
     )
     fig.update_layout(
-        title={"text": f"Leg over stroke {stroke} ({'left' if result.side[idx[0]] > 0 else 'right'})"},
+        title={"text": f"Leg over stroke {stroke + 1} ({'left' if result.side[idx[0]] > 0 else 'right'})"},
         colorway=list(OKABE_ITO),
         template="plotly_white",
         scene={

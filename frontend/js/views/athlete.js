@@ -119,7 +119,7 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
     mount(baselineList, baselines.length === 0 ? empty("No baseline yet. A baseline is built from a few reference recordings of good technique.")
       : h("ul", {}, baselines.map((b) => h("li", {},
         h("a", { href: `#/baselines/${b.id}` }, b.name || `Baseline ${b.id}`),
-        h("span", { class: "muted" }, ` · ${b.signal}${b.member_trial_ids ? ` · ${b.member_trial_ids.length} recordings` : ""}${b.n_cycles ? ` · ${b.n_cycles} cycles` : ""}${b.created_at ? ` · ${fmtDate(b.created_at)}` : ""}`)))));
+        h("span", { class: "muted" }, ` · ${b.signal}${b.member_trial_ids ? ` · ${b.member_trial_ids.length} recording${b.member_trial_ids.length === 1 ? "" : "s"}` : ""}${b.n_cycles ? ` · ${b.n_cycles} cycles` : ""}${b.created_at ? ` · ${fmtDate(b.created_at)}` : ""}`)))));
   }
 
   // A baseline (ch. 4: template + spread of reference cycles) is built by a background job from the

@@ -47,9 +47,14 @@ function kv(obj, depth = 0) {
 const MAX_ROWS = 500;
 
 /** A data table (columns, rows) as an HTML table; long tables show the first rows, CSV has all. */
-export function dataTable(columns, rows, caption, name) {
+export function dataTable(allColumns, allRows, caption, name) {
+  // Columns with no value at all (e.g. pole force without a force channel) stay in the CSV only.
+  const cellOf = (r, j) => (Array.isArray(r) ? r[j] : r[allColumns[j]]);
+  const keep = allColumns.map((_, j) => j).filter((j) => !allRows.length || allRows.some((r) => cellOf(r, j) !== null && cellOf(r, j) !== undefined));
+  const columns = keep.map((j) => allColumns[j]);
+  const rows = allRows.map((r) => keep.map((j) => cellOf(r, j)));
   const shown = rows.slice(0, MAX_ROWS);
-  const cell = (r, j) => (Array.isArray(r) ? r[j] : r[columns[j]]);
+  const cell = (r, j) => r[j];
   // A column is numeric (right-aligned) when its values are numbers or empty.
   const numeric = columns.map((_, j) => shown.some((r) => typeof cell(r, j) === "number")
     && shown.every((r) => typeof cell(r, j) === "number" || cell(r, j) === null || cell(r, j) === undefined));
@@ -91,7 +96,8 @@ function chartDescription(fig, title) {
 
 // Method details (validation, agreement statistics, energy terms) fold under "For the scientist".
 const SCIENTIST_FIGURES = new Set(["bland_altman", "timing_errors", "acceleration"]);
-const SCIENTIST_TABLES = new Set(["energy_budget", "agreement", "bland_altman", "validation", "amplitude_timing"]);
+const isScientistFigure = (name) => SCIENTIST_FIGURES.has(name) || /^(deviation|amplitude|timing)_\d+$/.test(name);
+const SCIENTIST_TABLES = new Set(["steady_state", "energy_budget", "agreement", "bland_altman", "validation", "amplitude_timing"]);
 
 async function figuresSection(job, box, headline, scientistFigures) {
   let list;
@@ -111,13 +117,14 @@ async function figuresSection(job, box, headline, scientistFigures) {
     const did = uid("figdesc");
     const div = h("div", { class: "figure", "data-figure": f.name });
     const desc = h("p", { class: "visually-hidden", id: did }, f.title);
+    const caption = h("p", { class: "muted small figure-caption", hidden: true, "data-heading": f.title });
     const card = h("figure", { class: "card figure-card", "aria-labelledby": tid, "aria-describedby": did },
-      h("h3", { id: tid }, f.title), div, desc);
-    (SCIENTIST_FIGURES.has(f.name) ? scientistFigures : box).append(card);
+      h("h3", { id: tid }, f.title), caption, div, desc);
+    (isScientistFigure(f.name) ? scientistFigures : box).append(card);
     try {
       const fig = await get(`jobs/${job.id}/figures/${encodeURIComponent(f.name)}`);
       desc.textContent = `${chartDescription(fig, f.title)} ${headline && headline.sentence ? headline.sentence : ""}`;
-      await drawFigure(div, fig);
+      await drawFigure(div, fig, { caption });
     } catch (err) {
       div.replaceWith(errorBox(`This chart could not be drawn: ${err.message}`));
     }
@@ -522,6 +529,8 @@ export async function jobView(main, { params: [jobId], signal, go }) {
   // The raw arrays (large) load when the scientist opens the fold, not for every coach.
   let arraysLoaded = false;
   scientist.addEventListener("toggle", () => {
+    // Charts drawn while folded had no width: fit them now that they show.
+    if (scientist.open) for (const gd of scientist.querySelectorAll(".js-plotly-plot")) window.Plotly.Plots.resize(gd);
     if (scientist.open && !arraysLoaded && job.has_artifact && !signal.aborted) {
       arraysLoaded = true;
       arraysSection(job, arrays);

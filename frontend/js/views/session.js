@@ -1,6 +1,6 @@
 // Session page: drag-and-drop upload of several recordings (progress per file, parsed metadata or
 // the importer's message in place), the recordings table, analyses with live progress, report export.
-import { canWrite, download, get, post, uploadFile } from "../api.js";
+import { canWrite, currentUser, download, get, post, uploadFile } from "../api.js";
 import { empty, errorBox, fmt, fmtDate, h, loading, mount, toast } from "../dom.js";
 import { sessionDialog } from "../forms.js";
 import { jobKinds, jobPanel, KIND_NAMES, launcher, progressBar } from "../jobs.js";
@@ -206,9 +206,11 @@ export async function sessionView(main, { params: [sessionId], signal }) {
       heading.tabIndex = -1;
       heading.focus();
     };
+    const admin = (currentUser() || { coach: {} }).coach.role === "admin";
     for (const kind of ["simulation", "dtw_compare", "pole_analysis", "selftest"]) {
       const info = byKind[kind];
       if (!info) continue;
+      if (kind === "selftest" && !admin) continue; // admin-only (the server lists it only to admins too)
       const label = kind === "dtw_compare" ? "Compare with baseline" : kind === "simulation" ? "Run simulation"
         : kind === "pole_analysis" ? "Analyse poles" : "Run self-test";
       buttons.push(h("button", {

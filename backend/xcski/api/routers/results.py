@@ -293,7 +293,7 @@ def session_report(
     from sqlalchemy import select
 
     from xcski.api.scoping import session_of
-    from xcski.figures.report import ReportSection, render_session_report
+    from xcski.figures.report import ReportSection, plotly_packed, render_session_report
     from xcski.store.models import Athlete, Team, Trial
 
     session = session_of(db, principal, session_id)
@@ -313,12 +313,33 @@ def session_report(
         title = f"{kind.title if kind else job.kind} (job {job.id})"
         try:
             arrays = job_arrays(results_dir, job)
-            figs = [(t, figure_json(build())) for t, build in figure_specs(job, arrays).values()]
+            specs = figure_specs(job, arrays)
+            if job.kind == "dtw_compare":
+                # only this session's recordings, and the charts a coach reads (the rest is in the app)
+                ours = {
+                    k
+                    for k, t in enumerate((job.result_summary or {}).get("trials") or [])
+                    if int(t.get("trial_id", -1)) in trial_ids
+                }
+                specs = {
+                    n: v
+                    for n, v in specs.items()
+                    if n.rsplit("_", 1)[0] in ("envelope", "amplitude")
+                    and n.rsplit("_", 1)[-1].isdigit()
+                    and int(n.rsplit("_", 1)[-1]) in ours
+                }
+            figs = [(t, figure_json(build())) for t, build in specs.values()]
             tabs = list(table_specs(job, arrays).values())
         except ApiError as exc:
             sections.append(ReportSection(title=title, status=job.status, note=exc.detail))
             continue
-        sections.append(ReportSection(title=title, status=job.status, figures=figs, tables=tabs))
+        try:
+            head = headline_of(db, job, results_dir)
+        except Exception:  # noqa: BLE001 - a headline that cannot be built leaves the rest of the report
+            head = None
+        sections.append(
+            ReportSection(title=title, status=job.status, figures=figs, tables=tabs, headline=head)
+        )
     body = render_session_report(
         team=team.name if team else "",
         athlete={"name": athlete.name, "height_m": athlete.height_m, "mass_kg": athlete.mass_kg}
@@ -344,6 +365,6 @@ def session_report(
             "Content-Disposition": f'attachment; filename="{filename}"',
             # Its plotly.js and drawing code are inline (the file works offline once saved): those
             # two scripts, by hash, and nothing else may run when it is opened from the server.
-            "Content-Security-Policy": policy_for_inline_scripts(body),
+            "Content-Security-Policy": policy_for_inline_scripts(body, plotly_packed()[1]),
         },
     )
