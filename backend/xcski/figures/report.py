@@ -241,7 +241,8 @@ Figures marked synthetic come from generated data.</footer>
     for (let i = 0; i < n; i += 5) {{
       let v = 0;
       for (let j = 0; j < 5; j++) v = v * 85 + (i + j < n ? T[s.charCodeAt(i + j)] : 84);
-      out[o++] = (v >>> 24) & 255; out[o++] = (v >>> 16) & 255; out[o++] = (v >>> 8) & 255; out[o++] = v & 255;
+      out[o++] = (v >>> 24) & 255; out[o++] = (v >>> 16) & 255;
+      out[o++] = (v >>> 8) & 255; out[o++] = v & 255;
     }}
     const stream = new Blob([out.subarray(0, o - pad)]).stream().pipeThrough(new DecompressionStream("gzip"));
     return new Response(stream).text();
@@ -263,7 +264,9 @@ Figures marked synthetic come from generated data.</footer>
     return drawn.get(i);
   }};
   const seen = new IntersectionObserver((entries) => {{
-    for (const e of entries) if (e.isIntersecting) {{ draw(Number(e.target.id.slice(3))); seen.unobserve(e.target); }}
+    for (const e of entries) {{
+      if (e.isIntersecting) {{ draw(Number(e.target.id.slice(3))); seen.unobserve(e.target); }}
+    }}
   }}, {{rootMargin: "300px"}});
   figs.forEach((_, i) => seen.observe(document.getElementById("fig" + i)));
   addEventListener("beforeprint", () => figs.forEach((_, i) => draw(i)));
