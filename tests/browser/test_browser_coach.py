@@ -207,7 +207,8 @@ def test_browser_coach_flow(new_page: Any, api: Any, tmp_path: Any) -> None:
     assert by_name["closed form"]["y"][i] == pytest.approx(math.cos(2 * math.pi * xs[i]), abs=1e-12)
     assert by_name["integrated"]["y"][i] == pytest.approx(math.cos(2 * math.pi * xs[i]), abs=1e-3)
 
-    # The raw result arrays, read from the .npz in the browser and drawn over time.
+    # The raw result arrays, read from the .npz in the browser and drawn over time (for the scientist).
+    page.locator("#for-the-scientist > summary").click()
     arrays = page.locator('[data-figure="arrays"]')
     arrays.locator(".main-svg").first.wait_for()
     raw = arrays.evaluate(
@@ -220,9 +221,10 @@ def test_browser_coach_flow(new_page: Any, api: Any, tmp_path: Any) -> None:
     tables = client.get(f"/api/v1/jobs/{job_id}/tables", headers=headers).json()
     assert tables
     for spec in tables:
-        card = page.locator("#tables section", has_text=spec["title"])
+        card = page.locator("main [data-table-card]", has_text=spec["title"])
         card.locator("table tbody tr").first.wait_for()
-        assert card.locator("thead th").all_inner_texts() == [str(c) for c in spec["columns"]]
+        # people read the columns in words with units; the CSV keeps the names with unit suffixes
+        assert card.locator("thead th").all_inner_texts() == [str(c) for c in spec["labels"]]
         with page.expect_download() as info:
             card.locator(f'button[data-table="{spec["name"]}"]').click()
         path = tmp_path / info.value.suggested_filename

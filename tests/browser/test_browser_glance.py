@@ -73,9 +73,7 @@ def demo(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Any, str, s
     data = tmp_path_factory.mktemp("demo") / "data"
     given = os.environ.get("XCSKI_TEST_DEMO_DIR")
     if given:
-        shutil.copytree(
-            given, data, ignore=shutil.ignore_patterns("server-*.log", "*.lock")
-        )
+        shutil.copytree(given, data, ignore=shutil.ignore_patterns("server-*.log", "*.lock"))
         email, password = os.environ["XCSKI_TEST_DEMO_LOGIN"].split()
     else:
         r = subprocess.run(
@@ -117,12 +115,8 @@ def chromium() -> Iterator[Any]:
         b.close()
 
 
-def _open(
-    chromium: Any, srv: Any, size: tuple[int, int], email: str, password: str
-) -> Any:
-    ctx = chromium.new_context(
-        viewport={"width": size[0], "height": size[1]}, base_url=srv.url
-    )
+def _open(chromium: Any, srv: Any, size: tuple[int, int], email: str, password: str) -> Any:
+    ctx = chromium.new_context(viewport={"width": size[0], "height": size[1]}, base_url=srv.url)
     ctx.set_default_timeout(60_000)
     page = ctx.new_page()
     page.errors = []
@@ -132,9 +126,7 @@ def _open(
 
 
 @pytest.mark.parametrize("viewport", list(VIEWPORTS))
-def test_result_pages_at_a_glance(
-    chromium: Any, demo: Any, demo_api: Any, viewport: str
-) -> None:
+def test_result_pages_at_a_glance(chromium: Any, demo: Any, demo_api: Any, viewport: str) -> None:
     srv, email, password = demo
     client, headers, jobs = demo_api
     size = VIEWPORTS[viewport]
@@ -168,9 +160,7 @@ def test_result_pages_at_a_glance(
                 " .main-svg').length >= n",
                 arg=len(n),
             )
-            page.wait_for_timeout(
-                300
-            )  # plotly's responsive relayout after the first draw
+            page.wait_for_timeout(300)  # plotly's responsive relayout after the first draw
             for fig in page.evaluate(TEXT_BOXES, page.locator("main").element_handle()):
                 assert _overlaps(fig["boxes"]) == [], (
                     kind,
@@ -178,9 +168,7 @@ def test_result_pages_at_a_glance(
                     fig["name"],
                     _overlaps(fig["boxes"]),
                 )
-            width = page.evaluate(
-                "() => [document.documentElement.scrollWidth, window.innerWidth]"
-            )
+            width = page.evaluate("() => [document.documentElement.scrollWidth, window.innerWidth]")
             assert width[0] <= width[1], (kind, viewport, width)
             if viewport in ("laptop", "wide"):
                 tops = page.evaluate(
@@ -241,22 +229,18 @@ def test_csv_headers_carry_units(demo_api: Any) -> None:
         "left_mean",
         "right_mean",
     }
-    unit_re = re.compile(r"_(s|ms|N|Ns|kN|W|J|deg|percent|m_per_s|m2|kg|Hz|m)$")
+    # rows of mixed units say theirs in a "unit" (features) or "metric" (symmetry) column
+    unitless |= {"session_mean", "baseline_mean", "baseline_sd", "change"}
+    unit_re = re.compile(r"_(s|ms|N|Ns|kN|W|J|deg|percent|m_per_s|m2|kg|Hz|m|count|per_100_cycles)$")
     for kind, job_id in jobs.items():
-        for table in client.get(
-            f"/api/v1/jobs/{job_id}/tables", headers=headers
-        ).json():
+        for table in client.get(f"/api/v1/jobs/{job_id}/tables", headers=headers).json():
             r = client.get(
                 f"/api/v1/jobs/{job_id}/tables/{table['name']}",
                 params={"format": "csv"},
                 headers=headers,
             )
             header = next(csv.reader(io.StringIO(r.text)))
-            bad = [
-                h
-                for h in header
-                if h not in unitless and not unit_re.search(h) and not h.endswith("_z")
-            ]
+            bad = [h for h in header if h not in unitless and not unit_re.search(h) and not h.endswith("_z")]
             assert bad == [], (kind, table["name"], header)
             assert "_rad" not in ",".join(header)
             if "stroke" in header or "cycle" in header:
@@ -280,9 +264,7 @@ def test_report_size_and_headline(demo_api: Any, tmp_path: Path, chromium: Any) 
     errors: list[str] = []
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.goto(path.as_uri())
-    page.wait_for_function(
-        "() => document.body.dataset.drawn !== undefined", timeout=30_000
-    )
+    page.wait_for_function("() => document.body.dataset.drawn !== undefined", timeout=30_000)
     assert errors == []
     assert page.locator(".headline").count() >= 1
     shot(page, "glance-report")

@@ -38,8 +38,11 @@ AXES_TITLES = """(gd) => {
 def _all_figures_drawn(page: Any, client: Any, headers: dict[str, str], job_id: int) -> list[str]:
     listed = client.get(f"/api/v1/jobs/{job_id}/figures", headers=headers).json()
     assert listed
+    fold = page.locator("#for-the-scientist")
+    if not fold.evaluate("(d) => d.open"):
+        fold.locator("> summary").click()  # method charts are folded for the scientist
     for spec in listed:
-        div = page.locator(f'#figures [data-figure="{spec["name"]}"]')
+        div = page.locator(f'main [data-figure="{spec["name"]}"]')
         div.locator(".main-svg").first.wait_for()
         drawn = div.evaluate(AXES_TITLES)
         assert drawn["traces"] >= 1 and drawn["svg"] >= 1, (spec, drawn)
@@ -87,7 +90,7 @@ def test_browser_stroke_forces_and_what_if(new_page: Any, api: Any) -> None:
     n_frames = leg.evaluate("(gd) => (gd._transitionData._frames || []).length")
     assert n_frames > 1
     before = leg.evaluate("(gd) => JSON.stringify(Array.from(gd._fullData[0].x))")
-    page.get_by_role("button", name="▶ Play animation").click()
+    page.get_by_role("button", name="Play animation").click()
     page.wait_for_function(
         """(before) => {
             const gd = document.querySelector('#figures [data-figure="leg"]');
@@ -96,7 +99,7 @@ def test_browser_stroke_forces_and_what_if(new_page: Any, api: Any) -> None:
         arg=before,
         timeout=20_000,
     )
-    page.get_by_role("button", name="⏸ Pause").click()
+    page.get_by_role("button", name="Pause").click()
 
     # What-if: a higher friction coefficient must slow the skier (Coulomb friction opposes motion, eq. 2.23).
     panel = page.locator("#what-if")
@@ -117,7 +120,7 @@ def test_browser_stroke_forces_and_what_if(new_page: Any, api: Any) -> None:
 
     tables = client.get(f"/api/v1/jobs/{job_id}/tables", headers=headers).json()
     for spec in tables:
-        page.locator("#tables section", has_text=spec["title"]).locator("tbody tr").first.wait_for()
+        page.locator("main [data-table-card]", has_text=spec["title"]).locator("tbody tr").first.wait_for()
 
 
 def test_browser_pole_angles(new_page: Any, api: Any, tmp_path: Any) -> None:
@@ -156,10 +159,10 @@ def test_browser_pole_angles(new_page: Any, api: Any, tmp_path: Any) -> None:
     tables = client.get(f"/api/v1/jobs/{job_id}/tables", headers=headers).json()
     assert tables
     for spec in tables:
-        card = page.locator("#tables section", has_text=spec["title"])
+        card = page.locator("main [data-table-card]", has_text=spec["title"])
         card.locator("tbody tr").first.wait_for()
     cycles = next(t for t in tables if "cycle" in t["name"])
-    card = page.locator("#tables section", has_text=cycles["title"])
+    card = page.locator("main [data-table-card]", has_text=cycles["title"])
     with page.expect_download() as info:
         card.locator(f'button[data-table="{cycles["name"]}"]').click()
     path = tmp_path / info.value.suggested_filename

@@ -128,15 +128,16 @@ def test_browser_baseline_comparison_and_evolution(new_page: Any, api: Any, tmp_
     assert "peak: changed (p" in said and "SE = √" in said and "Cycles from foot-strike events." in said
     listed = client.get(f"/api/v1/jobs/{job_id}/figures", headers=headers).json()
     assert listed
+    page.locator("#for-the-scientist > summary").click()  # the method charts are folded
     for spec in listed:
-        _check_figure(page, f'#figures [data-figure="{spec["name"]}"]')
+        _check_figure(page, f'main [data-figure="{spec["name"]}"]')
     # The features table: the swing peak of the last session is 10° above the baseline's.
     tables = client.get(f"/api/v1/jobs/{job_id}/tables", headers=headers).json()
     assert tables
     for spec in tables:
-        page.locator("#tables section", has_text=spec["title"]).locator("tbody tr").first.wait_for()
+        page.locator("main [data-table-card]", has_text=spec["title"]).locator("tbody tr").first.wait_for()
     feature_spec = next(t for t in tables if t["name"] == "features")
-    card = page.locator("#tables section", has_text=feature_spec["title"])
+    card = page.locator("main [data-table-card]", has_text=feature_spec["title"])
     with page.expect_download() as info:
         card.locator('button[data-table="features"]').click()
     path = tmp_path / info.value.suggested_filename
@@ -146,8 +147,8 @@ def test_browser_baseline_comparison_and_evolution(new_page: Any, api: Any, tmp_
     shot(page, "21-comparison-result")
     peak = [r for r in rows if r["feature"] == "peak"]
     assert len(peak) == 1
-    assert "deg" in feature_spec["title"]  # angles in degrees at the edges (DESIGN conventions)
-    assert float(peak[0]["delta"]) == pytest.approx(PEAKS_DEG[2] - PEAKS_DEG[0], abs=1.5)
+    assert peak[0]["unit"] == "°"  # angles in degrees at the edges (DESIGN conventions)
+    assert float(peak[0]["change"]) == pytest.approx(PEAKS_DEG[2] - PEAKS_DEG[0], abs=1.5)
 
     # --- technique evolution on the athlete page: a point per session, click opens it ------------
     page.goto(f"/#/athletes/{athlete['id']}")

@@ -187,6 +187,27 @@ def tidy_table(
     if kind == "simulation" and name == "bland_altman":
         cols = [c if c in ("n",) else f"{c}_N" for c in columns]
         return [(name, title, cols, rows)]
+    if kind == "pole_analysis" and name == "validation":
+        ren = {
+            "n_reference": "reference_events_count",
+            "n_detected": "detected_events_count",
+            "n_matched": "matched_events_count",
+            "false_events": "false_events_count",
+            "false_per_100_cycles": "false_events_per_100_cycles",
+            "detection_rate": "detection_rate_percent",
+        }
+        k = columns.index("detection_rate") if "detection_rate" in columns else None
+        out_rows = [
+            [(100.0 * v if j == k and isinstance(v, float) else v) for j, v in enumerate(r)] for r in rows
+        ]
+        return [
+            (
+                name,
+                "Agreement of the detected events with the push-button",
+                [ren.get(c, c) for c in columns],
+                out_rows,
+            )
+        ]
     if kind == "dtw_compare" and name == "features":
         return [(name, _features_title(summary), *_features(columns, rows, summary))]
     if kind == "dtw_compare" and name == "cycles":
