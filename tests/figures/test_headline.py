@@ -219,3 +219,22 @@ def test_evolution_csv_in_degrees() -> None:
     assert "peak_deg" in cols and "peak_timing_percent" in cols
     assert rows[0][cols.index("peak_deg")] == pytest.approx(60.0)
     assert rows[0][cols.index("peak_timing_percent")] == pytest.approx(72.0)
+
+
+def test_sweep_headline_names_the_fastest_variant() -> None:
+    arrays = _sim_arrays([1000, 1000], [1, -1], [5.0, 5.2])
+    arrays["sweep_values"] = np.array([[0.02, 0.4], [0.03, 0.5], [0.05, 0.6]])
+    arrays["sweep_mean_speed"] = np.array([5.6, 5.1, 4.3])
+    arrays["sweep_final_speed"] = np.array([5.8, 5.2, 4.1])
+    summary = {"mean_speed": 5.1, "params": {"mass": 70.0}, "sweep": {"keys": ["mu", "cd_a"]}}
+    head = hl.simulation_headline(summary, arrays)
+    fastest = _by(head["items"], "Fastest variant")
+    assert fastest["value"] == pytest.approx(5.6)
+    # against the stored run's mean speed (5.1 m/s); the spread is its stroke-to-stroke SD (0.1414 m/s)
+    assert fastest["change"] == pytest.approx(5.6 - 5.1)
+    assert fastest["spread"] == pytest.approx(np.std([5.0, 5.2], ddof=1))
+    assert fastest["outside_spread"] is True  # 0.5 > 2 × 0.1414
+    assert "friction coefficient μ 0.02" in fastest["note"] and "drag area cd·A (m²) 0.4" in fastest["note"]
+    slowest = _by(head["items"], "Slowest variant")
+    assert slowest["change"] == pytest.approx(4.3 - 5.1)
+    assert "Of 3 variants the fastest" in head["sentence"]
