@@ -221,7 +221,7 @@ def test_browser_coach_flow(new_page: Any, api: Any, tmp_path: Any) -> None:
     tables = client.get(f"/api/v1/jobs/{job_id}/tables", headers=headers).json()
     assert tables
     for spec in tables:
-        card = page.locator("main [data-table-card]", has_text=spec["title"])
+        card = page.locator(f'main [data-table-card="{spec["name"]}"]')
         card.locator("table tbody tr").first.wait_for()
         # people read the columns in words with units; the CSV keeps the names with unit suffixes
         assert card.locator("thead th").all_inner_texts() == [str(c) for c in spec["labels"]]

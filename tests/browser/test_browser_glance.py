@@ -116,7 +116,10 @@ def chromium() -> Iterator[Any]:
 
 
 def _open(chromium: Any, srv: Any, size: tuple[int, int], email: str, password: str) -> Any:
-    ctx = chromium.new_context(viewport={"width": size[0], "height": size[1]}, base_url=srv.url)
+    # bypass_csp: only so the test can inject axe-core; the app itself runs under its policy
+    ctx = chromium.new_context(
+        viewport={"width": size[0], "height": size[1]}, base_url=srv.url, bypass_csp=True
+    )
     ctx.set_default_timeout(60_000)
     page = ctx.new_page()
     page.errors = []

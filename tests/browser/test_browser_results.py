@@ -120,7 +120,7 @@ def test_browser_stroke_forces_and_what_if(new_page: Any, api: Any) -> None:
 
     tables = client.get(f"/api/v1/jobs/{job_id}/tables", headers=headers).json()
     for spec in tables:
-        page.locator("main [data-table-card]", has_text=spec["title"]).locator("tbody tr").first.wait_for()
+        page.locator(f'main [data-table-card="{spec["name"]}"]').locator("tbody tr").first.wait_for()
 
 
 def test_browser_pole_angles(new_page: Any, api: Any, tmp_path: Any) -> None:
@@ -159,10 +159,10 @@ def test_browser_pole_angles(new_page: Any, api: Any, tmp_path: Any) -> None:
     tables = client.get(f"/api/v1/jobs/{job_id}/tables", headers=headers).json()
     assert tables
     for spec in tables:
-        card = page.locator("main [data-table-card]", has_text=spec["title"])
+        card = page.locator(f'main [data-table-card="{spec["name"]}"]')
         card.locator("tbody tr").first.wait_for()
     cycles = next(t for t in tables if "cycle" in t["name"])
-    card = page.locator("main [data-table-card]", has_text=cycles["title"])
+    card = page.locator(f'main [data-table-card="{cycles["name"]}"]')
     with page.expect_download() as info:
         card.locator(f'button[data-table="{cycles["name"]}"]').click()
     path = tmp_path / info.value.suggested_filename

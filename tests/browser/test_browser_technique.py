@@ -135,9 +135,9 @@ def test_browser_baseline_comparison_and_evolution(new_page: Any, api: Any, tmp_
     tables = client.get(f"/api/v1/jobs/{job_id}/tables", headers=headers).json()
     assert tables
     for spec in tables:
-        page.locator("main [data-table-card]", has_text=spec["title"]).locator("tbody tr").first.wait_for()
+        page.locator(f'main [data-table-card="{spec["name"]}"]').locator("tbody tr").first.wait_for()
     feature_spec = next(t for t in tables if t["name"] == "features")
-    card = page.locator("main [data-table-card]", has_text=feature_spec["title"])
+    card = page.locator(f'main [data-table-card="{feature_spec["name"]}"]')
     with page.expect_download() as info:
         card.locator('button[data-table="features"]').click()
     path = tmp_path / info.value.suggested_filename

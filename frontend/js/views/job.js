@@ -85,6 +85,12 @@ function headlineCard(head) {
     head.against ? h("p", { class: "muted small" }, `Changes are against ${head.against}; "outside ±2 SD" means beyond twice its usual spread.`) : null);
 }
 
+/** A long method note in a title's last parentheses ("… (angles: …; events: …)") goes under the heading. */
+function splitTitle(title) {
+  const m = /^(.*?) \(((?:angles|events|method)[^]*)\)$/.exec(title || "");
+  return m && m[2].length > 30 ? [m[1], `Method — ${m[2]}`] : [title, null];
+}
+
 /** A chart's text alternative: what it shows, in words (axes, series), after the page's headline. */
 function chartDescription(fig, title) {
   const L = fig.layout || {};
@@ -118,8 +124,9 @@ async function figuresSection(job, box, headline, scientistFigures) {
     const div = h("div", { class: "figure", "data-figure": f.name });
     const desc = h("p", { class: "visually-hidden", id: did }, f.title);
     const caption = h("p", { class: "muted small figure-caption", hidden: true, "data-heading": f.title });
+    const [heading, method] = splitTitle(f.title);
     const card = h("figure", { class: "card figure-card", "aria-labelledby": tid, "aria-describedby": did },
-      h("h3", { id: tid }, f.title), caption, div, desc);
+      h("h3", { id: tid }, heading), method ? h("p", { class: "muted small" }, method) : null, caption, div, desc);
     (isScientistFigure(f.name) ? scientistFigures : box).append(card);
     try {
       const fig = await get(`jobs/${job.id}/figures/${encodeURIComponent(f.name)}`);
@@ -153,7 +160,8 @@ async function tablesSection(job, box, scientistTables) {
     const body = h("div", {}, loading());
     const sci = SCIENTIST_TABLES.has(t.name);
     (sci ? scientistTables : box).append(h("section", { class: sci ? "" : "card", "data-table-card": t.name },
-      h("div", { class: "row space" }, h("h3", {}, t.title), csv), msg, body));
+      h("div", { class: "row space" }, h("h3", {}, splitTitle(t.title)[0]), csv),
+      splitTitle(t.title)[1] ? h("p", { class: "muted small" }, splitTitle(t.title)[1]) : null, msg, body));
     try {
       const data = await get(`jobs/${job.id}/tables/${encodeURIComponent(t.name)}`);
       mount(body, data.rows.length ? dataTable(data.labels || data.columns, data.rows, null, t.title) : empty("This table is empty."));
