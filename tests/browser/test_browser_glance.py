@@ -158,6 +158,8 @@ def test_result_pages_at_a_glance(chromium: Any, demo: Any, demo_api: Any, viewp
             assert card.locator(".hl-sentence").inner_text().strip().endswith(".")
             # every chart drawn, none with text over text
             n = client.get(f"/api/v1/jobs/{job_id}/figures", headers=headers).json()
+            page.locator("#figures .figure-card, #figures .error").first.wait_for()
+            page.locator("#for-the-scientist > summary").click()  # the method charts draw when unfolded
             page.wait_for_function(
                 "(n) => document.querySelectorAll('#figures .figure .main-svg, #scientist-figures .figure"
                 " .main-svg').length >= n",
@@ -174,6 +176,7 @@ def test_result_pages_at_a_glance(chromium: Any, demo: Any, demo_api: Any, viewp
             width = page.evaluate("() => [document.documentElement.scrollWidth, window.innerWidth]")
             assert width[0] <= width[1], (kind, viewport, width)
             if viewport in ("laptop", "wide"):
+                page.evaluate("() => window.scrollTo(0, 0)")  # opening the fold scrolled the page
                 tops = page.evaluate(
                     "() => [document.querySelector('#headline').getBoundingClientRect().bottom,"
                     " document.querySelector('#figures .figure-card').getBoundingClientRect().top]"

@@ -179,17 +179,15 @@ def cycle_detail_figure(
                 1,
             )
             shown.add(label)
-    fig.update_layout(
-        **base_layout(
-            f"Cycle {cycle + 1} in detail (events: {METHOD_LABELS.get(method, method)})",
-            "time from pole plant (s)",
-            "acceleration (m/s²)",
-        ),
-        height=560,
+    layout = base_layout(
+        f"Cycle {cycle + 1} in detail (events: {METHOD_LABELS.get(method, method)})",
+        "time from pole plant (s)",
+        "acceleration (m/s²)",
     )
+    layout.pop("xaxis")  # only the bottom panel's x axis is titled
+    fig.update_layout(**layout, height=560)
     fig.update_yaxes(title_text="acceleration (m/s²)", row=1, col=1, range=list(ranges[0]))
     fig.update_yaxes(title_text="angle (°)", row=2, col=1, range=list(ranges[1]))
-    fig.update_xaxes(title_text="", row=1, col=1)
     fig.update_xaxes(title_text="time from pole plant (s)", row=2, col=1)
     return fig
 
@@ -203,12 +201,11 @@ def timing_error_histogram(
         raise ValueError("pole figure: no validation differences in the result (was a button log given?)")
     found = sorted({k[len("validation_") :].rsplit("_", 3)[0] for k in keys})
     use = list(methods) if methods is not None else found
-    fig = make_subplots(
-        rows=1, cols=2, subplot_titles=("pole plant", "pole lift"), shared_yaxes=True, horizontal_spacing=0.08
-    )
+    # Plant above lift (not side by side): two x-axis titles side by side collide on a phone.
+    fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.12)
     for i, m in enumerate(use):
         colour = OKABE_ITO[i % len(OKABE_ITO)]
-        for col, event in ((1, "plant"), (2, "lift")):
+        for row, event in ((1, "plant"), (2, "lift")):
             key = f"validation_{m}_{event}_diff_ms"
             if key not in arrays:
                 continue
@@ -218,18 +215,18 @@ def timing_error_histogram(
                     x=d,
                     name=METHOD_LABELS.get(m, m),
                     legendgroup=m,
-                    showlegend=col == 1,
+                    showlegend=row == 1,
                     marker={"color": colour},
                     opacity=0.6,
                     xbins={"size": bin_ms},
                 ),
+                row,
                 1,
-                col,
             )
-    fig.update_layout(
-        **base_layout("Event timing error vs the push-button", "detected − button (ms)", "events (count)"),
-        barmode="overlay",
-    )
-    fig.update_xaxes(title_text="detected − button (ms)")
-    fig.update_yaxes(title_text="events (count)", col=1)
+    layout = base_layout("Event timing error vs the push-button", "", "plant events (count)")
+    layout.pop("xaxis")  # only the bottom panel's x axis is titled
+    fig.update_layout(**layout, barmode="overlay", height=520)
+    fig.update_xaxes(title_text="detected − button (ms)", row=2, col=1)
+    fig.update_yaxes(title_text="plant events (count)", row=1, col=1)
+    fig.update_yaxes(title_text="lift events (count)", row=2, col=1)
     return fig

@@ -105,7 +105,7 @@ const SCIENTIST_FIGURES = new Set(["bland_altman", "timing_errors", "acceleratio
 const isScientistFigure = (name) => SCIENTIST_FIGURES.has(name) || /^(deviation|amplitude|timing)_\d+$/.test(name);
 const SCIENTIST_TABLES = new Set(["steady_state", "energy_budget", "agreement", "bland_altman", "validation", "amplitude_timing"]);
 
-async function figuresSection(job, box, headline, scientistFigures) {
+async function figuresSection(job, box, headline, scientistFigures, deferred) {
   let list;
   try {
     list = await get(`jobs/${job.id}/figures`);
@@ -127,14 +127,20 @@ async function figuresSection(job, box, headline, scientistFigures) {
     const [heading, method] = splitTitle(f.title);
     const card = h("figure", { class: "card figure-card", "aria-labelledby": tid, "aria-describedby": did },
       h("h3", { id: tid }, heading), method ? h("p", { class: "muted small" }, method) : null, caption, div, desc);
-    (isScientistFigure(f.name) ? scientistFigures : box).append(card);
-    try {
-      const fig = await get(`jobs/${job.id}/figures/${encodeURIComponent(f.name)}`);
-      desc.textContent = `${chartDescription(fig, f.title)} ${headline && headline.sentence ? headline.sentence : ""}`;
-      await drawFigure(div, fig, { caption });
-    } catch (err) {
-      div.replaceWith(errorBox(`This chart could not be drawn: ${err.message}`));
-    }
+    const sci = isScientistFigure(f.name);
+    (sci ? scientistFigures : box).append(card);
+    const draw = async () => {
+      try {
+        const fig = await get(`jobs/${job.id}/figures/${encodeURIComponent(f.name)}`);
+        desc.textContent = `${chartDescription(fig, f.title)} ${headline && headline.sentence ? headline.sentence : ""}`;
+        await drawFigure(div, fig, { caption });
+      } catch (err) {
+        div.replaceWith(errorBox(`This chart could not be drawn: ${err.message}`));
+      }
+    };
+    // The scientist's charts are fetched and drawn when the fold opens (at their real width).
+    if (sci) deferred.push(draw);
+    else await draw();
   }
   return true;
 }
@@ -531,7 +537,14 @@ export async function jobView(main, { params: [jobId], signal, go }) {
     tables,
     job.kind === "simulation" && canWrite() ? whatIfPanel(job) : null,
     scientist);
-  const hadFigures = await figuresSection(job, figures, headline, sciFigures);
+  const deferred = [];
+  let folded = true;
+  scientist.addEventListener("toggle", () => {
+    if (scientist.open) folded = false;
+    if (scientist.open) for (const draw of deferred.splice(0)) draw();
+  });
+  const hadFigures = await figuresSection(job, figures, headline, sciFigures, deferred);
+  if (!folded) for (const draw of deferred.splice(0)) draw();
   if (!hadFigures) mount(figures);
   await tablesSection(job, tables, sciTables);
   // The raw arrays (large) load when the scientist opens the fold, not for every coach.
