@@ -53,7 +53,8 @@ function styled(layout = {}) {
   out.paper_bgcolor = out.paper_bgcolor || "#ffffff";
   out.plot_bgcolor = out.plot_bgcolor || "#ffffff";
   for (const name of axisNames(out)) {
-    out[name] = { gridcolor: "#e3e8ed", zerolinecolor: "#b9c2cc", automargin: true, ...out[name] };
+    // Short outside ticks keep the x and y tick labels apart at the corner where the axes meet.
+    out[name] = { gridcolor: "#e3e8ed", zerolinecolor: "#b9c2cc", automargin: true, ticks: "outside", ticklen: 5, tickcolor: "#b9c2cc", ...out[name] };
   }
   // The legend sits at the bottom of the whole drawing (container coordinates), below the x-axis title,
   // never on it: plotly grows the bottom margin to fit it.

@@ -37,42 +37,25 @@ FEATURE_LABELS = {
 
 def _rgba(hex_colour: str, alpha: float) -> str:
     h = hex_colour.lstrip("#")
-    r, g, b = (int(h[k : k + 2], 16) for k in (0, 2, 4))
+    r, g, b = (int(h[k:k + 2], 16) for k in (0, 2, 4))
     return f"rgba({r},{g},{b},{alpha})"
 
 
-def raw_sequences_figure(
-    a: ArrayLike,
-    b: ArrayLike,
-    fs_a: float,
-    fs_b: float,
-    *,
-    names: tuple[str, str] = ("Vicon", "Xsens"),
-    signal: str = "knee flexion–extension",
-    unit: str = "deg",
-) -> go.Figure:
+def raw_sequences_figure(a: ArrayLike, b: ArrayLike, fs_a: float, fs_b: float, *,
+                         names: tuple[str, str] = ("Vicon", "Xsens"), signal: str = "knee flexion–extension",
+                         unit: str = "deg") -> go.Figure:
     """Two recordings of the same angle on their own time axes (Fig. 4.2)."""
     xa, xb = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     return figure(
-        f"{signal}: raw sequences",
-        "time (s)",
-        f"{signal} ({unit})",
-        [
-            go.Scatter(x=np.arange(xa.size) / fs_a, y=xa, name=names[0], mode="lines"),
-            go.Scatter(x=np.arange(xb.size) / fs_b, y=xb, name=names[1], mode="lines"),
-        ],
+        f"{signal}: raw sequences", "time (s)", f"{signal} ({unit})",
+        [go.Scatter(x=np.arange(xa.size) / fs_a, y=xa, name=names[0], mode="lines"),
+         go.Scatter(x=np.arange(xb.size) / fs_b, y=xb, name=names[1], mode="lines")],
     )
 
 
-def aligned_sequences_figure(
-    a: ArrayLike,
-    b: ArrayLike,
-    path: ArrayLike,
-    *,
-    names: tuple[str, str] = ("Vicon", "Xsens"),
-    signal: str = "knee flexion–extension",
-    unit: str = "deg",
-) -> go.Figure:
+def aligned_sequences_figure(a: ArrayLike, b: ArrayLike, path: ArrayLike, *,
+                             names: tuple[str, str] = ("Vicon", "Xsens"),
+                             signal: str = "knee flexion–extension", unit: str = "deg") -> go.Figure:
     """Both sequences along the warping path (Fig. 4.3): sample ``k`` shows ``a[i_k]`` and ``b[j_k]``."""
     xa, xb = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     p = np.asarray(path, dtype=np.int64)
@@ -80,13 +63,9 @@ def aligned_sequences_figure(
         raise ValueError(f"path must be a k×2 array of index pairs, got shape {p.shape}")
     k = np.arange(len(p))
     return figure(
-        f"{signal}: after DTW alignment",
-        "warping-path step (samples)",
-        f"{signal} ({unit})",
-        [
-            go.Scatter(x=k, y=xa[p[:, 0]], name=names[0], mode="lines"),
-            go.Scatter(x=k, y=xb[p[:, 1]], name=names[1], mode="lines"),
-        ],
+        f"{signal}: after DTW alignment", "warping-path step (samples)", f"{signal} ({unit})",
+        [go.Scatter(x=k, y=xa[p[:, 0]], name=names[0], mode="lines"),
+         go.Scatter(x=k, y=xb[p[:, 1]], name=names[1], mode="lines")],
     )
 
 
@@ -94,13 +73,8 @@ def _cycle_axis(n: int) -> np.ndarray:
     return 100.0 * np.arange(n) / n
 
 
-def baseline_envelope_figure(
-    baseline: Baseline,
-    comparison: Comparison | None = None,
-    *,
-    cycle: int | None = None,
-    unit: str | None = None,
-) -> go.Figure:
+def baseline_envelope_figure(baseline: Baseline, comparison: Comparison | None = None, *,
+                             cycle: int | None = None, unit: str | None = None) -> go.Figure:
     """Template and mean ± SD envelope over the cycle; a compared cycle (``cycle``) or the mean of all
     compared cycles overlaid."""
     u = unit if unit is not None else (baseline.unit or "signal units")
@@ -110,22 +84,10 @@ def baseline_envelope_figure(
     hi = baseline.envelope_mean + baseline.envelope_sd
     band = _rgba(OKABE_ITO[0], 0.2)
     traces: list[go.Scatter] = [
-        go.Scatter(
-            x=np.concatenate((x, x[::-1])),
-            y=np.concatenate((hi, lo[::-1])),
-            fill="toself",
-            fillcolor=band,
-            line={"width": 0},
-            name="baseline mean ± SD",
-            hoverinfo="skip",
-        ),
-        go.Scatter(
-            x=x,
-            y=baseline.template,
-            name=f"template ({baseline.n_members} cycles)",
-            mode="lines",
-            line={"color": OKABE_ITO[0]},
-        ),
+        go.Scatter(x=np.concatenate((x, x[::-1])), y=np.concatenate((hi, lo[::-1])), fill="toself",
+                   fillcolor=band, line={"width": 0}, name="baseline mean ± SD", hoverinfo="skip"),
+        go.Scatter(x=x, y=baseline.template, name=f"template ({baseline.n_members} cycles)", mode="lines",
+                   line={"color": OKABE_ITO[0]}),
     ]
     if comparison is not None and cycle is None and _registered(comparison):
         return _technique_band_figure(baseline, comparison, u, sig)
@@ -234,9 +196,8 @@ def _technique_band_figure(baseline: Baseline, comparison: Comparison, unit: str
     )
 
 
-def local_deviation_figure(
-    comparison: Comparison, baseline: Baseline | None = None, *, unit: str | None = None
-) -> go.Figure:
+def local_deviation_figure(comparison: Comparison, baseline: Baseline | None = None, *,
+                           unit: str | None = None) -> go.Figure:
     """Trial − template along the cycle (where the technique differs), each cycle and their mean; with the
     baseline, its ± SD band around zero for scale."""
     default_unit = baseline.unit if baseline is not None and baseline.unit else "signal units"
@@ -246,70 +207,32 @@ def local_deviation_figure(
     traces: list[go.Scatter] = []
     if baseline is not None:
         sd = baseline.envelope_sd
-        traces.append(
-            go.Scatter(
-                x=np.concatenate((x, x[::-1])),
-                y=np.concatenate((sd, -sd[::-1])),
-                fill="toself",
-                fillcolor=_rgba(OKABE_ITO[0], 0.2),
-                line={"width": 0},
-                name="baseline ± SD",
-                hoverinfo="skip",
-            )
-        )
+        traces.append(go.Scatter(x=np.concatenate((x, x[::-1])), y=np.concatenate((sd, -sd[::-1])),
+                                 fill="toself", fillcolor=_rgba(OKABE_ITO[0], 0.2), line={"width": 0},
+                                 name="baseline ± SD", hoverinfo="skip"))
     for k, dev in enumerate(comparison.local_deviation):
-        traces.append(
-            go.Scatter(
-                x=x,
-                y=dev,
-                mode="lines",
-                name=f"cycle {k + 1}",
-                showlegend=k == 0,
-                legendgroup="cycles",
-                line={"color": _rgba(OKABE_ITO[7], 0.25), "width": 1},
-            )
-        )
-    traces.append(
-        go.Scatter(
-            x=x,
-            y=comparison.local_deviation.mean(axis=0),
-            mode="lines",
-            name="mean",
-            line={"color": OKABE_ITO[3], "width": 2},
-        )
-    )
+        traces.append(go.Scatter(x=x, y=dev, mode="lines", name=f"cycle {k + 1}", showlegend=k == 0,
+                                 legendgroup="cycles", line={"color": _rgba(OKABE_ITO[7], 0.25), "width": 1}))
+    traces.append(go.Scatter(x=x, y=comparison.local_deviation.mean(axis=0), mode="lines", name="mean",
+                             line={"color": OKABE_ITO[3], "width": 2}))
     return figure("Local deviation from the baseline", "cycle (%)", f"trial − template ({u})", traces)
 
 
-def feature_means_figure(
-    groups: Mapping[str, MeanSD], *, feature: str = "maximum knee flexion", unit: str = "deg"
-) -> go.Figure:
+def feature_means_figure(groups: Mapping[str, MeanSD], *, feature: str = "maximum knee flexion",
+                         unit: str = "deg") -> go.Figure:
     """Mean ± SD of a feature per group (Fig. 4.4: maximum knee angle per gait cycle, left and right)."""
     names = list(groups)
     return figure(
-        f"{feature}: mean ± SD",
-        "group",
-        f"{feature} ({unit})",
-        [
-            go.Bar(
-                x=names,
-                y=[groups[g].mean for g in names],
-                marker={"color": OKABE_ITO[0]},
-                error_y={
-                    "type": "data",
-                    "array": [0.0 if np.isnan(groups[g].sd) else groups[g].sd for g in names],
-                    "color": OKABE_ITO[3],
-                },
-                text=[f"n={groups[g].n}" for g in names],
-                name=feature,
-            )
-        ],
+        f"{feature}: mean ± SD", "group", f"{feature} ({unit})",
+        [go.Bar(x=names, y=[groups[g].mean for g in names], marker={"color": OKABE_ITO[0]},
+                error_y={"type": "data", "array": [0.0 if np.isnan(groups[g].sd) else groups[g].sd
+                                                   for g in names], "color": OKABE_ITO[3]},
+                text=[f"n={groups[g].n}" for g in names], name=feature)],
     )
 
 
-def evolution_figure(
-    evo: Evolution, features: Sequence[str] = ("distance",), *, units: Mapping[str, str] | None = None
-) -> go.Figure:
+def evolution_figure(evo: Evolution, features: Sequence[str] = ("distance",), *,
+                     units: Mapping[str, str] | None = None) -> go.Figure:
     """Per-session means ± SD over time: ``"distance"`` and/or feature names (``peak``, ``peak_timing``,
     ``range_of_motion``, ``cycle_time``); several series share the y axis, so pass comparable ones."""
     traces: list[go.Scatter] = []
@@ -322,16 +245,9 @@ def evolution_figure(
                 y, sd = 100.0 * y, 100.0 * sd
         else:
             raise ValueError(f"unknown series {name!r}; use 'distance' or one of {sorted(evo.feature_mean)}")
-        traces.append(
-            go.Scatter(
-                x=evo.dates,
-                y=y,
-                mode="lines+markers",
-                name=FEATURE_LABELS.get(name, name),
-                error_y={"type": "data", "array": np.nan_to_num(sd)},
-                line={"color": OKABE_ITO[k % len(OKABE_ITO)]},
-            )
-        )
+        traces.append(go.Scatter(x=evo.dates, y=y, mode="lines+markers", name=FEATURE_LABELS.get(name, name),
+                                 error_y={"type": "data", "array": np.nan_to_num(sd)},
+                                 line={"color": OKABE_ITO[k % len(OKABE_ITO)]}))
     if len(features) == 1:
         label = FEATURE_LABELS.get(features[0], features[0])
         unit = (units or {}).get(features[0])
@@ -341,56 +257,39 @@ def evolution_figure(
     return figure("Technique evolution", "session date", y_title, traces)
 
 
-def _per_phase(
-    at: Mapping[str, object], mean_key: str, sd_key: str, rows_key: str, scale: float, colour: int, label: str
-) -> list[go.Scatter]:
+def _per_phase(at: Mapping[str, object], mean_key: str, sd_key: str, rows_key: str, scale: float,
+               colour: int, label: str) -> list[go.Scatter]:
     x = 100.0 * np.asarray(at["phase"], dtype=float)
     mean = scale * np.asarray(at[mean_key], dtype=float)
     sd = scale * np.nan_to_num(np.asarray(at[sd_key], dtype=float))
     traces: list[go.Scatter] = [
-        go.Scatter(
-            x=np.concatenate((x, x[::-1])),
-            y=np.concatenate((sd, -sd[::-1])),
-            fill="toself",
-            fillcolor=_rgba(OKABE_ITO[0], 0.2),
-            line={"width": 0},
-            name="baseline ± SD",
-            hoverinfo="skip",
-        )
-    ]
+        go.Scatter(x=np.concatenate((x, x[::-1])), y=np.concatenate((sd, -sd[::-1])), fill="toself",
+                   fillcolor=_rgba(OKABE_ITO[0], 0.2), line={"width": 0}, name="baseline ± SD",
+                   hoverinfo="skip")]
     for k, row in enumerate(np.asarray(at[rows_key], dtype=float)):
-        traces.append(
-            go.Scatter(
-                x=x,
-                y=scale * row,
-                mode="lines",
-                name=f"cycle {k + 1}",
-                showlegend=k == 0,
-                legendgroup="cycles",
-                line={"color": _rgba(OKABE_ITO[7], 0.25), "width": 1},
-            )
-        )
-    traces.append(
-        go.Scatter(x=x, y=mean, mode="lines", name=label, line={"color": OKABE_ITO[colour], "width": 2})
-    )
+        traces.append(go.Scatter(x=x, y=scale * row, mode="lines", name=f"cycle {k + 1}", showlegend=k == 0,
+                                 legendgroup="cycles", line={"color": _rgba(OKABE_ITO[7], 0.25), "width": 1}))
+    traces.append(go.Scatter(x=x, y=mean, mode="lines", name=label,
+                             line={"color": OKABE_ITO[colour], "width": 2}))
     return traces
 
 
-def amplitude_deviation_figure(
-    amplitude_timing: Mapping[str, object], *, unit: str = "signal units", signal: str = "signal"
-) -> go.Figure:
+def amplitude_deviation_figure(amplitude_timing: Mapping[str, object], *, unit: str = "signal units",
+                               signal: str = "signal") -> go.Figure:
     """Amplitude deviation per phase after registration (registered trial − baseline template; the part
     of the difference that is not a shift in time), each cycle, the session mean and the baseline's ±SD."""
+    from xcski.figures.labels import signal_label
+
     at = amplitude_timing
+    unit = "°" if unit == "deg" else unit
+    signal = signal_label(signal)
+    space = "" if unit == "°" else " "
     traces = _per_phase(at, "amplitude_mean", "amplitude_sd", "amplitude", 1.0, 3, "session mean")
     peak = float(at["peak_amplitude"])  # type: ignore[arg-type]
     where = 100.0 * float(at["peak_phase"])  # type: ignore[arg-type]
-    return figure(
-        f"{signal}: amplitude change along the cycle (largest {peak:+.3g} {unit} at {where:.0f} %)",
-        "cycle (%)",
-        f"amplitude deviation ({unit})",
-        traces,
-    )
+    title = f"{signal}: amplitude change along the cycle (largest {peak:+.3g}{space}{unit} at {where:.0f} %)"
+    return figure(title,
+                  "cycle (%)", f"amplitude deviation ({unit})", traces)
 
 
 def timing_shift_figure(amplitude_timing: Mapping[str, object]) -> go.Figure:
@@ -400,9 +299,5 @@ def timing_shift_figure(amplitude_timing: Mapping[str, object]) -> go.Figure:
     traces = _per_phase(at, "timing_mean", "timing_sd", "timing", 100.0, 2, "session mean")
     peak = 100.0 * float(at["peak_timing"])  # type: ignore[arg-type]
     where = 100.0 * float(at["peak_timing_phase"])  # type: ignore[arg-type]
-    return figure(
-        f"Timing along the cycle (largest shift {peak:+.2g} % of the cycle at {where:.0f} %)",
-        "cycle (%)",
-        "timing shift (% of cycle, later > 0)",
-        traces,
-    )
+    return figure(f"Timing along the cycle (largest shift {peak:+.2g} % of the cycle at {where:.0f} %)",
+                  "cycle (%)", "timing shift (% of cycle, later > 0)", traces)

@@ -38,7 +38,7 @@ def test_headline_and_charts_say_what_changed_and_where() -> None:
     fig = amplitude_deviation_figure(at, unit="deg", signal="right knee")
     np.testing.assert_allclose(fig.data[-1].y, at["amplitude_mean"])
     np.testing.assert_allclose(fig.data[-1].x, 100 * np.asarray(at["phase"]))
-    assert "deg" in fig.layout.yaxis.title.text and f"{100 * at['peak_phase']:.0f} %" in fig.layout.title.text
+    assert "°" in fig.layout.yaxis.title.text and f"{100 * at['peak_phase']:.0f} %" in fig.layout.title.text
     tf = timing_shift_figure(at)
     np.testing.assert_allclose(tf.data[-1].y, 100 * np.asarray(at["timing_mean"]))
     assert "% of cycle" in tf.layout.yaxis.title.text
