@@ -20,7 +20,7 @@ import plotly
 from xcski.figures.labels import header_label
 
 PLOTLY_JS = Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js"
-MAX_POINTS = 1500  # per trace in the report: a printed chart shows no more
+MAX_POINTS = 1000  # per trace in the report: a printed chart 17 cm wide shows no more
 
 # The report carries plotly.js gzip-compressed in base85 (4.8 MB → 1.8 MB) and unpacks it with the
 # browser's DecompressionStream; "<" is swapped for "." so the text can never close its <script>.
