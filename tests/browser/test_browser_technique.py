@@ -174,8 +174,11 @@ def test_browser_baseline_comparison_and_evolution(new_page: Any, api: Any, tmp_
     evo_csv = list(csv.DictReader(io.StringIO(evo_path.read_text())))
     assert [int(r["session_id"]) for r in evo_csv] == [s["id"] for s in sessions]
     # The last session drifted from the reference: its distance is the largest.
-    distances = [float(r["distance"]) for r in evo_csv]
+    distances = [float(r["dtw_distance"]) for r in evo_csv]
     assert distances[2] == max(distances)
+    # The CSV is in degrees, as the screen (issue 20: it was in radians), and says so in its header.
+    for k, r in enumerate(evo_csv):
+        assert float(r["peak_deg"]) == pytest.approx(PEAKS_DEG[k], abs=2.0), (k, r)
     _click_point(page, "#evolution-figure", 0, 2)
     page.wait_for_url(re.compile(rf"#/sessions/{sessions[2]['id']}$"))
     page.locator("#trials").wait_for()
