@@ -86,7 +86,7 @@ def test_baseline_compare_and_evolution(client, admin_headers, tmp_path) -> None
     evo_csv = client.get(
         f"/api/v1/athletes/{athlete['id']}/evolution?signal=RKneeAngles.x&format=csv", headers=h
     )
-    assert evo_csv.text.splitlines()[0].startswith("session_id,date,distance")
+    assert evo_csv.text.splitlines()[0].startswith("session_id,date,dtw_distance")
     assert len(evo_csv.text.strip().splitlines()) == 5
     assert client.get(f"/api/v1/athletes/{athlete['id']}/signals", headers=h).json() == ["RKneeAngles.x"]
 

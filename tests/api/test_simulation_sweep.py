@@ -40,7 +40,7 @@ def test_simulation_job_sweeps_a_friction_by_drag_grid(client, admin_headers) ->
         "sequential"
     )  # the local pool: the job itself is the parallel unit
     table = client.get(f"/api/v1/jobs/{job['id']}/tables/sweep", headers=h).json()
-    assert table["columns"][:2] == ["mu", "cd_a"]
+    assert table["columns"][:2] == ["mu", "cd_a_m2"]  # units in the column names
     rows = np.array(table["rows"], dtype=float)
     assert [tuple(r) for r in rows[:, :2]] == [(m, c) for m in mus for c in cdas]
     mean = rows[:, 2].reshape(len(mus), len(cdas))
@@ -65,7 +65,10 @@ def test_simulation_job_sweeps_a_friction_by_drag_grid(client, admin_headers) ->
     csv = client.get(
         f"/api/v1/jobs/{job['id']}/tables/sweep?format=csv", headers=h
     ).text
-    assert csv.splitlines()[0] == "mu,cd_a,mean_speed,final_speed,delta_mean_speed"
+    assert (
+        csv.splitlines()[0]
+        == "mu,cd_a_m2,mean_speed_m_per_s,final_speed_m_per_s,change_of_mean_speed_m_per_s"
+    )
 
 
 def test_bad_sweep_grids_are_refused_before_anything_runs(

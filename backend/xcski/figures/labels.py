@@ -182,8 +182,7 @@ def tidy_table(
         out_rows = [[EFFORT_WORDS.get(r[0], r[0]), *r[1:]] for r in rows]
         return [(name, "Steady speed under two effort assumptions", cols, out_rows)]
     if kind == "simulation" and name == "energy_budget":
-        out_rows = [[str(r[0]).replace("work: ", "work of ").replace("_", " "), *r[1:]] for r in rows]
-        return [(name, title, ["term", "energy_J"], out_rows)]
+        return [(name, title, ["term", "energy_J"], rows)]
     if kind == "simulation" and name == "bland_altman":
         cols = [c if c in ("n",) else f"{c}_N" for c in columns]
         return [(name, title, cols, rows)]

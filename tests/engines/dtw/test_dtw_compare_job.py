@@ -52,12 +52,12 @@ def test_compare_job_reports_verdicts_outliers_and_reruns_without_excluded_cycle
     figs = {f["name"] for f in client.get(f"/api/v1/jobs/{job['id']}/figures", headers=h).json()}
     assert {"amplitude_0", "timing_0"} <= figs
     amp = client.get(f"/api/v1/jobs/{job['id']}/figures/amplitude_0", headers=h).json()
-    assert "deg" in amp["layout"]["yaxis"]["title"]["text"]
+    assert "°" in amp["layout"]["yaxis"]["title"]["text"]
     cycles = client.get(f"/api/v1/jobs/{job['id']}/tables/cycles", headers=h).json()
     assert cycles["columns"][:2] == ["recording", "cycle"] and [row[1] for row in cycles["rows"]][0] == 1
     n = trial["n_cycles"]
     features = client.get(f"/api/v1/jobs/{job['id']}/tables/features", headers=h).json()
-    assert {"effect", "z", "p", "verdict"} <= set(features["columns"])
+    assert {"effect_sd", "z", "p", "verdict", "unit"} <= set(features["columns"])
 
     # Re-run without cycle 1: one cycle fewer, and the page says which were left out.
     r = client.post(f"/api/v1/baselines/{baseline_id}/compare",
