@@ -263,14 +263,17 @@ Figures marked synthetic come from generated data.</footer>
     }}
     return drawn.get(i);
   }};
+  let firstLook;
+  const looked = new Promise((r) => {{ firstLook = r; }});
   const seen = new IntersectionObserver((entries) => {{
     for (const e of entries) {{
       if (e.isIntersecting) {{ draw(Number(e.target.id.slice(3))); seen.unobserve(e.target); }}
     }}
+    firstLook();
   }}, {{rootMargin: "300px"}});
   figs.forEach((_, i) => seen.observe(document.getElementById("fig" + i)));
   addEventListener("beforeprint", () => figs.forEach((_, i) => draw(i)));
-  await new Promise((r) => requestAnimationFrame(r));
+  if (figs.length) await looked;  // the charts on the first screen
   await Promise.all([...drawn.values()]);
   performance.mark("drawn");
   document.body.dataset.drawn = String(drawn.size);
