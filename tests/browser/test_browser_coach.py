@@ -251,6 +251,7 @@ def test_browser_coach_flow(new_page: Any, api: Any, tmp_path: Any) -> None:
 
     # --- reload and Back keep the place (hash routing, token in sessionStorage) ------------------
     page.reload()
+    page.locator("#for-the-scientist > summary").click()  # the raw arrays load when unfolded
     page.locator('[data-figure="arrays"] .main-svg').first.wait_for()
     page.go_back()
     page.wait_for_url(re.compile(rf"#/sessions/{session_id}$"))
