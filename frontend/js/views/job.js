@@ -543,10 +543,6 @@ export async function jobView(main, { params: [jobId], signal, go }) {
     if (scientist.open) folded = false;
     if (scientist.open) for (const draw of deferred.splice(0)) draw();
   });
-  const hadFigures = await figuresSection(job, figures, headline, sciFigures, deferred);
-  if (!folded) for (const draw of deferred.splice(0)) draw();
-  if (!hadFigures) mount(figures);
-  await tablesSection(job, tables, sciTables);
   // The raw arrays (large) load when the scientist opens the fold, not for every coach.
   let arraysLoaded = false;
   scientist.addEventListener("toggle", () => {
@@ -557,4 +553,8 @@ export async function jobView(main, { params: [jobId], signal, go }) {
       arraysSection(job, arrays);
     }
   });
+  const hadFigures = await figuresSection(job, figures, headline, sciFigures, deferred);
+  if (!folded) for (const draw of deferred.splice(0)) draw();
+  if (!hadFigures) mount(figures);
+  await tablesSection(job, tables, sciTables);
 }
