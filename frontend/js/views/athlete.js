@@ -67,7 +67,7 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
 
   // ---- evolution ----
   const evoSelect = h("select", { id: "evolution-signal" });
-  const evoFigure = h("div", { class: "figure", id: "evolution-figure", role: "img", "aria-label": "Technique evolution chart" });
+  const evoFigure = h("div", { class: "figure", id: "evolution-figure", role: "figure", "aria-label": "Technique evolution chart" });
   const evoMsg = h("div", {});
   const evoTable = h("div", { id: "evolution-table" });
   const evoCsv = h("button", { type: "button", class: "secondary", disabled: true }, "⇩ CSV");

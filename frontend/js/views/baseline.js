@@ -7,7 +7,7 @@ export async function baselineView(main, { params: [baselineId], go }) {
   mount(main, loading("Loading the baseline…"));
   const b = await get(`baselines/${baselineId}`);
   const athlete = b.athlete_id ? await get(`athletes/${b.athlete_id}`).catch(() => null) : null;
-  const fig = h("div", { class: "figure", id: "baseline-envelope", role: "img", "aria-label": "Baseline envelope" });
+  const fig = h("div", { class: "figure", id: "baseline-envelope", role: "figure", "aria-label": "Baseline envelope" });
   const msg = h("div", {});
   const remove = canWrite() ? h("button", {
     type: "button", class: "danger",

@@ -294,7 +294,7 @@ function whatIfPanel(job) {
   if (params.athlete && typeof params.athlete.mass === "number") p.mass = params.athlete.mass;
   if (typeof p.cd_a !== "number" && typeof p.cd === "number" && typeof p.frontal_area === "number") p.cd_a = p.cd * p.frontal_area;
   const inputs = {};
-  const figure = h("div", { class: "figure", id: "what-if-figure", role: "img", "aria-label": "What-if result", hidden: true });
+  const figure = h("div", { class: "figure", id: "what-if-figure", role: "figure", "aria-label": "What-if result", hidden: true });
   const summary = h("div", { "aria-live": "polite" });
   const msg = h("div", {}, h("p", { class: "muted small" }, "Move a slider to re-run the stroke under other conditions."));
   // The engine's one parameter table (summary.what_if_parameters) names each slider and bounds it.
@@ -452,7 +452,7 @@ async function arraysSection(job, box) {
       finite.length ? Math.min(...finite) : null, finite.length ? Math.max(...finite) : null];
   });
   const time = arrays.find((a) => isTime(a.name) && a.shape.length === 1 && a.values);
-  const div = h("div", { class: "figure", "data-figure": "arrays", role: "img", "aria-label": "Result arrays over time" });
+  const div = h("div", { class: "figure", "data-figure": "arrays", role: "figure", "aria-label": "Result arrays over time" });
   const csvBtn = h("button", {
     type: "button", class: "secondary", id: "arrays-csv",
     onclick: () => saveBlob(new Blob([arraysCsv(arrays)], { type: "text/csv" }), `job-${job.id}-${job.kind}-arrays.csv`),
