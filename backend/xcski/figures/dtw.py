@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import datetime as dt
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import plotly.graph_objects as go
@@ -90,6 +91,8 @@ def baseline_envelope_figure(baseline: Baseline, comparison: Comparison | None =
         go.Scatter(x=x, y=baseline.template, name=f"template ({baseline.n_members} cycles)", mode="lines",
                    line={"color": OKABE_ITO[0]}),
     ]
+    if comparison is not None and cycle is None and _registered(comparison):
+        return _technique_band_figure(baseline, comparison, u, sig)
     if comparison is not None:
         if cycle is None:
             y, label = comparison.aligned.mean(axis=0), f"trial, mean of {comparison.n_cycles} cycles"
@@ -99,6 +102,100 @@ def baseline_envelope_figure(baseline: Baseline, comparison: Comparison | None =
             y, label = comparison.aligned[cycle], f"trial cycle {cycle + 1}"
         traces.append(go.Scatter(x=x, y=y, name=label, mode="lines", line={"color": OKABE_ITO[3]}))
     return figure(f"{sig}: baseline envelope", "cycle (%)", f"{sig} ({u})", traces)
+
+
+def _registered(comparison: Comparison) -> bool:
+    at = comparison.amplitude_timing or {}
+    return bool(at.get("amplitude") and at.get("amplitude_sd") and at.get("template"))
+
+
+def _floats(v: Sequence[Any]) -> np.ndarray:
+    return np.asarray(
+        [
+            [np.nan if x is None else x for x in r] if isinstance(r, list) else (np.nan if r is None else r)
+            for r in v
+        ],
+        dtype=float,
+    )
+
+
+def _technique_band_figure(baseline: Baseline, comparison: Comparison, unit: str, sig: str) -> go.Figure:
+    """The session against the baseline after registration in time (what a coach compares): baseline
+    template ± SD band, each session cycle, the session mean, and the parts of the cycle where that mean
+    leaves the band shaded.  DTW-aligned curves would hide an amplitude change by warping it away."""
+    from xcski.figures.headline import out_of_band
+    from xcski.figures.labels import signal_label
+
+    at = comparison.amplitude_timing
+    x = 100.0 * _floats(at["phase"])
+    template = _floats(at["template"])
+    sd = _floats(at["amplitude_sd"])
+    rows = _floats(at["amplitude"])
+    mean_dev = _floats(at["amplitude_mean"])
+    name = signal_label(sig)
+    u = "°" if unit == "deg" else unit
+    traces: list[go.Scatter] = [
+        go.Scatter(
+            x=np.concatenate((x, x[::-1])),
+            y=np.concatenate((template + sd, (template - sd)[::-1])),
+            fill="toself",
+            fillcolor=_rgba(OKABE_ITO[0], 0.2),
+            line={"width": 0},
+            name="baseline mean ± SD",
+            hoverinfo="skip",
+        ),
+        go.Scatter(x=x, y=template, name="baseline mean", mode="lines", line={"color": OKABE_ITO[0]}),
+    ]
+    for k, row in enumerate(rows):
+        traces.append(
+            go.Scatter(
+                x=x,
+                y=template + row,
+                mode="lines",
+                name="session cycles",
+                showlegend=k == 0,
+                legendgroup="cycles",
+                hoverinfo="skip",
+                line={"color": _rgba(OKABE_ITO[7], 0.3), "width": 1},
+            )
+        )
+    traces.append(
+        go.Scatter(
+            x=x,
+            y=template + mean_dev,
+            name=f"session mean ({rows.shape[0]} cycles)",
+            mode="lines",
+            line={"color": OKABE_ITO[3], "width": 2.5},
+        )
+    )
+    shapes = [
+        {
+            "type": "rect",
+            "xref": "x",
+            "yref": "paper",
+            "x0": a,
+            "x1": b,
+            "y0": 0,
+            "y1": 1,
+            "fillcolor": _rgba(OKABE_ITO[1], 0.18),
+            "line": {"width": 0},
+            "layer": "below",
+        }
+        for a, b in out_of_band(x, mean_dev, sd)
+    ]
+    if shapes:  # a legend entry for the shading (shapes have none)
+        traces.append(
+            go.Scatter(
+                x=[None],
+                y=[None],
+                mode="markers",
+                name="outside the band",
+                marker={"symbol": "square", "size": 12, "color": _rgba(OKABE_ITO[1], 0.5)},
+            )
+        )
+    return figure(
+        f"{name}: session against the baseline", "cycle (%)", f"{name.lower()} ({u})", traces, shapes=shapes
+    )
 
 
 def local_deviation_figure(comparison: Comparison, baseline: Baseline | None = None, *,
@@ -203,11 +300,17 @@ def amplitude_deviation_figure(amplitude_timing: Mapping[str, object], *, unit: 
                                signal: str = "signal") -> go.Figure:
     """Amplitude deviation per phase after registration (registered trial − baseline template; the part
     of the difference that is not a shift in time), each cycle, the session mean and the baseline's ±SD."""
+    from xcski.figures.labels import signal_label
+
     at = amplitude_timing
+    unit = "°" if unit == "deg" else unit
+    signal = signal_label(signal)
+    space = "" if unit == "°" else " "
     traces = _per_phase(at, "amplitude_mean", "amplitude_sd", "amplitude", 1.0, 3, "session mean")
     peak = float(at["peak_amplitude"])  # type: ignore[arg-type]
     where = 100.0 * float(at["peak_phase"])  # type: ignore[arg-type]
-    return figure(f"{signal}: amplitude change along the cycle (largest {peak:+.3g} {unit} at {where:.0f} %)",
+    title = f"{signal}: amplitude change along the cycle (largest {peak:+.3g}{space}{unit} at {where:.0f} %)"
+    return figure(title,
                   "cycle (%)", f"amplitude deviation ({unit})", traces)
 
 

@@ -87,7 +87,7 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
   const evoBaseline = h("select", { id: "evolution-baseline" });
   const evoBaselineField = h("div", { class: "field", style: "max-width: 22rem", hidden: true },
     h("label", { for: "evolution-baseline" }, "Baseline"), evoBaseline);
-  const evoFigure = h("div", { class: "figure", id: "evolution-figure", role: "img", "aria-label": "Technique evolution chart" });
+  const evoFigure = h("div", { class: "figure", id: "evolution-figure", role: "figure", "aria-label": "Technique evolution chart" });
   const evoMsg = h("div", {});
   const evoTable = h("div", { id: "evolution-table" });
   const evoCsv = h("button", { type: "button", class: "secondary", disabled: true }, "⇩ CSV");
@@ -149,7 +149,7 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
     mount(baselineList, baselines.length === 0 ? empty("No baseline yet. A baseline is built from a few reference recordings of good technique.")
       : h("ul", {}, baselines.map((b) => h("li", {},
         h("a", { href: `#/baselines/${b.id}` }, b.name || `Baseline ${b.id}`),
-        h("span", { class: "muted" }, ` · ${b.signal}${b.member_trial_ids ? ` · ${b.member_trial_ids.length} recordings` : ""}${b.n_cycles ? ` · ${b.n_cycles} cycles` : ""}${b.created_at ? ` · ${fmtDate(b.created_at)}` : ""}`)))));
+        h("span", { class: "muted" }, ` · ${b.signal}${b.member_trial_ids ? ` · ${b.member_trial_ids.length} recording${b.member_trial_ids.length === 1 ? "" : "s"}` : ""}${b.n_cycles ? ` · ${b.n_cycles} cycles` : ""}${b.created_at ? ` · ${fmtDate(b.created_at)}` : ""}`)))));
   }
 
   // A baseline (ch. 4: template + spread of reference cycles) is built by a background job from the

@@ -1,9 +1,9 @@
 """Job `dtw_compare`: recordings against a stored baseline (distance, aligned curves, feature z-scores).
 
 Every feature and the DTW distance get a session-level test (cycles nested in sessions, see
-``xcski.engines.dtw.stats.session_test``) reported in words — "changed (p = 0.003)" — with its effect
+``xcski.engines.technique.stats.session_test``) reported in words — "changed (p = 0.003)" — with its effect
 size; the amplitude change and the timing shift along the cycle come from the baseline's registration
-(``xcski.engines.dtw.registration``).
+(``xcski.engines.technique.registration``).
 """
 
 from __future__ import annotations
