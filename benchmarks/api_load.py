@@ -188,7 +188,8 @@ def seed(url: str, tmp: Path, n_athletes: int = 3, n_sessions: int = 4) -> dict[
         baseline = c.get(f"/api/v1/athletes/{a}/baselines").json()[0]
         job = c.post(f"/api/v1/baselines/{baseline['id']}/compare", json={"trial_ids": trials[a]}).json()
         compare_jobs.append(job["id"])
-    sim = c.post("/api/v1/jobs", json={"kind": "simulation", "params": {"model": 1, "strokes": 2}}).json()
+    reference = {"model": 1, "strokes": 2, "reference_stroke": True}
+    sim = c.post("/api/v1/jobs", json={"kind": "simulation", "params": reference}).json()
     truth = synthetic.pole_session(n_cycles=10, rate=500.0, seed=1)
     io.write_imu_csv(tmp / "grip.csv", truth.grip.time, truth.grip.acc, truth.grip.gyro)
     sess = c.get("/api/v1/sessions", params={"athlete_id": athletes[0]}).json()["items"][0]
@@ -363,7 +364,7 @@ def _keep_jobs_running(url: str, token: str, stop: threading.Event, counter: lis
             queued = c.get("/api/v1/jobs", params={"status": "queued"}).json()["total"]
             if running + queued < 2:
                 body = (
-                    {"kind": "simulation", "params": {"model": 1, "strokes": 2}}
+                    {"kind": "simulation", "params": {"model": 1, "strokes": 2, "reference_stroke": True}}
                     if k % 2
                     else {"kind": "selftest", "params": {"steps": 20, "seconds": 3.0}}
                 )

@@ -38,7 +38,7 @@ def test_simulation_job_on_the_bundled_stroke(client, admin_headers) -> None:
     h = admin_headers
     r = client.post(
         "/api/v1/jobs",
-        json={"kind": "simulation", "params": {"model": 1, "strokes": 2}},
+        json={"kind": "simulation", "params": {"model": 1, "strokes": 2, "reference_stroke": True}},
         headers=h,
     )
     assert r.status_code == 202, r.text

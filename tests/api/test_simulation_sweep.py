@@ -27,7 +27,12 @@ def test_simulation_job_sweeps_a_friction_by_drag_grid(client, admin_headers) ->
         "/api/v1/jobs",
         json={
             "kind": "simulation",
-            "params": {"model": 1, "strokes": 2, "sweep": {"cd_a": cdas, "mu": mus}},
+            "params": {
+                "model": 1,
+                "strokes": 2,
+                "reference_stroke": True,
+                "sweep": {"cd_a": cdas, "mu": mus},
+            },
         },
         headers=h,
     )
@@ -94,7 +99,7 @@ def test_bad_sweep_grids_are_refused_before_anything_runs(
     ):
         r = client.post(
             "/api/v1/jobs",
-            json={"kind": "simulation", "params": {"sweep": grid}},
+            json={"kind": "simulation", "params": {"reference_stroke": True, "sweep": grid}},
             headers=h,
         )
         assert r.status_code == 422, (grid, r.text)
@@ -110,7 +115,12 @@ def test_a_slope_sweep_on_the_field_preset_draws_speed_against_the_grade(
         "/api/v1/jobs",
         json={
             "kind": "simulation",
-            "params": {"preset": "field", "strokes": 2, "sweep": {"slope_deg": slopes}},
+            "params": {
+                "preset": "field",
+                "strokes": 2,
+                "reference_stroke": True,
+                "sweep": {"slope_deg": slopes},
+            },
         },
         headers=h,
     )

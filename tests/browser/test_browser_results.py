@@ -75,6 +75,8 @@ def test_browser_stroke_forces_and_what_if(new_page: Any, api: Any) -> None:
     assert "(m)" in form.locator('fieldset[data-param="athlete"]').inner_text()  # unit of the height
     assert_labelled(page)
     form.get_by_label("Strokes").fill("2")
+    # No binding-force recording in this session: the thesis's reference stroke is an explicit choice.
+    form.get_by_label(re.compile("reference stroke", re.I)).check()
     form.get_by_role("button", name="Run").click()
     panel = page.locator(".job-panel").first
     panel.locator('[data-status="succeeded"]').wait_for(timeout=150_000)

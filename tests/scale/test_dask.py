@@ -94,7 +94,7 @@ def test_jobs_of_every_engine_run_on_the_dask_workers(
             ),
             "simulation": c.post(
                 "/api/v1/jobs",
-                json={"kind": "simulation", "params": {"model": 1, "strokes": 2}},
+                json={"kind": "simulation", "params": {"model": 1, "strokes": 2, "reference_stroke": True}},
                 headers=h,
             ),
             "pole_analysis": c.post(
@@ -299,7 +299,7 @@ def test_a_simulation_job_with_a_sweep_fans_its_variants_out_over_the_workers(
             "/api/v1/jobs",
             json={
                 "kind": "simulation",
-                "params": {"model": 1, "strokes": 2, "sweep": {"mu": mus}},
+                "params": {"model": 1, "strokes": 2, "reference_stroke": True, "sweep": {"mu": mus}},
             },
             headers=h,
         )

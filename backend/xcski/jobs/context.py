@@ -43,6 +43,7 @@ class AthleteInput:
     id: int
     height_m: float | None
     mass_kg: float | None
+    sex: str | None = None  # "male" | "female" | "other" | None, as the athlete record says
 
 
 @dataclass

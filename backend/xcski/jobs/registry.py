@@ -28,9 +28,10 @@ class JobKind:
         """Fill defaults and check types and ranges; raises pydantic.ValidationError."""
         return self.module().Params.model_validate(params).model_dump(mode="json")
 
-    def check_inputs(self, trial_kinds: list[str]) -> None:
-        """Raise ValueError (coach's words) when the chosen recordings cannot feed this kind."""
-        self.module().check_inputs(trial_kinds)
+    def check_inputs(self, trial_kinds: list[str], params: dict[str, Any] | None = None) -> None:
+        """Raise ValueError (coach's words) when the chosen recordings (with these validated
+        parameters) cannot feed this kind."""
+        self.module().check_inputs(trial_kinds, params)
 
     def defaults(self) -> dict[str, Any]:
         """The value of every parameter that has one (required ones, e.g. a baseline's signal, are absent)."""

@@ -55,7 +55,9 @@ def _load_context(
                 raise JobError(f"recording {trial_id} was deleted before the analysis started")
             trial, session, athlete = row
             if first is None:
-                first = AthleteInput(id=athlete.id, height_m=athlete.height_m, mass_kg=athlete.mass_kg)
+                first = AthleteInput(
+                    id=athlete.id, height_m=athlete.height_m, mass_kg=athlete.mass_kg, sex=athlete.sex
+                )
             trials.append(
                 TrialInput(
                     id=trial.id,

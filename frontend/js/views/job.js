@@ -1,7 +1,7 @@
 // Result of one job: live progress while it runs; then the figures and tables the backend's figure
 // builders made for its kind (stroke forces, technique evolution, pole angles), CSV export, the
 // simulation's what-if sliders, and the raw result arrays for the sport scientist.
-import { canWrite, download, fetchBytes, get, post, saveBlob } from "../api.js";
+import { canWrite, currentUser, download, fetchBytes, get, post, saveBlob } from "../api.js";
 import { empty, errorBox, fmt, fmtDate, h, loading, mount, uid } from "../dom.js";
 import { jobKinds, jobPanel, kindTitle, statusBadge } from "../jobs.js";
 import { readNpz } from "../npz.js";
@@ -474,6 +474,29 @@ async function arraysSection(job, box) {
   }
 }
 
+/** What the result rests on: the recordings it read (or the explicit reference stroke) and, for a
+ * simulation, the athlete's height, mass and sex with where each value came from. */
+async function restsOn(job, session) {
+  const s = job.result_summary || {};
+  let inputs = s.inputs_used;
+  if (!inputs) {
+    inputs = [];
+    for (const id of job.trial_ids || []) {
+      try { const t = await get(`trials/${id}`); inputs.push({ id, name: t.original_name, kind: t.kind }); } catch { inputs.push({ id, name: `recording ${id} (deleted)`, kind: "" }); }
+    }
+  }
+  const items = inputs.length
+    ? inputs.map((i) => h("li", {}, i.id && session ? h("a", { href: `#/sessions/${session.id}` }, i.name) : i.name))
+    : [h("li", {}, "no recording")];
+  const units = { height: "m", mass: "kg", sex: "" };
+  const values = s.athlete_values ? Object.entries(s.athlete_values).map(([k, v]) =>
+    [k.charAt(0).toUpperCase() + k.slice(1), `${fmt(v.value)}${units[k] ? ` ${units[k]}` : ""} (${v.source})`]) : [];
+  return h("section", { class: "card rests-on", "aria-labelledby": "rests-on-title" },
+    h("h2", { id: "rests-on-title" }, "What this result rests on"),
+    h("p", { class: "small" }, "Recordings:"), h("ul", { class: "small", id: "inputs-used" }, items),
+    values.length ? h("dl", { class: "kv small", id: "athlete-values" }, values.flatMap(([k, v]) => [h("dt", {}, k), h("dd", {}, v)])) : null);
+}
+
 export async function jobView(main, { params: [jobId], signal, go }) {
   mount(main, loading("Loading the result…"));
   const job = await get(`jobs/${jobId}`);
@@ -489,8 +512,11 @@ export async function jobView(main, { params: [jobId], signal, go }) {
   await jobKinds().catch(() => null); // the kind's title; its name if the list cannot be had
   if (signal.aborted) return;
   const name = kindTitle(job.kind);
-  const crumbs = h("p", { class: "crumbs" }, h("a", { href: "#/athletes" }, "Athletes"),
-    session ? [" › ", h("a", { href: `#/athletes/${session.athlete_id}` }, athlete ? athlete.name : "Athlete"), " › ", h("a", { href: `#/sessions/${session.id}` }, `Session ${fmtDate(session.date)}`)] : null);
+  // team › athlete › session › job (a job that read no recording belongs to no session)
+  const team = ((currentUser() || {}).team || {}).name || "Team";
+  const crumbs = h("nav", { class: "crumbs", "aria-label": "Breadcrumb" }, h("a", { href: "#/athletes" }, team),
+    session ? [" › ", h("a", { href: `#/athletes/${session.athlete_id}` }, athlete ? athlete.name : "Athlete"), " › ", h("a", { href: `#/sessions/${session.id}` }, `Session ${fmtDate(session.date)}`)] : null,
+    " › ", h("span", { "aria-current": "page" }, `Job ${job.id}`));
   const head = h("div", {}, crumbs,
     h("div", { class: "row space" }, h("h1", {}, `${name} · job ${job.id}`), statusBadge(job.status)),
     h("p", { class: "muted small" }, `Started ${fmtDate(job.created_at)}${job.finished_at ? ` · finished ${fmtDate(job.finished_at)}` : ""}${job.retry_of ? ` · retry of job ${job.retry_of}` : ""}`));
@@ -536,6 +562,7 @@ export async function jobView(main, { params: [jobId], signal, go }) {
     ...(job.kind === "simulation" ? simulationCards(s) : []),
     job.kind === "dtw_compare" ? comparisonCard(job, go) : null,
     tables,
+    await restsOn(job, session),
     job.kind === "simulation" && canWrite() ? whatIfPanel(job) : null,
     scientist);
   const deferred = [];

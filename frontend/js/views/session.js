@@ -340,6 +340,28 @@ export async function sessionView(main, { params: [sessionId], signal }) {
     markOutdated();
   }
 
+  // What each analysis reads, so the form says before Run which ticked recordings it will use and
+  // why the others do not qualify (the server checks the same when the job is submitted).
+  const INPUTS = {
+    simulation: { need: ["binding_force"], may: ["c3d"],
+      what: "binding forces (needed; or tick “Reference stroke” for the thesis's synthetic stroke) and optionally a c3d with leg markers" },
+    dtw_compare: { need: [], may: ["c3d", "mvnx", "imu_csv"], what: "recordings with the baseline's signal (c3d, MVNX or IMU)" },
+    pole_analysis: { need: ["imu_csv"], may: ["button_log", "pole_force"], what: "a grip IMU (needed), optionally a tip IMU, a button log and a force handle" },
+  };
+  function inputsNote(kind) {
+    const spec = INPUTS[kind];
+    if (!spec) return null;
+    const ticked = trials.filter((t) => selected.has(t.id));
+    const ok = ticked.filter((t) => spec.need.includes(t.kind) || spec.may.includes(t.kind));
+    const not = ticked.filter((t) => !ok.includes(t));
+    const missing = spec.need.filter((k) => !ticked.some((t) => t.kind === k));
+    return h("div", { class: "inputs-note small", "data-inputs-for": kind },
+      h("p", {}, `Reads ${spec.what}.`),
+      h("p", {}, ok.length ? `Will use: ${ok.map((t) => t.original_name).join(", ")}.` : "No usable recording is ticked yet."),
+      not.length ? h("p", { class: "error" }, `Not usable here: ${not.map((t) => `${t.original_name} (${KIND_LABELS[t.kind] || t.kind})`).join(", ")}.`) : null,
+      missing.length ? h("p", { class: "hint guess" }, `Missing: ${missing.map((k) => KIND_LABELS[k] || k).join(", ")}.`) : null);
+  }
+
   async function buildAnalyses() {
     if (!writer) { mount(analysisBox, h("p", { class: "muted" }, "Viewer accounts can open results but not start analyses.")); return; }
     mount(analysisBox, loading("Loading the analyses this server runs…"));
@@ -360,7 +382,7 @@ export async function sessionView(main, { params: [sessionId], signal }) {
       const heading = h("h3", {}, info.title);
       if (opts.params) info = { ...info, defaults: { ...(info.defaults || {}), ...opts.params } };
       mount(formBox, heading, opts.params ? h("p", { class: "small" }, "Filled in with the parameters of the earlier run: change what should differ, then Run.") : null,
-        opts.before || null, launcher(info, {
+        inputsNote(info.kind), opts.before || null, launcher(info, {
         trialIds: chosen, onStarted: (job) => { addJob(job); mount(formBox); toast(`Started: ${kindTitle(job.kind)}`); }, ...opts,
       }));
       heading.tabIndex = -1;

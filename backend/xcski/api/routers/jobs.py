@@ -67,7 +67,7 @@ def _make_job(
         raise ApiError(422, f"invalid parameters for {kind_name}: {_validation_message(exc)}") from exc
     trials = [trial_of(db, principal, int(t)) for t in trial_ids]
     try:
-        kind.check_inputs([t.kind for t in trials])
+        kind.check_inputs([t.kind for t in trials], clean)
     except ValueError as exc:
         raise ApiError(422, str(exc)) from exc
     job = Job(

@@ -7,7 +7,7 @@ the first time it is needed, so the API starts without loading the engines.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -39,7 +39,7 @@ class JobKind(Protocol):
     Params: type[BaseModel]
     what_if: WhatIf | None
 
-    def check_inputs(self, trial_kinds: list[str]) -> None: ...
+    def check_inputs(self, trial_kinds: list[str], params: Mapping[str, Any] | None = None) -> None: ...
 
     def run(self, ctx: JobContext) -> JobOutput: ...
 

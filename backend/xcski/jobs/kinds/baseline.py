@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from typing import Any, Literal
 
 import numpy as np
@@ -45,7 +46,7 @@ class Params(BaseModel):
     )
 
 
-def check_inputs(trial_kinds: list[str]) -> None:
+def check_inputs(trial_kinds: list[str], params: Mapping[str, Any] | None = None) -> None:
     if not trial_kinds:
         raise ValueError("choose the reference recordings the baseline is built from")
     wrong = [k for k in trial_kinds if k not in MOTION_KINDS]

@@ -9,6 +9,7 @@ size; the amplitude change and the timing shift along the cycle come from the ba
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from typing import Any, Literal
 
 import numpy as np
@@ -63,7 +64,7 @@ class Params(BaseModel):
     )
 
 
-def check_inputs(trial_kinds: list[str]) -> None:
+def check_inputs(trial_kinds: list[str], params: Mapping[str, Any] | None = None) -> None:
     if not trial_kinds:
         raise ValueError("choose the recordings to compare with the baseline")
     wrong = [k for k in trial_kinds if k not in MOTION_KINDS]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from typing import Any, Literal
 
 import numpy as np
@@ -64,7 +65,7 @@ class Params(BaseModel):
     )
 
 
-def check_inputs(trial_kinds: list[str]) -> None:
+def check_inputs(trial_kinds: list[str], params: Mapping[str, Any] | None = None) -> None:
     if "imu_csv" not in trial_kinds:
         raise ValueError("a pole analysis needs the grip IMU recording (IMU CSV)")
     extra = [k for k in trial_kinds if k not in ("imu_csv", "button_log", "pole_force")]

@@ -7,6 +7,8 @@ O((ω·dt)²), so the result can be checked against the closed-form solution x(t
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, Field
@@ -51,7 +53,7 @@ def run(ctx: JobContext) -> JobOutput:
     )
 
 
-def check_inputs(trial_kinds: list[str]) -> None:
+def check_inputs(trial_kinds: list[str], params: Mapping[str, Any] | None = None) -> None:
     """The self-test takes no recordings; any are ignored."""
 
 

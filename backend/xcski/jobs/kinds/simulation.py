@@ -29,6 +29,9 @@ MARKERS = {
 class AthleteParams(BaseModel):
     height: float | None = Field(None, gt=0.5, lt=2.6, description="body height (m); else the athlete's")
     mass: float | None = Field(None, gt=15, lt=250, description="body mass (kg); else the athlete's")
+    sex: Literal["male", "female"] | None = Field(
+        None, description="segment table of de Leva (1996); else the athlete's"
+    )
 
 
 # What a sweep may vary: the what-if keys of the one parameter table, with its ranges.
@@ -55,6 +58,13 @@ class Params(BaseModel):
         "thesis", description="thesis: Tables 2.2/2.3/3.1; field: measured ski–snow friction and drag area"
     )
     strokes: int = Field(30, ge=1, le=200, description="number of strokes (alternating legs)")
+    reference_stroke: bool = Field(
+        False,
+        description=(
+            "run on the thesis's reference stroke (synthetic, not a measurement) when no binding-force "
+            "recording is chosen; without it such a run is refused rather than made up"
+        ),
+    )
     athlete: AthleteParams = Field(default_factory=AthleteParams)
     overrides: dict[str, float | int | str | bool] = Field(
         default_factory=dict, description="preset values to change, e.g. mu, cd, skating_angle_deg"
@@ -103,7 +113,9 @@ class Params(BaseModel):
         return self
 
 
-def check_inputs(trial_kinds: list[str]) -> None:
+def check_inputs(trial_kinds: list[str], params: Mapping[str, Any] | None = None) -> None:
+    """Binding forces (and optionally a c3d with leg markers); without binding forces only as the
+    explicit choice of the thesis's synthetic reference stroke, never as a silent fallback."""
     extra = [k for k in trial_kinds if k not in ("binding_force", "c3d")]
     if extra:
         raise ValueError(
@@ -111,6 +123,12 @@ def check_inputs(trial_kinds: list[str]) -> None:
         )
     if trial_kinds.count("binding_force") > 1 or trial_kinds.count("c3d") > 1:
         raise ValueError("choose at most one binding-force file and one c3d")
+    if "binding_force" not in trial_kinds and not (params or {}).get("reference_stroke"):
+        alone = " (a c3d alone gives the leg markers, not the forces)" if "c3d" in trial_kinds else ""
+        raise ValueError(
+            "a simulation needs a binding-force recording" + alone + ": tick one, or choose "
+            "'reference stroke' to run the thesis's synthetic stroke (not a measurement)"
+        )
 
 
 def _measurements(ctx: JobContext, mass: float | None) -> sim.Measurements | None:
@@ -149,23 +167,38 @@ def _measurements(ctx: JobContext, mass: float | None) -> sim.Measurements | Non
     )
 
 
-def _athlete_body(ctx: JobContext, p: Params) -> tuple[float | None, float | None]:
-    """Height and mass from the parameters, else from the athlete whose recordings these are."""
-    height, mass = p.athlete.height, p.athlete.mass
-    if ctx.athlete is not None:
-        height = height or ctx.athlete.height_m
-        mass = mass or ctx.athlete.mass_kg
-    return height, mass
+def _athlete_values(ctx: JobContext, p: Params) -> dict[str, dict[str, Any]]:
+    """Height, mass and sex the run uses, each with where it came from (parameter, athlete record,
+    or the preset's default when neither gives it), so the result can say so."""
+    record = ctx.athlete
+    given = {"height": p.athlete.height, "mass": p.athlete.mass, "sex": p.athlete.sex}
+    stored = {
+        "height": record.height_m if record else None,
+        "mass": record.mass_kg if record else None,
+        # de Leva's tables are male and female; another or no answer keeps the preset's table
+        "sex": record.sex if record and record.sex in ("male", "female") else None,
+    }
+    out: dict[str, dict[str, Any]] = {}
+    for key in ("height", "mass", "sex"):
+        if key in p.overrides:
+            out[key] = {"value": p.overrides[key], "source": "parameter override"}
+        elif given[key] is not None:
+            out[key] = {"value": given[key], "source": "parameter"}
+        elif stored[key] is not None:
+            out[key] = {"value": stored[key], "source": "athlete record"}
+        else:  # the engine's own choice (the preset's value, or Yeadon's mass): read from the result
+            out[key] = {"value": None, "source": f"{p.preset} preset default (not the athlete's)"}
+    return out
 
 
 def run(ctx: JobContext) -> JobOutput:
     p = Params.model_validate(ctx.params)
-    height, mass = _athlete_body(ctx, p)
+    athlete_values = _athlete_values(ctx, p)
     overrides: dict[str, Any] = dict(p.overrides)
-    if height is not None:
-        overrides.setdefault("height", height)
-    if mass is not None:
-        overrides.setdefault("mass", mass)
+    for key, used in athlete_values.items():
+        if used["value"] is not None:
+            overrides.setdefault(key, used["value"])
+    mass = athlete_values["mass"]["value"]
     ctx.progress(0.01, "reading recordings")
     measurements = _measurements(ctx, mass)
 
@@ -189,6 +222,26 @@ def run(ctx: JobContext) -> JobOutput:
         raise JobError(f"the simulation could not start: {exc}") from exc
     summary = result.summary()
     summary["measured"] = measurements is not None
+    for key, used in athlete_values.items():
+        if used["value"] is None:
+            used["value"] = result.params.get(key)
+    # what the result rests on, for the page: the recordings (or the explicit reference stroke) and
+    # the athlete's height, mass and sex with where each came from
+    summary["athlete_values"] = athlete_values
+    summary["inputs_used"] = (
+        [{"id": t.id, "name": t.original_name, "kind": t.kind} for t in ctx.trials]
+        if measurements is not None
+        else [
+            {
+                "id": None,
+                "name": "the thesis's reference stroke (synthetic, not measured)",
+                "kind": "reference",
+            }
+        ]
+    )
+    ctx.log(
+        "athlete values: " + "; ".join(f"{k} {v['value']} ({v['source']})" for k, v in athlete_values.items())
+    )
     arrays = result.to_arrays()
     from xcski.engines.simulation.reduced import what_if_context
 
