@@ -112,9 +112,15 @@ def test_the_report_may_run_only_its_own_inline_scripts(api: httpx.Client) -> No
     assert r.status_code == 200
     page = r.text
     inline = re.findall(r"<script>(.*?)</script>", page, re.DOTALL)
-    assert len(inline) == 2  # plotly.js and the code that draws the figures
+    assert len(inline) == 1  # the code that unpacks plotly.js and draws the figures
+    # plotly.js travels packed as data (type=text/plain: never run as it is); the page unpacks it and
+    # runs it as a script, so the policy names that script's hash too: the bytes of plotly.min.js as
+    # this server serves them, fetched and hashed here
+    plotly_js = api.get("/vendor/plotly.min.js").content
+    assert re.search(r'<script id="plotly-packed" type="text/plain">', page)
     expected = {
-        "'sha256-" + base64.b64encode(hashlib.sha256(s.encode()).digest()).decode() + "'" for s in inline
+        "'sha256-" + base64.b64encode(hashlib.sha256(s).digest()).decode() + "'"
+        for s in (inline[0].encode(), plotly_js)
     }
     csp = _csp(r)
     assert set(csp["script-src"]) == expected

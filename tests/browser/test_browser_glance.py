@@ -237,7 +237,9 @@ def test_csv_headers_carry_units(demo_api: Any) -> None:
     }
     # rows of mixed units say theirs in a "unit" (features) or "metric" (symmetry) column
     unitless |= {"session_mean", "baseline_mean", "baseline_sd", "change"}
-    unit_re = re.compile(r"_(s|ms|N|Ns|kN|W|J|deg|percent|m_per_s|m2|kg|Hz|m|count|per_100_cycles)$")
+    unit_re = re.compile(
+        r"_(s|ms|N|Ns|kN|W|J|deg|percent|pct|per_min|m_per_s|m2|kg|Hz|m|count|per_100_cycles)$"
+    )
     for kind, job_id in jobs.items():
         for table in client.get(f"/api/v1/jobs/{job_id}/tables", headers=headers).json():
             r = client.get(

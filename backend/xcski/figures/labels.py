@@ -20,6 +20,8 @@ UNIT_SUFFIXES: tuple[tuple[str, str], ...] = (
     ("_m_per_s", "m/s"),
     ("_km_per_h", "km/h"),
     ("_percent", "%"),
+    ("_per_min", "per min"),  # the pole engine's cycle rate (cycles per minute)
+    ("_pct", "%"),  # the pole engine's shares and symmetry indices
     ("_deg", "°"),
     ("_kN", "kN"),
     ("_Ns", "N·s"),
