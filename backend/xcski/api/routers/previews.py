@@ -11,9 +11,9 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 from sqlalchemy.orm import Session
 
-from xcski import io as readers
 from xcski.api.deps import Principal, UnitOfWorkRoute, current_principal, get_db, writer
-from xcski.api.errors import ApiError, read_error_answer
+from xcski.api.errors import ApiError
+from xcski.api.importing import load_for_api, stored_meta
 from xcski.api.schemas import TrialOut
 from xcski.api.scoping import trial_of
 from xcski.figures.recording_preview import preview
@@ -31,14 +31,7 @@ def _read(request: Request, trial: Trial, options: dict[str, Any]) -> Any:
     path = request.app.state.settings.uploads_dir / trial.storage_key
     if not path.is_file():
         raise ApiError(410, "the stored file is missing; upload it again", code="file_missing")
-    try:
-        return readers.load(path, kind=trial.kind, **options)
-    except readers.ReadError as exc:
-        raise read_error_answer(exc, str(path), trial.original_name) from exc
-    except TypeError as exc:  # an option the importer does not take
-        raise ApiError(
-            422, f"{trial.original_name}: unsupported import option ({exc})", code="invalid_option"
-        ) from exc
+    return load_for_api(path, trial.kind, options, trial.original_name)
 
 
 @router.get(
@@ -100,9 +93,7 @@ def reimport_trial(
     if "calibration" in old and "calibration" not in options:
         options["calibration"] = old["calibration"]  # kept unless replaced
     recording = _read(request, trial, options)
-    meta = recording.summary()
-    if options:
-        meta[IMPORT_OPTIONS_KEY] = options
+    meta = stored_meta(recording, options)
     meta[REIMPORTED_AT_KEY] = dt.datetime.now(dt.UTC).isoformat()
     trial.meta = meta
     return trial

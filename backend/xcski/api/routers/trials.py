@@ -23,7 +23,8 @@ from xcski.api.deps import (
     UnitOfWorkRoute,
     Writer,
 )
-from xcski.api.errors import ApiError, read_error_answer
+from xcski.api.errors import ApiError
+from xcski.api.importing import load_for_api, stored_meta
 from xcski.api.multipart import ParsedForm, read_upload
 from xcski.api.schemas import TrialOut, TrialPatch
 from xcski.api.scoping import session_of
@@ -31,24 +32,15 @@ from xcski.settings import Settings
 from xcski.store import removal
 from xcski.store.files import IncomingFile, UploadTooLarge
 from xcski.store.models import Trial
-from xcski.store.recordings import IMPORT_OPTIONS_KEY, add_recording
+from xcski.store.recordings import add_recording
 
 router = APIRouter(prefix="/api/v1", tags=["recordings"], route_class=UnitOfWorkRoute)
 
 
 def _parse(path: str, kind: str | None, options: dict[str, Any], filename: str) -> tuple[str, dict[str, Any]]:
     """Run the importer on the received file; a rejected file raises ApiError 422 with its message."""
-    try:
-        recording = readers.load(path, kind=kind, **options)
-    except readers.ReadError as exc:
-        # The importer names the temp path; the coach knows the file by its own name.
-        raise read_error_answer(exc, path, filename) from exc
-    except TypeError as exc:  # an option the importer does not take
-        raise ApiError(422, f"{filename}: unsupported import option ({exc})", code="invalid_option") from exc
-    meta = recording.summary()
-    if options:  # jobs re-read the file later with the same options (units, rate, calibration)
-        meta[IMPORT_OPTIONS_KEY] = options
-    return recording.kind, meta
+    recording = load_for_api(path, kind, options, filename)
+    return recording.kind, stored_meta(recording, options)
 
 
 def _options(form: ParsedForm, filename: str) -> dict[str, Any]:
