@@ -26,6 +26,7 @@ import socket
 from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
+from xcski.store.db import get_for_update
 from xcski.store.models import Job, utcnow
 
 MAX_ATTEMPTS = 3
@@ -160,7 +161,7 @@ def requeue_interrupted(db: Session, job_id: int, worker: str, reason: str) -> s
 def _give_back(db: Session, job_id: int, worker: str, stage: str, log_line: str | None) -> str:
     # FOR UPDATE (PostgreSQL): a run finishing at this moment either commits before this reads the
     # row (the job stays succeeded) or waits and then finds it queued (and writes nothing).
-    job = db.get(Job, job_id, with_for_update=True)
+    job = get_for_update(db, Job, job_id)
     if job is None or job.status != "running" or job.worker != worker:
         db.commit()  # finished, or re-queued and claimed by another dispatcher meanwhile: not ours
         return job.status if job else "missing"
@@ -179,7 +180,7 @@ def _give_back(db: Session, job_id: int, worker: str, stage: str, log_line: str 
 def requeue_or_fail(db: Session, job_id: int, reason: str) -> str:
     """A job whose worker died: back to the queue, or failed after MAX_ATTEMPTS (the run that died
     was counted when it was claimed)."""
-    job = db.get(Job, job_id, with_for_update=True)
+    job = get_for_update(db, Job, job_id)
     if job is None or job.status != "running":
         return job.status if job else "missing"
     if job.cancel_requested:

@@ -27,7 +27,7 @@ from sqlalchemy import select
 from xcski.jobs.context import AthleteInput, JobCancelled, JobContext, JobError, TrialInput
 from xcski.jobs.queue import worker_name
 from xcski.jobs.registry import get_kind
-from xcski.store.db import get_sessionmaker, session_scope
+from xcski.store.db import get_for_update, get_sessionmaker, session_scope
 from xcski.store.files import write_npz_atomic
 from xcski.store.models import Athlete, Job, TrainingSession, Trial, utcnow
 
@@ -119,7 +119,7 @@ class _Reporter:
             self.note(f"stage: {stage}")
         self._last, self._last_stage = now, stage
         with session_scope(self.database_url) as db:
-            job = db.get(Job, self.job_id, with_for_update=True)
+            job = get_for_update(db, Job, self.job_id)
             if not _owns(job, self.run):
                 raise _Superseded()
             if job.cancel_requested:
@@ -138,7 +138,7 @@ def _heartbeat(database_url: str, job_id: int, run: int, stop: threading.Event) 
     while not stop.wait(HEARTBEAT_S):
         try:
             with session_scope(database_url) as db:
-                job = db.get(Job, job_id, with_for_update=True)
+                job = get_for_update(db, Job, job_id)
                 if not _owns(job, run):
                     # Given back or claimed again: beating on would keep a newer run that died
                     # looking alive to requeue_stale.
@@ -158,7 +158,7 @@ def run_job(job_id: int, database_url: str, data_dir: str, run: int | None = Non
     """
     data_path = Path(data_dir)
     with session_scope(database_url) as db:
-        job = db.get(Job, job_id, with_for_update=True)
+        job = get_for_update(db, Job, job_id)
         if job is None or job.status != "running":
             return job.status if job else "missing"
         if run is not None and job.run_number != run:
@@ -195,7 +195,7 @@ def run_job(job_id: int, database_url: str, data_dir: str, run: int | None = Non
             write_npz_atomic(data_path / "results" / artifact, output.arrays)
         session = get_sessionmaker(database_url)()
         try:
-            job = session.get(Job, job_id, with_for_update=True)
+            job = get_for_update(session, Job, job_id)
             if not _owns(job, run):
                 return "superseded"  # given back, or a newer run owns the job
             if job.cancel_requested:
@@ -242,7 +242,7 @@ def _finish(
     reporter: _Reporter | None = None,
 ) -> str:
     with session_scope(database_url) as db:
-        job = db.get(Job, job_id, with_for_update=True)
+        job = get_for_update(db, Job, job_id)
         if job is None:
             return "missing"
         if not _owns(job, run):

@@ -16,11 +16,13 @@ import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from functools import lru_cache
-from typing import Any
+from typing import Any, TypeVar
 
 from sqlalchemy import Engine, create_engine, event, text
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import ORMExecuteState, Session, sessionmaker
+
+T = TypeVar("T")
 
 # How long a statement waits for this process's other writer before giving up with an error.
 WRITE_LOCK_TIMEOUT_S = 30.0
@@ -131,12 +133,28 @@ def write_lock(session: Session, key: int) -> None:
     that has already written holds it anyway. PostgreSQL: a transaction-scoped advisory lock on
     ``key`` (other keys do not wait).
     """
-    bind = session.connection()
-    if bind.dialect.name == "sqlite":
-        if not bind.connection.dbapi_connection.in_transaction:  # type: ignore[union-attr]  # sqlite3 has it
-            session.execute(text("BEGIN IMMEDIATE"))
-    else:
+    if not _sqlite_write_lock(session):
         session.execute(text("SELECT pg_advisory_xact_lock(:key)"), {"key": key})
+
+
+def _sqlite_write_lock(session: Session) -> bool:
+    """On SQLite, take the database's write lock for this transaction now; False on PostgreSQL."""
+    bind = session.connection()
+    if bind.dialect.name != "sqlite":
+        return False
+    if not bind.connection.dbapi_connection.in_transaction:  # type: ignore[union-attr]  # sqlite3 has it
+        session.execute(text("BEGIN IMMEDIATE"))
+    return True
+
+
+def get_for_update(session: Session, model: type[T], key: int) -> T | None:
+    """The row, locked until the transaction ends, so a check on it and the write it decides are one
+    step. PostgreSQL: a row lock (``FOR UPDATE``). SQLite has no row locks and the driver runs a
+    plain read outside any transaction, so another process's commit between this read and the write
+    would be overwritten (a run's progress write undoing a server stop's re-queue): the database's
+    write lock is taken before the read (``BEGIN IMMEDIATE``)."""
+    _sqlite_write_lock(session)
+    return session.get(model, key, with_for_update=True)
 
 
 def has_writes(session: Session) -> bool:
