@@ -7,7 +7,7 @@ import datetime as dt
 import os
 
 import pytest
-from sqlalchemy import inspect, select, text
+from sqlalchemy import column, inspect, select, table, text
 from xcski.jobs import queue
 from xcski.store import migrate
 from xcski.store.db import get_engine, get_sessionmaker
@@ -24,6 +24,11 @@ def test_upgrade_downgrade_upgrade(tmp_path) -> None:
     with engine.connect() as conn:
         assert conn.execute(text("PRAGMA journal_mode")).scalar() == "wal"
         assert conn.execute(text("PRAGMA foreign_keys")).scalar() == 1
+
+    migrate.downgrade(url, "-1")
+    assert migrate.current_revision(url) == "0005"
+    assert not {"session_id", "athlete_id"} & {c["name"] for c in inspect(engine).get_columns("jobs")}
+    assert _autoincrement_tables(engine) == set(Base.metadata.tables)
 
     migrate.downgrade(url, "-1")
     assert migrate.current_revision(url) == "0004"
@@ -135,6 +140,63 @@ def test_0003_numbers_the_runs_of_existing_jobs(tmp_path) -> None:
     assert migrate.current_revision(url) == migrate.head_revision(url)
 
 
+def test_0006_gives_existing_jobs_the_session_and_athlete_of_their_recordings(tmp_path) -> None:
+    """A database at 0005: a job whose recordings are all of one session gets that session and its
+    athlete; recordings of two sessions of one athlete give the athlete only; two athletes, or no
+    recording, give neither."""
+    url = _empty_database(tmp_path)
+    migrate.upgrade(url, "0005")
+    engine = get_engine(url)
+    now = "2026-12-20 08:00:00"
+    with engine.begin() as conn:
+        conn.execute(text("INSERT INTO teams (id, name, created_at) VALUES (1, 'T', :now)"), {"now": now})
+        for athlete in (1, 2):
+            conn.execute(
+                text(
+                    "INSERT INTO athletes (id, team_id, name, notes, created_at)"
+                    " VALUES (:a, 1, 'A', '', :now)"
+                ),
+                {"a": athlete, "now": now},
+            )
+        # sessions 10, 11 of athlete 1, session 20 of athlete 2; one recording each (id = session + 100)
+        for session, athlete in ((10, 1), (11, 1), (20, 2)):
+            conn.execute(
+                text(
+                    "INSERT INTO training_sessions (id, athlete_id, date, place, technique, notes,"
+                    " created_at) VALUES (:s, :a, '2026-12-01', '', 'skating', '', :now)"
+                ),
+                {"s": session, "a": athlete, "now": now},
+            )
+            conn.execute(
+                text(
+                    "INSERT INTO trials (id, session_id, kind, original_name, sha256, size_bytes, meta,"
+                    " storage_key, label, created_at)"
+                    " VALUES (:t, :s, 'c3d', 'x.c3d', '', 1, '{}', :k, '', :now)"
+                ),
+                {"t": session + 100, "s": session, "k": f"k{session}", "now": now},
+            )
+        jobs = {1: "[110]", 2: "[110, 111]", 3: "[111, 120]", 4: "[]", 5: "[999]"}
+        for job_id, trial_ids in jobs.items():
+            conn.execute(
+                text(
+                    "INSERT INTO jobs (id, team_id, kind, params, trial_ids, status, cancel_requested,"
+                    " progress, stage, log, attempts, run_number, created_at) VALUES (:id, 1, 'selftest',"
+                    " '{}', :trials, 'succeeded', false, 1, 'done', '', 1, 1, :now)"
+                ),
+                {"id": job_id, "trials": trial_ids, "now": now},
+            )
+    migrate.upgrade(url)
+    with engine.connect() as conn:
+        got = conn.execute(text("SELECT id, session_id, athlete_id FROM jobs ORDER BY id")).all()
+    assert [tuple(r) for r in got] == [
+        (1, 10, 1),
+        (2, None, 1),
+        (3, None, None),
+        (4, None, None),
+        (5, None, None),
+    ]
+
+
 @pytest.mark.skipif(not os.environ.get("XCSKI_TEST_DATABASE_URL"), reason="PostgreSQL pass only")
 def test_models_and_migrations_agree_on_postgresql(tmp_path) -> None:
     from alembic.autogenerate import compare_metadata
@@ -172,21 +234,37 @@ def test_0004_keeps_every_row_and_a_deleted_baseline_id_is_never_handed_out_agai
         coach = Coach(team=team, email="a@example.org", name="A", password_hash="x")
         db.add_all([team, coach, ApiToken(coach=coach, token_hash="h", prefix="p")])
         db.flush()
-        athlete = Athlete(team_id=team.id, name="Ebba")
-        db.add(athlete)
-        db.flush()
-        session = TrainingSession(athlete_id=athlete.id, date=dt.date(2026, 12, 1))
+        # the athletes and jobs tables as they were at 0003 (the model has later columns)
+        now = dt.datetime(2026, 12, 1, 8)
+        athletes_0003 = table(
+            "athletes", column("id"), column("team_id"), column("name"), column("notes"), column("created_at")
+        )
+        athlete_id = db.execute(
+            athletes_0003.insert()
+            .values(team_id=team.id, name="Ebba", notes="", created_at=now)
+            .returning(athletes_0003.c.id)
+        ).scalar_one()
+        session = TrainingSession(athlete_id=athlete_id, date=dt.date(2026, 12, 1))
         db.add(session)
         db.flush()
-        trial = Trial(session_id=session.id, kind="imu", original_name="a.csv", sha256="0" * 64,
-                      size_bytes=1, storage_key="k")
-        job = Job(team_id=team.id, kind="selftest")
-        db.add_all([trial, job, LoginAttempt(email="a@example.org", address="127.0.0.1")])
+        trial = Trial(
+            session_id=session.id,
+            kind="imu",
+            original_name="a.csv",
+            sha256="0" * 64,
+            size_bytes=1,
+            storage_key="k",
+        )
+        jobs_0003 = Job.__table__
+        job_id = db.execute(
+            jobs_0003.insert().values(team_id=team.id, kind="selftest").returning(jobs_0003.c.id)
+        ).scalar_one()
+        db.add_all([trial, LoginAttempt(email="a@example.org", address="127.0.0.1")])
         db.flush()
-        baseline = Baseline(athlete_id=athlete.id, signal="knee", job_id=job.id)
+        baseline = Baseline(athlete_id=athlete_id, signal="knee", job_id=job_id)
         db.add(baseline)
         db.flush()
-        db.add(Comparison(trial_id=trial.id, baseline_id=baseline.id, distance=1.0, job_id=job.id))
+        db.add(Comparison(trial_id=trial.id, baseline_id=baseline.id, distance=1.0, job_id=job_id))
         db.commit()
     before = _row_counts(url)
     assert set(before.values()) == {1}

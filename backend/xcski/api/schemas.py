@@ -167,6 +167,7 @@ class AthletePatch(BaseModel):
     height_m: float | None = Field(None, gt=0.5, lt=2.6)
     mass_kg: float | None = Field(None, gt=15, lt=250)
     notes: str = _optional(max_length=10_000)
+    archived: bool = _optional(description="hidden from the roster, everything kept; false brings it back")
 
 
 class AthleteOut(BaseModel):
@@ -178,6 +179,7 @@ class AthleteOut(BaseModel):
     height_m: float | None
     mass_kg: float | None
     notes: str
+    archived: bool = False
     created_at: UtcDateTime
     last_session_date: dt.date | None = None
     session_count: int = 0
@@ -237,6 +239,12 @@ class JobIn(BaseModel):
     kind: str = Field(..., max_length=30)
     params: dict[str, Any] = Field(default_factory=dict)
     trial_ids: list[int] = Field(default_factory=list, max_length=500)
+    session_id: int | None = Field(
+        None,
+        ge=1,
+        le=2**63 - 1,
+        description="the session the job is started for (default: the one session of its recordings)",
+    )
 
 
 class RetryIn(BaseModel):
@@ -249,6 +257,8 @@ class JobOut(BaseModel):
     kind: str
     params: dict[str, Any]
     trial_ids: list[int]
+    session_id: int | None = None
+    athlete_id: int | None = None
     status: str
     progress: float
     stage: str

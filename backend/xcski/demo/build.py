@@ -29,6 +29,7 @@ from xcski.store import accounts, removal
 from xcski.store.db import session_scope
 from xcski.store.ingest import ingest_file
 from xcski.store.models import Athlete, Coach, Job, Team, TrainingSession
+from xcski.store.ownership import job_owners
 
 DATA = Path(__file__).resolve().parent / "data"
 DEMO_TEAM = "XC Ski Lab demo"
@@ -83,12 +84,15 @@ def _job(db: Session, team_id: int, coach_id: int, kind: str, params: dict, tria
 
     spec = get_kind(kind)
     assert spec is not None
+    session_id, athlete_id = job_owners(db, trial_ids)
     job = Job(
         team_id=team_id,
         created_by=coach_id,
         kind=kind,
         params=spec.validate_params(params),
         trial_ids=trial_ids,
+        session_id=session_id,
+        athlete_id=athlete_id,
     )
     db.add(job)
     db.flush()

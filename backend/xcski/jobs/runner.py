@@ -70,6 +70,16 @@ def _load_context(
                     athlete_id=athlete.id,
                 )
             )
+        if first is None and job.athlete_id is not None:
+            # no recording (a reference-stroke simulation started on a session page): the athlete
+            # the job was started for
+            athlete = db.scalar(
+                select(Athlete).where(Athlete.id == job.athlete_id, Athlete.team_id == job.team_id)
+            )
+            if athlete is not None:
+                first = AthleteInput(
+                    id=athlete.id, height_m=athlete.height_m, mass_kg=athlete.mass_kg, sex=athlete.sex
+                )
         return JobContext(
             job_id=job.id,
             team_id=job.team_id,

@@ -22,6 +22,7 @@ from sqlalchemy import (
     String,
     Text,
     UniqueConstraint,
+    false,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
@@ -93,6 +94,8 @@ class Athlete(Base):
     height_m: Mapped[float | None] = mapped_column(Float, nullable=True)
     mass_kg: Mapped[float | None] = mapped_column(Float, nullable=True)
     notes: Mapped[str] = mapped_column(Text, default="")
+    # Hidden from the roster (left the team, injured for the season), everything kept (0006).
+    archived: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
     created_at: Mapped[dt.datetime] = mapped_column(DateTime, default=utcnow)
     sessions: Mapped[list[TrainingSession]] = relationship(
         back_populates="athlete", cascade="all, delete-orphan", passive_deletes=True
@@ -165,6 +168,11 @@ class Job(Base):
     run_number: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
     worker: Mapped[str | None] = mapped_column(String(200), nullable=True)
     retry_of: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
+    # The session and athlete the job was started for (set at submit, migration 0006), so a session
+    # lists its analyses that read no recording too. Not foreign keys (see the migration): the
+    # delete services (store.removal) delete them with their session or athlete.
+    session_id: Mapped[int | None] = mapped_column(Integer, nullable=True, index=True)
+    athlete_id: Mapped[int | None] = mapped_column(Integer, nullable=True, index=True)
     created_at: Mapped[dt.datetime] = mapped_column(DateTime, default=utcnow)
     started_at: Mapped[dt.datetime | None] = mapped_column(DateTime, nullable=True)
     finished_at: Mapped[dt.datetime | None] = mapped_column(DateTime, nullable=True)

@@ -6,9 +6,11 @@ Used by the API routes, the CLI and the demo alike, so a delete means the same e
   recordings → comparisons; baseline → comparisons), and the team's jobs that read some of the
   recordings that go and *no* recording that stays (their results describe nothing that is left),
   with every result file of those jobs (one per attempt that wrote one).
+  A session or an athlete also takes the jobs started for it (``Job.session_id`` /
+  ``Job.athlete_id``), those that read no recording included (a reference-stroke simulation).
 - **What stays:** a job that also read a recording that stays (a comparison across sessions, say)
-  keeps its row and results; a job without recordings is no one's and stays; jobs that built or
-  compared against a deleted baseline stay (their results are history).
+  keeps its row and results; a job of no session or athlete without recordings (a self-test) stays;
+  jobs that built or compared against a deleted baseline stay (their results are history).
 - **When files go:** only after the commit that deleted the rows, so a failed delete leaves every
   file in place. Result files are unlinked first, then the stored recordings that no row references
   any more (under the storage lock, store.recordings.remove_unreferenced).
@@ -25,7 +27,7 @@ from sqlalchemy import ColumnElement, select
 from sqlalchemy.orm import Session, defer
 
 from xcski.settings import Settings
-from xcski.store.models import Athlete, Baseline, Job, TrainingSession, Trial
+from xcski.store.models import Athlete, Baseline, Comparison, Job, TrainingSession, Trial
 from xcski.store.recordings import remove_unreferenced
 
 __all__ = [
@@ -94,14 +96,20 @@ def delete_recording(db: Session, settings: Settings, trial: Trial, team_id: int
     _remove(db, settings, [trial], team_id=team_id, trials=[(trial.id, trial.storage_key)])
 
 
+def _jobs(db: Session, team_id: int, where: ColumnElement[bool]) -> list[Job]:
+    return list(db.scalars(select(Job).options(defer(Job.log)).where(Job.team_id == team_id, where)))
+
+
 def delete_session(db: Session, settings: Settings, session: TrainingSession, team_id: int) -> None:
     trials = _trials(db, Trial.session_id == session.id)
-    _remove(db, settings, [session], team_id=team_id, trials=trials)
+    jobs = _jobs(db, team_id, Job.session_id == session.id)
+    _remove(db, settings, [session], team_id=team_id, trials=trials, jobs=jobs)
 
 
 def delete_athlete(db: Session, settings: Settings, athlete: Athlete) -> None:
     trials = _trials(db, TrainingSession.athlete_id == athlete.id)
-    _remove(db, settings, [athlete], team_id=athlete.team_id, trials=trials)
+    jobs = _jobs(db, athlete.team_id, Job.athlete_id == athlete.id)
+    _remove(db, settings, [athlete], team_id=athlete.team_id, trials=trials, jobs=jobs)
 
 
 def delete_baseline(db: Session, settings: Settings, baseline: Baseline, team_id: int) -> None:
@@ -109,7 +117,10 @@ def delete_baseline(db: Session, settings: Settings, baseline: Baseline, team_id
 
 
 def delete_job(db: Session, settings: Settings, job: Job) -> None:
-    _remove(db, settings, [], team_id=job.team_id, trials=[], jobs=[job])
+    """The job, its result files and the comparisons it stored (they leave the evolution chart); a
+    baseline it built stays (delete_baseline)."""
+    comparisons = list(db.scalars(select(Comparison).where(Comparison.job_id == job.id)))
+    _remove(db, settings, comparisons, team_id=job.team_id, trials=[], jobs=[job])
 
 
 def delete_team_data(db: Session, settings: Settings, team_id: int) -> None:

@@ -42,14 +42,14 @@ def _athlete_out(db: Session, athlete: Athlete) -> AthleteOut:
     )
 
 
-@lru_cache(maxsize=2)
-def _roster_statements(by_name: bool) -> tuple[Select, Select]:
+@lru_cache(maxsize=4)
+def _roster_statements(by_name: bool, archived: bool = False) -> tuple[Select, Select]:
     """(count, page) for the roster, built once per filter shape with bound values.
 
     A statement built per request costs SQLAlchemy more to construct and to key for its compiled
     cache than to run (measured ~0.7 ms vs ~0.2 ms on SQLite).
     """
-    where = [Athlete.team_id == bindparam("team")]
+    where = [Athlete.team_id == bindparam("team"), Athlete.archived.is_(archived)]
     if by_name:
         where.append(Athlete.name.ilike(bindparam("pattern")))
     # One grouped query for the page instead of one session count per athlete (N+1), over this
@@ -78,16 +78,19 @@ def _roster_statements(by_name: bool) -> tuple[Select, Select]:
     return select(func.count()).select_from(Athlete).where(*where), page
 
 
-@router.get("/athletes", response_model=Page[AthleteOut], summary="List athletes (search by name)")
+@router.get(
+    "/athletes", response_model=Page[AthleteOut], summary="List athletes (search by name; the archive apart)"
+)
 def list_athletes(
     principal: Reader,
     db: DbSession,
     q: str | None = Query(None, max_length=200, description="name contains"),
+    archived: bool = Query(False, description="the archived athletes instead of the roster"),
     limit: int = Query(50, ge=1, le=500),
     offset: int = Query(0, ge=0, le=MAX_ID),
 ) -> Response:
     params = {"team": principal.team_id, "pattern": f"%{q}%", "limit": limit, "offset": offset}
-    count, page = _roster_statements(bool(q))
+    count, page = _roster_statements(bool(q), archived)
     total = db.scalar(count, params) or 0
     rows = db.execute(page, params).all()
     items = [

@@ -97,7 +97,7 @@ def create_baseline(
         if session is None or session.athlete_id != athlete.id:
             raise ApiError(422, f"recording {trial_id} is not one of {athlete.name}'s recordings")
     params = {**body.params, "signal": body.signal, "name": body.name}
-    job = _make_job(db, principal, "baseline_build", params, body.trial_ids)
+    job = _make_job(db, principal, "baseline_build", params, body.trial_ids, athlete_id=athlete.id)
     _wake(request)
     return job_out(job)
 
@@ -131,7 +131,8 @@ def compare_with_baseline(
     baseline: BaselineDep,
     db: DbSession,
 ) -> JobOut:
-    job = _make_job(db, principal, "dtw_compare", {**body.params, "baseline_id": baseline.id}, body.trial_ids)
+    params = {**body.params, "baseline_id": baseline.id}
+    job = _make_job(db, principal, "dtw_compare", params, body.trial_ids, athlete_id=baseline.athlete_id)
     _wake(request)
     return job_out(job)
 

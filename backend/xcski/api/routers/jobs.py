@@ -27,11 +27,13 @@ from xcski.api.deps import (
 )
 from xcski.api.errors import ApiError, not_found
 from xcski.api.schemas import JobIn, JobOut, Page, RetryIn
-from xcski.api.scoping import MAX_ID, job_of, trial_of
+from xcski.api.scoping import MAX_ID, athlete_of, job_of, session_of, trial_of
 from xcski.jobs.queue import TERMINAL, request_cancel
 from xcski.jobs.registry import available_kinds, get_kind
+from xcski.store import removal
 from xcski.store.db import get_sessionmaker
-from xcski.store.models import Job
+from xcski.store.models import Athlete, Job, TrainingSession, Trial
+from xcski.store.ownership import OtherAthleteError, job_owners
 
 router = APIRouter(prefix="/api/v1", tags=["jobs"], route_class=UnitOfWorkRoute)
 
@@ -55,6 +57,9 @@ def _make_job(
     params: dict[str, Any],
     trial_ids: list[int],
     retry_of: int | None = None,
+    *,
+    session_id: int | None = None,
+    athlete_id: int | None = None,
 ) -> Job:
     kind = get_kind(kind_name)
     if kind is None:
@@ -70,12 +75,15 @@ def _make_job(
         kind.check_inputs([t.kind for t in trials], clean)
     except ValueError as exc:
         raise ApiError(422, str(exc)) from exc
+    session_id, athlete_id = _owners(db, principal, trials, session_id, athlete_id)
     job = Job(
         team_id=principal.team_id,
         created_by=principal.coach.id,
         kind=kind_name,
         params=clean,
         trial_ids=[t.id for t in trials],
+        session_id=session_id,
+        athlete_id=athlete_id,
         status="queued",
         stage="queued",
         retry_of=retry_of,
@@ -83,6 +91,20 @@ def _make_job(
     db.add(job)
     db.commit()  # the row exists before any work starts
     return job
+
+
+def _owners(
+    db: Session, principal: Principal, trials: list[Trial], session_id: int | None, athlete_id: int | None
+) -> tuple[int | None, int | None]:
+    """The session and athlete the job belongs to (store.ownership), the named ones checked first."""
+    if session_id is not None:
+        session_of(db, principal, session_id)  # 404 unless the caller's
+    elif athlete_id is not None:
+        athlete_of(db, principal, athlete_id)
+    try:
+        return job_owners(db, [t.id for t in trials], session_id, athlete_id)
+    except OtherAthleteError as exc:
+        raise ApiError(422, str(exc)) from exc
 
 
 def _wake(request: Request) -> None:
@@ -118,13 +140,15 @@ def create_job(
     principal: Writer,
     db: DbSession,
 ) -> JobOut:
-    job = _make_job(db, principal, body.kind, body.params, body.trial_ids)
+    job = _make_job(db, principal, body.kind, body.params, body.trial_ids, session_id=body.session_id)
     _wake(request)
     return job_out(job)
 
 
-@lru_cache(maxsize=4)
-def _job_list_statements(by_status: bool, by_kind: bool) -> tuple[Select, Select, Select]:
+@lru_cache(maxsize=16)
+def _job_list_statements(
+    by_status: bool, by_kind: bool, by_session: bool = False, by_athlete: bool = False
+) -> tuple[Select, Select, Select]:
     """(count, all rows, one page) per filter shape, built once with bound values (a statement built
     per request costs SQLAlchemy more to construct and key than to run).
 
@@ -136,23 +160,43 @@ def _job_list_statements(by_status: bool, by_kind: bool) -> tuple[Select, Select
         where.append(Job.status == bindparam("status"))
     if by_kind:
         where.append(Job.kind == bindparam("kind"))
+    if by_session:
+        where.append(Job.session_id == bindparam("session"))
+    if by_athlete:
+        where.append(Job.athlete_id == bindparam("athlete"))
     everything = select(Job).options(defer(Job.log)).where(*where).order_by(Job.id.desc())
     page = everything.limit(bindparam("limit")).offset(bindparam("offset"))
     return select(func.count()).select_from(Job).where(*where), everything, page
 
 
-@router.get("/jobs", response_model=Page[JobOut], summary="List jobs (filter by status, kind, recording)")
+@router.get(
+    "/jobs",
+    response_model=Page[JobOut],
+    summary="List jobs (filter by status, kind, session, athlete, recording), newest first",
+)
 def list_jobs(
     principal: Reader,
     db: DbSession,
     status: str | None = None,
     kind: str | None = None,
-    trial_id: int | None = Query(None, ge=1, le=MAX_ID),
+    session_id: int | None = Query(None, ge=1, le=MAX_ID, description="jobs started for this session"),
+    athlete_id: int | None = Query(None, ge=1, le=MAX_ID, description="jobs of this athlete"),
+    trial_id: int | None = Query(None, ge=1, le=MAX_ID, description="jobs that read this recording"),
     limit: int = Query(50, ge=1, le=500),
     offset: int = Query(0, ge=0, le=MAX_ID),
 ) -> Response:
-    params = {"team": principal.team_id, "status": status, "kind": kind, "limit": limit, "offset": offset}
-    count, everything, page = _job_list_statements(bool(status), bool(kind))
+    params = {
+        "team": principal.team_id,
+        "status": status,
+        "kind": kind,
+        "session": session_id,
+        "athlete": athlete_id,
+        "limit": limit,
+        "offset": offset,
+    }
+    count, everything, page = _job_list_statements(
+        bool(status), bool(kind), session_id is not None, athlete_id is not None
+    )
     if trial_id is None:
         total = db.scalar(count, params) or 0
         rows = list(db.scalars(page, params))
@@ -267,9 +311,30 @@ def retry_job(
     params = dict(old.params or {})
     if body is not None and body.params:
         params.update(body.params)
-    job = _make_job(db, principal, old.kind, params, [int(t) for t in old.trial_ids], retry_of=old.id)
+    job = _make_job(
+        db,
+        principal,
+        old.kind,
+        params,
+        [int(t) for t in old.trial_ids],
+        retry_of=old.id,
+        session_id=old.session_id if old.session_id and db.get(TrainingSession, old.session_id) else None,
+        athlete_id=old.athlete_id if old.athlete_id and db.get(Athlete, old.athlete_id) else None,
+    )
     _wake(request)
     return job_out(job)
+
+
+@router.delete(
+    "/jobs/{job_id}",
+    status_code=204,
+    summary="Delete a finished job with its result files and the comparisons it stored",
+)
+def delete_job(settings: SettingsDep, principal: Writer, job: JobDep, db: DbSession) -> Response:
+    if job.status not in TERMINAL:
+        raise ApiError(409, "the job is still queued or running; cancel it first")
+    removal.delete_job(db, settings, job)
+    return Response(status_code=204)
 
 
 @router.get("/jobs/{job_id}/artifact", summary="The job's result arrays as a NumPy .npz file")

@@ -122,7 +122,8 @@ def update_session(body: SessionPatch, principal: Writer, session: SessionDep, d
 @router.delete(
     "/sessions/{session_id}",
     status_code=204,
-    summary="Delete a session, its recordings and the jobs that only read them (with their results)",
+    summary="Delete a session, its recordings, the jobs started for it and those that only read its "
+    "recordings (with their results)",
 )
 def delete_session(settings: SettingsDep, principal: Writer, session: SessionDep, db: DbSession) -> Response:
     removal.delete_session(db, settings, session, principal.team_id)
