@@ -1,7 +1,7 @@
 // Live job progress (server-sent events read through fetch), cancel, retry, and the launcher with
 // a parameter form generated from the job kind's schema and defaults.
-import { canWrite, followJob, get, getText, post } from "./api.js";
-import { errorBox, h, mount } from "./dom.js";
+import { canWrite, del, followJob, get, getText, post } from "./api.js";
+import { errorBox, h, mount, openDialog } from "./dom.js";
 import { paramsForm } from "./forms.js";
 
 // Kind titles come from the server (/job-kinds), the one place that names the kinds.
@@ -76,7 +76,7 @@ function paramsLine(params) {
   return words.join(", ") + (shown.length > 8 ? `, … (${shown.length} in all)` : "");
 }
 
-export function jobPanel(job, { signal, onFinished, showLink = true, inputsOf, onRunAgain } = {}) {
+export function jobPanel(job, { signal, onFinished, showLink = true, inputsOf, onRunAgain, onDeleted } = {}) {
   const title = h("strong", {}, `${kindTitle(job.kind)} · job ${job.id}`);
   jobKinds().then(() => { title.textContent = `${kindTitle(job.kind)} · job ${job.id}`; }, () => {});
   const badge = h("span", {});
@@ -145,7 +145,26 @@ export function jobPanel(job, { signal, onFinished, showLink = true, inputsOf, o
       buttons.push(h("button", { type: "button", class: "secondary", onclick: () => onRunAgain(j) }, "Run again with changes"));
     }
     if (showLink && j.status === "succeeded") buttons.push(h("a", { class: "button", href: `#/jobs/${j.id}` }, "Open result"));
+    if (canWrite() && ["succeeded", "failed", "cancelled"].includes(j.status)) {
+      buttons.push(h("button", { type: "button", class: "link danger", "aria-label": `Delete job ${j.id}`, onclick: () => confirmDelete(j) }, "Delete"));
+    }
     mount(actions, buttons);
+  }
+
+  // What goes with a job: its result files and, for a comparison, its points on the evolution
+  // chart; a baseline it built stays (the athlete page deletes baselines).
+  function confirmDelete(j) {
+    const also = j.kind === "dtw_compare" ? " Its points leave the technique-evolution chart."
+      : j.kind === "baseline_build" ? " The baseline it built stays; delete that on the athlete page." : "";
+    openDialog(`Delete ${kindTitle(j.kind).toLowerCase()} · job ${j.id}?`,
+      h("p", {}, `The job and its results will be deleted.${also} The recordings stay.`), {
+        submitText: "Delete job",
+        onSubmit: async () => {
+          await del(`jobs/${j.id}`);
+          panel.remove();
+          if (onDeleted) onDeleted(j);
+        },
+      });
   }
 
   show(job);
@@ -163,7 +182,7 @@ export function jobPanel(job, { signal, onFinished, showLink = true, inputsOf, o
  * A "Run …" form for one job kind: the schema-generated parameters, and a Run button that starts
  * the job with the chosen recordings (trialIds() → ids) and hands the created job to onStarted.
  */
-export function launcher(kindInfo, { trialIds, onStarted, hidden = [], extra = {}, start } = {}) {
+export function launcher(kindInfo, { trialIds, onStarted, hidden = [], extra = {}, start, sessionId } = {}) {
   const form = paramsForm(kindInfo.params_schema, kindInfo.defaults, { hidden });
   const message = h("div", { "aria-live": "assertive" });
   const run = h("button", { type: "submit" }, "Run");
@@ -177,7 +196,7 @@ export function launcher(kindInfo, { trialIds, onStarted, hidden = [], extra = {
     run.disabled = true;
     try {
       const ids = trialIds ? trialIds() : [];
-      const job = start ? await start(params, ids) : await post("jobs", { kind: kindInfo.kind, params, trial_ids: ids });
+      const job = start ? await start(params, ids) : await post("jobs", { kind: kindInfo.kind, params, trial_ids: ids, ...(sessionId ? { session_id: sessionId } : {}) });
       onStarted(job);
     } catch (err) {
       mount(message, errorBox(err.message));

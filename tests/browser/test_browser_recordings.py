@@ -230,3 +230,58 @@ def test_a_failed_job_says_what_it_ran_and_runs_again_with_changes(session_page:
     new_id = int(again.get_attribute("data-job-id"))
     params = client.get(f"/api/v1/jobs/{new_id}", headers=headers).json()["params"]
     assert params["steps"] == 3 and not params.get("fail")
+
+
+def test_every_analysis_stays_findable_and_can_be_deleted_and_an_athlete_archived(
+    session_page: Any, api: Any
+) -> None:
+    """A job that reads no recording stays on its session after a reload and on the athlete's list of
+    analyses; a finished job is deleted from its card; the athlete is archived off the roster and
+    brought back."""
+    page, session_id = session_page
+    client, headers = api
+    page.locator('button[data-kind="selftest"]').click()
+    form = page.locator('form.launcher[data-kind="selftest"]')
+    form.get_by_label("Steps").fill("2")
+    form.get_by_role("button", name="Run").click()
+    card = page.locator(".job-panel").first
+    card.locator('[data-status="succeeded"]').wait_for(timeout=90_000)
+    job_id = int(card.get_attribute("data-job-id"))
+    assert client.get(f"/api/v1/jobs/{job_id}", headers=headers).json()["session_id"] == session_id
+    page.reload()
+    card = page.locator(f'.job-panel[data-job-id="{job_id}"]')
+    card.wait_for()  # before: listed through its recordings only, so gone after a reload
+    athlete_id = client.get(f"/api/v1/sessions/{session_id}", headers=headers).json()["athlete_id"]
+
+    page.goto(f"/#/athletes/{athlete_id}")
+    row = page.locator(f'#athlete-analyses tr[data-job-id="{job_id}"]')
+    row.wait_for()
+    assert "Self-test" in row.inner_text() or "self-test" in row.inner_text().lower()
+    assert row.locator(f'a[href="#/sessions/{session_id}"]').count() == 1
+    shot(page, "athlete-analyses")
+
+    page.goto(f"/#/sessions/{session_id}")
+    card = page.locator(f'.job-panel[data-job-id="{job_id}"]')
+    card.get_by_role("button", name=f"Delete job {job_id}").click()
+    dialog = page.get_by_role("dialog")
+    assert "The recordings stay" in dialog.inner_text()
+    dialog.get_by_role("button", name="Delete job").click()
+    card.wait_for(state="detached")
+    assert client.get(f"/api/v1/jobs/{job_id}", headers=headers).status_code == 404
+
+    page.goto(f"/#/athletes/{athlete_id}")
+    page.locator("#archive-athlete").click()
+    page.get_by_role("dialog").get_by_role("button", name="Archive").click()
+    page.locator("#archived-badge").wait_for()
+    roster = [a["id"] for a in client.get("/api/v1/athletes", headers=headers).json()["items"]]
+    assert athlete_id not in roster
+    page.goto("/#/athletes")
+    page.locator("#show-archived").check()
+    page.locator(f'a[href="#/athletes/{athlete_id}"]').wait_for()
+    shot(page, "roster-archived")
+    page.locator(f'a[href="#/athletes/{athlete_id}"]').click()
+    page.locator("#archive-athlete", has_text="Bring back").click()
+    page.get_by_role("dialog").get_by_role("button", name="Bring back").click()
+    page.locator("#archived-badge").wait_for(state="detached")
+    roster = [a["id"] for a in client.get("/api/v1/athletes", headers=headers).json()["items"]]
+    assert athlete_id in roster

@@ -1,9 +1,9 @@
 // Athlete page: details, sessions timeline, baselines (build from chosen trials), and the
 // technique-evolution chart (distance to the baseline per session; click a point → that session).
-import { canWrite, del, download, get, post } from "../api.js";
+import { canWrite, del, download, get, patch, post } from "../api.js";
 import { empty, errorBox, fmt, fmtDate, h, loading, mount, openDialog, toast, uid } from "../dom.js";
 import { athleteDialog, paramsForm, sessionDialog } from "../forms.js";
-import { jobKinds, jobPanel } from "../jobs.js";
+import { jobKinds, jobPanel, kindTitle, statusBadge } from "../jobs.js";
 import { drawFigure } from "../plots.js";
 
 const FEATURE_WORDS = {
@@ -50,14 +50,32 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
   ];
   const header = h("div", {},
     h("p", { class: "crumbs" }, h("a", { href: "#/athletes" }, "Athletes")),
-    h("div", { class: "row space" }, h("h1", {}, athlete.name),
+    h("div", { class: "row space" }, h("h1", {}, athlete.name, athlete.archived ? h("span", { class: "badge", id: "archived-badge" }, " archived") : null),
       writer ? h("div", { class: "row" },
         h("button", { type: "button", class: "secondary", onclick: () => athleteDialog(athlete, () => go(location.hash)) }, "Edit athlete"),
         h("button", { type: "button", id: "new-session", onclick: () => sessionDialog(athlete.id, null, (s) => go(`#/sessions/${s.id}`)) }, "+ New session"),
+        h("button", { type: "button", class: "secondary", id: "archive-athlete", onclick: () => archiveAthlete() }, athlete.archived ? "Bring back to the roster" : "Archive athlete"),
         h("button", { type: "button", class: "danger", id: "delete-athlete", onclick: () => deleteAthlete() }, "Delete athlete"))
         : null),
+    athlete.archived ? h("p", { class: "hint" }, `${athlete.name} is archived: hidden from the roster, with every session, baseline and result kept.`) : null,
     h("dl", { class: "kv" }, facts.flatMap(([k, v]) => [h("dt", {}, k), h("dd", {}, v)])),
     athlete.notes ? h("p", {}, athlete.notes) : null);
+
+  // Archive: off the roster (left the team, a season out), everything kept; the roster's
+  // "Archived athletes" lists them and this button brings one back.
+  function archiveAthlete() {
+    const archive = !athlete.archived;
+    openDialog(archive ? `Archive ${athlete.name}?` : `Bring ${athlete.name} back to the roster?`,
+      h("p", {}, archive ? `${athlete.name} leaves the roster; sessions, recordings, baselines and results are all kept and the athlete can be brought back at any time.`
+        : `${athlete.name} will be listed on the roster again.`), {
+        submitText: archive ? "Archive" : "Bring back",
+        onSubmit: async () => {
+          await patch(`athletes/${athlete.id}`, { archived: archive });
+          toast(archive ? `${athlete.name} archived.` : `${athlete.name} is back on the roster.`);
+          go(location.hash);
+        },
+      });
+  }
 
   function deleteAthlete() {
     const recordings = sessions.reduce((n, s) => n + (s.trial_count || 0), 0);
@@ -149,8 +167,45 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
     mount(baselineList, baselines.length === 0 ? empty("No baseline yet. A baseline is built from a few reference recordings of good technique.")
       : h("ul", {}, baselines.map((b) => h("li", {},
         h("a", { href: `#/baselines/${b.id}` }, b.name || `Baseline ${b.id}`),
-        h("span", { class: "muted" }, ` · ${b.signal}${b.member_trial_ids ? ` · ${b.member_trial_ids.length} recording${b.member_trial_ids.length === 1 ? "" : "s"}` : ""}${b.n_cycles ? ` · ${b.n_cycles} cycles` : ""}${b.created_at ? ` · ${fmtDate(b.created_at)}` : ""}`)))));
+        h("span", { class: "muted" }, ` · ${b.signal}${b.member_trial_ids ? ` · ${b.member_trial_ids.length} recording${b.member_trial_ids.length === 1 ? "" : "s"}` : ""}${b.n_cycles ? ` · ${b.n_cycles} cycles` : ""}${b.created_at ? ` · ${fmtDate(b.created_at)}` : ""}`),
+        writer ? h("button", { type: "button", class: "link danger", "aria-label": `Delete baseline ${b.name || b.id}`, onclick: () => deleteBaseline(b) }, "Delete") : null))));
   }
+
+  function deleteBaseline(b) {
+    const name = b.name || `Baseline ${b.id}`;
+    openDialog(`Delete the baseline “${name}”?`, h("div", {},
+      h("p", {}, `The baseline and every comparison with it will be deleted: its points leave the technique-evolution chart. The recordings it was built from stay, and so do the jobs (their results are history).`),
+      h("p", { class: "small" }, "This cannot be undone.")), {
+      submitText: "Delete baseline",
+      onSubmit: async () => {
+        await del(`baselines/${b.id}`);
+        toast(`Deleted the baseline “${name}”.`);
+        await loadBaselines();
+        await loadSignals();
+        await loadAnalyses();
+      },
+    });
+  }
+
+  // ---- every analysis of this athlete (session jobs, baselines across sessions, comparisons) ----
+  const analysesBox = h("div", { id: "athlete-analyses" });
+  const sessionDate = Object.fromEntries(sessions.map((s) => [s.id, s.date]));
+  async function loadAnalyses() {
+    let page;
+    try { page = await get("jobs", { athlete_id: athleteId, limit: 200 }); } catch (err) { mount(analysesBox, errorBox(err.message)); return; }
+    if (signal.aborted) return;
+    const jobs = page.items;
+    mount(analysesBox, jobs.length === 0 ? empty("No analyses yet.") : h("div", { class: "table-wrap", tabindex: "0", role: "region", "aria-label": "Analyses of this athlete" }, h("table", {},
+      h("caption", {}, `${page.total} ${page.total === 1 ? "analysis" : "analyses"}, newest first${page.total > jobs.length ? ` (the latest ${jobs.length} shown)` : ""}`),
+      h("thead", {}, h("tr", {}, ["Analysis", "Session", "Started", "Status"].map((c) => h("th", { scope: "col" }, c)))),
+      h("tbody", {}, jobs.map((j) => h("tr", { "data-job-id": String(j.id) },
+        h("td", {}, h("a", { href: `#/jobs/${j.id}` }, `${kindTitle(j.kind)} · job ${j.id}`)),
+        h("td", {}, j.session_id && sessionDate[j.session_id] ? h("a", { href: `#/sessions/${j.session_id}` }, fmtDate(sessionDate[j.session_id])) : "several sessions"),
+        h("td", {}, fmtDate(j.created_at)),
+        h("td", {}, statusBadge(j.status))))))));
+  }
+  const analysesCard = h("section", { class: "card", "aria-labelledby": "an-title" },
+    h("h2", { id: "an-title" }, "Analyses"), analysesBox);
 
   // A baseline (ch. 4: template + spread of reference cycles) is built by a background job from the
   // ticked reference recordings. Signal and name are asked here; the other baseline_build
@@ -219,10 +274,11 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
     h("div", { class: "grid" },
       h("section", { class: "card", "aria-labelledby": "sess-title" }, h("h2", { id: "sess-title" }, "Sessions"), timeline),
       baselineCard),
-    evoCard);
+    evoCard, analysesCard);
 
   await loadBaselines();
   await loadSignals();
+  await loadAnalyses();
 
   async function loadSignals() {
     try {

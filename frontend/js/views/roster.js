@@ -26,17 +26,21 @@ export async function rosterView(main, { signal, go }) {
     ? h("button", { type: "button", id: "add-athlete", onclick: () => athleteDialog(null, (a) => go(`#/athletes/${a.id}`)) }, "+ Add athlete")
     : null;
 
+  // Archived athletes (left the team, a season out) are apart from the roster, everything kept.
+  const showArchived = h("input", { type: "checkbox", id: "show-archived", checked: params.get("archived") === "1" });
   mount(main,
     h("div", { class: "row space" }, h("h1", {}, "Athletes"), addBtn),
     h("div", { class: "card" },
-      h("div", { class: "field", role: "search" }, h("label", { for: "athlete-search" }, "Search athletes"), search),
+      h("div", { class: "row" },
+        h("div", { class: "field", role: "search" }, h("label", { for: "athlete-search" }, "Search athletes"), search),
+        h("div", { class: "field check" }, showArchived, h("label", { for: "show-archived" }, "Archived athletes instead"))),
       list, pager));
 
   async function load() {
     mount(list, loading("Loading athletes…"));
     let page;
     try {
-      page = await get("athletes", { q: search.value.trim(), limit: PAGE, offset });
+      page = await get("athletes", { q: search.value.trim(), limit: PAGE, offset, ...(showArchived.checked ? { archived: "true" } : {}) });
     } catch (err) {
       mount(list, errorBox(err.message));
       return;
@@ -44,8 +48,9 @@ export async function rosterView(main, { signal, go }) {
     if (signal.aborted) return;
     if (page.items.length === 0) {
       mount(list, empty(search.value.trim()
-        ? `No athlete matches “${search.value.trim()}”.`
-        : canWrite() ? "No athletes yet. Add the first one with “Add athlete”." : "No athletes yet."));
+        ? `No ${showArchived.checked ? "archived " : ""}athlete matches “${search.value.trim()}”.`
+        : showArchived.checked ? "No archived athletes. An athlete is archived from the athlete page."
+          : canWrite() ? "No athletes yet. Add the first one with “Add athlete”." : "No athletes yet."));
       mount(pager);
       return;
     }
@@ -67,7 +72,7 @@ export async function rosterView(main, { signal, go }) {
       return { tr, spark, athlete: a };
     });
     mount(list, h("div", { class: "table-wrap" }, h("table", {},
-      h("caption", {}, `${page.total} athlete${page.total === 1 ? "" : "s"}`),
+      h("caption", {}, `${page.total} ${showArchived.checked ? "archived " : ""}athlete${page.total === 1 ? "" : "s"}`),
       h("thead", {}, h("tr", {},
         h("th", { scope: "col" }, "Name"),
         h("th", { scope: "col", class: "hide-narrow" }, "Sex"),
@@ -104,14 +109,18 @@ export async function rosterView(main, { signal, go }) {
   }
 
   let timer = 0;
+  const reload = () => {
+    offset = 0;
+    const query = new URLSearchParams();
+    if (search.value.trim()) query.set("q", search.value.trim());
+    if (showArchived.checked) query.set("archived", "1");
+    history.replaceState(null, "", query.toString() ? `#/athletes?${query}` : "#/athletes");
+    load();
+  };
   search.addEventListener("input", () => {
     clearTimeout(timer);
-    timer = setTimeout(() => {
-      offset = 0;
-      const q = search.value.trim();
-      history.replaceState(null, "", q ? `#/athletes?q=${encodeURIComponent(q)}` : "#/athletes");
-      load();
-    }, 250);
+    timer = setTimeout(reload, 250);
   });
+  showArchived.addEventListener("change", reload);
   await load();
 }

@@ -90,7 +90,7 @@ export async function sessionView(main, { params: [sessionId], signal }) {
   function deleteSession() {
     const n = trials.length;
     openDialog(`Delete the session of ${fmtDate(session.date)}?`, h("div", {},
-      h("p", {}, `The session, its ${n} ${n === 1 ? "recording" : "recordings"} and the analyses that only read them (${jobCards.size} shown here) will be deleted with their results.`),
+      h("p", {}, `The session, its ${n} ${n === 1 ? "recording" : "recordings"} and its ${jobCards.size} ${jobCards.size === 1 ? "analysis" : "analyses"} (with any other analysis that read only these recordings) will be deleted with their results.`),
       h("p", { class: "small" }, "Baselines built from these recordings stay; this cannot be undone.")), {
       submitText: "Delete session",
       onSubmit: async () => {
@@ -306,7 +306,14 @@ export async function sessionView(main, { params: [sessionId], signal }) {
     if (jobIds.has(job.id)) return;
     jobIds.add(job.id);
     jobCards.set(job.id, job);
-    const panel = jobPanel(job, { signal, inputsOf, onRunAgain: runAgain });
+    const panel = jobPanel(job, {
+      signal, inputsOf, onRunAgain: runAgain,
+      onDeleted: (j) => {
+        jobCards.delete(j.id);
+        toast(`Deleted job ${j.id}.`);
+        if (!jobsBox.querySelector(".job-panel")) mount(jobsBox, empty("No analyses for this session yet."));
+      },
+    });
     if (top) jobsBox.prepend(panel); else jobsBox.append(panel);
     if (jobsBox.querySelector(".empty")) jobsBox.querySelector(".empty").remove();
   }
@@ -325,15 +332,11 @@ export async function sessionView(main, { params: [sessionId], signal }) {
     if (launch) launch(job.kind, job.params || {});
   }
 
+  // Every job started for this session, those that read no recording too (a reference-stroke
+  // simulation); a comparison across sessions is on the athlete page.
   async function loadJobs() {
-    const seen = new Map();
-    for (const t of trials) {
-      try {
-        const page = await get("jobs", { trial_id: t.id, limit: 20 });
-        for (const j of page.items) seen.set(j.id, j);
-      } catch { /* shown per job when opened */ }
-    }
-    const jobs = [...seen.values()].sort((a, b) => b.id - a.id);
+    let jobs = [];
+    try { jobs = (await get("jobs", { session_id: session.id, limit: 200 })).items; } catch (err) { mount(jobsBox, errorBox(err.message)); return; }
     if (signal.aborted) return;
     if (jobs.length === 0 && jobIds.size === 0) mount(jobsBox, empty("No analyses for this session yet."));
     for (const j of jobs) addJob(j, { top: false });
@@ -383,7 +386,7 @@ export async function sessionView(main, { params: [sessionId], signal }) {
       if (opts.params) info = { ...info, defaults: { ...(info.defaults || {}), ...opts.params } };
       mount(formBox, heading, opts.params ? h("p", { class: "small" }, "Filled in with the parameters of the earlier run: change what should differ, then Run.") : null,
         inputsNote(info.kind), opts.before || null, launcher(info, {
-        trialIds: chosen, onStarted: (job) => { addJob(job); mount(formBox); toast(`Started: ${kindTitle(job.kind)}`); }, ...opts,
+        trialIds: chosen, sessionId: session.id, onStarted: (job) => { addJob(job); mount(formBox); toast(`Started: ${kindTitle(job.kind)}`); }, ...opts,
       }));
       heading.tabIndex = -1;
       heading.focus();
