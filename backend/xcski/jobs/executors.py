@@ -76,8 +76,11 @@ def one_blas_thread() -> None:
     threadpool_limits(limits=1, user_api="blas")
 
 
-def lower_priority(parent: int, increment: int = JOB_NICENESS, stopped_by_owner: bool = False) -> None:
-    """Worker initializer: yield the CPU to the web server, and never outlive it.
+def lower_priority(
+    parent: int, increment: int = JOB_NICENESS, stopped_by_owner: bool = False, warm: bool = False
+) -> None:
+    """Worker initializer: yield the CPU to the web server, never outlive it, and (``warm``) load
+    the engines before the first job (jobs.warmup).
 
     A pool worker whose server died (SIGKILL, or a SIGTERM to the process group racing with a pool
     rebuild that spawned fresh workers) is re-parented and would wait for work forever, holding its
@@ -94,6 +97,10 @@ def lower_priority(parent: int, increment: int = JOB_NICENESS, stopped_by_owner:
     if stopped_by_owner:
         _leave_stop_to_owner(parent)  # before starting any thread: threads inherit the signal mask
     threading.Thread(target=_exit_when_orphaned, args=(parent,), name="orphan-watch", daemon=True).start()
+    if warm:
+        from xcski.jobs.warmup import warm_up
+
+        warm_up()
 
 
 def _leave_stop_to_owner(owner: int) -> None:
@@ -128,20 +135,26 @@ def _take_sigterm_from(owner: int) -> None:
             os._exit(128 + signal.SIGTERM)  # as a shell reports death by SIGTERM
 
 
-def make_local_pool(workers: int, stopped_by_owner: bool = False) -> ProcessPoolExecutor:
+def make_local_pool(workers: int, stopped_by_owner: bool = False, warm: bool = False) -> ProcessPoolExecutor:
     """A local process pool (spawn, workers at lower priority that never outlive their owner).
 
     ``stopped_by_owner``: for the server's pool, whose dispatcher ends the workers itself when the
     server stops (_leave_stop_to_owner); the demo loader's pool dies with a Ctrl-C as processes do.
+    ``warm``: start every worker now and let each load the engines (jobs.warmup) while no one waits.
     """
     # spawn, not fork: the server has threads (dispatcher, SQLAlchemy pools) that fork would copy
     # in an undefined state.
-    return ProcessPoolExecutor(
+    pool = ProcessPoolExecutor(
         max_workers=max(1, workers),
         mp_context=multiprocessing.get_context("spawn"),
         initializer=lower_priority,
-        initargs=(os.getpid(), JOB_NICENESS, stopped_by_owner),
+        initargs=(os.getpid(), JOB_NICENESS, stopped_by_owner, warm),
     )
+    if warm:
+        # a spawn pool starts one worker per submit that finds none idle: one no-op per worker
+        for _ in range(max(1, workers)):
+            pool.submit(int)
+    return pool
 
 
 def end_executor(executor: Executor) -> None:
@@ -294,4 +307,4 @@ def fan_out_executor() -> Iterator[Executor | None]:
 def make_executor(settings: Settings) -> Executor:
     if settings.dask_scheduler:
         return DaskExecutor(settings.dask_scheduler)
-    return make_local_pool(settings.workers, stopped_by_owner=True)
+    return make_local_pool(settings.workers, stopped_by_owner=True, warm=True)

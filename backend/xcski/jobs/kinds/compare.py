@@ -46,10 +46,14 @@ def headline(comp: dtw_engine.Comparison, unit: str) -> str:
     if at:
         z = at.get("peak_amplitude_z")
         spread = f" ({z:+.2g} baseline SD)" if z is not None else ""
-        parts.append(f"largest amplitude change {at['peak_amplitude']:+.3g} {u} at "
-                     f"{100 * at['peak_phase']:.0f} % of the cycle{spread}")
-        parts.append(f"largest timing shift {100 * at['peak_timing']:+.2g} % of the cycle at "
-                     f"{100 * at['peak_timing_phase']:.0f} %")
+        parts.append(
+            f"largest amplitude change {at['peak_amplitude']:+.3g} {u} at "
+            f"{100 * at['peak_phase']:.0f} % of the cycle{spread}"
+        )
+        parts.append(
+            f"largest timing shift {100 * at['peak_timing']:+.2g} % of the cycle at "
+            f"{100 * at['peak_timing_phase']:.0f} %"
+        )
     return "; ".join(parts) + "."
 
 
@@ -123,8 +127,14 @@ def run(ctx: JobContext) -> JobOutput:
         comp = every if not excluded else dtw_engine.compare_to_baseline(kept, baseline)
         cycle_rows.append(
             [
-                [trial.original_name, k + 1, c.size / baseline.fs, float(d), outliers.reasons[k] or None,
-                 k + 1 in excluded]
+                [
+                    trial.original_name,
+                    k + 1,
+                    c.size / baseline.fs,
+                    float(d),
+                    outliers.reasons[k] or None,
+                    k + 1 in excluded,
+                ]
                 for k, (c, d) in enumerate(zip(cycles, every.distances, strict=True))
             ]
         )
@@ -147,9 +157,7 @@ def run(ctx: JobContext) -> JobOutput:
                 "test_method": next(iter(comp.tests.values()))["method"] if comp.tests else "",
                 "headline": f"Cycles from {sc.source}. " + headline(comp, baseline.unit),
                 "cycle_source": sc.source,
-                "outlier_cycles": [
-                    {"cycle": k + 1, "why": r} for k, r in enumerate(outliers.reasons) if r
-                ],
+                "outlier_cycles": [{"cycle": k + 1, "why": r} for k, r in enumerate(outliers.reasons) if r],
                 "excluded_cycles": excluded,
             }
         )
@@ -278,8 +286,19 @@ def tables(
             "effect = delta / SD of one baseline cycle; z = delta / SE of the session mean (the spread of "
             "the baseline's session means, or the standard error with one baseline session); p from the "
             "session test (cycles nested in sessions), distance one-sided",
-            ["recording", "feature", "trial_mean", "baseline_mean", "baseline_sd", "delta", "effect", "z",
-             "p", "verdict", "test"],
+            [
+                "recording",
+                "feature",
+                "trial_mean",
+                "baseline_mean",
+                "baseline_sd",
+                "delta",
+                "effect",
+                "z",
+                "p",
+                "verdict",
+                "test",
+            ],
             clean,
         )
     }
@@ -295,14 +314,28 @@ def tables(
         if not at:
             continue
         for i, u in enumerate(at["phase"]):
-            phase_rows.append([trial["name"], 100.0 * u, at["amplitude_mean"][i], at["amplitude_sd"][i],
-                               100.0 * at["timing_mean"][i], 100.0 * at["timing_sd"][i]])
+            phase_rows.append(
+                [
+                    trial["name"],
+                    100.0 * u,
+                    at["amplitude_mean"][i],
+                    at["amplitude_sd"][i],
+                    100.0 * at["timing_mean"][i],
+                    100.0 * at["timing_sd"][i],
+                ]
+            )
     if phase_rows:
         u = shown.unit or "units"
         out["amplitude_timing"] = (
             "Amplitude change and timing shift per phase of the cycle (after registration)",
-            ["recording", "cycle_percent", f"amplitude_{u}", f"baseline_sd_{u}", "timing_percent",
-             "baseline_sd_percent"],
+            [
+                "recording",
+                "cycle_percent",
+                f"amplitude_{u}",
+                f"baseline_sd_{u}",
+                "timing_percent",
+                "baseline_sd_percent",
+            ],
             [[None if isinstance(v, float) and not np.isfinite(v) else v for v in r] for r in phase_rows],
         )
     return out

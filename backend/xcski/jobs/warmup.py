@@ -1,0 +1,32 @@
+"""Warm a fresh pool worker before its first job: the coach who clicks Run should not wait for it.
+
+A spawned worker starts cold. Measured on this 2-core machine under load, the first 30-stroke
+simulation after a server start waited ~5 s for the worker to start, ~4 s for the job kinds' imports
+(scipy, numba, the engines) and ~2 s for numba to load its cached kernels — more than the
+simulation itself. The pool's initializer calls :func:`warm_up` in every worker it starts, once,
+while no job waits (benchmarks/click_to_answer.py shows the difference).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+log = logging.getLogger(__name__)
+
+
+def warm_up() -> float:
+    """Import every job kind and run a one-stroke reference simulation (which loads the simulation's
+    compiled kernels); returns the seconds it took. Never raises: a worker that could not warm up
+    still runs jobs, only its first one is slower."""
+    started = time.perf_counter()
+    try:
+        from xcski.engines import simulation as sim
+        from xcski.jobs.registry import available_kinds
+
+        for kind in available_kinds().values():
+            kind.module()
+        sim.simulate(model=1, preset="thesis", strokes=1)
+    except Exception:  # noqa: BLE001 - warming is an optimisation, never a reason for a broken pool
+        log.exception("warming the job worker failed; its first job loads what it needs itself")
+    return time.perf_counter() - started
