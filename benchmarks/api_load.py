@@ -147,7 +147,7 @@ def _wait(c: httpx.Client, job_id: int, timeout: float = 300) -> dict[str, Any]:
 
 def seed(url: str, tmp: Path, n_athletes: int = 3, n_sessions: int = 4) -> dict[str, Any]:
     """Athletes with weekly sessions, a baseline and a comparison each, and finished engine results."""
-    from xcski import io
+    from xcski import io as readers
     from xcski.demo.gait import write_knee_c3d
     from xcski.engines.poles import synthetic
 
@@ -191,7 +191,7 @@ def seed(url: str, tmp: Path, n_athletes: int = 3, n_sessions: int = 4) -> dict[
     reference = {"model": 1, "strokes": 2, "reference_stroke": True}
     sim = c.post("/api/v1/jobs", json={"kind": "simulation", "params": reference}).json()
     truth = synthetic.pole_session(n_cycles=10, rate=500.0, seed=1)
-    io.write_imu_csv(tmp / "grip.csv", truth.grip.time, truth.grip.acc, truth.grip.gyro)
+    readers.write_imu_csv(tmp / "grip.csv", truth.grip.time, truth.grip.acc, truth.grip.gyro)
     sess = c.get("/api/v1/sessions", params={"athlete_id": athletes[0]}).json()["items"][0]
     grip = c.post(
         f"/api/v1/sessions/{sess['id']}/trials", files={"file": ("grip.csv", (tmp / "grip.csv").read_bytes())}

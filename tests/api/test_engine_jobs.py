@@ -4,7 +4,7 @@ synthetic sessions whose truth is known."""
 from __future__ import annotations
 
 import numpy as np
-from xcski import io
+from xcski import io as readers
 from xcski.engines.poles import synthetic
 
 from ..support import wait_job
@@ -115,7 +115,7 @@ def test_pole_analysis_job_on_a_synthetic_session(client, admin_headers, tmp_pat
             delimiter=",",
             fmt="%.10g",
         )
-    io.write_button_log(tmp_path / "button.csv", truth.button_time, truth.button_state)
+    readers.write_button_log(tmp_path / "button.csv", truth.button_time, truth.button_state)
     grip = _upload(client, h, sid, tmp_path / "grip.csv")
     button = _upload(client, h, sid, tmp_path / "button.csv")
     assert (grip["kind"], button["kind"]) == ("imu_csv", "button_log")
@@ -165,7 +165,7 @@ def test_pole_analysis_job_on_both_poles_with_a_force_handle(client, admin_heade
     hl = synthetic.force_handle(left, rate=250.0, clock=(1.0 + 120e-6, 2.35), seed=1)
     hr = synthetic.force_handle(right, rate=250.0, clock=(1.0 + 120e-6, 2.35), seed=2)
     n = min(hl.time.size, hr.time.size)
-    io.write_pole_force(
+    readers.write_pole_force(
         tmp_path / "handle.csv",
         hl.time[:n],
         {"left": hl.force[:n], "right": hr.force[:n]},
@@ -175,7 +175,7 @@ def test_pole_analysis_job_on_both_poles_with_a_force_handle(client, admin_heade
         ("left_grip.csv", left, 0.0),
         ("right_grip.csv", right, 5.5),
     ):
-        io.write_imu_csv(tmp_path / name, s.grip.time + shift, s.grip.acc, s.grip.gyro)
+        readers.write_imu_csv(tmp_path / name, s.grip.time + shift, s.grip.acc, s.grip.gyro)
         ids.append(_upload(client, h, sid, tmp_path / name)["id"])
     handle = _upload(client, h, sid, tmp_path / "handle.csv")
     assert handle["kind"] == "pole_force"

@@ -23,7 +23,7 @@ import httpx
 import psutil
 import pytest
 import yaml
-from xcski import io
+from xcski import io as readers
 from xcski.engines.poles import synthetic
 
 from ..support import REPO, free_port, wait_job
@@ -260,7 +260,7 @@ def test_the_containers_commands_run_a_job_end_to_end(stack: dict[str, Any], tmp
             "/api/v1/sessions", json={"athlete_id": a["id"], "date": "2026-02-02"}, headers=h
         ).json()["id"]
         truth = synthetic.pole_session(n_cycles=8, rate=500.0, seed=11)
-        io.write_imu_csv(tmp_path / "grip.csv", truth.grip.time, truth.grip.acc, truth.grip.gyro)
+        readers.write_imu_csv(tmp_path / "grip.csv", truth.grip.time, truth.grip.acc, truth.grip.gyro)
         up = c.post(
             f"/api/v1/sessions/{sid}/trials",
             files={"file": ("grip.csv", (tmp_path / "grip.csv").read_bytes())},

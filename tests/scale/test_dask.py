@@ -12,7 +12,7 @@ from pathlib import Path
 import httpx
 import numpy as np
 import pytest
-from xcski import io
+from xcski import io as readers
 from xcski.demo.gait import write_knee_c3d
 from xcski.engines.poles import synthetic
 
@@ -72,10 +72,10 @@ def test_jobs_of_every_engine_run_on_the_dask_workers(
             headers=h,
         ).json()["id"]
         truth = synthetic.pole_session(n_cycles=12, rate=500.0, seed=5)
-        io.write_imu_csv(
+        readers.write_imu_csv(
             tmp_path / "grip.csv", truth.grip.time, truth.grip.acc, truth.grip.gyro
         )
-        io.write_button_log(
+        readers.write_button_log(
             tmp_path / "button.csv", truth.button_time, truth.button_state
         )
         grip, button = (

@@ -6,7 +6,7 @@ import subprocess
 from pathlib import Path
 
 import httpx
-from xcski import io
+from xcski import io as readers
 from xcski.demo.gait import write_knee_c3d
 from xcski.engines.poles import synthetic
 
@@ -22,8 +22,8 @@ def test_upload_folder_creates_session_reports_each_file_and_fails_on_bad_ones(t
     folder = tmp_path / "session"
     folder.mkdir()
     truth = synthetic.pole_session(n_cycles=4, rate=200.0, seed=1)
-    io.write_imu_csv(folder / "grip.csv", truth.grip.time, truth.grip.acc, truth.grip.gyro)
-    io.write_button_log(folder / "button.csv", truth.button_time, truth.button_state)
+    readers.write_imu_csv(folder / "grip.csv", truth.grip.time, truth.grip.acc, truth.grip.gyro)
+    readers.write_button_log(folder / "button.csv", truth.button_time, truth.button_state)
     write_knee_c3d(folder / "knee.c3d", peak_deg=60.0, seed=0)
     (folder / "broken.c3d").write_bytes(b"\x02\x50" + b"\x00" * 100)  # c3d header, then nothing
     (folder / ".DS_Store").write_bytes(b"finder junk")

@@ -33,18 +33,18 @@ def _clean(value: Any) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
-    from xcski import io
+    from xcski import io as readers
 
     try:
-        grip = io.read_imu_csv(Path(args.grip))
+        grip = readers.read_imu_csv(Path(args.grip))
         kwargs: dict[str, Any] = {}
         if args.tip:
-            tip = io.read_imu_csv(Path(args.tip))
+            tip = readers.read_imu_csv(Path(args.tip))
             kwargs.update(tip_acc=tip.acc(), tip_gyro=tip.gyro(), tip_time=tip.time, tip_rate=tip.rate)
             if args.tip_offset is not None:
                 kwargs["tip_offset"] = [0.0, 0.0, args.tip_offset]
         if args.button:
-            b = io.read_button_log(Path(args.button))
+            b = readers.read_button_log(Path(args.button))
             state = b.raw_state if b.raw_state.size else b.data[:, 0]
             kwargs.update(button_time=b.time, button_state=state, button_stable=args.button_stable)
         manual: dict[str, float] = {}
@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
             manual_offsets=manual or None,
             **kwargs,
         )
-    except ValueError as exc:  # reader errors (io.ReadError) and engine errors (incl. SyncError)
+    except ValueError as exc:  # reader errors (readers.ReadError) and engine errors (incl. SyncError)
         print(f"xcski poles: {exc}", file=sys.stderr)
         return 2
     out = result.summary()

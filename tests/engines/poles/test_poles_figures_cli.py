@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import plotly.graph_objects as go
 import pytest
-from xcski import io
+from xcski import io as readers
 from xcski.cli import main
 from xcski.engines.poles import analyze
 from xcski.engines.poles.synthetic import pole_session
@@ -78,9 +78,9 @@ def test_figure_errors(arrays) -> None:
 
 def test_cli_writes_json_and_cycle_csv(small, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     s = small
-    io.write_imu_csv(tmp_path / "grip.csv", s.grip.time, s.grip.acc, s.grip.gyro)
-    io.write_imu_csv(tmp_path / "tip.csv", s.tip.time, s.tip.acc, s.tip.gyro)
-    io.write_button_log(tmp_path / "button.csv", s.button_time, s.button_state)
+    readers.write_imu_csv(tmp_path / "grip.csv", s.grip.time, s.grip.acc, s.grip.gyro)
+    readers.write_imu_csv(tmp_path / "tip.csv", s.tip.time, s.tip.acc, s.tip.gyro)
+    readers.write_button_log(tmp_path / "button.csv", s.button_time, s.button_state)
     out, cyc = tmp_path / "out.json", tmp_path / "cycles.csv"
     code = main(
         [
