@@ -167,3 +167,46 @@ def job_row(database_url: str, job_id: int) -> Any:
         assert job is not None
         db.expunge(job)
         return job
+
+
+def built_demo(tmp_path_factory: Any, into: Path) -> tuple[str, str]:
+    """A data folder with the demo (``xcski demo --reset``) at ``into``; returns its "email", "password".
+
+    The demo costs minutes of engine work, and several test modules read it (test_demo, the
+    at-a-glance pages): it is built once per test run, under a lock shared by the xdist workers, and
+    each caller gets its own copy, which it may change. ``XCSKI_TEST_DEMO_DIR`` (with
+    ``XCSKI_TEST_DEMO_LOGIN`` = "email password") names a folder built before. On a PostgreSQL pass
+    the database is not in the folder, so the demo is built for each caller.
+    """
+    import fcntl
+    import re
+    import shutil
+
+    given = os.environ.get("XCSKI_TEST_DEMO_DIR")
+    if given:
+        shutil.copytree(given, into, ignore=shutil.ignore_patterns("server-*.log", "*.lock"))
+        email, password = os.environ["XCSKI_TEST_DEMO_LOGIN"].split()
+        return email, password
+
+    def build(data: Path) -> tuple[str, str]:
+        env = server_env(data)
+        env.pop("XCSKI_ADMIN_EMAIL")
+        env.pop("XCSKI_ADMIN_PASSWORD")
+        r = subprocess.run([*XCSKI, "demo", "--reset"], env=env, capture_output=True, text=True, timeout=1500)
+        assert r.returncode == 0, r.stderr
+        m = re.search(r"^demo login: (\S+) / (\S+)$", r.stdout, re.M)
+        assert m, r.stdout
+        return m.group(1), m.group(2)
+
+    if os.environ.get("XCSKI_TEST_DATABASE_URL"):
+        return build(into)
+    base = Path(tmp_path_factory.getbasetemp())
+    shared = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+    with open(shared / "demo.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # the other workers wait for the one that builds
+        login = shared / "demo-login.txt"
+        if not login.exists():
+            login.write_text(" ".join(build(shared / "demo-data")))
+        shutil.copytree(shared / "demo-data", into, ignore=shutil.ignore_patterns("server-*.log", "*.lock"))
+        email, password = login.read_text().split()
+    return email, password

@@ -6,16 +6,13 @@ header carries its unit.
 
 The demo takes minutes of engine work: ``XCSKI_TEST_DEMO_DIR`` names a data folder already built with
 ``xcski demo --reset`` (copied, never changed) and ``XCSKI_TEST_DEMO_LOGIN`` its "email password";
-without them the demo is built here, signed in as the tests' admin."""
+without them the run's demo is built once and copied (tests/support.built_demo)."""
 
 from __future__ import annotations
 
 import csv
 import io
-import os
 import re
-import shutil
-import subprocess
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -24,13 +21,10 @@ import httpx
 import pytest
 
 from ..support import (
-    ADMIN_EMAIL,
-    ADMIN_PASSWORD,
     REPO,
-    XCSKI,
+    built_demo,
     live_server,
     login,
-    server_env,
 )
 from .conftest import CHROMIUM, CHROMIUM_ARGS, shot, sign_in
 
@@ -71,20 +65,7 @@ def _overlaps(boxes: list[dict[str, Any]], tol: float = 2.0) -> list[tuple[str, 
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Any, str, str]]:
     data = tmp_path_factory.mktemp("demo") / "data"
-    given = os.environ.get("XCSKI_TEST_DEMO_DIR")
-    if given:
-        shutil.copytree(given, data, ignore=shutil.ignore_patterns("server-*.log", "*.lock"))
-        email, password = os.environ["XCSKI_TEST_DEMO_LOGIN"].split()
-    else:
-        r = subprocess.run(
-            [*XCSKI, "demo", "--reset"],
-            env=server_env(data),
-            capture_output=True,
-            text=True,
-            timeout=1500,
-        )
-        assert r.returncode == 0, r.stderr
-        email, password = ADMIN_EMAIL, ADMIN_PASSWORD
+    email, password = built_demo(tmp_path_factory, data)
     with live_server(data, XCSKI_WORKERS="1") as srv:
         yield srv, email, password
 
