@@ -703,6 +703,15 @@ def _crossing_up(x: FloatArray, level: float, start: int, stop: int) -> float:
 
 
 @nb.njit(cache=True)
+def _vertex(s_f: float, y_f: float, s_r: float, y_r: float, lo: float, hi: float) -> float:
+    """Where the line y_f + s_f·u meets y_r + s_r·u (u in samples from a reference sample), clipped to
+    [lo, hi]; NaN if the rising line is not steeper than the falling one (no vertex)."""
+    if s_r <= s_f:
+        return np.nan
+    return min(max((y_f - y_r) / (s_r - s_f), lo), hi)
+
+
+@nb.njit(cache=True)
 def _lift_from(resid: FloatArray, qs: int, qe: int, stop: int, threshold: float, lift_low: float) -> float:
     """Lift after the core [qs, qe) on ``resid`` (samples; NaN if none): the line through the crossings of
     1× and 2× ``threshold`` extrapolated to zero, else the ``threshold`` crossing stepped back to
@@ -773,13 +782,25 @@ def snow_events(
         else:
             sigma = 0.25
         delta = max(4.0 * sigma, 0.2)
-        # up the pulse (backwards in time) to its peak, stopping once it has fallen by δ from the best
+        # up the pulse (backwards in time) to its peak, stopping once it has fallen by δ from the best. A
+        # rise that suddenly steepens again going back (a step more than 3× the last one, which had halved)
+        # is the swing's own braking behind a stop pulse it hides: at 100 Hz a 10-ms stop after a hard
+        # braking leaves no trough between them, and the walk would climb the swing's pulse instead
         k = qs
         best = a_up[qs]
         j = qs
+        hidden = False
         while j > lo:
             j -= 1
             if a_up[j] > best:
+                if j + 2 <= qs:
+                    d0 = a_up[j] - a_up[j + 1]
+                    d1 = a_up[j + 1] - a_up[j + 2]
+                    d2 = a_up[j + 2] - a_up[j + 3] if j + 3 <= qs else np.inf
+                    if d0 > 3.0 * max(d1, delta) and d1 < 0.5 * d2:
+                        hidden = True
+                        k = j + 1
+                        break
                 best = a_up[j]
                 k = j
             elif a_up[j] < best - delta:
@@ -790,18 +811,28 @@ def snow_events(
         # down to the trough before it
         kd = k
         low = a_up[k]
-        j = k
-        while j > lo:
-            j -= 1
-            if a_up[j] < low:
-                low = a_up[j]
-                kd = j
-            elif a_up[j] > low + delta:
-                break
-        height = best - low
-        if k == kd:
-            continue
-        if height < impact_min:
+        if not hidden:
+            j = k
+            while j > lo:
+                j -= 1
+                if a_up[j] < low:
+                    low = a_up[j]
+                    kd = j
+                elif a_up[j] > low + delta:
+                    break
+            if k == kd:
+                continue
+        height = best - low if not hidden else 0.0
+        if kd >= 2 and kd + 1 < n and a_up[kd - 1] - a_up[kd] > height:
+            # a V, not a trough: the swing brakes the tip right up to the touch-down (falling into kd by more
+            # than the stop pulse's height), so sample kd already lies on the stop pulse and the touch-down
+            # is the V's vertex — the line of the braking (kd − 2, kd − 1) meets the line of the stop's rise
+            # (kd, kd + 1) — somewhere in [kd − 1, kd] (eq. 5.3 residual: tip braking, then the snow's pulse)
+            s_f = a_up[kd - 1] - a_up[kd - 2]
+            u = _vertex(s_f, a_up[kd - 1] + s_f, a_up[kd + 1] - a_up[kd], a_up[kd], -1.0, 0.0)
+            plant[i] = kd + (0.0 if np.isnan(u) else u)
+            peak[i] = k
+        elif height < impact_min:
             # a shoulder, not a pulse: at 100 Hz a 10-ms stop right after a hard braking of the swing is
             # one or two samples, with no trough between them; the touch-down is at the shoulder
             plant[i] = float(kd)
@@ -813,6 +844,14 @@ def snow_events(
                 continue
             # the line through (c20, b + 0.2h) and (c50, b + 0.5h) meets b at c20 − (c50 − c20)·0.2/0.3
             plant[i] = max(c20 - (c50 - c20) * (0.2 / 0.3), float(kd))
+            if c20 < kd + 1 < c50 and kd + 2 <= k:
+                # under-sampled rise (the first sample after the trough is already past 20 %): the chord from
+                # the trough to it straddles the touch-down's kink and leans early; the rise itself is the
+                # chord from that first risen sample to the next one, extrapolated to the trough level b
+                s_r = a_up[kd + 2] - a_up[kd + 1]
+                u = _vertex(0.0, a_up[kd], s_r, a_up[kd + 1] - s_r, -1.0, 1.0)
+                if not np.isnan(u):
+                    plant[i] = kd + u
             peak[i] = k
         # lift
         stop = min(n, qe + lift_search)
