@@ -146,14 +146,17 @@ def test_default_method_on_snow(grid: list[Point], rate: float) -> None:
         assert np.std(d, ddof=1) <= 10.0
 
 
-def test_default_lifts_at_every_grid_point(grid: list[Point]) -> None:
-    """Issue 23: lifts at every grid point, not only pooled. Before the causal lift residual the fast corner
-    (1.5 Hz, 60 % contact) led by 8–17 ms. Goal |median| ≤ 5 ms, SD ≤ 10 ms; the 100-Hz corner is at −6 ms
-    (one central-difference sample reaches 10 ms into the swing), so the median bound here is 7 ms."""
+def test_default_method_at_every_grid_point(grid: list[Point]) -> None:
+    """Issue 23 goal at every grid point, not only pooled: ≥ 95 % of plants and lifts found, |median bias|
+    ≤ 5 ms and SD ≤ 10 ms for both. Against the generator's touch-down and lift instants. Before the
+    V-vertex plant and the along-the-pole lift residual the 100-Hz fast corner was at plant +7.6 ms (30-ms
+    stops), one plant point had SD 17.3 ms (a stop pulse hidden behind the swing's braking, timed 73 ms
+    early) and one lift point −6.1 ms."""
     for p in grid:
-        d = p.lift_err["pendulum"]
-        assert np.std(d, ddof=1) <= 10.0, p.label()
-        assert abs(np.median(d)) <= 7.0, p.label()
+        for errs, found in ((p.plant["pendulum"], p.plant_found), (p.lift_err["pendulum"], p.lift_found)):
+            assert found["pendulum"] >= 0.95, p.label()
+            assert np.std(errs, ddof=1) <= 10.0, p.label()
+            assert abs(np.median(errs)) <= 5.0, p.label()
 
 
 def test_every_method_over_the_grid(grid: list[Point]) -> None:

@@ -5,17 +5,22 @@
     inverted-pendulum prediction ω̇ × r + ω × (ω × r) (eq. 5.3, rigid body: a_grip = a_tip + both terms).
     A contact is a *core* where that residual stays small, preceded by the snow's upward stopping pulse.
     Plant = the touch-down: the pulse's rising edge (20–50 % of its height) extrapolated back to the trough
-    before it; this holds for a hard 2-ms impact and for a tip that stops over tens of ms in soft snow,
-    where the thesis's "highest ‖f‖ peak" (§5.5) is no peak at all (0 of 40 plants at a 20-ms stop).
+    before it; this holds for a hard 2-ms impact and for a tip that stops over tens of milliseconds in soft
+    snow, where the thesis's "highest ‖f‖ peak" (§5.5) is no peak at all (0 of 40 plants at a 20-ms stop).
+    Where the swing brakes the tip right up to the touch-down the "trough" is a V and the touch-down its
+    vertex (the line of the braking meets the line of the stop's rise); a stop pulse the braking hides (no
+    trough at 100 Hz) is found where the rise steepens again going back; an under-sampled rise is the chord
+    after the trough, not the one across the kink.
     Lift = the residual's rise after the core (its crossings of 1× and 2× the threshold) extrapolated to
-    zero, which also times a gentle lift — read on the zero-phase residual and on one whose ω is low-passed
-    causally, the later of the two (within 25 ms): at the fastest corner (1.5 Hz, 60 % contact: a 0.27-s
-    swing starts with tip accelerations of 10 g) the zero-phase ω̇ smears the swing backwards and the lift
-    came 8–17 ms early; the causal one cannot see it. Sharp ‖f‖ peaks outside every plant's impact are
-    rejected (the pole hitting the body, thesis §5.5). Issue 23 grid (0.5–1.5 Hz, 25–60 % contact, 10–30 ms
-    stops, 30–60 ms lifts, 100/200 Hz): ≥ 95 % found everywhere; lifts |median| ≤ 6.1 ms and SD ≤ 7 ms at
-    every point (the 100-Hz corner keeps −6 ms: the central difference of ω still reaches one sample, 10 ms,
-    into the swing); plants pooled |median| ≤ 5 ms and SD ≤ 10 ms per rate.
+    zero, which also times a gentle lift — read on the zero-phase residual, on one whose ω is low-passed
+    causally and on the residual along the pole (which no error of ω̇ reaches: ω̇ × r ⊥ r), the latest of
+    them within 25 ms: at the fastest corner (1.5 Hz, 60 % contact: a 0.27-s swing starts with tip
+    accelerations of 10 g) the zero-phase ω̇ smears the swing backwards and the lift came 8–17 ms early, and
+    at 100 Hz the central difference of ω still reached one sample into the swing (−6 ms). Sharp ‖f‖ peaks
+    outside every plant's impact are rejected (the pole hitting the body, thesis §5.5). Issue 23 grid
+    (0.5–1.5 Hz, 25–60 % contact, 10–30 ms stops, 30–60 ms lifts, 100/200 Hz, ``benchmarks/
+    poles_snow_grid.py``): ≥ 95 % found at every point; worst point plant |median| 4.3 ms, SD 4.6 ms; lift
+    |median| 3.7 ms, SD 7.1 ms.
 ``"velocity_ratio"`` (thesis hypothesis 1, eq. 5.5; needs the tip IMU)
     Lift where ‖v_grip‖/‖v_tip‖ leaves ‖r_grip‖/‖r_tip‖; velocities are integrated from each plant in
     the lab frame, starting from the planted-pendulum velocity ω × r.
@@ -136,6 +141,9 @@ class ContactInputs:
     # the residual with ω low-passed causally (forward only): the lift's departure is read on it (None: on
     # ``residual``)
     lift_residual: FloatArray | None = None
+    # |(a_meas − a_pred)·r̂|, the residual along the pole (None: not used): ω̇ × r is perpendicular to r, so an
+    # error in ω̇ — the derivative of a sampled, filtered gyro — cannot reach it (eq. 5.3)
+    axial_residual: FloatArray | None = None
     # plant candidates are the same for every method: remembered per option set (not part of equality)
     plant_cache: dict[tuple[float, ...], tuple[IntArray, IntArray, FloatArray, FloatArray]] = field(
         default_factory=dict, repr=False, compare=False
@@ -176,7 +184,14 @@ def contact_inputs(
     a_pred = pendulum_kernel(w, float(rate), r)
     # eq. 5.3 left side: specific force minus gravity (sensor axes), and its distance to the prediction
     a_meas, resid = measured_and_residual(acc, up, a_pred, G)
-    return ContactInputs(r, w if keep_omega else None, a_pred, a_meas, resid, row_norm(acc), lift_resid)
+    # the same residual along the pole axis r̂: at 100 Hz the swing's angular acceleration after a fast
+    # lift grows by ~60 m/s² per sample at the grip, and the one-sample reach of the central difference of ω
+    # (and its filters) leaks a few m/s² of that into ‖residual‖ before the tip moves — 6 ms early lifts at
+    # the fast corner; along r̂ that term is zero (ω̇ × r ⊥ r) and only ω × (ω × r), from ω itself, remains
+    axial = np.abs((a_meas - a_pred) @ (r / np.linalg.norm(r)))
+    return ContactInputs(
+        r, w if keep_omega else None, a_pred, a_meas, resid, row_norm(acc), lift_resid, axial
+    )
 
 
 def _lowpassed_features(
@@ -236,6 +251,7 @@ def _plants(
     plant_s, lift_s, peak = snow_events(
         resid,
         prepared.lift_residual if prepared.lift_residual is not None else resid,
+        prepared.axial_residual if prepared.axial_residual is not None else resid,
         a_up,
         qs.astype(np.int64),
         qe.astype(np.int64),
@@ -249,10 +265,12 @@ def _plants(
     ok = peak >= 0
     plant_s, lift_s, core = plant_s[ok], lift_s[ok], qs[ok]
     # the acceleration peak of each plant (Fasel's plant, the reference of the baselines): max ‖f‖ between
-    # the touch-down and the start of the contact core
+    # the touch-down and the start of the contact core — from the first sample at or after the touch-down: a
+    # touch-down timed inside the V after a hard braking of the swing has the braking's samples before it
     first = np.floor(plant_s).astype(np.int64)
+    after = np.minimum(np.ceil(plant_s).astype(np.int64), np.maximum(core - 1, first))
     plants_idx = np.array(
-        [a + int(np.argmax(mag[a : max(a + 1, c)])) for a, c in zip(first, core, strict=True)], dtype=np.int64
+        [a + int(np.argmax(mag[a : max(a + 1, c)])) for a, c in zip(after, core, strict=True)], dtype=np.int64
     )
     cand = plant_candidates(acc, rate, prominence, min_separation=0.05, magnitude=mag)
     if plant_s.size:
@@ -736,6 +754,7 @@ def _lift_from(resid: FloatArray, qs: int, qe: int, stop: int, threshold: float,
 def snow_events(
     resid: FloatArray,
     lift_resid: FloatArray,
+    axial_resid: FloatArray,
     a_up: FloatArray,
     quiet_start: NDArray[np.int64],
     quiet_stop: NDArray[np.int64],
@@ -863,8 +882,15 @@ def snow_events(
         # at most the filter's reach (~25 ms at 25 Hz); a causal lift later than that is another event
         la = _lift_from(resid, qs, qe, stop, threshold, lift_low)
         lb = _lift_from(lift_resid, qs, qe, stop, threshold, lift_low)
-        later = lb > la and lb - la <= 0.025 * rate
-        lift[i] = lb if np.isnan(la) or later else la
+        # and along the pole (``axial_resid``), which no error of ω̇ reaches: the latest of the three within
+        # the 25-ms reach of the earliest usable one (zero-phase, else causal)
+        lc = _lift_from(axial_resid, qs, qe, stop, threshold, lift_low)
+        base = lb if np.isnan(la) else la
+        best_lift = base
+        for cand in (lb, lc):
+            if cand > best_lift and cand - base <= 0.025 * rate:
+                best_lift = cand
+        lift[i] = best_lift
     return plant, lift, peak
 
 
