@@ -216,3 +216,84 @@ def test_pole_analysis_job_on_both_poles_with_a_force_handle(client, admin_heade
     assert {"force", "bilateral"} <= names
     one = client.get(f"/api/v1/jobs/{job['id']}/figures/force", headers=h)
     assert one.status_code == 200 and len(one.json()["data"]) >= 3
+
+
+def test_pole_power_says_which_speed_it_used(client, admin_headers, settings, tmp_path) -> None:
+    """Issue 23 item 5: the power P = F_prop·v per cycle uses a typed speed or the mean speed of a simulation
+    of the same session (the page says which and where from); without a speed there is no power, and the
+    page says why. Truth: the generator's propulsive force F·(Rẑ)_x, so the contact-mean power is v times
+    its mean over each true contact."""
+    from xcski.store.db import session_scope
+    from xcski.store.models import Job
+
+    h = admin_headers
+    _, sid = _session(client, h)
+    truth = synthetic.pole_session(n_cycles=10, rate=400.0, seed=5)
+    with open(tmp_path / "grip.csv", "w") as fh:
+        fh.write(
+            "time [s],acc_x [m/s^2],acc_y [m/s^2],acc_z [m/s^2],gyr_x [rad/s],gyr_y [rad/s],gyr_z [rad/s],"
+            "axial force [N]\n"
+        )
+        np.savetxt(
+            fh,
+            np.column_stack([truth.grip.time, truth.grip.acc, truth.grip.gyro, truth.force]),
+            delimiter=",",
+            fmt="%.10g",
+        )
+    grip = _upload(client, h, sid, tmp_path / "grip.csv")
+
+    def run(params: dict) -> dict:
+        r = client.post(
+            "/api/v1/jobs",
+            json={"kind": "pole_analysis", "trial_ids": [grip["id"]], "params": params},
+            headers=h,
+        )
+        assert r.status_code == 202, r.text
+        return wait_job(client, h, r.json()["id"], timeout=300)
+
+    none = run({"pole_length": truth.pole_length})
+    assert none["status"] == "succeeded", none
+    note = none["result_summary"]["power"]
+    assert note["power"] is False and note["text"].startswith("No power: no speed is known")
+    assert all(r["power_cycle_mean_W"] is None for r in none["result_summary"]["cycle_rows"])
+    tables = {t["name"]: t for t in client.get(f"/api/v1/jobs/{none['id']}/tables", headers=h).json()}
+    assert "No power: no speed is known" in tables["cycles"]["title"]
+
+    v = 4.25  # a simulation of this session, as the runner stores one (only its mean speed is read)
+    with session_scope(settings.database_url) as db:
+        team = db.get(Job, none["id"]).team_id
+        sims = [
+            Job(
+                team_id=team,
+                kind="simulation",
+                params={},
+                trial_ids=ids,
+                status="succeeded",
+                result_summary={"mean_speed": v},
+            )
+            for ids in ([grip["id"]], [])
+        ]
+        db.add_all(sims)
+        db.flush()
+        ours, elsewhere = (j.id for j in sims)
+    job = run({"pole_length": truth.pole_length, "speed_from_job": ours})
+    assert job["status"] == "succeeded", job
+    s = job["result_summary"]
+    assert s["power"]["speed_mps"] == v and f"simulation job {ours} of this session" in s["power"]["text"]
+    t = truth.grip.time
+    checked = 0
+    for row in s["cycle_rows"]:
+        if row["power_contact_mean_W"] is None:
+            continue
+        k = int(np.argmin(np.abs(truth.plant_times - row["plant_time_s"])))
+        m = (t >= truth.plant_times[k]) & (t <= truth.lift_times[k])
+        f_mean = np.trapezoid(truth.propulsive_force[m], t[m]) / (truth.lift_times[k] - truth.plant_times[k])
+        assert abs(row["power_contact_mean_W"] / (v * f_mean) - 1) < 0.05, (row, v * f_mean)
+        checked += 1
+    assert checked >= 6
+    tables = {t["name"]: t for t in client.get(f"/api/v1/jobs/{job['id']}/tables", headers=h).json()}
+    assert f"v = {v:.2f} m/s, the mean speed of simulation job {ours}" in tables["cycles"]["title"]
+    typed = run({"pole_length": truth.pole_length, "speed_mps": 3.0, "speed_from_job": ours})
+    assert typed["result_summary"]["power"]["speed_mps"] == 3.0  # a typed speed wins
+    other = run({"pole_length": truth.pole_length, "speed_from_job": elsewhere})
+    assert other["status"] == "failed" and "did not read this session" in other["error"]

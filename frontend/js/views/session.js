@@ -388,6 +388,29 @@ export async function sessionView(main, { params: [sessionId], signal }) {
       heading.tabIndex = -1;
       heading.focus();
     };
+    // The pole power P = F_prop·v needs a speed: offer the mean speed of this session's latest succeeded
+    // simulation (the server checks that the job read this session's recordings), else say how to give one.
+    const speedOffer = async (info) => {
+      let sims = [];
+      try {
+        const page = await get("jobs", { kind: "simulation", status: "succeeded", limit: 100 });
+        const mine = new Set(trials.map((t) => t.id));
+        sims = page.items.filter((j) => (j.trial_ids || []).some((id) => mine.has(id))
+          && Number.isFinite((j.result_summary || {}).mean_speed));
+      } catch { /* no offer; a typed speed still works */ }
+      if (!sims.length) {
+        return h("p", { class: "small", "data-speed-offer": "none" },
+          "Power needs a speed: type one (m/s), or run a simulation of this session first to use its mean speed.");
+      }
+      const sim = sims[0];
+      const v = sim.result_summary.mean_speed;
+      return h("p", { class: "small", "data-speed-offer": String(sim.id) },
+        `This session's simulation (job ${sim.id}) found a mean speed of ${v.toFixed(2)} m/s. `,
+        h("button", { type: "button", class: "secondary",
+          onclick: () => open(info, { params: { speed_from_job: sim.id },
+            before: h("p", { class: "small" }, `Power will use ${v.toFixed(2)} m/s, the mean speed of simulation job ${sim.id} (a typed speed wins).`) }) },
+        "Use it for the power"));
+    };
     const admin = (currentUser() || { coach: {} }).coach.role === "admin";
     for (const kind of ["simulation", "dtw_compare", "pole_analysis", "selftest"]) {
       const info = byKind[kind];
@@ -398,6 +421,7 @@ export async function sessionView(main, { params: [sessionId], signal }) {
       buttons.push(h("button", {
         type: "button", class: kind === "selftest" ? "secondary" : "", "data-kind": kind,
         onclick: async () => {
+          if (kind === "pole_analysis") { open(info, { before: await speedOffer(info) }); return; }
           if (kind !== "dtw_compare") { open(info); return; }
           // A comparison needs a baseline of this athlete: choose it, then compare the ticked trials.
           let baselines = [];

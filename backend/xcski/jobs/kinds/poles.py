@@ -52,7 +52,15 @@ class Params(BaseModel):
         0.1, gt=0, le=1, description="max distance to match an event to the button (s)"
     )
     speed_mps: float | None = Field(
-        None, ge=0, le=15, description="skier speed (m/s) for the pole power F_prop·v; none: no power"
+        None,
+        ge=0,
+        le=15,
+        description="skier speed (m/s) for the pole power F_prop·v; empty: the chosen simulation's, or none",
+    )
+    speed_from_job: int | None = Field(
+        None,
+        ge=1,
+        description="simulation job of this session whose mean speed gives the power (a typed speed wins)",
     )
     force_offset_s: float | None = Field(
         None,
@@ -63,6 +71,38 @@ class Params(BaseModel):
     pair_poles: bool = Field(
         True, description="with left and right recordings (side in the name or label): analyse both poles"
     )
+
+
+def _speed(ctx: JobContext, p: Params) -> tuple[float | None, str]:
+    """The skier speed (m/s) for the power F_prop·v and where it came from, in words; (None, why) when no
+    speed is known. A typed speed wins; else the mean speed of the chosen simulation job, which must have
+    succeeded, be this team's and have read a recording of one of this job's sessions."""
+    if p.speed_mps is not None:
+        return float(p.speed_mps), f"{p.speed_mps:.2f} m/s, typed in the job's parameters"
+    if p.speed_from_job is None:
+        return None, "no speed is known (none was typed and no simulation of this session was chosen)"
+    from xcski.store.db import session_scope
+    from xcski.store.models import Job, Trial
+
+    sessions = {t.session_id for t in ctx.trials}
+    with session_scope(ctx.database_url) as db:
+        job = db.get(Job, p.speed_from_job)
+        if job is None or job.team_id != ctx.team_id or job.kind != "simulation":
+            raise JobError(f"job {p.speed_from_job} (chosen for the speed) is not a simulation of this team")
+        ids = [int(i) for i in job.trial_ids or []]
+        theirs = {t.session_id for t in db.query(Trial).filter(Trial.id.in_(ids))} if ids else set()
+        if not theirs & sessions:
+            raise JobError(
+                f"simulation job {job.id} (chosen for the speed) did not read this session's recordings"
+            )
+        mean = (job.result_summary or {}).get("mean_speed") if job.status == "succeeded" else None
+        if mean is None or not np.isfinite(float(mean)) or float(mean) < 0:
+            raise JobError(
+                f"simulation job {job.id} (chosen for the speed) has no mean speed: it has not succeeded"
+            )
+        return float(
+            mean
+        ), f"{float(mean):.2f} m/s, the mean speed of simulation job {job.id} of this session"
 
 
 def check_inputs(trial_kinds: list[str], params: Mapping[str, Any] | None = None) -> None:
@@ -159,7 +199,7 @@ def _force_for(ctx: JobContext, side: str | None, grip_side: str | None) -> tupl
 
 
 def _run_side(
-    ctx: JobContext, p: Params, side: str | None, lo: float, hi: float
+    ctx: JobContext, p: Params, side: str | None, lo: float, hi: float, speed: float | None = None
 ) -> tuple[pole_engine.PoleAnalysis, dict[str, Any]]:
     """One pole: its grip (and tip, button, force) recordings through ``analyze``; progress in [lo, hi]."""
     grip_t, tip_t, button_t = _pick(ctx, p, side)
@@ -190,8 +230,8 @@ def _run_side(
         if found is not None:  # a force handle's own log: synchronised by the engine (taps / correlation)
             (f_time, f_axial), force_t = found
             kwargs.update(force=f_axial, force_time=f_time)
-    if p.speed_mps is not None and "force" in kwargs:
-        kwargs["speed"] = p.speed_mps
+    if speed is not None and "force" in kwargs:
+        kwargs["speed"] = speed
     manual: dict[str, float] = {}
     if p.button_offset_s is not None:
         manual["button"] = p.button_offset_s
@@ -241,19 +281,35 @@ def _run_side(
     return result, inputs
 
 
+def _power_note(speed: float | None, source: str, has_force: bool) -> dict[str, Any]:
+    """What the page says about the power P = F_prop·v: the speed used and its source, or why none."""
+    if not has_force:
+        text = (
+            "No power: no pole force was recorded (a force handle or a force column), so F_prop is unknown."
+        )
+        return {"speed_mps": None, "source": None, "power": False, "text": text}
+    if speed is None:
+        return {"speed_mps": None, "source": None, "power": False, "text": f"No power: {source}."}
+    text = f"Power P = F_prop·v with v = {source}."
+    return {"speed_mps": speed, "source": source, "power": True, "text": text}
+
+
 def run(ctx: JobContext) -> JobOutput:
     p = Params.model_validate(ctx.params)
     sides = _sides(ctx, p)
+    speed, source = _speed(ctx, p)
     if sides == [None]:
-        result, inputs = _run_side(ctx, p, None, 0.02, 0.95)
+        result, inputs = _run_side(ctx, p, None, 0.02, 0.95, speed)
         summary = result.summary()
         summary["inputs"] = inputs
         summary["cycle_rows"] = result.cycle_rows()
+        summary["power"] = _power_note(speed, source, result.axial is not None)
+        ctx.log(summary["power"]["text"])
         return JobOutput(summary=jsonsafe(summary), arrays=result.to_arrays())
     # both poles: each analysed on its own clock, the right one put on the left grip's by their taps (the
     # athlete taps both poles together); the left pole's results fill the page as for one pole
-    left, left_in = _run_side(ctx, p, "left", 0.02, 0.48)
-    right, right_in = _run_side(ctx, p, "right", 0.48, 0.94)
+    left, left_in = _run_side(ctx, p, "left", 0.02, 0.48, speed)
+    right, right_in = _run_side(ctx, p, "right", 0.48, 0.94, speed)
     warnings = []
     clock = None
     if p.sync and left.grip_taps is not None and right.grip_taps is not None:
@@ -276,6 +332,8 @@ def run(ctx: JobContext) -> JobOutput:
     summary["right"]["cycle_rows"] = right.cycle_rows()
     summary["bilateral"] = pair.summary()
     summary["bilateral_rows"] = pair.rows()
+    summary["power"] = _power_note(speed, source, left.axial is not None or right.axial is not None)
+    ctx.log(summary["power"]["text"])
     arrays = left.to_arrays()
     arrays.update({f"right_{k}": v for k, v in right.to_arrays().items()})
     arrays.update(pair.to_arrays())
@@ -301,6 +359,18 @@ def method_label(summary: dict[str, Any]) -> str:
     return f"angles: {label}; events: {summary.get('primary_method', 'pendulum')}"
 
 
+def power_sentence(summary: dict[str, Any]) -> str:
+    """The page's sentence on the power: which speed and from where, or why there is none (results stored
+    before the power note existed say what their parameters held)."""
+    note = summary.get("power")
+    if isinstance(note, dict) and note.get("text"):
+        return str(note["text"])
+    v = (summary.get("params") or {}).get("speed_mps")
+    if v is None:
+        return "No power: no speed is known."
+    return f"Power P = F_prop·v with v = {float(v):.2f} m/s, typed in the job's parameters."
+
+
 def figures(summary: dict[str, Any], arrays: dict[str, np.ndarray]) -> dict[str, tuple[str, Any]]:
     from xcski.figures import poles as pole_figures
 
@@ -323,7 +393,9 @@ def figures(summary: dict[str, Any], arrays: dict[str, np.ndarray]) -> dict[str,
         )
     if "axial_force" in arrays and "propulsive_force" in arrays:
         out["force"] = (
-            "Pole force: axial and propulsive (N)" + (" — left pole" if "bilateral" in summary else ""),
+            "Pole force: axial and propulsive (N)"
+            + (" — left pole" if "bilateral" in summary else "")
+            + f". {power_sentence(summary)}",
             lambda: pole_figures.force_figure(arrays),
         )
     if "lr_offset_s" in arrays and arrays["lr_offset_s"].size:
@@ -344,10 +416,11 @@ def tables(
 ) -> dict[str, tuple[str, list[str], list[list]]]:
     out: dict[str, tuple[str, list[str], list[list]]] = {}
     rows = summary.get("cycle_rows") or []
+    power = power_sentence(summary)
     if rows:
         columns = list(rows[0])
         out["cycles"] = (
-            f"Per-cycle timing and angles (angles in degrees, times in s; {method_label(summary)})",
+            f"Per-cycle timing and angles (angles in degrees, times in s; {method_label(summary)}). {power}",
             columns,
             [[r.get(c) for c in columns] for r in rows],
         )
@@ -359,7 +432,7 @@ def tables(
         columns = list(right[0])
         out["cycles_right"] = (
             "Right pole: per-cycle timing and angles "
-            f"(angles in degrees, times in s; {method_label(summary)})",
+            f"(angles in degrees, times in s; {method_label(summary)}). {power}",
             columns,
             [[r.get(c) for c in columns] for r in right],
         )
