@@ -113,6 +113,23 @@ def test_pole_headline_against_previous_session() -> None:
     assert plant["change"] == pytest.approx(0.0, abs=1e-9) and plant["outside_spread"] is False
     assert "3 poling cycles of 1 s" in head["sentence"] or "3 poling cycles of 1.00 s" in head["sentence"]
     assert "30 % of the cycle" in head["sentence"]
+    assert not [i for i in head["items"] if i["label"].startswith("Pole power")]  # no speed, no power
+
+
+def test_pole_headline_shows_power_and_its_speed() -> None:
+    """With a power per cycle (W) the card shows its mean and the sentence names the speed's source."""
+    arrays = {
+        "cycle_cycle_time": np.array([1.0, 1.0]),
+        "cycle_contact_time": np.array([0.3, 0.3]),
+        "cycle_pitch_plant": np.zeros(2),
+        "cycle_pitch_lift": np.ones(2),
+        "cycle_power_cycle_mean": np.array([100.0, 120.0]),
+    }
+    text = "Power P = F_prop·v with v = 4.25 m/s, the mean speed of simulation job 7 of this session."
+    head = hl.poles_headline({"power": {"text": text}}, arrays)
+    power = _by(head["items"], "Pole power over the cycle")
+    assert power["value"] == pytest.approx(110.0) and power["unit"] == "W"
+    assert "v = 4.25 m/s, the mean speed of simulation job 7" in head["sentence"]
 
 
 def test_out_of_band_ignores_a_one_sample_spike() -> None:

@@ -438,7 +438,15 @@ def technique_regions(shown: Any, c: Any) -> list[tuple[float, float, str, float
 
 
 def _pole_cycles(arrays: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-    keys = ("cycle_time", "contact_time", "pitch_plant", "pitch_lift", "roll_plant", "propulsive_force_peak")
+    keys = (
+        "cycle_time",
+        "contact_time",
+        "pitch_plant",
+        "pitch_lift",
+        "roll_plant",
+        "propulsive_force_peak",
+        "power_cycle_mean",
+    )
     return {k: np.asarray(arrays.get(f"cycle_{k}", np.zeros(0)), dtype=float) for k in keys}
 
 
@@ -489,6 +497,9 @@ def poles_headline(
     ]
     if np.isfinite(now["propulsive_force_peak"]).any():
         items.append(make("Peak propulsive pole force", "propulsive_force_peak", "N"))
+    if np.isfinite(now["power_cycle_mean"]).any():
+        # P = F_prop·v averaged over the whole cycle (J·v / T); the speed and its source are in the sentence
+        items.append(make("Pole power over the cycle", "power_cycle_mean", "W"))
     n = int(now["cycle_time"].size)
     ct, pt = _fmean(now["cycle_time"]), _fmean(now["contact_time"])
     pp, pl = _fmean(now["pitch_plant"] * deg), _fmean(now["pitch_lift"] * deg)
@@ -510,6 +521,9 @@ def poles_headline(
             sentence += f"; nothing outside the usual spread of {against}"
         else:
             sentence += " (no earlier pole session of this athlete to compare with)"
+    power = summary.get("power")
+    if isinstance(power, dict) and power.get("text"):
+        sentence += ". " + str(power["text"]).rstrip(".")
     return {"items": items, "sentence": sentence + ".", "against": against, "caution": None}
 
 
