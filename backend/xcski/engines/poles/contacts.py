@@ -188,7 +188,7 @@ def contact_inputs(
     # lift grows by ~60 m/s² per sample at the grip, and the one-sample reach of the central difference of ω
     # (and its filters) leaks a few m/s² of that into ‖residual‖ before the tip moves — 6 ms early lifts at
     # the fast corner; along r̂ that term is zero (ω̇ × r ⊥ r) and only ω × (ω × r), from ω itself, remains
-    axial = np.abs((a_meas - a_pred) @ (r / np.linalg.norm(r)))
+    axial = axial_residual(a_meas, a_pred, r / np.linalg.norm(r))
     return ContactInputs(
         r, w if keep_omega else None, a_pred, a_meas, resid, row_norm(acc), lift_resid, axial
     )
@@ -517,6 +517,21 @@ def measured_and_residual(
         z -= a_pred[k, 2]
         resid[k] = np.sqrt(x * x + y * y + z * z)
     return meas, resid
+
+
+@nb.njit(cache=True)
+def axial_residual(a_meas: FloatArray, a_pred: FloatArray, axis: FloatArray) -> FloatArray:
+    """|(a_meas − a_pred)·axis| per sample in one pass (no n×3 temporary)."""
+    n = a_meas.shape[0]
+    out = np.empty(n)
+    ux, uy, uz = axis[0], axis[1], axis[2]
+    for k in range(n):
+        out[k] = abs(
+            (a_meas[k, 0] - a_pred[k, 0]) * ux
+            + (a_meas[k, 1] - a_pred[k, 1]) * uy
+            + (a_meas[k, 2] - a_pred[k, 2]) * uz
+        )
+    return out
 
 
 @nb.njit(cache=True)
