@@ -212,3 +212,21 @@ def test_analyze_without_a_usable_button_returns_angles_and_events() -> None:
         assert np.degrees(np.sqrt(np.mean((r.orientation.pitch - s.pitch) ** 2))) < 1.0
         found = agreement(r.plant_times["pendulum"], s.plant_times, "plant", "pendulum")
         assert found.detection_rate >= 0.95 and abs(found.bias_ms) <= 5.0
+
+
+def test_a_hard_impacts_decay_is_not_taken_for_a_hidden_stop() -> None:
+    """The hidden-stop rule (a rise that steepens again going back from the core) must not fire on the
+    first back-steps of a hard impact's decay: 1-kHz plants were lost that way (483 cycles: 4 missed). The
+    pulse below rises in one sample from a flat swing, so the touch-down is that flat sample."""
+    from xcski.engines.poles.contacts import snow_events
+
+    pulse = [50.0, 93.0, 80.0, 62.0, 46.0, 33.0, 23.0, 16.0, 10.75, 7.4, 4.85, 2.83, 2.25]
+    rng = np.random.default_rng(0)
+    a_up = np.concatenate([rng.normal(0.0, 0.05, 300), pulse, rng.normal(0.0, 0.05, 300)])
+    qs = 300 + len(pulse) - 1  # the core starts at 2.25 m/s², three back-steps jump ×3.5 at once
+    resid = np.abs(a_up)
+    plant, _, peak = snow_events(
+        resid, resid, resid, a_up, np.array([qs]), np.array([qs + 250]), 1000.0, 3.0, 1.0, 1.5, 250, 150
+    )
+    assert peak[0] == 301  # the impact's peak, not a shoulder on its decay
+    assert plant[0] == pytest.approx(299.0, abs=0.5)  # the last swing sample before the one-sample rise

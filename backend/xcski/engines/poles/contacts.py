@@ -827,10 +827,10 @@ def snow_events(
         while j > lo:
             j -= 1
             if a_up[j] > best:
-                if j + 2 <= qs:
+                if j + 3 <= qs:  # three steps seen: a decay tail can start the walk with a jump too
                     d0 = a_up[j] - a_up[j + 1]
                     d1 = a_up[j + 1] - a_up[j + 2]
-                    d2 = a_up[j + 2] - a_up[j + 3] if j + 3 <= qs else np.inf
+                    d2 = a_up[j + 2] - a_up[j + 3]
                     if d0 > 3.0 * max(d1, delta) and d1 < 0.5 * d2:
                         hidden = True
                         k = j + 1
