@@ -40,22 +40,28 @@ install-test: $(VENV)/.test-installed
 run: $(VENV)/.run-installed
 	$(VENV)/bin/xcski serve --demo-if-empty
 
-# Second pass of `make test`: the store, API and job-queue tests again, against a throw-away
-# PostgreSQL 15 cluster (scripts/with-postgres.sh). Left out of that pass, because they exercise
-# nothing the database changes and are the slowest: the 300 MB / over-limit upload streams, the
-# self-contained HTML report, the process-pool worker kill (the same queue calls run in the restart
-# test), the CLI test, which asserts the SQLite file it creates, the demo rebuild (minutes of
-# engine work whose database side the other tests cover), and the schemathesis run over the OpenAPI
-# (two minutes; the answers' schemas do not depend on the database, and the SQLite pass checks them).
-PG_TESTS := tests/api tests/jobs tests/store
+# Second pass of `make test`: what depends on the database, again, against a throw-away PostgreSQL
+# 15 cluster (scripts/with-postgres.sh): the store (migrations, delete services), the job queue and
+# its runs (claims under SKIP LOCKED, re-queues, run ownership), and the API modules whose answers
+# rest on queries, transactions and locks (accounts and tokens, constraints and 422s, CRUD and
+# deletes, concurrent writers, team isolation, the jobs routes, job ownership, the read path,
+# uploads, baselines and evolution). Left out, because the database changes nothing in them: the
+# engine jobs (simulation, sweep, poles, previews, parameter checks), the web-process supervisor
+# and security headers, the CLI and demo (they assert the SQLite file they create), the worker
+# warm-up, the schemathesis run over the OpenAPI, the 300 MB / over-limit upload streams, the
+# self-contained report and the process-pool worker kill (the same queue calls run in the restart
+# test).
+PG_TESTS := tests/store tests/jobs \
+  tests/api/test_auth.py tests/api/test_bad_input.py tests/api/test_crud.py \
+  tests/api/test_hostile_and_concurrent.py tests/api/test_isolation.py tests/api/test_jobs.py \
+  tests/api/test_job_owners.py tests/api/test_read_path.py tests/api/test_uploads.py \
+  tests/api/test_baselines.py
 PG_DESELECT := \
+  --deselect tests/jobs/test_warmup.py::test_warm_up_loads_every_job_kind_without_error \
   --deselect tests/api/test_uploads.py::test_300_mb_upload_streams_with_flat_memory \
   --deselect tests/api/test_uploads.py::test_upload_over_the_limit_is_413 \
   --deselect tests/api/test_baselines.py::test_session_report_is_self_contained_and_escapes_user_text \
-  --deselect tests/api/test_jobs.py::test_worker_killed_mid_job_is_requeued_and_finishes \
-  --deselect tests/api/test_cli.py::test_migrate_create_coach_and_selftest \
-  --deselect tests/api/test_demo.py::test_demo_reset_builds_a_usable_demo \
-  --deselect tests/api/test_openapi_fuzz.py::test_the_whole_api_has_no_server_error_and_keeps_its_documented_schema
+  --deselect tests/api/test_jobs.py::test_worker_killed_mid_job_is_requeued_and_finishes
 
 # Processes per pass (pytest-xdist). A test file runs whole in one process (--dist loadfile), so a
 # module's live server starts once; on a PostgreSQL pass each process gets its own database
