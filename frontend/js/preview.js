@@ -42,13 +42,40 @@ export function previewCard(trial, { onClose } = {}) {
         h("p", { class: "hint" }, "Drag to turn the view; the slider below it steps through the recording."), scene);
       scene.setAttribute("role", "figure");
       scene.setAttribute("aria-label", `${trial.kind === "mvnx" ? "Segment" : "Marker"} positions in 3-D over time`);
-      await drawFigure(scene, body.scene);
+      if (webglAvailable()) {
+        await drawFigure(scene, body.scene);
+      } else {
+        // No WebGL (a remote desktop, a locked-down browser, headless print): plotly's 3-D scene
+        // would stay blank, so the same points and slider are drawn as a side view, and it says so.
+        sceneBox.querySelector(".hint").textContent = "This browser cannot draw 3-D (WebGL is off): a side view (x against z) instead; the slider below it steps through the recording.";
+        await drawFigure(scene, sideView(body.scene));
+      }
     } else {
       mount(sceneBox);
     }
   }
   load(null);
   return card;
+}
+
+let webgl = null;
+function webglAvailable() {
+  if (webgl === null) {
+    try { webgl = Boolean(document.createElement("canvas").getContext("webgl")); } catch { webgl = false; }
+  }
+  return webgl;
+}
+
+/** The 3-D scene as a 2-D side view: x across, z up, one scale on both (frames and slider kept). */
+function sideView(fig) {
+  const flat = (t) => ({ type: "scatter", mode: "markers", x: t.x, y: t.z, text: t.text, name: t.name, marker: t.marker,
+    hovertemplate: "%{text}<br>x %{x:.3f} m, z %{y:.3f} m<extra></extra>" });
+  const sc = fig.layout.scene || {};
+  const layout = { ...fig.layout, scene: undefined,
+    xaxis: { ...(sc.xaxis || {}), title: { text: "x (m)" } },
+    yaxis: { ...(sc.zaxis || {}), title: { text: "z (m)" }, scaleanchor: "x" },
+    margin: { l: 60, r: 10, t: 10, b: 40 } };
+  return { data: fig.data.map(flat), layout, frames: (fig.frames || []).map((f) => ({ ...f, data: f.data.map(flat) })) };
 }
 
 function factsOf(body) {
