@@ -18,7 +18,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from xcski import __version__
 from xcski.api import balance, errors, security
-from xcski.api.routers import athletes, auth, baselines, jobs, previews, results, sessions, trials
+from xcski.api.routers import athletes, auth, baselines, compare, jobs, previews, results, sessions, trials
 from xcski.api.schemas import Health
 from xcski.jobs.dispatcher import SingleDispatcher, StopFlag
 from xcski.jobs.executors import make_executor, one_blas_thread
@@ -162,7 +162,7 @@ def create_app(settings: Settings | None = None, start_dispatcher: bool = True) 
             executor="dask" if settings.dask_scheduler else "local-process-pool",
         )
 
-    for module in (auth, athletes, sessions, trials, previews, jobs, results, baselines):
+    for module in (auth, athletes, sessions, trials, previews, jobs, results, baselines, compare):
         app.include_router(module.router, responses=errors.RESPONSES)
 
     @app.get("/vendor/plotly.min.js", include_in_schema=False)
