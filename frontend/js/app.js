@@ -7,6 +7,7 @@ import { athleteView } from "./views/athlete.js";
 import { sessionView } from "./views/session.js";
 import { jobView } from "./views/job.js";
 import { baselineView } from "./views/baseline.js";
+import { compareView, trendView } from "./views/compare.js";
 
 const main = document.getElementById("main");
 
@@ -17,6 +18,8 @@ const ROUTES = [
   [/^#\/sessions\/(\d+)$/, () => sessionView],
   [/^#\/jobs\/(\d+)$/, () => jobView],
   [/^#\/baselines\/(\d+)$/, () => baselineView],
+  [/^#\/compare\/?(\?.*)?$/, () => compareView],
+  [/^#\/trend\/?(\?.*)?$/, () => trendView],
 ];
 
 // Each view gets an AbortController; leaving the page stops its live streams.

@@ -74,7 +74,7 @@ def demo(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Any, str, s
     given = os.environ.get("XCSKI_TEST_DEMO_DIR")
     if given:
         shutil.copytree(given, data, ignore=shutil.ignore_patterns("server-*.log", "*.lock"))
-        email, password = os.environ["XCSKI_TEST_DEMO_LOGIN"].split()
+        email, password = os.environ["XCSKI_TEST_DEMO_LOGIN"].split(maxsplit=1)  # a password may hold spaces
     else:
         r = subprocess.run(
             [*XCSKI, "demo", "--reset"],

@@ -137,7 +137,7 @@ def curves_side_by_side_figure(
 def metric_figure(series: Sequence[Mapping[str, Any]], *, label: str, unit: str) -> go.Figure:
     """Side by side: every cycle's value as a dot per session, with the session mean ± 1 SD beside it."""
     traces: list[go.Scatter] = []
-    names = [s["name"] for s in series]
+    names = [s.get("short") or s["name"] for s in series]
     for k, s in enumerate(series):
         colour = OKABE_ITO[k % len(OKABE_ITO)]
         values = [float(v) for v in s["values"] if v is not None and np.isfinite(v)]
@@ -170,7 +170,7 @@ def metric_figure(series: Sequence[Mapping[str, Any]], *, label: str, unit: str)
                 hovertemplate=f"mean %{{y:.3g}} {unit}<extra>{s['name']}</extra>",
             )
         )
-    fig = figure(f"{label}: per cycle", "session", _axis(label, unit), traces)
+    fig = figure(f"{label}: per cycle", "session", _axis(label, unit), traces, showlegend=False)
     fig.update_xaxes(
         tickmode="array",
         tickvals=list(range(len(names))),

@@ -51,11 +51,13 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
   const header = h("div", {},
     h("p", { class: "crumbs" }, h("a", { href: "#/athletes" }, "Athletes")),
     h("div", { class: "row space" }, h("h1", {}, athlete.name),
-      writer ? h("div", { class: "row" },
+      h("div", { class: "row" },
+        h("a", { class: "button secondary", href: `#/compare?athlete=${athlete.id}`, id: "compare-sessions" }, "Compare sessions"),
+        writer ? [
         h("button", { type: "button", class: "secondary", onclick: () => athleteDialog(athlete, () => go(location.hash)) }, "Edit athlete"),
         h("button", { type: "button", id: "new-session", onclick: () => sessionDialog(athlete.id, null, (s) => go(`#/sessions/${s.id}`)) }, "+ New session"),
-        h("button", { type: "button", class: "danger", id: "delete-athlete", onclick: () => deleteAthlete() }, "Delete athlete"))
-        : null),
+        h("button", { type: "button", class: "danger", id: "delete-athlete", onclick: () => deleteAthlete() }, "Delete athlete")]
+        : null)),
     h("dl", { class: "kv" }, facts.flatMap(([k, v]) => [h("dt", {}, k), h("dd", {}, v)])),
     athlete.notes ? h("p", {}, athlete.notes) : null);
 

@@ -92,7 +92,7 @@ function splitTitle(title) {
 }
 
 /** A chart's text alternative: what it shows, in words (axes, series), after the page's headline. */
-function chartDescription(fig, title) {
+export function chartDescription(fig, title) {
   const L = fig.layout || {};
   const t = (a) => (a && a.title ? (typeof a.title === "string" ? a.title : a.title.text || "") : "");
   const axes = Object.keys(L).filter((k) => /^[xy]axis\d*$/.test(k)).map((k) => t(L[k])).filter(Boolean);

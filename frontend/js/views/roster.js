@@ -27,7 +27,11 @@ export async function rosterView(main, { signal, go }) {
     : null;
 
   mount(main,
-    h("div", { class: "row space" }, h("h1", {}, "Athletes"), addBtn),
+    h("div", { class: "row space" }, h("h1", {}, "Athletes"),
+      h("div", { class: "row" },
+        h("a", { class: "button secondary", href: "#/compare", id: "compare-athletes" }, "Compare athletes"),
+        h("a", { class: "button secondary", href: "#/trend", id: "team-trend" }, "Team trend"),
+        addBtn)),
     h("div", { class: "card" },
       h("div", { class: "field", role: "search" }, h("label", { for: "athlete-search" }, "Search athletes"), search),
       list, pager));

@@ -25,7 +25,7 @@ router = APIRouter(prefix="/api/v1", tags=["compare"], route_class=UnitOfWorkRou
 
 SIGNAL = Query(None, min_length=1, max_length=100, description="the recorded signal, for technique choices")
 X_LABELS = {
-    "technique": "cycle (%), each cycle aligned to the athlete's baseline",
+    "technique": "cycle (%), registered to the athlete's baseline",
     "simulation": "stroke (%, from the start of the stroke)",
     "pole_analysis": "poling cycle (%, pole plant at 0 %)",
 }
@@ -41,9 +41,24 @@ def _label(choice: comparing.Choice, signal: str | None, curve: bool) -> str:
         "peak": f"Peak {words.lower()}",
         "range_of_motion": f"Range of {words.lower()}",
         "peak_timing": f"Timing of the peak {words.lower()}",
-        "cycle_time": "Cycle time",
+        "cycle_time": f"Cycle time ({words.lower()} cycles)",
         "distance": f"Distance to the baseline ({words.lower()})",
     }[choice.key]
+
+
+CYCLE_WORDS = {"technique": "cycle", "simulation": "stroke", "pole_analysis": "poling cycle"}
+
+
+def _amount(value: float, unit: str) -> str:
+    """ "+6.28°", "−0.396 kN": a signed number with its unit (degrees and % without a space)."""
+    text = f"{value:+.3g}".replace("-", "−")
+    return f"{text}{unit}" if unit in ("°", "%") else f"{text} {unit}".strip()
+
+
+def _short(ref: comparing.SessionRef, one_athlete: bool) -> str:
+    """A tick label that fits a phone: the athlete's first name over the date."""
+    day = f"{ref.date.day} {ref.date:%b %Y}"
+    return day if one_athlete else f"{(ref.athlete.split() or [''])[0]}<br>{day}"
 
 
 def _name(ref: comparing.SessionRef, one_athlete: bool) -> str:
@@ -55,10 +70,32 @@ def _name(ref: comparing.SessionRef, one_athlete: bool) -> str:
     "/compare/choices", summary="What can be compared: curves, metrics and the team's tracked signals"
 )
 def compare_choices(principal: Reader, db: DbSession) -> dict[str, Any]:
+    signals = comparing.technique_signals(db, principal.team_id)
+    options = []
+    for mode, table in (("curve", comparing.CURVES), ("metric", comparing.METRICS)):
+        for c in table.values():
+            for s in signals if c.source == "technique" else [None]:
+                unit = c.unit or (
+                    s["unit"] if s and (mode == "curve" or c.key in comparing.ANGLE_FEATURES) else ""
+                )
+                label = _label(c, s["signal"] if s else None, mode == "curve")
+                if mode == "curve" and s:
+                    label += " over the cycle"
+                options.append(
+                    {
+                        "value": ":".join([mode, c.key, *([s["signal"]] if s else [])]),
+                        "mode": mode,
+                        "key": c.key,
+                        "signal": s["signal"] if s else None,
+                        "label": f"{label} ({unit})" if unit else label,
+                        "source": c.source,
+                    }
+                )
     return {
         "curves": [c.as_dict() for c in comparing.CURVES.values()],
         "metrics": [c.as_dict() for c in comparing.METRICS.values()],
-        "signals": comparing.technique_signals(db, principal.team_id),
+        "signals": signals,
+        "options": options,
     }
 
 
@@ -102,7 +139,11 @@ def compare_sessions(
         load_arrays=comparing.results_dir_loader(settings.results_dir),
     )
     one_athlete = len({r.athlete_id for r in refs}) == 1
-    bodies = [comparing.summary_of(f, is_curve) | {"name": _name(f.session, one_athlete)} for f in found]
+    bodies = [
+        comparing.summary_of(f, is_curve)
+        | {"name": _name(f.session, one_athlete), "short": _short(f.session, one_athlete)}
+        for f in found
+    ]
     have = [b for b in bodies if b["missing"] is None]
     units = sorted({b["unit"] for b in have})
     if len(units) > 1:
@@ -127,15 +168,17 @@ def compare_sessions(
     if not is_curve and len(have) >= 2:
         a, b = have[0], have[-1]
         d = float(b["mean"]) - float(a["mean"])
-        sentence = f"{label}: {b['name']} is {d:+.3g} {unit} against {a['name']}".replace("  ", " ").strip()
-        sentence += f" (means of {a['n_cycles']} and {b['n_cycles']} cycles)."
+        sentence = (
+            f"{label}: {_amount(d, unit)} in {b['name']} against {a['name']} "
+            f"(means of {a['n_cycles']} and {b['n_cycles']} {CYCLE_WORDS[choice.source]}s)."
+        )
     elif is_curve and len(have) >= 2:
         a, b = have[0], have[-1]
         diff = np.asarray(b["mean"], dtype=float) - np.asarray(a["mean"], dtype=float)
         k = int(np.nanargmax(np.abs(diff)))
         sentence = (
-            f"{label}: the largest difference, {diff[k]:+.3g} {unit} ({b['name']} against {a['name']}), "
-            f"is at {a['cycle_percent'][k]:.0f} % of the cycle."
+            f"{label}: the largest difference, {_amount(float(diff[k]), unit)} in {b['name']} against "
+            f"{a['name']}, is at {a['cycle_percent'][k]:.0f} % of the {CYCLE_WORDS[choice.source]}."
         )
     return JSONResponse(
         jsonsafe(
