@@ -20,6 +20,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from xcski.api.errors import ApiError
+from xcski.figures.labels import signal_label
 from xcski.store.models import Athlete, Baseline, Comparison, Job, TrainingSession, Trial
 
 POINTS = 101  # samples of a normalised cycle: 0, 1, …, 100 %
@@ -36,6 +37,7 @@ class Choice:
     unit: str
     source: str  # "technique" (a baseline comparison), "simulation" or "pole_analysis"
     what_to_run: str
+    short: str = ""  # the axis title, when the label is too long for a phone's chart
 
     def as_dict(self, signal: str | None = None) -> dict[str, Any]:
         return {"key": self.key, "label": self.label, "unit": self.unit, "source": self.source}
@@ -50,9 +52,21 @@ CURVES: dict[str, Choice] = {
     for c in (
         Choice("technique", "Technique signal over the cycle", "", "technique", RUN_TECHNIQUE),
         Choice(
-            "leg_force", "Leg force over the stroke (gliding leg, total)", "kN", "simulation", RUN_SIMULATION
+            "leg_force",
+            "Leg force over the stroke (gliding leg, total)",
+            "kN",
+            "simulation",
+            RUN_SIMULATION,
+            "Leg force",
         ),
-        Choice("pole_pitch", "Pole angle (pitch) over the poling cycle", "°", "pole_analysis", RUN_POLES),
+        Choice(
+            "pole_pitch",
+            "Pole angle (pitch) over the poling cycle",
+            "°",
+            "pole_analysis",
+            RUN_POLES,
+            "Pole pitch",
+        ),
     )
 }
 
@@ -322,7 +336,7 @@ def find(
             if not got:
                 f.missing = _missing(choice, signal)
                 continue
-            f.source = f"comparison with a baseline of {signal}"
+            f.source = f"comparison with a baseline of {signal_label(signal).lower()}"
             if curve:
                 f.cycles, f.unit = _technique_curve(got)
             else:
@@ -403,6 +417,4 @@ def technique_signals(db: Session, team_id: int) -> list[dict[str, str]]:
     seen: dict[str, str] = {}
     for signal, data in rows:
         seen.setdefault(signal, technique_unit(str((data or {}).get("unit", ""))))
-    from xcski.figures.labels import signal_label
-
     return [{"signal": s, "label": signal_label(s), "unit": u} for s, u in seen.items()]

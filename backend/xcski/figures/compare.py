@@ -65,7 +65,7 @@ def _band(
 
 
 def curves_overlay_figure(
-    series: Sequence[Mapping[str, Any]], *, label: str, unit: str, x_label: str
+    series: Sequence[Mapping[str, Any]], *, label: str, unit: str, x_label: str, title: str | None = None
 ) -> go.Figure:
     """Each session's mean curve over the normalised cycle with its ±1 SD band, on one axis.
 
@@ -89,17 +89,17 @@ def curves_overlay_figure(
                 legendgroup=group,
             )
         )
-    fig = figure(f"{label}: overlaid", x_label, _axis(label, unit), traces)
+    fig = figure(title or f"{label}: overlaid", x_label, _axis(label, unit), traces)
     fig.update_xaxes(range=[0, 100], ticksuffix=" %")
     return fig
 
 
 def curves_side_by_side_figure(
-    series: Sequence[Mapping[str, Any]], *, label: str, unit: str, x_label: str
+    series: Sequence[Mapping[str, Any]], *, label: str, unit: str, x_label: str, title: str | None = None
 ) -> go.Figure:
     """One panel per session: its mean ± SD over the normalised cycle, on a shared y axis."""
     n = max(len(series), 1)
-    fig = make_subplots(rows=1, cols=n, shared_yaxes=True, horizontal_spacing=0.06)
+    fig = make_subplots(rows=1, cols=n, shared_yaxes=True, horizontal_spacing=0.1)
     for k, s in enumerate(series):
         colour = OKABE_ITO[k % len(OKABE_ITO)]
         x = [float(v) for v in s["cycle_percent"]]
@@ -119,15 +119,17 @@ def curves_side_by_side_figure(
             row=1,
             col=k + 1,
         )
+        # a panel's "100 %" would sit on the next panel's "0 %" on a phone: only the last one shows it
         fig.update_xaxes(
             range=[0, 100],
+            tickvals=[0, 25, 50, 75, 100] if k == n - 1 else [0, 25, 50, 75],
             ticksuffix=" %",
             title={"text": x_label if n == 1 else "cycle (%)"},
             row=1,
             col=k + 1,
         )
     fig.update_yaxes(title={"text": _axis(label, unit)}, row=1, col=1)
-    layout = base_layout(f"{label}: side by side", x_label, _axis(label, unit))
+    layout = base_layout(title or f"{label}: side by side", x_label, _axis(label, unit))
     for key in ("xaxis", "yaxis"):
         layout.pop(key)
     fig.update_layout(**layout)

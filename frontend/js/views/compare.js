@@ -211,7 +211,7 @@ export async function trendView(main, { signal }) {
           h("th", { scope: "col", class: "num" }, `First${u}`), h("th", { scope: "col", class: "num" }, `Latest${u}`),
           h("th", { scope: "col", class: "num" }, `Change${u}`))),
         h("tbody", {}, rows)));
-    const card = body.figure ? figureCard(`${body.label}: team trend`, body.figure, "") : null;
+    const card = body.figure ? figureCard(`${body.label}: team trend over the season`, body.figure, "") : null;
     mount(result,
       card ? card.card : h("section", { class: "card" }, empty("No athlete has a stored result for this metric yet.")),
       h("section", { class: "card", "aria-labelledby": "trend-t" }, h("h2", { id: "trend-t" }, `${body.label}${u}`), table));

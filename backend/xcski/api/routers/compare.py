@@ -74,7 +74,8 @@ def compare_choices(principal: Reader, db: DbSession) -> dict[str, Any]:
     options = []
     for mode, table in (("curve", comparing.CURVES), ("metric", comparing.METRICS)):
         for c in table.values():
-            for s in signals if c.source == "technique" else [None]:
+            each: list[dict[str, str] | None] = list(signals) if c.source == "technique" else [None]
+            for s in each:
                 unit = c.unit or (
                     s["unit"] if s and (mode == "curve" or c.key in comparing.ANGLE_FEATURES) else ""
                 )
@@ -156,11 +157,16 @@ def compare_sessions(
 
         if is_curve:
             x_label = X_LABELS[choice.source]
+            axis = choice.short or label
             figures["overlay"] = figure_json(
-                figs.curves_overlay_figure(have, label=label, unit=unit, x_label=x_label)
+                figs.curves_overlay_figure(
+                    have, label=axis, unit=unit, x_label=x_label, title=f"{label}: overlaid"
+                )
             )
             figures["side_by_side"] = figure_json(
-                figs.curves_side_by_side_figure(have, label=label, unit=unit, x_label=x_label)
+                figs.curves_side_by_side_figure(
+                    have, label=axis, unit=unit, x_label=x_label, title=f"{label}: side by side"
+                )
             )
         else:
             figures["per_cycle"] = figure_json(figs.metric_figure(have, label=label, unit=unit))
