@@ -131,13 +131,15 @@ function unwrap(schema, root) {
 
 function scalarField(name, s, value, root) {
   const title = s.title || name.replace(/_/g, " ");
-  const unit = unitOf(s.description);
+  // The kind's form words (jobs/kinds FORM, merged by the registry): x-unit, x-choices, x-advanced.
+  const unit = s["x-unit"] ?? unitOf(s.description);
   const id = uid("p");
   const unitText = unit ? ` ${unit}` : "";
   let input;
   let read;
   if (s.enum) {
-    input = h("select", { id, name }, ...s.enum.map((opt) => h("option", { value: String(opt), selected: opt === value }, String(opt))));
+    const words = s["x-choices"] || {};
+    input = h("select", { id, name }, ...s.enum.map((opt) => h("option", { value: String(opt), selected: opt === value }, words[String(opt)] || String(opt))));
     read = () => s.enum.find((opt) => String(opt) === input.value);
   } else if (s.type === "boolean") {
     input = h("input", { id, name, type: "checkbox", checked: Boolean(value) });
@@ -193,6 +195,7 @@ function scalarField(name, s, value, root) {
 function buildFields(schema, root, defaults, hidden) {
   const readers = [];
   const grid = h("div", { class: "form-grid" });
+  const advanced = h("div", { class: "form-grid" });
   const groups = [];
   for (const [name, raw] of Object.entries(schema.properties || {})) {
     if (hidden.includes(name)) continue;
@@ -205,12 +208,14 @@ function buildFields(schema, root, defaults, hidden) {
       readers.push([name, inner.read]);
     } else {
       const f = scalarField(name, s, value, root);
-      grid.append(f.wrap);
+      (s["x-advanced"] ? advanced : grid).append(f.wrap);
       readers.push([name, f.read]);
     }
   }
   return {
-    element: h("div", {}, grid, groups),
+    // Advanced settings fold away: a coach runs with the defaults, a scientist opens them.
+    element: h("div", {}, grid, groups, advanced.childElementCount
+      ? h("details", { class: "advanced" }, h("summary", {}, `Advanced settings (${advanced.childElementCount})`), advanced) : null),
     read() {
       const out = {};
       for (const [name, read] of readers) {

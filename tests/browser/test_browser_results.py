@@ -147,7 +147,7 @@ def test_browser_pole_angles(new_page: Any, api: Any, tmp_path: Any) -> None:
     page.locator('button[data-kind="pole_analysis"]').click()
     form = page.locator('form.launcher[data-kind="pole_analysis"]')
     assert_labelled(page)
-    form.get_by_label("Pole Length (m)").fill(str(truth.pole_length))
+    form.get_by_label("Pole length to the grip sensor (m)").fill(str(truth.pole_length))
     form.get_by_role("button", name="Run").click()
     panel = page.locator(".job-panel").first
     panel.locator('[data-status="succeeded"]').wait_for(timeout=150_000)

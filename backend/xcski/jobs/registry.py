@@ -45,7 +45,29 @@ class JobKind:
         }
 
     def params_schema(self) -> dict[str, Any]:
-        return self.module().Params.model_json_schema()
+        """The parameters' JSON schema with the launch form's words merged in (the kind's ``FORM``):
+        ``title`` in coach words, ``x-unit``, ``description`` = one line of help, ``x-advanced`` for the
+        folded ones, ``x-choices`` (value → words); the original description moves to ``x-detail``."""
+        module = self.module()
+        schema = module.Params.model_json_schema()
+        form: dict[str, kinds.FieldWords] = getattr(module, "FORM", {})
+        props = schema.get("properties", {})
+        for name, words in form.items():
+            prop = props.get(name)
+            if prop is None:
+                continue
+            if prop.get("description"):
+                prop["x-detail"] = prop["description"]
+            prop["title"] = words.label
+            if words.help:
+                prop["description"] = words.help
+            if words.unit:
+                prop["x-unit"] = words.unit
+            if words.advanced:
+                prop["x-advanced"] = True
+            if words.choices:
+                prop["x-choices"] = dict(words.choices)
+        return schema
 
 
 KINDS: dict[str, JobKind] = {

@@ -8,7 +8,7 @@ the first time it is needed, so the API starts without loading the engines.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 from pydantic import BaseModel
@@ -23,6 +23,18 @@ TableSpecs = dict[str, tuple[str, list[str], list[list[Any]]]]
 WhatIf = Callable[
     [Any, list[TrialInput], dict[str, float], dict[str, np.ndarray]], tuple[Any, dict[str, Any]]
 ]
+
+
+class FieldWords(NamedTuple):
+    """A parameter as the launch form shows it: coach words, unit, one line of help, folded or not, and
+    words for the choices of a select (value → words). A kind's ``FORM`` maps parameter names to these;
+    the parameter's own description stays in the API schema for the scientist (``x-detail``)."""
+
+    label: str
+    unit: str = ""
+    help: str = ""
+    advanced: bool = False
+    choices: Mapping[str, str] | None = None
 
 
 @runtime_checkable

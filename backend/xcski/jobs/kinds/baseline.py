@@ -12,6 +12,7 @@ from sqlalchemy.orm import Session
 
 from xcski.engines import technique as dtw_engine
 from xcski.jobs.context import JobContext, JobError, JobOutput
+from xcski.jobs.kinds import FieldWords
 from xcski.jobs.signals import cycles_of, display_baseline
 
 MOTION_KINDS = ("c3d", "mvnx", "imu_csv", "binding_force")
@@ -44,6 +45,57 @@ class Params(BaseModel):
         default_factory=dict,
         description="cycles to leave out per recording: {recording id: [cycle numbers from 1]}",
     )
+
+
+FORM = {
+    "signal": FieldWords(
+        "Signal to track", help="The recorded channel, e.g. RKneeAngles.x (right knee flexion)."
+    ),
+    "name": FieldWords("Name", help="What coaches see."),
+    "cycle_source": FieldWords(
+        "Where a cycle starts",
+        help="Cut the recording into cycles.",
+        choices={
+            "auto": "Automatic",
+            "events": "At foot strikes",
+            "peaks": "At the signal's peaks",
+            "whole": "The whole recording is one cycle",
+        },
+    ),
+    "peak": FieldWords(
+        "Key point of a cycle",
+        help="The feature tracked: the highest or the lowest value.",
+        choices={"max": "Highest value", "min": "Lowest value"},
+    ),
+    "min_cycle_s": FieldWords(
+        "Shortest cycle", "s", "Shorter pieces are not counted as cycles.", advanced=True
+    ),
+    "lowpass_hz": FieldWords("Smoothing", "Hz", "Low-pass filter cut-off (thesis §4.3).", advanced=True),
+    "metric": FieldWords(
+        "Curve distance",
+        help="How two curves are compared point by point (dynamic time warping).",
+        advanced=True,
+        choices={
+            "manhattan": "Absolute difference (thesis)",
+            "euclidean": "Euclidean",
+            "sqeuclidean": "Squared",
+        },
+    ),
+    "step_pattern": FieldWords(
+        "Warping steps",
+        help="Dynamic time warping step pattern.",
+        advanced=True,
+        choices={"symmetric1": "Symmetric, unweighted (thesis)", "symmetric2": "Symmetric, diagonal twice"},
+    ),
+    "window_fraction": FieldWords(
+        "Warping limit", "fraction", "How far in time a point may be matched; empty: no limit.", advanced=True
+    ),
+    "exclude_cycles": FieldWords(
+        "Cycles to leave out",
+        help='Per recording number, cycle numbers from 1, e.g. {"12": [3]}.',
+        advanced=True,
+    ),
+}
 
 
 def check_inputs(trial_kinds: list[str], params: Mapping[str, Any] | None = None) -> None:

@@ -18,6 +18,7 @@ from sqlalchemy.orm import Session
 
 from xcski.engines import technique as dtw_engine
 from xcski.jobs.context import JobContext, JobError, JobOutput
+from xcski.jobs.kinds import FieldWords
 from xcski.jobs.kinds.baseline import MOTION_KINDS
 from xcski.jobs.signals import cycles_of, display_baseline, display_comparison
 from xcski.store.db import session_scope
@@ -62,6 +63,30 @@ class Params(BaseModel):
         default_factory=dict,
         description="cycles to leave out per recording: {recording id: [cycle numbers from 1]}",
     )
+
+
+FORM = {
+    "baseline_id": FieldWords("Baseline number", help="The athlete's baseline to compare with."),
+    "cycle_source": FieldWords(
+        "Where a cycle starts",
+        help="Cut the recording into cycles.",
+        choices={
+            "auto": "Automatic",
+            "events": "At foot strikes",
+            "peaks": "At the signal's peaks",
+            "whole": "The whole recording is one cycle",
+        },
+    ),
+    "min_cycle_s": FieldWords(
+        "Shortest cycle", "s", "Shorter pieces are not counted as cycles.", advanced=True
+    ),
+    "lowpass_hz": FieldWords("Smoothing", "Hz", "Low-pass filter cut-off.", advanced=True),
+    "exclude_cycles": FieldWords(
+        "Cycles to leave out",
+        help='Per recording number, cycle numbers from 1, e.g. {"12": [3]}.',
+        advanced=True,
+    ),
+}
 
 
 def check_inputs(trial_kinds: list[str], params: Mapping[str, Any] | None = None) -> None:

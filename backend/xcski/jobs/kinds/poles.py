@@ -12,6 +12,7 @@ from pydantic import BaseModel, Field
 from xcski.engines import poles as pole_engine
 from xcski.jobs.context import JobContext, JobError, JobOutput, TrialInput
 from xcski.jobs.inputs import load_recording
+from xcski.jobs.kinds import FieldWords
 from xcski.jsonsafe import jsonsafe
 
 
@@ -63,6 +64,71 @@ class Params(BaseModel):
     pair_poles: bool = Field(
         True, description="with left and right recordings (side in the name or label): analyse both poles"
     )
+
+
+FORM = {
+    "pole_length": FieldWords("Pole length to the grip sensor", "m", "From the pole tip to the grip sensor."),
+    "pair_poles": FieldWords(
+        "Analyse both poles", help="With a left and a right recording (side in the file name or label)."
+    ),
+    "speed_mps": FieldWords(
+        "Skier speed", "m/s", "For the pole's propulsive power; leave empty when not known."
+    ),
+    "sync": FieldWords(
+        "Line up the clocks with the three taps", help="Taps at the start and end of the session."
+    ),
+    "orientation_method": FieldWords(
+        "Pole angle method",
+        help="How roll and pitch are computed from the gyro and accelerometer.",
+        advanced=True,
+        choices={
+            "pole": "Ours (tracks the gyro bias at rest)",
+            "mcginnis": "Thesis method (McGinnis et al.)",
+            "vqf": "VQF filter",
+        },
+    ),
+    "mcginnis_prefilter": FieldWords(
+        "Smooth the gyro first (thesis method only)",
+        help="Low-pass at 10 Hz before integrating.",
+        advanced=True,
+    ),
+    "primary": FieldWords(
+        "Pole plant and lift from",
+        help="Which detector the cycle table uses.",
+        advanced=True,
+        choices={
+            "pendulum": "Pendulum model (thesis, default)",
+            "velocity_ratio": "Velocity ratio",
+            "fasel": "Fasel et al.",
+            "myklebust": "Myklebust et al.",
+        },
+    ),
+    "grip_trial_id": FieldWords(
+        "Grip recording number", help="Which IMU recording is the grip.", advanced=True
+    ),
+    "tip_trial_id": FieldWords("Tip recording number", help="Which IMU recording is the tip.", advanced=True),
+    "grip_offset": FieldWords(
+        "Grip sensor position", "m", "From the tip, in sensor axes, e.g. [0, 0, 1.45].", advanced=True
+    ),
+    "tip_offset": FieldWords(
+        "Tip sensor position", "m", "From the tip, in sensor axes, e.g. [0, 0, 0.1].", advanced=True
+    ),
+    "button_offset_s": FieldWords(
+        "Button clock offset", "s", "Set by hand instead of the taps.", advanced=True
+    ),
+    "tip_offset_s": FieldWords(
+        "Tip sensor clock offset", "s", "Set by hand instead of the taps.", advanced=True
+    ),
+    "force_offset_s": FieldWords(
+        "Force handle clock offset", "s", "Set by hand instead of the taps.", advanced=True
+    ),
+    "button_stable": FieldWords(
+        "Button debounce", "samples", "Samples a button state must hold to count.", advanced=True
+    ),
+    "tolerance_s": FieldWords(
+        "Event matching window", "s", "Largest gap between a detected event and the button's.", advanced=True
+    ),
+}
 
 
 def check_inputs(trial_kinds: list[str], params: Mapping[str, Any] | None = None) -> None:

@@ -14,6 +14,7 @@ from xcski.engines import simulation as sim
 from xcski.engines.simulation.parameters import PARAMETERS, WHAT_IF_KEYS, refusal
 from xcski.jobs.context import JobContext, JobError, JobOutput, TrialInput
 from xcski.jobs.inputs import load_recording
+from xcski.jobs.kinds import FieldWords
 
 # c3d marker labels (Plug-in Gait) used for the leg Euler angles of model 2 (§3.3).
 MARKERS = {
@@ -111,6 +112,38 @@ class Params(BaseModel):
             if why is not None:
                 raise ValueError(f"sweep {key}: {why}")
         return self
+
+
+FORM = {
+    "model": FieldWords(
+        "Skier model",
+        help="How the knee is modelled: the first is the thesis's main model.",
+        choices={"1": "Sliding knee (thesis ch. 2)", "2": "Hinged knee following measured angles (ch. 3)"},
+    ),
+    "preset": FieldWords(
+        "Snow and air values",
+        help="The thesis's friction and drag values, or ones measured on snow.",
+        choices={"thesis": "Thesis values (Tables 2.2, 2.3)", "field": "Measured on snow"},
+    ),
+    "strokes": FieldWords("Number of strokes", help="Strokes to simulate, alternating legs."),
+    "reference_stroke": FieldWords(
+        "Use the thesis's reference stroke",
+        help="Only when no binding-force recording is chosen: a synthetic stroke, not a measurement.",
+    ),
+    "athlete": FieldWords(
+        "Athlete's body values", help="Leave empty to use the athlete's profile (height, mass, sex)."
+    ),
+    "overrides": FieldWords(
+        "Changed model values",
+        help='Values of the preset to change, e.g. {"mu": 0.03} (friction) or {"skating_angle_deg": 20}.',
+        advanced=True,
+    ),
+    "sweep": FieldWords(
+        "What-if grid",
+        help='Re-run every combination after the simulation, e.g. {"mu": [0.02, 0.03]}.',
+        advanced=True,
+    ),
+}
 
 
 def check_inputs(trial_kinds: list[str], params: Mapping[str, Any] | None = None) -> None:
