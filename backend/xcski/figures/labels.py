@@ -139,6 +139,56 @@ def symmetry_rows(strokes: Sequence[dict[str, Any]]) -> list[list[Any]]:
     return rows
 
 
+OUTLIER_MAD = 3.5  # robust z (0.6745 · |x − median| / MAD) beyond which a cycle is marked (Iglewicz–Hoaglin)
+# the per-cycle columns judged for outliers, by table: what a coach would question first
+OUTLIER_COLUMNS = {
+    ("simulation", "strokes"): ("peak_total_force_N", "peak_propulsive_force_N", "mean_speed_m_per_s"),
+    ("pole_analysis", "cycles"): ("cycle_time_s", "contact_time_s", "pitch_plant_deg", "pitch_lift_deg"),
+    ("pole_analysis", "cycles_right"): (
+        "cycle_time_s",
+        "contact_time_s",
+        "pitch_plant_deg",
+        "pitch_lift_deg",
+    ),
+}
+
+
+def _with_outlier_words(title: str) -> str:
+    """ "Per-cycle timing (angles …)" → "Per-cycle timing, outliers marked with why (angles …)": the method
+    note stays last, where the page folds it under the heading."""
+    head, sep, rest = title.partition(" (")
+    return f"{head}, outliers marked with why{sep}{rest}"
+
+
+def mark_outliers(columns: list[str], rows: list[list[Any]], judged: Sequence[str]) -> list[list[Any]]:
+    """Rows with an ``outlier_why`` column added: for each judged column whose value lies more than
+    ``OUTLIER_MAD`` robust SDs (median absolute deviation) from the table's median, the sentence of why;
+    None for an ordinary row. Only marked, never removed: the coach decides."""
+    found: list[list[str]] = [[] for _ in rows]
+    for name in judged:
+        if name not in columns:
+            continue
+        j = columns.index(name)
+        vals = np.asarray([r[j] if isinstance(r[j], int | float) else np.nan for r in rows], dtype=float)
+        ok = np.isfinite(vals)
+        if ok.sum() < 5:
+            continue
+        med = float(np.median(vals[ok]))
+        mad = float(np.median(np.abs(vals[ok] - med)))
+        if mad <= 0:
+            continue
+        z = 0.6745 * (vals - med) / mad
+        words, _, unit = header_label(name).rstrip(")").partition(" (")
+        unit = "" if not unit else unit if unit in ("°", "%") else f" {unit}"
+        for i in np.flatnonzero(ok & (np.abs(z) > OUTLIER_MAD)):
+            side = "above" if z[i] > 0 else "below"
+            found[i].append(
+                f"{words.lower()} {vals[i]:.4g}{unit}, "
+                f"{abs(z[i]):.1f} robust SD {side} the median {med:.4g}{unit}"
+            )
+    return [[*r, "; ".join(f) if f else None] for r, f in zip(rows, found, strict=True)]
+
+
 def tidy_table(
     kind: str, name: str, title: str, columns: list[str], rows: list[list[Any]], summary: dict[str, Any]
 ) -> list[tuple[str, str, list[str], list[list[Any]]]]:
@@ -149,7 +199,16 @@ def tidy_table(
         cols = [STROKE_COLUMNS.get(c, c) for c in columns]
         k = columns.index("stroke") if "stroke" in columns else None
         out_rows = [[(v + 1 if j == k and isinstance(v, int) else v) for j, v in enumerate(r)] for r in rows]
-        out = [(name, "Per stroke: peak binding forces and mean speed (strokes from 1)", cols, out_rows)]
+        judged = OUTLIER_COLUMNS[(kind, name)]
+        out_rows, cols = mark_outliers(cols, out_rows, judged), [*cols, "outlier_why"]
+        out = [
+            (
+                name,
+                "Per stroke: peak binding forces and mean speed (strokes from 1; outliers marked with why)",
+                cols,
+                out_rows,
+            )
+        ]
         sym = symmetry_rows(summary.get("strokes") or [])
         if sym:
             out.append(
@@ -217,6 +276,15 @@ def tidy_table(
     if kind == "dtw_compare" and name == "amplitude_timing":
         cols = [c.replace("_rad", "_deg") for c in columns]
         return [(name, title, cols, rows)]
+    if (kind, name) in OUTLIER_COLUMNS and "outlier_why" not in columns:
+        return [
+            (
+                name,
+                _with_outlier_words(title),
+                [*columns, "outlier_why"],
+                mark_outliers(columns, rows, OUTLIER_COLUMNS[(kind, name)]),
+            )
+        ]
     return [(name, title, columns, rows)]
 
 

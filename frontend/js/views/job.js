@@ -46,24 +46,68 @@ function kv(obj, depth = 0) {
 
 const MAX_ROWS = 500;
 
-/** A data table (columns, rows) as an HTML table; long tables show the first rows, CSV has all. */
-export function dataTable(allColumns, allRows, caption, name) {
+/** Sort rows by column j: numbers by value, text alphabetically, empty cells last whatever the direction. */
+function sortRows(rows, j, dir) {
+  const empty = (v) => v === null || v === undefined || v === "";
+  return rows.map((r, i) => [r, i]).sort(([a, ia], [b, ib]) => {
+    const x = a[j];
+    const y = b[j];
+    if (empty(x) || empty(y)) return empty(x) === empty(y) ? ia - ib : empty(x) ? 1 : -1;
+    const c = typeof x === "number" && typeof y === "number" ? x - y : String(x).localeCompare(String(y), undefined, { numeric: true });
+    return (dir === "ascending" ? c : -c) || ia - ib;
+  }).map(([r]) => r);
+}
+
+/**
+ * A data table (columns, rows) as an HTML table; long tables show the first rows, CSV has all.
+ * Every header sorts the rows (a button: click, Enter or Space; aria-sort says the order); a row whose
+ * `outlier_why` column (raw name in `rawColumns`) has a reason is marked, the reason in its cell.
+ */
+export function dataTable(allColumns, allRows, caption, name, { rawColumns = null } = {}) {
   // Columns with no value at all (e.g. pole force without a force channel) stay in the CSV only.
   const cellOf = (r, j) => (Array.isArray(r) ? r[j] : r[allColumns[j]]);
-  const keep = allColumns.map((_, j) => j).filter((j) => !allRows.length || allRows.some((r) => cellOf(r, j) !== null && cellOf(r, j) !== undefined));
+  // The outlier column stays even when empty: "—" there says no row was found odd.
+  const keep = allColumns.map((_, j) => j).filter((j) => !allRows.length || (rawColumns && rawColumns[j] === "outlier_why")
+    || allRows.some((r) => cellOf(r, j) !== null && cellOf(r, j) !== undefined));
   const columns = keep.map((j) => allColumns[j]);
   const rows = allRows.map((r) => keep.map((j) => cellOf(r, j)));
+  const whyAt = rawColumns ? keep.findIndex((j) => rawColumns[j] === "outlier_why") : -1;
   const shown = rows.slice(0, MAX_ROWS);
   const cell = (r, j) => r[j];
   // A column is numeric (right-aligned) when its values are numbers or empty.
   const numeric = columns.map((_, j) => shown.some((r) => typeof cell(r, j) === "number")
     && shown.every((r) => typeof cell(r, j) === "number" || cell(r, j) === null || cell(r, j) === undefined));
+  const tbody = h("tbody", {});
+  const renderRows = (list) => mount(tbody, list.map((r) => {
+    const why = whyAt >= 0 ? r[whyAt] : null;
+    return h("tr", { class: why ? "outlier" : null },
+      columns.map((_, j) => h("td", { class: `${numeric[j] ? "num" : ""}${j === whyAt && why ? " why" : ""}`.trim() || null },
+        j === whyAt && why ? [h("span", { class: "outlier-flag" }, "Outlier: "), String(why)] : fmt(cell(r, j), 4))));
+  }));
+  renderRows(shown);
+  const heads = columns.map((c, j) => {
+    const th = h("th", { scope: "col", class: numeric[j] ? "num" : "", "aria-sort": "none" });
+    const button = h("button", { type: "button", class: "sort", title: `Sort by ${c}` }, String(c), h("span", { class: "sort-mark", "aria-hidden": "true" }));
+    button.addEventListener("click", () => {
+      const dir = th.getAttribute("aria-sort") === "ascending" ? "descending" : "ascending";
+      for (const other of heads) other.setAttribute("aria-sort", "none");
+      th.setAttribute("aria-sort", dir);
+      renderRows(sortRows(shown, j, dir));
+    });
+    th.append(button);
+    return th;
+  });
+  const outliers = whyAt >= 0 ? rows.filter((r) => r[whyAt]).length : 0;
   // A scrollable region is keyboard reachable (tabindex 0) and named, so it can be scrolled without a mouse.
-  return h("div", { class: "table-wrap scroll", tabindex: "0", role: "region", "aria-label": name || caption || "Table" }, h("table", {},
-    caption ? h("caption", {}, caption) : null,
-    h("thead", {}, h("tr", {}, columns.map((c, j) => h("th", { scope: "col", class: numeric[j] ? "num" : "" }, String(c))))),
-    h("tbody", {}, shown.map((r) => h("tr", {}, columns.map((_, j) => h("td", { class: numeric[j] ? "num" : "" }, fmt(cell(r, j), 4))))))),
-  rows.length > MAX_ROWS ? h("p", { class: "muted small" }, `First ${MAX_ROWS} of ${rows.length} rows shown; the CSV has them all.`) : null);
+  return h("div", {},
+    h("div", { class: "table-wrap scroll", tabindex: "0", role: "region", "aria-label": name || caption || "Table" }, h("table", { class: "sortable" },
+      caption ? h("caption", {}, caption) : null,
+      h("thead", {}, h("tr", {}, heads)),
+      tbody)),
+    whyAt >= 0 ? h("p", { class: "muted small" }, outliers
+      ? `${outliers} ${outliers === 1 ? "row is" : "rows are"} marked as outliers (more than 3.5 robust SDs from the median, or the engine's own check); the reason is in the last column. Nothing is left out.`
+      : "No outliers (nothing beyond 3.5 robust SDs from the median).") : null,
+    rows.length > MAX_ROWS ? h("p", { class: "muted small" }, `First ${MAX_ROWS} of ${rows.length} rows shown; the CSV has them all. Sorting sorts the rows shown.`) : null);
 }
 
 /** The headline card (figures/headline.py): numbers in words with units, change and spread, a sentence. */
@@ -170,7 +214,7 @@ async function tablesSection(job, box, scientistTables) {
       splitTitle(t.title)[1] ? h("p", { class: "muted small" }, splitTitle(t.title)[1]) : null, msg, body));
     try {
       const data = await get(`jobs/${job.id}/tables/${encodeURIComponent(t.name)}`);
-      mount(body, data.rows.length ? dataTable(data.labels || data.columns, data.rows, null, t.title) : empty("This table is empty."));
+      mount(body, data.rows.length ? dataTable(data.labels || data.columns, data.rows, null, t.title, { rawColumns: data.columns }) : empty("This table is empty."));
     } catch (err) {
       mount(body, errorBox(err.message));
     }
