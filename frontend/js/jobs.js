@@ -20,11 +20,19 @@ const STATUS_WORDS = {
 };
 
 let kindsCache = null;
+// Per kind, the parameters' schema (coach words: title, x-unit, x-choices) for the "with …" line.
+const kindParams = {};
 /** Job kinds this server runs: [{kind, title, params_schema, defaults}]. */
 export async function jobKinds() {
   if (!kindsCache) {
     kindsCache = get("job-kinds")
-      .then((kinds) => { for (const k of kinds) kindTitles[k.kind] = k.title; return kinds; })
+      .then((kinds) => {
+        for (const k of kinds) {
+          kindTitles[k.kind] = k.title;
+          kindParams[k.kind] = (k.params_schema && k.params_schema.properties) || {};
+        }
+        return kinds;
+      })
       .catch((err) => { kindsCache = null; throw err; });
   }
   return kindsCache;
@@ -69,16 +77,25 @@ function inputsLine(j, inputsOf) {
 }
 
 /** "mu 0.05, n strokes 30" — the parameters a job was given (all of them: they decide the result). */
-function paramsLine(params) {
+function paramsLine(params, kind) {
   const shown = Object.entries(params || {}).filter(([, v]) => v !== null && v !== undefined && typeof v !== "object");
   if (!shown.length) return "the defaults";
-  const words = shown.slice(0, 8).map(([k, v]) => `${k.replace(/_/g, " ")} ${v}`);
+  const words = shown.slice(0, 8).map(([k, v]) => {
+    const p = (kindParams[kind] || {})[k] || {};
+    const name = p.title ? p.title.charAt(0).toLowerCase() + p.title.slice(1) : k.replace(/_/g, " ");
+    const value = (p["x-choices"] && p["x-choices"][String(v)]) || (typeof v === "boolean" ? (v ? "yes" : "no") : String(v));
+    const unit = p["x-unit"] ? (["°", "%"].includes(p["x-unit"]) ? p["x-unit"] : ` ${p["x-unit"]}`) : "";
+    return `${name}: ${value}${typeof v === "number" ? unit : ""}`;
+  });
   return words.join(", ") + (shown.length > 8 ? `, … (${shown.length} in all)` : "");
 }
 
 export function jobPanel(job, { signal, onFinished, showLink = true, inputsOf, onRunAgain } = {}) {
   const title = h("strong", {}, `${kindTitle(job.kind)} · job ${job.id}`);
-  jobKinds().then(() => { title.textContent = `${kindTitle(job.kind)} · job ${job.id}`; }, () => {});
+  jobKinds().then(() => {
+    title.textContent = `${kindTitle(job.kind)} · job ${job.id}`;
+    if (current) show(current); // the "with …" line in the form's words
+  }, () => {});
   const badge = h("span", {});
   const stage = h("span", { class: "stage muted", "aria-live": "polite" });
   const bar = progressBar(`Progress of job ${job.id}`);
@@ -110,10 +127,10 @@ export function jobPanel(job, { signal, onFinished, showLink = true, inputsOf, o
     const words = STATUS_WORDS[j.status] || j.status;
     stage.textContent = j.status === "running" && j.stage ? `${words}: ${j.stage}` : words;
     bar.set(j.status === "succeeded" ? 1 : j.progress || 0, j.status === "succeeded" ? "done" : j.status === "failed" ? "failed" : "");
-    used.textContent = `On ${inputsLine(j, inputsOf)} with ${paramsLine(j.params)}.`;
+    used.textContent = `On ${inputsLine(j, inputsOf)} with ${paramsLine(j.params, j.kind)}.`;
     // A failed job in one sentence: what ran on what, why it stopped, and what to do about it (the
     // same inputs and parameters fail the same way again, so the way out is to change them).
-    const what = `${kindTitle(j.kind)} on ${inputsLine(j, inputsOf)} with ${paramsLine(j.params)}`;
+    const what = `${kindTitle(j.kind)} on ${inputsLine(j, inputsOf)} with ${paramsLine(j.params, j.kind)}`;
     const why = String(j.error || "no reason was given").replace(/\.$/, "");
     mount(message, j.status === "failed"
       ? errorBox(`${what} stopped: ${why}. Change the recordings or parameters with “Run again with changes”, or open the technical log on the job page.`)
