@@ -206,7 +206,7 @@ def test_a_failed_job_says_what_it_ran_and_runs_again_with_changes(session_page:
     failed.locator('[data-status="failed"]').wait_for(timeout=90_000)
     sentence = failed.get_by_role("alert").inner_text()
     # what ran, on what, with which parameters, why it stopped and what to do — in one sentence
-    assert "on no recording with" in sentence and "steps 3" in sentence and "fail true" in sentence
+    assert "on no recording with" in sentence and "steps: 3" in sentence and "fail: yes" in sentence
     assert "asked to fail" in sentence and "Run again with changes" in sentence
     # the technical log: the run's stages with their times, and why it stopped
     failed.locator("summary", has_text="Technical log").click()
