@@ -26,7 +26,7 @@ function parseChoice(value) {
   return { mode, key, signal: signal || null };
 }
 
-function figureCard(title, fig, sentence) {
+function figureCard(title, fig, sentence, onClick) {
   const tid = uid("fig");
   const did = uid("figdesc");
   const div = h("div", { class: "figure", "data-figure": title });
@@ -34,7 +34,7 @@ function figureCard(title, fig, sentence) {
   const caption = h("p", { class: "muted small figure-caption", hidden: true, "data-heading": title });
   const card = h("figure", { class: "card figure-card", "aria-labelledby": tid, "aria-describedby": did },
     h("h3", { id: tid }, title), caption, div, desc);
-  return { card, draw: () => drawFigure(div, fig, { caption }) };
+  return { card, draw: () => drawFigure(div, fig, { caption, onClick }) };
 }
 
 function numbersTable(sessions, unit, mode) {
@@ -176,7 +176,7 @@ export async function compareView(main, { signal }) {
   await show();
 }
 
-export async function trendView(main, { signal }) {
+export async function trendView(main, { signal, go }) {
   mount(main, loading("Loading…"));
   const q = hashParams();
   const choices = await get("compare/choices");
@@ -211,7 +211,9 @@ export async function trendView(main, { signal }) {
           h("th", { scope: "col", class: "num" }, `First${u}`), h("th", { scope: "col", class: "num" }, `Latest${u}`),
           h("th", { scope: "col", class: "num" }, `Change${u}`))),
         h("tbody", {}, rows)));
-    const card = body.figure ? figureCard(`${body.label}: team trend over the season`, body.figure, "") : null;
+    // A point opens its session (the builder puts the session id in customdata).
+    const open = (pt) => { const sid = Number(Array.isArray(pt.customdata) ? pt.customdata[0] : pt.customdata); if (sid) go(`#/sessions/${sid}`); };
+    const card = body.figure ? figureCard(`${body.label}: team trend over the season`, body.figure, "", open) : null;
     mount(result,
       card ? card.card : h("section", { class: "card" }, empty("No athlete has a stored result for this metric yet.")),
       h("section", { class: "card", "aria-labelledby": "trend-t" }, h("h2", { id: "trend-t" }, `${body.label}${u}`), table));
@@ -223,7 +225,7 @@ export async function trendView(main, { signal }) {
   mount(main,
     h("nav", { class: "crumbs", "aria-label": "Breadcrumb" }, h("a", { href: "#/athletes" }, "Athletes")),
     h("h1", {}, "Team trend"),
-    h("p", { class: "muted" }, "Each athlete's session mean of a metric over the season (bars: ±1 SD over the session's cycles), from stored results. Click a point's athlete in the table to open them."),
+    h("p", { class: "muted" }, "Each athlete's session mean of a metric over the season (bars: ±1 SD over the session's cycles), from stored results. Click a point to open that session, or an athlete in the table."),
     h("div", { class: "card" }, h("div", { class: "field" }, h("label", { for: "trend-metric" }, "Metric"), what),
       h("p", {}, h("a", { href: "#/compare" }, "Compare two sessions"))),
     result);
