@@ -185,7 +185,7 @@ def built_demo(tmp_path_factory: Any, into: Path) -> tuple[str, str]:
     given = os.environ.get("XCSKI_TEST_DEMO_DIR")
     if given:
         shutil.copytree(given, into, ignore=shutil.ignore_patterns("server-*.log", "*.lock"))
-        email, password = os.environ["XCSKI_TEST_DEMO_LOGIN"].split()
+        email, password = os.environ["XCSKI_TEST_DEMO_LOGIN"].split(maxsplit=1)  # a password may hold spaces
         return email, password
 
     def build(data: Path) -> tuple[str, str]:
@@ -208,5 +208,5 @@ def built_demo(tmp_path_factory: Any, into: Path) -> tuple[str, str]:
         if not login.exists():
             login.write_text(" ".join(build(shared / "demo-data")))
         shutil.copytree(shared / "demo-data", into, ignore=shutil.ignore_patterns("server-*.log", "*.lock"))
-        email, password = login.read_text().split()
+        email, password = login.read_text().split(maxsplit=1)
     return email, password

@@ -51,12 +51,14 @@ export async function athleteView(main, { params: [athleteId], signal, go }) {
   const header = h("div", {},
     h("p", { class: "crumbs" }, h("a", { href: "#/athletes" }, "Athletes")),
     h("div", { class: "row space" }, h("h1", {}, athlete.name, athlete.archived ? h("span", { class: "badge", id: "archived-badge" }, " archived") : null),
-      writer ? h("div", { class: "row" },
+      h("div", { class: "row" },
+        h("a", { class: "button secondary", href: `#/compare?athlete=${athlete.id}`, id: "compare-sessions" }, "Compare sessions"),
+        writer ? [
         h("button", { type: "button", class: "secondary", onclick: () => athleteDialog(athlete, () => go(location.hash)) }, "Edit athlete"),
         h("button", { type: "button", id: "new-session", onclick: () => sessionDialog(athlete.id, null, (s) => go(`#/sessions/${s.id}`)) }, "+ New session"),
         h("button", { type: "button", class: "secondary", id: "archive-athlete", onclick: () => archiveAthlete() }, athlete.archived ? "Bring back to the roster" : "Archive athlete"),
-        h("button", { type: "button", class: "danger", id: "delete-athlete", onclick: () => deleteAthlete() }, "Delete athlete"))
-        : null),
+        h("button", { type: "button", class: "danger", id: "delete-athlete", onclick: () => deleteAthlete() }, "Delete athlete")]
+        : null)),
     athlete.archived ? h("p", { class: "hint" }, `${athlete.name} is archived: hidden from the roster, with every session, baseline and result kept.`) : null,
     h("dl", { class: "kv" }, facts.flatMap(([k, v]) => [h("dt", {}, k), h("dd", {}, v)])),
     athlete.notes ? h("p", {}, athlete.notes) : null);

@@ -29,7 +29,11 @@ export async function rosterView(main, { signal, go }) {
   // Archived athletes (left the team, a season out) are apart from the roster, everything kept.
   const showArchived = h("input", { type: "checkbox", id: "show-archived", checked: params.get("archived") === "1" });
   mount(main,
-    h("div", { class: "row space" }, h("h1", {}, "Athletes"), addBtn),
+    h("div", { class: "row space" }, h("h1", {}, "Athletes"),
+      h("div", { class: "row" },
+        h("a", { class: "button secondary", href: "#/compare", id: "compare-athletes" }, "Compare athletes"),
+        h("a", { class: "button secondary", href: "#/trend", id: "team-trend" }, "Team trend"),
+        addBtn)),
     h("div", { class: "card" },
       h("div", { class: "row" },
         h("div", { class: "field", role: "search" }, h("label", { for: "athlete-search" }, "Search athletes"), search),
