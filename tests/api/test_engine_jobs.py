@@ -297,3 +297,70 @@ def test_pole_power_says_which_speed_it_used(client, admin_headers, settings, tm
     assert typed["result_summary"]["power"]["speed_mps"] == 3.0  # a typed speed wins
     other = run({"pole_length": truth.pole_length, "speed_from_job": elsewhere})
     assert other["status"] == "failed" and "did not read this session" in other["error"]
+
+
+def test_pole_power_from_a_marker_speed(client, admin_headers, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """The speed for P = F_prop·v from motion capture: a pelvis marker that travels 3.6 m/s forward while
+    it sways 0.15 m from side to side (skating) gives 3.6 m/s, its net travel over the time, not its
+    zig-zag path; the power follows from the generator's propulsive force as with a typed speed."""
+    import ezc3d
+
+    h = admin_headers
+    _, sid = _session(client, h)
+    truth = synthetic.pole_session(n_cycles=10, rate=400.0, seed=5)
+    with open(tmp_path / "grip.csv", "w") as fh:
+        fh.write(
+            "time [s],acc_x [m/s^2],acc_y [m/s^2],acc_z [m/s^2],gyr_x [rad/s],gyr_y [rad/s],gyr_z [rad/s],"
+            "axial force [N]\n"
+        )
+        np.savetxt(
+            fh,
+            np.column_stack([truth.grip.time, truth.grip.acc, truth.grip.gyro, truth.force]),
+            delimiter=",",
+            fmt="%.10g",
+        )
+    grip = _upload(client, h, sid, tmp_path / "grip.csv")
+    v, rate, frames = 3.6, 100.0, 401  # 4 s: two whole sway periods, so the sway adds no net travel
+    t = np.arange(frames) / rate
+    c = ezc3d.c3d()
+    c["parameters"]["POINT"]["RATE"]["value"] = [rate]
+    c["parameters"]["POINT"]["LABELS"]["value"] = ["LASI", "RASI"]
+    pts = np.ones((4, 2, frames))
+    for k, side in enumerate((1.0, -1.0)):
+        pts[0, k] = 1000 * v * t  # mm
+        pts[1, k] = 1000 * (0.12 * side + 0.15 * np.sin(2 * np.pi * 0.5 * t))
+        pts[2, k] = 1000 * (1.0 + 0.03 * np.sin(2 * np.pi * 1.0 * t))
+    c["data"]["points"] = pts
+    c.write(str(tmp_path / "skating.c3d"))
+    mocap = _upload(client, h, sid, tmp_path / "skating.c3d")
+
+    body = {"kind": "pole_analysis", "trial_ids": [grip["id"], mocap["id"]]}
+    params = {"pole_length": truth.pole_length}
+    refused = client.post("/api/v1/jobs", json={**body, "params": params}, headers=h)
+    assert refused.status_code == 422 and "Speed from a marker" in refused.json()["detail"], refused.text
+
+    def run(marker: str) -> dict:
+        params = {"pole_length": truth.pole_length, "speed_marker": marker}
+        r = client.post("/api/v1/jobs", json={**body, "params": params}, headers=h)
+        assert r.status_code == 202, r.text
+        return wait_job(client, h, r.json()["id"], timeout=300)
+
+    job = run("LASI")
+    assert job["status"] == "succeeded", job
+    s = job["result_summary"]
+    assert abs(s["power"]["speed_mps"] - v) < 1e-3, s["power"]
+    assert "marker LASI in skating.c3d" in s["power"]["text"]
+    tt = truth.grip.time
+    checked = 0
+    for row in s["cycle_rows"]:
+        if row["power_contact_mean_W"] is None:
+            continue
+        k = int(np.argmin(np.abs(truth.plant_times - row["plant_time_s"])))
+        m = (tt >= truth.plant_times[k]) & (tt <= truth.lift_times[k])
+        f_mean = np.trapezoid(truth.propulsive_force[m], tt[m]) / (truth.lift_times[k] - truth.plant_times[k])
+        assert abs(row["power_contact_mean_W"] / (v * f_mean) - 1) < 0.05, (row, v * f_mean)
+        checked += 1
+    assert checked >= 6
+    missing = run("STRN")
+    assert missing["status"] == "failed", missing
+    assert "has no marker STRN" in missing["error"] and "LASI" in missing["error"]

@@ -5,7 +5,8 @@ scroll, axe-core finds nothing serious or critical, a session without a stored r
 
 The numbers shown are checked against the jobs' own stored tables (the technique job's per-recording
 feature means), a different path through the server than the compare routes. The demo comes from
-``XCSKI_TEST_DEMO_DIR`` (see test_browser_glance) or is the run's demo, built once (tests/support.built_demo)."""
+``XCSKI_TEST_DEMO_DIR`` (see test_browser_glance) or is the run's demo, built once
+(tests/support.built_demo)."""
 
 from __future__ import annotations
 

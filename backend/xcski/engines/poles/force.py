@@ -214,3 +214,24 @@ def plant_forces(
         jw, pk = _between(t, pw, a, b)
         out["power_mean"][ok], out["power_peak"][ok] = jw / dur, pk
     return PlantForces(**out)
+
+
+def marker_speed(time: ArrayLike, positions: ArrayLike) -> tuple[float, float, float]:
+    """Mean speed of travel of one marker (a pelvis or ski marker from motion capture), for P = F_prop·v.
+
+    ``positions`` is (n, 3) in m with NaN where the marker was hidden. The skier's speed is the net
+    travel between the first and the last sample the marker was seen, over the time between them:
+    a skating skier's markers zig-zag, and the path length would count that side-to-side motion as
+    speed. Returns (speed m/s, net travel m, time s). Raises ValueError with fewer than two seen
+    samples or no time between them.
+    """
+    t = np.asarray(time, dtype=np.float64)
+    xyz = np.asarray(positions, dtype=np.float64)
+    if xyz.ndim != 2 or xyz.shape[1] != 3 or xyz.shape[0] != t.shape[0]:
+        raise ValueError(f"marker_speed: positions must be (n, 3) matching time, got {xyz.shape}")
+    seen = np.flatnonzero(np.isfinite(xyz).all(axis=1) & np.isfinite(t))
+    if seen.size < 2 or t[seen[-1]] <= t[seen[0]]:
+        raise ValueError("the marker is seen in fewer than two samples")
+    travel = float(np.linalg.norm(xyz[seen[-1]] - xyz[seen[0]]))
+    span = float(t[seen[-1]] - t[seen[0]])
+    return travel / span, travel, span

@@ -10,6 +10,7 @@ import numpy as np
 from pydantic import BaseModel, Field
 
 from xcski.engines import poles as pole_engine
+from xcski.engines.poles import force as force_engine
 from xcski.jobs.context import JobContext, JobError, JobOutput, TrialInput
 from xcski.jobs.inputs import load_recording
 from xcski.jobs.kinds import FieldWords
@@ -63,6 +64,13 @@ class Params(BaseModel):
         ge=1,
         description="simulation job of this session whose mean speed gives the power (a typed speed wins)",
     )
+    speed_marker: str | None = Field(
+        None,
+        min_length=1,
+        max_length=100,
+        description="marker of the ticked c3d (pelvis or ski) whose mean speed of travel gives the power "
+        "(a typed speed wins; not on a treadmill, where the belt speed is typed)",
+    )
     force_offset_s: float | None = Field(
         None,
         ge=-3600,
@@ -80,8 +88,12 @@ def _speed(ctx: JobContext, p: Params) -> tuple[float | None, str]:
     succeeded, be this team's and have read a recording of one of this job's sessions."""
     if p.speed_mps is not None:
         return float(p.speed_mps), f"{p.speed_mps:.2f} m/s, typed in the job's parameters"
+    if p.speed_marker is not None:
+        return _marker_speed(ctx, p.speed_marker)
     if p.speed_from_job is None:
-        return None, "no speed is known (none was typed and no simulation of this session was chosen)"
+        return None, (
+            "no speed is known (none was typed, and no simulation of this session or c3d marker was chosen)"
+        )
     from xcski.store.db import session_scope
     from xcski.store.models import Job, Trial
 
@@ -106,6 +118,33 @@ def _speed(ctx: JobContext, p: Params) -> tuple[float | None, str]:
         ), f"{float(mean):.2f} m/s, the mean speed of simulation job {job.id} of this session"
 
 
+def _marker_speed(ctx: JobContext, label: str) -> tuple[float, str]:
+    """The mean speed of travel of a marker of the ticked c3d recording (engines.poles.force.marker_speed)."""
+    c3ds = ctx.trials_of_kind("c3d")
+    if not c3ds:
+        raise JobError(f"the speed is to come from marker {label}, but no c3d recording is ticked")
+    trial = c3ds[0]
+    rec = load_recording(trial)
+    names = [f"{label}.{a}" for a in "xyz"]
+    if not all(n in rec.channels for n in names):
+        seen = sorted({c.rsplit(".", 1)[0] for c in rec.channels if c.endswith(".x")})
+        raise JobError(
+            f"{trial.original_name} has no marker {label}; its markers are "
+            + ", ".join(seen[:12])
+            + (" …" if len(seen) > 12 else "")
+        )
+    try:
+        speed, travel, span = force_engine.marker_speed(
+            rec.time, np.stack([rec.channel(n) for n in names], 1)
+        )
+    except ValueError as exc:
+        raise JobError(f"marker {label} of {trial.original_name} gives no speed: {exc}") from exc
+    return speed, (
+        f"{speed:.2f} m/s, the mean speed of travel of marker {label} in {trial.original_name} "
+        f"({travel:.2f} m in {span:.2f} s)"
+    )
+
+
 FORM = {
     "pole_length": FieldWords("Pole length to the grip sensor", "m", "From the pole tip to the grip sensor."),
     "pair_poles": FieldWords(
@@ -113,6 +152,11 @@ FORM = {
     ),
     "speed_mps": FieldWords(
         "Skier speed", "m/s", "For the pole's propulsive power; leave empty when not known."
+    ),
+    "speed_marker": FieldWords(
+        "Speed from a marker",
+        help="A pelvis or ski marker of the ticked c3d; its mean speed of travel gives the power.",
+        advanced=True,
     ),
     "speed_from_job": FieldWords(
         "Speed from simulation job",
@@ -179,10 +223,17 @@ FORM = {
 def check_inputs(trial_kinds: list[str], params: Mapping[str, Any] | None = None) -> None:
     if "imu_csv" not in trial_kinds:
         raise ValueError("a pole analysis needs the grip IMU recording (IMU CSV)")
-    extra = [k for k in trial_kinds if k not in ("imu_csv", "button_log", "pole_force")]
+    extra = [k for k in trial_kinds if k not in ("imu_csv", "button_log", "pole_force", "c3d")]
     if extra:
         raise ValueError(
-            f"a pole analysis takes IMU, contact-button and pole-force recordings, not {extra[0]}"
+            f"a pole analysis takes IMU, contact-button and pole-force recordings (and a c3d for the speed), "
+            f"not {extra[0]}"
+        )
+    if trial_kinds.count("c3d") > 1:
+        raise ValueError("choose at most one c3d recording (its marker gives the skier's speed)")
+    if "c3d" in trial_kinds and not (params or {}).get("speed_marker"):
+        raise ValueError(
+            "a c3d recording is read only for the speed: name its marker in 'Speed from a marker'"
         )
     if (
         trial_kinds.count("imu_csv") > 4
