@@ -113,3 +113,13 @@ def test_the_openapi_documents_the_error_body_that_is_sent(api: httpx.Client) ->
                     documented += 1
             assert "4XX" in op["responses"], (method, path)
     assert documented > 40
+
+
+@pytest.mark.parametrize("object_id", [2**31, 2**40, 2**63 - 1])
+@pytest.mark.parametrize("path", ["athletes", "sessions", "trials", "jobs", "baselines"])
+def test_an_id_beyond_the_id_columns_is_404_on_every_database(
+    api: httpx.Client, path: str, object_id: int
+) -> None:
+    """The id columns are INTEGER, 32-bit on PostgreSQL: a larger id used to reach the query there and
+    answer 500 ("integer out of range"); it cannot exist, so it is a 404 like any missing object."""
+    _error(api.get(f"/api/v1/{path}/{object_id}"), 404)

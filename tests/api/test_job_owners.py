@@ -82,7 +82,7 @@ def test_the_session_named_must_be_the_recordings_athletes(client, admin_headers
     body = {"kind": "selftest", "params": {"steps": 1, "seconds": 0}, "trial_ids": [r.json()["id"]]}
     refused = client.post("/api/v1/jobs", json={**body, "session_id": ida_session["id"]}, headers=h)
     assert refused.status_code == 422 and "another athlete" in refused.json()["detail"], refused.text
-    assert client.post("/api/v1/jobs", json={**body, "session_id": 10**12}, headers=h).status_code == 404
+    assert client.post("/api/v1/jobs", json={**body, "session_id": 2**31 - 1}, headers=h).status_code == 404
     # without a session named: the one session its recordings belong to
     derived = client.post("/api/v1/jobs", json=body, headers=h).json()
     assert (derived["session_id"], derived["athlete_id"]) == (eva_session["id"], eva["id"])

@@ -242,7 +242,7 @@ class JobIn(BaseModel):
     session_id: int | None = Field(
         None,
         ge=1,
-        le=2**63 - 1,
+        le=2**31 - 1,  # the id columns' range (api.scoping.MAX_ID)
         description="the session the job is started for (default: the one session of its recordings)",
     )
 

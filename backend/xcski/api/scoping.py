@@ -13,7 +13,10 @@ from xcski.store.models import Athlete, Baseline, Job, TrainingSession, Trial
 if TYPE_CHECKING:  # deps builds its loaders on these functions
     from xcski.api.deps import Principal
 
-MAX_ID = 2**63 - 1  # database integer range; anything outside cannot exist
+# The id columns are INTEGER: PostgreSQL's is 32-bit (a larger bound parameter is an error there, a
+# 500, where SQLite just finds nothing), so ids outside 1 … 2³¹ − 1 cannot exist on either database.
+MAX_ID = 2**31 - 1
+MAX_OFFSET = 2**63 - 1  # OFFSET is a 64-bit integer on both databases
 
 # Built once (a per-request statement costs more to build and key than to run). Measured per call on
 # SQLite: Session.get 0.46 ms (0.92 ms with load options), these 0.33 ms. The job's log, which grows

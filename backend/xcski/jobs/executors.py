@@ -100,7 +100,9 @@ def lower_priority(
     if warm:
         from xcski.jobs.warmup import warm_up
 
-        warm_up()
+        # beside the worker's task loop, not before it: a job that arrives at once (a restart with
+        # jobs queued, a worker replaced after a crash) starts at once and shares the imports
+        threading.Thread(target=warm_up, name="warm-up", daemon=True).start()
 
 
 def _leave_stop_to_owner(owner: int) -> None:

@@ -3,8 +3,9 @@
 A spawned worker starts cold. Measured on this 2-core machine under load, the first 30-stroke
 simulation after a server start waited ~5 s for the worker to start, ~4 s for the job kinds' imports
 (scipy, numba, the engines) and ~2 s for numba to load its cached kernels — more than the
-simulation itself. The pool's initializer calls :func:`warm_up` in every worker it starts, once,
-while no job waits (benchmarks/click_to_answer.py shows the difference).
+simulation itself. The pool's initializer starts :func:`warm_up` in a thread of every worker it
+starts, once, so the work is done while the coach is still uploading; a job that arrives meanwhile
+is not held back (it shares the imports already made). benchmarks/click_to_answer.py measures it.
 """
 
 from __future__ import annotations

@@ -24,7 +24,7 @@ from xcski.api.schemas import (
     AthletePatch,
     Page,
 )
-from xcski.api.scoping import MAX_ID
+from xcski.api.scoping import MAX_OFFSET
 from xcski.store import removal
 from xcski.store.models import Athlete, TrainingSession
 
@@ -87,7 +87,7 @@ def list_athletes(
     q: str | None = Query(None, max_length=200, description="name contains"),
     archived: bool = Query(False, description="the archived athletes instead of the roster"),
     limit: int = Query(50, ge=1, le=500),
-    offset: int = Query(0, ge=0, le=MAX_ID),
+    offset: int = Query(0, ge=0, le=MAX_OFFSET),
 ) -> Response:
     params = {"team": principal.team_id, "pattern": f"%{q}%", "limit": limit, "offset": offset}
     count, page = _roster_statements(bool(q), archived)

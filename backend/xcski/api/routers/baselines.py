@@ -25,7 +25,7 @@ from xcski.api.errors import ApiError
 from xcski.api.routers.jobs import _make_job, _wake, job_out
 from xcski.api.routers.results import figure_json, rows_to_csv
 from xcski.api.schemas import JSON_OR_CSV, JobOut
-from xcski.api.scoping import athlete_of
+from xcski.api.scoping import MAX_ID, athlete_of
 from xcski.jsonsafe import jsonsafe
 from xcski.store import removal
 from xcski.store.models import Baseline, Comparison, TrainingSession, Trial
@@ -92,7 +92,7 @@ def create_baseline(
 ) -> JobOut:
     athlete = athlete_of(db, principal, body.athlete_id)
     for trial_id in body.trial_ids:
-        trial = db.get(Trial, trial_id) if 0 < trial_id < 2**63 else None
+        trial = db.get(Trial, trial_id) if 0 < trial_id <= MAX_ID else None
         session = db.get(TrainingSession, trial.session_id) if trial else None
         if session is None or session.athlete_id != athlete.id:
             raise ApiError(422, f"recording {trial_id} is not one of {athlete.name}'s recordings")
@@ -275,7 +275,7 @@ def athlete_evolution(
     athlete: AthleteDep,
     db: DbSession,
     signal: str = Query(..., min_length=1, max_length=100),
-    baseline_id: int | None = Query(None, ge=1, le=2**63 - 1),
+    baseline_id: int | None = Query(None, ge=1, le=MAX_ID),
     format: str = Query("json", pattern="^(json|csv)$"),
 ) -> Response:
     key = _evolution_key(db, athlete.id, signal, baseline_id)

@@ -27,7 +27,7 @@ from xcski.api.deps import (
 )
 from xcski.api.errors import ApiError, not_found
 from xcski.api.schemas import JobIn, JobOut, Page, RetryIn
-from xcski.api.scoping import MAX_ID, athlete_of, job_of, session_of, trial_of
+from xcski.api.scoping import MAX_ID, MAX_OFFSET, athlete_of, job_of, session_of, trial_of
 from xcski.jobs.queue import TERMINAL, request_cancel
 from xcski.jobs.registry import available_kinds, get_kind
 from xcski.store import removal
@@ -183,7 +183,7 @@ def list_jobs(
     athlete_id: int | None = Query(None, ge=1, le=MAX_ID, description="jobs of this athlete"),
     trial_id: int | None = Query(None, ge=1, le=MAX_ID, description="jobs that read this recording"),
     limit: int = Query(50, ge=1, le=500),
-    offset: int = Query(0, ge=0, le=MAX_ID),
+    offset: int = Query(0, ge=0, le=MAX_OFFSET),
 ) -> Response:
     params = {
         "team": principal.team_id,

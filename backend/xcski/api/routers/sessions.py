@@ -24,7 +24,7 @@ from xcski.api.schemas import (
     SessionOut,
     SessionPatch,
 )
-from xcski.api.scoping import MAX_ID, athlete_of
+from xcski.api.scoping import MAX_ID, MAX_OFFSET, athlete_of
 from xcski.store import removal
 from xcski.store.models import Athlete, TrainingSession, Trial
 
@@ -74,7 +74,7 @@ def list_sessions(
     date_to: dt.date | None = None,
     q: str | None = Query(None, max_length=200),
     limit: int = Query(50, ge=1, le=500),
-    offset: int = Query(0, ge=0, le=MAX_ID),
+    offset: int = Query(0, ge=0, le=MAX_OFFSET),
 ) -> Response:
     params = {
         "team": principal.team_id,
