@@ -35,7 +35,7 @@ def test_redoc_draws_offline(new_page: Any) -> None:
     page = new_page()
     page.goto("/redoc")
     page.locator("h1", has_text="XC Ski Lab API").wait_for(timeout=60_000)
-    page.get_by_text("List athletes (search by name)").first.wait_for(state="attached")
+    page.get_by_text("List athletes (search by name; the archive apart)").first.wait_for(state="attached")
     assert page.locator("img[alt='redocly logo']").count() == 0  # its CDN logo is not even tried
     shot(page, "docs-redoc")
     assert _csp_violations(page) == []

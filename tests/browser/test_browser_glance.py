@@ -26,7 +26,7 @@ from ..support import (
     live_server,
     login,
 )
-from .conftest import CHROMIUM, CHROMIUM_ARGS, shot, sign_in
+from .conftest import shot, sign_in
 
 pytestmark = pytest.mark.browser
 
@@ -87,13 +87,10 @@ def demo_api(
 
 
 @pytest.fixture(scope="module")
-def chromium() -> Iterator[Any]:
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        yield b
-        b.close()
+def chromium(browser: Any) -> Any:
+    """The session's browser (tests/browser/conftest.py): a second sync Playwright in the same
+    process fails ("Sync API inside the asyncio loop") once a module before has started the first."""
+    return browser
 
 
 def _open(chromium: Any, srv: Any, size: tuple[int, int], email: str, password: str) -> Any:

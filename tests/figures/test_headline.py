@@ -213,8 +213,10 @@ def test_tables_carry_units_and_count_from_one() -> None:
         "peak_propulsive_force_N",
         "peak_total_force_N",
         "mean_speed_m_per_s",
+        "outlier_why",  # figures.outliers: empty unless a stroke is > 3.5 robust SDs from the median
     ]
     assert [row[0] for row in r] == [1, 2]
+    assert [row[-1] for row in r] == [None, None]
     sym = {row[0]: row for row in symmetry_rows(summary["strokes"])}
     assert sym["Peak total force (N)"][3] == pytest.approx(100 * 200 / 900)
     assert header_label("peak_knee_flexion_deg") == "Peak knee flexion (°)"
