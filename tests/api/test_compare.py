@@ -241,6 +241,12 @@ def test_compare_two_sessions_metric_trend_and_missing(
         and by_name["Fresh"]["points"] == []
     )
     assert by_name["Empty"]["missing"] == "Empty has no session yet."
+    # an archived athlete leaves the team's trend (and comes back with the roster)
+    empty_id = by_name["Empty"]["athlete_id"]
+    client.patch(f"/api/v1/athletes/{empty_id}", json={"archived": True}, headers=h)
+    archived = client.get("/api/v1/team/trend", params={"metric": "peak", "signal": SIGNAL}, headers=h).json()
+    assert {x["athlete"] for x in archived["athletes"]} == {"Knee", "Fresh"}
+    client.patch(f"/api/v1/athletes/{empty_id}", json={"archived": False}, headers=h)
     assert (
         trend["figure"]["layout"]["yaxis"]["title"]["text"]
         == "Peak right knee flexion (°)"

@@ -228,17 +228,17 @@ def team_trend(
         signal=signal,
         load_arrays=comparing.results_dir_loader(settings.results_dir),
     )
+    # the roster's athletes: an archived athlete has left the team's season view (the archive keeps
+    # every result, and the compare page still reaches it)
+    roster = select(Athlete).where(Athlete.team_id == principal.team_id, Athlete.archived.is_(False))
     by_athlete: dict[int, dict[str, Any]] = {
         a.id: {"athlete_id": a.id, "athlete": a.name, "points": [], "sessions": 0}
-        for a in db.scalars(
-            select(Athlete).where(Athlete.team_id == principal.team_id).order_by(Athlete.name, Athlete.id)
-        )
+        for a in db.scalars(roster.order_by(Athlete.name, Athlete.id))
     }
     for f in found:
-        a = by_athlete.setdefault(
-            f.session.athlete_id,
-            {"athlete_id": f.session.athlete_id, "athlete": f.session.athlete, "points": [], "sessions": 0},
-        )
+        a = by_athlete.get(f.session.athlete_id)
+        if a is None:
+            continue
         a["sessions"] += 1
         if f.missing is None:
             s = comparing.summary_of(f, False)
