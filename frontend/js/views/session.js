@@ -318,8 +318,17 @@ export async function sessionView(main, { params: [sessionId], signal }) {
     if (jobsBox.querySelector(".empty")) jobsBox.querySelector(".empty").remove();
   }
 
+  // Names of recordings a job read that are not in this session (a baseline's member of another
+  // session): looked up once; a 404 means the recording was deleted.
+  const otherNames = new Map();
   function inputsOf(ids) {
-    return ids.map((id) => (trials.find((t) => t.id === id) || {}).original_name || `recording ${id} (deleted)`);
+    return ids.map((id) => (trials.find((t) => t.id === id) || {}).original_name || otherNames.get(id) || `recording ${id}`);
+  }
+  async function nameOthers(jobs) {
+    const unknown = [...new Set(jobs.flatMap((j) => j.trial_ids || []))].filter((id) => !trials.some((t) => t.id === id) && !otherNames.has(id));
+    for (const id of unknown.slice(0, 50)) {
+      try { otherNames.set(id, `${(await get(`trials/${id}`)).original_name} (another session)`); } catch { otherNames.set(id, `recording ${id} (deleted)`); }
+    }
   }
 
   // "Run again with changes": the job's recordings ticked and its launch form open, filled with the
@@ -337,6 +346,7 @@ export async function sessionView(main, { params: [sessionId], signal }) {
   async function loadJobs() {
     let jobs = [];
     try { jobs = (await get("jobs", { session_id: session.id, limit: 200 })).items; } catch (err) { mount(jobsBox, errorBox(err.message)); return; }
+    await nameOthers(jobs);
     if (signal.aborted) return;
     if (jobs.length === 0 && jobIds.size === 0) mount(jobsBox, empty("No analyses for this session yet."));
     for (const j of jobs) addJob(j, { top: false });
