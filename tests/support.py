@@ -169,6 +169,21 @@ def job_row(database_url: str, job_id: int) -> Any:
         return job
 
 
+def demo_reset(data: Path) -> tuple[str, str]:
+    """``xcski demo --reset`` into the data folder ``data``, as a coach runs it (no admin variables, so
+    the demo makes its own login); returns the "email", "password" it prints."""
+    import re
+
+    env = server_env(data)
+    env.pop("XCSKI_ADMIN_EMAIL")
+    env.pop("XCSKI_ADMIN_PASSWORD")
+    r = subprocess.run([*XCSKI, "demo", "--reset"], env=env, capture_output=True, text=True, timeout=1500)
+    assert r.returncode == 0, r.stderr
+    m = re.search(r"^demo login: (\S+) / (\S+)$", r.stdout, re.M)
+    assert m, r.stdout
+    return m.group(1), m.group(2)
+
+
 def built_demo(tmp_path_factory: Any, into: Path) -> tuple[str, str]:
     """A data folder with the demo (``xcski demo --reset``) at ``into``; returns its "email", "password".
 
@@ -179,7 +194,6 @@ def built_demo(tmp_path_factory: Any, into: Path) -> tuple[str, str]:
     the database is not in the folder, so the demo is built for each caller.
     """
     import fcntl
-    import re
     import shutil
 
     given = os.environ.get("XCSKI_TEST_DEMO_DIR")
@@ -188,25 +202,15 @@ def built_demo(tmp_path_factory: Any, into: Path) -> tuple[str, str]:
         email, password = os.environ["XCSKI_TEST_DEMO_LOGIN"].split(maxsplit=1)  # a password may hold spaces
         return email, password
 
-    def build(data: Path) -> tuple[str, str]:
-        env = server_env(data)
-        env.pop("XCSKI_ADMIN_EMAIL")
-        env.pop("XCSKI_ADMIN_PASSWORD")
-        r = subprocess.run([*XCSKI, "demo", "--reset"], env=env, capture_output=True, text=True, timeout=1500)
-        assert r.returncode == 0, r.stderr
-        m = re.search(r"^demo login: (\S+) / (\S+)$", r.stdout, re.M)
-        assert m, r.stdout
-        return m.group(1), m.group(2)
-
     if os.environ.get("XCSKI_TEST_DATABASE_URL"):
-        return build(into)
+        return demo_reset(into)
     base = Path(tmp_path_factory.getbasetemp())
     shared = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
     with open(shared / "demo.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # the other workers wait for the one that builds
         login = shared / "demo-login.txt"
         if not login.exists():
-            login.write_text(" ".join(build(shared / "demo-data")))
+            login.write_text(" ".join(demo_reset(shared / "demo-data")))
         shutil.copytree(shared / "demo-data", into, ignore=shutil.ignore_patterns("server-*.log", "*.lock"))
         email, password = login.read_text().split(maxsplit=1)
     return email, password

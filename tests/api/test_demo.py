@@ -2,26 +2,15 @@
 
 from __future__ import annotations
 
-import re
-import subprocess
-
 import httpx
 
-from ..support import XCSKI, built_demo, live_server, server_env
+from ..support import built_demo, demo_reset, live_server
 
 
 def test_demo_reset_builds_a_usable_demo(tmp_path, tmp_path_factory) -> None:  # type: ignore[no-untyped-def]
     data = tmp_path / "data"
     built_demo(tmp_path_factory, data)  # the run's demo, built once by `xcski demo --reset`
-    env = server_env(data)
-    env.pop("XCSKI_ADMIN_EMAIL")
-    env.pop("XCSKI_ADMIN_PASSWORD")
-    # a second --reset rebuilds rather than duplicating
-    r = subprocess.run([*XCSKI, "demo", "--reset"], env=env, capture_output=True, text=True, timeout=900)
-    assert r.returncode == 0, r.stderr
-    m = re.search(r"^demo login: (\S+) / (\S+)$", r.stdout, re.M)
-    assert m, r.stdout
-    email, password = m.groups()
+    email, password = demo_reset(data)  # a second --reset rebuilds rather than duplicating (asserted below)
     with (
         live_server(data, XCSKI_ADMIN_EMAIL="", XCSKI_ADMIN_PASSWORD="") as server,
         httpx.Client(base_url=server.url, timeout=60) as c,

@@ -33,6 +33,38 @@ def _upload(client, h, sid: int, path) -> dict:
     assert r.status_code == 201, r.text
     return r.json()
 
+def _grip_with_force(client, h, sid: int, tmp_path):  # type: ignore[no-untyped-def]
+    """A synthetic pole session (10 cycles, 400 Hz) uploaded as one grip IMU export with its axial force."""
+    truth = synthetic.pole_session(n_cycles=10, rate=400.0, seed=5)
+    with open(tmp_path / "grip.csv", "w") as fh:
+        fh.write(
+            "time [s],acc_x [m/s^2],acc_y [m/s^2],acc_z [m/s^2],gyr_x [rad/s],gyr_y [rad/s],gyr_z [rad/s],"
+            "axial force [N]\n"
+        )
+        np.savetxt(
+            fh,
+            np.column_stack([truth.grip.time, truth.grip.acc, truth.grip.gyro, truth.force]),
+            delimiter=",",
+            fmt="%.10g",
+        )
+    return truth, _upload(client, h, sid, tmp_path / "grip.csv")
+
+
+def _power_matches_the_truth(rows: list[dict], truth, v: float) -> None:  # type: ignore[no-untyped-def]
+    """Each cycle's contact-mean power is v times the generator's propulsive force averaged over that
+    true contact, within 5 % (at least 6 of the 10 cycles have a power)."""
+    t = truth.grip.time
+    checked = 0
+    for row in rows:
+        if row["power_contact_mean_W"] is None:
+            continue
+        k = int(np.argmin(np.abs(truth.plant_times - row["plant_time_s"])))
+        m = (t >= truth.plant_times[k]) & (t <= truth.lift_times[k])
+        f_mean = np.trapezoid(truth.propulsive_force[m], t[m]) / (truth.lift_times[k] - truth.plant_times[k])
+        assert abs(row["power_contact_mean_W"] / (v * f_mean) - 1) < 0.05, (row, v * f_mean)
+        checked += 1
+    assert checked >= 6
+
 
 def test_simulation_job_on_the_bundled_stroke(client, admin_headers) -> None:
     h = admin_headers
@@ -228,19 +260,7 @@ def test_pole_power_says_which_speed_it_used(client, admin_headers, settings, tm
 
     h = admin_headers
     _, sid = _session(client, h)
-    truth = synthetic.pole_session(n_cycles=10, rate=400.0, seed=5)
-    with open(tmp_path / "grip.csv", "w") as fh:
-        fh.write(
-            "time [s],acc_x [m/s^2],acc_y [m/s^2],acc_z [m/s^2],gyr_x [rad/s],gyr_y [rad/s],gyr_z [rad/s],"
-            "axial force [N]\n"
-        )
-        np.savetxt(
-            fh,
-            np.column_stack([truth.grip.time, truth.grip.acc, truth.grip.gyro, truth.force]),
-            delimiter=",",
-            fmt="%.10g",
-        )
-    grip = _upload(client, h, sid, tmp_path / "grip.csv")
+    truth, grip = _grip_with_force(client, h, sid, tmp_path)
 
     def run(params: dict) -> dict:
         r = client.post(
@@ -280,17 +300,7 @@ def test_pole_power_says_which_speed_it_used(client, admin_headers, settings, tm
     assert job["status"] == "succeeded", job
     s = job["result_summary"]
     assert s["power"]["speed_mps"] == v and f"simulation job {ours} of this session" in s["power"]["text"]
-    t = truth.grip.time
-    checked = 0
-    for row in s["cycle_rows"]:
-        if row["power_contact_mean_W"] is None:
-            continue
-        k = int(np.argmin(np.abs(truth.plant_times - row["plant_time_s"])))
-        m = (t >= truth.plant_times[k]) & (t <= truth.lift_times[k])
-        f_mean = np.trapezoid(truth.propulsive_force[m], t[m]) / (truth.lift_times[k] - truth.plant_times[k])
-        assert abs(row["power_contact_mean_W"] / (v * f_mean) - 1) < 0.05, (row, v * f_mean)
-        checked += 1
-    assert checked >= 6
+    _power_matches_the_truth(s["cycle_rows"], truth, v)
     tables = {t["name"]: t for t in client.get(f"/api/v1/jobs/{job['id']}/tables", headers=h).json()}
     assert f"v = {v:.2f} m/s, the mean speed of simulation job {ours}" in tables["cycles"]["title"]
     typed = run({"pole_length": truth.pole_length, "speed_mps": 3.0, "speed_from_job": ours})
@@ -307,19 +317,7 @@ def test_pole_power_from_a_marker_speed(client, admin_headers, tmp_path) -> None
 
     h = admin_headers
     _, sid = _session(client, h)
-    truth = synthetic.pole_session(n_cycles=10, rate=400.0, seed=5)
-    with open(tmp_path / "grip.csv", "w") as fh:
-        fh.write(
-            "time [s],acc_x [m/s^2],acc_y [m/s^2],acc_z [m/s^2],gyr_x [rad/s],gyr_y [rad/s],gyr_z [rad/s],"
-            "axial force [N]\n"
-        )
-        np.savetxt(
-            fh,
-            np.column_stack([truth.grip.time, truth.grip.acc, truth.grip.gyro, truth.force]),
-            delimiter=",",
-            fmt="%.10g",
-        )
-    grip = _upload(client, h, sid, tmp_path / "grip.csv")
+    truth, grip = _grip_with_force(client, h, sid, tmp_path)
     v, rate, frames = 3.6, 100.0, 401  # 4 s: two whole sway periods, so the sway adds no net travel
     t = np.arange(frames) / rate
     c = ezc3d.c3d()
@@ -350,17 +348,7 @@ def test_pole_power_from_a_marker_speed(client, admin_headers, tmp_path) -> None
     s = job["result_summary"]
     assert abs(s["power"]["speed_mps"] - v) < 1e-3, s["power"]
     assert "marker LASI in skating.c3d" in s["power"]["text"]
-    tt = truth.grip.time
-    checked = 0
-    for row in s["cycle_rows"]:
-        if row["power_contact_mean_W"] is None:
-            continue
-        k = int(np.argmin(np.abs(truth.plant_times - row["plant_time_s"])))
-        m = (tt >= truth.plant_times[k]) & (tt <= truth.lift_times[k])
-        f_mean = np.trapezoid(truth.propulsive_force[m], tt[m]) / (truth.lift_times[k] - truth.plant_times[k])
-        assert abs(row["power_contact_mean_W"] / (v * f_mean) - 1) < 0.05, (row, v * f_mean)
-        checked += 1
-    assert checked >= 6
+    _power_matches_the_truth(s["cycle_rows"], truth, v)
     missing = run("STRN")
     assert missing["status"] == "failed", missing
     assert "has no marker STRN" in missing["error"] and "LASI" in missing["error"]

@@ -64,6 +64,18 @@ def _band(
     ]
 
 
+def _mean_line(x: list[float], mean: np.ndarray, colour: str, name: str, group: str) -> go.Scatter:
+    """A session's mean curve, drawn over its ± SD band (:func:`_band`) in the same legend group."""
+    return go.Scatter(
+        x=x,
+        y=_finite_list(mean.tolist()),
+        mode="lines",
+        name=name,
+        line={"color": colour, "width": 2.5},
+        legendgroup=group,
+    )
+
+
 def curves_overlay_figure(
     series: Sequence[Mapping[str, Any]], *, label: str, unit: str, x_label: str, title: str | None = None
 ) -> go.Figure:
@@ -79,16 +91,7 @@ def curves_overlay_figure(
         sd = np.asarray([np.nan if v is None else v for v in s["sd"]], dtype=float)
         group = f"s{k}"
         traces.extend(_band(x, mean, sd, colour, s["name"], group))
-        traces.append(
-            go.Scatter(
-                x=x,
-                y=_finite_list(mean.tolist()),
-                mode="lines",
-                name=s["name"],
-                line={"color": colour, "width": 2.5},
-                legendgroup=group,
-            )
-        )
+        traces.append(_mean_line(x, mean, colour, s["name"], group))
     fig = figure(title or f"{label}: overlaid", x_label, _axis(label, unit), traces)
     fig.update_xaxes(range=[0, 100], ticksuffix=" %")
     return fig
@@ -107,18 +110,7 @@ def curves_side_by_side_figure(
         sd = np.asarray([np.nan if v is None else v for v in s["sd"]], dtype=float)
         for tr in _band(x, mean, sd, colour, s["name"], f"s{k}"):
             fig.add_trace(tr, row=1, col=k + 1)
-        fig.add_trace(
-            go.Scatter(
-                x=x,
-                y=_finite_list(mean.tolist()),
-                mode="lines",
-                name=s["name"],
-                line={"color": colour, "width": 2.5},
-                legendgroup=f"s{k}",
-            ),
-            row=1,
-            col=k + 1,
-        )
+        fig.add_trace(_mean_line(x, mean, colour, s["name"], f"s{k}"), row=1, col=k + 1)
         # a panel's "100 %" would sit on the next panel's "0 %" on a phone: only the last one shows it
         fig.update_xaxes(
             range=[0, 100],

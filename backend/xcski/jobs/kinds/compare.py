@@ -19,6 +19,7 @@ from sqlalchemy.orm import Session
 from xcski.engines import technique as dtw_engine
 from xcski.jobs.context import JobContext, JobError, JobOutput
 from xcski.jobs.kinds import FieldWords
+from xcski.jobs.kinds.baseline import FORM as BASELINE_FORM
 from xcski.jobs.kinds.baseline import MOTION_KINDS
 from xcski.jobs.signals import cycles_of, display_baseline, display_comparison
 from xcski.store.db import session_scope
@@ -69,27 +70,10 @@ class Params(BaseModel):
     )
 
 
+# the cycle cutting is the baseline's own (baseline.FORM): one wording for the same parameters
 FORM = {
     "baseline_id": FieldWords("Baseline number", help="The athlete's baseline to compare with."),
-    "cycle_source": FieldWords(
-        "Where a cycle starts",
-        help="Cut the recording into cycles.",
-        choices={
-            "auto": "Automatic",
-            "events": "At foot strikes",
-            "peaks": "At the signal's peaks",
-            "whole": "The whole recording is one cycle",
-        },
-    ),
-    "min_cycle_s": FieldWords(
-        "Shortest cycle", "s", "Shorter pieces are not counted as cycles.", advanced=True
-    ),
-    "lowpass_hz": FieldWords("Smoothing", "Hz", "Low-pass filter cut-off.", advanced=True),
-    "exclude_cycles": FieldWords(
-        "Cycles to leave out",
-        help='Per recording number, cycle numbers from 1, e.g. {"12": [3]}.',
-        advanced=True,
-    ),
+    **{k: BASELINE_FORM[k] for k in ("cycle_source", "min_cycle_s", "lowpass_hz", "exclude_cycles")},
 }
 
 
