@@ -207,3 +207,48 @@ def test_worker_deaths_count_and_stops_in_between_do_not(settings) -> None:
     )
     assert job.log.count("re-queued after attempt") == 2
     assert job.log.count(STOPPED) == 1 and "gave up after 3 attempts" in job.log
+
+
+def test_a_stop_heard_while_the_server_starts_still_gives_the_running_job_back(settings) -> None:
+    """uvicorn skips the app's shutdown when its stop signal comes during its start-up, after the
+    dispatcher started (it checks ``should_exit`` once the lifespan has started and returns). A
+    Ctrl-C at that moment ended a web process with its job still "running" (CI, two web processes
+    under load). The serve command now stops the dispatcher after ``run`` whatever way it ended."""
+    import fcntl
+
+    from xcski.api.app import create_app
+    from xcski.commands.server import _stop_aware_server, run_to_the_end
+
+    url = settings.database_url
+    with session_scope(url) as db:
+        team = db.scalar(select(Team))
+        assert team is not None
+        job = Job(team_id=team.id, kind="selftest", params={"steps": 100, "seconds": 60}, trial_ids=[])
+        db.add(job)
+        db.flush()
+        job_id = job.id
+    app = create_app(settings)
+    server = _stop_aware_server(app, host="127.0.0.1", port=0)
+    start = server.startup
+
+    async def startup_stopped_once_the_job_runs(sockets=None) -> None:  # type: ignore[no-untyped-def]
+        await start(sockets=sockets)
+        _until(_running_in_a_worker(url, job_id, 1))
+        server.handle_exit(signal.SIGINT, None)  # what the Ctrl-C's handler does, before main_loop
+
+    server.startup = startup_stopped_once_the_job_runs  # type: ignore[method-assign]
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        run_to_the_end(server, app)
+    finally:
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+    job = job_row(url, job_id)
+    assert (job.status, job.attempts, job.stage) == ("queued", 0, STOPPED)
+    # The dispatcher was stopped, not left to a daemon thread: its lock is free, its worker ended.
+    fd = os.open(settings.data_dir / "dispatcher.lock", os.O_RDWR)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    finally:
+        os.close(fd)
+    _until(lambda: not _pool_workers(), timeout=5)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import getpass
 import json
 import logging
@@ -110,8 +109,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
             guard.close()
     app = create_app(settings)
     server = _stop_aware_server(app, host=host, port=port)
-    with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C: uvicorn re-raises it after its shutdown
-        server.run()
+    run_to_the_end(server, app)
     return 0 if server.started else _STARTUP_FAILURE
 
 
@@ -138,6 +136,30 @@ def _stop_aware_server(app: FastAPI, **config: Any) -> uvicorn.Server:
             super().handle_exit(sig, frame)
 
     return StopAwareServer(uvicorn.Config(app, log_level="warning", access_log=False, **config))
+
+
+def run_to_the_end(server: uvicorn.Server, app: FastAPI, sockets: list[socket.socket] | None = None) -> None:
+    """Serve until told to stop, then stop the app's job dispatcher, whatever way uvicorn ended.
+
+    uvicorn skips the app's shutdown when the stop signal arrives during its start-up (it checks
+    ``should_exit`` after the lifespan's start and returns), and afterwards re-raises the signal it
+    caught under the handler it found (the default: SIGTERM ends the process at once). A Ctrl-C that
+    reached a web process just after its dispatcher had claimed a job then ended the process while
+    the dispatcher thread was still giving the job back: the job stayed "running" and its next start
+    counted an attempt. So the handler found is uvicorn's own (a signal then only marks the server
+    as stopping, before, during and after ``run``), and the dispatcher is stopped here, after ``run``
+    (``SingleDispatcher.stop`` is idempotent: a second call after the lifespan's is a no-op)."""
+    import signal
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, server.handle_exit)
+    try:
+        server.run(sockets=sockets)
+    finally:
+        app.state.stopping.set()
+        dispatcher = getattr(app.state, "dispatcher", None)
+        if dispatcher is not None:
+            dispatcher.stop()
 
 
 def _exit_with_supervisor(supervisor: int) -> None:
@@ -177,10 +199,11 @@ def _web_process(host: str, port: int, supervisor: int, slots_path: str, index: 
         sys.exit(_BIND_FAILED)
     from xcski.api.balance import ConnectionSlots, balance_connections
 
-    server = _stop_aware_server(create_app())
+    app = create_app()
+    server = _stop_aware_server(app)
     slots = ConnectionSlots(Path(slots_path), index, n)
     balance_connections(slots, lambda: len(server.server_state.connections))
-    server.run(sockets=[sock])
+    run_to_the_end(server, app, sockets=[sock])
 
 
 _BIND_FAILED = 3
@@ -237,7 +260,9 @@ def _serve_processes(host: str, port: int, n: int, data_dir: Path) -> int:
     code = 0
     while not stopping.wait(0.5):
         for i, proc in enumerate(procs):
-            if proc.is_alive():
+            # A stop heard in this round: a web process that died of the same Ctrl-C (still
+            # starting, before uvicorn heard signals) is not replaced by one that would hear nothing.
+            if proc.is_alive() or stopping.is_set():
                 continue
             if proc.exitcode == _BIND_FAILED:
                 log.error("a web process could not listen on %s:%s; stopping", host, port)
