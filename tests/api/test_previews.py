@@ -128,8 +128,21 @@ def test_import_options_asked_again_and_a_reimport(client, admin_headers) -> Non
         f"/api/v1/trials/{trial['id']}/preview", headers=admin_headers
     ).json()
     assert preview["scene"] is None  # an IMU has no positions to show in 3-D
-    units = {c["unit"] for c in preview["channels"]}
+    units = {c["stored_unit"] for c in preview["channels"]}
     assert units == {"m/s^2", "rad/s"}  # stored in SI, whatever the file's units
+    # ... and shown in degrees, a coach's unit
+    assert {c["unit"] for c in preview["channels"]} == {"m/s^2", "deg/s"}
+    gyro = next(j for j, c in enumerate(preview["shown"]) if "/gyr_" in c)
+    shown_gyro = preview["shown"][gyro]
+    trace = preview["figure"]["data"][gyro]
+    assert trace["name"] == f"{shown_gyro} (deg/s)"
+    # the file itself is in deg/s: the drawn line's extremes are its column's (rounded to 1e-6)
+    head = [line.split(",") for line in IMU.read_text().splitlines()[:2]]
+    column = [f"{a}/{b}" for a, b in zip(head[0], head[1], strict=True)].index(shown_gyro)
+    in_file = np.loadtxt(IMU, delimiter=",", skiprows=2, usecols=column)
+    drawn = np.array([np.nan if v is None else v for v in trace["y"]], dtype=float)
+    assert np.nanmax(drawn) == pytest.approx(in_file.max(), abs=2e-6)
+    assert np.nanmin(drawn) == pytest.approx(in_file.min(), abs=2e-6)
 
     asked = client.get(
         f"/api/v1/trials/{trial['id']}/import-options", headers=admin_headers

@@ -76,7 +76,7 @@ def channels_figure(
     """The chosen channels against time (s), one trace each, min/max-reduced; events as marks.
 
     Channels with different units go on one chart only if they share a unit; otherwise each unit gets
-    its own stacked panel, so a force in N and an angle in rad are never on one y axis.
+    its own stacked panel, so a force in N and an angle in deg are never on one y axis.
     """
     unit_order: list[str] = []
     for u in units:
@@ -222,6 +222,18 @@ def scene_figure(
     return {"data": [frame_trace(int(picks[0]))], "layout": layout, "frames": frames}
 
 
+# Angles are stored in SI (rad, rad/s: see io) but a coach reads degrees (issue 20 item 5): the
+# preview's chart and channel list show these units as degrees, the values scaled to match.
+_DEGREES = 180.0 / np.pi
+SHOWN_UNIT = {"rad": "deg", "rad/s": "deg/s", "rad/s^2": "deg/s^2"}
+
+
+def shown_unit(unit: str) -> tuple[str, float]:
+    """The unit a person reads for a stored unit, and the factor from stored to shown values."""
+    shown = SHOWN_UNIT.get(unit)
+    return (shown, _DEGREES) if shown else (unit, 1.0)
+
+
 def default_channels(recording: Any) -> list[str]:
     """The channels a preview shows before the coach picks: joint angles of a c3d if it has any (what
     a coach checks first), else the first channels with data, at most MAX_CHANNELS."""
@@ -249,11 +261,12 @@ def preview(recording: Any, channels: list[str] | None = None, buckets: int = 60
     chosen = chosen[:MAX_CHANNELS]
     cols = [recording.channels.index(c) for c in chosen]
     events = [(float(e.time), str(e.label)) for e in recording.events]
+    shown = [shown_unit(recording.units[j]) for j in cols]
     figure = channels_figure(
         np.asarray(recording.time, dtype=float),
-        np.asarray(recording.data[:, cols], dtype=float),
+        np.asarray(recording.data[:, cols], dtype=float) * np.array([k for _, k in shown]),
         chosen,
-        [recording.units[j] for j in cols],
+        [u for u, _ in shown],
         events=events,
         buckets=buckets,
     )
@@ -272,8 +285,10 @@ def preview(recording: Any, channels: list[str] | None = None, buckets: int = 60
             np.asarray(recording.time), recording.position, list(recording.segments), what="segments"
         )
     return {
+        # "unit" is the one the chart shows; "stored_unit" the SI unit of the stored arrays
         "channels": [
-            {"name": n, "unit": u} for n, u in zip(recording.channels, recording.units, strict=True)
+            {"name": n, "unit": shown_unit(u)[0], "stored_unit": u}
+            for n, u in zip(recording.channels, recording.units, strict=True)
         ],
         "shown": chosen,
         "events": [{"time_s": t, "label": label} for t, label in events],

@@ -37,6 +37,10 @@ def _read(request: Request, trial: Trial, options: dict[str, Any]) -> Any:
 @router.get(
     "/trials/{trial_id}/preview",
     summary="Preview of a recording: channels over time (min/max-reduced) and, for c3d/MVNX, a 3-D view",
+    description=(
+        "Angles are shown in degrees: a channel stored in rad (rad/s) is drawn in deg (deg/s), and its "
+        "entry in `channels` gives the shown `unit` beside the SI `stored_unit` of the stored arrays."
+    ),
 )
 def preview_trial(
     trial_id: int,
