@@ -235,6 +235,18 @@ def test_csv_headers_carry_units(demo_api: Any) -> None:
                 assert first[col] == "1", (kind, table["name"], first)
 
 
+def _report_figures(report: str) -> list[dict[str, Any]]:
+    """The figures a report embeds, unpacked as its page does (base85 with "." for "<", gzip)."""
+    import base64
+    import gzip
+    import json
+    import re
+
+    packed = re.search(r'<script id="figures" type="text/plain">(.*?)</script>', report, re.S)
+    assert packed is not None
+    return json.loads(gzip.decompress(base64.b85decode(packed.group(1).replace(".", "<"))))
+
+
 def test_report_size_and_headline(demo_api: Any, tmp_path: Path, chromium: Any) -> None:
     client, headers, jobs = demo_api
     sim = client.get(f"/api/v1/jobs/{jobs['simulation']}", headers=headers).json()
@@ -253,5 +265,11 @@ def test_report_size_and_headline(demo_api: Any, tmp_path: Path, chromium: Any) 
     page.wait_for_function("() => document.body.dataset.drawn !== undefined", timeout=30_000)
     assert errors == []
     assert page.locator(".headline").count() >= 1
+    # The demo's charts are lines and bars: the report carries plotly.js's basic bundle, which has
+    # every trace type they use (an unknown type would be skipped without an error).
+    assert page.locator("#plotly-packed").get_attribute("data-bundle") == "basic"
+    used = {t.get("type", "scatter") for fig in _report_figures(r.text) for t in fig["data"]}
+    known = set(page.evaluate("() => Object.keys(Plotly.PlotSchema.get().traces)"))
+    assert used and used <= known, (used, known)
     shot(page, "glance-report")
     ctx.close()

@@ -236,6 +236,18 @@ def cycle_detail_figure(
     return fig
 
 
+def _binned(values: np.ndarray, bin_ms: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bin centres and counts of ``values`` in bins ``bin_ms`` wide on multiples of ``bin_ms`` (so
+    0 ms is a bin edge and every method's bars line up); empty bins kept, none for no values."""
+    if values.size == 0:
+        return np.empty(0), np.empty(0, dtype=int)
+    first = np.floor(values.min() / bin_ms)
+    n = int(np.floor(values.max() / bin_ms) - first) + 1
+    edges = (first + np.arange(n + 1)) * bin_ms
+    counts, _ = np.histogram(values, edges)
+    return edges[:-1] + bin_ms / 2, counts
+
+
 def timing_error_histogram(
     arrays: Mapping[str, np.ndarray], methods: Sequence[str] | None = None, bin_ms: float = 2.0
 ) -> go.Figure:
@@ -254,15 +266,20 @@ def timing_error_histogram(
             if key not in arrays:
                 continue
             d = np.asarray(arrays[key], dtype=float)
+            centres, counts = _binned(d[np.isfinite(d)], bin_ms)
+            # Counted here, drawn as bars: a bar chart needs only plotly's basic bundle, which the
+            # offline report loads in a fifth of the full bundle's time (figures.report).
             fig.add_trace(
-                go.Histogram(
-                    x=d,
+                go.Bar(
+                    x=centres,
+                    y=counts,
+                    width=bin_ms,
                     name=METHOD_LABELS.get(m, m),
                     legendgroup=m,
                     showlegend=row == 1,
                     marker={"color": colour},
                     opacity=0.6,
-                    xbins={"size": bin_ms},
+                    hovertemplate="%{x:.0f} ms: %{y} events",
                 ),
                 row,
                 1,

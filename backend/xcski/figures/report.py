@@ -20,6 +20,12 @@ import plotly
 from xcski.figures.labels import header_label
 
 PLOTLY_JS = Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js"
+# plotly.js's basic bundle (scatter, bar, pie), the same version (vendor/SOURCE.md): evaluating the
+# full 4.8 MB bundle was most of a report's opening time (3–6 s against 0.7–0.9 s on 2 cores,
+# benchmarks/report_open.py), and the report's charts are lines and bars.
+PLOTLY_BASIC_JS = Path(__file__).resolve().parent / "vendor" / "plotly-basic.min.js"
+BUNDLES = {"basic": PLOTLY_BASIC_JS, "full": PLOTLY_JS}
+BASIC_TRACES = frozenset({"scatter", "bar", "pie"})
 MAX_POINTS = 1000  # per trace in the report: a printed chart 17 cm wide shows no more
 
 # The report carries plotly.js gzip-compressed in base85 (4.8 MB → 1.8 MB) and unpacks it with the
@@ -28,13 +34,19 @@ _B85 = "0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz!#$%&()*+-
 _B85_SAFE = _B85.replace("<", ".")
 
 
-@lru_cache(maxsize=1)
-def plotly_packed() -> tuple[str, str]:
-    """(plotly.js gzip + base85 text, the CSP hash of the script it becomes)."""
-    source = PLOTLY_JS.read_text(encoding="utf-8")
+@lru_cache(maxsize=len(BUNDLES))
+def plotly_packed(bundle: str = "full") -> tuple[str, str]:
+    """(a plotly.js bundle as gzip + base85 text, the CSP hash of the script it becomes)."""
+    source = BUNDLES[bundle].read_text(encoding="utf-8")
     packed = pack(source)
     digest = base64.b64encode(hashlib.sha256(source.encode("utf-8")).digest()).decode()
     return packed, f"'sha256-{digest}'"
+
+
+def bundle_for(figures: Sequence[dict[str, Any]]) -> str:
+    """"basic" when every trace is one the basic bundle draws, else "full"."""
+    types = {trace.get("type", "scatter") for fig in figures for trace in fig.get("data", [])}
+    return "basic" if types <= BASIC_TRACES else "full"
 
 
 def _plain(values: Any) -> Any:
@@ -199,7 +211,8 @@ def render_session_report(
             parts.append(f"<h3>{html.escape(title)}</h3>{_table(columns, rows)}")
         parts.append("</section>")
     data = pack(json.dumps(figure_payloads, separators=(",", ":"), allow_nan=False))
-    packed, _ = plotly_packed()
+    bundle = bundle_for(figure_payloads)
+    packed, _ = plotly_packed(bundle)
     title = f"XC Ski Lab — {athlete.get('name', '')}, {session.get('date', '')}"
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
@@ -227,7 +240,7 @@ th,td{{border:1px solid #ccc;padding:.25rem .5rem;text-align:left}} th{{backgrou
 {"".join(parts)}
 <footer>Made with XC Ski Lab. Simulation after Bruzzo (2017), ch. 2–3; DTW baselines ch. 4; pole IMU ch. 5.
 Figures marked synthetic come from generated data.</footer>
-<script id="plotly-packed" type="text/plain">{packed}</script>
+<script id="plotly-packed" type="text/plain" data-bundle="{bundle}">{packed}</script>
 <script id="figures" type="text/plain">{data}</script>
 <script>
 (async () => {{

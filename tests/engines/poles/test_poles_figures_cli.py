@@ -14,6 +14,7 @@ from xcski.cli import main
 from xcski.engines.poles import analyze
 from xcski.engines.poles.synthetic import pole_session
 from xcski.figures.poles import (
+    METHOD_LABELS,
     acceleration_figure,
     cycle_detail_figure,
     roll_pitch_figure,
@@ -64,6 +65,19 @@ def test_figures_have_titled_axes_with_units(arrays, tmp_path: Path) -> None:
     hist = timing_error_histogram(loaded)
     names = {tr.name for tr in hist.data}
     assert len(names) == 3  # pendulum, fasel, myklebust (no tip IMU → no velocity ratio)
+    # bars of 2 ms on multiples of 2 ms: each event in the bin around its bar, every event counted
+    for tr in hist.data:
+        assert tr.type == "bar" and tr.width == 2.0
+        x, y = np.asarray(tr.x), np.asarray(tr.y)
+        event = "plant" if tr.yaxis == "y" else "lift"
+        key = next(
+            f"validation_{m}_{event}_diff_ms" for m, label in METHOD_LABELS.items() if label == tr.name
+        )
+        d = loaded[key][np.isfinite(loaded[key])]
+        assert y.sum() == d.size
+        assert np.allclose((x - 1.0) % 2.0, 0.0)  # left edges on the 2 ms grid
+        for lo, count in zip(x - 1.0, y, strict=True):
+            assert count == np.count_nonzero((d >= lo) & (d < lo + 2.0))
     rp = roll_pitch_figure(loaded)
     pitch = next(tr for tr in rp.data if tr.name == "pitch")
     np.testing.assert_allclose(np.asarray(pitch.y), np.degrees(loaded["pitch"]))

@@ -288,7 +288,7 @@ def session_report(settings: SettingsDep, principal: Reader, session: SessionDep
 
     from sqlalchemy import select
 
-    from xcski.figures.report import ReportSection, plotly_packed, render_session_report
+    from xcski.figures.report import BUNDLES, ReportSection, plotly_packed, render_session_report
     from xcski.store.models import Athlete, Team, Trial
 
     athlete = db.get(Athlete, session.athlete_id)
@@ -358,7 +358,10 @@ def session_report(settings: SettingsDep, principal: Reader, session: SessionDep
         headers={
             "Content-Disposition": f'attachment; filename="{filename}"',
             # Its plotly.js and drawing code are inline (the file works offline once saved): those
-            # two scripts, by hash, and nothing else may run when it is opened from the server.
-            "Content-Security-Policy": policy_for_inline_scripts(body, plotly_packed()[1]),
+            # scripts, by hash (the plotly.js bundle it unpacks is one of our two), and nothing else
+            # may run when it is opened from the server.
+            "Content-Security-Policy": policy_for_inline_scripts(
+                body, *(plotly_packed(bundle)[1] for bundle in BUNDLES)
+            ),
         },
     )
