@@ -1,6 +1,7 @@
 """Per-cycle tables sort by any column (click or keyboard, aria-sort says the order) and mark outliers
 with why; launch forms name parameters in coach words with units, the advanced ones folded. Over the
-demo (see test_browser_glance for XCSKI_TEST_DEMO_DIR)."""
+demo (see test_browser_glance for XCSKI_TEST_DEMO_DIR), on a phone, a laptop and a wide screen: the
+table scrolls inside its card, never the page sideways."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Any
 import pytest
 
 from .conftest import shot
-from .test_browser_glance import AXE, _open, chromium, demo, demo_api
+from .test_browser_glance import AXE, VIEWPORTS, _open, chromium, demo, demo_api
 
 pytestmark = pytest.mark.browser
 __all__ = ["chromium", "demo", "demo_api"]  # fixtures shared with the glance test
@@ -24,12 +25,18 @@ def _column(page: Any, table: Any, label: str) -> list[float]:
     return [float(c.replace("−", "-")) for c in cells if c.strip() not in ("", "—")]
 
 
+def _no_sideways_page_scroll(page: Any, what: str) -> None:
+    width = page.evaluate("() => [document.documentElement.scrollWidth, window.innerWidth]")
+    assert width[0] <= width[1], (what, width)
+
+
+@pytest.mark.parametrize("viewport", list(VIEWPORTS))
 def test_cycle_table_sorts_and_marks_outliers(
-    chromium: Any, demo: Any, demo_api: Any
+    chromium: Any, demo: Any, demo_api: Any, viewport: str
 ) -> None:
     srv, email, password = demo
     client, headers, jobs = demo_api
-    page = _open(chromium, srv, (1366, 768), email, password)
+    page = _open(chromium, srv, VIEWPORTS[viewport], email, password)
     try:
         job_id = jobs["pole_analysis"]
         page.goto(f"/#/jobs/{job_id}")
@@ -77,8 +84,9 @@ def test_cycle_table_sorts_and_marks_outliers(
                 ".filter((v) => v.impact === 'serious' || v.impact === 'critical')"
                 ".map((v) => [v.id, v.nodes.length, v.nodes[0].target.join(' ')])"
             )
-            assert found == [], found
-        shot(page, "tables-sorted")
+            assert found == [], (viewport, found)
+        _no_sideways_page_scroll(page, f"cycle table, {viewport}")
+        shot(page, f"tables-sorted-{viewport}")
 
         # the launch form of a pole analysis: coach words, units, advanced settings folded
         trial = client.get(f"/api/v1/jobs/{job_id}", headers=headers).json()[
@@ -100,7 +108,8 @@ def test_cycle_table_sorts_and_marks_outliers(
         assert not form.get_by_label("Button clock offset (s)").is_visible()
         advanced.locator("summary").click()
         assert form.get_by_label("Button clock offset (s)").is_visible()
-        shot(page, "launch-form-pole")
+        _no_sideways_page_scroll(page, f"launch form, {viewport}")
+        shot(page, f"launch-form-pole-{viewport}")
         assert page.errors == []
     finally:
         page.context.close()
