@@ -307,11 +307,19 @@ def amplitude_deviation_figure(amplitude_timing: Mapping[str, object], *, unit: 
     signal = signal_label(signal)
     space = "" if unit == "°" else " "
     traces = _per_phase(at, "amplitude_mean", "amplitude_sd", "amplitude", 1.0, 3, "session mean")
-    peak = float(at["peak_amplitude"])  # type: ignore[arg-type]
-    where = 100.0 * float(at["peak_phase"])  # type: ignore[arg-type]
+    peak = _number(at, "peak_amplitude")
+    where = 100.0 * _number(at, "peak_phase")
     title = f"{signal}: amplitude change along the cycle (largest {peak:+.3g}{space}{unit} at {where:.0f} %)"
     return figure(title,
                   "cycle (%)", f"amplitude deviation ({unit})", traces)
+
+
+def _number(values: Mapping[str, object], key: str) -> float:
+    """A scalar of the amplitude/timing summary (its values are arrays and numbers, typed object)."""
+    value = values[key]
+    if not isinstance(value, int | float | np.floating | np.integer):
+        raise TypeError(f"amplitude/timing summary: {key} is {type(value).__name__}, not a number")
+    return float(value)
 
 
 def timing_shift_figure(amplitude_timing: Mapping[str, object]) -> go.Figure:
@@ -319,7 +327,7 @@ def timing_shift_figure(amplitude_timing: Mapping[str, object]) -> go.Figure:
     later), each cycle, the session mean and the baseline's ±SD."""
     at = amplitude_timing
     traces = _per_phase(at, "timing_mean", "timing_sd", "timing", 100.0, 2, "session mean")
-    peak = 100.0 * float(at["peak_timing"])  # type: ignore[arg-type]
-    where = 100.0 * float(at["peak_timing_phase"])  # type: ignore[arg-type]
+    peak = 100.0 * _number(at, "peak_timing")
+    where = 100.0 * _number(at, "peak_timing_phase")
     return figure(f"Timing along the cycle (largest shift {peak:+.2g} % of the cycle at {where:.0f} %)",
                   "cycle (%)", "timing shift (% of cycle, later > 0)", traces)

@@ -450,6 +450,12 @@ def _pole_cycles(arrays: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {k: np.asarray(arrays.get(f"cycle_{k}", np.zeros(0)), dtype=float) for k in keys}
 
 
+def _key(key: str | None) -> str:
+    if key is None:
+        raise ValueError("internal: a headline item needs a stored key or a series")
+    return key
+
+
 def _fmean(a: np.ndarray) -> float | None:
     f = a[np.isfinite(a)]
     return float(f.mean()) if f.size else None
@@ -474,14 +480,15 @@ def poles_headline(
     def make(
         label: str, key: str | None, unit: str, scale: float = 1.0, series: np.ndarray | None = None
     ) -> dict:
-        a = series if series is not None else now[key] * scale  # type: ignore[index]
+        # a series is given for the derived metrics, a key for the stored ones
+        a = series if series is not None else now[_key(key)] * scale
         value = _fmean(a)
         d = sd = None
         if before is not None:
             b = (
                 before["contact_time"] / before["cycle_time"] * 100.0
                 if series is not None
-                else before[key] * scale  # type: ignore[index]
+                else before[_key(key)] * scale
             )
             mb = _fmean(b)
             d = None if value is None or mb is None else value - mb

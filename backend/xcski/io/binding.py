@@ -340,8 +340,9 @@ def read_binding_force(
             )
         if rate is not None and hdr is not None and abs(hdr - rate) > 0.02 * rate:
             raise DataError(path, f"rate={rate:g} Hz passed, header says {hdr:g} Hz", f"line {header_line}")
-        # one of rate and hdr is set here (checked above)
-        rate_out = check_rate(path, rate if rate is not None else float(hdr), "header rate")  # type: ignore[arg-type]
+        given = rate if rate is not None else hdr
+        assert given is not None  # one of rate and hdr is set here (checked above)
+        rate_out = check_rate(path, float(given), "header rate")
         t = np.arange(raw.shape[0]) / rate_out
         meta["time_source"] = "rate parameter" if rate is not None else "header rate"
     if progress:

@@ -48,7 +48,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..dtw import DTWResult, dtw_many
-from .registration import Registration, amplitude_timing, registration_baseline
+from .registration import Registration, amplitude_timing, registration_baseline, registration_method
 from .registration import pool as pool_amplitude_timing
 from .stats import SessionTest, session_test
 
@@ -92,6 +92,13 @@ def _window(n: int, m: int, fraction: float | None) -> int | None:
     return max(abs(n - m), int(math.ceil(fraction * max(n, m))))
 
 
+def _peak(peak: str) -> Literal["max", "min"]:
+    """A stored baseline's peak side (a plain string in its JSON), checked."""
+    if peak not in ("max", "min"):
+        raise ValueError(f"peak must be 'max' or 'min', not {peak!r}")
+    return cast(Literal["max", "min"], peak)
+
+
 def cycle_features(cycles: Sequence[ArrayLike], fs: float, peak: Literal["max", "min"] = "max"
                    ) -> dict[str, FloatArray]:
     """Key features per cycle.
@@ -113,6 +120,13 @@ def cycle_features(cycles: Sequence[ArrayLike], fs: float, peak: Literal["max", 
         "range_of_motion": np.array([np.ptp(c) for c in cs], dtype=np.float64),
         "cycle_time": np.array([c.size / fs for c in cs], dtype=np.float64),
     }
+
+
+def _path(r: DTWResult) -> NDArray[np.int64]:
+    """The warping path of an alignment made with ``return_path=True`` (every alignment here is)."""
+    if r.path is None:
+        raise ValueError("internal: an alignment without its path")
+    return r.path
 
 
 def _step_weights(path: NDArray[np.int64], step_pattern: str) -> FloatArray:
@@ -147,7 +161,7 @@ def _dba_update(template_len: int, results: Sequence[DTWResult], members: Sequen
                 metric: str, step_pattern: str) -> FloatArray:
     gi = np.concatenate([r.index1 for r in results])
     vals = np.concatenate([m[r.index2] for r, m in zip(results, members, strict=True)])
-    wts = np.concatenate([_step_weights(r.path, step_pattern) for r in results])  # type: ignore[arg-type]
+    wts = np.concatenate([_step_weights(_path(r), step_pattern) for r in results])
     if metric == "sqeuclidean":
         return np.bincount(gi, weights=wts * vals, minlength=template_len) / np.bincount(
             gi, weights=wts, minlength=template_len)
@@ -405,7 +419,7 @@ def build_baseline(
     template, history = dba(members, metric=metric, step_pattern=step_pattern,
                             window_fraction=window_fraction, max_iter=max_iter, progress=dba_progress)
     results = _align_all(template, members, metric, step_pattern, window_fraction)
-    aligned = np.vstack([_aligned_on_template(r.path, m, template.size)  # type: ignore[arg-type]
+    aligned = np.vstack([_aligned_on_template(_path(r), m, template.size)
                          for r, m in zip(results, members, strict=True)])
     # At most 5 DBA updates per held-out template: on real strides (gaitmap, 12 members) the mean held-out
     # distance moves by < 1 % between 5 and 20 updates, and this keeps the baseline build ~4× cheaper.
@@ -413,7 +427,7 @@ def build_baseline(
                                window_fraction=window_fraction, max_iter=min(max_iter, 5),
                                progress=held_progress)
             if held_out else np.zeros(0))
-    reg = (registration_baseline(members, method=registration, peak=peak)  # type: ignore[arg-type]
+    reg = (registration_baseline(members, method=registration_method(registration), peak=peak)
            if registration is not None else None)
     if progress is not None:
         progress(1.0, "envelope")
@@ -564,16 +578,16 @@ def compare_to_baseline(
     single = (isinstance(cycles, np.ndarray) and cycles.ndim == 1) or (
         isinstance(cycles, Sequence) and len(cycles) > 0 and np.ndim(cycles[0]) == 0)
     cs = ([_cycle("cycle", cast(ArrayLike, cycles))] if single
-          else [_cycle(f"cycles[{k}]", c) for k, c in enumerate(cycles)])  # type: ignore[arg-type]
+          else [_cycle(f"cycles[{k}]", c) for k, c in enumerate(cast(Sequence[ArrayLike], cycles))])
     if not cs:
         raise ValueError("compare_to_baseline: no cycles given")
     tpl = baseline.template
     windows = [_window(tpl.size, c.size, baseline.window_fraction) for c in cs]
     res = dtw_many(tpl, cs, metric=baseline.metric, step_pattern=baseline.step_pattern, window=windows,
                    progress=progress)
-    aligned = np.vstack([_aligned_on_template(r.path, c, tpl.size)  # type: ignore[arg-type]
+    aligned = np.vstack([_aligned_on_template(_path(r), c, tpl.size)
                          for r, c in zip(res, cs, strict=True)])
-    feats = cycle_features(cs, baseline.fs, baseline.peak)  # type: ignore[arg-type]
+    feats = cycle_features(cs, baseline.fs, _peak(baseline.peak))
     dist = np.array([r.distance for r in res])
     reference = {k: baseline.sessions_of(np.asarray(v, dtype=np.float64))
                  for k, v in baseline.member_features.items()}
@@ -584,7 +598,7 @@ def compare_to_baseline(
         distances=dist, normalized_distances=np.array([r.normalized_distance for r in res]),
         aligned=aligned, local_deviation=aligned - tpl,
         local_z=_z(aligned - baseline.envelope_mean, baseline.envelope_sd),
-        paths=[r.path for r in res],  # type: ignore[misc]
+        paths=[_path(r) for r in res],
         distance_reference=baseline.distance_reference, amplitude_timing=at,
         **_comparison_fields(feats, dist, reference),
     )

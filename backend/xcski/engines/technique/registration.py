@@ -41,7 +41,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, cast, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -63,7 +63,16 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 RegistrationMethod = Literal["linear", "landmark", "smooth", "ddtw"]
-REGISTRATIONS: tuple[str, ...] = ("linear", "landmark", "smooth", "ddtw")
+REGISTRATIONS: tuple[str, ...] = get_args(RegistrationMethod)
+
+
+def registration_method(name: str) -> RegistrationMethod:
+    """``name`` checked as a registration method (a stored baseline keeps it as a plain string)."""
+    if name not in REGISTRATIONS:
+        raise ValueError(f"unknown registration method {name!r}; one of {', '.join(REGISTRATIONS)}")
+    return cast(RegistrationMethod, name)
+
+
 POINTS = 100
 
 
@@ -338,7 +347,7 @@ def amplitude_timing(cycles: Sequence[ArrayLike], members: Registration, **optio
     :func:`registration_baseline`, same method and options) and report amplitude and timing per phase."""
     if members.method == "landmark":
         options = {**options, "template_landmarks": members.template_landmarks}
-    reg = register(cycles, members.template, method=members.method, **options)  # type: ignore[arg-type]
+    reg = register(cycles, members.template, method=registration_method(members.method), **options)
     return summarise(reg.phase, reg.template, reg.amplitude, reg.timing,
                      members.amplitude.std(axis=0, ddof=1), members.timing.std(axis=0, ddof=1), reg.method)
 
