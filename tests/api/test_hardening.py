@@ -15,7 +15,7 @@ import pytest
 from xcski.store import accounts
 from xcski.store.db import session_scope
 
-from ..support import LiveServer, login
+from ..support import REPO, LiveServer, login
 
 OTHER_EMAIL, OTHER_PASSWORD = "ingrid@other-team.example", "other team password"
 
@@ -114,16 +114,19 @@ def test_the_report_may_run_only_its_own_inline_scripts(api: httpx.Client) -> No
     inline = re.findall(r"<script>(.*?)</script>", page, re.DOTALL)
     assert len(inline) == 1  # the code that unpacks plotly.js and draws the figures
     # plotly.js travels packed as data (type=text/plain: never run as it is); the page unpacks it and
-    # runs it as a script, so the policy names that script's hash too: the bytes of plotly.min.js as
-    # this server serves them, fetched and hashed here
-    plotly_js = api.get("/vendor/plotly.min.js").content
-    assert re.search(r'<script id="plotly-packed" type="text/plain">', page)
-    expected = {
-        "'sha256-" + base64.b64encode(hashlib.sha256(s).digest()).decode() + "'"
-        for s in (inline[0].encode(), plotly_js)
-    }
+    # runs it as a script, so the policy names that script's hash too, and only the bundle it carries:
+    # a report without charts carries the basic one (figures/vendor), not the full one this server
+    # serves to the app
+    assert re.search(r'<script id="plotly-packed" type="text/plain" data-bundle="basic">', page)
+    basic_js = (REPO / "backend" / "xcski" / "figures" / "vendor" / "plotly-basic.min.js").read_bytes()
+    full_js = api.get("/vendor/plotly.min.js").content
+
+    def digest(b: bytes) -> str:
+        return "'sha256-" + base64.b64encode(hashlib.sha256(b).digest()).decode() + "'"
+
     csp = _csp(r)
-    assert set(csp["script-src"]) == expected
+    assert set(csp["script-src"]) == {digest(inline[0].encode()), digest(basic_js)}
+    assert digest(full_js) not in csp["script-src"]
     assert csp["connect-src"] == ["'self'"] and csp["frame-ancestors"] == ["'none'"]
     assert r.headers["x-frame-options"] == "DENY"
 

@@ -30,7 +30,7 @@ def _report(figures: list[dict]) -> str:
         recordings=[],
         sections=[section],
         generated_at="now",
-    )
+    ).html
 
 
 def test_lines_and_bars_get_the_basic_bundle_and_a_heatmap_the_full_one() -> None:

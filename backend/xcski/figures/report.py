@@ -148,6 +148,12 @@ def _table(columns: Sequence[str], rows: Sequence[Sequence[Any]], limit: int = 2
     return f"<div class=wrap><table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>{more}"
 
 
+@dataclass(frozen=True)
+class RenderedReport:
+    html: str
+    bundle: str  # the plotly.js bundle it carries ("basic" or "full"), whose script hash its CSP names
+
+
 def render_session_report(
     *,
     team: str,
@@ -156,7 +162,7 @@ def render_session_report(
     recordings: list[dict[str, Any]],
     sections: list[ReportSection],
     generated_at: str,
-) -> str:
+) -> RenderedReport:
     """All user text is escaped; figure JSON is embedded as data (``</`` escaped), never as markup."""
     parts: list[str] = []
     figure_payloads: list[dict[str, Any]] = []
@@ -214,7 +220,7 @@ def render_session_report(
     bundle = bundle_for(figure_payloads)
     packed, _ = plotly_packed(bundle)
     title = f"XC Ski Lab — {athlete.get('name', '')}, {session.get('date', '')}"
-    return f"""<!doctype html>
+    page = f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
 <meta name="viewport" content="width=device-width, initial-scale=1">
 <style>
@@ -295,3 +301,4 @@ Figures marked synthetic come from generated data.</footer>
 </script>
 </body></html>
 """
+    return RenderedReport(page, bundle)

@@ -288,7 +288,7 @@ def session_report(settings: SettingsDep, principal: Reader, session: SessionDep
 
     from sqlalchemy import select
 
-    from xcski.figures.report import BUNDLES, ReportSection, plotly_packed, render_session_report
+    from xcski.figures.report import ReportSection, plotly_packed, render_session_report
     from xcski.store.models import Athlete, Team, Trial
 
     athlete = db.get(Athlete, session.athlete_id)
@@ -334,7 +334,7 @@ def session_report(settings: SettingsDep, principal: Reader, session: SessionDep
         sections.append(
             ReportSection(title=title, status=job.status, figures=figs, tables=tabs, headline=head)
         )
-    body = render_session_report(
+    report = render_session_report(
         team=team.name if team else "",
         athlete={"name": athlete.name, "height_m": athlete.height_m, "mass_kg": athlete.mass_kg}
         if athlete
@@ -353,15 +353,15 @@ def session_report(settings: SettingsDep, principal: Reader, session: SessionDep
     )
     filename = f"xcski-report-{session.date.isoformat()}-session-{session.id}.html"
     return Response(
-        body,
+        report.html,
         media_type="text/html; charset=utf-8",
         headers={
             "Content-Disposition": f'attachment; filename="{filename}"',
             # Its plotly.js and drawing code are inline (the file works offline once saved): those
-            # scripts, by hash (the plotly.js bundle it unpacks is one of our two), and nothing else
-            # may run when it is opened from the server.
+            # scripts, by hash (with the plotly.js bundle it unpacks), and nothing else may run when
+            # it is opened from the server.
             "Content-Security-Policy": policy_for_inline_scripts(
-                body, *(plotly_packed(bundle)[1] for bundle in BUNDLES)
+                report.html, plotly_packed(report.bundle)[1]
             ),
         },
     )
