@@ -1,6 +1,7 @@
 // Entry point: header (coach, team, sign out), hash routing (#/athletes/3) so reload and Back work.
 import { canWrite, currentUser, forgetSession, refreshMe, setUnauthorizedHandler, signOut, token } from "./api.js";
 import { h, mount, toast } from "./dom.js";
+import { prefetchPlotly } from "./plots.js";
 import { loginView } from "./views/login.js";
 import { rosterView } from "./views/roster.js";
 import { athleteView } from "./views/athlete.js";
@@ -115,5 +116,5 @@ async function boot() {
   render();
 }
 
-// plotly.js is a deferred classic script; modules run after it, so Plotly is defined here.
 boot();
+prefetchPlotly(); // charts load plotly.js themselves (plots.js); this only warms the cache

@@ -32,8 +32,38 @@ function svgIcon(paths) {
 const ICON_PLAY = () => svgIcon(["M4 2 L14 8 L4 14 Z"]);
 const ICON_PAUSE = () => svgIcon(["M3 2 H7 V14 H3 Z", "M9 2 H13 V14 H9 Z"]);
 
+// plotly.js (4.8 MB, from the server's installed plotly package) is loaded when the first chart is
+// drawn, not with the page: evaluating it held the first screen of every page (the sign-in, the
+// roster) for 3–7 s on a loaded 2-core machine at the first visit. Once the page is up it is fetched
+// in the background (into the HTTP cache, not run), so the first chart rarely waits for the network.
+const PLOTLY_SRC = "/vendor/plotly.min.js";
+let plotlyLoading = null;
+
 export function plotlyReady() {
   return typeof window.Plotly !== "undefined";
+}
+
+export function loadPlotly() {
+  if (plotlyReady()) return Promise.resolve(window.Plotly);
+  if (!plotlyLoading) {
+    plotlyLoading = new Promise((resolve, reject) => {
+      const script = document.createElement("script");
+      script.src = PLOTLY_SRC;
+      script.onload = () => resolve(window.Plotly);
+      script.onerror = () => {
+        plotlyLoading = null; // the next chart tries again
+        script.remove();
+        reject(new Error("The chart library did not load; reload the page."));
+      };
+      document.head.append(script);
+    });
+  }
+  return plotlyLoading;
+}
+
+export function prefetchPlotly() {
+  const later = window.requestIdleCallback || ((f) => setTimeout(f, 1000));
+  later(() => { if (!plotlyReady()) fetch(PLOTLY_SRC, { priority: "low" }).catch(() => {}); });
 }
 
 function axisNames(layout) {
@@ -70,7 +100,7 @@ function styled(layout = {}) {
  * Animated figures (frames) get a Play / Pause pair of real buttons (keyboard reachable).
  */
 export async function drawFigure(div, fig, { onClick, caption } = {}) {
-  if (!plotlyReady()) throw new Error("The chart library did not load; reload the page.");
+  await loadPlotly();
   const layout = styled(fig.layout);
   // On a card the heading names the chart: the figure's own title moves out of the drawing (one line of
   // text less to collide, more room for the data) into a caption when it says more than the heading.

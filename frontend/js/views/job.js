@@ -619,7 +619,7 @@ export async function jobView(main, { params: [jobId], signal, go }) {
   let arraysLoaded = false;
   scientist.addEventListener("toggle", () => {
     // Charts drawn while folded had no width: fit them now that they show.
-    if (scientist.open) for (const gd of scientist.querySelectorAll(".js-plotly-plot")) window.Plotly.Plots.resize(gd);
+    if (scientist.open) for (const gd of scientist.querySelectorAll(".js-plotly-plot")) window.Plotly?.Plots.resize(gd);
     if (scientist.open && !arraysLoaded && job.has_artifact && !signal.aborted) {
       arraysLoaded = true;
       arraysSection(job, arrays);
