@@ -16,17 +16,24 @@ Strips.  Rows ``r0..r1-1`` are swept by anti-diagonals ``s = i' + j`` (``i' = i 
 anti-diagonal depend only on the two before it, so the inner loop has no loop-carried dependency and
 LLVM vectorises it (AVX2 ``vminpd``); its three diagonal buffers (H + 2 doubles) stay in cache at any M.
 A row-by-row loop waits on the ``min -> add`` chain of each row instead (1.9–2.2 ns/cell in the research
-notes, /work/shared/notes/dtw.md §3).  Measured for a univariate distance on the shared 2-vCPU machine
-(load 8, issue 17): 0.9–1.1 ns/cell from N = 1000, but 2.0 ns/cell at N = 300, where each of the 2N
-anti-diagonals is short and its fixed cost (slices, vector-loop set-up and scalar remainder) weighs against
-its cells.  (Interleaving the diagonals of two independent sweeps, to give stores time to retire, measured
-no gain: 1.87 against 1.89 ns/cell at N = 300.)
+notes, /work/shared/notes/dtw.md §3).
 A strip reads row ``r0 - 1`` (``bnd``) and writes row ``r1 - 1`` (``out_row``), so strips chain into a
 full sweep and the rows between strips are the checkpoints of the exact path.
 
 Layout: ``xt`` is x transposed (channels × N); ``yrt`` is y reversed and transposed
-(``yrt[c, M-1-j] = y[j, c]``), so both are read forwards along an anti-diagonal.  Diagonal buffer index
-``k + 1`` holds cell ``i' = k``; index 0 holds the boundary row ``r0 - 1``.
+(``yrt[c, M-1-j] = y[j, c]``), so both are read forwards along an anti-diagonal.  The three diagonals
+live in one buffer ``g`` of 3 (H + 2) doubles at offsets ``o2, o1, o0`` (anti-diagonals s-2, s-1, s),
+rotated as integers; in each, index ``k + 1`` holds cell ``i' = k`` and index 0 the boundary row ``r0 - 1``.
+
+The fixed cost of an anti-diagonal is what matters at small N (2N diagonals of at most N cells; a
+band of width w has diagonals of about w cells at any N), so the diagonal loop creates no array: a
+slice, an array rebound (``d2, d1, d0 = d1, d0, d2``) or an array passed to an inlined helper that
+branches costs numba reference-count calls (atomic, ~10 per diagonal), which took 60 % of a 300-sample
+banded distance.  The inner loops index with ``uint64`` offsets: numba wraps a negative *signed* index
+(``i < 0 -> i + len``), a select that LLVM cannot drop from ``offset + k`` and that kept the loop
+scalar.  Measured per cell, univariate L1 distance strips on the shared 2-vCPU machine (issue 17, same
+process, before → after): N = 300 1.87 → 0.99 ns, its 10 % band 4.7 → 1.7 ns; N = 1000 band 2.0 → 0.85
+ns; N = 10 000 unchanged (0.93 ns, band 0.73 ns).
 
 Variants: univariate L1 (the cost inlined into the recurrence loop) and any cost (the local costs of a
 diagonal filled channel by channel first, summed in channel order from 0.0 as scipy's ``cdist`` does);
@@ -54,42 +61,55 @@ METRIC_SQEUCLIDEAN = 2
 
 @njit(cache=True, nogil=True, inline="always")
 def _diag_uni(
-    p2: np.ndarray,
-    p1a: np.ndarray,
-    p1b: np.ndarray,
-    xs: np.ndarray,
-    ys: np.ndarray,
-    out: np.ndarray,
+    g: np.ndarray,
+    o2: int,
+    o1: int,
+    o0: int,
+    x: np.ndarray,
+    xo: int,
+    y: np.ndarray,
+    yo: int,
     wdiag: float,
     cnt: int,
 ) -> None:
-    for k in range(cnt):
-        d = abs(xs[k] - ys[k])
-        a = p2[k] + wdiag * d  # (i-1, j-1)
-        b = p1a[k] + d  # (i, j-1)
-        e = p1b[k] + d  # (i-1, j)
+    # Cells k = 0..cnt-1 of one anti-diagonal: g[o0 + k] from g[o2 + k] (i-1, j-1), g[o1 + k + 1]
+    # (i, j-1), g[o1 + k] (i-1, j) and the cost |x[xo + k] - y[yo + k]|.  Unsigned offsets (see the
+    # module docstring): with signed ones numba's negative-index wraparound keeps LLVM from vectorising.
+    u2, u1, u1b, u0 = np.uint64(o2), np.uint64(o1), np.uint64(o1 + 1), np.uint64(o0)
+    ux, uy = np.uint64(xo), np.uint64(yo)
+    for k in range(np.uint64(max(cnt, 0))):
+        d = abs(x[ux + k] - y[uy + k])
+        a = g[u2 + k] + wdiag * d
+        b = g[u1b + k] + d
+        e = g[u1 + k] + d
         a = b if b < a else a
         a = e if e < a else a
-        out[k] = a
+        g[u0 + k] = a
 
 
 @njit(cache=True, nogil=True, inline="always")
 def _diag_uni_dirs(
-    p2: np.ndarray,
-    p1a: np.ndarray,
-    p1b: np.ndarray,
-    xs: np.ndarray,
-    ys: np.ndarray,
-    out: np.ndarray,
-    dd: np.ndarray,
+    g: np.ndarray,
+    o2: int,
+    o1: int,
+    o0: int,
+    x: np.ndarray,
+    xo: int,
+    y: np.ndarray,
+    yo: int,
+    dirs: np.ndarray,
+    do: int,
     wdiag: float,
     cnt: int,
 ) -> None:
-    for k in range(cnt):
-        d = abs(xs[k] - ys[k])
-        a = p2[k] + wdiag * d
-        b = p1a[k] + d
-        e = p1b[k] + d
+    # _diag_uni storing each cell's step code at dirs[do + k].
+    u2, u1, u1b, u0 = np.uint64(o2), np.uint64(o1), np.uint64(o1 + 1), np.uint64(o0)
+    ux, uy, ud = np.uint64(xo), np.uint64(yo), np.uint64(do)
+    for k in range(np.uint64(max(cnt, 0))):
+        d = abs(x[ux + k] - y[uy + k])
+        a = g[u2 + k] + wdiag * d
+        b = g[u1b + k] + d
+        e = g[u1 + k] + d
         c = np.uint8(STEP_DIAG)
         if b < a:
             a = b
@@ -97,62 +117,66 @@ def _diag_uni_dirs(
         if e < a:
             a = e
             c = np.uint8(STEP_UP)
-        out[k] = a
-        dd[k] = c
+        g[u0 + k] = a
+        dirs[ud + k] = c
 
 
 @njit(cache=True, nogil=True, inline="always")
 def _fill_cost(
     xt: np.ndarray, yrt: np.ndarray, xo: int, yo: int, dv: np.ndarray, metric: int, cnt: int
 ) -> None:
-    # Channels accumulated in index order from 0.0, as scipy's cdist does, so costs are reproducible.
-    for k in range(cnt):
+    # dv[k] = cost of x[xo + k] against yr[yo + k].  Channels accumulated in index order from 0.0, as
+    # scipy's cdist does, so costs are reproducible.
+    n = np.uint64(max(cnt, 0))
+    ux, uy = np.uint64(xo), np.uint64(yo)
+    for k in range(n):
         dv[k] = 0.0
     for c in range(xt.shape[0]):
-        xs = xt[c, xo:]
-        ys = yrt[c, yo:]
         if metric == METRIC_MANHATTAN:
-            for k in range(cnt):
-                dv[k] += abs(xs[k] - ys[k])
+            for k in range(n):
+                dv[k] += abs(xt[c, ux + k] - yrt[c, uy + k])
         else:
-            for k in range(cnt):
-                t = xs[k] - ys[k]
+            for k in range(n):
+                t = xt[c, ux + k] - yrt[c, uy + k]
                 dv[k] += t * t
     if metric == METRIC_EUCLIDEAN:
-        for k in range(cnt):
+        for k in range(n):
             dv[k] = np.sqrt(dv[k])
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _diag_cost(
-    dv: np.ndarray, p2: np.ndarray, p1a: np.ndarray, p1b: np.ndarray, out: np.ndarray, wdiag: float, cnt: int
-) -> None:
-    for k in range(cnt):
+def _diag_cost(dv: np.ndarray, g: np.ndarray, o2: int, o1: int, o0: int, wdiag: float, cnt: int) -> None:
+    # _diag_uni with the local costs of the diagonal in dv.
+    u2, u1, u1b, u0 = np.uint64(o2), np.uint64(o1), np.uint64(o1 + 1), np.uint64(o0)
+    for k in range(np.uint64(max(cnt, 0))):
         d = dv[k]
-        a = p2[k] + wdiag * d
-        b = p1a[k] + d
-        e = p1b[k] + d
+        a = g[u2 + k] + wdiag * d
+        b = g[u1b + k] + d
+        e = g[u1 + k] + d
         a = b if b < a else a
         a = e if e < a else a
-        out[k] = a
+        g[u0 + k] = a
 
 
 @njit(cache=True, nogil=True, inline="always")
 def _diag_cost_dirs(
     dv: np.ndarray,
-    p2: np.ndarray,
-    p1a: np.ndarray,
-    p1b: np.ndarray,
-    out: np.ndarray,
-    dd: np.ndarray,
+    g: np.ndarray,
+    o2: int,
+    o1: int,
+    o0: int,
+    dirs: np.ndarray,
+    do: int,
     wdiag: float,
     cnt: int,
 ) -> None:
-    for k in range(cnt):
+    u2, u1, u1b, u0 = np.uint64(o2), np.uint64(o1), np.uint64(o1 + 1), np.uint64(o0)
+    ud = np.uint64(do)
+    for k in range(np.uint64(max(cnt, 0))):
         d = dv[k]
-        a = p2[k] + wdiag * d
-        b = p1a[k] + d
-        e = p1b[k] + d
+        a = g[u2 + k] + wdiag * d
+        b = g[u1b + k] + d
+        e = g[u1 + k] + d
         c = np.uint8(STEP_DIAG)
         if b < a:
             a = b
@@ -160,8 +184,8 @@ def _diag_cost_dirs(
         if e < a:
             a = e
             c = np.uint8(STEP_UP)
-        out[k] = a
-        dd[k] = c
+        g[u0 + k] = a
+        dirs[ud + k] = c
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -179,34 +203,9 @@ def _diag_range(s: int, r0: int, h: int, mcols: int, window: int) -> tuple[int, 
     ilo = max(0, s - (mcols - 1))
     ihi = min(h - 1, s)
     if window >= 0:
-        a = s - r0 - window
-        ilo = max(ilo, -((-a) // 2))  # ceil(a / 2)
-        ihi = min(ihi, (s - r0 + window) // 2)
+        ilo = max(ilo, (s - r0 - window + 1) >> 1)  # ceil((s - r0 - w) / 2); >> floors, also below 0
+        ihi = min(ihi, (s - r0 + window) >> 1)
     return ilo, ihi
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _before(
-    d2: np.ndarray, d1: np.ndarray, d0: np.ndarray, bnd: np.ndarray, r0: int, s: int, ilo: int, m: int
-) -> None:
-    if ilo == 0:
-        # Boundary row r0 - 1: cell (-1, s) is the "up" neighbour of (0, s), (-1, s - 1) its diagonal.
-        if r0 > 0:
-            d1[0] = bnd[s] if s < m else np.inf
-            d2[0] = bnd[s - 1] if s >= 1 else np.inf
-        else:
-            d1[0] = np.inf
-            d2[0] = np.inf
-    else:
-        d0[ilo] = np.inf  # left of the band: its cell reads +inf next diagonal
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _after(d0: np.ndarray, out_row: np.ndarray, s: int, ihi: int, h: int) -> None:
-    if ihi + 2 < h + 2:
-        d0[ihi + 2] = np.inf  # below the band's end: +inf for the next diagonal
-    if ihi == h - 1:
-        out_row[s - (h - 1)] = d0[h]
 
 
 @njit(cache=True, nogil=True)
@@ -231,23 +230,27 @@ def strip_uni(
     ``open_begin`` (dtw-python prepends a zero row)."""
     h = r1 - r0
     m = yrt.shape[1]
-    d2 = np.full(h + 2, np.inf)
-    d1 = np.full(h + 2, np.inf)
-    d0 = np.full(h + 2, np.inf)
+    ln = h + 2
+    g = np.full(3 * ln, np.inf)  # diagonals s-2, s-1, s at offsets o2, o1, o0 (rotated, never copied)
+    o2, o1, o0 = 0, ln, 2 * ln
     x0 = xt[0]
     y0 = yrt[0]
     s0, s1 = _strip_range(r0, r1, mcols, window)
     for s in range(s0, s1 + 1):
         ilo, ihi = _diag_range(s, r0, h, mcols, window)
-        cnt = ihi - ilo + 1  # 0 on odd anti-diagonals of a zero-width band: then only sentinels move
-        _before(d2, d1, d0, bnd, r0, s, ilo, m)
-        xo = r0 + ilo
-        yo = m - 1 - s + ilo
-        _diag_uni(d2[ilo:], d1[ilo + 1 :], d1[ilo:], x0[xo:], y0[yo:], d0[ilo + 1 :], wdiag, cnt)
+        if ilo == 0:  # boundary row r0 - 1: (-1, s) is the "up" neighbour of (0, s), (-1, s - 1) its diagonal
+            g[o1] = bnd[s] if r0 > 0 and s < m else np.inf
+            g[o2] = bnd[s - 1] if r0 > 0 and s >= 1 else np.inf
+        else:
+            g[o0 + ilo] = np.inf  # left of the band: its cell reads +inf next diagonal
+        cnt = ihi - ilo + 1  # 0 on odd anti-diagonals of a zero-width band: then only the sentinels move
+        _diag_uni(g, o2 + ilo, o1 + ilo, o0 + ilo + 1, x0, r0 + ilo, y0, m - 1 - s + ilo, wdiag, cnt)
         if r0 == 0 and ilo == 0 and (open_begin or s == 0):
-            d0[1] = abs(x0[0] - y0[m - 1 - s])  # path start
-        _after(d0, out_row, s, ihi, h)
-        d2, d1, d0 = d1, d0, d2
+            g[o0 + 1] = abs(x0[0] - y0[m - 1 - s])  # path start
+        g[o0 + ihi + 2] = np.inf  # below the band's end: +inf for the next diagonal (ihi + 2 <= h + 1)
+        if ihi == h - 1:
+            out_row[s - (h - 1)] = g[o0 + h]
+        o2, o1, o0 = o1, o0, o2
     return s0
 
 
@@ -271,34 +274,31 @@ def strip_uni_dirs(
     on columns ``coff..coff+mcols-1`` only: the band is shifted by ``coff``)."""
     h = r1 - r0
     m = yrt.shape[1]
-    d2 = np.full(h + 2, np.inf)
-    d1 = np.full(h + 2, np.inf)
-    d0 = np.full(h + 2, np.inf)
+    ln = h + 2
+    g = np.full(3 * ln, np.inf)
+    o2, o1, o0 = 0, ln, 2 * ln
     x0 = xt[0]
     y0 = yrt[0]
     s0, s1 = _strip_range(r0 - coff, r1 - coff, mcols, window)
     for s in range(s0, s1 + 1):
         ilo, ihi = _diag_range(s, r0 - coff, h, mcols, window)
+        if ilo == 0:  # boundary row r0 - 1: (-1, s) is the "up" neighbour of (0, s), (-1, s - 1) its diagonal
+            g[o1] = bnd[s] if r0 > 0 and s < m else np.inf
+            g[o2] = bnd[s - 1] if r0 > 0 and s >= 1 else np.inf
+        else:
+            g[o0 + ilo] = np.inf  # left of the band: its cell reads +inf next diagonal
+        do = (s - s0) * h
         cnt = ihi - ilo + 1
-        _before(d2, d1, d0, bnd, r0, s, ilo, m)
-        xo = r0 + ilo
-        yo = m - 1 - s + ilo
         _diag_uni_dirs(
-            d2[ilo:],
-            d1[ilo + 1 :],
-            d1[ilo:],
-            x0[xo:],
-            y0[yo:],
-            d0[ilo + 1 :],
-            dirs[(s - s0) * h + ilo :],
-            wdiag,
-            cnt,
+            g, o2 + ilo, o1 + ilo, o0 + ilo + 1, x0, r0 + ilo, y0, m - 1 - s + ilo, dirs, do + ilo, wdiag, cnt
         )
         if r0 == 0 and ilo == 0 and (open_begin or s == 0):
-            d0[1] = abs(x0[0] - y0[m - 1 - s])
-            dirs[(s - s0) * h] = np.uint8(STEP_START)
-        _after(d0, out_row, s, ihi, h)
-        d2, d1, d0 = d1, d0, d2
+            g[o0 + 1] = abs(x0[0] - y0[m - 1 - s])
+            dirs[do] = np.uint8(STEP_START)
+        g[o0 + ihi + 2] = np.inf  # below the band's end: +inf for the next diagonal (ihi + 2 <= h + 1)
+        if ihi == h - 1:
+            out_row[s - (h - 1)] = g[o0 + h]
+        o2, o1, o0 = o1, o0, o2
     return s0
 
 
@@ -319,21 +319,27 @@ def strip_gen(
     """``strip_uni`` for any channel count and metric."""
     h = r1 - r0
     m = yrt.shape[1]
-    d2 = np.full(h + 2, np.inf)
-    d1 = np.full(h + 2, np.inf)
-    d0 = np.full(h + 2, np.inf)
+    ln = h + 2
+    g = np.full(3 * ln, np.inf)
+    o2, o1, o0 = 0, ln, 2 * ln
     dv = np.empty(h + 2)
     s0, s1 = _strip_range(r0, r1, mcols, window)
     for s in range(s0, s1 + 1):
         ilo, ihi = _diag_range(s, r0, h, mcols, window)
         cnt = ihi - ilo + 1
-        _before(d2, d1, d0, bnd, r0, s, ilo, m)
+        if ilo == 0:  # boundary row r0 - 1: (-1, s) is the "up" neighbour of (0, s), (-1, s - 1) its diagonal
+            g[o1] = bnd[s] if r0 > 0 and s < m else np.inf
+            g[o2] = bnd[s - 1] if r0 > 0 and s >= 1 else np.inf
+        else:
+            g[o0 + ilo] = np.inf  # left of the band: its cell reads +inf next diagonal
         _fill_cost(xt, yrt, r0 + ilo, m - 1 - s + ilo, dv, metric, cnt)
-        _diag_cost(dv, d2[ilo:], d1[ilo + 1 :], d1[ilo:], d0[ilo + 1 :], wdiag, cnt)
+        _diag_cost(dv, g, o2 + ilo, o1 + ilo, o0 + ilo + 1, wdiag, cnt)
         if r0 == 0 and ilo == 0 and (open_begin or s == 0):
-            d0[1] = dv[0]  # path start: dv[0] is this cell's local cost
-        _after(d0, out_row, s, ihi, h)
-        d2, d1, d0 = d1, d0, d2
+            g[o0 + 1] = dv[0]  # path start: dv[0] is this cell's local cost
+        g[o0 + ihi + 2] = np.inf  # below the band's end: +inf for the next diagonal (ihi + 2 <= h + 1)
+        if ihi == h - 1:
+            out_row[s - (h - 1)] = g[o0 + h]
+        o2, o1, o0 = o1, o0, o2
     return s0
 
 
@@ -356,24 +362,29 @@ def strip_gen_dirs(
     """``strip_gen`` storing step codes (see ``strip_uni_dirs``)."""
     h = r1 - r0
     m = yrt.shape[1]
-    d2 = np.full(h + 2, np.inf)
-    d1 = np.full(h + 2, np.inf)
-    d0 = np.full(h + 2, np.inf)
+    ln = h + 2
+    g = np.full(3 * ln, np.inf)
+    o2, o1, o0 = 0, ln, 2 * ln
     dv = np.empty(h + 2)
     s0, s1 = _strip_range(r0 - coff, r1 - coff, mcols, window)
     for s in range(s0, s1 + 1):
         ilo, ihi = _diag_range(s, r0 - coff, h, mcols, window)
         cnt = ihi - ilo + 1
-        _before(d2, d1, d0, bnd, r0, s, ilo, m)
+        if ilo == 0:  # boundary row r0 - 1: (-1, s) is the "up" neighbour of (0, s), (-1, s - 1) its diagonal
+            g[o1] = bnd[s] if r0 > 0 and s < m else np.inf
+            g[o2] = bnd[s - 1] if r0 > 0 and s >= 1 else np.inf
+        else:
+            g[o0 + ilo] = np.inf  # left of the band: its cell reads +inf next diagonal
         _fill_cost(xt, yrt, r0 + ilo, m - 1 - s + ilo, dv, metric, cnt)
-        _diag_cost_dirs(
-            dv, d2[ilo:], d1[ilo + 1 :], d1[ilo:], d0[ilo + 1 :], dirs[(s - s0) * h + ilo :], wdiag, cnt
-        )
+        do = (s - s0) * h
+        _diag_cost_dirs(dv, g, o2 + ilo, o1 + ilo, o0 + ilo + 1, dirs, do + ilo, wdiag, cnt)
         if r0 == 0 and ilo == 0 and (open_begin or s == 0):
-            d0[1] = dv[0]
-            dirs[(s - s0) * h] = np.uint8(STEP_START)
-        _after(d0, out_row, s, ihi, h)
-        d2, d1, d0 = d1, d0, d2
+            g[o0 + 1] = dv[0]
+            dirs[do] = np.uint8(STEP_START)
+        g[o0 + ihi + 2] = np.inf  # below the band's end: +inf for the next diagonal (ihi + 2 <= h + 1)
+        if ihi == h - 1:
+            out_row[s - (h - 1)] = g[o0 + h]
+        o2, o1, o0 = o1, o0, o2
     return s0
 
 
