@@ -420,3 +420,12 @@ def backtrack_strip(
         else:
             i -= 1
     return i, j, k, False
+
+
+@njit(cache=True, nogil=True)
+def first_non_finite(a: np.ndarray) -> int:
+    """Index of the first NaN or infinite value of the 1-D ``a``, or -1."""
+    for k in range(a.shape[0]):
+        if not np.isfinite(a[k]):
+            return k
+    return -1

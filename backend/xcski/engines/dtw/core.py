@@ -131,16 +131,19 @@ def as_series(name: str, a: ArrayLike, check_finite: bool = True) -> NDArray[np.
         raise ValueError(f"{name}: the series is empty")
     if arr.shape[1] < 1:
         raise ValueError(f"{name}: the series has no channels")
+    arr = np.ascontiguousarray(arr)
     if check_finite:
         require_finite(name, arr)
-    return np.ascontiguousarray(arr)
+    return arr
 
 
 def require_finite(name: str, arr: NDArray[np.float64]) -> None:
     """Raise ``ValueError`` naming the first NaN or infinite sample of a (samples × channels) series."""
-    if np.isfinite(arr).all():  # the common case, without building the index list
+    # Compiled: np.isfinite(arr).all() builds a mask and costs 3 µs, a tenth of a short alignment.
+    first = kern.first_non_finite(np.ascontiguousarray(arr).reshape(-1))
+    if first < 0:
         return
-    i, k = np.argwhere(~np.isfinite(arr))[0]
+    i, k = divmod(first, arr.shape[1])
     what = "NaN" if np.isnan(arr[i, k]) else "an infinite value"
     raise ValueError(
         f"{name}: {what} at sample {i}, channel {k} (DTW needs finite values; interpolate or trim gaps first)"
@@ -173,8 +176,11 @@ def _check_window(n: int, m: int, window: int | None, open_end: bool) -> None:
         )
 
 
-def _metric_name(code: int) -> str:
-    return {kern.METRIC_MANHATTAN: "manhattan", kern.METRIC_EUCLIDEAN: "euclidean"}.get(code, "sqeuclidean")
+_METRIC_NAMES = {
+    kern.METRIC_MANHATTAN: "manhattan",
+    kern.METRIC_EUCLIDEAN: "euclidean",
+    kern.METRIC_SQEUCLIDEAN: "sqeuclidean",
+}
 
 
 def _band(n: int, m: int, window: int | None) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -269,7 +275,7 @@ class _Sweep:
     ) -> NDArray[np.float64]:
         """Route 1: rows 0..r_end-1 in strips of ``height``; returns row ``r_end - 1`` (+inf outside its
         band).  ``keep(r, row)`` sees the last row ``r`` of every strip."""
-        a = np.full(self.m, np.inf)  # row -1: read by no strip (the first starts a path)
+        a = np.empty(self.m)  # row -1: read by no strip (the first starts a path)
         b = np.empty(self.m)
         for r0 in range(0, r_end, height):
             r1 = min(r_end, r0 + height)
@@ -435,7 +441,7 @@ def dtw(
         path=path,
         n=n,
         m=m,
-        metric=_metric_name(code),
+        metric=_METRIC_NAMES[code],
         step_pattern=str(step_pattern),
         window=window,
         open_begin=bool(open_begin),
