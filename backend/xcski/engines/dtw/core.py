@@ -478,7 +478,7 @@ def dtw_many(
     if not refs:
         return []
     if window is None or isinstance(window, int | np.integer):
-        windows: list[int | None] = [window] * len(refs)  # type: ignore[list-item]
+        windows: list[int | None] = [window] * len(refs)
     else:
         windows = list(window)
         if len(windows) != len(refs):

@@ -303,7 +303,7 @@ def calibrate(
         sel = slice(int(start[0]), int(end[0]))
         gb = g[sel].mean(axis=0)
     else:
-        sel_arr = g[static]
+        sel_arr = g[static if isinstance(static, slice) else np.asarray(static)]
         if sel_arr.shape[0] < 2:
             raise ValueError("calibrate: the static selection holds fewer than 2 samples")
         gb = sel_arr.mean(axis=0)

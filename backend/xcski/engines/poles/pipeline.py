@@ -291,7 +291,7 @@ def analyze(
                 warnings.append(f"{err}; the button cannot be synchronised")
             grip_taps = None
     clocks: dict[str, ClockFit] = {}
-    if have_tip:
+    if tip_acc is not None and tip_gyro is not None:  # have_tip: both given (checked above)
         ta = as_vectors("tip_acc", tip_acc)
         tg = as_vectors("tip_gyro", tip_gyro, ta.shape[0])
         if tip_calibration is not None:
@@ -471,7 +471,7 @@ def analyze(
                 k: v if isinstance(v, (int, float)) else list(v) for k, v in (manual_offsets or {}).items()
             },
             "sync": sync,
-            "speed_mps": float(speed) if speed is not None and np.ndim(speed) == 0 else None,
+            "speed_mps": float(np.asarray(speed)) if speed is not None and np.ndim(speed) == 0 else None,
         },
         warnings=warnings,
         axial=axial,

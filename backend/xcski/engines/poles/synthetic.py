@@ -615,7 +615,7 @@ def force_handle(
     and — with ``taps`` — a 10-ms half-sine spike of ``tap_force`` N at each of the six sync taps."""
     clk = Clock(*clock)
     t_end = float(session.grip.time[-1])
-    t_local = np.arange(0.0, float(clk.local(np.array([t_end]))[0]), 1.0 / rate)
+    t_local = np.arange(0.0, float(clk.local(np.array([t_end]))[0]), 1.0 / rate, dtype=np.float64)
     t_ref = clk.ref(t_local)
     f = np.zeros(t_local.size)
     f0 = float(session.info.get("force_peak_n", 180.0))
