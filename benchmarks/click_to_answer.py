@@ -65,7 +65,7 @@ def write_big_c3d(
 
 def write_binding_forces(path: Path, strokes: int = 30) -> None:
     from xcski import io as readers
-    from xcski.engines.simulation.reference import synthetic_session
+    from xcski.engines.simulation.synthetic import synthetic_session
 
     ski = synthetic_session(strokes=strokes, model=1, preset="thesis", seed=1)
     t = np.arange(ski.left_force.shape[0]) / ski.force_rate
