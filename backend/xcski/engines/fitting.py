@@ -23,6 +23,7 @@ __all__ = [
     "bland_altman",
     "fit_fourier_auto",
     "fourier_fit",
+    "nested_fit_residuals",
     "pearson_r",
     "r_squared",
     "residual_histogram",
@@ -132,6 +133,31 @@ def fourier_fit(t: ArrayLike, y: ArrayLike, period: float, n_harmonics: int) -> 
     coef, *_ = np.linalg.lstsq(design, yy, rcond=None)
     n = int(n_harmonics)
     return FourierSeries(period=float(period), a0=float(coef[0]), a=coef[1 : n + 1], b=coef[n + 1 :])
+
+
+def nested_fit_residuals(t: ArrayLike, y: ArrayLike, period: float, max_harmonics: int) -> FloatArray:
+    """Residual sums of squares of the least-squares Fourier fits of ``y`` with 0, 1, …, max_harmonics
+    harmonics (entry n: the residual of :func:`fourier_fit` with n harmonics), from one QR factorisation.
+
+    With the design's columns ordered 1, cos ωt, sin ωt, cos 2ωt, sin 2ωt, …, the n-harmonic design is
+    its first p = 2n + 1 columns, and with A = QR the n-harmonic fit's residual is y − Q₍ₚ₎ Q₍ₚ₎ᵀ y
+    (Q₍ₚ₎: the first p columns of Q).  A harmonic count search ("fewest reaching an R² target") thus
+    costs one factorisation instead of one least-squares solve per count.  The design must have full
+    column rank (at least 2·max_harmonics + 1 distinct sample times within a period)."""
+    tt, yy = _pair("t", t, "y", y)
+    n = int(max_harmonics)
+    if n < 0 or tt.size < 2 * n + 1:
+        need = 2 * n + 1
+        raise ValueError(f"nested_fit_residuals: {n} harmonics need {need} samples, got {tt.size}")
+    arg = np.multiply.outer(tt, np.arange(1, n + 1) * (2.0 * np.pi / period))
+    design = np.empty((tt.size, 2 * n + 1))
+    design[:, 0] = 1.0
+    design[:, 1::2] = np.cos(arg)
+    design[:, 2::2] = np.sin(arg)
+    q, _ = np.linalg.qr(design)
+    # residual after each added column, kept for the odd column counts 1, 3, 5, … (n = 0, 1, 2, …)
+    res = yy[:, None] - np.cumsum(q * (yy @ q), axis=1)[:, 0::2]
+    return np.asarray(np.sum(res * res, axis=0), dtype=float)
 
 
 def fit_fourier_auto(

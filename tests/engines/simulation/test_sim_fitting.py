@@ -10,6 +10,7 @@ from xcski.engines.fitting import (
     bland_altman,
     fit_fourier_auto,
     fourier_fit,
+    nested_fit_residuals,
     pearson_r,
     r_squared,
     residual_histogram,
@@ -100,6 +101,21 @@ def test_auto_picks_fewest_harmonics_reaching_target() -> None:
     noisy = rng.normal(size=21)
     best = fit_fourier_auto(np.linspace(0, 1, 21), noisy, 1.0, max_harmonics=50, r2_target=1.0)
     assert best.n_harmonics == 10
+
+
+def test_nested_residuals_are_those_of_each_fit() -> None:
+    # one QR for every harmonic count gives the residual of the separate least-squares fit of that count
+    t = np.linspace(0.0, T, 590, endpoint=False)
+    rng = np.random.default_rng(7)
+    y = 300 * np.exp(-((t - 0.1) / 0.05) ** 2) + 40 * t + rng.normal(0, 2.0, t.size)
+    ss = nested_fit_residuals(t, y, T, 10)
+    assert ss.shape == (11,)
+    for n in range(11):
+        fit = fourier_fit(t, y, T, n)
+        assert ss[n] == pytest.approx(float(np.sum((y - fit(t)) ** 2)), rel=1e-10)
+    assert np.all(np.diff(ss) <= 1e-9 * ss[0])  # nested fits: more harmonics never fit worse
+    with pytest.raises(ValueError, match="samples"):
+        nested_fit_residuals(t[:5], y[:5], T, 3)
 
 
 def test_pearson_against_scipy() -> None:

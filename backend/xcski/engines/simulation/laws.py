@@ -15,7 +15,7 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from xcski.engines.fitting import FourierSeries, fourier_fit, r_squared
+from xcski.engines.fitting import FourierSeries, fourier_fit, nested_fit_residuals
 
 FloatArray = NDArray[np.float64]
 N_HARMONICS_MAX = 12
@@ -90,12 +90,12 @@ def law_fit(
     elif np.ptp(yy) == 0 or np.ptp(rem) == 0:
         series = fourier_fit(tt, rem, duration, 0)
     else:
-        # fewest harmonics whose trend + series reaches the R² target on the signal itself
+        # fewest harmonics whose trend + series reaches the R² target on the signal itself: the signal's
+        # residual is the remainder's, so R² of every count comes from one QR of the remainder's fits
         cap = min(cap, (tt.size - 1) // 2)
-        for n in range(cap + 1):
-            series = fourier_fit(tt, rem, duration, n)
-            if r_squared(yy, trend + series(tt)) >= r2_target:
-                break
+        r2 = 1.0 - nested_fit_residuals(tt, rem, duration, cap) / float(np.sum((yy - yy.mean()) ** 2))
+        reached = np.flatnonzero(r2 >= r2_target)
+        series = fourier_fit(tt, rem, duration, int(reached[0]) if reached.size else cap)
     row = law_from_fourier(series, c1=s0)
     row[0] += y0
     row[C2] = c2
@@ -140,7 +140,8 @@ def eval_laws(rows: ArrayLike, tau: ArrayLike) -> tuple[FloatArray, FloatArray, 
     tt = np.asarray(tau, dtype=float).reshape(-1)
     k = np.arange(1, N_HARMONICS_MAX + 1)
     kw = r[:, 2:3] * k  # (m, N)
-    arg = tt[:, None, None] * kw[None]  # (n, m, N)
+    # (n, m, N); (n, 1, N) when the rows share one fundamental (a stroke's laws): one cos/sin table
+    arg = tt[:, None, None] * (kw[None, :1] if np.all(r[:, 2] == r[0, 2]) else kw[None])
     c, s = np.cos(arg), np.sin(arg)
     a = r[:, 3 : 3 + N_HARMONICS_MAX][None]
     b = r[:, 3 + N_HARMONICS_MAX : C2][None]
