@@ -51,7 +51,11 @@ FloatArray = NDArray[np.float64]
 def kinematics_grid(
     model: int, laws: FloatArray, p: FloatArray, taus: FloatArray, q_start: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Exact q, q̇, q̈ of the prescribed motion with s = ṡ = s̈ = 0 on a grid of τ."""
+    """Exact q, q̇, q̈ of the prescribed motion with s = ṡ = s̈ = 0 on a grid of τ.
+
+    Per point: Newton on [C; e·R¹_xy] = 0, then Cq q̇ = −Ct and Cq q̈ = Qd (eq. 2.29's kinematic rows)
+    with the same square matrix.  Newton starts from the Taylor step q + δq̇ + δ²q̈/2 of the previous
+    point, so it usually needs one step, and the converged point's Cq and Ct are used as they are."""
     n = taus.size
     Q = np.empty((n, cs.N_Q))
     U = np.empty((n, cs.N_Q))
@@ -62,20 +66,21 @@ def kinematics_grid(
     J = np.zeros((cs.N_Q, cs.N_Q))
     J[cs.N_C, 0] = np.cos(heading)
     J[cs.N_C, 1] = np.sin(heading)
+    res = np.zeros(cs.N_Q)
+    rhs = np.zeros(cs.N_Q)
     for k in range(n):
+        if k > 0:
+            dt = taus[k] - taus[k - 1]
+            q = Q[k - 1] + dt * U[k - 1] + 0.5 * dt * dt * A[k - 1]
         d, dd, ddd = dyn.drivers_at(laws, taus[k])
-        for _ in range(30):
-            C, Cq, Ct, Qd = dyn.eval_constraints(model, q, zero_u, d, dd, ddd, p)
-            res = np.zeros(cs.N_Q)
+        for it in range(31):
+            C, Cq, Ct, _ = dyn.eval_constraints(model, q, zero_u, d, dd, ddd, p)
+            J[: cs.N_C] = Cq
             res[: cs.N_C] = C
             res[cs.N_C] = J[cs.N_C, 0] * q[0] + J[cs.N_C, 1] * q[1]
-            J[: cs.N_C] = Cq
-            if np.max(np.abs(res)) < 1e-14:
+            if it == 30 or np.max(np.abs(res)) < 1e-14:
                 break
             q = q - np.linalg.solve(J, res)
-        _, Cq, Ct, _ = dyn.eval_constraints(model, q, zero_u, d, dd, ddd, p)
-        J[: cs.N_C] = Cq
-        rhs = np.zeros(cs.N_Q)
         rhs[: cs.N_C] = -Ct
         u = np.linalg.solve(J, rhs)
         _, _, _, Qd = dyn.eval_constraints(model, q, u, d, dd, ddd, p)
@@ -177,15 +182,20 @@ class WhatIfContext:
     grids: tuple[StrokeGrid, ...]
 
 
-def _grid_key(setup: ModelSetup, k: int) -> bytes:
-    st = _with_start(setup.strokes[k], 0.0, 0.0, setup.params)
-    return st.laws.tobytes() + st.push_laws.tobytes() + np.float64(st.duration).tobytes()
+def _push_table(push_laws: FloatArray, taus: FloatArray) -> FloatArray:
+    """The pushing-leg force laws (3 rows, pushing-ski axes) on the grid τ → (τ.size, 3)."""
+    return eval_laws(push_laws, taus)[0]
 
 
 def what_if_context(
     base: SimulationResult | ModelSetup | WhatIfContext, max_step: float = 1e-3
 ) -> WhatIfContext:
-    """Prepare (once) the kinematic tables of every distinct stroke of ``base``."""
+    """Prepare (once) the kinematic tables of every distinct stroke of ``base``.
+
+    The tables depend only on the drivers' laws and the stroke's duration, not on the pushing-leg
+    force, so strokes that differ only in their force share one kinematic solve (in a measured run
+    every left stroke of one duration does); strokes equal in both share one StrokeGrid object, which
+    steady.cycle_period reads as "the same stroke"."""
     if isinstance(base, WhatIfContext):
         return base
     setup = base if isinstance(base, ModelSetup) else base.extra.get("_setup")
@@ -193,22 +203,31 @@ def what_if_context(
         raise ValueError(
             "what_if needs a SimulationResult from simulate(), its ModelSetup or a WhatIfContext"
         )
-    cache: dict[bytes, StrokeGrid] = {}
+    tables: dict[bytes, StrokeGrid] = {}  # by kinematics
+    cache: dict[bytes, StrokeGrid] = {}  # by kinematics and push force
     grids: list[StrokeGrid] = []
-    for k, stroke in enumerate(setup.strokes):
-        key = _grid_key(setup, k)
+    for stroke in setup.strokes:
+        st = _with_start(stroke, 0.0, 0.0, setup.params)
+        kin = st.laws.tobytes() + np.float64(st.duration).tobytes()
+        key = kin + st.push_laws.tobytes()
         if key not in cache:
-            st = _with_start(stroke, 0.0, 0.0, setup.params)
-            n_out = max(2, int(round(st.duration * setup.params["output_rate"])))
-            sub = max(1, int(np.ceil(st.duration / n_out / max_step)))
-            n = n_out * sub
-            h = st.duration / n
-            taus = np.arange(2 * n + 1, dtype=np.float64) * (h / 2)
-            d0 = eval_laws(st.laws, 0.0)[0][0]
-            q0 = consistent_position(setup.model, d0, setup.points, 0.0)
-            Q, U, A = kinematics_grid(setup.model, st.laws, setup.points, taus, q0)
-            push = np.stack([eval_laws(st.push_laws[a], taus)[0][:, 0] for a in range(3)], 1)
-            cache[key] = StrokeGrid(taus=taus, Q=Q, U=U, A=A, h=h, out_every=sub, push_local=push)
+            table = tables.get(kin)
+            if table is None:
+                n_out = max(2, int(round(st.duration * setup.params["output_rate"])))
+                sub = max(1, int(np.ceil(st.duration / n_out / max_step)))
+                n = n_out * sub
+                h = st.duration / n
+                taus = np.arange(2 * n + 1, dtype=np.float64) * (h / 2)
+                d0 = eval_laws(st.laws, 0.0)[0][0]
+                q0 = consistent_position(setup.model, d0, setup.points, 0.0)
+                Q, U, A = kinematics_grid(setup.model, st.laws, setup.points, taus, q0)
+                push = _push_table(st.push_laws, taus)
+                table = tables[kin] = StrokeGrid(
+                    taus=taus, Q=Q, U=U, A=A, h=h, out_every=sub, push_local=push
+                )
+                cache[key] = table
+            else:
+                cache[key] = replace(table, push_local=_push_table(st.push_laws, table.taus))
         grids.append(cache[key])
     return WhatIfContext(setup=setup, grids=tuple(grids))
 
@@ -218,10 +237,10 @@ def with_inputs(ctx: WhatIfContext, setup: ModelSetup) -> WhatIfContext:
     pushing-leg force of ``setup`` (used when only the force input changes)."""
     if len(setup.strokes) != len(ctx.grids):
         raise ValueError("with_inputs: the set-up must have as many strokes as the context")
-    grids = []
-    for g, st in zip(ctx.grids, setup.strokes, strict=True):
-        push = np.stack([eval_laws(st.push_laws[a], g.taus)[0][:, 0] for a in range(3)], 1)
-        grids.append(replace(g, push_local=push))
+    grids = [
+        replace(g, push_local=_push_table(st.push_laws, g.taus))
+        for g, st in zip(ctx.grids, setup.strokes, strict=True)
+    ]
     return WhatIfContext(setup=setup, grids=tuple(grids))
 
 
