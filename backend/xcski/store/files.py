@@ -95,8 +95,10 @@ def write_atomic(path: Path, data: bytes) -> None:
 
 
 def write_npz_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    # Stored uncompressed: deflating a 30-stroke simulation's 3 MB of float arrays took 0.15 s of the
+    # coach's wait for 30 % less disk, and every result page that opens the file would inflate it again.
     buffer = io.BytesIO()
-    np.savez_compressed(buffer, **arrays)  # type: ignore[arg-type]  # numpy's stub types **kwds as its allow_pickle flag
+    np.savez(buffer, **arrays)  # type: ignore[arg-type]  # numpy's stub types **kwds as its allow_pickle flag
     write_atomic(path, buffer.getvalue())
 
 

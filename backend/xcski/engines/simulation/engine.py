@@ -32,6 +32,7 @@ from xcski.engines.simulation.laws import (
     law_constant,
     law_fit,
     law_linear,
+    law_values,
     scale_law,
 )
 from xcski.engines.simulation.result import SimulationResult, plausibility_warnings
@@ -451,7 +452,7 @@ def assemble(
         for key, part in (("t", t), ("Y", Y), ("qdd", qdd), ("lam", lam), ("F", F), ("cn", cn), ("cdn", cdn)):
             parts[key].append(part)
         tau = t - sol.stroke.t0
-        local = np.stack([eval_laws(sol.stroke.push_laws[a], tau)[0][:, 0] for a in range(3)], 1)
+        local = law_values(sol.stroke.push_laws, tau)
         c, s_ = np.cos(sol.stroke.push_heading), np.sin(sol.stroke.push_heading)
         parts["push"].append(local @ np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]).T)
         parts["k"].append(np.full(t.size, sol.stroke.index))

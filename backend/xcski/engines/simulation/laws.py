@@ -134,6 +134,17 @@ def eval_law(row: FloatArray, tau: float) -> tuple[float, float, float]:
     return v, dv, ddv
 
 
+@nb.njit(cache=True)
+def law_values(rows: FloatArray, tau: FloatArray) -> FloatArray:
+    """Values only of several law rows (m × LAW_WIDTH) at times τ (n) → (n × m), by :func:`eval_law`
+    (the integrator's own evaluation; a harmonic with no amplitude costs nothing)."""
+    out = np.empty((tau.size, rows.shape[0]))
+    for k in range(tau.size):
+        for j in range(rows.shape[0]):
+            out[k, j] = eval_law(rows[j], tau[k])[0]
+    return out
+
+
 def eval_laws(rows: ArrayLike, tau: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Vectorised evaluation of several law rows (m × LAW_WIDTH) at times τ (n) → three (n × m) arrays."""
     r = np.atleast_2d(np.asarray(rows, dtype=float))

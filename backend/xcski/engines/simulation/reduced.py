@@ -39,7 +39,7 @@ from xcski.engines.simulation.engine import (
     run,
     scalars,
 )
-from xcski.engines.simulation.laws import eval_law, eval_laws
+from xcski.engines.simulation.laws import eval_law, eval_laws, law_values
 from xcski.engines.simulation.parameters import WHAT_IF_KEYS
 from xcski.engines.simulation.presets import resolve_params
 from xcski.engines.simulation.result import SimulationResult, plausibility_warnings
@@ -184,7 +184,7 @@ class WhatIfContext:
 
 def _push_table(push_laws: FloatArray, taus: FloatArray) -> FloatArray:
     """The pushing-leg force laws (3 rows, pushing-ski axes) on the grid τ → (τ.size, 3)."""
-    return eval_laws(push_laws, taus)[0]
+    return law_values(push_laws, taus)
 
 
 def what_if_context(
