@@ -419,8 +419,8 @@ def steady_state(base: Any, **changes: Any) -> dict[str, Any]:
             "note": NO_STEADY,
         }
         return out
-    if not changes:
-        out[SAME_POWER] = _answer(c, force, 1.0, v_rec, MEANINGS[SAME_POWER])
+    if not changes:  # the base run's own power: the same orbit and settling time, in other words
+        out[SAME_POWER] = {**out[SAME_FORCE], "meaning": MEANINGS[SAME_POWER]}
         return out
     target = o_base.mean_power
     v_start = force.start_speed if force is not None else o_base.start_speed
