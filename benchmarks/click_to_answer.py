@@ -134,6 +134,7 @@ def main() -> None:
                 health: list[float] = []
                 preview: list[float] = []
                 simulation: list[float] = []
+                dispatch: list[float] = []
                 stages: list[str] = []
                 forces = Path(tmp) / "binding_forces.txt"
                 write_binding_forces(forces)
@@ -182,6 +183,8 @@ def main() -> None:
                     while True:
                         j = c.get(f"/api/v1/jobs/{job['id']}").json()
                         stage = f"{j['status']}: {j.get('stage') or ''}"
+                        if j["status"] != "queued" and len(dispatch) <= k:
+                            dispatch.append(time.perf_counter() - t0)
                         if not seen or not seen[-1].endswith(stage):
                             seen.append(f"{time.perf_counter() - t0:7.3f} s  {stage}")
                         if j["status"] in ("succeeded", "failed", "cancelled"):
@@ -200,12 +203,14 @@ def main() -> None:
         "health (peer floor)": _stats(health),
         "upload 10 MB c3d -> preview": _stats(preview),
         "submit 30-stroke simulation -> result": _stats(simulation),
+        "  of which submit -> job running": _stats(dispatch),
     }
     print(f"{'step':42s} {'median (s)':>11s} {'worst (s)':>10s} {'target':>8s}")
     for name, target in (
         ("health (peer floor)", None),
         ("upload 10 MB c3d -> preview", 1.0),
         ("submit 30-stroke simulation -> result", 1.5),
+        ("  of which submit -> job running", None),
     ):
         s = out[name]
         print(
