@@ -141,22 +141,25 @@ def accelerations(
     C, Cq, Ct, Qd = eval_constraints(model, q, u, d, dd, ddd, p)
     M, Qv = mass_matrix_qv(q, u, masses, inertias)
     F = applied_forces(t, u, masses, push_laws, scal)
-    n = N_Q + N_C
-    K = np.zeros((n, n))
-    rhs = np.zeros(n)
-    K[:N_Q, :N_Q] = M
-    K[:N_Q, N_Q:] = Cq.T
-    K[N_Q:, :N_Q] = Cq
+    Q = Qv.copy()
     for i in range(3):
         for k in range(3):
-            rhs[6 * i + k] = F[i, k]
-        rhs[6 * i + 2] -= masses[i] * scal[S_G]
-    rhs[:N_Q] += Qv
+            Q[6 * i + k] += F[i, k]
+        Q[6 * i + 2] -= masses[i] * scal[S_G]
     Cdot = Cq @ u + Ct
-    rhs[N_Q:] = Qd - 2.0 * scal[S_ALPHA] * Cdot - scal[S_BETA] ** 2 * C
-    x = np.linalg.solve(K, rhs)
-    # numpy's stub types solve() as floating[Any]; K and rhs are float64, so x is too
-    return x[:N_Q], x[N_Q:], C, Cdot  # type: ignore[return-value]
+    gamma = Qd - 2.0 * scal[S_ALPHA] * Cdot - scal[S_BETA] ** 2 * C
+    # eq. 2.29 by its Schur complement: M is block-diagonal (m I₃ and Ḡᵀ Ī Ḡ per body), so with
+    # S = Cq M⁻¹ Cqᵀ (17×17, Cq of full rank): λ = S⁻¹ (Cq M⁻¹ Q − γ), q̈ = M⁻¹ (Q − Cqᵀ λ)
+    Minv = np.zeros((N_Q, N_Q))
+    for i in range(3):
+        o = 6 * i
+        for k in range(3):
+            Minv[o + k, o + k] = 1.0 / masses[i]
+        Minv[o + 3 : o + 6, o + 3 : o + 6] = np.linalg.inv(M[o + 3 : o + 6, o + 3 : o + 6])
+    MinvCqT = Minv @ Cq.T
+    lam = np.linalg.solve(Cq @ MinvCqT, Cq @ (Minv @ Q) - gamma)
+    qdd = Minv @ Q - MinvCqT @ lam
+    return qdd, lam, C, Cdot
 
 
 @nb.njit(cache=True)
