@@ -17,6 +17,7 @@ from __future__ import annotations
 import fcntl
 import logging
 import os
+import socket
 import threading
 import time
 from collections.abc import Callable
@@ -233,6 +234,10 @@ class SingleDispatcher:
     dies, however it dies, so another process takes over; its start-up re-queues the jobs the dead
     one was running (a run that outlives its parent cannot write: see runner, run ownership).
     Processes spawned by the pool do not inherit the lock (spawn closes inherited descriptors).
+
+    A job submitted to another web process wakes the holder through a datagram to the loopback port it
+    names in ``<data dir>/dispatcher.wake`` (the content only asks for a poll of the queue): without
+    it that job waited for the holder's next poll, up to ``Dispatcher.poll_s``.
     """
 
     def __init__(
@@ -251,10 +256,38 @@ class SingleDispatcher:
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
+        self._wake_socket: socket.socket | None = None
 
     @property
     def lock_path(self) -> Path:
         return self.settings.data_dir / "dispatcher.lock"
+
+    @property
+    def wake_path(self) -> Path:
+        return self.settings.data_dir / "dispatcher.wake"
+
+    def _listen_for_wakes(self, dispatcher: Dispatcher) -> None:
+        """Holder: turn other processes' wake datagrams into wakes of this process's dispatcher."""
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.bind(("127.0.0.1", 0))
+        sock.settimeout(1.0)  # to notice stop()
+        self._wake_socket = sock
+        tmp = self.wake_path.with_suffix(".part")
+        tmp.write_text(str(sock.getsockname()[1]))
+        os.replace(tmp, self.wake_path)
+
+        def listen() -> None:
+            with sock:
+                while not self._stop.is_set():
+                    try:
+                        sock.recv(16)
+                    except TimeoutError:
+                        continue
+                    except OSError:
+                        return
+                    dispatcher.wake()
+
+        threading.Thread(target=listen, name="xcski-dispatcher-wake", daemon=True).start()
 
     def _try_acquire(self) -> bool:
         fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
@@ -285,6 +318,10 @@ class SingleDispatcher:
                 self._fd = None
                 raise
             self.dispatcher = dispatcher
+            try:
+                self._listen_for_wakes(dispatcher)
+            except OSError:  # no loopback socket: the others' jobs wait for the next poll
+                log.exception("listening for wakes from the other web processes")
             log.info("this process (%s) dispatches jobs", queue.worker_name())
             return True
 
@@ -308,6 +345,13 @@ class SingleDispatcher:
     def wake(self) -> None:
         if self.dispatcher is not None:
             self.dispatcher.wake()
+            return
+        try:  # another process dispatches: ask it to poll now
+            port = int(self.wake_path.read_text())
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+                sock.sendto(b"wake", ("127.0.0.1", port))
+        except (OSError, ValueError):
+            pass  # no holder yet (or it is starting): its first poll finds the job
 
     def stop(self) -> None:
         self._stop.set()
