@@ -58,8 +58,11 @@ def drivers_at(laws: FloatArray, tau: float) -> tuple[FloatArray, FloatArray, Fl
 def mass_matrix_qv(
     q: FloatArray, u: FloatArray, masses: FloatArray, inertias: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
+    """M = diag(m I₃, Ḡᵀ Ī Ḡ) and Qv = [0; −Ḡᵀ(ω̄ × Ī ω̄ + Ī Ḡ̇ θ̇)] per body (3×3 products written out:
+    a BLAS call per 3×3 product cost more than the product)."""
     M = np.zeros((N_Q, N_Q))
     Qv = np.zeros(N_Q)
+    w, gdu, Iw, r = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     for i in range(3):
         o = 6 * i
         for k in range(3):
@@ -68,17 +71,24 @@ def mass_matrix_qv(
         G = g_bar(th, ps)
         Gd = g_bar_dot(th, ps, u[o + 4], u[o + 5])
         I = inertias[i]
-        w = G @ u[o + 3 : o + 6]
-        Mtt = G.T @ I @ G
-        Iw = I @ w
-        wxIw = np.array(
-            [w[1] * Iw[2] - w[2] * Iw[1], w[2] * Iw[0] - w[0] * Iw[2], w[0] * Iw[1] - w[1] * Iw[0]]
-        )
-        qv = -G.T @ (wxIw + I @ (Gd @ u[o + 3 : o + 6]))
+        for a in range(3):  # ω̄ = Ḡ θ̇ and Ḡ̇ θ̇
+            w[a] = G[a, 0] * u[o + 3] + G[a, 1] * u[o + 4] + G[a, 2] * u[o + 5]
+            gdu[a] = Gd[a, 0] * u[o + 3] + Gd[a, 1] * u[o + 4] + Gd[a, 2] * u[o + 5]
         for a in range(3):
-            Qv[o + 3 + a] = qv[a]
+            Iw[a] = I[a, 0] * w[0] + I[a, 1] * w[1] + I[a, 2] * w[2]
+        # r = ω̄ × Ī ω̄ + Ī Ḡ̇ θ̇
+        r[0] = w[1] * Iw[2] - w[2] * Iw[1]
+        r[1] = w[2] * Iw[0] - w[0] * Iw[2]
+        r[2] = w[0] * Iw[1] - w[1] * Iw[0]
+        for a in range(3):
+            r[a] += I[a, 0] * gdu[0] + I[a, 1] * gdu[1] + I[a, 2] * gdu[2]
+        for a in range(3):
+            Qv[o + 3 + a] = -(G[0, a] * r[0] + G[1, a] * r[1] + G[2, a] * r[2])
             for b in range(3):
-                M[o + 3 + a, o + 3 + b] = Mtt[a, b]
+                acc = 0.0
+                for c in range(3):
+                    acc += G[c, a] * (I[c, 0] * G[0, b] + I[c, 1] * G[1, b] + I[c, 2] * G[2, b])
+                M[o + 3 + a, o + 3 + b] = acc
     return M, Qv
 
 
