@@ -17,9 +17,9 @@ log = logging.getLogger(__name__)
 
 
 def warm_up() -> float:
-    """Import every job kind and run a one-stroke reference simulation (which loads the simulation's
-    compiled kernels); returns the seconds it took. Never raises: a worker that could not warm up
-    still runs jobs, only its first one is slower."""
+    """Import every job kind and run a one-stroke reference simulation and its steady state (which
+    loads the simulation's compiled kernels); returns the seconds it took. Never raises: a worker
+    that could not warm up still runs jobs, only its first one is slower."""
     started = time.perf_counter()
     try:
         from xcski.engines import simulation as sim
@@ -27,7 +27,8 @@ def warm_up() -> float:
 
         for kind in available_kinds().values():
             kind.module()
-        sim.simulate(model=1, preset="thesis", strokes=1)
+        # a simulation job ends with the steady state (its own compiled kernels)
+        sim.steady_state(sim.simulate(model=1, preset="thesis", strokes=1))
     except Exception:  # noqa: BLE001 - warming is an optimisation, never a reason for a broken pool
         log.exception("warming the job worker failed; its first job loads what it needs itself")
     return time.perf_counter() - started
