@@ -6,6 +6,10 @@ Wanner, *Solving Ordinary Differential Equations I* (2nd ed.), §II.4–II.6 (DO
 ``err_i / (atol + rtol·max(|y0_i|, |y1_i|))``; a step is accepted when the norm is ≤ 1, the next step is
 ``h·min(10, max(0.2, 0.9·err^(−1/5)))`` (never above ``max_step``).  Output values at the requested times
 come from the dense extension, so output density does not shorten steps.
+
+numba's on-disk cache of this module is keyed by this file only, not by dynamics.py, whose right-hand
+side it compiles in: a change to dynamics.rhs must come with a change here (this note came with the
+Schur-complement solve of eq. 2.29), or a checkout with an old cache integrates with the old equations.
 """
 
 from __future__ import annotations
