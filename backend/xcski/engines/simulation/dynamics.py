@@ -58,8 +58,11 @@ def drivers_at(laws: FloatArray, tau: float) -> tuple[FloatArray, FloatArray, Fl
 def mass_matrix_qv(
     q: FloatArray, u: FloatArray, masses: FloatArray, inertias: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
+    """M = diag(m I₃, Ḡᵀ Ī Ḡ) and Qv = [0; −Ḡᵀ(ω̄ × Ī ω̄ + Ī Ḡ̇ θ̇)] per body (3×3 products written out:
+    a BLAS call per 3×3 product cost more than the product)."""
     M = np.zeros((N_Q, N_Q))
     Qv = np.zeros(N_Q)
+    w, gdu, Iw, r = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     for i in range(3):
         o = 6 * i
         for k in range(3):
@@ -68,17 +71,24 @@ def mass_matrix_qv(
         G = g_bar(th, ps)
         Gd = g_bar_dot(th, ps, u[o + 4], u[o + 5])
         I = inertias[i]
-        w = G @ u[o + 3 : o + 6]
-        Mtt = G.T @ I @ G
-        Iw = I @ w
-        wxIw = np.array(
-            [w[1] * Iw[2] - w[2] * Iw[1], w[2] * Iw[0] - w[0] * Iw[2], w[0] * Iw[1] - w[1] * Iw[0]]
-        )
-        qv = -G.T @ (wxIw + I @ (Gd @ u[o + 3 : o + 6]))
+        for a in range(3):  # ω̄ = Ḡ θ̇ and Ḡ̇ θ̇
+            w[a] = G[a, 0] * u[o + 3] + G[a, 1] * u[o + 4] + G[a, 2] * u[o + 5]
+            gdu[a] = Gd[a, 0] * u[o + 3] + Gd[a, 1] * u[o + 4] + Gd[a, 2] * u[o + 5]
         for a in range(3):
-            Qv[o + 3 + a] = qv[a]
+            Iw[a] = I[a, 0] * w[0] + I[a, 1] * w[1] + I[a, 2] * w[2]
+        # r = ω̄ × Ī ω̄ + Ī Ḡ̇ θ̇
+        r[0] = w[1] * Iw[2] - w[2] * Iw[1]
+        r[1] = w[2] * Iw[0] - w[0] * Iw[2]
+        r[2] = w[0] * Iw[1] - w[1] * Iw[0]
+        for a in range(3):
+            r[a] += I[a, 0] * gdu[0] + I[a, 1] * gdu[1] + I[a, 2] * gdu[2]
+        for a in range(3):
+            Qv[o + 3 + a] = -(G[0, a] * r[0] + G[1, a] * r[1] + G[2, a] * r[2])
             for b in range(3):
-                M[o + 3 + a, o + 3 + b] = Mtt[a, b]
+                acc = 0.0
+                for c in range(3):
+                    acc += G[c, a] * (I[c, 0] * G[0, b] + I[c, 1] * G[1, b] + I[c, 2] * G[2, b])
+                M[o + 3 + a, o + 3 + b] = acc
     return M, Qv
 
 
@@ -141,22 +151,25 @@ def accelerations(
     C, Cq, Ct, Qd = eval_constraints(model, q, u, d, dd, ddd, p)
     M, Qv = mass_matrix_qv(q, u, masses, inertias)
     F = applied_forces(t, u, masses, push_laws, scal)
-    n = N_Q + N_C
-    K = np.zeros((n, n))
-    rhs = np.zeros(n)
-    K[:N_Q, :N_Q] = M
-    K[:N_Q, N_Q:] = Cq.T
-    K[N_Q:, :N_Q] = Cq
+    Q = Qv.copy()
     for i in range(3):
         for k in range(3):
-            rhs[6 * i + k] = F[i, k]
-        rhs[6 * i + 2] -= masses[i] * scal[S_G]
-    rhs[:N_Q] += Qv
+            Q[6 * i + k] += F[i, k]
+        Q[6 * i + 2] -= masses[i] * scal[S_G]
     Cdot = Cq @ u + Ct
-    rhs[N_Q:] = Qd - 2.0 * scal[S_ALPHA] * Cdot - scal[S_BETA] ** 2 * C
-    x = np.linalg.solve(K, rhs)
-    # numpy's stub types solve() as floating[Any]; K and rhs are float64, so x is too
-    return x[:N_Q], x[N_Q:], C, Cdot  # type: ignore[return-value]
+    gamma = Qd - 2.0 * scal[S_ALPHA] * Cdot - scal[S_BETA] ** 2 * C
+    # eq. 2.29 by its Schur complement: M is block-diagonal (m I₃ and Ḡᵀ Ī Ḡ per body), so with
+    # S = Cq M⁻¹ Cqᵀ (17×17, Cq of full rank): λ = S⁻¹ (Cq M⁻¹ Q − γ), q̈ = M⁻¹ (Q − Cqᵀ λ)
+    Minv = np.zeros((N_Q, N_Q))
+    for i in range(3):
+        o = 6 * i
+        for k in range(3):
+            Minv[o + k, o + k] = 1.0 / masses[i]
+        Minv[o + 3 : o + 6, o + 3 : o + 6] = np.linalg.inv(M[o + 3 : o + 6, o + 3 : o + 6])
+    MinvCqT = Minv @ Cq.T
+    lam = np.linalg.solve(Cq @ MinvCqT, Cq @ (Minv @ Q) - gamma)
+    qdd = Minv @ Q - MinvCqT @ lam
+    return qdd, lam, C, Cdot
 
 
 @nb.njit(cache=True)
