@@ -36,7 +36,7 @@ ENV PATH=/opt/venv/bin:$PATH \
     XCSKI_DATA_DIR=/data \
     XCSKI_HOST=0.0.0.0 \
     XCSKI_PORT=8000 \
-    NUMBA_CACHE_DIR=/home/xcski/.cache/numba
+    XDG_CACHE_HOME=/home/xcski/.cache
 WORKDIR /home/xcski
 USER xcski
 VOLUME ["/data"]
