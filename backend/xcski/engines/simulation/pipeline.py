@@ -175,9 +175,9 @@ def simulate(
     """
     if progress is not None and not callable(progress):
         raise ValueError("progress must be callable(fraction, stage)")
-    setup = build_setup(model, preset, strokes, overrides, measurements)
     if progress is not None:
-        progress(0.0, "set-up")
+        progress(0.0, "set-up")  # before it: the stroke laws' fits are most of its time
+    setup = build_setup(model, preset, strokes, overrides, measurements)
     return run(setup, progress)
 
 

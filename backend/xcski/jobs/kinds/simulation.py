@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import time
 from collections.abc import Mapping
 from typing import Any, Literal
 
@@ -40,6 +41,8 @@ SWEEP_RANGES: dict[str, tuple[float, float]] = {
     k: (float(PARAMETERS[k].lo or 0.0), float(PARAMETERS[k].hi or 0.0)) for k in WHAT_IF_KEYS
 }
 SWEEP_MAX_VARIANTS = 400
+# Least time between two stroke progress writes of the job row (the page's bar moves 10 times a second).
+STROKE_REPORT_S = 0.1
 SweepKey = Literal["mu", "cd_a", "mass", "slope_deg", "skating_angle_deg"]
 
 
@@ -237,7 +240,17 @@ def run(ctx: JobContext) -> JobOutput:
 
     share = 0.6 if p.sweep else 0.95  # of the progress bar, for the simulation itself
 
+    last_write = [0.0]
+
     def engine_progress(f: float, stage: str) -> None:
+        # A 30-stroke run reports a stroke every ~25 ms, and each report is a write of the job row
+        # (3-4 ms: 0.1 s of a 1.5 s run). A stroke within STROKE_REPORT_S of the last write goes to
+        # the technical log only (with its time); the last stroke and every other stage are written.
+        now = time.monotonic()
+        if stage.startswith("stroke ") and f < 1.0 and now - last_write[0] < STROKE_REPORT_S:
+            ctx.log(f"stage: {stage}")
+            return
+        last_write[0] = now
         ctx.progress(0.02 + share * f, stage)
 
     try:
