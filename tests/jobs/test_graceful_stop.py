@@ -209,15 +209,58 @@ def test_worker_deaths_count_and_stops_in_between_do_not(settings) -> None:
     assert job.log.count(STOPPED) == 1 and "gave up after 3 attempts" in job.log
 
 
+# Run in a process of its own: uvicorn needs the main thread without an event loop, and a test
+# before this one in the same pytest process may have left one running there (Playwright's sync API).
+_STOPPED_DURING_START_UP = """
+import signal, sys, time
+
+import psutil
+from xcski.api.app import create_app
+from xcski.commands.server import _stop_aware_server, run_to_the_end
+from xcski.store.db import session_scope
+from xcski.store.models import Job
+
+job_id = int(sys.argv[1])
+app = create_app()
+server = _stop_aware_server(app, host="127.0.0.1", port=0)
+start = server.startup
+
+
+def running_in_a_worker():
+    with session_scope(app.state.settings.database_url) as db:
+        job = db.get(Job, job_id)
+        return job.status == "running" and job.progress > 0
+
+
+async def startup_stopped_once_the_job_runs(sockets=None):
+    await start(sockets=sockets)
+    deadline = time.monotonic() + 60
+    while not running_in_a_worker():
+        assert time.monotonic() < deadline, "the job never ran"
+        time.sleep(0.05)
+    server.handle_exit(signal.SIGINT, None)  # what a Ctrl-C's handler does, before the main loop
+
+
+server.startup = startup_stopped_once_the_job_runs
+run_to_the_end(server, app)
+left = [p for p in psutil.Process().children() if "spawn_main" in " ".join(p.cmdline())]
+left = [p for p in left if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+print("workers left", len(left))
+"""
+
+
 def test_a_stop_heard_while_the_server_starts_still_gives_the_running_job_back(settings) -> None:
     """uvicorn skips the app's shutdown when its stop signal comes during its start-up, after the
-    dispatcher started (it checks ``should_exit`` once the lifespan has started and returns). A
-    Ctrl-C at that moment ended a web process with its job still "running" (CI, two web processes
-    under load). The serve command now stops the dispatcher after ``run`` whatever way it ended."""
+    dispatcher started (it checks ``should_exit`` once the lifespan has started and returns), and
+    re-raises the signal under the default handler. A Ctrl-C at that moment ended a web process with
+    its job still "running" (CI, two web processes under load). The serve command now stops the
+    dispatcher after ``run`` whatever way it ended: here a server is told to stop during its
+    start-up, once its dispatcher runs the job in a worker."""
     import fcntl
+    import subprocess
+    import sys
 
-    from xcski.api.app import create_app
-    from xcski.commands.server import _stop_aware_server, run_to_the_end
+    from ..support import REPO
 
     url = settings.database_url
     with session_scope(url) as db:
@@ -227,28 +270,21 @@ def test_a_stop_heard_while_the_server_starts_still_gives_the_running_job_back(s
         db.add(job)
         db.flush()
         job_id = job.id
-    app = create_app(settings)
-    server = _stop_aware_server(app, host="127.0.0.1", port=0)
-    start = server.startup
-
-    async def startup_stopped_once_the_job_runs(sockets=None) -> None:  # type: ignore[no-untyped-def]
-        await start(sockets=sockets)
-        _until(_running_in_a_worker(url, job_id, 1))
-        server.handle_exit(signal.SIGINT, None)  # what the Ctrl-C's handler does, before main_loop
-
-    server.startup = startup_stopped_once_the_job_runs  # type: ignore[method-assign]
-    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        run_to_the_end(server, app)
-    finally:
-        for sig, handler in handlers.items():
-            signal.signal(sig, handler)
+    run = subprocess.run(
+        [sys.executable, "-c", _STOPPED_DURING_START_UP, str(job_id)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    # before the fix: killed by the re-raised SIGINT (a KeyboardInterrupt), the job left running
+    assert run.returncode == 0, run.stderr[-3000:]
     job = job_row(url, job_id)
     assert (job.status, job.attempts, job.stage) == ("queued", 0, STOPPED)
     # The dispatcher was stopped, not left to a daemon thread: its lock is free, its worker ended.
+    assert run.stdout.strip().endswith("workers left 0"), run.stdout
     fd = os.open(settings.data_dir / "dispatcher.lock", os.O_RDWR)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     finally:
         os.close(fd)
-    _until(lambda: not _pool_workers(), timeout=5)
