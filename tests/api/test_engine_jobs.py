@@ -36,7 +36,13 @@ def _upload(client, h, sid: int, path) -> dict:
 def _grip_with_force(client, h, sid: int, tmp_path):  # type: ignore[no-untyped-def]
     """A synthetic pole session (10 cycles, 400 Hz) uploaded as one grip IMU export with its axial force."""
     truth = synthetic.pole_session(n_cycles=10, rate=400.0, seed=5)
-    with open(tmp_path / "grip.csv", "w") as fh:
+    _write_grip_with_force(tmp_path / "grip.csv", truth)
+    return truth, _upload(client, h, sid, tmp_path / "grip.csv")
+
+
+def _write_grip_with_force(path, truth) -> None:  # type: ignore[no-untyped-def]
+    """The grip IMU export of a synthetic pole session, with the axial pole force (N) as an extra column."""
+    with open(path, "w") as fh:
         fh.write(
             "time [s],acc_x [m/s^2],acc_y [m/s^2],acc_z [m/s^2],gyr_x [rad/s],gyr_y [rad/s],gyr_z [rad/s],"
             "axial force [N]\n"
@@ -47,7 +53,6 @@ def _grip_with_force(client, h, sid: int, tmp_path):  # type: ignore[no-untyped-
             delimiter=",",
             fmt="%.10g",
         )
-    return truth, _upload(client, h, sid, tmp_path / "grip.csv")
 
 
 def _power_matches_the_truth(rows: list[dict], truth, v: float) -> None:  # type: ignore[no-untyped-def]
@@ -136,17 +141,7 @@ def test_pole_analysis_job_on_a_synthetic_session(client, admin_headers, tmp_pat
     _, sid = _session(client, h)
     truth = synthetic.pole_session(n_cycles=20, rate=500.0, seed=3)
     # The grip logger also records the axial pole force (N) in an extra column.
-    with open(tmp_path / "grip.csv", "w") as fh:
-        fh.write(
-            "time [s],acc_x [m/s^2],acc_y [m/s^2],acc_z [m/s^2],gyr_x [rad/s],gyr_y [rad/s],gyr_z [rad/s],"
-            "axial force [N]\n"
-        )
-        np.savetxt(
-            fh,
-            np.column_stack([truth.grip.time, truth.grip.acc, truth.grip.gyro, truth.force]),
-            delimiter=",",
-            fmt="%.10g",
-        )
+    _write_grip_with_force(tmp_path / "grip.csv", truth)
     readers.write_button_log(tmp_path / "button.csv", truth.button_time, truth.button_state)
     grip = _upload(client, h, sid, tmp_path / "grip.csv")
     button = _upload(client, h, sid, tmp_path / "button.csv")

@@ -144,6 +144,17 @@ def test_server_stops_requeue_the_running_job_without_counting_an_attempt(settin
     assert finished.result_artifact == f"{job_id}-{len(stops) + 1}.npz"
 
 
+def _long_selftest_job(url: str) -> int:
+    """A queued selftest job of 100 steps over 60 s (it runs until stopped), in the first team."""
+    with session_scope(url) as db:
+        team = db.scalar(select(Team))
+        assert team is not None
+        job = Job(team_id=team.id, kind="selftest", params={"steps": 100, "seconds": 60}, trial_ids=[])
+        db.add(job)
+        db.flush()
+        return job.id
+
+
 def _pool_workers() -> list[psutil.Process]:
     """This test process's live pool workers (not multiprocessing's resource tracker, nor a killed
     worker its pool has not reaped yet)."""
@@ -168,13 +179,7 @@ def test_worker_deaths_count_and_stops_in_between_do_not(settings) -> None:
     the stop neither counted nor wiped the deaths before it."""
     assert MAX_ATTEMPTS == 3
     url = settings.database_url
-    with session_scope(url) as db:
-        team = db.scalar(select(Team))
-        assert team is not None
-        job = Job(team_id=team.id, kind="selftest", params={"steps": 100, "seconds": 60}, trial_ids=[])
-        db.add(job)
-        db.flush()
-        job_id = job.id
+    job_id = _long_selftest_job(url)
 
     def dispatcher() -> Dispatcher:
         d = Dispatcher(settings, lambda: make_executor(settings), slots=1, poll_s=0.05)
@@ -263,13 +268,7 @@ def test_a_stop_heard_while_the_server_starts_still_gives_the_running_job_back(s
     from ..support import REPO
 
     url = settings.database_url
-    with session_scope(url) as db:
-        team = db.scalar(select(Team))
-        assert team is not None
-        job = Job(team_id=team.id, kind="selftest", params={"steps": 100, "seconds": 60}, trial_ids=[])
-        db.add(job)
-        db.flush()
-        job_id = job.id
+    job_id = _long_selftest_job(url)
     run = subprocess.run(
         [sys.executable, "-c", _STOPPED_DURING_START_UP, str(job_id)],
         cwd=REPO,
